@@ -1,0 +1,242 @@
+"""The functional core's block abstraction.
+
+Every element of the control loop (plant, filter, inner loop, outer-loop
+controllers) is a :class:`Block`: a plain Python object with a declared
+interface (parameters, inputs, outputs, all SI) and one method,
+:meth:`Block.step`, that advances it by an integer number of base ticks.
+The same declaration drives the in-process master, the generic FMU adapter
+(:mod:`pendubot_fmu.fmi.slave`) and the generated ``modelDescription.xml``.
+"""
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, ClassVar, Mapping, Sequence
+
+#: Base step of every master, in seconds. Time is counted in integer ticks of it.
+BASE_STEP = 0.005
+
+_TYPES = {float: "Real", int: "Integer", bool: "Boolean", str: "String"}
+
+
+class ParameterError(ValueError):
+    """A block parameter is invalid.
+
+    Parameters
+    ----------
+    field : str
+        Name of the offending parameter (or parameter group).
+    message : str
+        What is wrong, in one line.
+    """
+
+    def __init__(self, field: str, message: str):
+        super().__init__(f"{field}: {message}")
+        self.field = field
+        self.message = message
+
+
+@dataclass(frozen=True)
+class Var:
+    """Declaration of one interface variable of a block.
+
+    Parameters
+    ----------
+    name : str
+        Variable name (FMU variable name).
+    type : type
+        ``float``, ``int``, ``bool`` or ``str``.
+    unit : str
+        SI unit, ``""`` for dimensionless.
+    description : str
+        One-line description.
+    default : Any
+        Start value (parameters and inputs).
+    required : bool
+        For inputs: the scenario must connect it (or drive it with a signal).
+    """
+
+    name: str
+    type: type = float
+    unit: str = ""
+    description: str = ""
+    default: Any = 0.0
+    required: bool = True
+
+    @property
+    def fmi_type(self) -> str:
+        """FMI 2.0 type name (``Real``, ``Integer``, ``Boolean``, ``String``)."""
+        return _TYPES[self.type]
+
+    def coerce(self, value: Any) -> Any:
+        """Convert ``value`` to this variable's type or raise :class:`ParameterError`."""
+        if self.type is bool:
+            if isinstance(value, bool):
+                return value
+            if isinstance(value, int) and value in (0, 1):
+                return bool(value)
+        elif self.type is int:
+            if isinstance(value, int) and not isinstance(value, bool):
+                return value
+            if isinstance(value, float) and value.is_integer():
+                return int(value)
+        elif self.type is float:
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                return float(value)
+        elif self.type is str:
+            if isinstance(value, str):
+                return value
+        raise ParameterError(self.name, f"expected {self.fmi_type}, got {value!r}")
+
+
+def real(name: str, default: float = 0.0, unit: str = "", description: str = "", required: bool = True) -> Var:
+    """Shorthand for a Real :class:`Var`."""
+    return Var(name, float, unit, description, float(default), required)
+
+
+class Block(ABC):
+    """Base class of every control-loop block.
+
+    Subclasses declare ``type_name`` (registry key), ``model_name`` (FMU model
+    name), ``parameters``, ``inputs``, ``outputs`` and ``feedthrough``, and
+    implement :meth:`setup` and :meth:`step`.
+
+    Parameters
+    ----------
+    **params
+        Parameter values by name; missing ones take their declared default.
+
+    Raises
+    ------
+    ParameterError
+        On an unknown parameter name, a wrong type or an invalid value.
+    """
+
+    type_name: ClassVar[str] = ""
+    model_name: ClassVar[str] = ""
+    description: ClassVar[str] = ""
+    parameters: ClassVar[tuple[Var, ...]] = ()
+    inputs: ClassVar[tuple[Var, ...]] = ()
+    outputs: ClassVar[tuple[Var, ...]] = ()
+    #: True when the outputs of a tick depend on the inputs of the same tick.
+    feedthrough: ClassVar[bool] = True
+
+    #: Every block is told its own sample period by the master.
+    PERIOD = real("period", BASE_STEP, "s", "sample period of this block (integer multiple of 5 ms)")
+
+    def __init__(self, **params: Any):
+        self.p = self.resolve_parameters(params)
+        period = self.p["period"]
+        self.n_ticks = ticks_of(period, "period")
+        self.u = [v.default for v in self.inputs]
+        self.y: tuple = tuple(0.0 for _ in self.outputs)
+        self.setup()
+
+    @classmethod
+    def all_parameters(cls) -> tuple[Var, ...]:
+        """Declared parameters plus the common ``period`` parameter."""
+        return cls.parameters + (cls.PERIOD,)
+
+    @classmethod
+    def resolve_parameters(cls, params: Mapping[str, Any]) -> dict[str, Any]:
+        """Merge ``params`` with the defaults, checking names and types.
+
+        Parameters
+        ----------
+        params : Mapping[str, Any]
+            Values by parameter name.
+
+        Returns
+        -------
+        dict
+            Complete, type-coerced parameter values.
+        """
+        spec = {v.name: v for v in cls.all_parameters()}
+        unknown = sorted(set(params) - set(spec))
+        if unknown:
+            raise ParameterError(unknown[0], f"unknown parameter of '{cls.type_name}' (known: {', '.join(sorted(spec))})")
+        values = {name: var.default for name, var in spec.items()}
+        for name, value in params.items():
+            values[name] = spec[name].coerce(value)
+        for name, value in values.items():
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ParameterError(name, f"must be finite (got {value})")
+        return values
+
+    @classmethod
+    def check_parameters(cls, params: Mapping[str, Any]) -> None:
+        """Validate ``params`` fully (including the design) without running anything."""
+        cls(**params)
+
+    def setup(self) -> None:
+        """Validate parameters, compute designs and the initial outputs."""
+
+    @abstractmethod
+    def step(self, tick: int, n_ticks: int, u: Sequence[Any]) -> tuple:
+        """Advance the block from tick ``tick`` by ``n_ticks`` base steps.
+
+        Parameters
+        ----------
+        tick : int
+            Index of the base tick at the start of the step (t = tick * 5 ms).
+        n_ticks : int
+            Step length in base ticks; must equal the block's period.
+        u : sequence
+            Input values in the order of :attr:`inputs`.
+
+        Returns
+        -------
+        tuple
+            Output values in the order of :attr:`outputs`; also stored in ``self.y``.
+        """
+
+    def check_step(self, n_ticks: int) -> None:
+        """Raise ``ValueError`` when a step does not match the block's period."""
+        if n_ticks != self.n_ticks:
+            raise ValueError(
+                f"{self.type_name}: step of {n_ticks * BASE_STEP:g} s does not match its period "
+                f"{self.n_ticks * BASE_STEP:g} s"
+            )
+
+    def step_named(self, tick: int, **inputs: Any) -> dict[str, Any]:
+        """Convenience wrapper of :meth:`step` with named inputs and outputs (for tests and notebooks)."""
+        names = [v.name for v in self.inputs]
+        unknown = set(inputs) - set(names)
+        if unknown:
+            raise KeyError(f"unknown input(s) {sorted(unknown)} of '{self.type_name}'")
+        for i, name in enumerate(names):
+            if name in inputs:
+                self.u[i] = inputs[name]
+        y = self.step(tick, self.n_ticks, self.u)
+        return dict(zip((v.name for v in self.outputs), y))
+
+    def outputs_named(self) -> dict[str, Any]:
+        """Current outputs by name."""
+        return dict(zip((v.name for v in self.outputs), self.y))
+
+
+def ticks_of(period: float, field: str) -> int:
+    """Convert a period in seconds to a positive whole number of base ticks.
+
+    Parameters
+    ----------
+    period : float
+        Period in seconds.
+    field : str
+        Name used in the error message.
+
+    Returns
+    -------
+    int
+        Number of 5 ms ticks.
+
+    Raises
+    ------
+    ParameterError
+        If ``period`` is not a positive integer multiple of 5 ms.
+    """
+    n = round(period / BASE_STEP)
+    if n < 1 or abs(n * BASE_STEP - period) > 1e-9:
+        raise ParameterError(field, f"must be a positive integer multiple of {BASE_STEP * 1000:g} ms (got {period!r} s)")
+    return n

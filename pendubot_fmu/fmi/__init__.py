@@ -1,0 +1,1 @@
+"""FMI shell: the generic pythonfmu adapter and the FMU builder."""

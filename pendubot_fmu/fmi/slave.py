@@ -1,0 +1,124 @@
+"""The one generic adapter from a :class:`~pendubot_fmu.blocks.Block` to a pythonfmu slave.
+
+An FMU entry script only names its block class::
+
+    class PendubotNLC(BlockSlave):
+        block_class = NLCOuter
+
+Value references follow :func:`variable_layout`: the parameters, then the
+inputs, then the outputs of the block, in declaration order. All values live in
+one flat list indexed by value reference, so ``fmi2Get*``/``fmi2Set*`` are a
+list comprehension. The block object itself is built in
+``exitInitializationMode`` from the parameter values; an invalid parameter then
+raises, which pythonfmu reports as fmi2Error with the message in the FMU log.
+"""
+from __future__ import annotations
+
+from typing import ClassVar
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu.default_experiment import DefaultExperiment
+
+from ..blocks import BASE_STEP, Block, Var
+
+_PY_VARS = {float: Real, int: Integer, bool: Boolean, str: String}
+
+
+def variable_layout(block_class: type[Block]) -> list[tuple[Var, str]]:
+    """FMU variables of a block in value-reference order, as ``(var, causality)`` pairs."""
+    return ([(v, "parameter") for v in block_class.all_parameters()]
+            + [(v, "input") for v in block_class.inputs]
+            + [(v, "output") for v in block_class.outputs])
+
+
+class BlockSlave(Fmi2Slave):
+    """pythonfmu co-simulation slave wrapping one block class (set ``block_class`` in a subclass)."""
+
+    block_class: ClassVar[type[Block]]
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=BASE_STEP)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        cls = self.block_class
+        self.modelName = cls.model_name
+        self.description = cls.description
+        self.block: Block | None = None
+        layout = variable_layout(cls)
+        self._values = [var.default for var, _ in layout]
+        n_par = len(cls.all_parameters())
+        n_in = len(cls.inputs)
+        self._params = range(0, n_par)
+        self._in = slice(n_par, n_par + n_in)
+        self._out = slice(n_par + n_in, len(layout))
+        self._by_type: dict[type, set[int]] = {t: set() for t in _PY_VARS}
+        self._settable: dict[type, set[int]] = {t: set() for t in _PY_VARS}
+        for vr, (var, causality) in enumerate(layout):
+            self._by_type[var.type].add(vr)
+            if causality != "output":
+                self._settable[var.type].add(vr)
+            variability = None
+            if causality == "parameter":
+                variability = Fmi2Variability.fixed
+            elif var.type is not float:
+                variability = Fmi2Variability.discrete
+            self.register_variable(_PY_VARS[var.type](
+                var.name, causality=getattr(Fmi2Causality, causality), variability=variability,
+                description=f"{var.description} [{var.unit}]" if var.unit else var.description,
+                getter=lambda: None, setter=lambda value: None))
+
+    def exit_initialization_mode(self):
+        values = self._values
+        cls = self.block_class
+        params = {var.name: values[vr] for vr, var in zip(self._params, cls.all_parameters())}
+        self.block = cls(**params)
+        self.block.u = values[self._in]
+        values[self._out] = self.block.y
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        tick = round(current_time / BASE_STEP)
+        n_ticks = round(step_size / BASE_STEP)
+        if abs(tick * BASE_STEP - current_time) > 1e-9 or abs(n_ticks * BASE_STEP - step_size) > 1e-9:
+            raise ValueError(f"{self.block_class.model_name}: time {current_time!r} s / step {step_size!r} s "
+                             f"is not on the {BASE_STEP * 1000:g} ms grid")
+        values = self._values
+        values[self._out] = self.block.step(tick, n_ticks, values[self._in])
+        return True
+
+    def _get(self, vrs, kind: type):
+        if not self._by_type[kind].issuperset(vrs):
+            raise TypeError(f"{self.block_class.model_name}: value references {list(vrs)} are not all {kind.__name__}")
+        values = self._values
+        return [values[vr] for vr in vrs]
+
+    def _set(self, vrs, new_values, kind: type, convert):
+        if not self._settable[kind].issuperset(vrs):
+            raise TypeError(f"{self.block_class.model_name}: value references {list(vrs)} are not all settable {kind.__name__}")
+        values = self._values
+        if self.block is not None and any(vr in self._params for vr in vrs):
+            raise ValueError(f"{self.block_class.model_name}: parameters are fixed after initialisation")
+        for vr, value in zip(vrs, new_values):
+            values[vr] = convert(value)
+
+    def get_real(self, vrs):
+        return self._get(vrs, float)
+
+    def get_integer(self, vrs):
+        return self._get(vrs, int)
+
+    def get_boolean(self, vrs):
+        return self._get(vrs, bool)
+
+    def get_string(self, vrs):
+        return self._get(vrs, str)
+
+    def set_real(self, vrs, values):
+        self._set(vrs, values, float, float)
+
+    def set_integer(self, vrs, values):
+        self._set(vrs, values, int, int)
+
+    def set_boolean(self, vrs, values):
+        self._set(vrs, values, bool, bool)
+
+    def set_string(self, vrs, values):
+        self._set(vrs, values, str, str)

@@ -1,0 +1,139 @@
+"""Pendubot model of the report (eqs. 2.1, 2.3-2.5, Table 2.1, Table 5.1).
+
+State order everywhere: ``x = [phi, phid, psi, psid]``; ``phi`` is the absolute
+pendulum angle, ``psi`` the arm angle, both 0 when pointing upwards (rad).
+The input torque on the arm is ``b * ubar`` with ``ubar`` the motor voltage.
+
+Equations (2.1), with ``c = cos(psi - phi)`` and ``s = sin(psi - phi)``::
+
+    J1 psi_dd + J c phi_dd + J s phid^2 - g1 sin(psi) + F_arm = b ubar
+    J2 phi_dd + J c psi_dd - J s psid^2 - g2 sin(phi) + c2 sign(phid - psid) = tau_d
+
+where ``F_arm = b1 psid + c1 sign(psid)`` is the arm friction and ``tau_d`` a
+disturbance torque on the pendulum coordinate (the report's finger touch).
+The functions here are written with plain floats: they are called in the
+inner loop of the co-simulation.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from .blocks import Var, real
+
+#: Model parameters shared by the plant and by the controllers' internal models.
+MODEL_PARAMETERS: tuple[Var, ...] = (
+    real("J1", 0.22, "kg.m2", "arm inertia J1 (Table 2.1)"),
+    real("J2", 0.019, "kg.m2", "pendulum inertia J2 (Table 2.1)"),
+    real("J", 0.0185, "kg.m2", "coupling inertia J (Table 2.1)"),
+    real("g1", 1.7, "N.m", "arm gravity torque g1 = (m_arm l_arm/2 + m_pend l_arm) g (Table 2.1)"),
+    real("g2", 0.36, "N.m", "pendulum gravity torque g2 = m_pend l_pend/2 g (Table 2.1)"),
+    real("b", 3.2, "N.m/V", "motor gain b (Table 2.1)"),
+)
+
+#: Arm friction of Table 5.1, used by the plant and by the compensation of eq. 2.2.
+FRICTION_PARAMETERS: tuple[Var, ...] = (
+    real("b1", 0.5, "N.m.s/rad", "viscous arm friction b1 (Table 5.1)"),
+    real("c1", 2.41, "N.m", "Coulomb arm friction c1 (Table 5.1)"),
+)
+
+
+@dataclass(frozen=True)
+class PendubotParameters:
+    """Physical parameters of the Pendubot (Table 2.1)."""
+
+    J1: float = 0.22
+    J2: float = 0.019
+    J: float = 0.0185
+    g1: float = 1.7
+    g2: float = 0.36
+    b: float = 3.2
+
+    @classmethod
+    def from_mapping(cls, values) -> "PendubotParameters":
+        """Build from any mapping that holds (at least) the model parameter names."""
+        return cls(**{f.name: float(values[f.name]) for f in fields(cls)})
+
+    def check(self) -> None:
+        """Raise :class:`~pendubot_fmu.blocks.ParameterError` on non-physical values."""
+        from .blocks import ParameterError
+
+        for f in fields(self):
+            if getattr(self, f.name) <= 0.0:
+                raise ParameterError(f.name, f"must be > 0 (got {getattr(self, f.name)})")
+        if self.J1 * self.J2 - self.J**2 <= 0.0:
+            raise ParameterError("J", f"mass matrix not positive definite: J1*J2 - J^2 = {self.J1 * self.J2 - self.J**2:g} <= 0")
+
+
+def accelerations(p: PendubotParameters, phi: float, phid: float, psi: float, psid: float,
+                  arm_torque: float, pend_torque: float = 0.0) -> tuple[float, float]:
+    """Solve eq. 2.1 for the accelerations.
+
+    Parameters
+    ----------
+    p : PendubotParameters
+        Model parameters.
+    phi, phid, psi, psid : float
+        State (rad, rad/s).
+    arm_torque : float
+        Net generalised torque on the arm coordinate besides gravity and
+        coupling (N m): ``b*ubar - F_arm``.
+    pend_torque : float
+        Net generalised torque on the pendulum coordinate (N m):
+        ``tau_d - c2 sign(phid - psid)``.
+
+    Returns
+    -------
+    (phi_dd, psi_dd) : tuple of float
+        Angular accelerations (rad/s^2).
+    """
+    d = psi - phi
+    c = math.cos(d)
+    s = math.sin(d)
+    jc = p.J * c
+    r_arm = arm_torque + p.g1 * math.sin(psi) - p.J * s * phid * phid
+    r_pend = pend_torque + p.g2 * math.sin(phi) + p.J * s * psid * psid
+    a = p.J1 * p.J2 - jc * jc
+    return (p.J1 * r_pend - jc * r_arm) / a, (p.J2 * r_arm - jc * r_pend) / a
+
+
+def lie_terms(p: PendubotParameters, phi: float, phid: float, psi: float, psid: float) -> tuple[float, float, float]:
+    """Lie derivatives of the output ``y = phi`` used by the IOFL (eq. 3.1, NOTES.md item 2).
+
+    Returns
+    -------
+    (Lf2h, LgLfh, cos_d) : tuple of float
+        ``L_f^2 h = -J1 alpha - J cos(psi-phi) beta`` (rad/s^2),
+        ``L_g L_f h = -J cos(psi-phi) / a`` (rad/s^2 per N m) and ``cos(psi-phi)``.
+    """
+    d = psi - phi
+    c = math.cos(d)
+    s = math.sin(d)
+    a = p.J1 * p.J2 - (p.J * c) ** 2
+    alpha = (-p.g2 * math.sin(phi) - p.J * s * psid * psid) / a
+    beta = (p.g1 * math.sin(psi) - p.J * s * phid * phid) / a
+    return -p.J1 * alpha - p.J * c * beta, -p.J * c / a, c
+
+
+def energy(p: PendubotParameters, phi: float, phid: float, psi: float, psid: float) -> float:
+    """Total mechanical energy (J) of eq. 2.1: kinetic plus ``g1 cos(psi) + g2 cos(phi)``."""
+    c = math.cos(psi - phi)
+    kinetic = 0.5 * p.J1 * psid * psid + p.J * c * psid * phid + 0.5 * p.J2 * phid * phid
+    return kinetic + p.g1 * math.cos(psi) + p.g2 * math.cos(phi)
+
+
+def internal_states(p: PendubotParameters, phi: float, phid: float, psi: float, psid: float) -> tuple[float, float]:
+    """Reduced internal states of eq. 3.3 (NOTES.md item 4).
+
+    Returns
+    -------
+    (eta1, eta2) : tuple of float
+        ``eta1 = J sin(psi - phi)`` (kg m^2), ``eta2 = J psid cos(psi - phi) + J2 phid`` (kg m^2/s).
+    """
+    d = psi - phi
+    return p.J * math.sin(d), p.J * psid * math.cos(d) + p.J2 * phid
+
+
+def wrap_angle(angle: float) -> float:
+    """Wrap an angle to [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi

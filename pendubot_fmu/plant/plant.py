@@ -1,0 +1,187 @@
+"""The Pendubot plant block (eqs. 2.1 / 2.3-2.5, Tables 2.1 and 5.1).
+
+Arm friction ``b1 psid + c1 sign(psid)`` is modelled with stiction: when the
+arm velocity is exactly zero at the start of an integration sub-step, the arm
+stays stuck (``psid = 0``, ``psi_dd = 0``) as long as the torque needed to
+hold it does not exceed ``c1``; otherwise it breaks away in the direction of
+that torque. A sliding arm whose velocity crosses zero inside a sub-step is
+stopped at zero, so the next sub-step decides stick or slip again. This
+avoids the chattering of a plain ``sign`` in a fixed-step integrator.
+Each sub-step is one classical RK4 step with the friction mode frozen.
+"""
+from __future__ import annotations
+
+import math
+import random
+
+from ..blocks import BASE_STEP, Block, ParameterError, Var, real
+from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, PendubotParameters
+from .encoder import counts_to_angles, dac_code, dac_volts, encoder_counts
+
+
+class Plant(Block):
+    """Pendubot rig model: dynamics, stiction, actuator saturation, DAC, encoders, noise."""
+
+    type_name = "plant"
+    model_name = "PendubotPlant"
+    description = "Pendubot two-link arm (report eq. 2.1) with friction, actuator and 14-bit encoders"
+    feedthrough = False
+    parameters = MODEL_PARAMETERS + FRICTION_PARAMETERS + (
+        real("c2", 0.0, "N.m", "Coulomb pendulum friction c2 (neglected by the controller)"),
+        real("phi0", 0.0, "rad", "initial pendulum angle (0 upright)"),
+        real("phid0", 0.0, "rad/s", "initial pendulum velocity"),
+        real("psi0", 0.0, "rad", "initial arm angle (0 upright)"),
+        real("psid0", 0.0, "rad/s", "initial arm velocity"),
+        Var("substeps", int, "", "RK4 sub-steps per base step", 4),
+        Var("saturation", bool, "", "clamp the voltage to +-u_max", True),
+        real("u_max", 5.0, "V", "actuator limit"),
+        Var("dac_bits", int, "", "DAC resolution in bits over +-u_max (0: no quantisation)", 12),
+        Var("encoder_bits", int, "", "encoder resolution in bits per turn (report: 14)", 14),
+        real("noise_std", 0.0, "rad", "standard deviation of Gaussian noise added to both measured angles"),
+        Var("seed", int, "", "seed of the measurement-noise generator", 0),
+    )
+    inputs = (
+        real("u", 0.0, "V", "motor voltage command ubar"),
+        real("tau_d", 0.0, "N.m", "disturbance torque on the pendulum coordinate (finger touch)", required=False),
+    )
+    outputs = (
+        real("phi", 0.0, "rad", "pendulum angle (true state)"),
+        real("phid", 0.0, "rad/s", "pendulum velocity (true state)"),
+        real("psi", 0.0, "rad", "arm angle (true state)"),
+        real("psid", 0.0, "rad/s", "arm velocity (true state)"),
+        real("phi_meas", 0.0, "rad", "pendulum angle decoded from the encoders, in [-pi, pi)"),
+        real("psi_meas", 0.0, "rad", "arm angle decoded from the encoders, in [-pi, pi)"),
+        Var("enc_a", int, "", "arm encoder count GetA (0: arm down)", 0),
+        Var("enc_b", int, "", "relative encoder count GetB (0: links aligned)", 0),
+        real("u_applied", 0.0, "V", "voltage reaching the motor after saturation and DAC"),
+    )
+
+    def setup(self) -> None:
+        p = self.p
+        self.model = PendubotParameters.from_mapping(p)
+        self.model.check()
+        for name in ("b1", "c1", "c2", "noise_std"):
+            if p[name] < 0.0:
+                raise ParameterError(name, f"must be >= 0 (got {p[name]})")
+        if p["substeps"] < 1:
+            raise ParameterError("substeps", f"must be >= 1 (got {p['substeps']})")
+        if p["u_max"] <= 0.0:
+            raise ParameterError("u_max", f"must be > 0 (got {p['u_max']})")
+        if not (p["dac_bits"] == 0 or 2 <= p["dac_bits"] <= 24):
+            raise ParameterError("dac_bits", f"must be 0 or in 2..24 (got {p['dac_bits']})")
+        if not 4 <= p["encoder_bits"] <= 30:
+            raise ParameterError("encoder_bits", f"must be in 4..30 (got {p['encoder_bits']})")
+        self.x = (p["phi0"], p["phid0"], p["psi0"], p["psid0"])
+        self._rng = random.Random(p["seed"])
+        self.y = self._measure(0.0)
+
+    @property
+    def state(self) -> tuple[float, float, float, float]:
+        """Current state ``(phi, phid, psi, psid)``."""
+        return self.x
+
+    def actuate(self, volts: float) -> float:
+        """Voltage reaching the motor for a command ``volts`` (saturation, then DAC quantisation)."""
+        p = self.p
+        u_max = p["u_max"]
+        if p["saturation"]:
+            volts = min(max(volts, -u_max), u_max)
+        if p["dac_bits"]:
+            code = dac_code(volts, p["dac_bits"], u_max, clip=p["saturation"])
+            volts = dac_volts(code, p["dac_bits"], u_max)
+        return volts
+
+    def step(self, tick: int, n_ticks: int, u) -> tuple:
+        self.check_step(n_ticks)
+        volts = self.actuate(u[0])
+        tau_d = u[1]
+        nsub = self.p["substeps"]
+        h = n_ticks * BASE_STEP / nsub
+        torque = self.model.b * volts
+        x = self.x
+        for _ in range(nsub):
+            x = self._substep(x, torque, tau_d, h)
+        self.x = x
+        self.y = self._measure(volts)
+        return self.y
+
+    def _measure(self, volts: float) -> tuple:
+        phi, phid, psi, psid = self.x
+        bits = self.p["encoder_bits"]
+        sigma = self.p["noise_std"]
+        if sigma > 0.0:
+            gauss = self._rng.gauss
+            count_a, count_b = encoder_counts(phi + gauss(0.0, sigma), psi + gauss(0.0, sigma), bits)
+        else:
+            count_a, count_b = encoder_counts(phi, psi, bits)
+        phi_m, psi_m = counts_to_angles(count_a, count_b, bits)
+        return (phi, phid, psi, psid, phi_m, psi_m, count_a, count_b, volts)
+
+    def _substep(self, x, torque: float, tau_d: float, h: float):
+        """One RK4 sub-step of length ``h`` with the friction mode decided at its start."""
+        m = self.model
+        p = self.p
+        b1, c1, c2 = p["b1"], p["c1"], p["c2"]
+        J, J1, J2, g1, g2 = m.J, m.J1, m.J2, m.g1, m.g2
+        phi, phid, psi, psid = x
+
+        if c1 > 0.0 and psid == 0.0:
+            s = math.sin(psi - phi)
+            phi_dd = (tau_d - c2 * _sign(phid) + g2 * math.sin(phi)) / J2
+            hold = torque + g1 * math.sin(psi) - J * s * phid * phid - J * math.cos(psi - phi) * phi_dd
+            if abs(hold) <= c1:
+                return self._stuck_substep(x, tau_d, h)
+            coulomb = math.copysign(c1, hold)
+        else:
+            coulomb = math.copysign(c1, psid)
+
+        def deriv(ph, phd, ps, psd):
+            d = ps - ph
+            c = math.cos(d)
+            sn = math.sin(d)
+            jc = J * c
+            r_arm = torque - b1 * psd - coulomb + g1 * math.sin(ps) - J * sn * phd * phd
+            r_pend = tau_d - c2 * _sign(phd - psd) + g2 * math.sin(ph) + J * sn * psd * psd
+            a = J1 * J2 - jc * jc
+            return (J1 * r_pend - jc * r_arm) / a, (J2 * r_arm - jc * r_pend) / a
+
+        k1a, k1b = deriv(phi, phid, psi, psid)
+        hh = 0.5 * h
+        k2a, k2b = deriv(phi + hh * phid, phid + hh * k1a, psi + hh * psid, psid + hh * k1b)
+        phid2, psid2 = phid + hh * k1a, psid + hh * k1b
+        k3a, k3b = deriv(phi + hh * phid2, phid + hh * k2a, psi + hh * psid2, psid + hh * k2b)
+        phid3, psid3 = phid + hh * k2a, psid + hh * k2b
+        phid4, psid4 = phid + h * k3a, psid + h * k3b
+        k4a, k4b = deriv(phi + h * phid3, phid4, psi + h * psid3, psid4)
+        h6 = h / 6.0
+        phi_n = phi + h6 * (phid + 2.0 * phid2 + 2.0 * phid3 + phid4)
+        phid_n = phid + h6 * (k1a + 2.0 * k2a + 2.0 * k3a + k4a)
+        psi_n = psi + h6 * (psid + 2.0 * psid2 + 2.0 * psid3 + psid4)
+        psid_n = psid + h6 * (k1b + 2.0 * k2b + 2.0 * k3b + k4b)
+        if c1 > 0.0 and psid_n * coulomb < 0.0:
+            psid_n = 0.0
+        return (phi_n, phid_n, psi_n, psid_n)
+
+    def _stuck_substep(self, x, tau_d: float, h: float):
+        """RK4 sub-step of the pendulum alone while the arm is held by static friction."""
+        c2 = self.p["c2"]
+        J2, g2 = self.model.J2, self.model.g2
+        phi, phid, psi, _ = x
+
+        def acc(ph, phd):
+            return (tau_d - c2 * _sign(phd) + g2 * math.sin(ph)) / J2
+
+        hh = 0.5 * h
+        k1 = acc(phi, phid)
+        v2 = phid + hh * k1
+        k2 = acc(phi + hh * phid, v2)
+        v3 = phid + hh * k2
+        k3 = acc(phi + hh * v2, v3)
+        v4 = phid + h * k3
+        k4 = acc(phi + h * v3, v4)
+        return (phi + h / 6.0 * (phid + 2.0 * v2 + 2.0 * v3 + v4),
+                phid + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), psi, 0.0)
+
+
+def _sign(v: float) -> float:
+    return (v > 0.0) - (v < 0.0)

@@ -1,0 +1,25 @@
+"""Registry of the block types: scenario ``fmu = "<type>"`` names one of these."""
+from __future__ import annotations
+
+from .blocks import Block
+from .controllers import InnerLoop, LQROuter, NLCOuter, PDOuter
+from .filters import ButterworthFilter
+from .plant import Plant
+
+BLOCKS: dict[str, type[Block]] = {
+    cls.type_name: cls for cls in (Plant, ButterworthFilter, InnerLoop, PDOuter, NLCOuter, LQROuter)
+}
+
+
+def block_class(type_name: str) -> type[Block]:
+    """The block class registered as ``type_name``.
+
+    Raises
+    ------
+    KeyError
+        With the list of known types, if ``type_name`` is unknown.
+    """
+    try:
+        return BLOCKS[type_name]
+    except KeyError:
+        raise KeyError(f"unknown FMU '{type_name}' (known: {', '.join(sorted(BLOCKS))})") from None
