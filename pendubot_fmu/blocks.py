@@ -16,6 +16,13 @@ from typing import Any, ClassVar, Mapping, Sequence
 
 #: Base step of every master, in seconds. Time is counted in integer ticks of it.
 BASE_STEP = 0.005
+#: Ticks per second (exact: 1 / BASE_STEP).
+TICKS_PER_SECOND = 200
+
+
+def tick_time(tick: int) -> float:
+    """Time (s) of base tick ``tick``, correctly rounded (no accumulated floats)."""
+    return tick / TICKS_PER_SECOND
 
 _TYPES = {float: "Real", int: "Integer", bool: "Boolean", str: "String"}
 

@@ -1,0 +1,236 @@
+"""The co-simulation master: steps a scenario graph on integer ticks of 5 ms.
+
+Tick ``k`` (``t = k * 5 ms``), default ordering *sample, compute, actuate*:
+
+1. every feedthrough node that is due (``k % n == 0`` for a node of period
+   ``n`` ticks) reads the latest published outputs of its sources and steps
+   with ``doStep(t, n * 5 ms)``, in topological order (filter, outer loop,
+   inner loop); a node that is not due holds its outputs (zero-order hold);
+   a node with ``delay = 1`` publishes an activation's result only at its
+   next activation (computation during one sub-sampling period, NOTES.md 12);
+2. the row of tick ``k`` is recorded (plant state at ``t``, the controller
+   outputs applied over ``[t, t + 5 ms)``) and the limits are checked;
+3. the nodes without feedthrough (the plant) step from ``t`` to ``t + 5 ms``.
+
+After the last tick, step 1 and 2 run once more so the result ends at the
+scenario's duration. The same loop drives in-process blocks and FMUs.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from pendubot_fmu.blocks import BASE_STEP, tick_time
+
+from .results import CsvRecorder, plot_run
+from .runtime import FMURuntime, InProcessRuntime
+from .scenario import Scenario, execution_order
+
+log = logging.getLogger(__name__)
+
+MODES = ("fmu", "inprocess")
+
+
+@dataclass
+class RunResult:
+    """Outcome of a co-simulation run."""
+
+    ok: bool
+    message: str
+    ticks: int
+    rows: int
+    csv_path: Path
+    png_path: Path | None
+    wall_time: float
+    mode: str
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated time divided by wall time."""
+        return self.ticks * BASE_STEP / self.wall_time if self.wall_time > 0 else math.inf
+
+
+class _Slot:
+    """Per-node state of the tick loop."""
+
+    __slots__ = ("name", "runtime", "n", "delay", "u", "links", "signals", "pub", "pending", "feedthrough")
+
+    def __init__(self, name, runtime, node):
+        self.name = name
+        self.runtime = runtime
+        self.n = node.n_ticks
+        self.delay = node.delay
+        self.u = [v.default for v in node.block_class.inputs]
+        self.links = []
+        self.signals = []
+        self.pub = runtime.pub
+        self.pending = runtime.pub
+        self.feedthrough = node.block_class.feedthrough
+
+
+class LossOfControl(RuntimeError):
+    """A recorded variable left its limit or became NaN."""
+
+
+def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", fmu_dir: Path | str = "fmus",
+        plot: bool = True, progress: bool = True) -> RunResult:
+    """Co-simulate a scenario and write ``<out_dir>/<name>.csv`` (and ``.png``).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario (:func:`cosim.scenario.load_scenario`).
+    mode : {"fmu", "inprocess"}
+        Step the FMUs through fmpy, or the plain blocks in this process.
+    out_dir : path
+        Folder of the result files.
+    fmu_dir : path
+        Folder of the built FMUs (``fmu`` mode).
+    plot : bool
+        Write the PNG plot.
+    progress : bool
+        Show a progress bar on runs longer than two seconds.
+
+    Returns
+    -------
+    RunResult
+        ``ok`` is False when the run stopped early (loss of control, NaN,
+        a node error); the CSV then holds every row completed before the stop.
+    """
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    csv_path = out_dir / f"{scenario.name}.csv"
+    png_path = out_dir / f"{scenario.name}.png"
+    slots: dict[str, _Slot] = {}
+    start = time.perf_counter()
+    try:
+        for name in execution_order(scenario.nodes, scenario.connections):
+            node = scenario.nodes[name]
+            if mode == "fmu":
+                from pendubot_fmu.fmi.build import fmu_path
+
+                runtime = FMURuntime(node, fmu_path(Path(fmu_dir), node.fmu), scenario.duration)
+            else:
+                runtime = InProcessRuntime(node)
+            slots[name] = _Slot(name, runtime, node)
+        recorder_columns = [str(p) for p in scenario.record]
+        with CsvRecorder(csv_path, recorder_columns) as recorder:
+            ticks, message, ok = _loop(scenario, slots, recorder, progress)
+            rows = recorder.rows
+    finally:
+        for slot in slots.values():
+            slot.runtime.close()
+    wall = time.perf_counter() - start
+    if plot and rows:
+        _plot(scenario, csv_path, png_path, ok, message)
+    else:
+        png_path = None
+    return RunResult(ok, message, ticks, rows, csv_path, png_path, wall, mode)
+
+
+def _wire(scenario: Scenario, slots: dict[str, _Slot]):
+    positions = {name: {o: i for i, o in enumerate(s.runtime.outputs)} for name, s in slots.items()}
+    for src, dst in scenario.connections:
+        slot = slots[dst.node]
+        j = [v.name for v in scenario.nodes[dst.node].block_class.inputs].index(dst.variable)
+        slot.links.append((j, slots[src.node], positions[src.node][src.variable]))
+    for dist in scenario.disturbances:
+        slot = slots[dist.to.node]
+        j = [v.name for v in scenario.nodes[dist.to.node].block_class.inputs].index(dist.to.variable)
+        slot.signals.append((j, dist))
+    record = [(slots[p.node], positions[p.node][p.variable]) for p in scenario.record]
+    limits = [(slots[p.node], positions[p.node][p.variable], bound, str(p)) for p, bound in scenario.limits.items()]
+    return record, limits
+
+
+def _activate(slot: _Slot, tick: int) -> None:
+    u = slot.u
+    for j, src, pos in slot.links:
+        u[j] = src.pub[pos]
+    for j, dist in slot.signals:
+        u[j] = dist.value_at(tick)
+    y = slot.runtime.step(tick, slot.n, u)
+    if slot.delay:
+        slot.pub, slot.pending = slot.pending, y
+    else:
+        slot.pub = y
+
+
+def _loop(scenario: Scenario, slots: dict[str, _Slot], recorder: CsvRecorder, progress: bool):
+    record, limits = _wire(scenario, slots)
+    feed = [s for s in slots.values() if s.feedthrough]
+    lagged = [s for s in slots.values() if not s.feedthrough]
+    n_total = scenario.n_ticks
+    bar = _progress_bar(n_total, progress, scenario.name)
+    tick = 0
+    current = None
+    try:
+        for tick in range(n_total + 1):
+            for slot in feed:
+                current = slot
+                if tick % slot.n == 0:
+                    _activate(slot, tick)
+            current = None
+            row = [tick_time(tick)]
+            row.extend([slot.pub[pos] for slot, pos in record])
+            recorder.write(row)
+            _check_limits(limits, row, tick)
+            if tick == n_total:
+                break
+            for slot in lagged:
+                current = slot
+                if tick % slot.n == 0:
+                    _activate(slot, tick)
+            current = None
+            if bar is not None and tick % 200 == 199:
+                bar.update(200)
+        return n_total, "completed", True
+    except LossOfControl as exc:
+        log.error("%s: %s", scenario.name, exc)
+        return tick, str(exc), False
+    except Exception as exc:
+        where = f"node '{current.name}'" if current is not None else "master"
+        message = f"{where} failed at t = {tick_time(tick):.3f} s: {exc}"
+        log.error("%s: %s", scenario.name, message)
+        return tick, message, False
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _check_limits(limits, row, tick: int) -> None:
+    for slot, pos, bound, name in limits:
+        value = slot.pub[pos]
+        if not abs(value) <= bound:
+            raise LossOfControl(f"loss of control at t = {tick_time(tick):.3f} s: |{name}| = {abs(value):.4g} > {bound:.4g}")
+    for value in row:
+        if value != value:
+            raise LossOfControl(f"loss of control at t = {tick_time(tick):.3f} s: a recorded value is NaN")
+
+
+def _progress_bar(n_total: int, enabled: bool, name: str):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=n_total, delay=2.0, unit="tick", desc=name, mininterval=0.5, leave=False)
+
+
+def _plot(scenario: Scenario, csv_path: Path, png_path: Path, ok: bool, message: str) -> None:
+    columns = [str(p) for p in scenario.record]
+
+    def first(fmu_types, variable):
+        for name, node in scenario.nodes.items():
+            if node.fmu in fmu_types and f"{name}.{variable}" in columns:
+                return f"{name}.{variable}"
+        return None
+
+    yref = next((c for c in columns if c.endswith(".yref")), None)
+    title = f"{scenario.name}" + ("" if ok else f" - FAILED: {message}")
+    plot_run(csv_path, png_path, first(("plant",), "phi"), first(("plant",), "psi"), yref,
+             first(("inner",), "u"), title)

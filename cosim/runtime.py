@@ -1,0 +1,202 @@
+"""Node runtimes: how the master steps one node, in-process or as an FMU.
+
+Both kinds expose the same small protocol used by the master's tick loop:
+``outputs`` (names, in the order of the published values), ``pub`` (the
+current published output values), ``step(tick, n_ticks, u)`` returning the new
+output values, and ``close()``.
+"""
+from __future__ import annotations
+
+import ctypes
+import logging
+import shutil
+from pathlib import Path
+
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.logging import addLoggerProxy
+
+from pendubot_fmu.blocks import BASE_STEP, tick_time
+from pendubot_fmu.fmi.slave import variable_layout
+
+from .scenario import Node
+
+log = logging.getLogger(__name__)
+
+
+class NodeError(RuntimeError):
+    """A node failed (exception in a block, or an FMI call that returned an error)."""
+
+
+class InProcessRuntime:
+    """Runs the plain block object of a node (no FMI)."""
+
+    def __init__(self, node: Node):
+        self.node = node
+        self.block = node.block_class(**node.all_parameters())
+        self.outputs = [v.name for v in node.block_class.outputs]
+        self.pub = self.block.y
+        self.step = self.block.step
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+_LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR, 4: logging.CRITICAL}
+
+
+class FMURuntime:
+    """Runs a node as an FMU through fmpy's FMI 2.0 co-simulation interface.
+
+    The hot path calls the FMU's ``fmi2SetReal``, ``fmi2DoStep`` and
+    ``fmi2GetReal`` (``fmi2GetInteger`` when integer outputs are used) through
+    ctypes with value-reference and value buffers allocated once.
+
+    Parameters
+    ----------
+    node : Node
+        The scenario node.
+    path : Path
+        The FMU file.
+    stop_time : float
+        Passed to ``fmi2SetupExperiment`` (s).
+    """
+
+    def __init__(self, node: Node, path: Path, stop_time: float):
+        self.node = node
+        self.path = Path(path)
+        self.messages: list[str] = []
+        self._fmu = None
+        self._dir = None
+        try:
+            self._open(stop_time)
+        except Exception:
+            self.close()
+            raise
+
+    def _open(self, stop_time: float) -> None:
+        node = self.node
+        md = read_model_description(str(self.path))
+        by_name = {v.name: v for v in md.modelVariables}
+        layout = variable_layout(node.block_class)
+        for var, causality in layout:
+            fv = by_name.get(var.name)
+            if fv is None or fv.causality != causality or fv.type != var.fmi_type:
+                raise NodeError(f"{self.path.name}: variable '{var.name}' does not match block '{node.fmu}'; "
+                                f"rebuild the FMUs (pendubot build --force)")
+        self._dir = extract(str(self.path))
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
+                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName=node.name)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(ctypes.byref(self._callbacks))
+        fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
+        self._fmu = fmu
+        params = node.all_parameters()
+        for var in node.block_class.all_parameters():
+            if var.name in params:
+                setter = {"Real": fmu.setReal, "Integer": fmu.setInteger,
+                          "Boolean": fmu.setBoolean, "String": fmu.setString}[var.fmi_type]
+                self._guard(setter, [by_name[var.name].valueReference], [params[var.name]])
+        self._guard(fmu.setupExperiment, startTime=0.0, stopTime=stop_time)
+        self._guard(fmu.enterInitializationMode)
+        self._guard(fmu.exitInitializationMode)
+
+        inputs = node.block_class.inputs
+        for var in inputs:
+            if var.type not in (float, int):
+                raise NodeError(f"{self.path.name}: input '{var.name}' of type {var.fmi_type} is not supported by the master")
+        self._in_real = [j for j, v in enumerate(inputs) if v.type is float]
+        self._in_int = [j for j, v in enumerate(inputs) if v.type is int]
+        outputs = node.block_class.outputs
+        real_out = [v for v in outputs if v.type is float]
+        int_out = [v for v in outputs if v.type in (int, bool)]
+        self.outputs = [v.name for v in real_out + int_out]
+        vr = {name: by_name[name].valueReference for name in by_name}
+
+        def array(ctype, values):
+            return (ctype * len(values))(*values)
+
+        self._in_vr = array(ctypes.c_uint, [vr[inputs[j].name] for j in self._in_real])
+        self._in_val = (ctypes.c_double * len(self._in_real))()
+        self._in_int_vr = array(ctypes.c_uint, [vr[inputs[j].name] for j in self._in_int])
+        self._in_int_val = (ctypes.c_int * len(self._in_int))()
+        self._out_vr = array(ctypes.c_uint, [vr[v.name] for v in real_out])
+        self._out_val = (ctypes.c_double * len(real_out))()
+        self._out_int_vr = array(ctypes.c_uint, [vr[v.name] for v in int_out])
+        self._out_int_val = (ctypes.c_int * len(int_out))()
+        self._all_real_in_order = self._in_real == list(range(len(inputs)))
+        functions = fmu._functions
+        self._c_set_real = functions["fmi2SetReal"]
+        self._c_set_int = functions["fmi2SetInteger"]
+        self._c_do_step = functions["fmi2DoStep"]
+        self._c_get_real = functions["fmi2GetReal"]
+        self._c_get_int = functions["fmi2GetInteger"]
+        self._component = fmu.component
+        self.pub = self._read()
+
+    def _log(self, component, instance, status, category, message):
+        text = message.decode("utf-8", "replace").strip()
+        self.messages.append(text)
+        log.log(_LEVELS.get(status, logging.INFO), "[%s] %s", self.node.name, text)
+
+    def _guard(self, call, *args, **kwargs):
+        try:
+            return call(*args, **kwargs)
+        except Exception as exc:
+            raise NodeError(self._describe(str(exc))) from None
+
+    def _describe(self, what: str) -> str:
+        detail = _last_line(self.messages)
+        return f"{self.path.name}: {what}" + (f": {detail}" if detail else "")
+
+    def _check(self, status: int, function: str) -> None:
+        if status > 1:
+            raise NodeError(self._describe(f"{function} returned status {status}"))
+
+    def _read(self):
+        c = self._component
+        self._check(self._c_get_real(c, self._out_vr, len(self._out_vr), self._out_val), "fmi2GetReal")
+        y = self._out_val[:]
+        if len(self._out_int_vr):
+            self._check(self._c_get_int(c, self._out_int_vr, len(self._out_int_vr), self._out_int_val), "fmi2GetInteger")
+            y += self._out_int_val[:]
+        return y
+
+    def step(self, tick: int, n_ticks: int, u):
+        """Set the inputs, call ``fmi2DoStep`` for ``n_ticks`` base steps and read the outputs."""
+        c = self._component
+        if self._all_real_in_order:
+            self._in_val[:] = u
+        else:
+            self._in_val[:] = [u[j] for j in self._in_real]
+        self._check(self._c_set_real(c, self._in_vr, len(self._in_vr), self._in_val), "fmi2SetReal")
+        if self._in_int:
+            self._in_int_val[:] = [int(u[j]) for j in self._in_int]
+            self._check(self._c_set_int(c, self._in_int_vr, len(self._in_int_vr), self._in_int_val), "fmi2SetInteger")
+        self._check(self._c_do_step(c, tick_time(tick), tick_time(n_ticks), 1), "fmi2DoStep")
+        return self._read()
+
+    def close(self) -> None:
+        """Terminate and free the instance, and delete the extracted FMU."""
+        if self._fmu is not None:
+            fmu, self._fmu = self._fmu, None
+            try:
+                fmu.terminate()
+            except Exception as exc:  # terminating a failed instance may fail again; the first error is reported
+                log.debug("terminate of %s failed: %s", self.node.name, exc)
+            fmu.freeInstance()
+        if self._dir is not None:
+            shutil.rmtree(self._dir, ignore_errors=True)
+            self._dir = None
+
+
+def _last_line(messages: list[str]) -> str:
+    for text in reversed(messages):
+        for line in reversed(text.splitlines()):
+            if line.strip():
+                return line.strip()
+    return ""

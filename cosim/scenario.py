@@ -1,0 +1,383 @@
+"""Scenario files: the co-simulation graph in TOML, checked before anything runs.
+
+A scenario declares nodes (which FMU, its parameters, its period as an integer
+multiple of the 5 ms base step, an optional one-activation output delay),
+connections ``["node.output", "node.input"]``, disturbances on inputs, the
+duration, what to record and the loss-of-control limits. See the README for the
+format. :func:`load_scenario` raises :class:`ScenarioError` with a one-line
+message ``<file>: <field>: <problem>`` on any fault.
+"""
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pendubot_fmu.blocks import BASE_STEP, Block, ParameterError
+from pendubot_fmu.registry import BLOCKS
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:
+    import tomli as tomllib
+
+_TOP_KEYS = {"extends", "name", "description", "duration", "nodes", "connections", "disturbances", "record", "limits"}
+_NODE_KEYS = {"fmu", "period", "delay", "parameters"}
+_DISTURBANCE_KEYS = {"to", "kind", "start", "duration", "value"}
+
+
+class ScenarioError(ValueError):
+    """A scenario is invalid; the message names the file and the field."""
+
+
+@dataclass
+class Node:
+    """One block instance of the graph."""
+
+    name: str
+    fmu: str
+    block_class: type[Block]
+    parameters: dict[str, Any]
+    n_ticks: int
+    delay: int
+
+    @property
+    def period(self) -> float:
+        """Sample period (s)."""
+        return self.n_ticks * BASE_STEP
+
+    def all_parameters(self) -> dict[str, Any]:
+        """Parameters to apply, including the period the master imposes."""
+        return {**self.parameters, "period": self.period}
+
+
+@dataclass(frozen=True)
+class Port:
+    """A variable of a node: ``node.variable``."""
+
+    node: str
+    variable: str
+
+    def __str__(self) -> str:
+        return f"{self.node}.{self.variable}"
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """A signal driving an unconnected input: ``pulse`` (start, duration, value) or ``step`` (start, value)."""
+
+    to: Port
+    start_tick: int
+    end_tick: int | None
+    value: float
+
+    def value_at(self, tick: int) -> float:
+        """Signal value at ``tick`` (0 outside the active window)."""
+        if tick < self.start_tick or (self.end_tick is not None and tick >= self.end_tick):
+            return 0.0
+        return self.value
+
+
+@dataclass
+class Scenario:
+    """A validated scenario."""
+
+    path: Path
+    name: str
+    description: str
+    n_ticks: int
+    nodes: dict[str, Node]
+    connections: list[tuple[Port, Port]]
+    disturbances: list[Disturbance]
+    record: list[Port]
+    limits: dict[Port, float] = field(default_factory=dict)
+
+    @property
+    def duration(self) -> float:
+        """Simulated time (s)."""
+        return self.n_ticks * BASE_STEP
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        On any fault, with a one-line message naming the file and field.
+    """
+    path = Path(path)
+    data = _read_toml(path, ())
+    if "name" not in data:
+        data["name"] = path.stem
+    return _Parser(path).parse(data)
+
+
+def _read_toml(path: Path, chain: tuple[Path, ...]) -> dict:
+    """Read ``path``; when it ``extends`` a base scenario, merge it over the base.
+
+    Tables merge key by key (so a derived scenario can change one parameter of
+    one node); any other value, lists included, replaces the base's.
+    """
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{path}: not UTF-8 text") from None
+    base = data.pop("extends", None)
+    if base is None:
+        return data
+    if not isinstance(base, str):
+        raise ScenarioError(f"{path}: extends: expected a path, got {base!r}")
+    base_path = (path.parent / base).resolve()
+    if base_path in chain or base_path == path.resolve():
+        raise ScenarioError(f"{path}: extends: circular reference to {base}")
+    if not base_path.exists():
+        raise ScenarioError(f"{path}: extends: no such scenario {base}")
+    merged = _read_toml(base_path, chain + (path.resolve(),))
+    merged.pop("name", None)
+    merged.pop("description", None)
+    return _merge(merged, data)
+
+
+def _merge(base: dict, override: dict) -> dict:
+    result = dict(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(result.get(key), dict):
+            result[key] = _merge(result[key], value)
+        else:
+            result[key] = value
+    return result
+
+
+class _Parser:
+    def __init__(self, path: Path):
+        self.path = path
+
+    def fail(self, field_name: str, message: str):
+        raise ScenarioError(f"{self.path}: {field_name}: {message}")
+
+    def ticks(self, value: Any, field_name: str, allow_zero: bool = False) -> int:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            self.fail(field_name, f"expected a number of seconds, got {value!r}")
+        n = round(value / BASE_STEP)
+        if n < (0 if allow_zero else 1) or abs(n * BASE_STEP - value) > 1e-9:
+            qualifier = "non-negative" if allow_zero else "positive"
+            self.fail(field_name, f"must be a {qualifier} integer multiple of {BASE_STEP * 1000:g} ms (got {value!r} s)")
+        return n
+
+    def table(self, value: Any, field_name: str) -> dict:
+        if not isinstance(value, dict):
+            self.fail(field_name, f"expected a table, got {value!r}")
+        return value
+
+    def unknown_keys(self, table: dict, allowed: set, field_name: str) -> None:
+        extra = sorted(set(table) - allowed)
+        if extra:
+            where = f"{field_name}.{extra[0]}" if field_name else extra[0]
+            self.fail(where, f"unknown key (allowed: {', '.join(sorted(allowed))})")
+
+    def parse(self, data: dict) -> Scenario:
+        self.unknown_keys(data, _TOP_KEYS, "")
+        name = data["name"]
+        if not isinstance(name, str) or not name:
+            self.fail("name", f"expected a non-empty string, got {name!r}")
+        description = data.get("description", "")
+        if "duration" not in data:
+            self.fail("duration", "missing (simulated time in seconds)")
+        n_ticks = self.ticks(data["duration"], "duration")
+        nodes = self.parse_nodes(data.get("nodes"))
+        connections = self.parse_connections(data.get("connections", []), nodes)
+        disturbances = self.parse_disturbances(data.get("disturbances", []), nodes, connections)
+        self.check_inputs(nodes, connections, disturbances)
+        self.check_loops(nodes, connections)
+        record = self.parse_record(data.get("record"), nodes)
+        limits = self.parse_limits(data.get("limits"), nodes)
+        return Scenario(self.path, name, description, n_ticks, nodes, connections, disturbances, record, limits)
+
+    def parse_nodes(self, raw: Any) -> dict[str, Node]:
+        if raw is None:
+            self.fail("nodes", "missing: declare at least one node")
+        raw = self.table(raw, "nodes")
+        if not raw:
+            self.fail("nodes", "empty: declare at least one node")
+        nodes = {}
+        for name, spec in raw.items():
+            where = f"nodes.{name}"
+            spec = self.table(spec, where)
+            self.unknown_keys(spec, _NODE_KEYS, where)
+            if "." in name:
+                self.fail(where, "node names cannot contain '.'")
+            fmu = spec.get("fmu")
+            if fmu not in BLOCKS:
+                self.fail(f"{where}.fmu", f"unknown FMU {fmu!r} (known: {', '.join(sorted(BLOCKS))})")
+            cls = BLOCKS[fmu]
+            n = self.ticks(spec.get("period", BASE_STEP), f"{where}.period")
+            delay = spec.get("delay", 0)
+            if delay not in (0, 1) or isinstance(delay, bool):
+                self.fail(f"{where}.delay", f"must be 0 or 1 (got {delay!r})")
+            params = self.table(spec.get("parameters", {}), f"{where}.parameters")
+            if "period" in params:
+                self.fail(f"{where}.parameters.period", f"set the node's period with {where}.period")
+            node = Node(name, fmu, cls, dict(params), n, delay)
+            try:
+                cls.check_parameters(node.all_parameters())
+            except ParameterError as exc:
+                self.fail(f"{where}.parameters.{exc.field}", exc.message)
+            nodes[name] = node
+        return nodes
+
+    def port(self, value: Any, nodes: dict[str, Node], field_name: str, kinds: tuple[str, ...]) -> Port:
+        if not isinstance(value, str) or value.count(".") != 1:
+            self.fail(field_name, f"expected 'node.variable', got {value!r}")
+        node_name, var = value.split(".")
+        if node_name not in nodes:
+            self.fail(field_name, f"unknown node {node_name!r} (nodes: {', '.join(nodes)})")
+        cls = nodes[node_name].block_class
+        found = [kind for kind in ("output", "input") if var in _names(cls, kind)]
+        if not found:
+            self.fail(field_name, f"'{value}': {cls.type_name} has no input or output {var!r} "
+                                  f"(inputs: {', '.join(_names(cls, 'input'))}; outputs: {', '.join(_names(cls, 'output'))})")
+        if found[0] not in kinds:
+            wanted = " or ".join(kinds)
+            self.fail(field_name, f"mismatched causality: '{value}' is an {found[0]}, expected an {wanted}")
+        return Port(node_name, var)
+
+    def parse_connections(self, raw: Any, nodes: dict[str, Node]) -> list[tuple[Port, Port]]:
+        if not isinstance(raw, list):
+            self.fail("connections", f"expected a list of [\"node.output\", \"node.input\"] pairs, got {raw!r}")
+        connections = []
+        targets: dict[Port, int] = {}
+        for i, pair in enumerate(raw):
+            where = f"connections[{i}]"
+            if not isinstance(pair, list) or len(pair) != 2:
+                self.fail(where, f"expected [\"node.output\", \"node.input\"], got {pair!r}")
+            src = self.port(pair[0], nodes, f"{where}[0]", ("output",))
+            dst = self.port(pair[1], nodes, f"{where}[1]", ("input",))
+            if dst in targets:
+                self.fail(f"{where}[1]", f"input '{dst}' is already driven by connections[{targets[dst]}]")
+            src_type = _var(nodes[src.node].block_class, src.variable).type
+            dst_type = _var(nodes[dst.node].block_class, dst.variable).type
+            if src_type is not dst_type and not (src_type is int and dst_type is float):
+                self.fail(where, f"type mismatch: '{src}' is {src_type.__name__}, '{dst}' is {dst_type.__name__}")
+            targets[dst] = i
+            connections.append((src, dst))
+        return connections
+
+    def parse_disturbances(self, raw: Any, nodes, connections) -> list[Disturbance]:
+        if not isinstance(raw, list):
+            self.fail("disturbances", f"expected an array of tables, got {raw!r}")
+        driven = {dst for _, dst in connections}
+        result = []
+        for i, spec in enumerate(raw):
+            where = f"disturbances[{i}]"
+            spec = self.table(spec, where)
+            self.unknown_keys(spec, _DISTURBANCE_KEYS, where)
+            to = self.port(spec.get("to"), nodes, f"{where}.to", ("input",))
+            if to in driven:
+                self.fail(f"{where}.to", f"input '{to}' is already driven")
+            driven.add(to)
+            kind = spec.get("kind", "pulse")
+            start = self.ticks(spec.get("start", 0.0), f"{where}.start", allow_zero=True)
+            value = spec.get("value")
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                self.fail(f"{where}.value", f"expected a finite number, got {value!r}")
+            if kind == "pulse":
+                end = start + self.ticks(spec.get("duration"), f"{where}.duration")
+            elif kind == "step":
+                if "duration" in spec:
+                    self.fail(f"{where}.duration", "a step has no duration")
+                end = None
+            else:
+                self.fail(f"{where}.kind", f"must be 'pulse' or 'step' (got {kind!r})")
+            result.append(Disturbance(to, start, end, float(value)))
+        return result
+
+    def check_inputs(self, nodes, connections, disturbances) -> None:
+        driven = {dst for _, dst in connections} | {d.to for d in disturbances}
+        for node in nodes.values():
+            for var in node.block_class.inputs:
+                if var.required and Port(node.name, var.name) not in driven:
+                    self.fail(f"nodes.{node.name}", f"unconnected input '{node.name}.{var.name}' ({var.description})")
+
+    def check_loops(self, nodes, connections) -> None:
+        try:
+            execution_order(nodes, connections)
+        except ValueError as exc:
+            self.fail("connections", str(exc))
+
+    def parse_record(self, raw: Any, nodes) -> list[Port]:
+        if raw is None:
+            return [Port(n.name, v.name) for n in nodes.values() for v in n.block_class.outputs]
+        if not isinstance(raw, list) or not raw:
+            self.fail("record", f"expected a non-empty list of 'node.output', got {raw!r}")
+        ports = [self.port(item, nodes, f"record[{i}]", ("output",)) for i, item in enumerate(raw)]
+        if len(set(ports)) != len(ports):
+            self.fail("record", "lists a variable twice")
+        return ports
+
+    def parse_limits(self, raw: Any, nodes) -> dict[Port, float]:
+        if raw is None:
+            return {Port(n.name, "psi"): math.pi / 2 for n in nodes.values() if n.fmu == "plant"}
+        raw = self.table(raw, "limits")
+        limits = {}
+        for key, value in raw.items():
+            port = self.port(key, nodes, f"limits.{key}", ("output",))
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+                self.fail(f"limits.{key}", f"expected a positive bound on the absolute value, got {value!r}")
+            limits[port] = float(value)
+        return limits
+
+
+def _names(cls: type[Block], kind: str) -> list[str]:
+    return [v.name for v in (cls.inputs if kind == "input" else cls.outputs)]
+
+
+def _var(cls: type[Block], name: str):
+    return next(v for v in cls.inputs + cls.outputs if v.name == name)
+
+
+def execution_order(nodes: dict[str, Node], connections) -> list[str]:
+    """Order in which the master steps the nodes within a tick.
+
+    Nodes with direct feedthrough come first, in topological order of the
+    connections between them (sample, compute, actuate); nodes without
+    feedthrough (the plant) come last, so they integrate with the inputs
+    computed in the same tick.
+
+    Raises
+    ------
+    ValueError
+        On an algebraic loop between feedthrough nodes.
+    """
+    feed = [n for n, node in nodes.items() if node.block_class.feedthrough]
+    deps = {n: set() for n in feed}
+    for src, dst in connections:
+        if src.node in deps and dst.node in deps and src.node != dst.node:
+            deps[dst.node].add(src.node)
+        elif src.node == dst.node and src.node in deps:
+            raise ValueError(f"algebraic loop: '{src}' feeds '{dst}' of the same feedthrough node")
+    order = []
+    remaining = dict(deps)
+    while remaining:
+        ready = [n for n in feed if n in remaining and not (remaining[n] - set(order))]
+        if not ready:
+            raise ValueError(f"algebraic loop between feedthrough nodes {', '.join(sorted(remaining))}")
+        for n in ready:
+            order.append(n)
+            del remaining[n]
+    return order + [n for n, node in nodes.items() if not node.block_class.feedthrough]

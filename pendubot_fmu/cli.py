@@ -1,0 +1,113 @@
+"""Command line: ``pendubot build | validate | simulate``."""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+log = logging.getLogger("pendubot")
+
+SCENARIO_DIR = Path(__file__).resolve().parents[1] / "cosim" / "scenarios"
+
+
+def _resolve_scenario(name: str) -> Path:
+    """A scenario path, or the name of a shipped scenario (``nlc_5ms``)."""
+    path = Path(name)
+    if path.exists() or path.suffix:
+        return path
+    shipped = SCENARIO_DIR / f"{name}.toml"
+    return shipped if shipped.exists() else path
+
+
+def cmd_build(args) -> int:
+    from .fmi.build import build
+
+    paths = build(args.out, force=args.force)
+    for p in paths:
+        print(p)
+    return 0
+
+
+def cmd_validate(args) -> int:
+    from fmpy.validation import validate_fmu
+
+    paths = sorted(Path(args.dir).glob("*.fmu"))
+    if not paths:
+        print(f"pendubot validate: no FMUs in {args.dir} (run 'pendubot build')", file=sys.stderr)
+        return 2
+    failed = 0
+    for path in paths:
+        problems = validate_fmu(str(path))
+        print(f"{path}: {len(problems)} problem(s)")
+        for problem in problems:
+            print(f"  - {problem}")
+        failed += bool(problems)
+    return 1 if failed else 0
+
+
+def cmd_simulate(args) -> int:
+    from cosim.master import run
+    from cosim.scenario import ScenarioError, load_scenario
+
+    try:
+        scenario = load_scenario(_resolve_scenario(args.scenario))
+    except ScenarioError as exc:
+        print(f"pendubot simulate: {exc}", file=sys.stderr)
+        return 2
+    if args.mode == "fmu":
+        from .fmi.build import build
+
+        build(args.fmu_dir, types=sorted({n.fmu for n in scenario.nodes.values()}))
+    try:
+        result = run(scenario, args.mode, args.out, args.fmu_dir, plot=not args.no_plot, progress=not args.quiet)
+    except Exception as exc:
+        print(f"pendubot simulate: {scenario.path}: {exc}", file=sys.stderr)
+        return 1
+    summary = {
+        "scenario": str(scenario.path), "mode": result.mode, "ok": result.ok, "message": result.message,
+        "simulated_s": result.ticks / 200, "rows": result.rows, "wall_time_s": round(result.wall_time, 4),
+        "csv": str(result.csv_path), "png": str(result.png_path) if result.png_path else None,
+    }
+    (Path(args.out) / f"{scenario.name}.summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if result.ok:
+        print(f"{scenario.name}: {result.message}, {result.ticks / 200:g} s simulated in {result.wall_time:.2f} s "
+              f"({result.mode}); results: {result.csv_path}" + (f", plot: {result.png_path}" if result.png_path else ""))
+        return 0
+    print(f"pendubot simulate: {scenario.name}: FAILED: {result.message} (rows kept in {result.csv_path})", file=sys.stderr)
+    return 1
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``pendubot`` console script."""
+    parser = argparse.ArgumentParser(prog="pendubot", description="Pendubot cascade control as FMI 2.0 FMUs")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("build", help="build every block as an FMU")
+    p.add_argument("--out", default="fmus", help="destination folder (default: fmus)")
+    p.add_argument("--force", action="store_true", help="rebuild even if the FMUs are current")
+    p.set_defaults(func=cmd_build)
+
+    p = sub.add_parser("validate", help="validate every FMU with fmpy (zero problems required)")
+    p.add_argument("--dir", default="fmus", help="folder of the FMUs (default: fmus)")
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("simulate", help="co-simulate a scenario")
+    p.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario (e.g. nlc_5ms)")
+    p.add_argument("--mode", choices=("fmu", "inprocess"), default="fmu", help="FMUs through fmpy, or plain blocks")
+    p.add_argument("--out", default="results", help="output folder (default: results)")
+    p.add_argument("--fmu-dir", default="fmus", help="folder of the FMUs (default: fmus)")
+    p.add_argument("--no-plot", action="store_true", help="do not write the PNG")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_simulate)
+
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
