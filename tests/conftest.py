@@ -1,0 +1,35 @@
+"""Shared fixtures: FMUs built once per session into a temporary folder, scenario helpers."""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "cosim" / "scenarios"
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory) -> Path:
+    """Every FMU, built from the current sources."""
+    from pendubot_fmu.fmi.build import build
+
+    out = tmp_path_factory.mktemp("fmus")
+    build(out)
+    return out
+
+
+def derived_scenario(tmp_path: Path, base: str, name: str, extra: str = "") -> Path:
+    """Write a scenario that extends a shipped one (``base`` without .toml) with ``extra`` TOML."""
+    path = tmp_path / f"{name}.toml"
+    path.write_text(f'extends = "{(SCENARIOS / base).as_posix()}.toml"\nname = "{name}"\n{extra}')
+    return path
+
+
+def read_columns(path: Path) -> dict[str, np.ndarray]:
+    """Result CSV as float columns."""
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    data = np.array(rows[1:], dtype=float)
+    return {name: data[:, i] for i, name in enumerate(rows[0])}
