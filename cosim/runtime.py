@@ -17,7 +17,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.logging import addLoggerProxy
 
-from pendubot_fmu.blocks import BASE_STEP, tick_time
+from pendubot_fmu.blocks import tick_time
 from pendubot_fmu.fmi.slave import variable_layout
 
 from .scenario import Node
@@ -139,7 +139,8 @@ class FMURuntime:
         self.pub = self._read()
 
     def _log(self, component, instance, status, category, message):
-        text = message.decode("utf-8", "replace").strip()
+        """FMU logger callback: keep the message (the last one explains an error) and pass it to ``logging``."""
+        text = message.decode("utf-8", "replace").strip() if message else ""
         self.messages.append(text)
         log.log(_LEVELS.get(status, logging.INFO), "[%s] %s", self.node.name, text)
 
