@@ -7,6 +7,7 @@ output values, and ``close()``.
 """
 from __future__ import annotations
 
+import collections
 import ctypes
 import logging
 import shutil
@@ -66,9 +67,10 @@ class FMURuntime:
     def __init__(self, node: Node, path: Path, stop_time: float):
         self.node = node
         self.path = Path(path)
-        self.messages: list[str] = []
+        self.messages: collections.deque[str] = collections.deque(maxlen=50)
         self._fmu = None
         self._dir = None
+        self._failed = False
         try:
             self._open(stop_time)
         except Exception:
@@ -93,7 +95,7 @@ class FMURuntime:
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         addLoggerProxy(ctypes.byref(self._callbacks))
-        fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
+        fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
         self._fmu = fmu
         params = node.all_parameters()
         for var in node.block_class.all_parameters():
@@ -148,6 +150,7 @@ class FMURuntime:
         try:
             return call(*args, **kwargs)
         except Exception as exc:
+            self._failed = True
             raise NodeError(self._describe(str(exc))) from None
 
     def _describe(self, what: str) -> str:
@@ -156,6 +159,7 @@ class FMURuntime:
 
     def _check(self, status: int, function: str) -> None:
         if status > 1:
+            self._failed = True
             raise NodeError(self._describe(f"{function} returned status {status}"))
 
     def _read(self):
@@ -182,20 +186,25 @@ class FMURuntime:
         return self._read()
 
     def close(self) -> None:
-        """Terminate and free the instance, and delete the extracted FMU."""
+        """Terminate (unless an FMI call failed) and free the instance, and delete the extracted FMU.
+
+        After fmi2Error the FMI 2.0 standard allows only fmi2Reset and fmi2FreeInstance, so a failed
+        instance is freed without fmi2Terminate.
+        """
         if self._fmu is not None:
             fmu, self._fmu = self._fmu, None
-            try:
-                fmu.terminate()
-            except Exception as exc:  # terminating a failed instance may fail again; the first error is reported
-                log.debug("terminate of %s failed: %s", self.node.name, exc)
+            if not self._failed:
+                try:
+                    fmu.terminate()
+                except Exception as exc:
+                    log.warning("%s: fmi2Terminate failed: %s", self.path.name, exc)
             fmu.freeInstance()
         if self._dir is not None:
             shutil.rmtree(self._dir, ignore_errors=True)
             self._dir = None
 
 
-def _last_line(messages: list[str]) -> str:
+def _last_line(messages) -> str:
     for text in reversed(messages):
         for line in reversed(text.splitlines()):
             if line.strip():

@@ -1,0 +1,94 @@
+"""The FMUs: zero validation problems, complete model structure, self-contained, same results as in-process."""
+import json
+import zipfile
+from xml.etree import ElementTree as ET
+
+import numpy as np
+import pytest
+from fmpy.validation import validate_fmu
+
+from conftest import derived_scenario, read_columns
+from cosim.master import run
+from cosim.runtime import FMURuntime, NodeError
+from cosim.scenario import load_scenario
+from pendubot_fmu.fmi.build import BUILD_INFO, build, fmu_path, is_current, source_hash
+from pendubot_fmu.registry import BLOCKS
+
+
+@pytest.mark.parametrize("type_name", sorted(BLOCKS))
+def test_every_fmu_validates_with_zero_problems(fmu_dir, type_name):
+    assert validate_fmu(str(fmu_path(fmu_dir, type_name))) == []
+
+
+@pytest.mark.parametrize("type_name", sorted(BLOCKS))
+def test_model_structure_and_bundle(fmu_dir, type_name):
+    cls = BLOCKS[type_name]
+    with zipfile.ZipFile(fmu_path(fmu_dir, type_name)) as z:
+        names = z.namelist()
+        root = ET.fromstring(z.read("modelDescription.xml"))
+        info = json.loads(z.read(BUILD_INFO))
+    variables = root.find("ModelVariables").findall("ScalarVariable")
+    inputs = {str(i + 1) for i, v in enumerate(variables) if v.get("causality") == "input"}
+    outputs = root.find("ModelStructure/Outputs").findall("Unknown")
+    initial = root.find("ModelStructure/InitialUnknowns").findall("Unknown")
+    assert len(outputs) == len(initial) == len(cls.outputs)
+    for unknown in outputs:
+        deps = set(unknown.get("dependencies").split())
+        assert deps == (inputs if cls.feedthrough else set())
+    assert f"resources/pendubot_{type_name}_fmu.py" in names           # unique entry-script name
+    assert "resources/pendubot_fmu/controllers/design.py" in names     # the project code is bundled
+    assert "resources/requirements.txt" in names
+    assert info["block"] == type_name and info["source_hash"] == source_hash()
+    units = {u.get("name") for u in root.find("UnitDefinitions")}
+    assert {"rad", "rad/s"} <= units or type_name != "filter"
+
+
+def test_build_skips_current_fmus_and_rebuilds_stale(tmp_path):
+    paths = build(tmp_path, types=["filter"])
+    mtime = paths[0].stat().st_mtime_ns
+    assert build(tmp_path, types=["filter"])[0].stat().st_mtime_ns == mtime
+    assert is_current(paths[0], source_hash()) and not is_current(paths[0], "0" * 64)
+    paths[0].write_bytes(b"not a zip")
+    assert not is_current(paths[0], source_hash())
+    build(tmp_path, types=["filter"])
+    assert is_current(paths[0], source_hash())
+
+
+def test_fmu_mode_equals_inprocess_mode(tmp_path, fmu_dir):
+    """Sub-sampled outer loop with delay, noise and a touch: every recorded value agrees to 1e-12."""
+    extra = """
+[nodes.plant.parameters]
+noise_std = 0.0005
+seed = 11
+"""
+    scenario = load_scenario(derived_scenario(tmp_path, "nlc_25ms", "equality", extra))
+    a = run(scenario, "fmu", tmp_path / "fmu", fmu_dir, plot=False, progress=False)
+    b = run(scenario, "inprocess", tmp_path / "inproc", plot=False, progress=False)
+    assert a.ok and b.ok
+    da, db = read_columns(a.csv_path), read_columns(b.csv_path)
+    assert list(da) == list(db) and len(da["time"]) == scenario.n_ticks + 1
+    worst = max(np.max(np.abs(da[k] - db[k])) for k in da)
+    assert worst <= 1e-12
+
+
+def test_invalid_parameter_at_fmu_initialisation_is_a_clear_error(tmp_path, fmu_dir):
+    scenario = load_scenario(derived_scenario(tmp_path, "nlc_5ms", "ok"))
+    node = scenario.nodes["inner"]
+    node.parameters["eps"] = -0.5          # bypass the scenario check: the FMU itself must refuse it
+    with pytest.raises(NodeError) as err:
+        FMURuntime(node, fmu_path(fmu_dir, "inner"), 1.0)
+    assert "PendubotInnerLoop.fmu" in str(err.value) and "eps: must be > 0" in str(err.value)
+
+
+def test_exception_in_do_step_stops_the_run_with_the_fmu_message(tmp_path, fmu_dir):
+    """An absurd disturbance overflows the plant's encoder model: the exception in its doStep becomes an
+    FMI error, the run stops at that tick with the FMU's message and keeps the rows before it."""
+    extra = 'disturbances = [{ to = "plant.tau_d", kind = "step", start = 0.5, value = 1e308 }]\n'
+    scenario = load_scenario(derived_scenario(tmp_path, "nlc_5ms", "blowup", extra))
+    result = run(scenario, "fmu", tmp_path / "out", fmu_dir, plot=False, progress=False)
+    assert not result.ok
+    assert result.message.startswith("node 'plant' failed at t = 0.5")
+    assert "PendubotPlant.fmu: fmi2DoStep returned status" in result.message
+    assert "math domain error" in result.message
+    data = read_columns(result.csv_path)
+    assert data["time"][-1] == 0.5 and len(data["time"]) == 101
