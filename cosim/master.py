@@ -36,7 +36,7 @@ MODES = ("fmu", "inprocess")
 
 @dataclass
 class RunResult:
-    """Outcome of a co-simulation run."""
+    """Outcome of a co-simulation run (``wall_time`` includes loading the nodes, ``loop_time`` is the tick loop)."""
 
     ok: bool
     message: str
@@ -46,6 +46,7 @@ class RunResult:
     png_path: Path | None
     wall_time: float
     mode: str
+    loop_time: float = 0.0
 
     @property
     def real_time_factor(self) -> float:
@@ -107,6 +108,9 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
     csv_path = out_dir / f"{scenario.name}.csv"
     png_path = out_dir / f"{scenario.name}.png"
     slots: dict[str, _Slot] = {}
+    needed = {name: set() for name in scenario.nodes}
+    for port in [src for src, _ in scenario.connections] + scenario.record + list(scenario.limits):
+        needed[port.node].add(port.variable)
     start = time.perf_counter()
     try:
         for name in execution_order(scenario.nodes, scenario.connections):
@@ -114,13 +118,15 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
             if mode == "fmu":
                 from pendubot_fmu.fmi.build import fmu_path
 
-                runtime = FMURuntime(node, fmu_path(Path(fmu_dir), node.fmu), scenario.duration)
+                runtime = FMURuntime(node, fmu_path(Path(fmu_dir), node.fmu), scenario.duration, needed[name])
             else:
                 runtime = InProcessRuntime(node)
             slots[name] = _Slot(name, runtime, node)
         recorder_columns = [str(p) for p in scenario.record]
         with CsvRecorder(csv_path, recorder_columns) as recorder:
+            loop_start = time.perf_counter()
             ticks, message, ok = _loop(scenario, slots, recorder, progress)
+            loop_time = time.perf_counter() - loop_start
             rows = recorder.rows
     finally:
         for slot in slots.values():
@@ -130,7 +136,7 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
         _plot(scenario, csv_path, png_path, ok, message)
     else:
         png_path = None
-    return RunResult(ok, message, ticks, rows, csv_path, png_path, wall, mode)
+    return RunResult(ok, message, ticks, rows, csv_path, png_path, wall, mode, loop_time)
 
 
 def _wire(scenario: Scenario, slots: dict[str, _Slot]):

@@ -62,9 +62,13 @@ class FMURuntime:
         The FMU file.
     stop_time : float
         Passed to ``fmi2SetupExperiment`` (s).
+    needed : set of str, optional
+        Outputs the master uses; Integer and Boolean outputs outside it are not read
+        (saves one FMI call per step). All outputs are read when omitted.
     """
 
-    def __init__(self, node: Node, path: Path, stop_time: float):
+    def __init__(self, node: Node, path: Path, stop_time: float, needed: set[str] | None = None):
+        self._needed = needed
         self.node = node
         self.path = Path(path)
         self.messages: collections.deque[str] = collections.deque(maxlen=50)
@@ -115,7 +119,7 @@ class FMURuntime:
         self._in_int = [j for j, v in enumerate(inputs) if v.type is int]
         outputs = node.block_class.outputs
         real_out = [v for v in outputs if v.type is float]
-        int_out = [v for v in outputs if v.type in (int, bool)]
+        int_out = [v for v in outputs if v.type in (int, bool) and (self._needed is None or v.name in self._needed)]
         self.outputs = [v.name for v in real_out + int_out]
         vr = {name: by_name[name].valueReference for name in by_name}
 
@@ -131,12 +135,14 @@ class FMURuntime:
         self._out_int_vr = array(ctypes.c_uint, [vr[v.name] for v in int_out])
         self._out_int_val = (ctypes.c_int * len(int_out))()
         self._all_real_in_order = self._in_real == list(range(len(inputs)))
+        self._n_in, self._n_in_int = len(self._in_vr), len(self._in_int_vr)
+        self._n_out, self._n_out_int = len(self._out_vr), len(self._out_int_vr)
         functions = fmu._functions
-        self._c_set_real = functions["fmi2SetReal"]
-        self._c_set_int = functions["fmi2SetInteger"]
-        self._c_do_step = functions["fmi2DoStep"]
-        self._c_get_real = functions["fmi2GetReal"]
-        self._c_get_int = functions["fmi2GetInteger"]
+        self._c_set_real = _holding_gil(functions["fmi2SetReal"])
+        self._c_set_int = _holding_gil(functions["fmi2SetInteger"])
+        self._c_do_step = _holding_gil(functions["fmi2DoStep"])
+        self._c_get_real = _holding_gil(functions["fmi2GetReal"])
+        self._c_get_int = _holding_gil(functions["fmi2GetInteger"])
         self._component = fmu.component
         self.pub = self._read()
 
@@ -157,17 +163,20 @@ class FMURuntime:
         detail = _last_line(self.messages)
         return f"{self.path.name}: {what}" + (f": {detail}" if detail else "")
 
-    def _check(self, status: int, function: str) -> None:
-        if status > 1:
-            self._failed = True
-            raise NodeError(self._describe(f"{function} returned status {status}"))
+    def _fail(self, function: str, status: int):
+        self._failed = True
+        raise NodeError(self._describe(f"{function} returned status {status}"))
 
     def _read(self):
         c = self._component
-        self._check(self._c_get_real(c, self._out_vr, len(self._out_vr), self._out_val), "fmi2GetReal")
+        status = self._c_get_real(c, self._out_vr, self._n_out, self._out_val)
+        if status > 1:
+            self._fail("fmi2GetReal", status)
         y = self._out_val[:]
-        if len(self._out_int_vr):
-            self._check(self._c_get_int(c, self._out_int_vr, len(self._out_int_vr), self._out_int_val), "fmi2GetInteger")
+        if self._n_out_int:
+            status = self._c_get_int(c, self._out_int_vr, self._n_out_int, self._out_int_val)
+            if status > 1:
+                self._fail("fmi2GetInteger", status)
             y += self._out_int_val[:]
         return y
 
@@ -178,11 +187,17 @@ class FMURuntime:
             self._in_val[:] = u
         else:
             self._in_val[:] = [u[j] for j in self._in_real]
-        self._check(self._c_set_real(c, self._in_vr, len(self._in_vr), self._in_val), "fmi2SetReal")
-        if self._in_int:
+        status = self._c_set_real(c, self._in_vr, self._n_in, self._in_val)
+        if status > 1:
+            self._fail("fmi2SetReal", status)
+        if self._n_in_int:
             self._in_int_val[:] = [int(u[j]) for j in self._in_int]
-            self._check(self._c_set_int(c, self._in_int_vr, len(self._in_int_vr), self._in_int_val), "fmi2SetInteger")
-        self._check(self._c_do_step(c, tick_time(tick), tick_time(n_ticks), 1), "fmi2DoStep")
+            status = self._c_set_int(c, self._in_int_vr, self._n_in_int, self._in_int_val)
+            if status > 1:
+                self._fail("fmi2SetInteger", status)
+        status = self._c_do_step(c, tick_time(tick), tick_time(n_ticks), 1)
+        if status > 1:
+            self._fail("fmi2DoStep", status)
         return self._read()
 
     def close(self) -> None:
@@ -202,6 +217,16 @@ class FMURuntime:
         if self._dir is not None:
             shutil.rmtree(self._dir, ignore_errors=True)
             self._dir = None
+
+
+def _holding_gil(function):
+    """The same C function, called without releasing the GIL.
+
+    fmpy loads FMUs with ``ctypes.CDLL``, whose calls release the GIL; a pythonfmu FMU then takes
+    it back at once to run its Python code. Calling through a ``PYFUNCTYPE`` prototype keeps it.
+    """
+    prototype = ctypes.PYFUNCTYPE(function.restype, *function.argtypes)
+    return prototype(ctypes.cast(function, ctypes.c_void_p).value)
 
 
 def _last_line(messages) -> str:

@@ -1,4 +1,4 @@
-"""Command line: ``pendubot build | validate | simulate``."""
+"""Command line: ``pendubot build | validate | simulate | blocks``."""
 from __future__ import annotations
 
 import argparse
@@ -51,6 +51,8 @@ def cmd_simulate(args) -> int:
     from cosim.master import run
     from cosim.scenario import ScenarioError, load_scenario
 
+    from .blocks import tick_time
+
     try:
         scenario = load_scenario(_resolve_scenario(args.scenario))
     except ScenarioError as exc:
@@ -67,16 +69,23 @@ def cmd_simulate(args) -> int:
         return 1
     summary = {
         "scenario": str(scenario.path), "mode": result.mode, "ok": result.ok, "message": result.message,
-        "simulated_s": result.ticks / 200, "rows": result.rows, "wall_time_s": round(result.wall_time, 4),
+        "simulated_s": tick_time(result.ticks), "rows": result.rows, "wall_time_s": round(result.wall_time, 4),
         "csv": str(result.csv_path), "png": str(result.png_path) if result.png_path else None,
     }
     (Path(args.out) / f"{scenario.name}.summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if result.ok:
-        print(f"{scenario.name}: {result.message}, {result.ticks / 200:g} s simulated in {result.wall_time:.2f} s "
+        print(f"{scenario.name}: {result.message}, {tick_time(result.ticks):g} s simulated in {result.wall_time:.2f} s "
               f"({result.mode}); results: {result.csv_path}" + (f", plot: {result.png_path}" if result.png_path else ""))
         return 0
     print(f"pendubot simulate: {scenario.name}: FAILED: {result.message} (rows kept in {result.csv_path})", file=sys.stderr)
     return 1
+
+
+def cmd_blocks(args) -> int:
+    from .docs import interface_markdown
+
+    print(interface_markdown())
+    return 0
 
 
 def main(argv=None) -> int:
@@ -102,6 +111,9 @@ def main(argv=None) -> int:
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("blocks", help="print every block's FMU variables as Markdown")
+    p.set_defaults(func=cmd_blocks)
 
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,

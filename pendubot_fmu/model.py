@@ -134,6 +134,7 @@ def internal_states(p: PendubotParameters, phi: float, phid: float, psi: float, 
     return p.J * math.sin(d), p.J * psid * math.cos(d) + p.J2 * phid
 
 
-def wrap_angle(angle: float) -> float:
-    """Wrap an angle to [-pi, pi)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+def sign(value: float) -> float:
+    """Sign of ``value`` as a float: 1.0, -1.0, or 0.0 at zero (also for NumPy scalars)."""
+    return 1.0 if value > 0.0 else (-1.0 if value < 0.0 else 0.0)
+

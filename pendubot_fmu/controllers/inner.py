@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 
 from ..blocks import Block, ParameterError, Var, real
-from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, PendubotParameters, lie_terms
+from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, PendubotParameters, lie_terms, sign
 
 
 class InnerLoop(Block):
@@ -83,7 +83,7 @@ class InnerLoop(Block):
         phi, phid, psi, psid, yref = u
         v = -self.k_phi * (phi - yref) - self.k_phid * phid
         tau, singular = self.torque(phi, phid, psi, psid, v)
-        friction = self.b1 * psid + self.c1 * ((psid > 0.0) - (psid < 0.0))
+        friction = self.b1 * psid + self.c1 * sign(psid)
         u_max = self.p["u_max"]
         volts = min(max((tau + friction) / self.model.b, -u_max), u_max)
         self.y = (volts, v, tau, 1.0 if singular else 0.0)

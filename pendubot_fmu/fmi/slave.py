@@ -19,7 +19,7 @@ from typing import ClassVar
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.default_experiment import DefaultExperiment
 
-from ..blocks import BASE_STEP, Block, Var
+from ..blocks import BASE_STEP, TICKS_PER_SECOND, Block, Var
 
 _PY_VARS = {float: Real, int: Integer, bool: Boolean, str: String}
 
@@ -52,6 +52,12 @@ class BlockSlave(Fmi2Slave):
         self._out = slice(n_par + n_in, len(layout))
         self._by_type: dict[type, set[int]] = {t: set() for t in _PY_VARS}
         self._settable: dict[type, set[int]] = {t: set() for t in _PY_VARS}
+        # Fast paths for the master's batched calls: all Real inputs / all Real outputs in VR order.
+        real_in = [vr for vr in range(self._in.start, self._in.stop) if layout[vr][0].type is float]
+        real_out = [vr for vr in range(self._out.start, self._out.stop) if layout[vr][0].type is float]
+        self._fast_in = real_in if len(real_in) == n_in else None
+        self._fast_out = real_out if real_out == list(range(self._out.start, self._out.start + len(real_out))) else None
+        self._fast_out_slice = slice(self._out.start, self._out.start + len(real_out))
         for vr, (var, causality) in enumerate(layout):
             self._by_type[var.type].add(vr)
             if causality != "output":
@@ -73,15 +79,18 @@ class BlockSlave(Fmi2Slave):
         self.block = cls(**params)
         self.block.u = values[self._in]
         values[self._out] = self.block.y
+        for kind in self._settable:                       # parameters are fixed from now on
+            self._settable[kind].difference_update(self._params)
+        self._step = self.block.step
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        tick = round(current_time / BASE_STEP)
-        n_ticks = round(step_size / BASE_STEP)
-        if abs(tick * BASE_STEP - current_time) > 1e-9 or abs(n_ticks * BASE_STEP - step_size) > 1e-9:
+        tick = round(current_time * TICKS_PER_SECOND)
+        n_ticks = round(step_size * TICKS_PER_SECOND)
+        if abs(tick - current_time * TICKS_PER_SECOND) > 1e-6 or abs(n_ticks - step_size * TICKS_PER_SECOND) > 1e-6:
             raise ValueError(f"{self.block_class.model_name}: time {current_time!r} s / step {step_size!r} s "
                              f"is not on the {BASE_STEP * 1000:g} ms grid")
         values = self._values
-        values[self._out] = self.block.step(tick, n_ticks, values[self._in])
+        values[self._out] = self._step(tick, n_ticks, values[self._in])
         return True
 
     def _get(self, vrs, kind: type):
@@ -92,14 +101,15 @@ class BlockSlave(Fmi2Slave):
 
     def _set(self, vrs, new_values, kind: type, convert):
         if not self._settable[kind].issuperset(vrs):
-            raise TypeError(f"{self.block_class.model_name}: value references {list(vrs)} are not all settable {kind.__name__}")
+            raise TypeError(f"{self.block_class.model_name}: value references {list(vrs)} are not all settable "
+                            f"{kind.__name__} variables (parameters are fixed after initialisation)")
         values = self._values
-        if self.block is not None and any(vr in self._params for vr in vrs):
-            raise ValueError(f"{self.block_class.model_name}: parameters are fixed after initialisation")
         for vr, value in zip(vrs, new_values):
             values[vr] = convert(value)
 
     def get_real(self, vrs):
+        if vrs == self._fast_out:
+            return self._values[self._fast_out_slice]
         return self._get(vrs, float)
 
     def get_integer(self, vrs):
@@ -112,7 +122,10 @@ class BlockSlave(Fmi2Slave):
         return self._get(vrs, str)
 
     def set_real(self, vrs, values):
-        self._set(vrs, values, float, float)
+        if vrs == self._fast_in:
+            self._values[self._in] = values
+        else:
+            self._set(vrs, values, float, float)
 
     def set_integer(self, vrs, values):
         self._set(vrs, values, int, int)

@@ -15,7 +15,7 @@ import math
 import random
 
 from ..blocks import BASE_STEP, Block, ParameterError, Var, real
-from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, PendubotParameters
+from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, PendubotParameters, sign
 from .encoder import counts_to_angles, dac_code, dac_volts, encoder_counts
 
 
@@ -51,9 +51,9 @@ class Plant(Block):
         real("psid", 0.0, "rad/s", "arm velocity (true state)"),
         real("phi_meas", 0.0, "rad", "pendulum angle decoded from the encoders, in [-pi, pi)"),
         real("psi_meas", 0.0, "rad", "arm angle decoded from the encoders, in [-pi, pi)"),
+        real("u_applied", 0.0, "V", "voltage reaching the motor after saturation and DAC"),
         Var("enc_a", int, "", "arm encoder count GetA (0: arm down)", 0),
         Var("enc_b", int, "", "relative encoder count GetB (0: links aligned)", 0),
-        real("u_applied", 0.0, "V", "voltage reaching the motor after saturation and DAC"),
     )
 
     def setup(self) -> None:
@@ -115,7 +115,7 @@ class Plant(Block):
         else:
             count_a, count_b = encoder_counts(phi, psi, bits)
         phi_m, psi_m = counts_to_angles(count_a, count_b, bits)
-        return (phi, phid, psi, psid, phi_m, psi_m, count_a, count_b, volts)
+        return (phi, phid, psi, psid, phi_m, psi_m, volts, count_a, count_b)
 
     def _substep(self, x, torque: float, tau_d: float, h: float):
         """One RK4 sub-step of length ``h`` with the friction mode decided at its start."""
@@ -127,7 +127,7 @@ class Plant(Block):
 
         if c1 > 0.0 and psid == 0.0:
             s = math.sin(psi - phi)
-            phi_dd = (tau_d - c2 * _sign(phid) + g2 * math.sin(phi)) / J2
+            phi_dd = (tau_d - c2 * sign(phid) + g2 * math.sin(phi)) / J2
             hold = torque + g1 * math.sin(psi) - J * s * phid * phid - J * math.cos(psi - phi) * phi_dd
             if abs(hold) <= c1:
                 return self._stuck_substep(x, tau_d, h)
@@ -141,7 +141,7 @@ class Plant(Block):
             sn = math.sin(d)
             jc = J * c
             r_arm = torque - b1 * psd - coulomb + g1 * math.sin(ps) - J * sn * phd * phd
-            r_pend = tau_d - c2 * _sign(phd - psd) + g2 * math.sin(ph) + J * sn * psd * psd
+            r_pend = tau_d - c2 * sign(phd - psd) + g2 * math.sin(ph) + J * sn * psd * psd
             a = J1 * J2 - jc * jc
             return (J1 * r_pend - jc * r_arm) / a, (J2 * r_arm - jc * r_pend) / a
 
@@ -169,7 +169,7 @@ class Plant(Block):
         phi, phid, psi, _ = x
 
         def acc(ph, phd):
-            return (tau_d - c2 * _sign(phd) + g2 * math.sin(ph)) / J2
+            return (tau_d - c2 * sign(phd) + g2 * math.sin(ph)) / J2
 
         hh = 0.5 * h
         k1 = acc(phi, phid)
@@ -181,7 +181,3 @@ class Plant(Block):
         k4 = acc(phi + h * v3, v4)
         return (phi + h / 6.0 * (phid + 2.0 * v2 + 2.0 * v3 + v4),
                 phid + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), psi, 0.0)
-
-
-def _sign(v: float) -> float:
-    return (v > 0.0) - (v < 0.0)

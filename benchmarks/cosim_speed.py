@@ -1,0 +1,67 @@
+"""Co-simulation speed: the NLC cascade, 60 s simulated, FMU mode and in-process mode side by side.
+
+Prints, for each mode, the best of ``--repeat`` runs: the tick-loop wall time, the real-time
+factor (simulated time / wall time) of the loop and of the whole run (loading the FMUs included),
+the FMU / in-process wall-time ratio, and the FMI cost per FMU per tick:
+``(loop_fmu - loop_inprocess) / (ticks * number of FMUs)``.
+
+Targets (issue 2): real-time factor >= 100 in FMU mode, ratio <= 2, FMI cost <= 5 us per FMU per tick.
+
+Usage: ``python benchmarks/cosim_speed.py [--duration 60] [--repeat 3]``
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from cosim.master import run  # noqa: E402
+from cosim.scenario import load_scenario  # noqa: E402
+from pendubot_fmu.fmi.build import build  # noqa: E402
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=60.0, help="simulated seconds (default 60)")
+    parser.add_argument("--repeat", type=int, default=3, help="runs per mode; the best is reported (default 3)")
+    parser.add_argument("--fmu-dir", default=str(ROOT / "fmus"))
+    args = parser.parse_args()
+
+    with tempfile.TemporaryDirectory(prefix="pendubot_bench_") as tmp:
+        tmp = Path(tmp)
+        path = tmp / "bench_nlc.toml"
+        path.write_text(f'extends = "{(ROOT / "cosim" / "scenarios" / "nlc_5ms.toml").as_posix()}"\n'
+                        f'name = "bench_nlc"\nduration = {args.duration}\n')
+        scenario = load_scenario(path)
+        build(args.fmu_dir, types=sorted({n.fmu for n in scenario.nodes.values()}))
+        best = {}
+        for mode in ("inprocess", "fmu"):
+            results = [run(scenario, mode, tmp / mode, args.fmu_dir, plot=False, progress=False)
+                       for _ in range(args.repeat)]
+            if not all(r.ok for r in results):
+                print(f"{mode}: run failed: {[r.message for r in results if not r.ok][0]}")
+                return 1
+            best[mode] = min(results, key=lambda r: r.loop_time)
+    ticks = scenario.n_ticks
+    n_fmus = len(scenario.nodes)
+    print(f"NLC cascade, {args.duration:g} s simulated = {ticks} ticks of 5 ms, {n_fmus} nodes, best of {args.repeat}")
+    print(f"{'mode':<10} {'loop s':>8} {'RTF loop':>9} {'whole s':>8} {'RTF whole':>10} {'us/tick':>8}")
+    for mode, r in best.items():
+        print(f"{mode:<10} {r.loop_time:8.3f} {ticks * 0.005 / r.loop_time:9.1f} {r.wall_time:8.3f} "
+              f"{ticks * 0.005 / r.wall_time:10.1f} {r.loop_time / ticks * 1e6:8.1f}")
+    fmu, inproc = best["fmu"], best["inprocess"]
+    ratio = fmu.loop_time / inproc.loop_time
+    cost = (fmu.loop_time - inproc.loop_time) / (ticks * n_fmus) * 1e6
+    rtf = ticks * 0.005 / fmu.loop_time
+    print(f"FMU / in-process wall-time ratio (loop): {ratio:.2f}   (target <= 2)")
+    print(f"FMI cost per FMU per tick: {cost:.2f} us   (target <= 5)")
+    print(f"real-time factor, FMU mode (loop): {rtf:.1f}   (target >= 100)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
