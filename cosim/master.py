@@ -23,7 +23,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from pendubot_fmu.blocks import BASE_STEP, tick_time
+from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND, tick_time
 
 from .results import CsvRecorder, plot_run
 from .runtime import FMURuntime, InProcessRuntime
@@ -182,10 +182,15 @@ def _loop(scenario: Scenario, slots: dict[str, _Slot], recorder: CsvRecorder, pr
                 if tick % slot.n == 0:
                     _activate(slot, tick)
             current = None
-            row = [tick_time(tick)]
+            row = [tick / TICKS_PER_SECOND]
             row.extend([slot.pub[pos] for slot, pos in record])
             recorder.write(row)
-            _check_limits(limits, row, tick)
+            for slot, pos, bound, _ in limits:
+                if not abs(slot.pub[pos]) <= bound:
+                    _raise_limit(limits, tick)
+            total = sum(row)
+            if total != total:                # NaN (or inf - inf) somewhere in the row
+                _raise_nan(row, tick)
             if tick == n_total:
                 break
             for slot in lagged:
@@ -209,14 +214,17 @@ def _loop(scenario: Scenario, slots: dict[str, _Slot], recorder: CsvRecorder, pr
             bar.close()
 
 
-def _check_limits(limits, row, tick: int) -> None:
+def _raise_limit(limits, tick: int) -> None:
     for slot, pos, bound, name in limits:
         value = slot.pub[pos]
         if not abs(value) <= bound:
             raise LossOfControl(f"loss of control at t = {tick_time(tick):.3f} s: |{name}| = {abs(value):.4g} > {bound:.4g}")
-    for value in row:
-        if value != value:
-            raise LossOfControl(f"loss of control at t = {tick_time(tick):.3f} s: a recorded value is NaN")
+
+
+def _raise_nan(row, tick: int) -> None:
+    if any(math.isnan(value) for value in row):
+        raise LossOfControl(f"loss of control at t = {tick_time(tick):.3f} s: a recorded value is NaN")
+    raise LossOfControl(f"loss of control at t = {tick_time(tick):.3f} s: a recorded value is infinite")
 
 
 def _progress_bar(n_total: int, enabled: bool, name: str):

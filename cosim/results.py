@@ -28,15 +28,14 @@ class CsvRecorder:
     def __init__(self, path: Path, columns: list[str], flush_every: int = 200):
         self.path = Path(path)
         self._file = open(self.path, "w", newline="", encoding="utf-8")
-        self._writer = csv.writer(self._file)
-        self._writer.writerow(["time", *columns])
+        csv.writer(self._file).writerow(["time", *columns])
         self._flush_every = flush_every
         self._pending = 0
         self.rows = 0
 
     def write(self, row) -> None:
         """Append one row (time first)."""
-        self._writer.writerow(row)
+        self._file.write(",".join(map(repr, row)) + "\n")
         self.rows += 1
         self._pending += 1
         if self._pending >= self._flush_every:

@@ -18,7 +18,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.logging import addLoggerProxy
 
-from pendubot_fmu.blocks import tick_time
+from pendubot_fmu.blocks import TICKS_PER_SECOND
 from pendubot_fmu.fmi.slave import variable_layout
 
 from .scenario import Node
@@ -135,15 +135,21 @@ class FMURuntime:
         self._out_int_vr = array(ctypes.c_uint, [vr[v.name] for v in int_out])
         self._out_int_val = (ctypes.c_int * len(int_out))()
         self._all_real_in_order = self._in_real == list(range(len(inputs)))
-        self._n_in, self._n_in_int = len(self._in_vr), len(self._in_int_vr)
-        self._n_out, self._n_out_int = len(self._out_vr), len(self._out_int_vr)
-        functions = fmu._functions
-        self._c_set_real = _holding_gil(functions["fmi2SetReal"])
-        self._c_set_int = _holding_gil(functions["fmi2SetInteger"])
-        self._c_do_step = _holding_gil(functions["fmi2DoStep"])
-        self._c_get_real = _holding_gil(functions["fmi2GetReal"])
-        self._c_get_int = _holding_gil(functions["fmi2GetInteger"])
-        self._component = fmu.component
+        # Hot path: the same C functions without argument conversion and without releasing the GIL
+        # (fmpy's CDLL calls release it; the pythonfmu FMU then takes it back at once), called with
+        # ctypes arguments built once.
+        dll = ctypes.PyDLL(None, handle=fmu.dll._handle)
+        for name in ("fmi2SetReal", "fmi2SetInteger", "fmi2DoStep", "fmi2GetReal", "fmi2GetInteger"):
+            getattr(dll, name).restype = ctypes.c_int
+        self._c_set_real, self._c_set_int = dll.fmi2SetReal, dll.fmi2SetInteger
+        self._c_do_step, self._c_get_real, self._c_get_int = dll.fmi2DoStep, dll.fmi2GetReal, dll.fmi2GetInteger
+        self._component = ctypes.c_void_p(fmu.component)
+        self._n_in, self._n_in_int = ctypes.c_size_t(len(self._in_vr)), ctypes.c_size_t(len(self._in_int_vr))
+        self._n_out, self._n_out_int = ctypes.c_size_t(len(self._out_vr)), ctypes.c_size_t(len(self._out_int_vr))
+        self._has_int_in, self._has_int_out = bool(self._in_int), bool(int_out)
+        self._t = ctypes.c_double(0.0)
+        self._h = ctypes.c_double(0.0)
+        self._true = ctypes.c_int(1)
         self.pub = self._read()
 
     def _log(self, component, instance, status, category, message):
@@ -173,7 +179,7 @@ class FMURuntime:
         if status > 1:
             self._fail("fmi2GetReal", status)
         y = self._out_val[:]
-        if self._n_out_int:
+        if self._has_int_out:
             status = self._c_get_int(c, self._out_int_vr, self._n_out_int, self._out_int_val)
             if status > 1:
                 self._fail("fmi2GetInteger", status)
@@ -183,22 +189,30 @@ class FMURuntime:
     def step(self, tick: int, n_ticks: int, u):
         """Set the inputs, call ``fmi2DoStep`` for ``n_ticks`` base steps and read the outputs."""
         c = self._component
+        in_val = self._in_val
         if self._all_real_in_order:
-            self._in_val[:] = u
+            in_val[:] = u
         else:
-            self._in_val[:] = [u[j] for j in self._in_real]
-        status = self._c_set_real(c, self._in_vr, self._n_in, self._in_val)
+            in_val[:] = [u[j] for j in self._in_real]
+        status = self._c_set_real(c, self._in_vr, self._n_in, in_val)
         if status > 1:
             self._fail("fmi2SetReal", status)
-        if self._n_in_int:
+        if self._has_int_in:
             self._in_int_val[:] = [int(u[j]) for j in self._in_int]
             status = self._c_set_int(c, self._in_int_vr, self._n_in_int, self._in_int_val)
             if status > 1:
                 self._fail("fmi2SetInteger", status)
-        status = self._c_do_step(c, tick_time(tick), tick_time(n_ticks), 1)
+        self._t.value = tick / TICKS_PER_SECOND
+        self._h.value = n_ticks / TICKS_PER_SECOND
+        status = self._c_do_step(c, self._t, self._h, self._true)
         if status > 1:
             self._fail("fmi2DoStep", status)
-        return self._read()
+        if self._has_int_out:
+            return self._read()
+        status = self._c_get_real(c, self._out_vr, self._n_out, self._out_val)
+        if status > 1:
+            self._fail("fmi2GetReal", status)
+        return self._out_val[:]
 
     def close(self) -> None:
         """Terminate (unless an FMI call failed) and free the instance, and delete the extracted FMU.
@@ -217,16 +231,6 @@ class FMURuntime:
         if self._dir is not None:
             shutil.rmtree(self._dir, ignore_errors=True)
             self._dir = None
-
-
-def _holding_gil(function):
-    """The same C function, called without releasing the GIL.
-
-    fmpy loads FMUs with ``ctypes.CDLL``, whose calls release the GIL; a pythonfmu FMU then takes
-    it back at once to run its Python code. Calling through a ``PYFUNCTYPE`` prototype keeps it.
-    """
-    prototype = ctypes.PYFUNCTYPE(function.restype, *function.argtypes)
-    return prototype(ctypes.cast(function, ctypes.c_void_p).value)
 
 
 def _last_line(messages) -> str:

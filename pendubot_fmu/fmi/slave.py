@@ -82,15 +82,24 @@ class BlockSlave(Fmi2Slave):
         for kind in self._settable:                       # parameters are fixed from now on
             self._settable[kind].difference_update(self._params)
         self._step = self.block.step
+        self._step_size = None
+        self._n_ticks = 0
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        tick = round(current_time * TICKS_PER_SECOND)
-        n_ticks = round(step_size * TICKS_PER_SECOND)
-        if abs(tick - current_time * TICKS_PER_SECOND) > 1e-6 or abs(n_ticks - step_size * TICKS_PER_SECOND) > 1e-6:
-            raise ValueError(f"{self.block_class.model_name}: time {current_time!r} s / step {step_size!r} s "
-                             f"is not on the {BASE_STEP * 1000:g} ms grid")
+        if step_size != self._step_size:
+            n = step_size * TICKS_PER_SECOND
+            self._n_ticks = round(n)
+            self._step_size = step_size
+            if not -1e-6 < self._n_ticks - n < 1e-6:
+                raise ValueError(f"{self.block_class.model_name}: step {step_size!r} s is not a multiple of "
+                                 f"{BASE_STEP * 1000:g} ms")
+        t = current_time * TICKS_PER_SECOND
+        tick = round(t)
+        if not -1e-6 < tick - t < 1e-6:
+            raise ValueError(f"{self.block_class.model_name}: time {current_time!r} s is not on the "
+                             f"{BASE_STEP * 1000:g} ms grid")
         values = self._values
-        values[self._out] = self._step(tick, n_ticks, values[self._in])
+        values[self._out] = self._step(tick, self._n_ticks, values[self._in])
         return True
 
     def _get(self, vrs, kind: type):

@@ -32,7 +32,7 @@ class Plant(Block):
         real("phid0", 0.0, "rad/s", "initial pendulum velocity"),
         real("psi0", 0.0, "rad", "initial arm angle (0 upright)"),
         real("psid0", 0.0, "rad/s", "initial arm velocity"),
-        Var("substeps", int, "", "RK4 sub-steps per base step", 4),
+        Var("substeps", int, "", "RK4 sub-steps per step; also the time resolution of stick/slip events", 2),
         Var("saturation", bool, "", "clamp the voltage to +-u_max", True),
         real("u_max", 5.0, "V", "actuator limit"),
         Var("dac_bits", int, "", "DAC resolution in bits over +-u_max (0: no quantisation)", 12),
@@ -71,6 +71,8 @@ class Plant(Block):
             raise ParameterError("dac_bits", f"must be 0 or in 2..24 (got {p['dac_bits']})")
         if not 4 <= p["encoder_bits"] <= 30:
             raise ParameterError("encoder_bits", f"must be in 4..30 (got {p['encoder_bits']})")
+        m = self.model
+        self._constants = (p["b1"], p["c1"], p["c2"], m.J, m.J1, m.J2, m.g1, m.g2)
         self.x = (p["phi0"], p["phid0"], p["psi0"], p["psid0"])
         self._rng = random.Random(p["seed"])
         self.y = self._measure(0.0)
@@ -97,10 +99,9 @@ class Plant(Block):
         tau_d = u[1]
         nsub = self.p["substeps"]
         h = n_ticks * BASE_STEP / nsub
-        torque = self.model.b * volts
         x = self.x
         for _ in range(nsub):
-            x = self._substep(x, torque, tau_d, h)
+            x = self._substep(x, self.model.b * volts, tau_d, h)
         self.x = x
         self.y = self._measure(volts)
         return self.y
@@ -119,38 +120,38 @@ class Plant(Block):
 
     def _substep(self, x, torque: float, tau_d: float, h: float):
         """One RK4 sub-step of length ``h`` with the friction mode decided at its start."""
-        m = self.model
-        p = self.p
-        b1, c1, c2 = p["b1"], p["c1"], p["c2"]
-        J, J1, J2, g1, g2 = m.J, m.J1, m.J2, m.g1, m.g2
+        b1, c1, c2, J, J1, J2, g1, g2 = self._constants
+        sin, cos = math.sin, math.cos
         phi, phid, psi, psid = x
 
         if c1 > 0.0 and psid == 0.0:
-            s = math.sin(psi - phi)
-            phi_dd = (tau_d - c2 * sign(phid) + g2 * math.sin(phi)) / J2
-            hold = torque + g1 * math.sin(psi) - J * s * phid * phid - J * math.cos(psi - phi) * phi_dd
+            phi_dd = (tau_d - c2 * sign(phid) + g2 * sin(phi)) / J2
+            hold = torque + g1 * sin(psi) - J * sin(psi - phi) * phid * phid - J * cos(psi - phi) * phi_dd
             if abs(hold) <= c1:
                 return self._stuck_substep(x, tau_d, h)
             coulomb = math.copysign(c1, hold)
         else:
             coulomb = math.copysign(c1, psid)
+        arm_const = torque - coulomb
+        j1j2 = J1 * J2
 
         def deriv(ph, phd, ps, psd):
             d = ps - ph
-            c = math.cos(d)
-            sn = math.sin(d)
-            jc = J * c
-            r_arm = torque - b1 * psd - coulomb + g1 * math.sin(ps) - J * sn * phd * phd
-            r_pend = tau_d - c2 * sign(phd - psd) + g2 * math.sin(ph) + J * sn * psd * psd
-            a = J1 * J2 - jc * jc
+            jc = J * cos(d)
+            js = J * sin(d)
+            r_arm = arm_const - b1 * psd + g1 * sin(ps) - js * phd * phd
+            r_pend = tau_d + g2 * sin(ph) + js * psd * psd
+            if c2:
+                r_pend -= c2 * sign(phd - psd)
+            a = j1j2 - jc * jc
             return (J1 * r_pend - jc * r_arm) / a, (J2 * r_arm - jc * r_pend) / a
 
-        k1a, k1b = deriv(phi, phid, psi, psid)
         hh = 0.5 * h
-        k2a, k2b = deriv(phi + hh * phid, phid + hh * k1a, psi + hh * psid, psid + hh * k1b)
+        k1a, k1b = deriv(phi, phid, psi, psid)
         phid2, psid2 = phid + hh * k1a, psid + hh * k1b
-        k3a, k3b = deriv(phi + hh * phid2, phid + hh * k2a, psi + hh * psid2, psid + hh * k2b)
+        k2a, k2b = deriv(phi + hh * phid, phid2, psi + hh * psid, psid2)
         phid3, psid3 = phid + hh * k2a, psid + hh * k2b
+        k3a, k3b = deriv(phi + hh * phid2, phid3, psi + hh * psid2, psid3)
         phid4, psid4 = phid + h * k3a, psid + h * k3b
         k4a, k4b = deriv(phi + h * phid3, phid4, psi + h * psid3, psid4)
         h6 = h / 6.0
