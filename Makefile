@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 SCENARIO ?= nlc_5ms
 
-.PHONY: run test venv build validate bench clean
+.PHONY: run test venv build validate docs bench clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -29,6 +29,9 @@ build: venv
 
 validate: build
 	$(BIN)/pendubot validate
+
+docs: venv
+	$(BIN)/python -m pendubot_fmu.docs README.md
 
 bench: venv
 	$(BIN)/python benchmarks/cosim_speed.py

@@ -35,3 +35,38 @@ def interface_markdown() -> str:
                 lines.append(f"| `{var.name}` | {causality}{note} | {var.fmi_type} | {var.unit} | {default} | {var.description} |")
         lines.append("")
     return "\n".join(lines)
+
+
+def scenario_markdown(directory) -> str:
+    """Markdown table of the scenarios in ``directory`` (name, outer loop, h_sub, description)."""
+    from pathlib import Path
+
+    from cosim.scenario import load_scenario
+
+    lines = ["| scenario | outer loop | h_sub | description |", "|---|---|---|---|"]
+    for path in sorted(Path(directory).glob("*.toml")):
+        s = load_scenario(path)
+        outer = next((n for n in s.nodes.values() if n.fmu in ("pd", "nlc", "lqr")), None)
+        kind = outer.fmu if outer else "-"
+        period = f"{outer.period:g} s" if outer else "-"
+        lines.append(f"| `{s.name}` | {kind} | {period} | {s.description} |")
+    return "\n".join(lines)
+
+
+def render_readme(text: str, scenario_dir) -> str:
+    """``text`` with the generated sections (between ``<!-- X:start -->`` and ``<!-- X:end -->``) regenerated."""
+    sections = {"blocks": interface_markdown().rstrip(), "scenarios": scenario_markdown(scenario_dir)}
+    for key, body in sections.items():
+        start, end = f"<!-- {key}:start -->", f"<!-- {key}:end -->"
+        head, rest = text.split(start, 1)
+        _, tail = rest.split(end, 1)
+        text = f"{head}{start}\n{body}\n{end}{tail}"
+    return text
+
+
+if __name__ == "__main__":
+    import sys
+    from pathlib import Path
+
+    readme = Path(sys.argv[1] if len(sys.argv) > 1 else "README.md")
+    readme.write_text(render_readme(readme.read_text(), Path(__file__).resolve().parents[1] / "cosim" / "scenarios"))
