@@ -62,6 +62,10 @@ class Var:
         Start value (parameters and inputs).
     required : bool
         For inputs: the scenario must connect it (or drive it with a signal).
+    low, high : float, optional
+        Bounds of a numeric parameter; ``low_open``/``high_open`` exclude them.
+    choices : tuple of str
+        The allowed values of a String parameter.
     """
 
     name: str
@@ -70,6 +74,38 @@ class Var:
     description: str = ""
     default: Any = 0.0
     required: bool = True
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    choices: tuple[str, ...] = ()
+
+    @property
+    def range_text(self) -> str:
+        """The declared constraint in words (``> 0``, ``(0, 1)``, ``one of 'a', 'b'``), or ``""``."""
+        if self.choices:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.low is not None and self.high is not None:
+            return f"{'(' if self.low_open else '['}{self.low:g}, {self.high:g}{')' if self.high_open else ']'}"
+        if self.low is not None:
+            return f"{'>' if self.low_open else '>='} {self.low:g}"
+        if self.high is not None:
+            return f"{'<' if self.high_open else '<='} {self.high:g}"
+        return ""
+
+    def check(self, value: Any) -> None:
+        """Raise :class:`ParameterError` if ``value`` violates the declared constraint."""
+        if self.choices:
+            ok = value in self.choices
+        else:
+            ok = True
+            if self.low is not None:
+                ok = value > self.low if self.low_open else value >= self.low
+            if ok and self.high is not None:
+                ok = value < self.high if self.high_open else value <= self.high
+        if not ok:
+            interval = not self.choices and self.low is not None and self.high is not None
+            raise ParameterError(self.name, f"must be {'in ' if interval else ''}{self.range_text} (got {value!r})")
 
     @property
     def fmi_type(self) -> str:
@@ -97,9 +133,10 @@ class Var:
         raise ParameterError(self.name, f"expected {self.fmi_type}, got {value!r}")
 
 
-def real(name: str, default: float = 0.0, unit: str = "", description: str = "", required: bool = True) -> Var:
-    """Shorthand for a Real :class:`Var`."""
-    return Var(name, float, unit, description, float(default), required)
+def real(name: str, default: float = 0.0, unit: str = "", description: str = "", required: bool = True,
+         **bounds) -> Var:
+    """Shorthand for a Real :class:`Var`; ``bounds`` are ``low``, ``high``, ``low_open``, ``high_open``."""
+    return Var(name, float, unit, description, float(default), required, **bounds)
 
 
 class Block(ABC):
@@ -169,6 +206,7 @@ class Block(ABC):
         for name, value in values.items():
             if isinstance(value, float) and not math.isfinite(value):
                 raise ParameterError(name, f"must be finite (got {value})")
+            spec[name].check(value)
         return values
 
     @classmethod

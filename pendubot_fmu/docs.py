@@ -26,13 +26,14 @@ def interface_markdown() -> str:
         lines.append("")
         lines.append(f"{cls.description}. Feedthrough: {'yes' if cls.feedthrough else 'no (outputs depend on the state only)'}.")
         lines.append("")
-        lines.append("| variable | causality | type | unit | default | description |")
-        lines.append("|---|---|---|---|---|---|")
+        lines.append("| variable | causality | type | unit | default | range | description |")
+        lines.append("|---|---|---|---|---|---|---|")
         for causality, group in (("parameter", cls.all_parameters()), ("input", cls.inputs), ("output", cls.outputs)):
             for var in group:
                 default = _default(var) if causality != "output" else ""
                 note = "" if causality != "input" or var.required else " (optional)"
-                lines.append(f"| `{var.name}` | {causality}{note} | {var.fmi_type} | {var.unit} | {default} | {var.description} |")
+                lines.append(f"| `{var.name}` | {causality}{note} | {var.fmi_type} | {var.unit} | {default} "
+                             f"| {var.range_text} | {var.description} |")
         lines.append("")
     return "\n".join(lines)
 

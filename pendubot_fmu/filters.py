@@ -19,6 +19,7 @@ import numpy as np
 from scipy import signal
 
 from .blocks import BASE_STEP, Block, ParameterError, Var, real
+from .model import NON_NEGATIVE, POSITIVE
 
 
 def default_cutoff(eps: float) -> float:
@@ -72,9 +73,10 @@ class ButterworthFilter(Block):
     description = "3rd-order Butterworth filter (SOS) of the measured angles with velocity estimates"
     feedthrough = True
     parameters = (
-        Var("order", int, "", "Butterworth order (report: 3)", 3),
-        real("f_cut", 0.0, "Hz", "cut-off frequency; 0 selects eq. 5.2, 5/(2 pi eps)"),
-        real("eps", 0.05, "s", "inner-loop parameter eps used by eq. 5.2"),
+        Var("order", int, "", "Butterworth order (report: 3)", 3, low=1, high=8),
+        real("f_cut", 0.0, "Hz", "cut-off frequency, below the Nyquist frequency; 0 selects eq. 5.2, 5/(2 pi eps)",
+             **NON_NEGATIVE),
+        real("eps", 0.05, "s", "inner-loop parameter eps used by eq. 5.2", **POSITIVE),
         Var("bypass", bool, "", "pass the angles through unfiltered (velocities by backward difference)", False),
     )
     inputs = (
@@ -90,14 +92,10 @@ class ButterworthFilter(Block):
 
     def setup(self) -> None:
         p = self.p
-        if p["eps"] <= 0.0:
-            raise ParameterError("eps", f"must be > 0 (got {p['eps']})")
-        if not 1 <= p["order"] <= 8:
-            raise ParameterError("order", f"must be in 1..8 (got {p['order']})")
         self.period = self.n_ticks * BASE_STEP
         self.f_cut = p["f_cut"] if p["f_cut"] > 0.0 else default_cutoff(p["eps"])
         nyquist = 0.5 / self.period
-        if p["f_cut"] < 0.0 or self.f_cut >= nyquist:
+        if self.f_cut >= nyquist:
             raise ParameterError("f_cut", f"must be in (0, {nyquist:g}) Hz for a {self.period:g} s period (got {self.f_cut:g})")
         self.sos = design_sos(p["order"], self.f_cut, self.period)
         self._channels: list | None = None

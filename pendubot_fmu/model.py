@@ -22,19 +22,22 @@ from dataclasses import dataclass, fields
 from .blocks import Var, real
 
 #: Model parameters shared by the plant and by the controllers' internal models.
+POSITIVE = dict(low=0.0, low_open=True)
+NON_NEGATIVE = dict(low=0.0)
+
 MODEL_PARAMETERS: tuple[Var, ...] = (
-    real("J1", 0.22, "kg.m2", "arm inertia J1 (Table 2.1)"),
-    real("J2", 0.019, "kg.m2", "pendulum inertia J2 (Table 2.1)"),
-    real("J", 0.0185, "kg.m2", "coupling inertia J (Table 2.1)"),
-    real("g1", 1.7, "N.m", "arm gravity torque g1 = (m_arm l_arm/2 + m_pend l_arm) g (Table 2.1)"),
-    real("g2", 0.36, "N.m", "pendulum gravity torque g2 = m_pend l_pend/2 g (Table 2.1)"),
-    real("b", 3.2, "N.m/V", "motor gain b (Table 2.1)"),
+    real("J1", 0.22, "kg.m2", "arm inertia J1 (Table 2.1)", **POSITIVE),
+    real("J2", 0.019, "kg.m2", "pendulum inertia J2 (Table 2.1)", **POSITIVE),
+    real("J", 0.0185, "kg.m2", "coupling inertia J (Table 2.1)", **POSITIVE),
+    real("g1", 1.7, "N.m", "arm gravity torque g1 = (m_arm l_arm/2 + m_pend l_arm) g (Table 2.1)", **POSITIVE),
+    real("g2", 0.36, "N.m", "pendulum gravity torque g2 = m_pend l_pend/2 g (Table 2.1)", **POSITIVE),
+    real("b", 3.2, "N.m/V", "motor gain b (Table 2.1)", **POSITIVE),
 )
 
 #: Arm friction of Table 5.1, used by the plant and by the compensation of eq. 2.2.
 FRICTION_PARAMETERS: tuple[Var, ...] = (
-    real("b1", 0.5, "N.m.s/rad", "viscous arm friction b1 (Table 5.1)"),
-    real("c1", 2.41, "N.m", "Coulomb arm friction c1 (Table 5.1)"),
+    real("b1", 0.5, "N.m.s/rad", "viscous arm friction b1 (Table 5.1)", **NON_NEGATIVE),
+    real("c1", 2.41, "N.m", "Coulomb arm friction c1 (Table 5.1)", **NON_NEGATIVE),
 )
 
 
@@ -55,12 +58,12 @@ class PendubotParameters:
         return cls(**{f.name: float(values[f.name]) for f in fields(cls)})
 
     def check(self) -> None:
-        """Raise :class:`~pendubot_fmu.blocks.ParameterError` on non-physical values."""
+        """Raise :class:`~pendubot_fmu.blocks.ParameterError` unless the mass matrix is positive definite.
+
+        (The sign of each parameter is checked by its declaration in :data:`MODEL_PARAMETERS`.)
+        """
         from .blocks import ParameterError
 
-        for f in fields(self):
-            if getattr(self, f.name) <= 0.0:
-                raise ParameterError(f.name, f"must be > 0 (got {getattr(self, f.name)})")
         if self.J1 * self.J2 - self.J**2 <= 0.0:
             raise ParameterError("J", f"mass matrix not positive definite: J1*J2 - J^2 = {self.J1 * self.J2 - self.J**2:g} <= 0")
 

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import math
 
-from ..blocks import Block, ParameterError, Var, real
-from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, PendubotParameters, lie_terms, sign
+from ..blocks import Block, Var, real
+from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, POSITIVE, PendubotParameters, lie_terms, sign
 
 
 class InnerLoop(Block):
@@ -29,10 +29,11 @@ class InnerLoop(Block):
     description = "Inner loop: IOFL (eq. 3.1) + linear PD (eq. 5.1) with friction compensation (eq. 2.2)"
     feedthrough = True
     parameters = MODEL_PARAMETERS + FRICTION_PARAMETERS + (
-        real("eps", 0.05, "s", "inner-loop time constant: both poles at -1/eps (eq. 5.1)"),
+        real("eps", 0.05, "s", "inner-loop time constant: both poles at -1/eps (eq. 5.1)", **POSITIVE),
         Var("friction_compensation", bool, "", "add b1 psid + c1 sign(psid) (eq. 2.2)", True),
-        real("u_max", 5.0, "V", "voltage clamp"),
-        real("cos_min", 0.05, "", "floor on |cos(psi - phi)| in the IOFL denominator (singularity guard)"),
+        real("u_max", 5.0, "V", "voltage clamp", **POSITIVE),
+        real("cos_min", 0.05, "", "floor on |cos(psi - phi)| in the IOFL denominator (singularity guard)",
+             low=0.0, high=1.0, low_open=True, high_open=True),
     )
     inputs = (
         real("phi", 0.0, "rad", "pendulum angle"),
@@ -52,15 +53,6 @@ class InnerLoop(Block):
         p = self.p
         self.model = PendubotParameters.from_mapping(p)
         self.model.check()
-        if p["eps"] <= 0.0:
-            raise ParameterError("eps", f"must be > 0 (got {p['eps']})")
-        if p["u_max"] <= 0.0:
-            raise ParameterError("u_max", f"must be > 0 (got {p['u_max']})")
-        if not 0.0 < p["cos_min"] < 1.0:
-            raise ParameterError("cos_min", f"must be in (0, 1) (got {p['cos_min']})")
-        for name in ("b1", "c1"):
-            if p[name] < 0.0:
-                raise ParameterError(name, f"must be >= 0 (got {p[name]})")
         eps = p["eps"]
         self.k_phi = 1.0 / (eps * eps)
         self.k_phid = 2.0 / eps

@@ -19,16 +19,18 @@ Gains are designed at initialisation with python-control (see
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
-from ..blocks import BASE_STEP, Block, ParameterError, Var, real
+from ..blocks import BASE_STEP, Block, Var, real
 from ..model import MODEL_PARAMETERS, PendubotParameters
 from . import design
 
 GAIN_PARAMETERS = (
-    Var("gain_design", str, "", "'place' (poles pole1, pole2) or 'lqr' (candidate or q11, q12, q22, r)", "place"),
+    Var("gain_design", str, "", "'place' (poles pole1, pole2) or 'lqr' (candidate or q11, q12, q22, r)", "place",
+        choices=("place", "lqr")),
     real("pole1", -1.0, "rad/s", "first continuous closed-loop pole for 'place'"),
     real("pole2", -1.5, "rad/s", "second continuous closed-loop pole for 'place'"),
     Var("candidate", int, "", "Table 5.6 candidate 1-9 for 'lqr' (Q = q I, R = 1); 0 uses q11, q12, q22, r", 5),
@@ -36,11 +38,13 @@ GAIN_PARAMETERS = (
     real("q12", 0.0, "", "Q[0,1] = Q[1,0] when candidate = 0"),
     real("q22", 10.0, "", "Q[1,1] when candidate = 0"),
     real("r", 1.0, "", "R when candidate = 0"),
-    Var("discretization", str, "", "'auto' (discrete when period > 5 ms), 'continuous' or 'discrete'", "auto"),
+    Var("discretization", str, "", "'auto' (discrete when period > 5 ms), 'continuous' or 'discrete'", "auto",
+        choices=("auto", "continuous", "discrete")),
 )
 
 SATURATION_PARAMETERS = (
-    real("lambda_max", 0.7, "", "saturation of lambda = sin(yref) before arcsin, in (0, 1)"),
+    real("lambda_max", 0.7, "", "saturation of lambda = sin(yref) before arcsin",
+         low=0.0, high=1.0, low_open=True, high_open=True),
 )
 
 STATE_INPUTS = (
@@ -73,25 +77,18 @@ class StateFeedbackOuter(Block):
         self.model.check()
         self.h_sub = self.n_ticks * BASE_STEP
         mode = p["discretization"]
-        if mode not in ("auto", "continuous", "discrete"):
-            raise ParameterError("discretization", f"must be 'auto', 'continuous' or 'discrete' (got {mode!r})")
         discrete = mode == "discrete" or (mode == "auto" and self.n_ticks > 1)
         h = self.h_sub if discrete else None
-        kind = p["gain_design"]
-        if kind == "place":
+        if p["gain_design"] == "place":
             self.design = design.place_design([p["pole1"], p["pole2"]], self.model.g2, h)
-        elif kind == "lqr":
+        else:
             if p["candidate"] == 0:
                 Q = [[p["q11"], p["q12"]], [p["q12"], p["q22"]]]
                 R = p["r"]
             else:
                 Q, R = design.candidate_weights(p["candidate"])
             self.design = design.lqr_design(Q, R, self.model.g2, h)
-        else:
-            raise ParameterError("gain_design", f"must be 'place' or 'lqr' (got {kind!r})")
         self.K1, self.K2 = (float(k) for k in np.asarray(self.design.K).ravel())
-        if "lambda_max" in p and not 0.0 < p["lambda_max"] < 1.0:
-            raise ParameterError("lambda_max", f"must be in (0, 1) (got {p['lambda_max']})")
 
     def internal(self, phi: float, phid: float, psi: float, psid: float) -> tuple[float, float]:
         """The internal states this controller feeds back."""
@@ -146,5 +143,5 @@ class LQROuter(StateFeedbackOuter):
     model_name = "PendubotLQR"
     description = "Outer loop LQR on eta(3.3) (Appendix A.1), Table 5.6 weights, yref = arcsin(sat lambda)"
     parameters = MODEL_PARAMETERS + tuple(
-        Var(v.name, v.type, v.unit, v.description, "lqr") if v.name == "gain_design" else v for v in GAIN_PARAMETERS
+        dataclasses.replace(v, default="lqr") if v.name == "gain_design" else v for v in GAIN_PARAMETERS
     ) + SATURATION_PARAMETERS

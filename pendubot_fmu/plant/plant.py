@@ -15,7 +15,7 @@ import math
 import random
 
 from ..blocks import BASE_STEP, Block, ParameterError, Var, real
-from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, PendubotParameters, sign
+from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, NON_NEGATIVE, POSITIVE, PendubotParameters, sign
 from .encoder import counts_to_angles, dac_code, dac_volts, encoder_counts
 
 
@@ -27,17 +27,18 @@ class Plant(Block):
     description = "Pendubot two-link arm (report eq. 2.1) with friction, actuator and 14-bit encoders"
     feedthrough = False
     parameters = MODEL_PARAMETERS + FRICTION_PARAMETERS + (
-        real("c2", 0.0, "N.m", "Coulomb pendulum friction c2 (neglected by the controller)"),
+        real("c2", 0.0, "N.m", "Coulomb pendulum friction c2 (neglected by the controller)", **NON_NEGATIVE),
         real("phi0", 0.0, "rad", "initial pendulum angle (0 upright)"),
         real("phid0", 0.0, "rad/s", "initial pendulum velocity"),
         real("psi0", 0.0, "rad", "initial arm angle (0 upright)"),
         real("psid0", 0.0, "rad/s", "initial arm velocity"),
-        Var("substeps", int, "", "RK4 sub-steps per step; also the time resolution of stick/slip events", 2),
+        Var("substeps", int, "", "RK4 sub-steps per step; also the time resolution of stick/slip events", 2, low=1),
         Var("saturation", bool, "", "clamp the voltage to +-u_max", True),
-        real("u_max", 5.0, "V", "actuator limit"),
+        real("u_max", 5.0, "V", "actuator limit", **POSITIVE),
         Var("dac_bits", int, "", "DAC resolution in bits over +-u_max (0: no quantisation)", 12),
-        Var("encoder_bits", int, "", "encoder resolution in bits per turn (report: 14)", 14),
-        real("noise_std", 0.0, "rad", "standard deviation of Gaussian noise added to both measured angles"),
+        Var("encoder_bits", int, "", "encoder resolution in bits per turn (report: 14)", 14, low=4, high=30),
+        real("noise_std", 0.0, "rad", "standard deviation of Gaussian noise added to both measured angles",
+             **NON_NEGATIVE),
         Var("seed", int, "", "seed of the measurement-noise generator", 0),
     )
     inputs = (
@@ -60,17 +61,8 @@ class Plant(Block):
         p = self.p
         self.model = PendubotParameters.from_mapping(p)
         self.model.check()
-        for name in ("b1", "c1", "c2", "noise_std"):
-            if p[name] < 0.0:
-                raise ParameterError(name, f"must be >= 0 (got {p[name]})")
-        if p["substeps"] < 1:
-            raise ParameterError("substeps", f"must be >= 1 (got {p['substeps']})")
-        if p["u_max"] <= 0.0:
-            raise ParameterError("u_max", f"must be > 0 (got {p['u_max']})")
         if not (p["dac_bits"] == 0 or 2 <= p["dac_bits"] <= 24):
-            raise ParameterError("dac_bits", f"must be 0 or in 2..24 (got {p['dac_bits']})")
-        if not 4 <= p["encoder_bits"] <= 30:
-            raise ParameterError("encoder_bits", f"must be in 4..30 (got {p['encoder_bits']})")
+            raise ParameterError("dac_bits", f"must be 0 or in [2, 24] (got {p['dac_bits']})")
         m = self.model
         self._constants = (p["b1"], p["c1"], p["c2"], m.J, m.J1, m.J2, m.g1, m.g2)
         self.x = (p["phi0"], p["phid0"], p["psi0"], p["psid0"])
