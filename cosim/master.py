@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND, tick_time
+from pendubot_fmu.fmi.build import fmu_path
 
 from .results import CsvRecorder, plot_run
 from .runtime import FMURuntime, InProcessRuntime
@@ -104,7 +105,6 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     csv_path = out_dir / f"{scenario.name}.csv"
     png_path = out_dir / f"{scenario.name}.png"
     slots: dict[str, _Slot] = {}
@@ -116,14 +116,13 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
         for name in execution_order(scenario.nodes, scenario.connections):
             node = scenario.nodes[name]
             if mode == "fmu":
-                from pendubot_fmu.fmi.build import fmu_path
-
                 runtime = FMURuntime(node, fmu_path(Path(fmu_dir), node.fmu), scenario.duration, needed[name])
             else:
                 runtime = InProcessRuntime(node)
             slots[name] = _Slot(name, runtime, node)
-        recorder_columns = [str(p) for p in scenario.record]
-        with CsvRecorder(csv_path, recorder_columns) as recorder:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        png_path.unlink(missing_ok=True)      # never leave the plot of an earlier run beside new results
+        with CsvRecorder(csv_path, [str(p) for p in scenario.record]) as recorder:
             loop_start = time.perf_counter()
             ticks, message, ok = _loop(scenario, slots, recorder, progress)
             loop_time = time.perf_counter() - loop_start
