@@ -49,8 +49,12 @@ class Node:
         return self.n_ticks * BASE_STEP
 
     def all_parameters(self) -> dict[str, Any]:
-        """Parameters to apply, including the period the master imposes."""
-        return {**self.parameters, "period": self.period}
+        """Parameters to apply, including the period (and, for blocks that declare it, the delay)
+        that the master imposes."""
+        imposed = {"period": self.period}
+        if any(v.name == "delay" for v in self.block_class.parameters):
+            imposed["delay"] = self.delay
+        return {**self.parameters, **imposed}
 
 
 @dataclass(frozen=True)
@@ -128,7 +132,8 @@ def _read_toml(path: Path, chain: tuple[Path, ...]) -> dict:
     """Read ``path``; when it ``extends`` a base scenario, merge it over the base.
 
     Tables merge key by key (so a derived scenario can change one parameter of
-    one node); any other value, lists included, replaces the base's.
+    one node); any other value, lists included, replaces the base's. A node whose
+    ``fmu`` the derived scenario changes keeps none of the base's parameters.
     """
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
@@ -151,6 +156,12 @@ def _read_toml(path: Path, chain: tuple[Path, ...]) -> dict:
     merged = _read_toml(base_path, chain + (path.resolve(),))
     merged.pop("name", None)
     merged.pop("description", None)
+    base_nodes = merged.get("nodes")
+    if isinstance(base_nodes, dict) and isinstance(data.get("nodes"), dict):
+        for name, node in data["nodes"].items():
+            base_node = base_nodes.get(name)
+            if isinstance(node, dict) and isinstance(base_node, dict) and node.get("fmu", base_node.get("fmu")) != base_node.get("fmu"):
+                base_nodes[name] = {k: v for k, v in base_node.items() if k not in ("fmu", "parameters")}
     return _merge(merged, data)
 
 
@@ -231,8 +242,9 @@ class _Parser:
             if delay not in (0, 1) or isinstance(delay, bool):
                 self.fail(f"{where}.delay", f"must be 0 or 1 (got {delay!r})")
             params = self.table(spec.get("parameters", {}), f"{where}.parameters")
-            if "period" in params:
-                self.fail(f"{where}.parameters.period", f"set the node's period with {where}.period")
+            for imposed in ("period", "delay"):
+                if imposed in params:
+                    self.fail(f"{where}.parameters.{imposed}", f"set the node's {imposed} with {where}.{imposed}")
             node = Node(name, fmu, cls, dict(params), n, delay)
             try:
                 cls.check_parameters(node.all_parameters())

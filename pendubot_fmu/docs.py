@@ -47,7 +47,7 @@ def scenario_markdown(directory) -> str:
     lines = ["| scenario | outer loop | h_sub | description |", "|---|---|---|---|"]
     for path in sorted(Path(directory).glob("*.toml")):
         s = load_scenario(path)
-        outer = next((n for n in s.nodes.values() if n.fmu in ("pd", "nlc", "lqr")), None)
+        outer = next((n for n in s.nodes.values() if any(v.name == "yref" for v in n.block_class.outputs)), None)
         kind = outer.fmu if outer else "-"
         period = f"{outer.period:g} s" if outer else "-"
         lines.append(f"| `{s.name}` | {kind} | {period} | {s.description} |")

@@ -92,3 +92,19 @@ def test_exception_in_do_step_stops_the_run_with_the_fmu_message(tmp_path, fmu_d
     assert "math domain error" in result.message
     data = read_columns(result.csv_path)
     assert data["time"][-1] == 0.5 and len(data["time"]) == 101
+
+
+def test_repeated_failed_initialisations_leave_the_fmu_usable(tmp_path, fmu_dir):
+    """pythonfmu releases the slave objects twice after an exception; the adapter compensates."""
+    scenario = load_scenario(derived_scenario(tmp_path, "nlc_5ms", "again"))
+    node = scenario.nodes["inner"]
+    path = fmu_path(fmu_dir, "inner")
+    for _ in range(6):
+        node.parameters["eps"] = -0.5
+        with pytest.raises(NodeError, match="eps: must be > 0"):
+            FMURuntime(node, path, 1.0)
+    node.parameters["eps"] = 0.05
+    for _ in range(3):
+        runtime = FMURuntime(node, path, 1.0)
+        assert runtime.step(0, 1, [0.1, 0.0, 0.0, 0.0, 0.0])[0] < 0.0
+        runtime.close()

@@ -9,6 +9,7 @@ from cosim.master import run
 from cosim.scenario import load_scenario
 from pendubot_fmu.cli import main
 from pendubot_fmu.controllers import InnerLoop
+from pendubot_fmu.registry import BLOCKS
 
 OUTER_ONLY = """
 duration = 0.5
@@ -95,4 +96,4 @@ def test_cli_build_and_validate(tmp_path, capsys):
     assert main(["build", "--out", str(tmp_path)]) == 0
     assert main(["validate", "--dir", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert out.count(": 0 problem(s)") == 6
+    assert out.count(": 0 problem(s)") == len(BLOCKS)

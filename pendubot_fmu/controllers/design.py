@@ -9,6 +9,7 @@ The design model is the reduced internal dynamics (3.4), a double integrator
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import control
@@ -154,10 +155,10 @@ def settling_time(eps: float, level: float = 0.98) -> float:
     float
         ``T_s`` in seconds (5.8339 eps for the 98 % level).
     """
-    return eps * brentq(lambda r: 1.0 - (1.0 + r) * np.exp(-r) - level, 1e-9, 100.0, xtol=1e-14)
+    return float(eps * brentq(lambda r: 1.0 - (1.0 + r) * np.exp(-r) - level, 1e-9, 100.0, xtol=1e-14))
 
 
 def ffgain(eps: float, h_sub: float) -> float:
     """Feed-forward gain of eq. 5.16: the inverse of the inner-loop step response at ``h_sub``."""
     r = h_sub / eps
-    return 1.0 / (1.0 - (1.0 + r) * np.exp(-r))
+    return 1.0 / (1.0 - (1.0 + r) * math.exp(-r))

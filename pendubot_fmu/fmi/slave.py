@@ -14,6 +14,8 @@ raises, which pythonfmu reports as fmi2Error with the message in the FMU log.
 """
 from __future__ import annotations
 
+import ctypes
+import functools
 from typing import ClassVar
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
@@ -22,6 +24,30 @@ from pythonfmu.default_experiment import DefaultExperiment
 from ..blocks import BASE_STEP, TICKS_PER_SECOND, Block, Var
 
 _PY_VARS = {float: Real, int: Integer, bool: Boolean, str: String}
+
+
+def _survive_pythonfmu_error(method):
+    """Keep the objects pythonfmu releases twice after an exception alive until it is done.
+
+    When a slave method raises, pythonfmu 0.7 releases its references to the slave
+    instance, its class and its log queue at once, and again when the instance is freed.
+    One extra reference on each, taken here before the exception leaves the slave, balances
+    the second release (without it the class is freed after two failed instantiations in a
+    process and the next FMI call crashes).
+    """
+    @functools.wraps(method)
+    def wrapper(self, *args):
+        try:
+            return method(self, *args)
+        except BaseException:
+            _keep_alive(self)
+            raise
+    return wrapper
+
+
+def _keep_alive(slave) -> None:
+    for obj in (slave, type(slave), slave.log_queue):
+        ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
 
 
 def variable_layout(block_class: type[Block]) -> list[tuple[Var, str]]:
@@ -72,6 +98,7 @@ class BlockSlave(Fmi2Slave):
                 description=f"{var.description} [{var.unit}]" if var.unit else var.description,
                 getter=lambda: None, setter=lambda value: None))
 
+    @_survive_pythonfmu_error
     def exit_initialization_mode(self):
         values = self._values
         cls = self.block_class
@@ -86,21 +113,25 @@ class BlockSlave(Fmi2Slave):
         self._n_ticks = 0
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        if step_size != self._step_size:
-            n = step_size * TICKS_PER_SECOND
-            self._n_ticks = round(n)
-            self._step_size = step_size
-            if not -1e-6 < self._n_ticks - n < 1e-6:
-                raise ValueError(f"{self.block_class.model_name}: step {step_size!r} s is not a multiple of "
-                                 f"{BASE_STEP * 1000:g} ms")
-        t = current_time * TICKS_PER_SECOND
-        tick = round(t)
-        if not -1e-6 < tick - t < 1e-6:
-            raise ValueError(f"{self.block_class.model_name}: time {current_time!r} s is not on the "
-                             f"{BASE_STEP * 1000:g} ms grid")
-        values = self._values
-        values[self._out] = self._step(tick, self._n_ticks, values[self._in])
-        return True
+        try:
+            if step_size != self._step_size:
+                n = step_size * TICKS_PER_SECOND
+                self._n_ticks = round(n)
+                self._step_size = step_size
+                if not -1e-6 < self._n_ticks - n < 1e-6:
+                    raise ValueError(f"{self.block_class.model_name}: step {step_size!r} s is not a multiple of "
+                                     f"{BASE_STEP * 1000:g} ms")
+            t = current_time * TICKS_PER_SECOND
+            tick = round(t)
+            if not -1e-6 < tick - t < 1e-6:
+                raise ValueError(f"{self.block_class.model_name}: time {current_time!r} s is not on the "
+                                 f"{BASE_STEP * 1000:g} ms grid")
+            values = self._values
+            values[self._out] = self._step(tick, self._n_ticks, values[self._in])
+            return True
+        except BaseException:
+            _keep_alive(self)
+            raise
 
     def _get(self, vrs, kind: type):
         if not self._by_type[kind].issuperset(vrs):
@@ -119,28 +150,42 @@ class BlockSlave(Fmi2Slave):
     def get_real(self, vrs):
         if vrs == self._fast_out:
             return self._values[self._fast_out_slice]
-        return self._get(vrs, float)
+        try:
+            return self._get(vrs, float)
+        except BaseException:
+            _keep_alive(self)
+            raise
 
+    @_survive_pythonfmu_error
     def get_integer(self, vrs):
         return self._get(vrs, int)
 
+    @_survive_pythonfmu_error
     def get_boolean(self, vrs):
         return self._get(vrs, bool)
 
+    @_survive_pythonfmu_error
     def get_string(self, vrs):
         return self._get(vrs, str)
 
     def set_real(self, vrs, values):
         if vrs == self._fast_in:
             self._values[self._in] = values
-        else:
+            return
+        try:
             self._set(vrs, values, float, float)
+        except BaseException:
+            _keep_alive(self)
+            raise
 
+    @_survive_pythonfmu_error
     def set_integer(self, vrs, values):
         self._set(vrs, values, int, int)
 
+    @_survive_pythonfmu_error
     def set_boolean(self, vrs, values):
         self._set(vrs, values, bool, bool)
 
+    @_survive_pythonfmu_error
     def set_string(self, vrs, values):
         self._set(vrs, values, str, str)
