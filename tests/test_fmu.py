@@ -9,7 +9,7 @@ from fmpy.validation import validate_fmu
 
 from conftest import derived_scenario, read_columns
 from cosim.master import run
-from cosim.runtime import FMURuntime, NodeError
+from cosim.runtime import FMURuntime, InProcessRuntime, NodeError
 from cosim.scenario import load_scenario
 from pendubot_fmu.fmi.build import BUILD_INFO, build, fmu_path, is_current, source_hash
 from pendubot_fmu.registry import BLOCKS
@@ -106,5 +106,6 @@ def test_repeated_failed_initialisations_leave_the_fmu_usable(tmp_path, fmu_dir)
     node.parameters["eps"] = 0.05
     for _ in range(3):
         runtime = FMURuntime(node, path, 1.0)
-        assert runtime.step(0, 1, [0.1, 0.0, 0.0, 0.0, 0.0])[0] < 0.0
+        expected = InProcessRuntime(node).step(0, 1, [0.1, 0.0, 0.0, 0.0, 0.0])
+        assert runtime.step(0, 1, [0.1, 0.0, 0.0, 0.0, 0.0]) == list(expected)
         runtime.close()
