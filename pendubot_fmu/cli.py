@@ -1,4 +1,4 @@
-"""Command line: ``pendubot build | validate | simulate | blocks``."""
+"""Command line: ``pendubot build | validate | simulate | design | blocks``."""
 from __future__ import annotations
 
 import argparse
@@ -81,6 +81,18 @@ def cmd_simulate(args) -> int:
     return 1
 
 
+def cmd_design(args) -> int:
+    from .blocks import ParameterError
+    from .controllers.design import design_report
+
+    try:
+        print(design_report(args.g2, args.q, args.h_sub, args.eps, args.poles, args.candidate))
+    except ParameterError as exc:
+        print(f"pendubot design: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
 def cmd_blocks(args) -> int:
     from .docs import interface_markdown
 
@@ -111,6 +123,16 @@ def main(argv=None) -> int:
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("design", help="outer-loop design tables (Tables 5.3, 5.4, 5.6) and time-scale checks")
+    p.add_argument("--q", type=float, nargs="+", default=[0.5, 1, 2, 5, 10, 25, 50, 75, 100],
+                   help="Q = q I weights for Table 5.6 (default: the report's nine candidates)")
+    p.add_argument("--h-sub", type=float, nargs="+", default=[0.2, 0.3, 0.4], help="sub-sampling periods in s")
+    p.add_argument("--eps", type=float, nargs="+", default=[0.05, 0.1], help="inner-loop eps values in s")
+    p.add_argument("--poles", type=float, nargs=2, default=[-1.0, -1.5], help="continuous outer poles for place")
+    p.add_argument("--candidate", type=int, default=5, help="Table 5.6 candidate for dlqr and the checks")
+    p.add_argument("--g2", type=float, default=0.36, help="pendulum gravity torque g2 in N m")
+    p.set_defaults(func=cmd_design)
 
     p = sub.add_parser("blocks", help="print every block's FMU variables as Markdown")
     p.set_defaults(func=cmd_blocks)

@@ -3,13 +3,14 @@ from __future__ import annotations
 
 from .blocks import Block
 from .controllers import InnerLoop, LQROuter, NLCOuter, PDOuter
+from .controllers.constrained import ConstrainedMPC
 from .controllers.mpc import MPC1, MPC2, NonlinearMPC
 from .filters import ButterworthFilter
 from .plant import Plant
 
 BLOCKS: dict[str, type[Block]] = {
     cls.type_name: cls
-    for cls in (Plant, ButterworthFilter, InnerLoop, PDOuter, NLCOuter, LQROuter, MPC1, MPC2, NonlinearMPC)
+    for cls in (Plant, ButterworthFilter, InnerLoop, PDOuter, NLCOuter, LQROuter, MPC1, MPC2, NonlinearMPC, ConstrainedMPC)
 }
 
 

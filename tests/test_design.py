@@ -112,3 +112,24 @@ def test_unknown_candidate_and_unstable_poles():
         design.candidate_weights(10)
     with pytest.raises(ParameterError, match="poles"):
         design.place_design([1.0, -1.0], G2)
+
+
+def test_timescale_checks_of_eqs_5_17_and_5_18():
+    assert design.timescale_warnings([-1.0, -1.5], 0.05, 0.2) == []
+    fast = design.timescale_warnings([-5.0, -1.0], 0.05, 0.005)          # |p| = 5 > 1/(5 eps) = 4
+    assert len(fast) == 1 and "eq. 5.17" in fast[0]
+    slow_sampling = design.timescale_warnings([-1.0, -1.5], 0.05, 0.6)    # omega_n h_sub = 0.9
+    assert len(slow_sampling) == 1 and "eq. 5.18" in slow_sampling[0]
+    assert design.timescale_warnings([-1.0, -1.5], 0.05, 0.005) == []    # not sub-sampled: 5.18 does not apply
+
+
+def test_design_command_prints_the_tables(capsys):
+    from pendubot_fmu.cli import main
+
+    assert main(["design", "--h-sub", "0.2", "0.6", "--eps", "0.05"]) == 0
+    out = capsys.readouterr().out
+    assert "16.604     8.784    14.585" in out                     # Table 5.6, candidate 5
+    assert "[ 3.263,  5.791]" in out                               # Table 5.4, h_sub = 0.2
+    assert "1.1008" in out and "0.2917" in out                     # Table 5.3, eq. 5.15
+    assert "WARNING: eq. 5.18 violated" in out                     # h_sub = 0.6
+    assert main(["design", "--candidate", "12"]) == 2

@@ -193,3 +193,29 @@ def test_block_level_errors_name_the_field():
     with pytest.raises(ParameterError) as err:
         MPC1(h_pred=0.003)
     assert err.value.field == "h_pred"
+
+
+def test_constrained_mpc_matches_the_unconstrained_optimum_when_no_bound_is_active():
+    from pendubot_fmu.controllers.constrained import ConstrainedMPC
+
+    block = ConstrainedMPC(psi_max=1.5, lambda_max=0.9)
+    for eta0 in STATES:
+        lam, _, slack, status = block.solve(eta0)
+        assert status == 1 and slack < 1e-9
+        assert lam == pytest.approx(block.predictor.exact(eta0).tolist(), abs=1e-5)
+
+
+def test_constrained_mpc_respects_its_bounds_in_the_prediction():
+    from pendubot_fmu.controllers.constrained import ConstrainedMPC
+
+    block = ConstrainedMPC(psi_max=0.5, lambda_max=0.3, candidate=9)
+    eta0 = (0.0185 * math.sin(0.35), 0.02)             # arm at 0.35 rad, moving outwards
+    lam, _, slack, status = block.solve(eta0)
+    assert status == 1 and max(abs(v) for v in lam) <= 0.3 + 1e-6
+    unconstrained = block.predictor.exact(eta0)
+    assert max(abs(unconstrained)) > 0.3                # the bounds are active here
+    pred = block.predictor
+    psi_bound = [(block._psi_free[k] @ np.array(eta0)) + (
+        (0.5 / math.sin(0.5) / 0.0185) * pred.L_steps[k, 0, :] @ np.array(lam)
+        + math.asin(0.3) / 0.3 * lam[pred.pieces[k]]) for k in range(pred.n_steps)]
+    assert max(abs(v) for v in psi_bound) <= 0.5 + slack + 1e-5

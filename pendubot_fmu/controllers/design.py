@@ -162,3 +162,80 @@ def ffgain(eps: float, h_sub: float) -> float:
     """Feed-forward gain of eq. 5.16: the inverse of the inner-loop step response at ``h_sub``."""
     r = h_sub / eps
     return 1.0 / (1.0 - (1.0 + r) * math.exp(-r))
+
+
+def timescale_warnings(poles, eps: float, h_sub: float) -> list[str]:
+    """Violations of the cascade's time-scale conditions for outer-loop ``poles`` (continuous, rad/s).
+
+    * eq. 5.17: the outer loop at least five times slower than the inner loop, ``|p| <= 1/(5 eps)``;
+    * eq. 5.18: ``omega_n h_sub`` within 0.2 .. 0.6 for a sub-sampled outer loop (``h_sub > 5 ms``).
+
+    Returns
+    -------
+    list of str
+        One sentence per violated condition (empty when both hold).
+    """
+    poles = np.asarray(poles, dtype=complex)
+    warnings = []
+    fastest = float(np.max(np.abs(poles)))
+    if fastest > 1.0 / (5.0 * eps):
+        warnings.append(f"eq. 5.17 violated: outer pole magnitude {fastest:.3g} rad/s > 1/(5 eps) = {1 / (5 * eps):.3g} rad/s")
+    if h_sub > 0.005 + 1e-12:
+        omega = fastest * h_sub
+        if not 0.2 - 1e-9 <= omega <= 0.6 + 1e-9:
+            warnings.append(f"eq. 5.18 violated: omega_n h_sub = {omega:.3g} outside 0.2 .. 0.6 "
+                            f"(omega_n = {fastest:.3g} rad/s, h_sub = {h_sub:g} s)")
+    return warnings
+
+
+def design_report(g2: float, q_values, h_subs, eps_values, poles, candidate: int) -> str:
+    """The design toolbox's text: Tables 5.6, 5.4 and 5.3, settling times and time-scale checks.
+
+    Parameters
+    ----------
+    g2 : float
+        Pendulum gravity torque (N m).
+    q_values : sequence of float
+        ``Q = q I`` (``R = 1``) for the Table 5.6 section.
+    h_subs : sequence of float
+        Sub-sampling periods (s) for the discrete gains and the checks.
+    eps_values : sequence of float
+        Inner-loop parameters (s) for the feed-forward gains, settling times and checks.
+    poles : sequence of float
+        Continuous outer poles for the pole-placement gains.
+    candidate : int
+        Table 5.6 candidate for the discrete LQR gains and the checks.
+
+    Returns
+    -------
+    str
+    """
+    lines = [f"Table 5.6: LQR on eta' = [[0, 1], [0, 0]] eta + [0, {g2:g}] lambda, Q = q I, R = 1",
+             f"{'q':>7} {'P11':>9} {'P12':>9} {'P22':>9} {'K1':>8} {'K2':>8}  poles"]
+    for q in q_values:
+        d = lqr_design(q * np.eye(2), 1.0, g2)
+        poles_text = ", ".join(f"{p.real:.3f}{p.imag:+.3f}j" if p.imag else f"{p.real:.3f}" for p in d.poles)
+        lines.append(f"{q:7g} {d.P[0, 0]:9.3f} {d.P[0, 1]:9.3f} {d.P[1, 1]:9.3f} {d.K[0]:8.3f} {d.K[1]:8.3f}  [{poles_text}]")
+    cont = place_design(poles, g2)
+    Q, R = candidate_weights(candidate)
+    lines += ["", f"Table 5.4: gains for s-poles {list(poles)} (place) and candidate {candidate} (lqr / dlqr)",
+              f"{'h_sub':>7} {'s-gains':>17} {'z-poles':>17} {'z-gains':>17} {'dlqr gains':>17}"]
+    for h in h_subs:
+        disc = place_design(poles, g2, h)
+        dl = lqr_design(Q, R, g2, h)
+        zp = ", ".join(f"{abs(p):.3f}" for p in disc.poles)
+        lines.append(f"{h:7g} [{cont.K[0]:6.3f}, {cont.K[1]:6.3f}] [{zp:>15}] [{disc.K[0]:6.3f}, {disc.K[1]:6.3f}] "
+                     f"[{dl.K[0]:6.3f}, {dl.K[1]:6.3f}]")
+    lines += ["", "Table 5.3: feed-forward gain (eq. 5.16) and settling time (eq. 5.15, 98 %)",
+              f"{'eps':>7} {'T_s':>8} " + " ".join(f"{'h=' + format(h, 'g'):>9}" for h in h_subs)]
+    for eps in eps_values:
+        lines.append(f"{eps:7g} {settling_time(eps):8.4f} " + " ".join(f"{ffgain(eps, h):9.4f}" for h in h_subs))
+    lqr_poles = lqr_design(Q, R, g2).poles
+    lines += ["", f"Time-scale checks (eqs. 5.17-5.18) for poles {list(poles)} and candidate {candidate}"]
+    for eps in eps_values:
+        for h in h_subs:
+            for label, ps in (("place", poles), (f"candidate {candidate}", lqr_poles)):
+                issues = timescale_warnings(ps, eps, h)
+                status = "ok" if not issues else "WARNING: " + "; ".join(issues)
+                lines.append(f"  eps = {eps:g} s, h_sub = {h:g} s, {label}: {status}")
+    return "\n".join(lines)

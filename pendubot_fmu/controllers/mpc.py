@@ -100,6 +100,9 @@ def _pieces(n_steps: int, n_lambda: int) -> list[int]:
 class LinearPredictor:
     """The discretised linear-quadratic problem 3.9 and its gradient.
 
+    After construction, ``M_steps[k]`` and ``L_steps[k]`` give the predicted state after
+    step ``k + 1`` as ``M_steps[k] @ eta0 + L_steps[k] @ lambda``.
+
     Parameters
     ----------
     A, B : array_like
@@ -139,10 +142,13 @@ class LinearPredictor:
         F = np.zeros((n, 2))
         G = np.zeros((2, 2))
         h = self.h
-        for p in self.pieces:
+        self.M_steps = np.zeros((self.n_steps, 2, 2))
+        self.L_steps = np.zeros((self.n_steps, 2, n))
+        for k, p in enumerate(self.pieces):
             M = self.phi @ M
             L = self.phi @ L
             L[:, p] += self.gamma[:, 0]
+            self.M_steps[k], self.L_steps[k] = M, L
             H += h * (L.T @ self.Q @ L)
             H[p, p] += h * self.R
             F += h * (L.T @ self.Q @ M)

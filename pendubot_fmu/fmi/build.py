@@ -30,7 +30,7 @@ log = logging.getLogger(__name__)
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
 BUILD_INFO = "resources/pendubot_build.json"
-RUNTIME_REQUIREMENTS = ("numpy", "scipy", "control")
+RUNTIME_REQUIREMENTS = ("numpy", "scipy", "control", "osqp")
 #: Instantiations per process that an FMU survives despite pythonfmu's reference leak (see the template).
 INSTANTIATION_GUARD = 100_000
 
