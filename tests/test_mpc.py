@@ -208,14 +208,34 @@ def test_constrained_mpc_matches_the_unconstrained_optimum_when_no_bound_is_acti
 def test_constrained_mpc_respects_its_bounds_in_the_prediction():
     from pendubot_fmu.controllers.constrained import ConstrainedMPC
 
-    block = ConstrainedMPC(psi_max=0.5, lambda_max=0.3, candidate=9)
+    block = ConstrainedMPC(psi_max=0.5, lambda_max=0.2, candidate=9)
     eta0 = (0.0185 * math.sin(0.35), 0.02)             # arm at 0.35 rad, moving outwards
-    lam, _, slack, status = block.solve(eta0)
-    assert status == 1 and max(abs(v) for v in lam) <= 0.3 + 1e-6
-    unconstrained = block.predictor.exact(eta0)
-    assert max(abs(unconstrained)) > 0.3                # the bounds are active here
-    pred = block.predictor
-    psi_bound = [(block._psi_free[k] @ np.array(eta0)) + (
-        (0.5 / math.sin(0.5) / 0.0185) * pred.L_steps[k, 0, :] @ np.array(lam)
-        + math.asin(0.3) / 0.3 * lam[pred.pieces[k]]) for k in range(pred.n_steps)]
-    assert max(abs(v) for v in psi_bound) <= 0.5 + slack + 1e-5
+    lam, _, slack, status = block.solve(eta0, 0.0, 0.35)
+    assert status == 1 and max(abs(v) for v in lam) <= 0.2 + 1e-6
+    assert max(abs(block.predictor.exact(eta0))) > 0.2  # the lambda bounds are active here
+    rows, free, lo, hi = block.arm_rows(0.0, 0.35)
+    arm = rows @ np.array(lam) + free @ np.array(eta0)
+    assert np.all(arm <= hi + slack + 1e-6) and np.all(arm >= lo - slack - 1e-6)
+
+
+def test_constrained_mpc_keeps_the_arm_where_nlc_and_mpc1_lose_it(tmp_path):
+    """Same weights (candidate 1), same start (psi0 = 0.5 rad, psid0 = 1 rad/s): the NLC and the
+    unconstrained MPC-1 let the arm pass pi/2; the constrained MPC keeps |psi| <= psi_max = 1.2 rad."""
+    for name in ("arm_bound_nlc", "arm_bound_mpc1"):
+        result = run(load_scenario(derived_scenario(tmp_path, name, name)), "inprocess", tmp_path / name,
+                     plot=False, progress=False)
+        assert not result.ok and "|plant.psi|" in result.message
+    result = run(load_scenario(derived_scenario(tmp_path, "arm_bound_cmpc", "c")), "inprocess", tmp_path / "c",
+                 plot=False, progress=False)
+    assert result.ok, result.message
+    data = read_columns(result.csv_path)
+    assert np.max(np.abs(data["plant.psi"])) <= 1.2 + 0.01
+    assert np.max(np.abs(data["plant.psi"])) > 1.1                   # the bound was reached
+    assert np.max(np.abs(data["plant.psi"][_tail(data, 1.0)])) < 0.2
+
+
+def test_constrained_mpc_fmu_equals_inprocess(tmp_path, fmu_dir):
+    scenario = load_scenario(derived_scenario(tmp_path, "arm_bound_cmpc", "eq", "duration = 1.5\n"))
+    a = read_columns(run(scenario, "fmu", tmp_path / "a", fmu_dir, plot=False, progress=False).csv_path)
+    b = read_columns(run(scenario, "inprocess", tmp_path / "b", plot=False, progress=False).csv_path)
+    assert max(np.max(np.abs(a[k] - b[k])) for k in a) <= 1e-12

@@ -5,15 +5,25 @@ inputs instead of one piecewise-constant ``yref``. The prediction model is the r
 internal dynamics (3.4) of MPC-1/2 with the weights of Table 5.6; the horizon is cut
 into ``n_moves`` equal moves, the first of which is applied.
 
-The arm angle is not a state of (3.4): with ``phi = yref`` it is
-``psi = asin(lambda) + asin(eta1 / J)``. The bound ``|psi| <= psi_max`` (which keeps the
-arm away from the IOFL singularity at ``|psi| = pi/2``) is imposed at every prediction
-step through secant bounds of both arcsines, ``asin(x) <= x * t / sin(t)`` for
-``|x| <= sin(t)``: ``|(psi_max / sin(psi_max)) eta1 / J + (asin(lambda_max) / lambda_max) lambda| <= psi_max``.
-It is exact for ``lambda = 0`` at the bound and conservative otherwise, and it sees the
-jump of the arm that a change of ``yref`` causes (the non-minimum-phase dip). It is
-softened by one slack variable with an exact (linear) and a quadratic penalty, so the QP
-stays feasible when the bound cannot be met; the ``lambda`` bounds are hard.
+The arm angle is not a state of (3.4), but in quasi-steady state (``phi = yref``) it
+is ``psi = yref + asin(eta1 / J)`` exactly (eq. 3.3). Two things move it:
+
+* the slow drift of ``eta1``, which (3.4) predicts;
+* a jump at every change of ``yref``: while the inner loop moves ``phi``, the momentum
+  ``eta2`` is kept, so ``J cos(psi - phi) d psi = -J2 d phi`` and ``eta1 / J`` drops by
+  ``(cos(psi - phi) + J2 / J) d yref`` (the non-minimum-phase dip), which (3.4) ignores.
+
+With ``c0 = cos(psi0 - phi0)`` at the measured angles, ``yref ~ lambda`` and
+``sin(psi_max - y) ~ sin(psi_max) - y cos(psi_max)``, the bound ``|psi_k| <= psi_max`` at
+every prediction step ``k`` becomes the linear constraint::
+
+    |eta1_k / J + (cos(psi_max) - c0 - J2/J) lambda_{p(k)} + (c0 + J2/J) phi0| <= sin(psi_max)
+
+It keeps the arm away from the IOFL singularity at ``|psi - phi| = pi/2``. It is softened
+by one slack variable with an exact (linear) and a quadratic penalty, so the QP stays
+feasible when the bound cannot be met; the ``lambda`` bounds are hard. With
+``delay = 1`` the bound is linearised at the measured angles while ``eta`` is predicted
+one period ahead.
 
 The QP is solved by OSQP; its matrices are built once and only the linear term and
 the bounds change from call to call (warm-started).
@@ -35,6 +45,13 @@ from .mpc import MPC_OUTPUTS, MPCBase, LinearPredictor
 log = logging.getLogger(__name__)
 
 
+_DEFAULTS = {
+    "max_iter": (4000, "OSQP iteration budget per call"),
+    "horizon": (1.0, "prediction horizon T (s); at least n_moves * period"),
+    "h_pred": (0.01, "prediction step (s); the arm bound is checked at every step"),
+}
+
+
 class ConstrainedMPC(MPCBase):
     """Constrained linear MPC on (psi, eta2) with a QP (OSQP)."""
 
@@ -47,7 +64,7 @@ class ConstrainedMPC(MPCBase):
         Var("status", int, "", "OSQP status value of the last solve (1: solved)", 0),
     )
     parameters = tuple(
-        dataclasses.replace(v, default=4000, description="OSQP iteration budget per call") if v.name == "max_iter" else v
+        dataclasses.replace(v, default=_DEFAULTS[v.name][0], description=_DEFAULTS[v.name][1]) if v.name in _DEFAULTS else v
         for v in MPCBase.mpc_parameters(1.0, extra=(
         Var("n_moves", int, "", "number of lambda moves over the horizon", 10, low=1),
         real("psi_max", 1.2, "rad", "bound on |psi| over the prediction", low=0.0, high=math.pi / 2, low_open=True),
@@ -66,6 +83,7 @@ class ConstrainedMPC(MPCBase):
                                p["integrator"])
         self.predictor = pred
         n = self.n_lambda
+        steps = pred.n_steps
         # The objective is scaled so that the largest diagonal entry of the lambda block is 1:
         # the same minimiser, a better-conditioned problem for the ADMM solver.
         self._scale = 1.0 / float(np.max(np.diag(pred.H)))
@@ -73,37 +91,62 @@ class ConstrainedMPC(MPCBase):
         hessian = np.zeros((n + 1, n + 1))
         hessian[:n, :n] = pred.H * self._scale
         hessian[n, n] = rho
-        psi_max, lmax = p["psi_max"], p["lambda_max"]
-        arm = psi_max / math.sin(psi_max) / self.model.J     # secant of asin(eta1 / J)
-        tilt = math.asin(lmax) / lmax                        # secant of asin(lambda)
-        psi_rows = arm * pred.L_steps[:, 0, :]               # d psi_k / d lambda ...
-        psi_rows[np.arange(pred.n_steps), pred.pieces] += tilt   # ... including the move acting at step k
-        self._psi_free = arm * pred.M_steps[:, 0, :]         # d psi_k / d eta0
-        steps = psi_rows.shape[0]
-        rows = np.vstack([
-            np.hstack([psi_rows, -np.ones((steps, 1))]),     # psi_k - s <= psi_max
-            np.hstack([psi_rows, np.ones((steps, 1))]),      # psi_k + s >= -psi_max
-            np.eye(n + 1),                                   # |lambda_i| <= lambda_max, s >= 0
-        ])
+        J = self.model.J
+        self._eta1_rows = pred.L_steps[:, 0, :] / J          # eta1_k / J: lambda part ...
+        self._eta1_free = pred.M_steps[:, 0, :] / J          # ... and eta0 part
+        self._onehot = np.zeros((steps, n))
+        self._onehot[np.arange(steps), pred.pieces] = 1.0
+        causal = np.arange(n)[None, :] <= np.asarray(pred.pieces)[:, None]
+        pattern = np.vstack([np.hstack([causal, np.ones((steps, 1))])] * 2 + [np.eye(n + 1)])
+        self._A = sparse.csc_matrix(pattern.astype(float))
+        self._A_rows = self._A.indices
+        self._A_cols = np.repeat(np.arange(n + 1), np.diff(self._A.indptr))
         self._steps = steps
         self._lmax = p["lambda_max"]
         self._qp = osqp.OSQP()
-        self._qp.setup(P=sparse.csc_matrix(np.triu(hessian)), q=np.zeros(n + 1), A=sparse.csc_matrix(rows),
-                       l=np.full(rows.shape[0], -np.inf), u=np.full(rows.shape[0], np.inf),
+        self._qp.setup(P=sparse.csc_matrix(np.triu(hessian)), q=np.zeros(n + 1), A=self._A,
+                       l=np.full(pattern.shape[0], -np.inf), u=np.full(pattern.shape[0], np.inf),
                        verbose=False, warm_starting=True, polishing=True, eps_abs=1e-7, eps_rel=1e-7,
                        max_iter=p["max_iter"])
         self._rho = rho
 
-    def solve(self, x0):
+    def arm_rows(self, phi0: float, psi0: float):
+        """The linearised arm bound: ``lo_k <= rows_k @ lambda + free_k @ eta0 <= hi_k`` means ``|psi_k| <= psi_max``.
+
+        Returns
+        -------
+        (rows, free, lo, hi) : arrays of shapes (steps, n), (steps, 2), (), ()
+        """
+        m = self.model
+        a = self.p["psi_max"]
+        c0 = max(math.cos(psi0 - phi0), 0.05)
+        jump = c0 + m.J2 / m.J                      # eta1 / J drops by this per unit step of yref
+        rows = self._eta1_rows + (math.cos(a) - jump) * self._onehot
+        offset = jump * phi0
+        return rows, self._eta1_free, -math.sin(a) - offset, math.sin(a) - offset
+
+    def solve(self, eta0, phi0: float = 0.0, psi0: float | None = None):
+        """Optimal moves from the internal state ``eta0``, with the arm bound linearised at the
+        measured angles ``phi0``, ``psi0`` (``psi0`` defaults to the arm angle implied by ``eta0``).
+
+        Returns
+        -------
+        (lam, iterations, slack, status)
+        """
         n = self.n_lambda
-        x0 = np.asarray(x0, dtype=float)
-        psi_max = self.p["psi_max"]
-        free = self._psi_free @ x0
-        inf = np.full(self._steps, np.inf)
-        lower = np.concatenate([-inf, -psi_max - free, np.full(n, -self._lmax), [0.0]])
-        upper = np.concatenate([psi_max - free, inf, np.full(n, self._lmax), [np.inf]])
-        q = np.concatenate([self.predictor.F @ x0 * self._scale, [self._rho]])
-        self._qp.update(q=q, l=lower, u=upper)
+        eta0 = np.asarray(eta0, dtype=float)
+        if psi0 is None:
+            psi0 = phi0 + math.asin(max(min(eta0[0] / self.model.J, 1.0), -1.0))
+        rows, free_rows, lo, hi = self.arm_rows(phi0, psi0)
+        free = free_rows @ eta0
+        steps = self._steps
+        dense = np.vstack([np.hstack([rows, -np.ones((steps, 1))]), np.hstack([rows, np.ones((steps, 1))]),
+                           np.eye(n + 1)])
+        inf = np.full(steps, np.inf)
+        lower = np.concatenate([-inf, lo - free, np.full(n, -self._lmax), [0.0]])
+        upper = np.concatenate([hi - free, inf, np.full(n, self._lmax), [np.inf]])
+        q = np.concatenate([self.predictor.F @ eta0 * self._scale, [self._rho]])
+        self._qp.update(q=q, l=lower, u=upper, Ax=dense[self._A_rows, self._A_cols])
         result = self._qp.solve(raise_error=False)
         info = result.info
         if info.status_val not in (1, 2):          # solved, solved inaccurate
@@ -116,7 +159,7 @@ class ConstrainedMPC(MPCBase):
         self.check_step(n_ticks)
         x1, x2 = self.states(u[0], u[1], u[2], u[3])
         start = self.predict((x1, x2), self.applied) if self.p["delay"] else (x1, x2)
-        lam, iterations, slack, status = self.solve(start)
+        lam, iterations, slack, status = self.solve(start, u[0], u[2])
         self.lam = lam
         applied = min(max(lam[0], -self._lmax), self._lmax)
         self.applied = applied

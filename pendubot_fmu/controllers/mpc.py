@@ -319,8 +319,9 @@ class MPCBase(Block):
             raise ParameterError("h_pred", f"the horizon {self.horizon:g} s must be a whole number of "
                                            f"{self.n_lambda} x h_pred = {self.n_lambda * p['h_pred']:g} s")
         sub_steps = self.h_sub / p["h_pred"]
-        if abs(sub_steps - round(sub_steps)) > 1e-9:
-            raise ParameterError("h_pred", f"the period {self.h_sub:g} s must be a whole number of h_pred = {p['h_pred']:g} s")
+        if p["delay"] and abs(sub_steps - round(sub_steps)) > 1e-9:
+            raise ParameterError("h_pred", f"with delay = 1 the period {self.h_sub:g} s must be a whole number of "
+                                           f"h_pred = {p['h_pred']:g} s (step-0 prediction)")
         self.sub_steps = round(sub_steps)
         self.Q, self.R = self.weights()
         self.P = self.terminal_weight()
