@@ -1,0 +1,161 @@
+"""Per-call solve time of the outer loops on the same recorded states, against CasADi + IPOPT.
+
+The states are the filtered states of the NLC cascade (``nlc_5ms``, 15 s, with the finger
+touch), recorded once in-process. Each controller then runs over the same states in
+sequence (so warm starts act as in closed loop) and the time of every call of its ``step``
+is measured. The same optimisation problems (cost, discretisation, bounds) are also built
+in CasADi and solved by IPOPT, warm-started from the previous solution, on every
+``--stride``-th state. Printed: p50 and p99 per call in microseconds, and the ratio
+IPOPT / ours.
+
+Targets (issue 3): MPC-1 <= 50 us and MPC-2 <= 100 us p50, each >= 10x faster than the
+general tool. The report's C code took 150 us (NLC), 500 us (MPC-1), up to 30 000 us (MPC-2).
+
+Usage: ``python benchmarks/mpc_solve.py [--stride 10]`` (CasADi: ``pip install '.[bench]'``).
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from cosim.master import run  # noqa: E402
+from cosim.results import read_csv  # noqa: E402
+from cosim.scenario import load_scenario  # noqa: E402
+from pendubot_fmu.controllers import NLCOuter  # noqa: E402
+from pendubot_fmu.controllers.constrained import ConstrainedMPC  # noqa: E402
+from pendubot_fmu.controllers.mpc import MPC1, MPC2, NonlinearMPC  # noqa: E402
+
+CONTROLLERS = {
+    "NLC (5 ms)": lambda: NLCOuter(gain_design="lqr", candidate=5),
+    "MPC-1 (5 ms, T = 5 ms, 20 it)": lambda: MPC1(candidate=5),
+    "MPC-2 (25 ms, T = 0.5 s, 175 it)": lambda: MPC2(period=0.025, horizon=0.5, max_iter=175, candidate=5),
+    "nonlinear MPC (0.4 s, T = 0.8 s)": lambda: NonlinearMPC(period=0.4, horizon=0.8, h_pred=0.02, candidate=8,
+                                                             max_iter=200),
+    "constrained MPC (5 ms, 10 moves, T = 1 s)": lambda: ConstrainedMPC(candidate=5),
+}
+
+
+def record_states() -> np.ndarray:
+    """Filtered states [phi, phid, psi, psid] of the NLC cascade, one row per 5 ms."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "rec.toml"
+        path.write_text(f'extends = "{(ROOT / "cosim" / "scenarios" / "nlc_5ms.toml").as_posix()}"\nname = "rec"\n'
+                        'record = ["filter.phi", "filter.phid", "filter.psi", "filter.psid"]\n')
+        result = run(load_scenario(path), "inprocess", tmp, plot=False, progress=False)
+        data = read_csv(result.csv_path)
+    return np.column_stack([data[f"filter.{v}"] for v in ("phi", "phid", "psi", "psid")])
+
+
+def time_ours(block, states: np.ndarray) -> np.ndarray:
+    """Wall time (us) of every ``step`` call over the states."""
+    n = block.n_ticks
+    times = np.empty(len(states))
+    rows = states.tolist()
+    for k, u in enumerate(rows):
+        t0 = time.perf_counter()
+        block.step(k * n, n, u)
+        times[k] = time.perf_counter() - t0
+    return times * 1e6
+
+
+def casadi_solver(block):
+    """The block's optimisation problem in CasADi, solved by IPOPT: ``solve(state) -> seconds``."""
+    import casadi as ca
+
+    n = block.n_lambda
+    lam = ca.MX.sym("lam", n)
+    par = ca.MX.sym("p", 4)                 # eta0 (2), phi0, psi0
+    h = block.p["h_pred"]
+    if isinstance(block, NonlinearMPC):
+        J, g2 = block.model.J, block.model.g2
+        x = par[:2]
+        cost = 0
+        Q = ca.DM(block.Q)
+
+        def f(x, lp):
+            return ca.vertcat(x[1] / (J * ca.cos(x[0] - ca.asin(lp))), g2 * lp)
+
+        for p in block.pieces:
+            lp = lam[p]
+            k1 = f(x, lp)
+            k2 = f(x + h / 2 * k1, lp)
+            k3 = f(x + h / 2 * k2, lp)
+            k4 = f(x + h * k3, lp)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            cost += 0.5 * h * (ca.mtimes([x.T, Q, x]) + block.R * lp ** 2)
+        cost += 0.5 * ca.mtimes([x.T, ca.DM(block.P), x])
+    else:
+        pred = block.predictor
+        eta0 = par[:2]
+        cost = 0.5 * ca.mtimes([lam.T, ca.DM(pred.H), lam]) + ca.mtimes([lam.T, ca.DM(pred.F), eta0])
+    g = ca.MX.zeros(0, 1)
+    lmax = block.p["lambda_max"]
+    if isinstance(block, ConstrainedMPC):
+        m = block.model
+        c0 = ca.cos(par[3] - par[2])
+        jump = c0 + m.J2 / m.J
+        arm = ca.mtimes(ca.DM(block._eta1_rows), lam) + ca.mtimes(ca.DM(block._eta1_free), par[:2]) \
+            + (math.cos(block.p["psi_max"]) - jump) * ca.mtimes(ca.DM(block._onehot), lam) + jump * par[2]
+        g = arm
+    nlp = {"x": lam, "p": par, "f": cost, "g": g}
+    solver = ca.nlpsol("s", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes",
+                                            "ipopt.warm_start_init_point": "yes"})
+    bound = math.sin(block.p["psi_max"]) if isinstance(block, ConstrainedMPC) else 0.0
+    warm = [np.zeros(n)]
+
+    def solve(state):
+        phi, phid, psi, psid = state
+        eta = block.states(phi, phid, psi, psid)
+        args = dict(x0=warm[0], p=[eta[0], eta[1], phi, psi], lbx=-lmax, ubx=lmax)
+        if isinstance(block, ConstrainedMPC):
+            args.update(lbg=-bound, ubg=bound)
+        t0 = time.perf_counter()
+        sol = solver(**args)
+        elapsed = time.perf_counter() - t0
+        warm[0] = np.array(sol["x"]).ravel()
+        return elapsed
+
+    return solve
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--stride", type=int, default=10, help="IPOPT solves every stride-th state (default 10)")
+    args = parser.parse_args()
+    logging.basicConfig(level=logging.ERROR)
+    states = record_states()
+    try:
+        import casadi  # noqa: F401
+        have_casadi = True
+    except ImportError:
+        have_casadi = False
+        print("CasADi is not installed (pip install '.[bench]'): the comparison is skipped")
+    print(f"{len(states)} recorded states of nlc_5ms; times per call in microseconds")
+    print(f"{'controller':<44} {'p50':>8} {'p99':>8} {'IPOPT p50':>10} {'IPOPT p99':>10} {'ratio p50':>10}")
+    for name, make in CONTROLLERS.items():
+        block = make()
+        stride = block.n_ticks
+        ours = time_ours(block, states[::stride])
+        line = f"{name:<44} {np.percentile(ours, 50):8.1f} {np.percentile(ours, 99):8.1f}"
+        if have_casadi and name != "NLC (5 ms)":
+            solve = casadi_solver(make())
+            sample = states[::stride][:: max(1, args.stride // stride) if stride < args.stride else 1]
+            ipopt = np.array([solve(s) for s in sample]) * 1e6
+            line += (f" {np.percentile(ipopt, 50):10.0f} {np.percentile(ipopt, 99):10.0f}"
+                     f" {np.percentile(ipopt, 50) / np.percentile(ours, 50):10.0f}x")
+        print(line)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
