@@ -1,4 +1,4 @@
-"""Command line: ``pendubot build | validate | simulate | design | blocks``."""
+"""Command line: ``pendubot build | validate | simulate | hil | rig-emulator | design | blocks``."""
 from __future__ import annotations
 
 import argparse
@@ -19,6 +19,13 @@ def _resolve_scenario(name: str) -> Path:
         return path
     shipped = SCENARIO_DIR / f"{name}.toml"
     return shipped if shipped.exists() else path
+
+
+def tick_time(tick: int) -> float:
+    """Seconds of ``tick`` base ticks."""
+    from .blocks import tick_time as _tick_time
+
+    return _tick_time(tick)
 
 
 def cmd_build(args) -> int:
@@ -51,8 +58,6 @@ def cmd_simulate(args) -> int:
     from cosim.master import run
     from cosim.scenario import ScenarioError, load_scenario
 
-    from .blocks import tick_time
-
     try:
         scenario = load_scenario(_resolve_scenario(args.scenario))
     except ScenarioError as exc:
@@ -79,6 +84,50 @@ def cmd_simulate(args) -> int:
         return 0
     print(f"pendubot simulate: {scenario.name}: FAILED: {result.message} (rows kept in {result.csv_path})", file=sys.stderr)
     return 1
+
+
+def cmd_hil(args) -> int:
+    from cosim.hil.master import HilLimits, run_hil
+    from cosim.hil.rig import RigError, open_rig
+    from cosim.scenario import ScenarioError, load_scenario
+
+    try:
+        scenario = load_scenario(_resolve_scenario(args.scenario))
+        if args.duration is not None:
+            from cosim.scenario import _Parser
+
+            scenario.n_ticks = _Parser(scenario.path).ticks(args.duration, "--duration")
+    except ScenarioError as exc:
+        print(f"pendubot hil: {exc}", file=sys.stderr)
+        return 2
+    if args.mode == "fmu":
+        from .fmi.build import build
+
+        build(args.fmu_dir, types=sorted({n.fmu for n in scenario.nodes.values() if n.fmu != "plant"}))
+    try:
+        rig = open_rig(args.rig, timeout=args.timeout_ms / 1000)
+    except (ValueError, RigError) as exc:
+        print(f"pendubot hil: {exc}", file=sys.stderr)
+        return 2
+    limits = HilLimits(max_overruns=args.max_overruns)
+    try:
+        result = run_hil(scenario, rig, args.out, args.fmu_dir, args.mode, limits, realtime=not args.no_rt)
+    except (ValueError, OSError) as exc:
+        print(f"pendubot hil: {exc}", file=sys.stderr)
+        return 2
+    if result.ok:
+        print(f"{scenario.name}: HIL completed, {tick_time(result.ticks):g} s, {result.overruns} overruns "
+              f"({result.realtime}); log: {result.csv_path}")
+        return 0
+    print(f"pendubot hil: {scenario.name}: STOPPED at {result.message} (0 V, motor disabled; log: {result.csv_path})",
+          file=sys.stderr)
+    return 1
+
+
+def cmd_rig_emulator(args) -> int:
+    from cosim.hil.emulator import main as emulator_main
+
+    return emulator_main(args)
 
 
 def cmd_design(args) -> int:
@@ -123,6 +172,34 @@ def main(argv=None) -> int:
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("hil", help="run a scenario's controller FMUs against the rig (hardware in the loop)")
+    p.add_argument("scenario", help="scenario TOML file or shipped scenario name; its plant node is the rig")
+    p.add_argument("--rig", required=True, help="serial:PATH[@BAUD] or udp:HOST:PORT")
+    p.add_argument("--mode", choices=("fmu", "inprocess"), default="fmu", help="controllers as FMUs (default) or blocks")
+    p.add_argument("--out", default="results", help="log folder (default: results)")
+    p.add_argument("--fmu-dir", default="fmus", help="folder of the FMUs (default: fmus)")
+    p.add_argument("--duration", type=float, help="run time in s (default: the scenario's duration)")
+    p.add_argument("--timeout-ms", type=float, default=10.0, help="sensor timeout per sample in ms (default 10)")
+    p.add_argument("--max-overruns", type=int, default=5, help="consecutive overruns that stop the run (default 5)")
+    p.add_argument("--no-rt", action="store_true", help="do not ask for real-time scheduling and CPU affinity")
+    p.set_defaults(func=cmd_hil)
+
+    p = sub.add_parser("rig-emulator", help="the plant model behind the rig protocol, in real time")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--udp", metavar="[HOST:]PORT", help="listen on UDP (default 127.0.0.1:0, a free port)")
+    where.add_argument("--pty", action="store_true", help="serve a pseudo-terminal pair (serial)")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="plant parameter (repeatable)")
+    p.add_argument("--inject", action="append", default=[], metavar="KIND@TIME[=VALUE]",
+                   help="fault from TIME s on: drop, delay=MS, corrupt, glitch=COUNTS, freeze, fault (repeatable)")
+    p.add_argument("--drop-rate", type=float, default=0.0, help="probability of dropping a telemetry frame")
+    p.add_argument("--corrupt-rate", type=float, default=0.0, help="probability of corrupting a telemetry CRC")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random faults")
+    p.add_argument("--log", help="CSV of every command received and every status change")
+    p.add_argument("--duration", type=float, help="stop after this many seconds")
+    p.add_argument("--watchdog-ms", type=float, default=50.0, help="firmware watchdog in ms (default 50)")
+    p.add_argument("--no-rt", action="store_true", help="do not ask for real-time scheduling and CPU affinity")
+    p.set_defaults(func=cmd_rig_emulator)
 
     p = sub.add_parser("design", help="outer-loop design tables (Tables 5.3, 5.4, 5.6) and time-scale checks")
     p.add_argument("--q", type=float, nargs="+", default=[0.5, 1, 2, 5, 10, 25, 50, 75, 100],

@@ -48,12 +48,21 @@ def design_sos(order: int, f_cut: float, period: float) -> np.ndarray:
 
 
 class SosState:
-    """One channel of an SOS filter with persistent state (transposed direct form II)."""
+    """One channel of an SOS filter with persistent state (transposed direct form II).
 
-    def __init__(self, sos: np.ndarray, x0: float):
+    Parameters
+    ----------
+    sos : numpy.ndarray
+        Second-order sections.
+    zi_unit : numpy.ndarray
+        ``scipy.signal.sosfilt_zi(sos)``: the steady state for a unit input.
+    x0 : float
+        First sample; the state starts in steady state for it.
+    """
+
+    def __init__(self, sos: np.ndarray, zi_unit: np.ndarray, x0: float):
         self.sections = [tuple(float(c) for c in row) for row in sos]
-        zi = signal.sosfilt_zi(sos) * x0
-        self.z = [[float(a), float(b)] for a, b in zi]
+        self.z = [[float(a) * x0, float(b) * x0] for a, b in zi_unit]
 
     def __call__(self, x: float) -> float:
         """Filter one sample."""
@@ -98,12 +107,13 @@ class ButterworthFilter(Block):
         if self.f_cut >= nyquist:
             raise ParameterError("f_cut", f"must be in (0, {nyquist:g}) Hz for a {self.period:g} s period (got {self.f_cut:g})")
         self.sos = design_sos(p["order"], self.f_cut, self.period)
+        self.zi_unit = signal.sosfilt_zi(self.sos)     # here, not at the first sample: no work in the loop
         self._channels: list | None = None
 
     def _start(self, phi: float, psi: float) -> None:
         self._raw = [phi, psi]
         self._prev = [phi, psi]
-        self._channels = [SosState(self.sos, phi), SosState(self.sos, psi)]
+        self._channels = [SosState(self.sos, self.zi_unit, phi), SosState(self.sos, self.zi_unit, psi)]
 
     def step(self, tick: int, n_ticks: int, u) -> tuple:
         self.check_step(n_ticks)

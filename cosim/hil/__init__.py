@@ -1,0 +1,1 @@
+"""Hardware in the loop: rig protocol, drivers, rig emulator and the HIL master."""
