@@ -244,6 +244,8 @@ def _plot(scenario: Scenario, csv_path: Path, png_path: Path, ok: bool, message:
         return None
 
     yref = next((c for c in columns if c.endswith(".yref")), None)
+    motor = [str(src) for src, dst in scenario.connections
+             if scenario.nodes[dst.node].fmu == "plant" and dst.variable == "u" and str(src) in columns]
     title = f"{scenario.name}" + ("" if ok else f" - FAILED: {message}")
     plot_run(csv_path, png_path, first(("plant",), "phi"), first(("plant",), "psi"), yref,
-             first(("inner",), "u"), title)
+             motor[0] if motor else first(("inner",), "u"), title)

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import logging
 import sys
 from pathlib import Path
@@ -109,7 +110,10 @@ def cmd_hil(args) -> int:
     except (ValueError, RigError) as exc:
         print(f"pendubot hil: {exc}", file=sys.stderr)
         return 2
-    limits = HilLimits(max_overruns=args.max_overruns)
+    from cosim.scenario import Port
+
+    plant = next((n.name for n in scenario.nodes.values() if n.fmu == "plant"), "plant")
+    limits = HilLimits(psi_max=scenario.limits.get(Port(plant, "psi"), math.inf), max_overruns=args.max_overruns)
     try:
         result = run_hil(scenario, rig, args.out, args.fmu_dir, args.mode, limits, realtime=not args.no_rt)
     except (ValueError, OSError) as exc:

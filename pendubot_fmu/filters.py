@@ -8,8 +8,9 @@ recursion that :func:`scipy.signal.sosfilt` uses (the tests check both agree
 to 1e-12); a per-sample call to ``sosfilt`` would cost more than the whole
 controller. The velocity estimates are the backward difference of the
 filtered angles (for a linear filter, the same as filtering the difference
-quotient of the raw angles). The angles are unwrapped first, so a pendulum
-turning full circles gives no velocity spike.
+quotient of the raw angles). The angles are unwrapped before filtering, so a
+pendulum turning full circles gives no velocity spike, and wrapped to [-pi, pi)
+after it, as the controllers expect.
 """
 from __future__ import annotations
 
@@ -93,9 +94,9 @@ class ButterworthFilter(Block):
         real("psi_meas", 0.0, "rad", "measured arm angle"),
     )
     outputs = (
-        real("phi", 0.0, "rad", "filtered pendulum angle (unwrapped)"),
+        real("phi", 0.0, "rad", "filtered pendulum angle, in [-pi, pi)"),
         real("phid", 0.0, "rad/s", "pendulum velocity estimate"),
-        real("psi", 0.0, "rad", "filtered arm angle (unwrapped)"),
+        real("psi", 0.0, "rad", "filtered arm angle, in [-pi, pi)"),
         real("psid", 0.0, "rad/s", "arm velocity estimate"),
     )
 
@@ -125,7 +126,7 @@ class ButterworthFilter(Block):
             x = u[i] + 2.0 * math.pi * round((prev_raw - u[i]) / (2.0 * math.pi))
             self._raw[i] = x
             yf = x if self.p["bypass"] else self._channels[i](x)
-            out.append(yf)
+            out.append((yf + math.pi) % (2.0 * math.pi) - math.pi)
             out.append((yf - self._prev[i]) / self.period)
             self._prev[i] = yf
         self.y = tuple(out)

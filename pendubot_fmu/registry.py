@@ -5,12 +5,14 @@ from .blocks import Block
 from .controllers import InnerLoop, LQROuter, NLCOuter, PDOuter
 from .controllers.constrained import ConstrainedMPC
 from .controllers.mpc import MPC1, MPC2, NonlinearMPC
+from .controllers.swingup import IOFLSwingUp, SimpleSwingUp, Supervisor
 from .filters import ButterworthFilter
 from .plant import Plant
 
 BLOCKS: dict[str, type[Block]] = {
     cls.type_name: cls
-    for cls in (Plant, ButterworthFilter, InnerLoop, PDOuter, NLCOuter, LQROuter, MPC1, MPC2, NonlinearMPC, ConstrainedMPC)
+    for cls in (Plant, ButterworthFilter, InnerLoop, PDOuter, NLCOuter, LQROuter, MPC1, MPC2, NonlinearMPC, ConstrainedMPC,
+                IOFLSwingUp, SimpleSwingUp, Supervisor)
 }
 
 

@@ -46,8 +46,8 @@ def test_angles_are_unwrapped():
     filt = ButterworthFilter(bypass=True)
     angles = [3.1, -3.1, -3.0]   # crossing +-pi going forward
     out = [filt.step(k, 1, [a, 0.0]) for k, a in enumerate(angles)]
-    assert out[1][0] == pytest.approx(2 * math.pi - 3.1)
-    assert out[1][1] == pytest.approx((2 * math.pi - 6.2) / BASE_STEP)
+    assert out[1][0] == pytest.approx(-3.1)                         # wrapped output ...
+    assert out[1][1] == pytest.approx((2 * math.pi - 6.2) / BASE_STEP)   # ... velocity of the unwrapped angle
 
 
 def test_attenuates_above_cutoff():

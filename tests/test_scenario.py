@@ -14,9 +14,14 @@ BASE = (SCENARIOS / "nlc_5ms.toml").as_posix()
 @pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.toml")), ids=lambda p: p.stem)
 def test_shipped_scenarios_load(path):
     s = load_scenario(path)
-    assert s.name == path.stem and s.duration == 15.0
-    assert [n for n in execution_order(s.nodes, s.connections)] == ["filter", "outer", "inner", "plant"]
-    assert s.limits == {next(p for p in s.limits): math.pi / 2}
+    assert s.name == path.stem and s.duration >= 10.0 and s.description
+    order = execution_order(s.nodes, s.connections)
+    assert order[0] == "filter" and order[-1] == "plant"
+    assert order.index("outer") < order.index("inner")
+    if "supervisor" in s.nodes:             # the supervisor guards the arm; the scenario sets no limit
+        assert s.limits == {}
+    else:
+        assert s.limits == {next(p for p in s.limits): math.pi / 2}
 
 
 def test_extends_merges_tables_and_sub_sampling_is_declared():

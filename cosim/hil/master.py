@@ -44,6 +44,7 @@ from .rig import Rig, RigError
 log = logging.getLogger(__name__)
 
 PERIOD_NS = round(BASE_STEP * 1e9)
+SUPERVISOR_STOPPED = 8
 HIL_COLUMNS = ["hil.read_us", "hil.compute_us", "hil.write_us", "hil.jitter_us", "hil.overruns", "hil.status",
                "hil.command_v"]
 
@@ -189,7 +190,8 @@ def run_hil(scenario: Scenario, rig: Rig, out_dir: Path | str = "results", fmu_d
     mode : {"fmu", "inprocess"}
         Controllers as FMUs (the default, as on the rig) or as plain blocks.
     limits : HilLimits, optional
-        Safety limits.
+        Safety limits; by default the scenario's limit on the plant's ``psi`` (none when the
+        scenario sets ``limits = {}``, e.g. for a swing-up: its supervisor then stops the run).
     realtime : bool
         Ask for real-time scheduling and CPU affinity.
 
@@ -197,12 +199,15 @@ def run_hil(scenario: Scenario, rig: Rig, out_dir: Path | str = "results", fmu_d
     -------
     HilResult
     """
-    limits = limits or HilLimits()
     plant_nodes = [n for n in scenario.nodes.values() if n.fmu == "plant"]
     if len(plant_nodes) != 1:
         rig.close()
         raise ValueError(f"{scenario.path}: a HIL scenario needs exactly one plant node, found {len(plant_nodes)}")
     plant = plant_nodes[0]
+    if limits is None:
+        from ..scenario import Port
+
+        limits = HilLimits(psi_max=scenario.limits.get(Port(plant.name, "psi"), math.inf))
     drives_u = [src for src, dst in scenario.connections if dst.node == plant.name and dst.variable == "u"]
     for dist in scenario.disturbances:
         if dist.to.node == plant.name:
@@ -223,6 +228,8 @@ def run_hil(scenario: Scenario, rig: Rig, out_dir: Path | str = "results", fmu_d
         u_pos = u_slot.runtime.outputs.index(drives_u[0].variable)
         rig_slot = slots[plant.name]
         feed = [s for s in slots.values() if s.feedthrough]
+        supervisors = [(slots[n.name], slots[n.name].runtime.outputs.index("state"))
+                       for n in scenario.nodes.values() if n.fmu == "supervisor"]
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         csv_path = out_dir / f"{scenario.name}.hil.csv"
@@ -231,7 +238,7 @@ def run_hil(scenario: Scenario, rig: Rig, out_dir: Path | str = "results", fmu_d
         with SafeRig(rig) as safe, CsvRecorder(csv_path, [str(p) for p in scenario.record] + HIL_COLUMNS,
                                                flush_every=1) as recorder:
             ok, reason, message, ticks, overruns, jitter, loop_time = _loop(
-                scenario, safe, rig_slot, feed, record, u_slot, u_pos, recorder, limits)
+                scenario, safe, rig_slot, feed, record, u_slot, u_pos, recorder, limits, supervisors)
             rows = recorder.rows
     finally:
         for slot in slots.values():
@@ -239,7 +246,7 @@ def run_hil(scenario: Scenario, rig: Rig, out_dir: Path | str = "results", fmu_d
     return HilResult(ok, reason, message, ticks, rows, csv_path, overruns, jitter, loop_time, granted)
 
 
-def _loop(scenario, safe, rig_slot, feed, record, u_slot, u_pos, recorder, limits):
+def _loop(scenario, safe, rig_slot, feed, record, u_slot, u_pos, recorder, limits, supervisors):
     rig = safe.rig
     n_total = scenario.n_ticks
     overruns = consecutive_overruns = crc_streak = frozen_for = 0
@@ -297,6 +304,9 @@ def _loop(scenario, safe, rig_slot, feed, record, u_slot, u_pos, recorder, limit
                         _activate(slot, tick)
                     except Exception as exc:
                         raise RigError("FMU error", f"node '{slot.name}': {exc}") from None
+            for slot, pos in supervisors:
+                if slot.pub[pos] == SUPERVISOR_STOPPED:
+                    raise RigError("supervisor safe stop", f"node '{slot.name}' lost the pendulum (event 7)")
             t_comp = time.monotonic_ns()
             if safe.signalled:
                 raise Interrupted(safe.signalled)

@@ -1,0 +1,94 @@
+"""Swing-up controllers and the Fig. 4.2 supervisor: from hanging down to balanced, and the safe stop."""
+import math
+
+import numpy as np
+import pytest
+
+from conftest import derived_scenario, read_columns
+from cosim.master import run
+from cosim.scenario import load_scenario
+from pendubot_fmu.controllers.swingup import (BALANCE, FAST_MOVE, IOFL_SWINGUP, SIMPLE_SWINGUP, SLOW_MOVE, STOPPED,
+                                              WAIT, WAIT_SAMPLE, IOFLSwingUp, Supervisor, pendulum_energy, wrap)
+from pendubot_fmu.model import accelerations
+
+
+def wrapped(x):
+    return (x + np.pi) % (2 * np.pi) - np.pi
+
+
+def test_iofl_swingup_imposes_the_arm_acceleration():
+    block = IOFLSwingUp(u_max=1e9, pump_max=1e9)
+    m = block.model
+    for state in [(3.0, 0.4, 3.1, -0.2), (0.5, -2.0, -0.3, 1.0), (2.0, 1.0, 1.0, 0.5)]:
+        volts = block.step(0, 1, list(state))[0]
+        _, psi_ref, pump = block.terms(*state)
+        w = -block.p["kp"] * wrap(state[2] - psi_ref) - block.p["kd"] * state[3] + pump
+        friction = 0.5 * state[3] + 2.41 * math.copysign(1.0, state[3])
+        _, psi_dd = accelerations(m, *state, m.b * volts - friction)
+        assert psi_dd == pytest.approx(w, rel=1e-9, abs=1e-9)
+
+
+def test_pumping_raises_the_pendulum_energy():
+    block = IOFLSwingUp()
+    state = (math.pi - 0.3, 1.0, math.pi, 0.0)
+    energy, _, pump = block.terms(*state)
+    m = block.model
+    de_dt = -m.J * math.cos(state[2] - state[0]) * state[1] * pump
+    assert energy < block.target and de_dt > 0.0
+    assert pendulum_energy(m, 0.0, 0.0) == pytest.approx(m.g2)
+
+
+def _states_in_order(states):
+    order = [s for i, s in enumerate(states) if i == 0 or s != states[i - 1]]
+    return order
+
+
+@pytest.mark.parametrize("scenario, swing_state", [("swingup_nlc", IOFL_SWINGUP), ("swingup_simple_nlc", SIMPLE_SWINGUP)])
+def test_from_hanging_down_to_balanced(tmp_path, fmu_dir, scenario, swing_state):
+    mode = "fmu" if scenario == "swingup_nlc" else "inprocess"
+    result = run(load_scenario(derived_scenario(tmp_path, scenario, "s")), mode, tmp_path / "o", fmu_dir,
+                 plot=False, progress=False)
+    assert result.ok, result.message
+    data = read_columns(result.csv_path)
+    states = data["supervisor.state"].astype(int).tolist()
+    assert _states_in_order(states) == [WAIT_SAMPLE, FAST_MOVE, SLOW_MOVE, WAIT, swing_state, BALANCE]
+    assert abs(wrapped(data["plant.phi"][0])) > 3.0 and abs(wrapped(data["plant.psi"][0])) > 3.0   # hanging down
+    catch = states.index(BALANCE)
+    assert abs(data["filter.psi"][catch]) < math.pi / 2 and abs(data["filter.phi"][catch]) < math.pi / 4
+    last = data["time"] >= data["time"][-1] - 2.0
+    assert np.max(np.abs(wrapped(data["plant.phi"][last]))) < 0.05
+    assert np.max(np.abs(wrapped(data["plant.psi"][last]))) < 0.2
+
+
+def test_losing_the_pendulum_ends_in_the_safe_stop(tmp_path):
+    """An unstable balancing controller (NLC without the J2 phid term at eps = 0.05): event 7, then 0 V."""
+    extra = "[nodes.outer.parameters]\ndrop_phid = true\n"
+    result = run(load_scenario(derived_scenario(tmp_path, "supervised_nlc", "lose", extra)), "inprocess",
+                 tmp_path / "o", plot=False, progress=False)
+    data = read_columns(result.csv_path)
+    states = data["supervisor.state"].astype(int)
+    assert BALANCE in states and states[-1] == STOPPED
+    stopped = states == STOPPED
+    assert np.all(data["supervisor.u"][stopped] == 0.0)
+    assert data["supervisor.event"][-1] == 7
+
+
+def test_supervisor_catches_at_once_when_started_upright(tmp_path):
+    result = run(load_scenario(derived_scenario(tmp_path, "supervised_nlc", "up")), "inprocess", tmp_path / "o",
+                 plot=False, progress=False)
+    data = read_columns(result.csv_path)
+    states = data["supervisor.state"].astype(int).tolist()
+    assert _states_in_order(states) == [WAIT, IOFL_SWINGUP, BALANCE]
+    assert states.index(BALANCE) <= 0.5 / 0.005 + 2
+    assert abs(data["plant.phi"][-1]) < 0.05
+
+
+def test_supervisor_selects_the_voltage():
+    sup = Supervisor(calibrate=False, wait_s=0.0)
+    upright = [0.0, 0.0, 0.1, 0.0]
+    assert sup.step(0, 1, upright + [1.5, -2.0])[1] == IOFL_SWINGUP       # event 5 at once
+    y = sup.step(1, 1, upright + [1.5, -2.0])
+    assert y[1] == BALANCE and y[0] == 1.5                               # event 6: the balancing voltage
+    y = sup.step(2, 1, [0.0, 0.0, 2.0, 0.0, 1.5, -2.0])
+    assert y[1] == STOPPED and y[0] == 0.0                               # event 7: 0 V, latched
+    assert sup.step(3, 1, upright + [1.5, -2.0])[0] == 0.0
