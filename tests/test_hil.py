@@ -65,16 +65,16 @@ def emulator_factory(tmp_path):
         emu.stop()
 
 
-def hil(tmp_path, fmu_dir, spec, duration, *extra, wait=True):
-    args = [sys.executable, "-m", "pendubot_fmu.cli", "hil", "nlc_5ms", "--rig", spec, "--duration", str(duration),
+def hil(tmp_path, fmu_dir, spec, duration, *extra, wait=True, scenario="nlc_5ms"):
+    args = [sys.executable, "-m", "pendubot_fmu.cli", "hil", scenario, "--rig", spec, "--duration", str(duration),
             "--out", str(tmp_path / "out"), "--fmu-dir", str(fmu_dir), *extra]
     if not wait:
         return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     return subprocess.run(args, capture_output=True, text=True, timeout=120)
 
 
-def hil_log(tmp_path):
-    return read_columns(tmp_path / "out" / "nlc_5ms.hil.csv")
+def hil_log(tmp_path, scenario="nlc_5ms"):
+    return read_columns(tmp_path / "out" / f"{scenario}.hil.csv")
 
 
 @pytest.mark.parametrize("transport", [("--pty",), ("--udp", "127.0.0.1:0")], ids=["serial-pty", "udp"])
@@ -205,3 +205,14 @@ def test_emulator_firmware_watchdog(tmp_path, emulator_factory):
     finally:
         rig.disable()
         rig.close()
+
+
+def test_hil_with_the_supervisor_fmu(tmp_path, fmu_dir, emulator_factory):
+    """The supervisor FMU in the HIL graph: it waits, catches and balances the emulated rig."""
+    emu = emulator_factory(extra=PATIENT_WATCHDOG)
+    result = hil(tmp_path, fmu_dir, emu.spec, 5, *TOLERANT, scenario="supervised_nlc")
+    assert result.returncode == 0, result.stderr
+    data = hil_log(tmp_path, "supervised_nlc")
+    states = data["supervisor.state"].astype(int)
+    assert states[0] == 4 and states[-1] == 6
+    assert np.max(np.abs(data["plant.phi"][data["time"] >= 4.0])) < 0.05
