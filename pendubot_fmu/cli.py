@@ -92,13 +92,13 @@ def cmd_hil(args) -> int:
     from cosim.hil.rig import RigError, open_rig
     from cosim.scenario import ScenarioError, load_scenario
 
+    from .blocks import ParameterError, ticks_of
+
     try:
         scenario = load_scenario(_resolve_scenario(args.scenario))
         if args.duration is not None:
-            from cosim.scenario import _Parser
-
-            scenario.n_ticks = _Parser(scenario.path).ticks(args.duration, "--duration")
-    except ScenarioError as exc:
+            scenario.n_ticks = ticks_of(args.duration, "--duration")
+    except (ScenarioError, ParameterError) as exc:
         print(f"pendubot hil: {exc}", file=sys.stderr)
         return 2
     if args.mode == "fmu":
