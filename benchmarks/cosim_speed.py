@@ -7,6 +7,11 @@ the FMU / in-process wall-time ratio, and the FMI cost per FMU per tick:
 
 Targets (issue 2): real-time factor >= 100 in FMU mode, ratio <= 2, FMI cost <= 5 us per FMU per tick.
 
+Then the same cascade without the finger touch (an SSP cannot carry it) runs in the fmpy
+master with libcosim's ordering (``jacobi``) and in libcosim itself on the exported SSP, the
+same FMUs: the fmpy-master / libcosim wall-time ratio (issue 5 target: libcosim at least
+1.5x slower). libcosim's time includes its time-series observer of the recorded variables.
+
 Usage: ``python benchmarks/cosim_speed.py [--duration 60] [--repeat 3]``
 """
 from __future__ import annotations
@@ -21,6 +26,7 @@ sys.path.insert(0, str(ROOT))
 
 from cosim.master import run  # noqa: E402
 from cosim.scenario import load_scenario  # noqa: E402
+from cosim.ssp import run_libcosim  # noqa: E402
 from pendubot_fmu.fmi.build import build  # noqa: E402
 
 
@@ -60,6 +66,19 @@ def main() -> int:
     print(f"FMU / in-process wall-time ratio (loop): {ratio:.2f}   (target <= 2)")
     print(f"FMI cost per FMU per tick: {cost:.2f} us   (target <= 5)")
     print(f"real-time factor, FMU mode (loop): {rtf:.1f}   (target >= 100)")
+
+    with tempfile.TemporaryDirectory(prefix="pendubot_bench_") as tmp:
+        tmp = Path(tmp)
+        path = tmp / "bench_ssp.toml"
+        path.write_text(f'extends = "{(ROOT / "cosim" / "scenarios" / "nlc_5ms.toml").as_posix()}"\n'
+                        f'name = "bench_ssp"\nduration = {args.duration}\ndisturbances = []\n')
+        exportable = load_scenario(path)
+        jacobi = min((run(exportable, "fmu", tmp / "j", args.fmu_dir, plot=False, progress=False, ordering="jacobi")
+                      for _ in range(args.repeat)), key=lambda r: r.loop_time)
+        lib = min((run_libcosim(exportable, tmp / "l", args.fmu_dir, plot=False) for _ in range(args.repeat)),
+                  key=lambda r: r.loop_time)
+    print(f"fmpy master (jacobi, FMUs): {jacobi.loop_time:.3f} s   libcosim (same FMUs, SSP): {lib.loop_time:.3f} s")
+    print(f"libcosim / fmpy-master wall-time ratio: {lib.loop_time / jacobi.loop_time:.2f}   (target >= 1.5)")
     return 0
 
 

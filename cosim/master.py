@@ -33,6 +33,7 @@ from .scenario import Scenario, execution_order
 log = logging.getLogger(__name__)
 
 MODES = ("fmu", "inprocess")
+ORDERINGS = ("gauss-seidel", "jacobi")
 
 
 @dataclass
@@ -78,7 +79,7 @@ class LossOfControl(RuntimeError):
 
 
 def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", fmu_dir: Path | str = "fmus",
-        plot: bool = True, progress: bool = True) -> RunResult:
+        plot: bool = True, progress: bool = True, ordering: str = "gauss-seidel") -> RunResult:
     """Co-simulate a scenario and write ``<out_dir>/<name>.csv`` (and ``.png``).
 
     Parameters
@@ -95,6 +96,12 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
         Write the PNG plot.
     progress : bool
         Show a progress bar on runs longer than two seconds.
+    ordering : {"gauss-seidel", "jacobi"}
+        ``gauss-seidel``: sample, compute, actuate in one tick (the default, see above).
+        ``jacobi``: libcosim's fixed-step algorithm: every due node steps on the inputs of
+        the last exchange, then outputs are exchanged (a connection between nodes of
+        periods ``n`` and ``m`` ticks at every ``lcm(n, m)`` ticks); row ``k`` holds the
+        outputs after ``k`` base steps, a node's step result from the end of its step on.
 
     Returns
     -------
@@ -104,6 +111,13 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
     """
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    if ordering not in ORDERINGS:
+        raise ValueError(f"ordering must be one of {ORDERINGS}, got {ordering!r}")
+    if ordering == "jacobi":
+        delayed = [n.name for n in scenario.nodes.values() if n.delay]
+        if delayed:
+            raise ValueError(f"{scenario.path}: nodes.{delayed[0]}.delay: delay = 1 is not available with the jacobi "
+                             f"ordering (an exchange already waits for the next period)")
     out_dir = Path(out_dir)
     csv_path = out_dir / f"{scenario.name}.csv"
     png_path = out_dir / f"{scenario.name}.png"
@@ -124,7 +138,8 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
         png_path.unlink(missing_ok=True)      # never leave the plot of an earlier run beside new results
         with CsvRecorder(csv_path, [str(p) for p in scenario.record]) as recorder:
             loop_start = time.perf_counter()
-            ticks, message, ok = _loop(scenario, slots, recorder, progress)
+            loop = _loop if ordering == "gauss-seidel" else _loop_jacobi
+            ticks, message, ok = loop(scenario, slots, recorder, progress)
             loop_time = time.perf_counter() - loop_start
             rows = recorder.rows
     finally:
@@ -211,6 +226,74 @@ def _loop(scenario: Scenario, slots: dict[str, _Slot], recorder: CsvRecorder, pr
     finally:
         if bar is not None:
             bar.close()
+
+
+def _loop_jacobi(scenario: Scenario, slots: dict[str, _Slot], recorder: CsvRecorder, progress: bool):
+    record, limits = _wire(scenario, slots)
+    order = list(slots.values())
+    n_total = scenario.n_ticks
+    bar = _progress_bar(n_total, progress, scenario.name)
+    tick = 0
+    current = None
+
+    def exchange(counter: int) -> None:
+        for slot in order:
+            for j, src, pos in slot.links:
+                if counter % math.lcm(src.n, slot.n) == 0:
+                    slot.u[j] = src.pub[pos]
+
+    try:
+        exchange(0)
+        for tick in range(n_total + 1):
+            row = [tick / TICKS_PER_SECOND]
+            row.extend([slot.pub[pos] for slot, pos in record])
+            recorder.write(row)
+            problem = _check_limits_row(row, [(None, slot, pos, bound, name) for slot, pos, bound, name in limits], tick)
+            if problem:
+                raise LossOfControl(problem)
+            if tick == n_total:
+                break
+            for slot in order:
+                current = slot
+                if tick % slot.n == 0:
+                    for j, dist in slot.signals:
+                        slot.u[j] = dist.value_at(tick)
+                    slot.pending = slot.runtime.step(tick, slot.n, slot.u)
+            current = None
+            for slot in order:                   # a step's outputs belong to its end
+                if (tick + 1) % slot.n == 0:
+                    slot.pub = slot.pending
+            exchange(tick + 1)
+            if bar is not None and tick % 200 == 199:
+                bar.update(200)
+        return n_total, "completed", True
+    except LossOfControl as exc:
+        log.error("%s: %s", scenario.name, exc)
+        return tick, str(exc), False
+    except Exception as exc:
+        where = f"node '{current.name}'" if current is not None else "master"
+        message = f"{where} failed at t = {tick_time(tick):.3f} s: {exc}"
+        log.error("%s: %s", scenario.name, message)
+        return tick, message, False
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _check_limits_row(row, limits, tick: int):
+    """The loss-of-control message for a result row, or None.
+
+    ``limits`` holds ``(column, slot, pos, bound, name)``: the value is ``row[column]`` when
+    ``column`` is given, else ``slot.pub[pos]``.
+    """
+    for column, slot, pos, bound, name in limits:
+        value = row[column] if column is not None else slot.pub[pos]
+        if not abs(value) <= bound:
+            return f"loss of control at t = {tick_time(tick):.3f} s: |{name}| = {abs(value):.4g} > {bound:.4g}"
+    total = sum(row)
+    if total != total:
+        return f"loss of control at t = {tick_time(tick):.3f} s: a recorded value is NaN or infinite"
+    return None
 
 
 def _raise_limit(limits, tick: int) -> None:

@@ -1,4 +1,4 @@
-"""Command line: ``pendubot build | validate | simulate | hil | rig-emulator | design | blocks``."""
+"""Command line: ``pendubot build | validate | simulate | export-ssp | hil | rig-emulator | design | blocks``."""
 from __future__ import annotations
 
 import argparse
@@ -64,27 +64,55 @@ def cmd_simulate(args) -> int:
     except ScenarioError as exc:
         print(f"pendubot simulate: {exc}", file=sys.stderr)
         return 2
+    if args.engine == "libcosim":
+        from cosim.ssp import SspError, run_libcosim
+
+        try:
+            result = run_libcosim(scenario, args.out, args.fmu_dir, plot=not args.no_plot)
+        except SspError as exc:
+            print(f"pendubot simulate: {exc}", file=sys.stderr)
+            return 2
+        return _report(scenario, result, args.out)
     if args.mode == "fmu":
         from .fmi.build import build
 
         build(args.fmu_dir, types=sorted({n.fmu for n in scenario.nodes.values()}))
     try:
-        result = run(scenario, args.mode, args.out, args.fmu_dir, plot=not args.no_plot, progress=not args.quiet)
+        result = run(scenario, args.mode, args.out, args.fmu_dir, plot=not args.no_plot, progress=not args.quiet,
+                     ordering=args.ordering)
     except Exception as exc:
         print(f"pendubot simulate: {scenario.path}: {exc}", file=sys.stderr)
         return 1
+    return _report(scenario, result, args.out)
+
+
+def _report(scenario, result, out) -> int:
     summary = {
         "scenario": str(scenario.path), "mode": result.mode, "ok": result.ok, "message": result.message,
         "simulated_s": tick_time(result.ticks), "rows": result.rows, "wall_time_s": round(result.wall_time, 4),
         "csv": str(result.csv_path), "png": str(result.png_path) if result.png_path else None,
     }
-    (Path(args.out) / f"{scenario.name}.summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    (Path(out) / f"{scenario.name}.summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if result.ok:
         print(f"{scenario.name}: {result.message}, {tick_time(result.ticks):g} s simulated in {result.wall_time:.2f} s "
               f"({result.mode}); results: {result.csv_path}" + (f", plot: {result.png_path}" if result.png_path else ""))
         return 0
     print(f"pendubot simulate: {scenario.name}: FAILED: {result.message} (rows kept in {result.csv_path})", file=sys.stderr)
     return 1
+
+
+def cmd_export_ssp(args) -> int:
+    from cosim.scenario import ScenarioError, load_scenario
+    from cosim.ssp import SspError, export_ssp
+
+    try:
+        scenario = load_scenario(_resolve_scenario(args.scenario))
+        path = export_ssp(scenario, args.out, args.fmu_dir)
+    except (ScenarioError, SspError) as exc:
+        print(f"pendubot export-ssp: {exc}", file=sys.stderr)
+        return 2
+    print(path)
+    return 0
 
 
 def cmd_hil(args) -> int:
@@ -175,7 +203,17 @@ def main(argv=None) -> int:
     p.add_argument("--fmu-dir", default="fmus", help="folder of the FMUs (default: fmus)")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--engine", choices=("fmpy", "libcosim"), default="fmpy",
+                   help="the fmpy master (default) or libcosim on the exported SSP (FMUs, jacobi ordering)")
+    p.add_argument("--ordering", choices=("gauss-seidel", "jacobi"), default="gauss-seidel",
+                   help="fmpy master: sample-compute-actuate in one tick (default) or libcosim's jacobi exchange")
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("export-ssp", help="write a scenario as an SSP archive (SystemStructure.ssd and the FMUs)")
+    p.add_argument("scenario", help="scenario TOML file or shipped scenario name")
+    p.add_argument("--out", required=True, help="the .ssp file to write")
+    p.add_argument("--fmu-dir", default="fmus", help="folder of the FMUs (default: fmus)")
+    p.set_defaults(func=cmd_export_ssp)
 
     p = sub.add_parser("hil", help="run a scenario's controller FMUs against the rig (hardware in the loop)")
     p.add_argument("scenario", help="scenario TOML file or shipped scenario name; its plant node is the rig")

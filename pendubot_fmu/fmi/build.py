@@ -137,7 +137,8 @@ def _build_one(type_name: str, dest: Path, digest: str) -> None:
 
 
 def complete_model_description(xml: bytes, cls) -> bytes:
-    """Add units, output dependencies and InitialUnknowns to pythonfmu's modelDescription.
+    """Add units, the Python version and requirements (VendorAnnotations), output dependencies and
+    InitialUnknowns to pythonfmu's modelDescription.
 
     Parameters
     ----------
@@ -163,6 +164,12 @@ def complete_model_description(xml: bytes, cls) -> bytes:
             ET.SubElement(unit_defs, "Unit", name=unit)
         position = list(root).index(root.find("CoSimulation")) + 1
         root.insert(position, unit_defs)
+    annotations = ET.Element("VendorAnnotations")
+    tool = ET.SubElement(annotations, "Tool", name="pendubot-fmu")
+    ET.SubElement(tool, "Python", requires=f"=={sys.version_info.major}.{sys.version_info.minor}.*",
+                  built=platform.python_version(), implementation=platform.python_implementation(),
+                  packages=" ".join(RUNTIME_REQUIREMENTS), requirements="resources/requirements.txt")
+    root.insert(list(root).index(root.find("ModelVariables")), annotations)
     variables = root.find("ModelVariables").findall("ScalarVariable")
     for (var, _), element in zip(layout, variables):
         if element.get("name") != var.name:

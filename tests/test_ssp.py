@@ -1,0 +1,167 @@
+"""SSP export, the libcosim engine against the fmpy master, and FMUs in an interpreter without the project."""
+import subprocess
+import sys
+import textwrap
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import numpy as np
+import pytest
+
+from conftest import derived_scenario, read_columns
+from cosim.master import run
+from cosim.scenario import load_scenario
+from cosim.ssp import SSD, SspError, check_ssp, export_ssp, run_libcosim, schema_problems, system_structure
+from pendubot_fmu.cli import main
+
+#: The NLC cascade with the outer loop sub-sampled at 25 ms, exportable (no disturbance, no delay).
+EXPORTABLE = "duration = 10.0\ndisturbances = []\n[nodes.outer]\ndelay = 0\n"
+
+
+@pytest.fixture
+def exportable(tmp_path):
+    return load_scenario(derived_scenario(tmp_path, "nlc_25ms", "cascade25", EXPORTABLE))
+
+
+def test_exported_ssp_validates_and_holds_the_fmus(tmp_path, fmu_dir, exportable):
+    assert schema_problems(system_structure(exportable)) == []
+    path = export_ssp(exportable, tmp_path / "cascade.ssp", fmu_dir)
+    with zipfile.ZipFile(path) as z:
+        names = set(z.namelist())
+        root = ET.fromstring(z.read("SystemStructure.ssd"))
+    assert {"SystemStructure.ssd", "resources/PendubotPlant.fmu", "resources/PendubotNLC.fmu"} <= names
+    hints = {c.get("name"): c.find(".//{http://opensimulationplatform.com/SSP/OSPAnnotations}StepSizeHint").get("value")
+             for c in root.iter(f"{{{SSD}}}Component")}
+    assert hints == {"plant": "0.005", "filter": "0.005", "outer": "0.025", "inner": "0.005"}
+    params = {p.get("name"): p[0].get("value") for c in root.iter(f"{{{SSD}}}Component") if c.get("name") == "plant"
+              for p in c.iter("{http://ssp-standard.org/SSP1/SystemStructureParameterValues}Parameter")}
+    assert params["phi0"] == "0.1" and params["psi0"] == "0.2"
+    check_ssp(path)
+
+
+def test_features_an_ssp_cannot_express_are_refused(tmp_path):
+    with pytest.raises(SspError, match=r"disturbances\[0\]: a time-varying input \('plant.tau_d'\)"):
+        system_structure(load_scenario(derived_scenario(tmp_path, "nlc_5ms", "d")))
+    delayed = load_scenario(derived_scenario(tmp_path, "nlc_25ms", "delayed", "disturbances = []\n"))
+    with pytest.raises(SspError, match=r"nodes.outer.delay: an output delay cannot be expressed"):
+        system_structure(delayed)
+    assert main(["export-ssp", "nlc_5ms", "--out", str(tmp_path / "x.ssp")]) == 2
+    assert not (tmp_path / "x.ssp").exists()
+
+
+def _rewrite(src: Path, dst: Path, drop=None, edit=None):
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            if item.filename == drop:
+                continue
+            data = zin.read(item.filename)
+            if item.filename == "SystemStructure.ssd" and edit:
+                data = edit(data)
+            zout.writestr(item, data)
+
+
+def test_bad_ssp_archives_are_one_line_errors(tmp_path, fmu_dir, exportable):
+    good = export_ssp(exportable, tmp_path / "good.ssp", fmu_dir)
+    missing = tmp_path / "missing.ssp"
+    _rewrite(good, missing, drop="resources/PendubotFilter.fmu")
+    with pytest.raises(SspError) as err:
+        check_ssp(missing)
+    assert str(err.value) == f"{missing}: component 'filter': FMU 'resources/PendubotFilter.fmu' is missing from the archive"
+    unknown = tmp_path / "unknown.ssp"
+    _rewrite(good, unknown, edit=lambda d: d.replace(b'endConnector="yref"', b'endConnector="y_ref"'))
+    with pytest.raises(SspError, match=r"unknown.ssp: connection \d+: component 'inner' has no variable 'y_ref'"):
+        check_ssp(unknown)
+
+
+def test_libcosim_agrees_with_the_fmpy_master_in_jacobi_ordering(tmp_path, fmu_dir, exportable):
+    ours = run(exportable, "fmu", tmp_path / "fmpy", fmu_dir, plot=False, progress=False, ordering="jacobi")
+    theirs = run_libcosim(exportable, tmp_path / "libcosim", fmu_dir, plot=False)
+    assert ours.ok and theirs.ok
+    a, b = read_columns(ours.csv_path), read_columns(theirs.csv_path)
+    assert list(a) == list(b) and len(a["time"]) == 2001
+    assert max(np.max(np.abs(a[k] - b[k])) for k in a) <= 1e-9
+    # the orderings differ (one tick of delay per block): the comparison is not trivially satisfied
+    seidel = read_columns(run(exportable, "inprocess", tmp_path / "gs", plot=False, progress=False).csv_path)
+    assert np.max(np.abs(seidel["plant.psi"] - a["plant.psi"])) > 1e-4
+    assert np.max(np.abs(a["outer.yref"])) > 0.01
+
+
+def test_simulate_with_the_libcosim_engine(tmp_path, fmu_dir):
+    path = derived_scenario(tmp_path, "nlc_25ms", "cli25", EXPORTABLE.replace("10.0", "2.0"))
+    assert main(["simulate", str(path), "--engine", "libcosim", "--out", str(tmp_path / "o"),
+                 "--fmu-dir", str(fmu_dir), "--no-plot", "-q"]) == 0
+    data = read_columns(tmp_path / "o" / "cli25.csv")
+    assert data["time"][-1] == 2.0 and "plant.phi" in data
+    assert main(["simulate", "nlc_5ms", "--engine", "libcosim", "--out", str(tmp_path / "p"),
+                 "--fmu-dir", str(fmu_dir), "-q"]) == 2
+
+
+def test_jacobi_ordering_refuses_delay(tmp_path):
+    with pytest.raises(ValueError, match="delay = 1 is not available with the jacobi ordering"):
+        run(load_scenario(derived_scenario(tmp_path, "nlc_25ms", "j")), "inprocess", tmp_path, ordering="jacobi")
+
+
+ISOLATED_SCRIPT = textwrap.dedent('''
+    import importlib.util, json, sys
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    assert importlib.util.find_spec("pendubot_fmu") is None and importlib.util.find_spec("pythonfmu") is None
+    paths = json.loads(sys.argv[1])
+    fmus = {}
+    for name, path in paths.items():
+        md = read_model_description(path)
+        f = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=name)
+        f.instantiate()
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        if name == "plant":
+            f.setReal([vr["phi0"], vr["psi0"]], [0.1, 0.2])
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        f.exitInitializationMode()
+        fmus[name] = (f, vr)
+    def get(name, *names):
+        f, vr = fmus[name]
+        return f.getReal([vr[n] for n in names])
+    def step(name, k, inputs):
+        f, vr = fmus[name]
+        f.setReal([vr[n] for n in inputs], list(inputs.values()))
+        f.doStep(k * 0.005, 0.005)
+    for k in range(600):
+        step("filter", k, dict(zip(("phi_meas", "psi_meas"), get("plant", "phi_meas", "psi_meas"))))
+        state = dict(zip(("phi", "phid", "psi", "psid"), get("filter", "phi", "phid", "psi", "psid")))
+        step("outer", k, state)
+        step("inner", k, {**state, "yref": get("outer", "yref")[0]})
+        step("plant", k, {"u": get("inner", "u")[0]})
+    modules = {m: sys.modules[m].__file__ for m in ("pendubot_fmu", "pythonfmu")}
+    print(json.dumps({"phi": get("plant", "phi")[0], "psi": get("plant", "psi")[0], "modules": modules}))
+''')
+
+
+@pytest.fixture(scope="session")
+def isolated_python(tmp_path_factory):
+    """A virtual environment with numpy, scipy, control, osqp and fmpy, without the project or pythonfmu."""
+    venv = tmp_path_factory.mktemp("isolated") / "venv"
+    base = getattr(sys, "_base_executable", sys.executable)
+    subprocess.run([base, "-m", "venv", str(venv)], check=True)
+    python = venv / "bin" / "python"
+    subprocess.run([str(python), "-m", "pip", "install", "--quiet", "numpy", "scipy", "control", "osqp", "fmpy"],
+                   check=True)
+    return python
+
+
+def test_fmus_run_in_an_interpreter_without_the_project(tmp_path, fmu_dir, isolated_python):
+    import json
+
+    paths = {name: str(fmu_dir / f"Pendubot{kind}.fmu")
+             for name, kind in (("plant", "Plant"), ("filter", "Filter"), ("outer", "NLC"), ("inner", "InnerLoop"))}
+    workdir = tmp_path / "elsewhere"
+    workdir.mkdir()
+    result = subprocess.run([str(isolated_python), "-c", ISOLATED_SCRIPT, json.dumps(paths)], cwd=workdir,
+                            capture_output=True, text=True, timeout=300, env={"PATH": "/usr/bin:/bin"})
+    assert result.returncode == 0, result.stderr[-2000:]
+    report = json.loads(result.stdout.strip().splitlines()[-1])
+    assert abs(report["phi"]) < 0.05 and abs(report["psi"]) < 0.3          # 3 s of the cascade: balanced
+    for module, file in report["modules"].items():
+        assert "/resources/" in file, (module, file)                      # loaded from the FMU's own resources
