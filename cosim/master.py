@@ -164,7 +164,7 @@ def _wire(scenario: Scenario, slots: dict[str, _Slot]):
         j = [v.name for v in scenario.nodes[dist.to.node].block_class.inputs].index(dist.to.variable)
         slot.signals.append((j, dist))
     record = [(slots[p.node], positions[p.node][p.variable]) for p in scenario.record]
-    limits = [(slots[p.node], positions[p.node][p.variable], bound, str(p)) for p, bound in scenario.limits.items()]
+    limits = [(None, slots[p.node], positions[p.node][p.variable], bound, str(p)) for p, bound in scenario.limits.items()]
     return record, limits
 
 
@@ -182,59 +182,34 @@ def _activate(slot: _Slot, tick: int) -> None:
 
 
 def _loop(scenario: Scenario, slots: dict[str, _Slot], recorder: CsvRecorder, progress: bool):
+    """Sample, compute, actuate: feedthrough nodes in order, record, then the plant."""
     record, limits = _wire(scenario, slots)
     feed = [s for s in slots.values() if s.feedthrough]
     lagged = [s for s in slots.values() if not s.feedthrough]
     n_total = scenario.n_ticks
-    bar = _progress_bar(n_total, progress, scenario.name)
-    tick = 0
-    current = None
-    try:
-        for tick in range(n_total + 1):
-            for slot in feed:
-                current = slot
-                if tick % slot.n == 0:
-                    _activate(slot, tick)
-            current = None
-            row = [tick / TICKS_PER_SECOND]
-            row.extend([slot.pub[pos] for slot, pos in record])
-            recorder.write(row)
-            for slot, pos, bound, _ in limits:
-                if not abs(slot.pub[pos]) <= bound:
-                    _raise_limit(limits, tick)
-            total = sum(row)
-            if total != total:                # NaN (or inf - inf) somewhere in the row
-                _raise_nan(row, tick)
-            if tick == n_total:
-                break
+
+    def one_tick(tick: int, ctx) -> None:
+        for slot in feed:
+            ctx.current = slot
+            if tick % slot.n == 0:
+                _activate(slot, tick)
+        ctx.current = None
+        _record(recorder, record, limits, tick)
+        if tick < n_total:
             for slot in lagged:
-                current = slot
+                ctx.current = slot
                 if tick % slot.n == 0:
                     _activate(slot, tick)
-            current = None
-            if bar is not None and tick % 200 == 199:
-                bar.update(200)
-        return n_total, "completed", True
-    except LossOfControl as exc:
-        log.error("%s: %s", scenario.name, exc)
-        return tick, str(exc), False
-    except Exception as exc:
-        where = f"node '{current.name}'" if current is not None else "master"
-        message = f"{where} failed at t = {tick_time(tick):.3f} s: {exc}"
-        log.error("%s: %s", scenario.name, message)
-        return tick, message, False
-    finally:
-        if bar is not None:
-            bar.close()
+            ctx.current = None
+
+    return _drive(scenario, progress, one_tick)
 
 
 def _loop_jacobi(scenario: Scenario, slots: dict[str, _Slot], recorder: CsvRecorder, progress: bool):
+    """libcosim's fixed-step ordering: record, every due node steps, then exchange."""
     record, limits = _wire(scenario, slots)
     order = list(slots.values())
     n_total = scenario.n_ticks
-    bar = _progress_bar(n_total, progress, scenario.name)
-    tick = 0
-    current = None
 
     def exchange(counter: int) -> None:
         for slot in order:
@@ -242,28 +217,42 @@ def _loop_jacobi(scenario: Scenario, slots: dict[str, _Slot], recorder: CsvRecor
                 if counter % math.lcm(src.n, slot.n) == 0:
                     slot.u[j] = src.pub[pos]
 
+    def one_tick(tick: int, ctx) -> None:
+        _record(recorder, record, limits, tick)
+        if tick == n_total:
+            return
+        for slot in order:
+            ctx.current = slot
+            if tick % slot.n == 0:
+                for j, dist in slot.signals:
+                    slot.u[j] = dist.value_at(tick)
+                slot.pending = slot.runtime.step(tick, slot.n, slot.u)
+        ctx.current = None
+        for slot in order:                   # a step's outputs belong to its end
+            if (tick + 1) % slot.n == 0:
+                slot.pub = slot.pending
+        exchange(tick + 1)
+
+    exchange(0)
+    return _drive(scenario, progress, one_tick)
+
+
+class _Context:
+    __slots__ = ("current",)
+
+    def __init__(self):
+        self.current = None
+
+
+def _drive(scenario: Scenario, progress: bool, one_tick):
+    """Run ``one_tick`` for ticks 0 .. n; turn a stop into ``(ticks, message, ok)``."""
+    n_total = scenario.n_ticks
+    bar = _progress_bar(n_total, progress, scenario.name)
+    ctx = _Context()
+    tick = 0
     try:
-        exchange(0)
         for tick in range(n_total + 1):
-            row = [tick / TICKS_PER_SECOND]
-            row.extend([slot.pub[pos] for slot, pos in record])
-            recorder.write(row)
-            problem = _check_limits_row(row, [(None, slot, pos, bound, name) for slot, pos, bound, name in limits], tick)
-            if problem:
-                raise LossOfControl(problem)
-            if tick == n_total:
-                break
-            for slot in order:
-                current = slot
-                if tick % slot.n == 0:
-                    for j, dist in slot.signals:
-                        slot.u[j] = dist.value_at(tick)
-                    slot.pending = slot.runtime.step(tick, slot.n, slot.u)
-            current = None
-            for slot in order:                   # a step's outputs belong to its end
-                if (tick + 1) % slot.n == 0:
-                    slot.pub = slot.pending
-            exchange(tick + 1)
+            one_tick(tick, ctx)
             if bar is not None and tick % 200 == 199:
                 bar.update(200)
         return n_total, "completed", True
@@ -271,13 +260,22 @@ def _loop_jacobi(scenario: Scenario, slots: dict[str, _Slot], recorder: CsvRecor
         log.error("%s: %s", scenario.name, exc)
         return tick, str(exc), False
     except Exception as exc:
-        where = f"node '{current.name}'" if current is not None else "master"
+        where = f"node '{ctx.current.name}'" if ctx.current is not None else "master"
         message = f"{where} failed at t = {tick_time(tick):.3f} s: {exc}"
         log.error("%s: %s", scenario.name, message)
         return tick, message, False
     finally:
         if bar is not None:
             bar.close()
+
+
+def _record(recorder: CsvRecorder, record, limits, tick: int) -> None:
+    row = [tick / TICKS_PER_SECOND]
+    row.extend([slot.pub[pos] for slot, pos in record])
+    recorder.write(row)
+    problem = _check_limits_row(row, limits, tick)
+    if problem:
+        raise LossOfControl(problem)
 
 
 def _check_limits_row(row, limits, tick: int):
@@ -294,19 +292,6 @@ def _check_limits_row(row, limits, tick: int):
     if total != total:
         return f"loss of control at t = {tick_time(tick):.3f} s: a recorded value is NaN or infinite"
     return None
-
-
-def _raise_limit(limits, tick: int) -> None:
-    for slot, pos, bound, name in limits:
-        value = slot.pub[pos]
-        if not abs(value) <= bound:
-            raise LossOfControl(f"loss of control at t = {tick_time(tick):.3f} s: |{name}| = {abs(value):.4g} > {bound:.4g}")
-
-
-def _raise_nan(row, tick: int) -> None:
-    if any(math.isnan(value) for value in row):
-        raise LossOfControl(f"loss of control at t = {tick_time(tick):.3f} s: a recorded value is NaN")
-    raise LossOfControl(f"loss of control at t = {tick_time(tick):.3f} s: a recorded value is infinite")
 
 
 def _progress_bar(n_total: int, enabled: bool, name: str):
