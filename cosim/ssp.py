@@ -11,7 +11,6 @@ delays (``delay = 1``); loss-of-control limits are the master's and are kept by
 """
 from __future__ import annotations
 
-import logging
 import tempfile
 import time
 import zipfile
@@ -24,8 +23,6 @@ from pendubot_fmu.fmi.build import fmu_path
 from .master import RunResult, _check_limits_row
 from .results import CsvRecorder, plot_run
 from .scenario import Scenario
-
-log = logging.getLogger(__name__)
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
