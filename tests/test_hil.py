@@ -216,3 +216,30 @@ def test_hil_with_the_supervisor_fmu(tmp_path, fmu_dir, emulator_factory):
     states = data["supervisor.state"].astype(int)
     assert states[0] == 4 and states[-1] == 6
     assert np.max(np.abs(data["plant.phi"][data["time"] >= 4.0])) < 0.05
+
+
+def test_an_exception_in_a_controller_stops_in_a_safe_state(tmp_path, emulator_factory, monkeypatch):
+    """A node that raises mid-run (here the in-process outer loop at 1 s): 0 V in that tick, reason 'FMU error'."""
+    from cosim.hil.master import HilLimits, run_hil
+    from cosim.hil.rig import open_rig
+    from cosim.scenario import load_scenario
+    from pendubot_fmu.controllers.outer import NLCOuter
+
+    original = NLCOuter.step
+
+    def failing(self, tick, n_ticks, u):
+        if tick >= 200:
+            raise ArithmeticError("injected failure")
+        return original(self, tick, n_ticks, u)
+
+    monkeypatch.setattr(NLCOuter, "step", failing)
+    emu = emulator_factory(extra=PATIENT_WATCHDOG)
+    scenario = load_scenario(Path(__file__).resolve().parents[1] / "cosim" / "scenarios" / "nlc_5ms.toml")
+    scenario.n_ticks = 600
+    result = run_hil(scenario, open_rig(emu.spec, timeout=0.06), tmp_path / "out", mode="inprocess",
+                     limits=HilLimits(max_overruns=40), realtime=False)
+    assert not result.ok and result.reason == "FMU error"
+    assert "node 'outer': injected failure" in result.message and result.message.startswith("t = 1.000 s")
+    data = read_columns(result.csv_path)
+    assert data["time"][-1] == 1.0 and data["hil.command_v"][-1] == 0.0
+    assert_zero_volts_in_the_stopping_tick(emu.commands(), 0.060)
