@@ -30,6 +30,13 @@ from cosim.ssp import run_libcosim  # noqa: E402
 from pendubot_fmu.fmi.build import build  # noqa: E402
 
 
+def derived(tmp: Path, name: str, extra: str = ""):
+    """A scenario extending ``nlc_5ms`` with ``extra`` TOML, written into ``tmp``."""
+    path = tmp / f"{name}.toml"
+    path.write_text(f'extends = "{(ROOT / "cosim" / "scenarios" / "nlc_5ms.toml").as_posix()}"\nname = "{name}"\n{extra}')
+    return load_scenario(path)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0, help="simulated seconds (default 60)")
@@ -39,10 +46,7 @@ def main() -> int:
 
     with tempfile.TemporaryDirectory(prefix="pendubot_bench_") as tmp:
         tmp = Path(tmp)
-        path = tmp / "bench_nlc.toml"
-        path.write_text(f'extends = "{(ROOT / "cosim" / "scenarios" / "nlc_5ms.toml").as_posix()}"\n'
-                        f'name = "bench_nlc"\nduration = {args.duration}\n')
-        scenario = load_scenario(path)
+        scenario = derived(tmp, "bench_nlc", f"duration = {args.duration}\n")
         build(args.fmu_dir, types=sorted({n.fmu for n in scenario.nodes.values()}))
         best = {}
         for mode in ("inprocess", "fmu"):
@@ -69,10 +73,7 @@ def main() -> int:
 
     with tempfile.TemporaryDirectory(prefix="pendubot_bench_") as tmp:
         tmp = Path(tmp)
-        path = tmp / "bench_ssp.toml"
-        path.write_text(f'extends = "{(ROOT / "cosim" / "scenarios" / "nlc_5ms.toml").as_posix()}"\n'
-                        f'name = "bench_ssp"\nduration = {args.duration}\ndisturbances = []\n')
-        exportable = load_scenario(path)
+        exportable = derived(tmp, "bench_ssp", f"duration = {args.duration}\ndisturbances = []\n")
         jacobi = min((run(exportable, "fmu", tmp / "j", args.fmu_dir, plot=False, progress=False, ordering="jacobi")
                       for _ in range(args.repeat)), key=lambda r: r.loop_time)
         lib = min((run_libcosim(exportable, tmp / "l", args.fmu_dir, plot=False) for _ in range(args.repeat)),

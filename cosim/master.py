@@ -24,10 +24,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND, tick_time
-from pendubot_fmu.fmi.build import fmu_path
 
 from .results import CsvRecorder, plot_run
-from .runtime import FMURuntime, InProcessRuntime
+from .runtime import open_runtime
 from .scenario import Scenario, execution_order
 
 log = logging.getLogger(__name__)
@@ -129,11 +128,7 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
     try:
         for name in execution_order(scenario.nodes, scenario.connections):
             node = scenario.nodes[name]
-            if mode == "fmu":
-                runtime = FMURuntime(node, fmu_path(Path(fmu_dir), node.fmu), scenario.duration, needed[name])
-            else:
-                runtime = InProcessRuntime(node)
-            slots[name] = _Slot(name, runtime, node)
+            slots[name] = _Slot(name, open_runtime(node, mode, fmu_dir, scenario.duration, needed[name]), node)
         out_dir.mkdir(parents=True, exist_ok=True)
         png_path.unlink(missing_ok=True)      # never leave the plot of an earlier run beside new results
         with CsvRecorder(csv_path, [str(p) for p in scenario.record]) as recorder:

@@ -233,6 +233,15 @@ class FMURuntime:
             self._dir = None
 
 
+def open_runtime(node: Node, mode: str, fmu_dir: Path, stop_time: float, needed: set[str] | None = None):
+    """The runtime of ``node``: its FMU in ``fmu_dir`` (``mode = "fmu"``) or its plain block."""
+    if mode == "fmu":
+        from pendubot_fmu.fmi.build import fmu_path
+
+        return FMURuntime(node, fmu_path(Path(fmu_dir), node.fmu), stop_time, needed)
+    return InProcessRuntime(node)
+
+
 def _last_line(messages) -> str:
     for text in reversed(messages):
         for line in reversed(text.splitlines()):

@@ -8,6 +8,8 @@ import logging
 import sys
 from pathlib import Path
 
+from .blocks import tick_time
+
 log = logging.getLogger("pendubot")
 
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "cosim" / "scenarios"
@@ -20,13 +22,6 @@ def _resolve_scenario(name: str) -> Path:
         return path
     shipped = SCENARIO_DIR / f"{name}.toml"
     return shipped if shipped.exists() else path
-
-
-def tick_time(tick: int) -> float:
-    """Seconds of ``tick`` base ticks."""
-    from .blocks import tick_time as _tick_time
-
-    return _tick_time(tick)
 
 
 def cmd_build(args) -> int:

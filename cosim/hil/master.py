@@ -30,13 +30,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND
-from pendubot_fmu.fmi.build import fmu_path
 from pendubot_fmu.plant import Plant
 from pendubot_fmu.plant.encoder import counts_to_angles
 
 from ..master import _activate, _Slot, _wire
 from ..results import CsvRecorder
-from ..runtime import FMURuntime, InProcessRuntime
+from ..runtime import open_runtime
 from ..scenario import Scenario, execution_order
 from . import protocol
 from .rig import Rig, RigError
@@ -218,10 +217,8 @@ def run_hil(scenario: Scenario, rig: Rig, out_dir: Path | str = "results", fmu_d
             node = scenario.nodes[name]
             if node is plant:
                 runtime = RigRuntime(node)
-            elif mode == "fmu":
-                runtime = FMURuntime(node, fmu_path(Path(fmu_dir), node.fmu), scenario.duration)
             else:
-                runtime = InProcessRuntime(node)
+                runtime = open_runtime(node, mode, fmu_dir, scenario.duration)
             slots[name] = _Slot(name, runtime, node)
         record, _ = _wire(scenario, slots)
         u_slot = slots[drives_u[0].node]
