@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import logging
 import math
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,7 +28,7 @@ from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND, tick_time
 
 from .results import CsvRecorder, plot_run
 from .runtime import open_runtime
-from .scenario import Scenario, execution_order
+from .scenario import NAME_PATTERN, Scenario, ScenarioError, execution_order
 
 log = logging.getLogger(__name__)
 
@@ -94,7 +95,7 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
     plot : bool
         Write the PNG plot.
     progress : bool
-        Show a progress bar on runs longer than two seconds.
+        Show a progress bar on runs longer than two seconds (only when stderr is a terminal).
     ordering : {"gauss-seidel", "jacobi"}
         ``gauss-seidel``: sample, compute, actuate in one tick (the default, see above).
         ``jacobi``: libcosim's fixed-step algorithm: every due node steps on the inputs of
@@ -108,18 +109,10 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
         ``ok`` is False when the run stopped early (loss of control, NaN,
         a node error); the CSV then holds every row completed before the stop.
     """
-    if mode not in MODES:
-        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
-    if ordering not in ORDERINGS:
-        raise ValueError(f"ordering must be one of {ORDERINGS}, got {ordering!r}")
-    if ordering == "jacobi":
-        delayed = [n.name for n in scenario.nodes.values() if n.delay]
-        if delayed:
-            raise ValueError(f"{scenario.path}: nodes.{delayed[0]}.delay: delay = 1 is not available with the jacobi "
-                             f"ordering (an exchange already waits for the next period)")
+    check_run_options(scenario, mode, ordering)
     out_dir = Path(out_dir)
-    csv_path = out_dir / f"{scenario.name}.csv"
-    png_path = out_dir / f"{scenario.name}.png"
+    csv_path = result_path(out_dir, scenario, ".csv")
+    png_path = result_path(out_dir, scenario, ".png")
     slots: dict[str, _Slot] = {}
     needed = {name: set() for name in scenario.nodes}
     for port in [src for src, _ in scenario.connections] + scenario.record + list(scenario.limits):
@@ -146,6 +139,38 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
     else:
         png_path = None
     return RunResult(ok, message, ticks, rows, csv_path, png_path, wall, mode, loop_time)
+
+
+def check_run_options(scenario: Scenario, mode: str, ordering: str) -> None:
+    """Refuse a mode or ordering :func:`run` cannot honour for ``scenario``, before anything runs.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the option or the scenario field (``<file>: nodes.<n>.delay: ...``).
+    """
+    if mode not in MODES:
+        raise ScenarioError(f"--mode: must be one of {', '.join(MODES)}, got {mode!r}")
+    if ordering not in ORDERINGS:
+        raise ScenarioError(f"--ordering: must be one of {', '.join(ORDERINGS)}, got {ordering!r}")
+    if ordering == "jacobi":
+        delayed = [n.name for n in scenario.nodes.values() if n.delay]
+        if delayed:
+            raise ScenarioError(f"{scenario.path}: nodes.{delayed[0]}.delay: delay = 1 is not available with the "
+                                f"jacobi ordering (an exchange already waits for the next period)")
+
+
+def result_path(out_dir: Path | str, scenario: Scenario, suffix: str) -> Path:
+    """``<out_dir>/<scenario name><suffix>``; refuses a name that would leave ``out_dir``.
+
+    :func:`~cosim.scenario.load_scenario` admits only plain file names; this guards scenarios
+    built in code.
+    """
+    out_dir = Path(out_dir)
+    path = out_dir / f"{scenario.name}{suffix}"
+    if not NAME_PATTERN.fullmatch(scenario.name) or not scenario.name.strip(".") or path.parent != out_dir:
+        raise ScenarioError(f"{scenario.path}: name: must be a plain file name, got {scenario.name!r}")
+    return path
 
 
 def _wire(scenario: Scenario, slots: dict[str, _Slot]):
@@ -252,12 +277,12 @@ def _drive(scenario: Scenario, progress: bool, one_tick):
                 bar.update(200)
         return n_total, "completed", True
     except LossOfControl as exc:
-        log.error("%s: %s", scenario.name, exc)
+        log.info("%s: %s", scenario.name, exc)           # the result carries it; the caller reports it
         return tick, str(exc), False
     except Exception as exc:
         where = f"node '{ctx.current.name}'" if ctx.current is not None else "master"
         message = f"{where} failed at t = {tick_time(tick):.3f} s: {exc}"
-        log.error("%s: %s", scenario.name, message)
+        log.info("%s: %s", scenario.name, message)
         return tick, message, False
     finally:
         if bar is not None:
@@ -284,13 +309,15 @@ def _check_limits_row(row, limits, tick: int):
         if not abs(value) <= bound:
             return f"loss of control at t = {tick_time(tick):.3f} s: |{name}| = {abs(value):.4g} > {bound:.4g}"
     total = sum(row)
-    if total != total:
-        return f"loss of control at t = {tick_time(tick):.3f} s: a recorded value is NaN or infinite"
+    if total - total != 0.0:                   # NaN or +-inf somewhere (or an overflow of the sum)
+        bad = next((value for value in row if not math.isfinite(value)), None)
+        if bad is not None:
+            return f"loss of control at t = {tick_time(tick):.3f} s: a recorded value is NaN or infinite ({bad})"
     return None
 
 
 def _progress_bar(n_total: int, enabled: bool, name: str):
-    if not enabled:
+    if not enabled or not sys.stderr.isatty():          # no bar in logs and pipes
         return None
     from tqdm import tqdm
 

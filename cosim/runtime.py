@@ -38,7 +38,7 @@ class InProcessRuntime:
         self.block = node.block_class(**node.all_parameters())
         self.outputs = [v.name for v in node.block_class.outputs]
         self.pub = self.block.y
-        self.step = self.block.step
+        self.step = self.block.checked_step
 
     def close(self) -> None:
         """Nothing to release."""
@@ -92,6 +92,7 @@ class FMURuntime:
                 raise NodeError(f"{self.path.name}: variable '{var.name}' does not match block '{node.fmu}'; "
                                 f"rebuild the FMUs (pendubot build --force)")
         self._dir = extract(str(self.path))
+        check_unpacked(self.path, Path(self._dir))
         fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
                         modelIdentifier=md.coSimulation.modelIdentifier, instanceName=node.name)
         self._callbacks = fmi2CallbackFunctions()
@@ -240,6 +241,29 @@ def open_runtime(node: Node, mode: str, fmu_dir: Path, stop_time: float, needed:
 
         return FMURuntime(node, fmu_path(Path(fmu_dir), node.fmu), stop_time, needed)
     return InProcessRuntime(node)
+
+
+def check_unpacked(path: Path, directory: Path) -> None:
+    """Refuse an unpacked pythonfmu FMU whose resources cannot start its slave.
+
+    pythonfmu 0.7's ``fmi2Instantiate`` reads ``resources/slavemodule.txt`` and imports the module
+    it names; with the file or the module missing it releases objects it never created and the
+    host process dies (heap corruption), so the host checks before it instantiates.
+
+    Raises
+    ------
+    NodeError
+        Naming the FMU and the missing file.
+    """
+    resources = directory / "resources"
+    module_file = resources / "slavemodule.txt"
+    if not module_file.is_file():
+        raise NodeError(f"{path.name}: resources/slavemodule.txt is missing: not a complete pythonfmu FMU "
+                        f"(rebuild it: pendubot build --force)")
+    module = module_file.read_text(encoding="utf-8", errors="replace").strip()
+    if not module.isidentifier() or not (resources / f"{module}.py").is_file():
+        raise NodeError(f"{path.name}: resources/{module or '<empty>'}.py named by resources/slavemodule.txt is "
+                        f"missing (rebuild it: pendubot build --force)")
 
 
 def _last_line(messages) -> str:

@@ -10,10 +10,15 @@ message ``<file>: <field>: <problem>`` on any fault.
 from __future__ import annotations
 
 import math
+import os
+import re
+import stat
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from pendubot_fmu.blocks import BASE_STEP, Block, ParameterError
 from pendubot_fmu.registry import BLOCKS
@@ -22,6 +27,19 @@ if sys.version_info >= (3, 11):
     import tomllib
 else:
     import tomli as tomllib
+
+#: Longest simulated time (s): one day, 17.28 million rows of 5 ms. The CSV takes about
+#: 20 bytes per recorded value and row, so a day of the default record (14 columns) is about 5 GB;
+#: the CLI warns from ``CSV_WARNING_BYTES`` on and ``--max-rows`` sets a tighter limit.
+MAX_DURATION = 86_400.0
+#: Largest scenario file (bytes), ``extends`` bases included: the shipped ones are below 2 KB.
+MAX_FILE_BYTES = 1 << 20
+#: Longest ``extends`` chain (the shipped scenarios use one level).
+MAX_EXTENDS_DEPTH = 16
+#: A scenario name is a plain file name: the results are ``<out>/<name>.csv`` etc.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]{1,100}")
+#: A node name: it forms the CSV column names ``<node>.<variable>``.
+NODE_PATTERN = re.compile(r"[A-Za-z0-9_-]{1,64}")
 
 _TOP_KEYS = {"extends", "name", "description", "duration", "nodes", "connections", "disturbances", "record", "limits"}
 _NODE_KEYS = {"fmu", "period", "delay", "parameters"}
@@ -122,10 +140,41 @@ def load_scenario(path: str | Path) -> Scenario:
         On any fault, with a one-line message naming the file and field.
     """
     path = Path(path)
-    data = _read_toml(path, ())
-    if "name" not in data:
-        data["name"] = path.stem
-    return _Parser(path).parse(data)
+    try:
+        data = _read_toml(path, ())
+        if "name" not in data:
+            data["name"] = path.stem
+        return _Parser(path).parse(data)
+    except RecursionError:
+        raise ScenarioError(f"{path}: nested too deeply (arrays or tables inside each other)") from None
+
+
+def _read_text(path: Path, where: str) -> str:
+    """The text of the scenario file ``path``: a regular file of at most ``MAX_FILE_BYTES``.
+
+    ``where`` prefixes the messages (the file itself, or the ``extends`` field naming it).
+    """
+    try:
+        info = os.stat(path)
+    except ValueError:                       # an embedded NUL byte
+        raise ScenarioError(f"{where}: the path contains a NUL byte") from None
+    except OSError as exc:
+        raise ScenarioError(f"{where}: cannot read {path}: {exc.strerror}") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise ScenarioError(f"{where}: {path} is not a regular file")
+    if info.st_size > MAX_FILE_BYTES:
+        raise ScenarioError(f"{where}: {path} has {info.st_size} bytes, at most {MAX_FILE_BYTES} allowed")
+    try:
+        with open(path, "rb") as f:
+            raw = f.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ScenarioError(f"{where}: cannot read {path}: {exc.strerror}") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ScenarioError(f"{where}: {path} has more than {MAX_FILE_BYTES} bytes")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{where}: {path} is not UTF-8 text") from None
 
 
 def _read_toml(path: Path, chain: tuple[Path, ...]) -> dict:
@@ -135,19 +184,22 @@ def _read_toml(path: Path, chain: tuple[Path, ...]) -> dict:
     one node); any other value, lists included, replaces the base's. A node whose
     ``fmu`` the derived scenario changes keeps none of the base's parameters.
     """
+    text = _read_text(path, str(path) if not chain else f"{chain[-1]}: extends")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read: {exc.strerror}") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
-    except UnicodeDecodeError:
-        raise ScenarioError(f"{path}: not UTF-8 text") from None
     base = data.pop("extends", None)
     if base is None:
         return data
-    if not isinstance(base, str):
-        raise ScenarioError(f"{path}: extends: expected a path, got {base!r}")
+    if not isinstance(base, str) or not base:
+        raise ScenarioError(f"{path}: extends: expected the path of a .toml scenario, got {base!r}")
+    if "\0" in base:
+        raise ScenarioError(f"{path}: extends: the path contains a NUL byte")
+    if not base.endswith(".toml"):
+        raise ScenarioError(f"{path}: extends: expected the path of a .toml scenario, got {base!r}")
+    if len(chain) >= MAX_EXTENDS_DEPTH:
+        raise ScenarioError(f"{path}: extends: more than {MAX_EXTENDS_DEPTH} levels of extends")
     base_path = (path.parent / base).resolve()
     if base_path in chain or base_path == path.resolve():
         raise ScenarioError(f"{path}: extends: circular reference to {base}")
@@ -205,12 +257,17 @@ class _Parser:
     def parse(self, data: dict) -> Scenario:
         self.unknown_keys(data, _TOP_KEYS, "")
         name = data["name"]
-        if not isinstance(name, str) or not name:
-            self.fail("name", f"expected a non-empty string, got {name!r}")
+        if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name) or not name.strip("."):
+            self.fail("name", f"must be a plain file name of 1 to 100 letters, digits, '_', '-' or '.' (not only dots), "
+                              f"got {name!r}")
         description = data.get("description", "")
+        if not isinstance(description, str):
+            self.fail("description", f"expected a string, got {description!r}")
         if "duration" not in data:
             self.fail("duration", "missing (simulated time in seconds)")
         n_ticks = self.ticks(data["duration"], "duration")
+        if n_ticks * BASE_STEP > MAX_DURATION:
+            self.fail("duration", f"must be at most {MAX_DURATION:g} s (one day of simulated time), got {data['duration']!r}")
         nodes = self.parse_nodes(data.get("nodes"))
         connections = self.parse_connections(data.get("connections", []), nodes)
         disturbances = self.parse_disturbances(data.get("disturbances", []), nodes, connections)
@@ -231,10 +288,10 @@ class _Parser:
             where = f"nodes.{name}"
             spec = self.table(spec, where)
             self.unknown_keys(spec, _NODE_KEYS, where)
-            if "." in name:
-                self.fail(where, "node names cannot contain '.'")
+            if not NODE_PATTERN.fullmatch(name):
+                self.fail(where, "a node name is 1 to 64 letters, digits, '_' or '-' (it names CSV columns)")
             fmu = spec.get("fmu")
-            if fmu not in BLOCKS:
+            if not isinstance(fmu, str) or fmu not in BLOCKS:
                 self.fail(f"{where}.fmu", f"unknown FMU {fmu!r} (known: {', '.join(sorted(BLOCKS))})")
             cls = BLOCKS[fmu]
             n = self.ticks(spec.get("period", BASE_STEP), f"{where}.period")
@@ -246,12 +303,19 @@ class _Parser:
                 if imposed in params:
                     self.fail(f"{where}.parameters.{imposed}", f"set the node's {imposed} with {where}.{imposed}")
             node = Node(name, fmu, cls, dict(params), n, delay)
-            try:
-                cls.check_parameters(node.all_parameters())
-            except ParameterError as exc:
-                self.fail(f"{where}.parameters.{exc.field}", exc.message)
+            self.check_node(node, where)
             nodes[name] = node
         return nodes
+
+    def check_node(self, node: Node, where: str) -> None:
+        """Build the node's block once (designs included); any failure names the field."""
+        try:
+            node.block_class.check_parameters(node.all_parameters())
+        except ParameterError as exc:
+            imposed = exc.field in ("period", "delay") and exc.field not in node.parameters
+            self.fail(f"{where}.{exc.field}" if imposed else f"{where}.parameters.{exc.field}", exc.message)
+        except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+            self.fail(f"{where}.parameters", f"the design failed: {type(exc).__name__}: {exc}".splitlines()[0])
 
     def port(self, value: Any, nodes: dict[str, Node], field_name: str, kinds: tuple[str, ...]) -> Port:
         if not isinstance(value, str) or value.count(".") != 1:

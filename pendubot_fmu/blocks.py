@@ -18,6 +18,10 @@ from typing import Any, ClassVar, Mapping, Sequence
 BASE_STEP = 0.005
 #: Ticks per second (exact: 1 / BASE_STEP).
 TICKS_PER_SECOND = 200
+#: Longest sample period of a block (s). The slowest outer loop of the report runs at 0.6 s and the
+#: pendulum's upright time constant sqrt(J2 / g2) is about 0.1 s: a block sampled more slowly than
+#: this can balance nothing, and the work budgets of the predictive blocks scale with the period.
+MAX_PERIOD = 10.0
 
 
 def tick_time(tick: int) -> float:
@@ -42,6 +46,22 @@ class ParameterError(ValueError):
         super().__init__(f"{field}: {message}")
         self.field = field
         self.message = message
+
+
+class InputError(ValueError):
+    """An input value is NaN or infinite.
+
+    Parameters
+    ----------
+    name : str
+        Name of the offending input.
+    message : str
+        One line naming the block, the input and the value.
+    """
+
+    def __init__(self, name: str, message: str):
+        super().__init__(message)
+        self.name = name
 
 
 @dataclass(frozen=True)
@@ -167,7 +187,8 @@ class Block(ABC):
     feedthrough: ClassVar[bool] = True
 
     #: Every block is told its own sample period by the master.
-    PERIOD = real("period", BASE_STEP, "s", "sample period of this block (integer multiple of 5 ms)")
+    PERIOD = real("period", BASE_STEP, "s", "sample period of this block (integer multiple of 5 ms)",
+                  low=0.0, high=MAX_PERIOD, low_open=True)
 
     def __init__(self, **params: Any):
         self.p = self.resolve_parameters(params)
@@ -236,6 +257,23 @@ class Block(ABC):
             Output values in the order of :attr:`outputs`; also stored in ``self.y``.
         """
 
+    def check_inputs(self, u: Sequence[Any]) -> None:
+        """Raise :class:`InputError` naming the first Real input of ``u`` that is NaN or infinite.
+
+        The sum is finite for finite inputs (unless they are near the float limit, when the scan finds
+        nothing and the inputs pass): one addition per input on the hot path, the scan only on a fault.
+        """
+        total = sum(u)
+        if total - total != 0.0:
+            for var, value in zip(self.inputs, u):
+                if not math.isfinite(value):
+                    raise InputError(var.name, f"{self.type_name}: input '{var.name}' is {value} (inputs must be finite)")
+
+    def checked_step(self, tick: int, n_ticks: int, u: Sequence[Any]) -> tuple:
+        """:meth:`step` after :meth:`check_inputs`: what the masters and the FMU adapter call."""
+        self.check_inputs(u)
+        return self.step(tick, n_ticks, u)
+
     def check_step(self, n_ticks: int) -> None:
         """Raise ``ValueError`` when a step does not match the block's period."""
         if n_ticks != self.n_ticks:
@@ -281,6 +319,8 @@ def ticks_of(period: float, field: str) -> int:
     ParameterError
         If ``period`` is not a positive integer multiple of 5 ms.
     """
+    if isinstance(period, bool) or not isinstance(period, (int, float)) or not math.isfinite(period):
+        raise ParameterError(field, f"must be a finite number of seconds (got {period!r})")
     n = round(period / BASE_STEP)
     if n < 1 or abs(n * BASE_STEP - period) > 1e-9:
         raise ParameterError(field, f"must be a positive integer multiple of {BASE_STEP * 1000:g} ms (got {period!r} s)")

@@ -137,6 +137,18 @@ def internal_states(p: PendubotParameters, phi: float, phid: float, psi: float, 
     return p.J * math.sin(d), p.J * psid * math.cos(d) + p.J2 * phid
 
 
+def clamp_voltage(volts: float, u_max: float) -> float:
+    """``volts`` clamped to [-u_max, u_max] (V); NaN gives 0 V, the rig's safe output.
+
+    The masters and the FMU adapter refuse non-finite inputs before a block computes
+    (docs/errors.md); this is the last guard of the blocks that drive the motor, so that no
+    arithmetic accident (inf - inf inside a law) can ever command a NaN voltage.
+    """
+    if volts != volts:
+        return 0.0
+    return min(max(volts, -u_max), u_max)
+
+
 def sign(value: float) -> float:
     """Sign of ``value`` as a float: 1.0, -1.0, or 0.0 at zero (also for NumPy scalars)."""
     return 1.0 if value > 0.0 else (-1.0 if value < 0.0 else 0.0)

@@ -157,7 +157,7 @@ BAD = {
     "non-PSD P": ("mpc1", "", 'terminal = "explicit", p11 = 1.0, p22 = -2.0', "parameters.P: must be positive semi-definite"),
     "R <= 0": ("mpc1", "", "candidate = 0, r = 0.0", "parameters.R: must be > 0"),
     "lambda_max": ("mpc2", "", "lambda_max = 1.0", "parameters.lambda_max: must be in (0, 1)"),
-    "budget": ("mpc1", "", "max_iter = 0", "parameters.max_iter: must be >= 1"),
+    "budget": ("mpc1", "", "max_iter = 0", "parameters.max_iter: must be in [1, 1e+06]"),
     "candidate": ("mpc1", "", "candidate = 10", "parameters.candidate: must be one of 1..9"),
     "exact nonlinear": ("nlmpc", "period = 0.4\n", 'solver = "exact", horizon = 0.8', "parameters.solver: the nonlinear MPC has no"),
 }
@@ -173,7 +173,7 @@ def test_bad_input_at_scenario_load(tmp_path, case):
     assert f"{path}: nodes.outer.{expected}" in str(err.value)
 
 
-@pytest.mark.parametrize("fmu, params, expected", [("mpc1", dict(max_iter=0), "max_iter: must be >= 1"),
+@pytest.mark.parametrize("fmu, params, expected", [("mpc1", dict(max_iter=0), "max_iter: must be in [1, 1e+06]"),
                                                    ("mpc2", dict(period=0.2, horizon=0.3), "horizon: must be >="),
                                                    ("mpc1", dict(candidate=0, r=-1.0), "R: must be > 0")])
 def test_bad_input_at_fmu_initialisation(tmp_path, fmu_dir, fmu, params, expected):
@@ -208,7 +208,9 @@ def test_constrained_mpc_matches_the_unconstrained_optimum_when_no_bound_is_acti
 def test_constrained_mpc_respects_its_bounds_in_the_prediction():
     from pendubot_fmu.controllers.constrained import ConstrainedMPC
 
-    block = ConstrainedMPC(psi_max=0.5, lambda_max=0.2, candidate=9)
+    # a cold solve to status 1 needs more OSQP iterations than a 5 ms period's budget allows (800):
+    # at 25 ms the budget admits 4000
+    block = ConstrainedMPC(psi_max=0.5, lambda_max=0.2, candidate=9, period=0.025, max_iter=4000)
     eta0 = (0.0185 * math.sin(0.35), 0.02)             # arm at 0.35 rad, moving outwards
     lam, _, slack, status = block.solve(eta0, 0.0, 0.35)
     assert status == 1 and max(abs(v) for v in lam) <= 0.2 + 1e-6

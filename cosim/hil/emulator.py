@@ -35,6 +35,7 @@ from pendubot_fmu.blocks import ParameterError
 from pendubot_fmu.plant import Plant
 
 from . import protocol
+from .address import parse_udp
 
 STEP_NS = 5_000_000
 WATCHDOG_S = 0.05
@@ -279,8 +280,11 @@ def main(args) -> int:
             params[name] = int(value) if value.lstrip("-").isdigit() else float(value)
         if args.watchdog_ms <= 0:
             raise ValueError(f"--watchdog-ms: must be > 0, got {args.watchdog_ms}")
-        if args.duration is not None and args.duration <= 0:
-            raise ValueError(f"--duration: must be > 0, got {args.duration}")
+        if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+            raise ValueError(f"--duration: must be finite and > 0, got {args.duration}")
+        if not math.isfinite(args.watchdog_ms):
+            raise ValueError(f"--watchdog-ms: must be finite, got {args.watchdog_ms}")
+        udp = parse_udp(args.udp or "127.0.0.1:0", "--udp", default_host="127.0.0.1", allow_zero=True)
         Plant.check_parameters(params)
     except (ValueError, ParameterError) as exc:
         print(f"pendubot rig-emulator: {exc}", file=sys.stderr)
@@ -288,8 +292,7 @@ def main(args) -> int:
     if args.pty:
         server = PtyServer()
     else:
-        host, _, port = (args.udp or "127.0.0.1:0").rpartition(":")
-        server = UdpServer(host or "127.0.0.1", int(port))
+        server = UdpServer(*udp)
     emulator = RigEmulator(server, params, faults, args.log, args.watchdog_ms / 1000)
 
     def stop(signum, frame):

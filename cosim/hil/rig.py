@@ -15,6 +15,7 @@ from abc import ABC, abstractmethod
 from pendubot_fmu.plant.encoder import dac_code
 
 from . import protocol
+from .address import parse_udp
 
 U_MAX = 5.0
 DAC_BITS = 12
@@ -175,7 +176,6 @@ def open_rig(spec: str, timeout: float = 0.010) -> Rig:
         path, _, baud = rest.partition("@")
         return Rig(SerialTransport(path, int(baud) if baud else 921600), timeout)
     if kind == "udp":
-        host, _, port = rest.rpartition(":")
-        if host and port.isdigit():
-            return Rig(UdpTransport(host, int(port)), timeout)
+        host, port = parse_udp(rest, "--rig udp")
+        return Rig(UdpTransport(host, port), timeout)
     raise ValueError(f"--rig: expected serial:PATH[@BAUD] or udp:HOST:PORT, got {spec!r}")

@@ -45,8 +45,19 @@ from .mpc import MPC_OUTPUTS, MPCBase, LinearPredictor
 log = logging.getLogger(__name__)
 
 
+#: OSQP work allowed per second of the period, in iterations x nonzeros of the constraint matrix. One
+#: ADMM iteration costs about 3.9 ns per nonzero (measured with every iteration used, eps = 1e-15, for
+#: 100 to 2000 prediction steps, on the 2-core build machine under load): 2.5e8 per second keeps one call
+#: within its period. The default problem (10 moves, 100 steps) has 1311 nonzeros, so a 5 ms period
+#: allows 953 iterations; the default budget is 800 (the arm_bound_cmpc run needs at most 800 for the
+#: same result as with 4000: |psi| peaks at 1.192 rad against 1.194 rad).
+OSQP_WORK_PER_SECOND = 2.5e8
+#: Most lambda moves (QP unknowns). The dense constraint rows rebuilt at every call grow with it.
+MAX_MOVES = 200
+
 _DEFAULTS = {
-    "max_iter": (4000, "OSQP iteration budget per call"),
+    "max_iter": (800, f"OSQP iteration budget per call; max_iter x nonzeros of the constraint matrix (about "
+                      f"horizon / h_pred x (n_moves + 3)) at most {OSQP_WORK_PER_SECOND:g} per second of the period"),
     "horizon": (1.0, "prediction horizon T (s); at least n_moves * period"),
     "h_pred": (0.01, "prediction step (s); the arm bound is checked at every step"),
 }
@@ -66,7 +77,7 @@ class ConstrainedMPC(MPCBase):
     parameters = tuple(
         dataclasses.replace(v, default=_DEFAULTS[v.name][0], description=_DEFAULTS[v.name][1]) if v.name in _DEFAULTS else v
         for v in MPCBase.mpc_parameters(1.0, extra=(
-        Var("n_moves", int, "", "number of lambda moves over the horizon", 10, low=1),
+        Var("n_moves", int, "", "number of lambda moves over the horizon", 10, low=1, high=MAX_MOVES),
         real("psi_max", 1.2, "rad", "bound on |psi| over the prediction", low=0.0, high=math.pi / 2, low_open=True),
         real("slack_weight", 1e3, "", "linear and quadratic penalty on the psi bound's slack (objective scaled to a unit "
                                       "lambda Hessian)", **POSITIVE),
@@ -109,6 +120,14 @@ class ConstrainedMPC(MPCBase):
                        verbose=False, warm_starting=True, polishing=True, eps_abs=1e-7, eps_rel=1e-7,
                        max_iter=p["max_iter"])
         self._rho = rho
+
+    def check_budget(self) -> None:
+        work = self.p["max_iter"] * self._A.nnz
+        allowed = OSQP_WORK_PER_SECOND * self.h_sub
+        if work > allowed:
+            raise ParameterError("max_iter", f"max_iter x constraint nonzeros = {self.p['max_iter']} x {self._A.nnz} "
+                                             f"= {work:.4g} must be <= {allowed:.4g} for a {self.h_sub:g} s period "
+                                             f"(at most {int(allowed // self._A.nnz)} iterations)")
 
     def arm_rows(self, phi0: float, psi0: float):
         """The linearised arm bound: ``lo_k <= rows_k @ lambda + free_k @ eta0 <= hi_k`` means ``|psi_k| <= psi_max``.

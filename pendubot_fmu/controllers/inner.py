@@ -4,7 +4,7 @@
 * IOFL, eq. 3.1 with NOTES.md item 2: ``tau = (v - Lf2h) / LgLfh`` with
   ``Lf2h = -J1 alpha - J cos(psi-phi) beta`` and ``LgLfh = -J cos(psi-phi)/a``.
 * Friction compensation, eq. 2.2: ``ubar = (tau + b1 psid + c1 sign(psid)) / b``.
-* The voltage is clamped to +-u_max.
+* The voltage is clamped to +-u_max (a NaN, which the input guard keeps out, would give 0 V).
 
 Singularity ``cos(psi - phi) = 0``: ``LgLfh`` vanishes there and the exact law
 needs infinite torque. The block divides by ``-J c_eff / a`` with
@@ -18,7 +18,8 @@ from __future__ import annotations
 import math
 
 from ..blocks import Block, Var, real
-from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, POSITIVE, PendubotParameters, lie_terms, sign
+from ..model import (FRICTION_PARAMETERS, MODEL_PARAMETERS, POSITIVE, PendubotParameters, clamp_voltage, lie_terms,
+                     sign)
 
 
 class InnerLoop(Block):
@@ -77,6 +78,6 @@ class InnerLoop(Block):
         tau, singular = self.torque(phi, phid, psi, psid, v)
         friction = self.b1 * psid + self.c1 * sign(psid)
         u_max = self.p["u_max"]
-        volts = min(max((tau + friction) / self.model.b, -u_max), u_max)
+        volts = clamp_voltage((tau + friction) / self.model.b, u_max)
         self.y = (volts, v, tau, 1.0 if singular else 0.0)
         return self.y

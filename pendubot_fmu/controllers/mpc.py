@@ -52,15 +52,35 @@ WEIGHT_PARAMETERS = (
     real("p22", 0.0, "", "P[1,1] when terminal = 'explicit'"),
 )
 
+#: Most prediction steps ``horizon / h_pred``. Initialisation integrates the sensitivities once per step
+#: (about 5 us each: 10 ms for 2000) and keeps 2000 x 2 x (2 + n_lambda) doubles; the nonlinear MPC and the
+#: constrained MPC work per step on every call, bounded below. The report's longest prediction is
+#: 2 x 0.6 s / 5 ms = 240 steps.
+MAX_PREDICTION_STEPS = 2000
+#: Linear MPC (MPC-1, MPC-2): most quasi-Newton iterations per 5 ms tick of the period. One MPC-2
+#: iteration costs about 4.8 us (two lambdas; MPC-1 about 0.6 us), measured with every iteration used
+#: (tol = 1e-300) on the 2-core build machine under load: 500 iterations take 2.4 ms, half of one tick.
+LINEAR_ITERATIONS_PER_TICK = 500
+#: Nonlinear MPC: most ``max_iter * horizon / h_pred`` per second of the period. One iteration costs
+#: about 40 us per prediction step (gradient with sensitivities plus the line-search costs, RK4), measured
+#: like the above: 25000 per second fills the period. The shipped nlmpc scenarios use 8000 per 0.4 s and
+#: 14400 per 0.6 s.
+NLMPC_WORK_PER_SECOND = 25_000
+#: Static cap on every ``max_iter`` (the per-period rules of each block are tighter).
+MAX_ITER = 1_000_000
+
 HORIZON_PARAMETERS = (
     real("horizon", 0.0, "s", "prediction horizon T; 0 selects n_lambda * period (MPC-1: h_sub, MPC-2: 2 h_sub)",
          low=0.0),
-    real("h_pred", BASE_STEP, "s", "prediction step", low=0.0, low_open=True),
+    real("h_pred", BASE_STEP, "s", f"prediction step; horizon / h_pred at most {MAX_PREDICTION_STEPS} steps",
+         low=0.0, low_open=True),
     Var("integrator", str, "", "prediction integrator (section 5.4.2)", "euler", choices=("euler", "rk4")),
     Var("solver", str, "", "'quasi-newton' (section 5.4.1) or 'exact' (closed-form optimum)", "quasi-newton",
         choices=("quasi-newton", "exact")),
-    Var("max_iter", int, "", "iteration budget per call (report: 20 per 5 ms, 175 per 25 ms)", 20, low=1),
-    real("tol", 1e-12, "", "stop when the gradient norm is below this", **POSITIVE),
+    Var("max_iter", int, "", f"iteration budget per call (report: 20 per 5 ms, 175 per 25 ms); at most "
+                             f"{LINEAR_ITERATIONS_PER_TICK} per 5 ms of the period", 20, low=1, high=MAX_ITER),
+    real("tol", 1e-12, "", "stop when the gradient norm is below this (>= 1e-15: the rounding of the gradient)",
+         low=1e-15),
     Var("delay", int, "", "1 when the result is applied one period later (set by the master from the node)", 0,
         low=0, high=1),
 )
@@ -315,6 +335,9 @@ class MPCBase(Block):
             raise ParameterError("horizon", f"must be >= n_lambda * h_sub = {self.n_lambda} * {self.h_sub:g} s "
                                             f"(eq. 5.12; got {self.horizon:g} s)")
         steps = self.horizon / p["h_pred"]
+        if steps > MAX_PREDICTION_STEPS + 1e-9:
+            raise ParameterError("h_pred", f"horizon / h_pred = {self.horizon:g} s / {p['h_pred']:g} s = {steps:.6g} "
+                                           f"prediction steps, at most {MAX_PREDICTION_STEPS} allowed")
         if abs(steps - round(steps)) > 1e-9 or round(steps) % self.n_lambda:
             raise ParameterError("h_pred", f"the horizon {self.horizon:g} s must be a whole number of "
                                            f"{self.n_lambda} x h_pred = {self.n_lambda * p['h_pred']:g} s")
@@ -329,6 +352,14 @@ class MPCBase(Block):
         self.lam = [0.0] * self.n_lambda
         self.applied = 0.0
         self.build()
+        self.check_budget()
+
+    def check_budget(self) -> None:
+        """Raise :class:`ParameterError` when one call could outlast the period (default: the linear MPC rule)."""
+        allowed = LINEAR_ITERATIONS_PER_TICK * self.n_ticks
+        if self.p["max_iter"] > allowed:
+            raise ParameterError("max_iter", f"must be <= {allowed} for a {self.h_sub:g} s period "
+                                             f"({LINEAR_ITERATIONS_PER_TICK} per 5 ms; got {self.p['max_iter']})")
 
     def weights(self) -> tuple[np.ndarray, float]:
         """Stage weights ``(Q, R)`` of the design model."""
@@ -452,10 +483,21 @@ class NonlinearMPC(MPCBase):
     description = "Outer loop nonlinear MPC (Appendix A.2): dynamics A.10, RK4, two lambdas"
     n_lambda = 2
     parameters = tuple(
-        dataclasses.replace(v, default="rk4") if v.name == "integrator" else v
+        dataclasses.replace(v, default="rk4") if v.name == "integrator" else
+        dataclasses.replace(v, description=f"iteration budget per call; max_iter * horizon / h_pred at most "
+                                           f"{NLMPC_WORK_PER_SECOND} per second of the period") if v.name == "max_iter"
+        else v
         for v in MPCBase.mpc_parameters(1.0, extra=(
             real("cos_min", 0.05, "", "floor on |cos(psi - yref)| in A.10 (singularity guard)",
                  low=0.0, high=1.0, low_open=True, high_open=True),)))
+
+    def check_budget(self) -> None:
+        work = self.p["max_iter"] * self.n_steps
+        allowed = NLMPC_WORK_PER_SECOND * self.h_sub
+        if work > allowed + 1e-9:
+            raise ParameterError("max_iter", f"max_iter * horizon / h_pred = {self.p['max_iter']} * {self.n_steps} = "
+                                             f"{work} must be <= {allowed:g} for a {self.h_sub:g} s period "
+                                             f"({NLMPC_WORK_PER_SECOND} per second)")
 
     def weights(self):
         Q, R = super().weights()

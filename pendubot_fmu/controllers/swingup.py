@@ -22,7 +22,7 @@ import dataclasses
 import math
 
 from ..blocks import Block, Var, real
-from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, POSITIVE, PendubotParameters, sign
+from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, POSITIVE, PendubotParameters, clamp_voltage, sign
 from .outer import STATE_INPUTS
 
 
@@ -103,7 +103,7 @@ class IOFLSwingUp(SwingUpBase):
         r_pend = m.g2 * math.sin(phi) + js * psid * psid
         phi_dd = (r_pend - jc * w) / m.J2
         torque = m.J1 * w + jc * phi_dd - r_arm + p["b1"] * psid + p["c1"] * sign(psid)
-        volts = min(max(torque / m.b, -p["u_max"]), p["u_max"])
+        volts = clamp_voltage(torque / m.b, p["u_max"])
         self.y = (volts, energy, psi_ref)
         return self.y
 
@@ -123,7 +123,7 @@ class SimpleSwingUp(SwingUpBase):
         p = self.p
         energy, psi_ref, pump = self.terms(phi, phid, psi, psid)
         volts = 0.1 * (-p["kp"] * wrap(psi - psi_ref) - p["kd"] * psid + pump)
-        volts = min(max(volts, -p["u_max"]), p["u_max"])
+        volts = clamp_voltage(volts, p["u_max"])
         self.y = (volts, energy, psi_ref)
         return self.y
 
@@ -246,6 +246,6 @@ class Supervisor(Block):
             volts = u_balance
         else:
             volts = 0.0
-        volts = min(max(volts, -p["u_max"]), p["u_max"])
+        volts = clamp_voltage(volts, p["u_max"])
         self.y = (volts, s, self.event)
         return self.y

@@ -10,12 +10,23 @@ inputs, then the outputs of the block, in declaration order. All values live in
 one flat list indexed by value reference, so ``fmi2Get*``/``fmi2Set*`` are a
 list comprehension. The block object itself is built in
 ``exitInitializationMode`` from the parameter values; an invalid parameter then
-raises, which pythonfmu reports as fmi2Error with the message in the FMU log.
+raises, which pythonfmu 0.7 reports as ``fmi2Fatal`` with the message in the FMU log
+(it maps every exception of the slave to ``fmi2Fatal``).
+
+The adapter enforces the FMI 2.0 calling sequence (docs/errors.md): ``doStep`` only
+between ``fmi2ExitInitializationMode`` and ``fmi2Terminate``, on the communication point
+where the previous step ended, with a finite step that is a multiple of 5 ms; inputs
+must be finite (the error names the input); parameters are fixed after initialisation.
+The first failed call latches the instance: every later call fails too, with a message
+naming the call that failed first. ``canGetAndSetFMUstate`` is false, so the FMU-state
+functions fail (and latch) instead of returning a state that would not be restored.
 """
 from __future__ import annotations
 
 import ctypes
 import functools
+import math
+import weakref
 from typing import ClassVar
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
@@ -39,8 +50,8 @@ def _survive_pythonfmu_error(method):
     def wrapper(self, *args):
         try:
             return method(self, *args)
-        except BaseException:
-            _keep_alive(self)
+        except BaseException as exc:
+            self._fail(method.__name__, exc)
             raise
     return wrapper
 
@@ -62,6 +73,11 @@ class BlockSlave(Fmi2Slave):
 
     block_class: ClassVar[type[Block]]
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=BASE_STEP)
+    #: Every FMI entry point a latched instance refuses (pythonfmu looks them up on the instance).
+    _ENTRY_POINTS = ("setup_experiment", "enter_initialization_mode", "exit_initialization_mode", "do_step",
+                     "terminate", "get_real", "get_integer", "get_boolean", "get_string", "set_real", "set_integer",
+                     "set_boolean", "set_string", "_get_fmu_state", "_set_fmu_state")
+    _live: ClassVar[weakref.WeakSet] = weakref.WeakSet()
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -69,6 +85,12 @@ class BlockSlave(Fmi2Slave):
         self.modelName = cls.model_name
         self.description = cls.description
         self.block: Block | None = None
+        self._phase = "instantiated"
+        self._step = self._not_stepping
+        self._step_size = None
+        self._n_ticks = 0
+        self._next_tick = None
+        BlockSlave._live.add(self)
         layout = variable_layout(cls)
         self._values = [var.default for var, _ in layout]
         n_par = len(cls.all_parameters())
@@ -98,39 +120,101 @@ class BlockSlave(Fmi2Slave):
                 description=f"{var.description} [{var.unit}]" if var.unit else var.description,
                 getter=lambda: None, setter=lambda value: None))
 
+    def _fail(self, call: str, exc: BaseException) -> None:
+        """Latch the instance after the exception ``exc`` in ``call`` (pythonfmu turns it into fmi2Fatal)."""
+        _keep_alive(self)
+        if self._phase == "failed":
+            return
+        self._phase = "failed"
+        reason = f"{_FMI_NAMES.get(call, call)} failed: {exc}"
+        model = self.block_class.model_name
+
+        def refuse(*args):
+            _keep_alive(self)
+            raise RuntimeError(f"{model}: refused after an earlier fatal error ({reason}); "
+                               f"only fmi2FreeInstance is allowed")
+        for name in self._ENTRY_POINTS:
+            setattr(self, name, refuse)
+
+    def _not_stepping(self, tick, n_ticks, u):
+        model = self.block_class.model_name
+        if self._phase == "terminated":
+            raise RuntimeError(f"{model}: fmi2DoStep after fmi2Terminate (only fmi2Get*, fmi2Reset and "
+                               f"fmi2FreeInstance are allowed)")
+        raise RuntimeError(f"{model}: fmi2DoStep before initialisation (call fmi2EnterInitializationMode and "
+                           f"fmi2ExitInitializationMode first)")
+
+    def _require(self, call: str, *phases: str) -> None:
+        if self._phase not in phases:
+            raise RuntimeError(f"{self.block_class.model_name}: {_FMI_NAMES[call]} is not allowed "
+                               f"{_PHASE_TEXT[self._phase]}")
+
+    @_survive_pythonfmu_error
+    def setup_experiment(self, *args):
+        self._require("setup_experiment", "instantiated")
+
+    @_survive_pythonfmu_error
+    def enter_initialization_mode(self):
+        self._require("enter_initialization_mode", "instantiated")
+        self._phase = "initialising"
+
     @_survive_pythonfmu_error
     def exit_initialization_mode(self):
+        self._require("exit_initialization_mode", "initialising")
         values = self._values
         cls = self.block_class
         params = {var.name: values[vr] for vr, var in zip(self._params, cls.all_parameters())}
         self.block = cls(**params)
+        self.block.check_inputs(values[self._in])
         self.block.u = values[self._in]
         values[self._out] = self.block.y
         for kind in self._settable:                       # parameters are fixed from now on
             self._settable[kind].difference_update(self._params)
-        self._step = self.block.step
-        self._step_size = None
-        self._n_ticks = 0
+        self._step = self.block.checked_step
+        self._phase = "stepping"
+
+    @_survive_pythonfmu_error
+    def terminate(self):
+        self._require("terminate", "stepping", "initialising", "instantiated")
+        self._phase = "terminated"
+        self._step = self._not_stepping
+        self._fast_in = None
+        for kind in self._settable:
+            self._settable[kind].clear()
+
+    def _step_ticks(self, step_size: float) -> None:
+        model = self.block_class.model_name
+        if not (math.isfinite(step_size) and step_size > 0.0):
+            raise ValueError(f"{model}: communication step {step_size!r} s: must be a positive finite multiple "
+                             f"of {BASE_STEP * 1000:g} ms")
+        n = step_size * TICKS_PER_SECOND
+        n_ticks = round(n)
+        if n_ticks < 1 or not -1e-6 < n_ticks - n < 1e-6:
+            raise ValueError(f"{model}: communication step {step_size!r} s is not a multiple of {BASE_STEP * 1000:g} ms")
+        self._n_ticks = n_ticks
+        self._step_size = step_size
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         try:
             if step_size != self._step_size:
-                n = step_size * TICKS_PER_SECOND
-                self._n_ticks = round(n)
-                self._step_size = step_size
-                if not -1e-6 < self._n_ticks - n < 1e-6:
-                    raise ValueError(f"{self.block_class.model_name}: step {step_size!r} s is not a multiple of "
-                                     f"{BASE_STEP * 1000:g} ms")
+                self._step_ticks(step_size)
             t = current_time * TICKS_PER_SECOND
+            if not math.isfinite(t):
+                raise ValueError(f"{self.block_class.model_name}: communication point {current_time!r} s is not finite")
             tick = round(t)
             if not -1e-6 < tick - t < 1e-6:
                 raise ValueError(f"{self.block_class.model_name}: time {current_time!r} s is not on the "
                                  f"{BASE_STEP * 1000:g} ms grid")
+            if tick != self._next_tick and self._next_tick is not None:
+                raise ValueError(f"{self.block_class.model_name}: fmi2DoStep at t = {current_time!r} s, but the "
+                                 f"previous step ended at {self._next_tick / TICKS_PER_SECOND!r} s (the FMU cannot "
+                                 f"go back or skip time: canGetAndSetFMUstate is false)")
             values = self._values
             values[self._out] = self._step(tick, self._n_ticks, values[self._in])
+            self._next_tick = tick + self._n_ticks
             return True
-        except BaseException:
-            _keep_alive(self)
+        except BaseException as exc:
+            self._fail("do_step", exc)
             raise
 
     def _get(self, vrs, kind: type):
@@ -140,6 +224,8 @@ class BlockSlave(Fmi2Slave):
         return [values[vr] for vr in vrs]
 
     def _set(self, vrs, new_values, kind: type, convert):
+        if self._phase == "terminated":
+            raise RuntimeError(f"{self.block_class.model_name}: fmi2Set{_PY_VARS[kind].__name__} after fmi2Terminate")
         if not self._settable[kind].issuperset(vrs):
             raise TypeError(f"{self.block_class.model_name}: value references {list(vrs)} are not all settable "
                             f"{kind.__name__} variables (parameters are fixed after initialisation)")
@@ -152,8 +238,8 @@ class BlockSlave(Fmi2Slave):
             return self._values[self._fast_out_slice]
         try:
             return self._get(vrs, float)
-        except BaseException:
-            _keep_alive(self)
+        except BaseException as exc:
+            self._fail("get_real", exc)
             raise
 
     @_survive_pythonfmu_error
@@ -174,8 +260,8 @@ class BlockSlave(Fmi2Slave):
             return
         try:
             self._set(vrs, values, float, float)
-        except BaseException:
-            _keep_alive(self)
+        except BaseException as exc:
+            self._fail("set_real", exc)
             raise
 
     @_survive_pythonfmu_error
@@ -189,3 +275,47 @@ class BlockSlave(Fmi2Slave):
     @_survive_pythonfmu_error
     def set_string(self, vrs, values):
         self._set(vrs, values, str, str)
+
+    @_survive_pythonfmu_error
+    def _get_fmu_state(self):
+        raise RuntimeError(f"{self.block_class.model_name}: fmi2GetFMUstate is not supported "
+                           f"(canGetAndSetFMUstate is false)")
+
+    @_survive_pythonfmu_error
+    def _set_fmu_state(self, state):
+        raise RuntimeError(f"{self.block_class.model_name}: fmi2SetFMUstate is not supported "
+                           f"(canGetAndSetFMUstate is false)")
+
+    @classmethod
+    def _fmu_state_from_bytes(cls, state):
+        # Called on the class, so the failing instance is unknown: every live instance of the class gets the
+        # extra references that pythonfmu's release after the exception takes (a leak, never a crash).
+        for slave in list(cls._live):
+            if isinstance(slave, cls):
+                _keep_alive(slave)
+        raise RuntimeError(f"{cls.block_class.model_name}: fmi2DeSerializeFMUstate is not supported "
+                           f"(canSerializeFMUstate is false)")
+
+    @classmethod
+    def _fmu_state_to_bytes(cls, state):
+        for slave in list(cls._live):
+            if isinstance(slave, cls):
+                _keep_alive(slave)
+        raise RuntimeError(f"{cls.block_class.model_name}: fmi2SerializeFMUstate is not supported "
+                           f"(canSerializeFMUstate is false)")
+
+
+_FMI_NAMES = {
+    "setup_experiment": "fmi2SetupExperiment", "enter_initialization_mode": "fmi2EnterInitializationMode",
+    "exit_initialization_mode": "fmi2ExitInitializationMode", "do_step": "fmi2DoStep", "terminate": "fmi2Terminate",
+    "get_real": "fmi2GetReal", "get_integer": "fmi2GetInteger", "get_boolean": "fmi2GetBoolean",
+    "get_string": "fmi2GetString", "set_real": "fmi2SetReal", "set_integer": "fmi2SetInteger",
+    "set_boolean": "fmi2SetBoolean", "set_string": "fmi2SetString", "_get_fmu_state": "fmi2GetFMUstate",
+    "_set_fmu_state": "fmi2SetFMUstate",
+}
+_PHASE_TEXT = {
+    "instantiated": "before fmi2EnterInitializationMode",
+    "initialising": "in initialisation mode",
+    "stepping": "after initialisation",
+    "terminated": "after fmi2Terminate",
+}

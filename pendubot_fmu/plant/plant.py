@@ -19,6 +19,13 @@ from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, NON_NEGATIVE, POSITIV
 from .encoder import counts_to_angles, dac_code, dac_volts, encoder_counts
 
 
+#: Most RK4 sub-steps per step. One sub-step costs about 2.6 us (measured on the 2-core build machine
+#: under load, benchmarks/cosim_speed.py's machine), so 1000 take 2.6 ms: about half of the 5 ms base
+#: period, the budget of one plant doStep in a real-time run. Physically, 1000 sub-steps of a 5 ms step
+#: are 5 us, far below the rig's fastest time constant (the arm's b1 / J1, tens of ms).
+MAX_SUBSTEPS = 1000
+
+
 class Plant(Block):
     """Pendubot rig model: dynamics, stiction, actuator saturation, DAC, encoders, noise."""
 
@@ -32,7 +39,8 @@ class Plant(Block):
         real("phid0", 0.0, "rad/s", "initial pendulum velocity"),
         real("psi0", 0.0, "rad", "initial arm angle (0 upright)"),
         real("psid0", 0.0, "rad/s", "initial arm velocity"),
-        Var("substeps", int, "", "RK4 sub-steps per step; also the time resolution of stick/slip events", 2, low=1),
+        Var("substeps", int, "", "RK4 sub-steps per step; also the time resolution of stick/slip events", 2, low=1,
+            high=MAX_SUBSTEPS),
         Var("saturation", bool, "", "clamp the voltage to +-u_max", True),
         real("u_max", 5.0, "V", "actuator limit", **POSITIVE),
         Var("dac_bits", int, "", "DAC resolution in bits over +-u_max (0: no quantisation)", 12),
