@@ -47,7 +47,21 @@ _DISTURBANCE_KEYS = {"to", "kind", "start", "duration", "value"}
 
 
 class ScenarioError(ValueError):
-    """A scenario is invalid; the message names the file and the field."""
+    """A scenario is invalid; the message names the file and the field.
+
+    The message is always one line: characters that are not printable (a newline in a key or a
+    path) are shown as escapes.
+    """
+
+    def __init__(self, message: str):
+        super().__init__(one_line(message))
+
+
+def one_line(text: str) -> str:
+    """``text`` with every non-printable character as its backslash escape (``\\n``, ``\\x00``)."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
 
 
 @dataclass

@@ -68,7 +68,12 @@ def _is_zip(path: Path) -> bool:
 
 
 class OptionError(ValueError):
-    """A command-line option is invalid; the message names the option and what is allowed."""
+    """A command-line option is invalid; the message (one line) names the option and what is allowed."""
+
+    def __init__(self, message: str):
+        from cosim.scenario import one_line
+
+        super().__init__(one_line(message))
 
 
 def _check_output_dir(path: str, option: str) -> None:

@@ -38,7 +38,7 @@ import numpy as np
 import osqp
 from scipy import sparse
 
-from ..blocks import Var, real
+from ..blocks import ParameterError, Var, real
 from ..model import POSITIVE
 from .mpc import MPC_OUTPUTS, MPCBase, LinearPredictor
 
