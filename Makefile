@@ -4,12 +4,18 @@ VENV := .venv
 BIN := $(VENV)/bin
 SCENARIO ?= nlc_5ms
 
-.PHONY: run test venv build validate docs bench clean
+.PHONY: run test test-fast venv lock build validate docs bench clean
 
-$(BIN)/.installed: pyproject.toml
+LOCK := requirements.lock
+LOCK_TOOL := .lock-tool
+UV_VERSION := 0.13.14
+
+# The venv holds exactly the locked set (hash-checked), then the project itself without dependencies.
+$(BIN)/.installed: $(LOCK) pyproject.toml
+	rm -rf $(VENV)
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet --require-hashes --no-deps -r $(LOCK)
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $@
 
 venv: $(BIN)/.installed
@@ -24,6 +30,17 @@ run: venv
 test: venv
 	$(BIN)/python -m pytest -q
 
+# The unit tier for the edit loop: no slow, real-time or network tests.
+test-fast: venv
+	$(BIN)/python -m pytest -q -m "not slow and not realtime and not network"
+
+# Re-resolve the lock from pyproject.toml's ranges (every supported Python version, with hashes).
+lock:
+	$(PYTHON) -m venv $(LOCK_TOOL)
+	$(LOCK_TOOL)/bin/python -m pip install --quiet uv==$(UV_VERSION)
+	echo "setuptools>=70.1" | $(LOCK_TOOL)/bin/uv pip compile pyproject.toml - --extra test --universal \
+		--generate-hashes --quiet -o $(LOCK)
+
 build: venv
 	$(BIN)/pendubot build
 
@@ -37,4 +54,4 @@ bench: venv
 	$(BIN)/python benchmarks/cosim_speed.py
 
 clean:
-	rm -rf fmus/*.fmu results .pytest_cache
+	rm -rf fmus/*.fmu results .pytest_cache $(LOCK_TOOL)

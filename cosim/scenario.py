@@ -10,7 +10,7 @@ message ``<file>: <field>: <problem>`` on any fault.
 from __future__ import annotations
 
 import math
-import sys
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,10 +18,6 @@ from typing import Any
 from pendubot_fmu.blocks import BASE_STEP, Block, ParameterError
 from pendubot_fmu.registry import BLOCKS
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:
-    import tomli as tomllib
 
 _TOP_KEYS = {"extends", "name", "description", "duration", "nodes", "connections", "disturbances", "record", "limits"}
 _NODE_KEYS = {"fmu", "period", "delay", "parameters"}

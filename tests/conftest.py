@@ -7,7 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-SCENARIOS = Path(__file__).resolve().parents[1] / "cosim" / "scenarios"
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "cosim" / "scenarios"
+LOCK = ROOT / "requirements.lock"
 
 
 @pytest.fixture(scope="session")
@@ -33,3 +35,15 @@ def read_columns(path: Path) -> dict[str, np.ndarray]:
         rows = list(csv.reader(f))
     data = np.array(rows[1:], dtype=float)
     return {name: data[:, i] for i, name in enumerate(rows[0])}
+
+
+def lock_constraints(folder: Path) -> Path:
+    """requirements.lock as a pip constraints file (pins without hashes), for venvs that install a subset."""
+    lines = []
+    for line in LOCK.read_text().splitlines():
+        line = line.strip()
+        if line and not line.startswith(("#", "--hash")):
+            lines.append(line.rstrip(" \\"))
+    path = folder / "constraints.txt"
+    path.write_text("\n".join(lines) + "\n")
+    return path

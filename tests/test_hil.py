@@ -12,6 +12,8 @@ import pytest
 
 from conftest import read_columns
 
+pytestmark = pytest.mark.realtime      # every test here starts the real-time rig emulator
+
 START = ["--set", "phi0=0.05", "--set", "psi0=0.1"]
 #: The shared test machines stall a process for tens of milliseconds now and then; where a test is
 #: not about the sensor timeout or overruns it allows for that (the lab default is 4 ms, 5 overruns).

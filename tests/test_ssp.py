@@ -9,7 +9,7 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pytest
 
-from conftest import derived_scenario, read_columns
+from conftest import derived_scenario, lock_constraints, read_columns
 from cosim.master import run
 from cosim.scenario import load_scenario
 from cosim.ssp import SSD, SspError, check_ssp, export_ssp, run_libcosim, schema_problems, system_structure
@@ -141,16 +141,22 @@ ISOLATED_SCRIPT = textwrap.dedent('''
 
 @pytest.fixture(scope="session")
 def isolated_python(tmp_path_factory):
-    """A virtual environment with numpy, scipy, control, osqp and fmpy, without the project or pythonfmu."""
-    venv = tmp_path_factory.mktemp("isolated") / "venv"
+    """A virtual environment with numpy, scipy, control, osqp and fmpy, without the project or pythonfmu.
+
+    The versions are the lock's (requirements.lock as constraints), not whatever the registry has today.
+    """
+    root = tmp_path_factory.mktemp("isolated")
+    venv = root / "venv"
     base = getattr(sys, "_base_executable", sys.executable)
     subprocess.run([base, "-m", "venv", str(venv)], check=True)
     python = venv / "bin" / "python"
-    subprocess.run([str(python), "-m", "pip", "install", "--quiet", "numpy", "scipy", "control", "osqp", "fmpy"],
-                   check=True)
+    subprocess.run([str(python), "-m", "pip", "install", "--quiet", "-c", str(lock_constraints(root)),
+                    "numpy", "scipy", "control", "osqp", "fmpy"], check=True)
     return python
 
 
+@pytest.mark.network
+@pytest.mark.slow
 def test_fmus_run_in_an_interpreter_without_the_project(tmp_path, fmu_dir, isolated_python):
     import json
 
