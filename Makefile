@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 SCENARIO ?= nlc_5ms
 
-.PHONY: run test test-fast venv lock build validate docs bench clean
+.PHONY: run test test-fast venv sysdeps lock build validate docs bench clean
 
 LOCK := requirements.lock
 LOCK_TOOL := .lock-tool
@@ -26,8 +26,12 @@ run: venv
 	$(BIN)/pendubot validate
 	$(BIN)/pendubot simulate $(SCENARIO) --mode fmu --out results
 
+# Debian packages that the firmware, QEMU and browser tests need: each script installs its own when missing.
+sysdeps:
+	@for script in scripts/ci-apt-*.sh; do [ -e "$$script" ] || continue; bash "$$script"; done
+
 # The whole test suite (it builds the FMUs it needs into a temporary folder).
-test: venv
+test: venv sysdeps
 	$(BIN)/python -m pytest -q
 
 # The unit tier for the edit loop: no slow, real-time or network tests.
