@@ -13,7 +13,7 @@ import math
 import os
 import re
 import stat
-import sys
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,11 +22,6 @@ import numpy as np
 
 from pendubot_fmu.blocks import BASE_STEP, Block, ParameterError
 from pendubot_fmu.registry import BLOCKS
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:
-    import tomli as tomllib
 
 #: Longest simulated time (s): one day, 17.28 million rows of 5 ms. The CSV takes about
 #: 20 bytes per recorded value and row, so a day of the default record (14 columns) is about 5 GB;
