@@ -245,12 +245,17 @@ fmu = "inner"
         assert result.message == f"loss of control at t = 0.000 s: a recorded value is NaN or infinite ({shown})"
 
 
-def test_an_early_stop_prints_one_stderr_line(tmp_path, capsys):
+def test_an_early_stop_prints_one_stderr_line(tmp_path):
+    """In its own process: the CLI's logging setup is what a user gets (pytest captures logging otherwise)."""
+    import subprocess
+    import sys
+
     extra = "[nodes.inner.parameters]\neps = 0.05\n[nodes.outer.parameters]\ndrop_phid = true\n"
     path = derived_scenario(tmp_path, "nlc_5ms", "lost_one_line", extra)
-    code = main(["simulate", str(path), "--mode", "inprocess", "--out", str(tmp_path / "out"), "--no-plot"])
-    err = capsys.readouterr().err
-    assert code == 1 and err.count("\n") == 1 and "FAILED: loss of control" in err
+    proc = subprocess.run([sys.executable, "-m", "pendubot_fmu.cli", "simulate", str(path), "--mode", "inprocess",
+                           "--out", str(tmp_path / "out"), "--no-plot"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 1 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "FAILED: loss of control" in proc.stderr
 
 
 # ---------------------------------------------------------------- CLI options
