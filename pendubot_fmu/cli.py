@@ -219,6 +219,7 @@ def cmd_export_ssp(args) -> int:
 
 
 def cmd_hil(args) -> int:
+    from cosim.hil.address import parse_udp
     from cosim.hil.master import HilLimits, run_hil
     from cosim.hil.rig import RigError, open_rig
     from cosim.scenario import ScenarioError, load_scenario
@@ -234,6 +235,11 @@ def cmd_hil(args) -> int:
                 raise OptionError(f"{option}: must be a positive finite number of ms (got {value!r})")
         if args.max_overruns < 1:
             raise OptionError(f"--max-overruns: must be >= 1 (got {args.max_overruns})")
+        if args.rig.startswith("udp:"):              # before the FMUs are built: nothing written on a bad port
+            try:
+                parse_udp(args.rig[4:], "--rig udp")
+            except ValueError as exc:
+                raise OptionError(str(exc)) from None
         _check_output_dir(args.out, "--out")
     except (ScenarioError, ParameterError, OptionError) as exc:
         print(f"pendubot hil: {exc}", file=sys.stderr)

@@ -317,10 +317,11 @@ def test_hil_duration(tmp_path, capsys, monkeypatch, value):
     cli_refuses(["hil", "nlc_5ms", "--rig", "udp:127.0.0.1:9", "--duration", value], "--duration: ", capsys, tmp_path)
 
 
+@pytest.mark.parametrize("mode", ["inprocess", "fmu"])
 @pytest.mark.parametrize("spec", ["udp:127.0.0.1:99999", "udp:127.0.0.1:0", "udp::5000", "udp:127.0.0.1:x"])
-def test_hil_rig_port(tmp_path, capsys, monkeypatch, spec):
-    monkeypatch.chdir(tmp_path)
-    cli_refuses(["hil", "nlc_5ms", "--mode", "inprocess", "--rig", spec],
+def test_hil_rig_port(tmp_path, capsys, monkeypatch, spec, mode):
+    monkeypatch.chdir(tmp_path)                       # fmu mode would build into ./fmus before opening the rig
+    cli_refuses(["hil", "nlc_5ms", "--mode", mode, "--rig", spec],
                 f"--rig udp: expected HOST:PORT with a port in 1..65535, got '{spec[4:]}'", capsys, tmp_path)
 
 
