@@ -1,0 +1,100 @@
+"""Every shipped scenario gives the same CSV as before the architecture change (issue 9), bit for bit.
+
+The references in ``tests/data/reference/`` were recorded from the tree before issue 9
+(commit 1131ebe) with ``python tests/test_reference_csv.py record``: for every shipped
+scenario, in both modes and with the default ordering, a derived scenario with the duration
+capped at :data:`CAP` seconds. ``sha256.json`` holds the SHA-256 of every whole CSV (both
+modes gave the same CSV for every scenario) and ``<scenario>.csv.gz`` every
+:data:`STRIDE`-th row of it (all columns, for a readable difference): the test compares the
+whole file through the hash and, on a mismatch, names the first differing kept row.
+"""
+from __future__ import annotations
+
+import gzip
+import hashlib
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "cosim" / "scenarios"
+DATA = Path(__file__).resolve().parent / "data" / "reference"
+#: Simulated seconds at most per scenario (keeps the suite short; covers nlc_5ms's finger touch at 8 s).
+CAP = 10.0
+#: Every STRIDE-th CSV row is kept in the reference file (0.1 s apart).
+STRIDE = 20
+MODES = ("inprocess", "fmu")
+NAMES = sorted(p.stem for p in SCENARIOS.glob("*.toml"))
+
+
+def capped_scenario(tmp: Path, name: str):
+    """The shipped scenario ``name`` with its duration capped at :data:`CAP` (a derived file in ``tmp``)."""
+    from cosim.scenario import load_scenario
+
+    duration = load_scenario(SCENARIOS / f"{name}.toml").duration
+    path = Path(tmp) / f"{name}.toml"
+    path.write_text(f'extends = "{(SCENARIOS / name).as_posix()}.toml"\nname = "{name}"\n'
+                    f"duration = {min(duration, CAP)!r}\n")
+    return load_scenario(path)
+
+
+def run_csv(tmp: Path, name: str, mode: str, fmu_dir: Path) -> str:
+    """The CSV text of the capped scenario ``name`` in ``mode``."""
+    from cosim.master import run
+
+    scenario = capped_scenario(tmp, name)
+    result = run(scenario, mode, Path(tmp) / mode, fmu_dir, plot=False, progress=False)
+    return result.csv_path.read_text(encoding="utf-8")
+
+
+def kept_rows(text: str) -> list[str]:
+    """Header and every STRIDE-th row of a CSV text."""
+    lines = text.splitlines()
+    return lines[:1] + lines[1::STRIDE]
+
+
+def record(fmu_dir: Path, tmp: Path) -> None:
+    """Write the reference files from the current tree."""
+    DATA.mkdir(parents=True, exist_ok=True)
+    hashes = {}
+    for name in NAMES:
+        for mode in MODES:
+            text = run_csv(tmp, name, mode, fmu_dir)
+            hashes[f"{name}.{mode}"] = hashlib.sha256(text.encode()).hexdigest()
+            if mode == MODES[0]:
+                with gzip.GzipFile(DATA / f"{name}.csv.gz", "wb", mtime=0) as f:
+                    f.write(("\n".join(kept_rows(text)) + "\n").encode())
+    (DATA / "sha256.json").write_text(json.dumps(hashes, indent=1, sort_keys=True) + "\n")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("name", NAMES)
+def test_same_csv_as_before(name, mode, fmu_dir, tmp_path):
+    text = run_csv(tmp_path, name, mode, fmu_dir)
+    expected = json.loads((DATA / "sha256.json").read_text())[f"{name}.{mode}"]
+    if hashlib.sha256(text.encode()).hexdigest() == expected:
+        return
+    with gzip.open(DATA / f"{name}.csv.gz", "rt") as f:
+        reference = f.read().splitlines()
+    got = kept_rows(text)
+    for i, (a, b) in enumerate(zip(reference, got)):
+        assert a == b, f"kept row {i} differs:\n reference {a}\n now       {b}"
+    pytest.fail(f"{name} ({mode}): the CSV differs from the reference ({len(got)} kept rows now, "
+                f"{len(reference)} in the reference)")
+
+
+if __name__ == "__main__":
+    import tempfile
+
+    if sys.argv[1:] != ["record"]:
+        sys.exit("usage: python tests/test_reference_csv.py record")
+    sys.path.insert(0, str(ROOT))
+    from pendubot_fmu.fmi.build import build
+
+    with tempfile.TemporaryDirectory() as tmp:
+        fmus = Path(tmp) / "fmus"
+        build(fmus)
+        record(fmus, Path(tmp))
