@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 
 from cosim.master import run  # noqa: E402
 from cosim.scenario import load_scenario  # noqa: E402
-from cosim.ssp import run_libcosim  # noqa: E402
+from cosim.libcosim import run_libcosim  # noqa: E402
 from pendubot_fmu.fmi.build import build  # noqa: E402
 
 

@@ -18,6 +18,8 @@ from typing import Any
 from pendubot_fmu.blocks import BASE_STEP, Block, ParameterError
 from pendubot_fmu.registry import BLOCKS
 
+from .graph import execution_order
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:
@@ -361,35 +363,3 @@ def _names(cls: type[Block], kind: str) -> list[str]:
 
 def _var(cls: type[Block], name: str):
     return next(v for v in cls.inputs + cls.outputs if v.name == name)
-
-
-def execution_order(nodes: dict[str, Node], connections) -> list[str]:
-    """Order in which the master steps the nodes within a tick.
-
-    Nodes with direct feedthrough come first, in topological order of the
-    connections between them (sample, compute, actuate); nodes without
-    feedthrough (the plant) come last, so they integrate with the inputs
-    computed in the same tick.
-
-    Raises
-    ------
-    ValueError
-        On an algebraic loop between feedthrough nodes.
-    """
-    feed = [n for n, node in nodes.items() if node.block_class.feedthrough]
-    deps = {n: set() for n in feed}
-    for src, dst in connections:
-        if src.node in deps and dst.node in deps and src.node != dst.node:
-            deps[dst.node].add(src.node)
-        elif src.node == dst.node and src.node in deps:
-            raise ValueError(f"algebraic loop: '{src}' feeds '{dst}' of the same feedthrough node")
-    order = []
-    remaining = dict(deps)
-    while remaining:
-        ready = [n for n in feed if n in remaining and not (remaining[n] - set(order))]
-        if not ready:
-            raise ValueError(f"algebraic loop between feedthrough nodes {', '.join(sorted(remaining))}")
-        for n in ready:
-            order.append(n)
-            del remaining[n]
-    return order + [n for n, node in nodes.items() if not node.block_class.feedthrough]

@@ -1,4 +1,4 @@
-"""SSP export of a scenario graph, its check, and running it in libcosim.
+"""SSP export of a scenario graph and its check (libcosim runs it: :mod:`cosim.libcosim`).
 
 ``export_ssp`` writes a System Structure and Parameterization package (SSP 1.0): a zip
 with ``SystemStructure.ssd`` (components, connectors, parameter values, connections, and
@@ -7,21 +7,18 @@ base step as ``osp:FixedStepAlgorithm``) and the FMUs under ``resources/``. The 
 is validated against the SSP 1.0 schema that fmpy ships (no network). Scenario features
 that an SSP cannot express are refused: disturbances (time-varying inputs) and output
 delays (``delay = 1``); loss-of-control limits are the master's and are kept by
-``run_libcosim``.
+:func:`cosim.libcosim.run_libcosim`.
 """
 from __future__ import annotations
 
 import tempfile
-import time
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND
+from pendubot_fmu.blocks import BASE_STEP
 from pendubot_fmu.fmi.build import fmu_path
 
-from .master import RunResult, _check_limits_row
-from .results import CsvRecorder, plot_run
 from .scenario import Scenario
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -189,93 +186,3 @@ def check_ssp(path: Path | str) -> None:
                     raise SspError(f"{path}: connection {i}: unknown component '{element}'")
                 if connector not in variables[element]:
                     raise SspError(f"{path}: connection {i}: component '{element}' has no variable '{connector}'")
-
-
-def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: Path | str = "fmus",
-                 plot: bool = True, chunk: int = 200) -> RunResult:
-    """Run ``scenario`` in libcosim (exported as an SSP) and write the same result files as the fmpy master.
-
-    libcosim's fixed-step algorithm steps every component on the values of the previous
-    exchange (the fmpy master's ``ordering = "jacobi"``). A time-series observer records
-    the variables; row ``k`` holds the values after ``k`` base steps (a component stepping
-    every ``n`` base steps shows each step's result from its end on). The simulation advances
-    ``chunk`` steps at a time, and the limits are checked on every row of a chunk: a
-    violation ends the run there (the CSV stops at the violating row).
-    """
-    from libcosimpy.CosimEnums import CosimVariableType
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimObserver import CosimObserver
-
-    log_output_level(CosimLogLevel.ERROR)
-    out_dir = Path(out_dir)
-    n_total = scenario.n_ticks
-    with tempfile.TemporaryDirectory(prefix="pendubot_ssp_") as tmp:
-        archive = export_ssp(scenario, Path(tmp) / f"{scenario.name}.ssp", fmu_dir)
-        check_ssp(archive)
-        start = time.perf_counter()
-        execution = CosimExecution.from_ssp_file(str(archive), step_size=round(BASE_STEP * 1e9))
-        observer = CosimObserver.create_time_series(buffer_size=n_total + 2)
-        execution.add_observer(observer=observer)
-        index = {info.name.decode(): info.index for info in execution.slave_infos()}
-        refs = {name: {v.name.decode(): v.reference for v in execution.slave_variables(slave_index=i)}
-                for name, i in index.items()}
-        columns = [str(p) for p in scenario.record]
-        ports = list(scenario.record) + [p for p in scenario.limits if p not in scenario.record]
-        series = []
-        for port in ports:
-            var = next(v for v in scenario.nodes[port.node].block_class.outputs if v.name == port.variable)
-            kind = CosimVariableType.REAL if var.type is float else CosimVariableType.INTEGER
-            slave, ref = index[port.node], refs[port.node][port.variable]
-            observer.start_time_series(slave_index=slave, value_reference=ref, variable_type=kind)
-            fetch = observer.time_series_real_samples if var.type is float else observer.time_series_integer_samples
-            series.append((fetch, slave, ref, scenario.nodes[port.node].n_ticks))
-        limits = [(1 + ports.index(p), None, None, bound, str(p)) for p, bound in scenario.limits.items()]
-        out_dir.mkdir(parents=True, exist_ok=True)
-        csv_path = out_dir / f"{scenario.name}.csv"
-        png_path = out_dir / f"{scenario.name}.png"
-        png_path.unlink(missing_ok=True)
-        ok, message, ticks = True, "completed", n_total
-        with CsvRecorder(csv_path, columns) as recorder:
-            loop_start = time.perf_counter()
-            got = [{} for _ in series]                # per variable: step number -> value
-            cursor = 0                                # next row to write
-            stepped = 0                               # steps taken
-            while cursor <= n_total and ok:
-                # the observer delivers a call's last step with the next call: allow one step past the end
-                target = min(stepped + chunk, n_total + 1)
-                if target == stepped:
-                    raise RuntimeError(f"libcosim recorded no sample for step {cursor}")
-                execution.step(step_count=target - stepped)
-                stepped = target
-                for known, (fetch, slave, ref, _) in zip(got, series):
-                    first = max(known) + 1 if known else 0
-                    _, steps, values = fetch(slave_index=slave, value_reference=ref, from_step=first,
-                                             sample_count=stepped - first + 1)
-                    known.update(zip(steps, values))
-                while cursor <= n_total and ok:
-                    # a component sub-sampled by n holds its value between its samples at multiples of n
-                    keys = [(cursor // n) * n for *_, n in series]
-                    if not all(k in known for k, known in zip(keys, got)):
-                        break
-                    row = [cursor / TICKS_PER_SECOND] + [known[k] for k, known in zip(keys, got)]
-                    recorder.write(row[:1 + len(columns)])
-                    problem = _check_limits_row(row, limits, cursor)
-                    if problem:
-                        ok, message, ticks = False, problem, cursor
-                    cursor += 1
-            loop_time = time.perf_counter() - loop_start
-            rows = recorder.rows
-        wall = time.perf_counter() - start
-    if plot and rows:
-        plot_run(csv_path, png_path, _first(columns, ".phi"), _first(columns, ".psi"), _first(columns, ".yref"),
-                 _first(columns, "inner.u") or _first(columns, ".u"), f"{scenario.name} (libcosim)")
-    else:
-        png_path = None
-    return RunResult(ok, message, ticks, rows, csv_path, png_path, wall, "libcosim", loop_time)
-
-
-def _first(columns, suffix):
-    return next((c for c in columns if c.endswith(suffix)), None)
-
-

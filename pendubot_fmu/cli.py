@@ -60,7 +60,8 @@ def cmd_simulate(args) -> int:
         print(f"pendubot simulate: {exc}", file=sys.stderr)
         return 2
     if args.engine == "libcosim":
-        from cosim.ssp import SspError, run_libcosim
+        from cosim.libcosim import run_libcosim
+        from cosim.ssp import SspError
 
         try:
             result = run_libcosim(scenario, args.out, args.fmu_dir, plot=not args.no_plot)

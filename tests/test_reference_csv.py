@@ -2,8 +2,8 @@
 
 The references in ``tests/data/reference/`` were recorded from the tree before issue 9
 (commit 1131ebe) with ``python tests/test_reference_csv.py record``: for every shipped
-scenario, in both modes and with the default ordering, a derived scenario with the duration
-capped at :data:`CAP` seconds. ``sha256.json`` holds the SHA-256 of every whole CSV (both
+scenario, in both modes with the default ordering (and in-process with the jacobi ordering
+where the scenario allows it), a derived scenario with the duration capped at :data:`CAP` seconds. ``sha256.json`` holds the SHA-256 of every whole CSV (both
 modes gave the same CSV for every scenario) and ``<scenario>.csv.gz`` every
 :data:`STRIDE`-th row of it (all columns, for a readable difference): the test compares the
 whole file through the hash and, on a mismatch, names the first differing kept row.
@@ -40,13 +40,20 @@ def capped_scenario(tmp: Path, name: str):
     return load_scenario(path)
 
 
-def run_csv(tmp: Path, name: str, mode: str, fmu_dir: Path) -> str:
-    """The CSV text of the capped scenario ``name`` in ``mode``."""
+def run_csv(tmp: Path, name: str, mode: str, fmu_dir: Path, ordering: str = "gauss-seidel") -> str:
+    """The CSV text of the capped scenario ``name`` in ``mode`` with ``ordering``."""
     from cosim.master import run
 
     scenario = capped_scenario(tmp, name)
-    result = run(scenario, mode, Path(tmp) / mode, fmu_dir, plot=False, progress=False)
+    result = run(scenario, mode, Path(tmp) / mode, fmu_dir, plot=False, progress=False, ordering=ordering)
     return result.csv_path.read_text(encoding="utf-8")
+
+
+def jacobi_names() -> list[str]:
+    """The shipped scenarios that the jacobi ordering runs (no node with ``delay = 1``)."""
+    from cosim.scenario import load_scenario
+
+    return [n for n in NAMES if not any(node.delay for node in load_scenario(SCENARIOS / f"{n}.toml").nodes.values())]
 
 
 def kept_rows(text: str) -> list[str]:
@@ -66,6 +73,9 @@ def record(fmu_dir: Path, tmp: Path) -> None:
             if mode == MODES[0]:
                 with gzip.GzipFile(DATA / f"{name}.csv.gz", "wb", mtime=0) as f:
                     f.write(("\n".join(kept_rows(text)) + "\n").encode())
+    for name in jacobi_names():
+        text = run_csv(tmp, name, "inprocess", fmu_dir, "jacobi")
+        hashes[f"{name}.inprocess.jacobi"] = hashlib.sha256(text.encode()).hexdigest()
     (DATA / "sha256.json").write_text(json.dumps(hashes, indent=1, sort_keys=True) + "\n")
 
 
@@ -84,6 +94,14 @@ def test_same_csv_as_before(name, mode, fmu_dir, tmp_path):
         assert a == b, f"kept row {i} differs:\n reference {a}\n now       {b}"
     pytest.fail(f"{name} ({mode}): the CSV differs from the reference ({len(got)} kept rows now, "
                 f"{len(reference)} in the reference)")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", jacobi_names())
+def test_same_csv_as_before_jacobi(name, tmp_path):
+    text = run_csv(tmp_path, name, "inprocess", None, "jacobi")
+    expected = json.loads((DATA / "sha256.json").read_text())[f"{name}.inprocess.jacobi"]
+    assert hashlib.sha256(text.encode()).hexdigest() == expected, f"{name} (jacobi): the CSV differs from the reference"
 
 
 if __name__ == "__main__":

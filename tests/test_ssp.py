@@ -12,7 +12,8 @@ import pytest
 from conftest import derived_scenario, read_columns
 from cosim.master import run
 from cosim.scenario import load_scenario
-from cosim.ssp import SSD, SspError, check_ssp, export_ssp, run_libcosim, schema_problems, system_structure
+from cosim.libcosim import run_libcosim
+from cosim.ssp import SSD, SspError, check_ssp, export_ssp, schema_problems, system_structure
 from pendubot_fmu.cli import main
 
 #: The NLC cascade with the outer loop sub-sampled at 25 ms, exportable (no disturbance, no delay).

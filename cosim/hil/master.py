@@ -33,7 +33,7 @@ from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND
 from pendubot_fmu.plant import Plant
 from pendubot_fmu.plant.encoder import counts_to_angles
 
-from ..master import _activate, _Slot, _wire
+from ..graph import Node, activate, wire
 from ..results import CsvRecorder
 from ..runtime import open_runtime
 from ..scenario import Scenario, execution_order
@@ -219,8 +219,8 @@ def run_hil(scenario: Scenario, rig: Rig, out_dir: Path | str = "results", fmu_d
                 runtime = RigRuntime(node)
             else:
                 runtime = open_runtime(node, mode, fmu_dir, scenario.duration)
-            slots[name] = _Slot(name, runtime, node)
-        record, _ = _wire(scenario, slots)
+            slots[name] = Node(name, runtime, node)
+        record = wire(scenario, slots).record
         u_slot = slots[drives_u[0].node]
         u_pos = u_slot.runtime.outputs.index(drives_u[0].variable)
         rig_slot = slots[plant.name]
@@ -298,7 +298,7 @@ def _loop(scenario, safe, rig_slot, feed, record, u_slot, u_pos, recorder, limit
             for slot in feed:
                 if tick % slot.n == 0:
                     try:
-                        _activate(slot, tick)
+                        activate(slot, tick)
                     except Exception as exc:
                         raise RigError("FMU error", f"node '{slot.name}': {exc}") from None
             for slot, pos in supervisors:

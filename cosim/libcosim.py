@@ -1,0 +1,123 @@
+"""Running a scenario in libcosim (libcosimpy), a second master, on its exported SSP.
+
+libcosim's fixed-step algorithm steps every component on the values of the previous
+exchange: the fmpy master's ``ordering = "jacobi"`` (:class:`cosim.graph.Jacobi`) does
+the same, and the two give the same CSV. The loss-of-control limits are checked on every
+row by the kernel's :class:`cosim.graph.LimitCheck`.
+"""
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND
+
+from .graph import LimitCheck
+from .master import RunResult
+from .results import CsvRecorder, plot_run
+from .scenario import Scenario
+from .ssp import check_ssp, export_ssp
+
+
+class _Row:
+    """The current row, as the values (``pub``) a :class:`~cosim.graph.LimitCheck` reads and checks."""
+
+    __slots__ = ("pub", "row")
+
+    def __init__(self) -> None:
+        self.pub: list = []
+        self.row: list = []
+
+
+def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: Path | str = "fmus",
+                 plot: bool = True, chunk: int = 200) -> RunResult:
+    """Run ``scenario`` in libcosim (exported as an SSP) and write the same result files as the fmpy master.
+
+    libcosim's fixed-step algorithm steps every component on the values of the previous
+    exchange (the fmpy master's ``ordering = "jacobi"``). A time-series observer records
+    the variables; row ``k`` holds the values after ``k`` base steps (a component stepping
+    every ``n`` base steps shows each step's result from its end on). The simulation advances
+    ``chunk`` steps at a time, and the limits are checked on every row of a chunk: a
+    violation ends the run there (the CSV stops at the violating row).
+    """
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.ERROR)
+    out_dir = Path(out_dir)
+    n_total = scenario.n_ticks
+    with tempfile.TemporaryDirectory(prefix="pendubot_ssp_") as tmp:
+        archive = export_ssp(scenario, Path(tmp) / f"{scenario.name}.ssp", fmu_dir)
+        check_ssp(archive)
+        start = time.perf_counter()
+        execution = CosimExecution.from_ssp_file(str(archive), step_size=round(BASE_STEP * 1e9))
+        observer = CosimObserver.create_time_series(buffer_size=n_total + 2)
+        execution.add_observer(observer=observer)
+        index = {info.name.decode(): info.index for info in execution.slave_infos()}
+        refs = {name: {v.name.decode(): v.reference for v in execution.slave_variables(slave_index=i)}
+                for name, i in index.items()}
+        columns = [str(p) for p in scenario.record]
+        ports = list(scenario.record) + [p for p in scenario.limits if p not in scenario.record]
+        series = []
+        for port in ports:
+            var = next(v for v in scenario.nodes[port.node].block_class.outputs if v.name == port.variable)
+            kind = CosimVariableType.REAL if var.type is float else CosimVariableType.INTEGER
+            slave, ref = index[port.node], refs[port.node][port.variable]
+            observer.start_time_series(slave_index=slave, value_reference=ref, variable_type=kind)
+            fetch = observer.time_series_real_samples if var.type is float else observer.time_series_integer_samples
+            series.append((fetch, slave, ref, scenario.nodes[port.node].n_ticks))
+        current = _Row()
+        check = LimitCheck([(current, 1 + ports.index(p), bound, str(p)) for p, bound in scenario.limits.items()],
+                           current)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        csv_path = out_dir / f"{scenario.name}.csv"
+        png_path = out_dir / f"{scenario.name}.png"
+        png_path.unlink(missing_ok=True)
+        ok, message, ticks = True, "completed", n_total
+        with CsvRecorder(csv_path, columns) as recorder:
+            loop_start = time.perf_counter()
+            got = [{} for _ in series]                # per variable: step number -> value
+            cursor = 0                                # next row to write
+            stepped = 0                               # steps taken
+            while cursor <= n_total and ok:
+                # the observer delivers a call's last step with the next call: allow one step past the end
+                target = min(stepped + chunk, n_total + 1)
+                if target == stepped:
+                    raise RuntimeError(f"libcosim recorded no sample for step {cursor}")
+                execution.step(step_count=target - stepped)
+                stepped = target
+                for known, (fetch, slave, ref, _) in zip(got, series):
+                    first = max(known) + 1 if known else 0
+                    _, steps, values = fetch(slave_index=slave, value_reference=ref, from_step=first,
+                                             sample_count=stepped - first + 1)
+                    known.update(zip(steps, values))
+                while cursor <= n_total and ok:
+                    # a component sub-sampled by n holds its value between its samples at multiples of n
+                    keys = [(cursor // n) * n for *_, n in series]
+                    if not all(k in known for k, known in zip(keys, got)):
+                        break
+                    row = [cursor / TICKS_PER_SECOND] + [known[k] for k, known in zip(keys, got)]
+                    recorder.write(row[:1 + len(columns)])
+                    current.pub = current.row = row
+                    problem = check.problem(cursor)
+                    if problem:
+                        ok, message, ticks = False, problem, cursor
+                    cursor += 1
+            loop_time = time.perf_counter() - loop_start
+            rows = recorder.rows
+        wall = time.perf_counter() - start
+    if plot and rows:
+        plot_run(csv_path, png_path, _first(columns, ".phi"), _first(columns, ".psi"), _first(columns, ".yref"),
+                 _first(columns, "inner.u") or _first(columns, ".u"), f"{scenario.name} (libcosim)")
+    else:
+        png_path = None
+    return RunResult(ok, message, ticks, rows, csv_path, png_path, wall, "libcosim", loop_time)
+
+
+def _first(columns, suffix):
+    return next((c for c in columns if c.endswith(suffix)), None)
+
+

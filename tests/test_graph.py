@@ -1,0 +1,89 @@
+"""The kernel (cosim.graph): execution order, algorithms, observers, manipulators, errors."""
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from conftest import derived_scenario
+from cosim.graph import (GaussSeidel, Jacobi, LimitCheck, Node, RealTime, Recorder, execute, execution_order,
+                         wire)
+from cosim.runtime import open_runtime
+from cosim.scenario import load_scenario
+
+
+class Rows:
+    """A sink that keeps the rows."""
+
+    def __init__(self):
+        self.rows = []
+
+    def write(self, row):
+        self.rows.append(row)
+
+
+def nodes_of(scenario):
+    nodes = {}
+    for name in execution_order(scenario.nodes, scenario.connections):
+        spec = scenario.nodes[name]
+        nodes[name] = Node(name, open_runtime(spec, "inprocess", None, scenario.duration), spec)
+    return nodes
+
+
+def run_rows(scenario, algorithm):
+    nodes = nodes_of(scenario)
+    wiring = wire(scenario, nodes)
+    sink = Rows()
+    recorder = Recorder(sink, wiring.record)
+    outcome = execute(list(nodes.values()), algorithm, [recorder, LimitCheck(wiring.limits, recorder)],
+                      scenario.n_ticks)
+    return outcome, sink.rows
+
+
+def test_execution_order_is_topological_with_the_plant_last(tmp_path):
+    scenario = load_scenario(derived_scenario(tmp_path, "nlc_5ms", "order"))
+    assert execution_order(scenario.nodes, scenario.connections) == ["filter", "outer", "inner", "plant"]
+
+
+@pytest.mark.realtime
+def test_real_time_gives_the_same_rows_as_gauss_seidel_paced_on_the_base_step(tmp_path):
+    scenario = load_scenario(derived_scenario(tmp_path, "nlc_5ms", "rt", "duration = 0.2\n"))
+    _, expected = run_rows(scenario, GaussSeidel())
+    algorithm = RealTime(GaussSeidel())
+    start = time.monotonic()
+    outcome, rows = run_rows(scenario, algorithm)
+    assert outcome.ok and rows == expected
+    assert time.monotonic() - start >= 0.2        # 41 ticks, the first one deadline period after the start
+    assert len(algorithm.lateness) == 41 and min(algorithm.lateness) >= 0
+
+
+def test_jacobi_refuses_an_output_delay(tmp_path):
+    scenario = load_scenario(derived_scenario(tmp_path, "nlc_25ms", "delayed", "duration = 0.1\n"))
+    with pytest.raises(ValueError, match="node 'outer': delay = 1"):
+        run_rows(scenario, Jacobi())
+
+
+def test_a_node_error_ends_the_run_and_names_the_node(tmp_path):
+    scenario = load_scenario(derived_scenario(tmp_path, "nlc_5ms", "fails", "duration = 0.1\n"))
+    nodes = nodes_of(scenario)
+    wiring = wire(scenario, nodes)
+
+    def broken(tick, n_ticks, u):
+        raise ArithmeticError("boom")
+
+    nodes["outer"].runtime.step = broken
+    recorder = Recorder(Rows(), wiring.record)
+    outcome = execute(list(nodes.values()), GaussSeidel(), [recorder], scenario.n_ticks)
+    assert not outcome.ok and outcome.message == "node 'outer' failed at t = 0.000 s: boom"
+
+
+def test_an_error_outside_the_nodes_propagates(tmp_path):
+    scenario = load_scenario(derived_scenario(tmp_path, "nlc_5ms", "observer", "duration = 0.1\n"))
+    nodes = nodes_of(scenario)
+
+    class Failing:
+        def observe(self, tick):
+            raise OSError("disk full")
+
+    with pytest.raises(OSError, match="disk full"):
+        execute(list(nodes.values()), GaussSeidel(), [Failing()], scenario.n_ticks)
