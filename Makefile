@@ -31,7 +31,7 @@ validate: build
 	$(BIN)/pendubot validate
 
 docs: venv
-	$(BIN)/python -m pendubot_fmu.docs README.md
+	$(BIN)/python -m pendubot.docs docs
 
 bench: venv
 	$(BIN)/python benchmarks/cosim_speed.py

@@ -35,7 +35,7 @@ def main() -> int:
     parser.add_argument("--pty", action="store_true", help="serial over a pseudo-terminal instead of UDP")
     parser.add_argument("--no-rt", action="store_true", help="no real-time scheduling for master and emulator")
     args = parser.parse_args()
-    cli = [sys.executable, "-m", "pendubot_fmu.cli"]
+    cli = [sys.executable, "-m", "pendubot.cli"]
     rt = ["--no-rt"] if args.no_rt else []
     with tempfile.TemporaryDirectory() as tmp:
         emulator = subprocess.Popen(

@@ -18,8 +18,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.logging import addLoggerProxy
 
-from pendubot_fmu.blocks import TICKS_PER_SECOND
-from pendubot_fmu.fmi.slave import variable_layout
+from pendubot_fmu.blocks import TICKS_PER_SECOND, variable_layout
 
 from .scenario import Node
 

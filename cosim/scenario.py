@@ -3,7 +3,7 @@
 A scenario declares nodes (which FMU, its parameters, its period as an integer
 multiple of the 5 ms base step, an optional one-activation output delay),
 connections ``["node.output", "node.input"]``, disturbances on inputs, the
-duration, what to record and the loss-of-control limits. See the README for the
+duration, what to record and the loss-of-control limits. See docs/scenarios.md for the
 format. :func:`load_scenario` raises :class:`ScenarioError` with a one-line
 message ``<file>: <field>: <problem>`` on any fault.
 """

@@ -261,6 +261,17 @@ class Block(ABC):
         return dict(zip((v.name for v in self.outputs), self.y))
 
 
+def variable_layout(block_class: type[Block]) -> list[tuple[Var, str]]:
+    """FMU variables of a block in value-reference order, as ``(var, causality)`` pairs.
+
+    The parameters (with ``period``), then the inputs, then the outputs, in declaration
+    order: the FMU adapter, the modelDescription and the masters all index by it.
+    """
+    return ([(v, "parameter") for v in block_class.all_parameters()]
+            + [(v, "input") for v in block_class.inputs]
+            + [(v, "output") for v in block_class.outputs])
+
+
 def ticks_of(period: float, field: str) -> int:
     """Convert a period in seconds to a positive whole number of base ticks.
 

@@ -101,7 +101,7 @@ def accelerations(p: PendubotParameters, phi: float, phid: float, psi: float, ps
 
 
 def lie_terms(p: PendubotParameters, phi: float, phid: float, psi: float, psid: float) -> tuple[float, float, float]:
-    """Lie derivatives of the output ``y = phi`` used by the IOFL (eq. 3.1, NOTES.md item 2).
+    """Lie derivatives of the output ``y = phi`` used by the IOFL (eq. 3.1, docs/report_notes.md item 2).
 
     Returns
     -------
@@ -126,7 +126,7 @@ def energy(p: PendubotParameters, phi: float, phid: float, psi: float, psid: flo
 
 
 def internal_states(p: PendubotParameters, phi: float, phid: float, psi: float, psid: float) -> tuple[float, float]:
-    """Reduced internal states of eq. 3.3 (NOTES.md item 4).
+    """Reduced internal states of eq. 3.3 (docs/report_notes.md item 4).
 
     Returns
     -------

@@ -124,7 +124,7 @@ def test_timescale_checks_of_eqs_5_17_and_5_18():
 
 
 def test_design_command_prints_the_tables(capsys):
-    from pendubot_fmu.cli import main
+    from pendubot.cli import main
 
     assert main(["design", "--h-sub", "0.2", "0.6", "--eps", "0.05"]) == 0
     out = capsys.readouterr().out

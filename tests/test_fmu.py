@@ -109,3 +109,12 @@ def test_repeated_failed_initialisations_leave_the_fmu_usable(tmp_path, fmu_dir)
         expected = InProcessRuntime(node).step(0, 1, [0.1, 0.0, 0.0, 0.0, 0.0])
         assert runtime.step(0, 1, [0.1, 0.0, 0.0, 0.0, 0.0]) == list(expected)
         runtime.close()
+
+
+def test_fmus_bundle_the_block_core_only(fmu_dir):
+    for path in sorted(fmu_dir.glob("*.fmu")):
+        with zipfile.ZipFile(path) as z:
+            bundled = {name.split("/")[1] for name in z.namelist() if name.startswith("resources/") and "/" in name[10:]}
+            files = z.namelist()
+        assert bundled == {"pendubot_fmu", "pythonfmu"}, path.name
+        assert not [f for f in files if f.endswith(("/cli.py", "/docs.py"))], path.name

@@ -28,7 +28,7 @@ class Emulator:
         self.stderr = tmp_path / "emulator.err"
         with open(self.stderr, "w") as err:
             self.proc = subprocess.Popen(
-                [sys.executable, "-m", "pendubot_fmu.cli", "rig-emulator", *transport, *START, *extra,
+                [sys.executable, "-m", "pendubot.cli", "rig-emulator", *transport, *START, *extra,
                  "--log", str(self.log), "--duration", "60"],
                 stdout=subprocess.PIPE, stderr=err, text=True)
         line = self.proc.stdout.readline()
@@ -66,7 +66,7 @@ def emulator_factory(tmp_path):
 
 
 def hil(tmp_path, fmu_dir, spec, duration, *extra, wait=True, scenario="nlc_5ms"):
-    args = [sys.executable, "-m", "pendubot_fmu.cli", "hil", scenario, "--rig", spec, "--duration", str(duration),
+    args = [sys.executable, "-m", "pendubot.cli", "hil", scenario, "--rig", spec, "--duration", str(duration),
             "--out", str(tmp_path / "out"), "--fmu-dir", str(fmu_dir), *extra]
     if not wait:
         return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -175,7 +175,7 @@ def test_nobody_listening_is_a_sensor_timeout(tmp_path, fmu_dir):
 def test_emulator_refuses_bad_options(tmp_path):
     for args, expected in ((["--inject", "meteor@1"], "--inject"), (["--set", "eps=1"], "eps: unknown parameter"),
                            (["--drop-rate", "2"], "--drop-rate")):
-        result = subprocess.run([sys.executable, "-m", "pendubot_fmu.cli", "rig-emulator", *args],
+        result = subprocess.run([sys.executable, "-m", "pendubot.cli", "rig-emulator", *args],
                                 capture_output=True, text=True, timeout=30, env={**os.environ})
         assert result.returncode == 2 and expected in result.stderr
 

@@ -7,7 +7,7 @@ import pytest
 from conftest import derived_scenario, read_columns
 from cosim.master import run
 from cosim.scenario import load_scenario
-from pendubot_fmu.cli import main
+from pendubot.cli import main
 from pendubot_fmu.controllers import InnerLoop
 from pendubot_fmu.registry import BLOCKS
 

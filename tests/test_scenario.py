@@ -6,7 +6,7 @@ import pytest
 
 from conftest import SCENARIOS
 from cosim.scenario import ScenarioError, execution_order, load_scenario
-from pendubot_fmu.cli import main
+from pendubot.cli import main
 
 BASE = (SCENARIOS / "nlc_5ms.toml").as_posix()
 

@@ -14,7 +14,7 @@ from cosim.master import run
 from cosim.scenario import load_scenario
 from cosim.libcosim import run_libcosim
 from cosim.ssp import SSD, SspError, check_ssp, export_ssp, schema_problems, system_structure
-from pendubot_fmu.cli import main
+from pendubot.cli import main
 
 #: The NLC cascade with the outer loop sub-sampled at 25 ms, exportable (no disturbance, no delay).
 EXPORTABLE = "duration = 10.0\ndisturbances = []\n[nodes.outer]\ndelay = 0\n"

@@ -1,7 +1,7 @@
 """Inner loop: input-output feedback linearisation of ``y = phi`` plus a linear PD.
 
 * Linear controller, eq. 5.1: ``v = -(phi - yref)/eps^2 - 2 phid/eps`` (double pole at -1/eps).
-* IOFL, eq. 3.1 with NOTES.md item 2: ``tau = (v - Lf2h) / LgLfh`` with
+* IOFL, eq. 3.1 with docs/report_notes.md item 2: ``tau = (v - Lf2h) / LgLfh`` with
   ``Lf2h = -J1 alpha - J cos(psi-phi) beta`` and ``LgLfh = -J cos(psi-phi)/a``.
 * Friction compensation, eq. 2.2: ``ubar = (tau + b1 psid + c1 sign(psid)) / b``.
 * The voltage is clamped to +-u_max.

@@ -9,7 +9,7 @@ is piecewise constant on ``n_lambda`` equal pieces, and the cost is::
 
 Its gradient is computed from the integrated sensitivities ``d eta_k / d lambda``
 (:meth:`LinearPredictor.gradient_by_integration` is the report's loop, with the
-corrections of NOTES.md item 9: the terminal term uses ``p22``, not ``q22``, and carries
+corrections of docs/report_notes.md item 9: the terminal term uses ``p22``, not ``q22``, and carries
 no ``R lambda`` term). Because the sensitivities of this linear problem do not depend
 on ``lambda`` or on the initial state, the same integration run once at initialisation
 gives the gradient in closed form, ``g = H lambda + F eta0``, which is what the
@@ -23,7 +23,7 @@ solves ``H lambda = -F eta0`` instead (the linear-quadratic optimum).
 
 Step 0: the prediction starts from the state at the moment the result is applied:
 the current state, or, with ``delay = 1``, the state one sub-sampling period ahead
-predicted with the ``lambda`` applied meanwhile (NOTES.md item 12).
+predicted with the ``lambda`` applied meanwhile (docs/report_notes.md item 12).
 """
 from __future__ import annotations
 
@@ -169,7 +169,7 @@ class LinearPredictor:
         return self.H @ np.asarray(lam, dtype=float) + self.F @ np.asarray(eta0, dtype=float)
 
     def gradient_by_integration(self, lam, eta0) -> np.ndarray:
-        """The report's gradient loop (section 5.4.1, NOTES.md item 9): integrate the state, the
+        """The report's gradient loop (section 5.4.1, docs/report_notes.md item 9): integrate the state, the
         sensitivities and the gradient step by step, then add the terminal term."""
         lam = np.asarray(lam, dtype=float)
         eta = np.asarray(eta0, dtype=float).copy()

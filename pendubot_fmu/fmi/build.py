@@ -23,8 +23,8 @@ from xml.etree import ElementTree as ET
 
 from pythonfmu.builder import FmuBuilder
 
+from ..blocks import variable_layout
 from ..registry import BLOCKS
-from .slave import variable_layout
 
 log = logging.getLogger(__name__)
 

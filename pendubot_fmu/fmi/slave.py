@@ -5,7 +5,7 @@ An FMU entry script only names its block class::
     class PendubotNLC(BlockSlave):
         block_class = NLCOuter
 
-Value references follow :func:`variable_layout`: the parameters, then the
+Value references follow :func:`~pendubot_fmu.blocks.variable_layout`: the parameters, then the
 inputs, then the outputs of the block, in declaration order. All values live in
 one flat list indexed by value reference, so ``fmi2Get*``/``fmi2Set*`` are a
 list comprehension. The block object itself is built in
@@ -21,7 +21,7 @@ from typing import ClassVar
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.default_experiment import DefaultExperiment
 
-from ..blocks import BASE_STEP, TICKS_PER_SECOND, Block, Var
+from ..blocks import BASE_STEP, TICKS_PER_SECOND, Block, variable_layout
 
 _PY_VARS = {float: Real, int: Integer, bool: Boolean, str: String}
 
@@ -48,13 +48,6 @@ def _survive_pythonfmu_error(method):
 def _keep_alive(slave) -> None:
     for obj in (slave, type(slave), slave.log_queue):
         ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
-
-
-def variable_layout(block_class: type[Block]) -> list[tuple[Var, str]]:
-    """FMU variables of a block in value-reference order, as ``(var, causality)`` pairs."""
-    return ([(v, "parameter") for v in block_class.all_parameters()]
-            + [(v, "input") for v in block_class.inputs]
-            + [(v, "output") for v in block_class.outputs])
 
 
 class BlockSlave(Fmi2Slave):

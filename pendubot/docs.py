@@ -1,7 +1,17 @@
-"""Reference documentation generated from the block declarations (``pendubot blocks``)."""
+"""The generated reference: ``docs/blocks.md`` (every block's FMU variables) and ``docs/scenarios.md``.
+
+Each page is hand-written prose with generated sections between ``<!-- X:start -->`` and
+``<!-- X:end -->``; ``python -m pendubot.docs [DOCS_DIR]`` regenerates them (``make docs``)
+and a test keeps them current.
+"""
 from __future__ import annotations
 
-from .registry import BLOCKS
+import sys
+from pathlib import Path
+
+from pendubot_fmu.registry import BLOCKS
+
+from . import scenarios
 
 
 def _default(var) -> str:
@@ -38,14 +48,12 @@ def interface_markdown() -> str:
     return "\n".join(lines)
 
 
-def scenario_markdown(directory) -> str:
-    """Markdown table of the scenarios in ``directory`` (name, outer loop, h_sub, description)."""
-    from pathlib import Path
-
+def scenario_markdown(paths=None) -> str:
+    """Markdown table of scenarios (name, outer loop, h_sub, description); the shipped ones by default."""
     from cosim.scenario import load_scenario
 
     lines = ["| scenario | outer loop | h_sub | description |", "|---|---|---|---|"]
-    for path in sorted(Path(directory).glob("*.toml")):
+    for path in (paths if paths is not None else scenarios.shipped_paths()):
         s = load_scenario(path)
         outer = next((n for n in s.nodes.values() if any(v.name == "yref" for v in n.block_class.outputs)), None)
         kind = outer.fmu if outer else "-"
@@ -54,20 +62,30 @@ def scenario_markdown(directory) -> str:
     return "\n".join(lines)
 
 
-def render_readme(text: str, scenario_dir) -> str:
-    """``text`` with the generated sections (between ``<!-- X:start -->`` and ``<!-- X:end -->``) regenerated."""
-    sections = {"blocks": interface_markdown().rstrip(), "scenarios": scenario_markdown(scenario_dir)}
+#: The generated sections of each page.
+PAGES = {"blocks.md": {"blocks": lambda: interface_markdown().rstrip()},
+         "scenarios.md": {"scenarios": scenario_markdown}}
+
+
+def render(text: str, sections: dict) -> str:
+    """``text`` with every section ``key`` of ``sections`` (a callable giving its body) regenerated."""
     for key, body in sections.items():
         start, end = f"<!-- {key}:start -->", f"<!-- {key}:end -->"
         head, rest = text.split(start, 1)
         _, tail = rest.split(end, 1)
-        text = f"{head}{start}\n{body}\n{end}{tail}"
+        text = f"{head}{start}\n{body()}\n{end}{tail}"
     return text
 
 
-if __name__ == "__main__":
-    import sys
-    from pathlib import Path
+def main(argv=None) -> int:
+    """Regenerate the pages in ``DOCS_DIR`` (default: ``docs``)."""
+    argv = sys.argv[1:] if argv is None else argv
+    docs = Path(argv[0] if argv else "docs")
+    for page, sections in PAGES.items():
+        path = docs / page
+        path.write_text(render(path.read_text(encoding="utf-8"), sections), encoding="utf-8")
+    return 0
 
-    readme = Path(sys.argv[1] if len(sys.argv) > 1 else "README.md")
-    readme.write_text(render_readme(readme.read_text(), Path(__file__).resolve().parents[1] / "cosim" / "scenarios"))
+
+if __name__ == "__main__":
+    sys.exit(main())

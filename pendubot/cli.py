@@ -1,0 +1,33 @@
+"""Command line ``pendubot``: one module per command, each with ``register(subparsers)``."""
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from . import blocks, build, design, export_ssp, hil, rig_emulator, simulate, validate
+
+#: The command modules, in the order of ``pendubot --help``.
+COMMANDS = (build, validate, simulate, export_ssp, hil, rig_emulator, design, blocks)
+
+
+def parser() -> argparse.ArgumentParser:
+    """The argument parser with every command registered."""
+    p = argparse.ArgumentParser(prog="pendubot", description="Pendubot cascade control as FMI 2.0 FMUs")
+    p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level, with tracebacks")
+    sub = p.add_subparsers(dest="command", required=True)
+    for command in COMMANDS:
+        command.register(sub)
+    return p
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``pendubot`` console script."""
+    args = parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,30 @@
+"""``pendubot design``: the outer-loop design tables (Tables 5.3, 5.4, 5.6) and time-scale checks."""
+from __future__ import annotations
+
+import sys
+
+
+def register(subparsers) -> None:
+    """Add the ``design`` command."""
+    p = subparsers.add_parser("design", help="outer-loop design tables (Tables 5.3, 5.4, 5.6) and time-scale checks")
+    p.add_argument("--q", type=float, nargs="+", default=[0.5, 1, 2, 5, 10, 25, 50, 75, 100],
+                   help="Q = q I weights for Table 5.6 (default: the report's nine candidates)")
+    p.add_argument("--h-sub", type=float, nargs="+", default=[0.2, 0.3, 0.4], help="sub-sampling periods in s")
+    p.add_argument("--eps", type=float, nargs="+", default=[0.05, 0.1], help="inner-loop eps values in s")
+    p.add_argument("--poles", type=float, nargs=2, default=[-1.0, -1.5], help="continuous outer poles for place")
+    p.add_argument("--candidate", type=int, default=5, help="Table 5.6 candidate for dlqr and the checks")
+    p.add_argument("--g2", type=float, default=0.36, help="pendulum gravity torque g2 in N m")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    """Print the design report; 2 on an invalid design parameter."""
+    from pendubot_fmu.blocks import ParameterError
+    from pendubot_fmu.controllers.design import design_report
+
+    try:
+        print(design_report(args.g2, args.q, args.h_sub, args.eps, args.poles, args.candidate))
+    except ParameterError as exc:
+        print(f"pendubot design: {exc}", file=sys.stderr)
+        return 2
+    return 0
