@@ -102,16 +102,15 @@ def system_structure(scenario: Scenario) -> bytes:
 
 
 def schema_problems(ssd: bytes) -> list[str]:
-    """Problems of ``ssd`` against the SSP 1.0 SystemStructureDescription schema shipped with fmpy."""
+    """Problems of ``ssd`` against the SSP 1.0 SystemStructureDescription schema (fmpy's validation)."""
+    from fmpy.ssp.ssd import validate_tree
     from lxml import etree
-    import fmpy
 
-    xsd = Path(fmpy.__file__).parent / "ssp" / "schema" / "SystemStructureDescription.xsd"
-    schema = etree.XMLSchema(etree.parse(str(xsd)))
-    document = etree.fromstring(ssd)
-    if schema.validate(document):
-        return []
-    return [f"line {e.line}: {e.message}" for e in schema.error_log]
+    try:
+        validate_tree(etree.fromstring(ssd), "SystemStructureDescription.xsd")
+    except Exception as exc:                  # fmpy raises a bare Exception, one line per problem after the first
+        return [line.strip() for line in str(exc).splitlines()[1:]] or [str(exc)]
+    return []
 
 
 def export_ssp(scenario: Scenario, out: Path | str, fmu_dir: Path | str = "fmus") -> Path:
@@ -148,8 +147,9 @@ def export_ssp(scenario: Scenario, out: Path | str, fmu_dir: Path | str = "fmus"
 
 
 def check_ssp(path: Path | str) -> None:
-    """Check an SSP archive before running it: every component's FMU present, every connection's
-    connectors declared by the component and its FMU.
+    """Check an SSP archive before running it: the document read and validated by fmpy
+    (:func:`fmpy.ssp.ssd.read_ssd`), every component's FMU present, every connection's
+    connectors declared by the component's FMU.
 
     Raises
     ------
@@ -157,6 +157,7 @@ def check_ssp(path: Path | str) -> None:
         With a one-line message naming the archive and the item.
     """
     from fmpy import read_model_description
+    from fmpy.ssp.ssd import read_ssd
 
     path = Path(path)
     try:
@@ -164,24 +165,23 @@ def check_ssp(path: Path | str) -> None:
     except (OSError, zipfile.BadZipFile) as exc:
         raise SspError(f"{path}: not an SSP archive ({exc})") from None
     with archive, tempfile.TemporaryDirectory() as tmp:
+        if "SystemStructure.ssd" not in archive.namelist():
+            raise SspError(f"{path}: no SystemStructure.ssd in the archive")
         try:
-            root = ET.fromstring(archive.read("SystemStructure.ssd"))
-        except KeyError:
-            raise SspError(f"{path}: no SystemStructure.ssd in the archive") from None
-        except ET.ParseError as exc:
-            raise SspError(f"{path}: SystemStructure.ssd is not XML ({exc})") from None
+            ssd = read_ssd(str(path), validate=True)
+        except Exception as exc:              # lxml's XMLSyntaxError or fmpy's bare Exception on a schema problem
+            raise SspError(f"{path}: SystemStructure.ssd: {' '.join(str(exc).split())}") from None
         names = set(archive.namelist())
         variables = {}
-        for comp in root.iter(_q(SSD, "Component")):
-            name, source = comp.get("name"), comp.get("source")
+        for comp in ssd.system.elements:
+            name, source = comp.name, comp.source
             if source not in names:
                 raise SspError(f"{path}: component '{name}': FMU '{source}' is missing from the archive")
             archive.extract(source, tmp)
             md = read_model_description(str(Path(tmp) / source))
             variables[name] = {v.name for v in md.modelVariables}
-        for i, conn in enumerate(root.iter(_q(SSD, "Connection"))):
-            for end in ("start", "end"):
-                element, connector = conn.get(f"{end}Element"), conn.get(f"{end}Connector")
+        for i, conn in enumerate(ssd.system.connections):
+            for element, connector in ((conn.startElement, conn.startConnector), (conn.endElement, conn.endConnector)):
                 if element not in variables:
                     raise SspError(f"{path}: connection {i}: unknown component '{element}'")
                 if connector not in variables[element]:

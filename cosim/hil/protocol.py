@@ -22,6 +22,7 @@ is not answered; its effect shows in the next TELEMETRY (``DAC applied``, status
 """
 from __future__ import annotations
 
+import binascii
 import struct
 from dataclasses import dataclass
 
@@ -43,29 +44,11 @@ _PAYLOAD = {SAMPLE: "", COMMAND: "<Bh", TELEMETRY: "<HhhhI"}
 _HEADER = struct.Struct("<2sBH")
 _CRC = struct.Struct("<H")
 FRAME_SIZE = {kind: _HEADER.size + struct.calcsize(fmt or "<") + _CRC.size for kind, fmt in _PAYLOAD.items()}
-MAX_FRAME = max(FRAME_SIZE.values())
-
-
-def _crc_table() -> list[int]:
-    table = []
-    for i in range(256):
-        c = i << 8
-        for _ in range(8):
-            c = ((c << 1) ^ 0x1021) & 0xFFFF if c & 0x8000 else (c << 1) & 0xFFFF
-        table.append(c)
-    return table
-
-
-_CRC_TABLE = _crc_table()
 
 
 def crc16(data: bytes) -> int:
     """CRC-16/CCITT-FALSE of ``data`` (polynomial 0x1021, initial 0xFFFF, no reflection; "123456789" -> 0x29B1)."""
-    crc = 0xFFFF
-    table = _CRC_TABLE
-    for byte in data:
-        crc = ((crc << 8) & 0xFFFF) ^ table[(crc >> 8) ^ byte]
-    return crc
+    return binascii.crc_hqx(data, 0xFFFF)
 
 
 @dataclass(frozen=True)
