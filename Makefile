@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 SCENARIO ?= nlc_5ms
 
-.PHONY: run test venv build validate docs bench clean
+.PHONY: run test lint venv build validate docs bench clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -20,9 +20,14 @@ run: venv
 	$(BIN)/pendubot validate
 	$(BIN)/pendubot simulate $(SCENARIO) --mode fmu --out results
 
-# The whole test suite (it builds the FMUs it needs into a temporary folder).
-test: venv
+# Lint and types first, then the whole test suite (it builds the FMUs it needs into a temporary folder).
+test: lint
 	$(BIN)/python -m pytest -q
+
+# ruff on the whole tree, mypy on the block core (configuration in pyproject.toml).
+lint: venv
+	$(BIN)/ruff check .
+	$(BIN)/mypy
 
 build: venv
 	$(BIN)/pendubot build

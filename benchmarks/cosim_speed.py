@@ -27,6 +27,7 @@ sys.path.insert(0, str(ROOT))
 from cosim.master import run  # noqa: E402
 from cosim.scenario import load_scenario  # noqa: E402
 from cosim.libcosim import run_libcosim  # noqa: E402
+from pendubot_fmu.blocks import BASE_STEP  # noqa: E402
 from pendubot_fmu.fmi.build import build  # noqa: E402
 
 
@@ -61,12 +62,12 @@ def main() -> int:
     print(f"NLC cascade, {args.duration:g} s simulated = {ticks} ticks of 5 ms, {n_fmus} nodes, best of {args.repeat}")
     print(f"{'mode':<10} {'loop s':>8} {'RTF loop':>9} {'whole s':>8} {'RTF whole':>10} {'us/tick':>8}")
     for mode, r in best.items():
-        print(f"{mode:<10} {r.loop_time:8.3f} {ticks * 0.005 / r.loop_time:9.1f} {r.wall_time:8.3f} "
-              f"{ticks * 0.005 / r.wall_time:10.1f} {r.loop_time / ticks * 1e6:8.1f}")
+        print(f"{mode:<10} {r.loop_time:8.3f} {ticks * BASE_STEP / r.loop_time:9.1f} {r.wall_time:8.3f} "
+              f"{r.real_time_factor:10.1f} {r.loop_time / ticks * 1e6:8.1f}")
     fmu, inproc = best["fmu"], best["inprocess"]
     ratio = fmu.loop_time / inproc.loop_time
     cost = (fmu.loop_time - inproc.loop_time) / (ticks * n_fmus) * 1e6
-    rtf = ticks * 0.005 / fmu.loop_time
+    rtf = ticks * BASE_STEP / fmu.loop_time
     print(f"FMU / in-process wall-time ratio (loop): {ratio:.2f}   (target <= 2)")
     print(f"FMI cost per FMU per tick: {cost:.2f} us   (target <= 5)")
     print(f"real-time factor, FMU mode (loop): {rtf:.1f}   (target >= 100)")

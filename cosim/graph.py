@@ -22,8 +22,9 @@ import graphlib
 import math
 import time
 from abc import ABC, abstractmethod
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable, Protocol, Sequence
+from typing import Any, Protocol
 
 from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND, tick_time
 

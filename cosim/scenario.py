@@ -13,9 +13,9 @@ import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
-from pendubot_fmu.blocks import BASE_STEP, Block, ParameterError
+from pendubot_fmu.blocks import BASE_STEP, Block, ParameterError, ticks_of
 from pendubot_fmu.registry import BLOCKS
 
 from .graph import execution_order
@@ -181,17 +181,16 @@ class _Parser:
     def __init__(self, path: Path):
         self.path = path
 
-    def fail(self, field_name: str, message: str):
+    def fail(self, field_name: str, message: str) -> NoReturn:
         raise ScenarioError(f"{self.path}: {field_name}: {message}")
 
     def ticks(self, value: Any, field_name: str, allow_zero: bool = False) -> int:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             self.fail(field_name, f"expected a number of seconds, got {value!r}")
-        n = round(value / BASE_STEP)
-        if n < (0 if allow_zero else 1) or abs(n * BASE_STEP - value) > 1e-9:
-            qualifier = "non-negative" if allow_zero else "positive"
-            self.fail(field_name, f"must be a {qualifier} integer multiple of {BASE_STEP * 1000:g} ms (got {value!r} s)")
-        return n
+        try:
+            return ticks_of(value, field_name, allow_zero)
+        except ParameterError as exc:
+            self.fail(field_name, exc.message)
 
     def table(self, value: Any, field_name: str) -> dict:
         if not isinstance(value, dict):

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import sys
 
+from pendubot_fmu.model import TABLE_2_1
+
 
 def register(subparsers) -> None:
     """Add the ``design`` command."""
@@ -13,7 +15,8 @@ def register(subparsers) -> None:
     p.add_argument("--eps", type=float, nargs="+", default=[0.05, 0.1], help="inner-loop eps values in s")
     p.add_argument("--poles", type=float, nargs=2, default=[-1.0, -1.5], help="continuous outer poles for place")
     p.add_argument("--candidate", type=int, default=5, help="Table 5.6 candidate for dlqr and the checks")
-    p.add_argument("--g2", type=float, default=0.36, help="pendulum gravity torque g2 in N m")
+    p.add_argument("--g2", type=float, default=TABLE_2_1["g2"],
+                   help="pendulum gravity torque g2 in N m (default: Table 2.1)")
     p.set_defaults(func=run)
 
 

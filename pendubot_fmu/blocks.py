@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar, Mapping, Sequence
+from typing import Any, ClassVar
 
 #: Base step of every master, in seconds. Time is counted in integer ticks of it.
 BASE_STEP = 0.005
@@ -144,7 +145,8 @@ class Block(ABC):
 
     Subclasses declare ``type_name`` (registry key), ``model_name`` (FMU model
     name), ``parameters``, ``inputs``, ``outputs`` and ``feedthrough``, and
-    implement :meth:`setup` and :meth:`step`.
+    implement :meth:`setup` and :meth:`advance` (:meth:`step`, a template method,
+    checks the step against the period and calls it).
 
     Parameters
     ----------
@@ -217,9 +219,11 @@ class Block(ABC):
     def setup(self) -> None:
         """Validate parameters, compute designs and the initial outputs."""
 
-    @abstractmethod
     def step(self, tick: int, n_ticks: int, u: Sequence[Any]) -> tuple:
         """Advance the block from tick ``tick`` by ``n_ticks`` base steps.
+
+        The common contract is checked here, once for every block (the step must be the
+        block's period); :meth:`advance` computes the step.
 
         Parameters
         ----------
@@ -234,15 +238,23 @@ class Block(ABC):
         -------
         tuple
             Output values in the order of :attr:`outputs`; also stored in ``self.y``.
-        """
 
-    def check_step(self, n_ticks: int) -> None:
-        """Raise ``ValueError`` when a step does not match the block's period."""
+        Raises
+        ------
+        ValueError
+            When ``n_ticks`` is not the block's period.
+        """
         if n_ticks != self.n_ticks:
-            raise ValueError(
-                f"{self.type_name}: step of {n_ticks * BASE_STEP:g} s does not match its period "
-                f"{self.n_ticks * BASE_STEP:g} s"
-            )
+            raise ValueError(f"{self.type_name}: step of {n_ticks * BASE_STEP:g} s does not match its period "
+                             f"{self.n_ticks * BASE_STEP:g} s")
+        return self.advance(tick, u)
+
+    @abstractmethod
+    def advance(self, tick: int, u: Sequence[Any]) -> tuple:
+        """Compute one step of the block's period from tick ``tick`` with inputs ``u``.
+
+        Returns the outputs (in the order of :attr:`outputs`) and stores them in ``self.y``.
+        """
 
     def step_named(self, tick: int, **inputs: Any) -> dict[str, Any]:
         """Convenience wrapper of :meth:`step` with named inputs and outputs (for tests and notebooks)."""
@@ -272,15 +284,17 @@ def variable_layout(block_class: type[Block]) -> list[tuple[Var, str]]:
             + [(v, "output") for v in block_class.outputs])
 
 
-def ticks_of(period: float, field: str) -> int:
-    """Convert a period in seconds to a positive whole number of base ticks.
+def ticks_of(period: float, field: str, allow_zero: bool = False) -> int:
+    """Convert a time in seconds to a whole number of base ticks: the one check of "a multiple of 5 ms".
 
     Parameters
     ----------
     period : float
-        Period in seconds.
+        Period (or time) in seconds.
     field : str
         Name used in the error message.
+    allow_zero : bool
+        Accept 0 (a start time) besides positive multiples.
 
     Returns
     -------
@@ -290,9 +304,11 @@ def ticks_of(period: float, field: str) -> int:
     Raises
     ------
     ParameterError
-        If ``period`` is not a positive integer multiple of 5 ms.
+        If ``period`` is not a positive (or, with ``allow_zero``, non-negative) integer multiple of 5 ms.
     """
     n = round(period / BASE_STEP)
-    if n < 1 or abs(n * BASE_STEP - period) > 1e-9:
-        raise ParameterError(field, f"must be a positive integer multiple of {BASE_STEP * 1000:g} ms (got {period!r} s)")
+    if n < (0 if allow_zero else 1) or abs(n * BASE_STEP - period) > 1e-9:
+        qualifier = "non-negative" if allow_zero else "positive"
+        raise ParameterError(field, f"must be a {qualifier} integer multiple of {BASE_STEP * 1000:g} ms "
+                                    f"(got {period!r} s)")
     return n

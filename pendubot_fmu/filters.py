@@ -20,7 +20,7 @@ import numpy as np
 from scipy import signal
 
 from .blocks import BASE_STEP, Block, ParameterError, Var, real
-from .model import NON_NEGATIVE, POSITIVE
+from .model import NON_NEGATIVE, POSITIVE, TWO_PI, wrap
 
 
 def default_cutoff(eps: float) -> float:
@@ -109,24 +109,23 @@ class ButterworthFilter(Block):
             raise ParameterError("f_cut", f"must be in (0, {nyquist:g}) Hz for a {self.period:g} s period (got {self.f_cut:g})")
         self.sos = design_sos(p["order"], self.f_cut, self.period)
         self.zi_unit = signal.sosfilt_zi(self.sos)     # here, not at the first sample: no work in the loop
-        self._channels: list | None = None
+        self._channels: list[SosState] = []          # started at the first sample
 
     def _start(self, phi: float, psi: float) -> None:
         self._raw = [phi, psi]
         self._prev = [phi, psi]
         self._channels = [SosState(self.sos, self.zi_unit, phi), SosState(self.sos, self.zi_unit, psi)]
 
-    def step(self, tick: int, n_ticks: int, u) -> tuple:
-        self.check_step(n_ticks)
-        if self._channels is None:
+    def advance(self, tick: int, u) -> tuple:
+        if not self._channels:
             self._start(u[0], u[1])
         out = []
         for i in (0, 1):
             prev_raw = self._raw[i]
-            x = u[i] + 2.0 * math.pi * round((prev_raw - u[i]) / (2.0 * math.pi))
+            x = u[i] + TWO_PI * round((prev_raw - u[i]) / TWO_PI)
             self._raw[i] = x
             yf = x if self.p["bypass"] else self._channels[i](x)
-            out.append((yf + math.pi) % (2.0 * math.pi) - math.pi)
+            out.append(wrap(yf))
             out.append((yf - self._prev[i]) / self.period)
             self._prev[i] = yf
         self.y = tuple(out)

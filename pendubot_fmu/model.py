@@ -12,26 +12,35 @@ Equations (2.1), with ``c = cos(psi - phi)`` and ``s = sin(psi - phi)``::
 where ``F_arm = b1 psid + c1 sign(psid)`` is the arm friction and ``tau_d`` a
 disturbance torque on the pendulum coordinate (the report's finger touch).
 The functions here are written with plain floats: they are called in the
-inner loop of the co-simulation.
+inner loop of the co-simulation. This module holds the one implementation of each
+model equation (eq. 2.1 forwards in :func:`dynamics`, inverted for the arm in
+:func:`arm_torque`, the internal states of eq. 3.3) and of the angle wrap.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
 
-from .blocks import Var, real
+from .blocks import ParameterError, Var, real
+
+TWO_PI = 2.0 * math.pi
+
+#: Bounds of the model parameters.
+POSITIVE: dict = dict(low=0.0, low_open=True)
+NON_NEGATIVE: dict = dict(low=0.0)
+
+#: Table 2.1 (b: the motor gain, docs/report_notes.md item 5).
+TABLE_2_1 = {"J1": 0.22, "J2": 0.019, "J": 0.0185, "g1": 1.7, "g2": 0.36, "b": 3.2}
 
 #: Model parameters shared by the plant and by the controllers' internal models.
-POSITIVE = dict(low=0.0, low_open=True)
-NON_NEGATIVE = dict(low=0.0)
-
 MODEL_PARAMETERS: tuple[Var, ...] = (
-    real("J1", 0.22, "kg.m2", "arm inertia J1 (Table 2.1)", **POSITIVE),
-    real("J2", 0.019, "kg.m2", "pendulum inertia J2 (Table 2.1)", **POSITIVE),
-    real("J", 0.0185, "kg.m2", "coupling inertia J (Table 2.1)", **POSITIVE),
-    real("g1", 1.7, "N.m", "arm gravity torque g1 = (m_arm l_arm/2 + m_pend l_arm) g (Table 2.1)", **POSITIVE),
-    real("g2", 0.36, "N.m", "pendulum gravity torque g2 = m_pend l_pend/2 g (Table 2.1)", **POSITIVE),
-    real("b", 3.2, "N.m/V", "motor gain b (Table 2.1)", **POSITIVE),
+    real("J1", TABLE_2_1["J1"], "kg.m2", "arm inertia J1 (Table 2.1)", **POSITIVE),
+    real("J2", TABLE_2_1["J2"], "kg.m2", "pendulum inertia J2 (Table 2.1)", **POSITIVE),
+    real("J", TABLE_2_1["J"], "kg.m2", "coupling inertia J (Table 2.1)", **POSITIVE),
+    real("g1", TABLE_2_1["g1"], "N.m", "arm gravity torque g1 = (m_arm l_arm/2 + m_pend l_arm) g (Table 2.1)",
+         **POSITIVE),
+    real("g2", TABLE_2_1["g2"], "N.m", "pendulum gravity torque g2 = m_pend l_pend/2 g (Table 2.1)", **POSITIVE),
+    real("b", TABLE_2_1["b"], "N.m/V", "motor gain b (Table 2.1)", **POSITIVE),
 )
 
 #: Arm friction of Table 5.1, used by the plant and by the compensation of eq. 2.2.
@@ -41,19 +50,19 @@ FRICTION_PARAMETERS: tuple[Var, ...] = (
 )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class PendubotParameters:
-    """Physical parameters of the Pendubot (Table 2.1)."""
+    """Physical parameters of the Pendubot (defaults: Table 2.1)."""
 
-    J1: float = 0.22
-    J2: float = 0.019
-    J: float = 0.0185
-    g1: float = 1.7
-    g2: float = 0.36
-    b: float = 3.2
+    J1: float = TABLE_2_1["J1"]
+    J2: float = TABLE_2_1["J2"]
+    J: float = TABLE_2_1["J"]
+    g1: float = TABLE_2_1["g1"]
+    g2: float = TABLE_2_1["g2"]
+    b: float = TABLE_2_1["b"]
 
     @classmethod
-    def from_mapping(cls, values) -> "PendubotParameters":
+    def from_mapping(cls, values) -> PendubotParameters:
         """Build from any mapping that holds (at least) the model parameter names."""
         return cls(**{f.name: float(values[f.name]) for f in fields(cls)})
 
@@ -62,15 +71,54 @@ class PendubotParameters:
 
         (The sign of each parameter is checked by its declaration in :data:`MODEL_PARAMETERS`.)
         """
-        from .blocks import ParameterError
-
         if self.J1 * self.J2 - self.J**2 <= 0.0:
             raise ParameterError("J", f"mass matrix not positive definite: J1*J2 - J^2 = {self.J1 * self.J2 - self.J**2:g} <= 0")
 
 
+def dynamics(p: PendubotParameters, arm_torque: float, pend_torque: float, b1: float = 0.0, c2: float = 0.0):
+    """Eq. 2.1 solved for the accelerations, as a function of the state (the plant's RK4 calls it).
+
+    Parameters
+    ----------
+    p : PendubotParameters
+        Model parameters.
+    arm_torque : float
+        Generalised torque on the arm coordinate besides gravity, coupling and viscous
+        friction (N m): ``b*ubar`` minus the Coulomb friction.
+    pend_torque : float
+        Generalised torque on the pendulum coordinate besides gravity, coupling and the
+        pendulum's Coulomb friction (N m): ``tau_d``.
+    b1 : float
+        Viscous arm friction (N m s/rad): ``-b1 psid`` is added to ``arm_torque``.
+    c2 : float
+        Coulomb pendulum friction (N m): ``-c2 sign(phid - psid)`` is added to ``pend_torque``.
+
+    Returns
+    -------
+    callable
+        ``(phi, phid, psi, psid) -> (phi_dd, psi_dd)`` (rad, rad/s -> rad/s^2).
+    """
+    J, J1, J2, g1, g2 = p.J, p.J1, p.J2, p.g1, p.g2
+    j1j2 = J1 * J2
+    sin, cos = math.sin, math.cos
+
+    def acc(phi: float, phid: float, psi: float, psid: float) -> tuple[float, float]:
+        d = psi - phi
+        jc = J * cos(d)
+        js = J * sin(d)
+        r_arm = arm_torque - b1 * psid + g1 * sin(psi) - js * phid * phid
+        r_pend = pend_torque + g2 * sin(phi) + js * psid * psid
+        if c2:
+            r_pend -= c2 * sign(phid - psid)
+        a = j1j2 - jc * jc
+        return (J1 * r_pend - jc * r_arm) / a, (J2 * r_arm - jc * r_pend) / a
+
+    return acc
+
+
 def accelerations(p: PendubotParameters, phi: float, phid: float, psi: float, psid: float,
                   arm_torque: float, pend_torque: float = 0.0) -> tuple[float, float]:
-    """Solve eq. 2.1 for the accelerations.
+    """Eq. 2.1 solved for the accelerations at one state (:func:`dynamics` without friction terms).
 
     Parameters
     ----------
@@ -90,14 +138,21 @@ def accelerations(p: PendubotParameters, phi: float, phid: float, psi: float, ps
     (phi_dd, psi_dd) : tuple of float
         Angular accelerations (rad/s^2).
     """
+    return dynamics(p, arm_torque, pend_torque)(phi, phid, psi, psid)
+
+
+def arm_torque(p: PendubotParameters, phi: float, phid: float, psi: float, psid: float, psi_dd: float) -> float:
+    """Eq. 2.1 inverted for the arm: the torque (N m) besides friction that gives the arm acceleration ``psi_dd``.
+
+    The pendulum row of eq. 2.1 (without ``c2`` and ``tau_d``) gives ``phi_dd`` for that
+    ``psi_dd``; the arm row then gives the torque.
+    """
     d = psi - phi
-    c = math.cos(d)
-    s = math.sin(d)
-    jc = p.J * c
-    r_arm = arm_torque + p.g1 * math.sin(psi) - p.J * s * phid * phid
-    r_pend = pend_torque + p.g2 * math.sin(phi) + p.J * s * psid * psid
-    a = p.J1 * p.J2 - jc * jc
-    return (p.J1 * r_pend - jc * r_arm) / a, (p.J2 * r_arm - jc * r_pend) / a
+    jc, js = p.J * math.cos(d), p.J * math.sin(d)
+    r_arm = p.g1 * math.sin(psi) - js * phid * phid
+    r_pend = p.g2 * math.sin(phi) + js * psid * psid
+    phi_dd = (r_pend - jc * psi_dd) / p.J2
+    return p.J1 * psi_dd + jc * phi_dd - r_arm
 
 
 def lie_terms(p: PendubotParameters, phi: float, phid: float, psi: float, psid: float) -> tuple[float, float, float]:
@@ -125,8 +180,14 @@ def energy(p: PendubotParameters, phi: float, phid: float, psi: float, psid: flo
     return kinetic + p.g1 * math.cos(psi) + p.g2 * math.cos(phi)
 
 
-def internal_states(p: PendubotParameters, phi: float, phid: float, psi: float, psid: float) -> tuple[float, float]:
+def internal_states(p: PendubotParameters, phi: float, phid: float, psi: float, psid: float,
+                    momentum: bool = True) -> tuple[float, float]:
     """Reduced internal states of eq. 3.3 (docs/report_notes.md item 4).
+
+    Parameters
+    ----------
+    momentum : bool
+        Include the ``J2 phid`` term of ``eta2``; without it, eq. 5.3 (the report's implementation).
 
     Returns
     -------
@@ -134,10 +195,21 @@ def internal_states(p: PendubotParameters, phi: float, phid: float, psi: float, 
         ``eta1 = J sin(psi - phi)`` (kg m^2), ``eta2 = J psid cos(psi - phi) + J2 phid`` (kg m^2/s).
     """
     d = psi - phi
-    return p.J * math.sin(d), p.J * psid * math.cos(d) + p.J2 * phid
+    eta2 = p.J * psid * math.cos(d)
+    if momentum:
+        eta2 += p.J2 * phid
+    return p.J * math.sin(d), eta2
 
 
 def sign(value: float) -> float:
     """Sign of ``value`` as a float: 1.0, -1.0, or 0.0 at zero (also for NumPy scalars)."""
     return 1.0 if value > 0.0 else (-1.0 if value < 0.0 else 0.0)
 
+
+def wrap(angle: float, from_down: bool = False) -> float:
+    """An angle wrapped to [-pi, pi) (rad, 0 upright).
+
+    With ``from_down`` the angle is measured from the downward direction (as the arm
+    encoder counts) and is returned measured from upright.
+    """
+    return (angle if from_down else angle + math.pi) % TWO_PI - math.pi

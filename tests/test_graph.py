@@ -5,11 +5,11 @@ import time
 
 import pytest
 
-from conftest import derived_scenario
-from cosim.graph import (GaussSeidel, Jacobi, LimitCheck, Node, RealTime, Recorder, execute, execution_order,
-                         wire)
+from cosim.graph import GaussSeidel, Jacobi, LimitCheck, Node, RealTime, Recorder, execute, execution_order, wire
 from cosim.runtime import open_runtime
 from cosim.scenario import load_scenario
+
+from conftest import derived_scenario
 
 
 class Rows:

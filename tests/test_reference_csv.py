@@ -3,10 +3,11 @@
 The references in ``tests/data/reference/`` were recorded from the tree before issue 9
 (commit 1131ebe) with ``python tests/test_reference_csv.py record``: for every shipped
 scenario, in both modes with the default ordering (and in-process with the jacobi ordering
-where the scenario allows it), a derived scenario with the duration capped at :data:`CAP` seconds. ``sha256.json`` holds the SHA-256 of every whole CSV (both
-modes gave the same CSV for every scenario) and ``<scenario>.csv.gz`` every
-:data:`STRIDE`-th row of it (all columns, for a readable difference): the test compares the
-whole file through the hash and, on a mismatch, names the first differing kept row.
+where the scenario allows it), a derived scenario with the duration capped at :data:`CAP`
+seconds. ``sha256.json`` holds the SHA-256 of every whole CSV (both modes gave the same
+CSV for every scenario) and ``<scenario>.csv.gz`` every :data:`STRIDE`-th row of it (all
+columns, for a readable difference): the test compares the whole file through the hash
+and, on a mismatch, names the first differing kept row.
 """
 from __future__ import annotations
 

@@ -4,12 +4,14 @@ import math
 import numpy as np
 import pytest
 
-from conftest import derived_scenario, read_columns
 from cosim.master import run
 from cosim.scenario import load_scenario
-from pendubot_fmu.controllers.swingup import (BALANCE, FAST_MOVE, IOFL_SWINGUP, SIMPLE_SWINGUP, SLOW_MOVE, STOPPED,
-                                              WAIT, WAIT_SAMPLE, IOFLSwingUp, Supervisor, pendulum_energy, wrap)
-from pendubot_fmu.model import accelerations
+from pendubot_fmu.blocks import BASE_STEP
+from pendubot_fmu.controllers.swingup import IOFLSwingUp, Supervisor, pendulum_energy
+from pendubot_fmu.controllers.swingup import SupervisorState as S
+from pendubot_fmu.model import accelerations, wrap
+
+from conftest import derived_scenario, read_columns
 
 
 def wrapped(x):
@@ -43,7 +45,7 @@ def _states_in_order(states):
     return order
 
 
-@pytest.mark.parametrize("scenario, swing_state", [("swingup_nlc", IOFL_SWINGUP), ("swingup_simple_nlc", SIMPLE_SWINGUP)])
+@pytest.mark.parametrize("scenario, swing_state", [("swingup_nlc", S.IOFL_SWINGUP), ("swingup_simple_nlc", S.SIMPLE_SWINGUP)])
 def test_from_hanging_down_to_balanced(tmp_path, fmu_dir, scenario, swing_state):
     mode = "fmu" if scenario == "swingup_nlc" else "inprocess"
     result = run(load_scenario(derived_scenario(tmp_path, scenario, "s")), mode, tmp_path / "o", fmu_dir,
@@ -51,9 +53,9 @@ def test_from_hanging_down_to_balanced(tmp_path, fmu_dir, scenario, swing_state)
     assert result.ok, result.message
     data = read_columns(result.csv_path)
     states = data["supervisor.state"].astype(int).tolist()
-    assert _states_in_order(states) == [WAIT_SAMPLE, FAST_MOVE, SLOW_MOVE, WAIT, swing_state, BALANCE]
+    assert _states_in_order(states) == [S.WAIT_SAMPLE, S.FAST_MOVE, S.SLOW_MOVE, S.WAIT, swing_state, S.BALANCE]
     assert abs(wrapped(data["plant.phi"][0])) > 3.0 and abs(wrapped(data["plant.psi"][0])) > 3.0   # hanging down
-    catch = states.index(BALANCE)
+    catch = states.index(S.BALANCE)
     assert abs(data["filter.psi"][catch]) < math.pi / 2 and abs(data["filter.phi"][catch]) < math.pi / 4
     last = data["time"] >= data["time"][-1] - 2.0
     assert np.max(np.abs(wrapped(data["plant.phi"][last]))) < 0.05
@@ -67,8 +69,8 @@ def test_losing_the_pendulum_ends_in_the_safe_stop(tmp_path):
                  tmp_path / "o", plot=False, progress=False)
     data = read_columns(result.csv_path)
     states = data["supervisor.state"].astype(int)
-    assert BALANCE in states and states[-1] == STOPPED
-    stopped = states == STOPPED
+    assert S.BALANCE in states and states[-1] == S.STOPPED
+    stopped = states == S.STOPPED
     assert np.all(data["supervisor.u"][stopped] == 0.0)
     assert data["supervisor.event"][-1] == 7
 
@@ -78,17 +80,17 @@ def test_supervisor_catches_at_once_when_started_upright(tmp_path):
                  plot=False, progress=False)
     data = read_columns(result.csv_path)
     states = data["supervisor.state"].astype(int).tolist()
-    assert _states_in_order(states) == [WAIT, IOFL_SWINGUP, BALANCE]
-    assert states.index(BALANCE) <= 0.5 / 0.005 + 2
+    assert _states_in_order(states) == [S.WAIT, S.IOFL_SWINGUP, S.BALANCE]
+    assert states.index(S.BALANCE) <= 0.5 / BASE_STEP + 2
     assert abs(data["plant.phi"][-1]) < 0.05
 
 
 def test_supervisor_selects_the_voltage():
     sup = Supervisor(calibrate=False, wait_s=0.0)
     upright = [0.0, 0.0, 0.1, 0.0]
-    assert sup.step(0, 1, upright + [1.5, -2.0])[1] == IOFL_SWINGUP       # event 5 at once
+    assert sup.step(0, 1, upright + [1.5, -2.0])[1] == S.IOFL_SWINGUP       # event 5 at once
     y = sup.step(1, 1, upright + [1.5, -2.0])
-    assert y[1] == BALANCE and y[0] == 1.5                               # event 6: the balancing voltage
+    assert y[1] == S.BALANCE and y[0] == 1.5                               # event 6: the balancing voltage
     y = sup.step(2, 1, [0.0, 0.0, 2.0, 0.0, 1.5, -2.0])
-    assert y[1] == STOPPED and y[0] == 0.0                               # event 7: 0 V, latched
+    assert y[1] == S.STOPPED and y[0] == 0.0                               # event 7: 0 V, latched
     assert sup.step(3, 1, upright + [1.5, -2.0])[0] == 0.0

@@ -31,8 +31,9 @@ import time
 import tty
 from dataclasses import dataclass, field
 
-from pendubot_fmu.blocks import ParameterError
+from pendubot_fmu.blocks import BASE_STEP, ParameterError
 from pendubot_fmu.plant import Plant
+from pendubot_fmu.plant.encoder import RIG_ENCODER_BITS, dac_volts, wrap_counts
 
 from . import protocol
 
@@ -201,7 +202,7 @@ class RigEmulator:
                 self.status &= ~protocol.STATUS_WATCHDOG            # disabling clears the watchdog latch
             self.enabled = bool(flags & protocol.FLAG_ENABLE) and not self.status & protocol.STATUS_WATCHDOG
             self.dac = dac if self.enabled else 0
-            self.volts = dac * 5.0 / 2048 if self.enabled else 0.0
+            self.volts = dac_volts(dac) if self.enabled else 0.0
             self.record("command", frame.seq)
         elif frame.kind == protocol.SAMPLE:
             if self.faults.active("drop", t) or self.rng.random() < self.faults.drop_rate:
@@ -218,7 +219,7 @@ class RigEmulator:
 
     def advance(self) -> None:
         """One 5 ms step of the firmware and the plant."""
-        t = (self.tick + 1) * 0.005
+        t = (self.tick + 1) * BASE_STEP
         if self.enabled and time.monotonic_ns() - self.last_command > self.watchdog_ns:
             self.enabled = False
             self.volts = 0.0
@@ -236,7 +237,7 @@ class RigEmulator:
             counts = self.frozen
         glitch_start = self.faults.at.get("glitch", (math.inf, 0))[0]
         if glitch_start <= t < glitch_start + GLITCH_S:
-            counts = (counts[0], (counts[1] + int(self.faults.at["glitch"][1] or 2048) + 8192) % 16384 - 8192)
+            counts = (counts[0], wrap_counts(counts[1] + int(self.faults.at["glitch"][1] or 2048), RIG_ENCODER_BITS))
         self.counts = counts
 
     def run(self, duration: float | None = None) -> None:

@@ -40,7 +40,7 @@ from scipy import sparse
 
 from ..blocks import Var, real
 from ..model import POSITIVE
-from .mpc import MPC_OUTPUTS, MPCBase, LinearPredictor
+from .mpc import MPC_OUTPUTS, LinearPredictor, MPCBase
 
 log = logging.getLogger(__name__)
 
@@ -155,8 +155,7 @@ class ConstrainedMPC(MPCBase):
         z = result.x
         return [float(v) for v in z[:n]], int(info.iter), float(max(z[n], 0.0)), int(info.status_val)
 
-    def step(self, tick: int, n_ticks: int, u) -> tuple:
-        self.check_step(n_ticks)
+    def advance(self, tick: int, u) -> tuple:
         x1, x2 = self.states(u[0], u[1], u[2], u[3])
         start = self.predict((x1, x2), self.applied) if self.p["delay"] else (x1, x2)
         lam, iterations, slack, status = self.solve(start, u[0], u[2])

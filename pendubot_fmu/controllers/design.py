@@ -16,7 +16,7 @@ import control
 import numpy as np
 from scipy.optimize import brentq
 
-from ..blocks import ParameterError
+from ..blocks import BASE_STEP, ParameterError
 
 #: Table 5.6: candidate number -> q, with Q = diag(q, q) and R = 1.
 CANDIDATES: dict[int, float] = {1: 0.5, 2: 1.0, 3: 2.0, 4: 5.0, 5: 10.0, 6: 25.0, 7: 50.0, 8: 75.0, 9: 100.0}
@@ -140,6 +140,14 @@ def lqr_design(Q, R, g2: float, h_sub: float | None = None) -> Design:
     return Design(np.asarray(K).ravel(), np.sort_complex(np.asarray(poles)), np.asarray(P), h_sub is not None)
 
 
+def weights(p) -> tuple[np.ndarray, float]:
+    """The checked weights ``(Q, R)`` of a block's parameters: Table 5.6 candidate ``p["candidate"]``, or
+    with ``candidate = 0`` the explicit ``q11, q12, q22, r``."""
+    if p["candidate"] == 0:
+        return check_weights([[p["q11"], p["q12"]], [p["q12"], p["q22"]]], p["r"])
+    return candidate_weights(p["candidate"])
+
+
 def candidate_weights(number: int) -> tuple[np.ndarray, float]:
     """Weights ``(Q, R)`` of Table 5.6 candidate ``number`` (1-9)."""
     if number not in CANDIDATES:
@@ -180,7 +188,7 @@ def timescale_warnings(poles, eps: float, h_sub: float) -> list[str]:
     fastest = float(np.max(np.abs(poles)))
     if fastest > 1.0 / (5.0 * eps):
         warnings.append(f"eq. 5.17 violated: outer pole magnitude {fastest:.3g} rad/s > 1/(5 eps) = {1 / (5 * eps):.3g} rad/s")
-    if h_sub > 0.005 + 1e-12:
+    if h_sub > BASE_STEP + 1e-12:
         omega = fastest * h_sub
         if not 0.2 - 1e-9 <= omega <= 0.6 + 1e-9:
             warnings.append(f"eq. 5.18 violated: omega_n h_sub = {omega:.3g} outside 0.2 .. 0.6 "
@@ -214,8 +222,9 @@ def design_report(g2: float, q_values, h_subs, eps_values, poles, candidate: int
              f"{'q':>7} {'P11':>9} {'P12':>9} {'P22':>9} {'K1':>8} {'K2':>8}  poles"]
     for q in q_values:
         d = lqr_design(q * np.eye(2), 1.0, g2)
+        P = np.asarray(d.P)
         poles_text = ", ".join(f"{p.real:.3f}{p.imag:+.3f}j" if p.imag else f"{p.real:.3f}" for p in d.poles)
-        lines.append(f"{q:7g} {d.P[0, 0]:9.3f} {d.P[0, 1]:9.3f} {d.P[1, 1]:9.3f} {d.K[0]:8.3f} {d.K[1]:8.3f}  [{poles_text}]")
+        lines.append(f"{q:7g} {P[0, 0]:9.3f} {P[0, 1]:9.3f} {P[1, 1]:9.3f} {d.K[0]:8.3f} {d.K[1]:8.3f}  [{poles_text}]")
     cont = place_design(poles, g2)
     Q, R = candidate_weights(candidate)
     lines += ["", f"Table 5.4: gains for s-poles {list(poles)} (place) and candidate {candidate} (lqr / dlqr)",

@@ -70,8 +70,7 @@ class InnerLoop(Block):
             lglfh = -m.J * math.copysign(cos_min, c) / a
         return (v - lf2h) / lglfh, singular
 
-    def step(self, tick: int, n_ticks: int, u) -> tuple:
-        self.check_step(n_ticks)
+    def advance(self, tick: int, u) -> tuple:
         phi, phid, psi, psid, yref = u
         v = -self.k_phi * (phi - yref) - self.k_phid * phid
         tau, singular = self.torque(phi, phid, psi, psid, v)

@@ -35,16 +35,11 @@ import control
 import numpy as np
 
 from ..blocks import BASE_STEP, Block, ParameterError, Var, real
-from ..model import MODEL_PARAMETERS, POSITIVE, PendubotParameters
+from ..model import MODEL_PARAMETERS, POSITIVE, PendubotParameters, internal_states
 from . import design
-from .outer import OUTER_OUTPUTS, SATURATION_PARAMETERS, STATE_INPUTS
+from .outer import OUTER_OUTPUTS, SATURATION_PARAMETERS, STATE_INPUTS, WEIGHT_PARAMETERS
 
-WEIGHT_PARAMETERS = (
-    Var("candidate", int, "", "Table 5.6 candidate 1-9 (Q = q I, R = 1); 0 uses q11, q12, q22, r", 5),
-    real("q11", 10.0, "", "Q[0,0] when candidate = 0"),
-    real("q12", 0.0, "", "Q[0,1] = Q[1,0] when candidate = 0"),
-    real("q22", 10.0, "", "Q[1,1] when candidate = 0"),
-    real("r", 1.0, "", "R when candidate = 0"),
+MPC_WEIGHT_PARAMETERS = WEIGHT_PARAMETERS + (
     Var("terminal", str, "", "terminal weight P: 'riccati' (continuous ARE, eq. 3.10) or 'explicit' (p11, p12, p22)",
         "riccati", choices=("riccati", "explicit")),
     real("p11", 0.0, "", "P[0,0] when terminal = 'explicit'"),
@@ -70,7 +65,7 @@ FFGAIN_PARAMETERS = (
     real("eps", 0.05, "s", "inner-loop eps used by eq. 5.16 when ffgain = 0", **POSITIVE),
 )
 
-MPC_OUTPUTS = OUTER_OUTPUTS + (
+MPC_OUTPUTS: tuple[Var, ...] = OUTER_OUTPUTS + (
     Var("iterations", int, "", "quasi-Newton iterations used by the last solve", 0),
     real("grad_norm", 0.0, "", "gradient norm at the returned solution"),
 )
@@ -144,13 +139,13 @@ class LinearPredictor:
         h = self.h
         self.M_steps = np.zeros((self.n_steps, 2, 2))
         self.L_steps = np.zeros((self.n_steps, 2, n))
-        for k, p in enumerate(self.pieces):
+        for k, piece in enumerate(self.pieces):
             M = self.phi @ M
             L = self.phi @ L
-            L[:, p] += self.gamma[:, 0]
+            L[:, piece] += self.gamma[:, 0]
             self.M_steps[k], self.L_steps[k] = M, L
             H += h * (L.T @ self.Q @ L)
-            H[p, p] += h * self.R
+            H[piece, piece] += h * self.R
             F += h * (L.T @ self.Q @ M)
             G += h * (M.T @ self.Q @ M)
         H += L.T @ self.P @ L
@@ -175,12 +170,12 @@ class LinearPredictor:
         eta = np.asarray(eta0, dtype=float).copy()
         sens = np.zeros((2, self.n_lambda))
         g = np.zeros(self.n_lambda)
-        for p in self.pieces:
-            eta = self.phi @ eta + self.gamma[:, 0] * lam[p]
+        for piece in self.pieces:
+            eta = self.phi @ eta + self.gamma[:, 0] * lam[piece]
             sens = self.phi @ sens
-            sens[:, p] += self.gamma[:, 0]
+            sens[:, piece] += self.gamma[:, 0]
             g += self.h * (sens.T @ self.Q @ eta)
-            g[p] += self.h * self.R * lam[p]
+            g[piece] += self.h * self.R * lam[piece]
         return g + sens.T @ self.P @ eta
 
     def exact(self, eta0) -> np.ndarray:
@@ -295,12 +290,13 @@ class MPCBase(Block):
     inputs = STATE_INPUTS
     outputs = MPC_OUTPUTS
     n_lambda = 1
-    default_alpha = 0.5
+    #: The linear prediction model (built by :meth:`build` of the linear MPCs).
+    predictor: LinearPredictor
 
     @classmethod
     def mpc_parameters(cls, alpha: float, extra=()) -> tuple[Var, ...]:
         """The parameter declarations of an MPC block with step length ``alpha`` by default."""
-        return (MODEL_PARAMETERS + WEIGHT_PARAMETERS + HORIZON_PARAMETERS
+        return (MODEL_PARAMETERS + MPC_WEIGHT_PARAMETERS + HORIZON_PARAMETERS
                 + (real("alpha", alpha, "", "quasi-Newton step length (report: 0.5 MPC-1, 1 MPC-2)",
                         low=0.0, high=1.0, low_open=True),)
                 + SATURATION_PARAMETERS + FFGAIN_PARAMETERS + tuple(extra))
@@ -332,10 +328,7 @@ class MPCBase(Block):
 
     def weights(self) -> tuple[np.ndarray, float]:
         """Stage weights ``(Q, R)`` of the design model."""
-        p = self.p
-        if p["candidate"] == 0:
-            return design.check_weights([[p["q11"], p["q12"]], [p["q12"], p["q22"]]], p["r"])
-        return design.candidate_weights(p["candidate"])
+        return design.weights(self.p)
 
     def design_model(self) -> tuple[np.ndarray, np.ndarray]:
         """``(A, B)`` of the model the weights refer to."""
@@ -359,12 +352,9 @@ class MPCBase(Block):
 
     def states(self, phi: float, phid: float, psi: float, psid: float) -> tuple[float, float]:
         """The internal states of the design model (default: eq. 3.3)."""
-        m = self.model
-        d = psi - phi
-        return m.J * math.sin(d), m.J * psid * math.cos(d) + m.J2 * phid
+        return internal_states(self.model, phi, phid, psi, psid)
 
-    def step(self, tick: int, n_ticks: int, u) -> tuple:
-        self.check_step(n_ticks)
+    def advance(self, tick: int, u) -> tuple:
         eta1, eta2 = self.states(u[0], u[1], u[2], u[3])
         start = self.predict((eta1, eta2), self.applied) if self.p["delay"] else (eta1, eta2)
         lam, iterations, gnorm = self.solve(start)
@@ -474,8 +464,7 @@ class NonlinearMPC(MPCBase):
         self._pm = self.P.tolist()
 
     def states(self, phi, phid, psi, psid):
-        m = self.model
-        return psi, m.J * psid * math.cos(psi - phi) + m.J2 * phid
+        return psi, internal_states(self.model, phi, phid, psi, psid)[1]
 
     def _rhs(self, x1: float, x2: float, lam: float):
         """A.10 and its partial derivatives: (f1, f2, df1/dx1, df1/dx2, df1/dlam, df2/dlam)."""
@@ -504,21 +493,21 @@ class NonlinearMPC(MPCBase):
         cost = 0.0
         grad = [0.0] * n
         rhs = self._rhs
-        for p in self.pieces:
-            lp = lam[p]
+        for piece in self.pieces:
+            lp = lam[piece]
             if euler:
                 f1, f2, a11, a12, b1, b2 = rhs(x1, x2, lp)
                 if with_sensitivities:
-                    S = [[S[0][j] + h * (a11 * S[0][j] + a12 * S[1][j] + (b1 if j == p else 0.0)) for j in range(n)],
-                         [S[1][j] + h * (b2 if j == p else 0.0) for j in range(n)]]
+                    S = [[S[0][j] + h * (a11 * S[0][j] + a12 * S[1][j] + (b1 if j == piece else 0.0)) for j in range(n)],
+                         [S[1][j] + h * (b2 if j == piece else 0.0) for j in range(n)]]
                 x1, x2 = x1 + h * f1, x2 + h * f2
             else:
-                x1, x2, S = self._rk4(x1, x2, S, lp, p, h, with_sensitivities)
+                x1, x2, S = self._rk4(x1, x2, S, lp, piece, h, with_sensitivities)
             cost += 0.5 * h * (q11 * x1 * x1 + 2.0 * q12 * x1 * x2 + q22 * x2 * x2 + R * lp * lp)
             if with_sensitivities:
                 for j in range(n):
                     grad[j] += h * ((q11 * x1 + q12 * x2) * S[0][j] + (q12 * x1 + q22 * x2) * S[1][j])
-                grad[p] += h * R * lp
+                grad[piece] += h * R * lp
         (p11, p12), (_, p22) = self._pm
         cost += 0.5 * (p11 * x1 * x1 + 2.0 * p12 * x1 * x2 + p22 * x2 * x2)
         if with_sensitivities:
@@ -526,7 +515,7 @@ class NonlinearMPC(MPCBase):
                 grad[j] += (p11 * x1 + p12 * x2) * S[0][j] + (p12 * x1 + p22 * x2) * S[1][j]
         return cost, grad, (x1, x2)
 
-    def _rk4(self, x1, x2, S, lp, p, h, with_sensitivities):
+    def _rk4(self, x1, x2, S, lp, piece, h, with_sensitivities):
         n = self.n_lambda
         rhs = self._rhs
         hh = 0.5 * h
@@ -535,8 +524,8 @@ class NonlinearMPC(MPCBase):
             f1, f2, a11, a12, b1, b2 = rhs(y1, y2, lp)
             if not with_sensitivities:
                 return f1, f2, None
-            dT = [[a11 * T[0][j] + a12 * T[1][j] + (b1 if j == p else 0.0) for j in range(n)],
-                  [(b2 if j == p else 0.0) for j in range(n)]]
+            dT = [[a11 * T[0][j] + a12 * T[1][j] + (b1 if j == piece else 0.0) for j in range(n)],
+                  [(b2 if j == piece else 0.0) for j in range(n)]]
             return f1, f2, dT
 
         def add(T, dT, a):

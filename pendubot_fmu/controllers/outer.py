@@ -25,19 +25,24 @@ import math
 import numpy as np
 
 from ..blocks import BASE_STEP, Block, Var, real
-from ..model import MODEL_PARAMETERS, PendubotParameters
+from ..model import MODEL_PARAMETERS, PendubotParameters, internal_states
 from . import design
+
+#: The weights of an LQR or MPC design: a Table 5.6 candidate or explicit values (:func:`design.weights`).
+WEIGHT_PARAMETERS = (
+    Var("candidate", int, "", "Table 5.6 candidate 1-9 (Q = q I, R = 1); 0 uses q11, q12, q22, r", 5),
+    real("q11", 10.0, "", "Q[0,0] when candidate = 0"),
+    real("q12", 0.0, "", "Q[0,1] = Q[1,0] when candidate = 0"),
+    real("q22", 10.0, "", "Q[1,1] when candidate = 0"),
+    real("r", 1.0, "", "R when candidate = 0"),
+)
 
 GAIN_PARAMETERS = (
     Var("gain_design", str, "", "'place' (poles pole1, pole2) or 'lqr' (candidate or q11, q12, q22, r)", "place",
         choices=("place", "lqr")),
     real("pole1", -1.0, "rad/s", "first continuous closed-loop pole for 'place'"),
     real("pole2", -1.5, "rad/s", "second continuous closed-loop pole for 'place'"),
-    Var("candidate", int, "", "Table 5.6 candidate 1-9 for 'lqr' (Q = q I, R = 1); 0 uses q11, q12, q22, r", 5),
-    real("q11", 10.0, "", "Q[0,0] when candidate = 0"),
-    real("q12", 0.0, "", "Q[0,1] = Q[1,0] when candidate = 0"),
-    real("q22", 10.0, "", "Q[1,1] when candidate = 0"),
-    real("r", 1.0, "", "R when candidate = 0"),
+    *WEIGHT_PARAMETERS,
     Var("discretization", str, "", "'auto' (discrete when period > 5 ms), 'continuous' or 'discrete'", "auto",
         choices=("auto", "continuous", "discrete")),
 )
@@ -82,12 +87,7 @@ class StateFeedbackOuter(Block):
         if p["gain_design"] == "place":
             self.design = design.place_design([p["pole1"], p["pole2"]], self.model.g2, h)
         else:
-            if p["candidate"] == 0:
-                Q = [[p["q11"], p["q12"]], [p["q12"], p["q22"]]]
-                R = p["r"]
-            else:
-                Q, R = design.candidate_weights(p["candidate"])
-            self.design = design.lqr_design(Q, R, self.model.g2, h)
+            self.design = design.lqr_design(*design.weights(p), self.model.g2, h)
         self.K1, self.K2 = (float(k) for k in np.asarray(self.design.K).ravel())
 
     def internal(self, phi: float, phid: float, psi: float, psid: float) -> tuple[float, float]:
@@ -95,14 +95,9 @@ class StateFeedbackOuter(Block):
         m = self.model
         if not self.nonlinear_states:
             return m.J * psi, m.J * psid
-        d = psi - phi
-        eta2 = m.J * psid * math.cos(d)
-        if not self.p.get("drop_phid", False):
-            eta2 += m.J2 * phid
-        return m.J * math.sin(d), eta2
+        return internal_states(m, phi, phid, psi, psid, not self.p.get("drop_phid", False))
 
-    def step(self, tick: int, n_ticks: int, u) -> tuple:
-        self.check_step(n_ticks)
+    def advance(self, tick: int, u) -> tuple:
         eta1, eta2 = self.internal(u[0], u[1], u[2], u[3])
         lam = -self.K1 * eta1 - self.K2 * eta2
         if self.nonlinear_states:

@@ -20,15 +20,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from enum import IntEnum
 
-from ..blocks import Block, Var, real
-from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, POSITIVE, PendubotParameters, sign
+from ..blocks import BASE_STEP, Block, Var, real
+from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, POSITIVE, PendubotParameters, arm_torque, sign, wrap
 from .outer import STATE_INPUTS
-
-
-def wrap(angle: float) -> float:
-    """``angle`` wrapped to [-pi, pi)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def pendulum_energy(p: PendubotParameters, phi: float, phid: float) -> float:
@@ -91,18 +87,12 @@ class IOFLSwingUp(SwingUpBase):
     parameters = MODEL_PARAMETERS + FRICTION_PARAMETERS + tuple(
         dataclasses.replace(v, default=0.0) if v.name == "spin_psid" else v for v in SWINGUP_PARAMETERS)
 
-    def step(self, tick: int, n_ticks: int, u) -> tuple:
-        self.check_step(n_ticks)
+    def advance(self, tick: int, u) -> tuple:
         phi, phid, psi, psid = u
         m, p = self.model, self.p
         energy, psi_ref, pump = self.terms(phi, phid, psi, psid)
         w = -p["kp"] * wrap(psi - psi_ref) - p["kd"] * psid + pump
-        d = psi - phi
-        jc, js = m.J * math.cos(d), m.J * math.sin(d)
-        r_arm = m.g1 * math.sin(psi) - js * phid * phid
-        r_pend = m.g2 * math.sin(phi) + js * psid * psid
-        phi_dd = (r_pend - jc * w) / m.J2
-        torque = m.J1 * w + jc * phi_dd - r_arm + p["b1"] * psid + p["c1"] * sign(psid)
+        torque = arm_torque(m, phi, phid, psi, psid, w) + p["b1"] * psid + p["c1"] * sign(psid)
         volts = min(max(torque / m.b, -p["u_max"]), p["u_max"])
         self.y = (volts, energy, psi_ref)
         return self.y
@@ -117,8 +107,7 @@ class SimpleSwingUp(SwingUpBase):
     parameters = MODEL_PARAMETERS + tuple(dataclasses.replace(v, default=2e5) if v.name == "k_energy" else v
                                           for v in SWINGUP_PARAMETERS)
 
-    def step(self, tick: int, n_ticks: int, u) -> tuple:
-        self.check_step(n_ticks)
+    def advance(self, tick: int, u) -> tuple:
         phi, phid, psi, psid = u
         p = self.p
         energy, psi_ref, pump = self.terms(phi, phid, psi, psid)
@@ -128,8 +117,19 @@ class SimpleSwingUp(SwingUpBase):
         return self.y
 
 
-# Supervisor states of Fig. 4.2 (and the safe stop after event 7)
-CONFIGURE, WAIT_SAMPLE, FAST_MOVE, SLOW_MOVE, WAIT, IOFL_SWINGUP, BALANCE, SIMPLE_SWINGUP, STOPPED = range(9)
+class SupervisorState(IntEnum):
+    """States of Fig. 4.2 (and the safe stop after event 7); the supervisor's ``state`` output."""
+
+    CONFIGURE = 0
+    WAIT_SAMPLE = 1
+    FAST_MOVE = 2
+    SLOW_MOVE = 3
+    WAIT = 4
+    IOFL_SWINGUP = 5
+    BALANCE = 6
+    SIMPLE_SWINGUP = 7
+    STOPPED = 8
+
 
 
 class Supervisor(Block):
@@ -181,16 +181,16 @@ class Supervisor(Block):
     )
 
     def setup(self) -> None:
-        self.state = CONFIGURE if self.p["calibrate"] else WAIT
+        self.state = SupervisorState.CONFIGURE if self.p["calibrate"] else SupervisorState.WAIT
         self.event = -1
         self.integral = 0.0
         self.entered = 0
         self.held = False
-        self.hold_at = None
+        self.hold_at: float | None = None
         self.last_phid = 0.0
-        self.y = (0.0, self.state, self.event)
+        self.y = (0.0, int(self.state), self.event)
 
-    def _go(self, state: int, event: int, tick: int, psi: float = math.pi) -> None:
+    def _go(self, state: SupervisorState, event: int, tick: int, psi: float = math.pi) -> None:
         self.state, self.event, self.entered = state, event, tick
         self.integral = 0.0
         self.hold_at = psi
@@ -198,54 +198,54 @@ class Supervisor(Block):
     def _speed(self, psid: float, speed: float) -> float:
         p = self.p
         error = -speed - psid                     # clockwise: psi decreasing
-        self.integral += error * self.n_ticks * 0.005
+        self.integral += error * self.n_ticks * BASE_STEP
         return p["speed_kp"] * error + p["speed_ki"] * self.integral
 
     def _hold(self, psi: float, psid: float, target: float = math.pi) -> float:
         return -self.p["hold_kp"] * wrap(psi - target) - self.p["hold_kd"] * psid
 
-    def step(self, tick: int, n_ticks: int, u) -> tuple:
-        self.check_step(n_ticks)
+    def advance(self, tick: int, u) -> tuple:
         phi, phid, psi, psid, u_balance, u_swingup = u
         p = self.p
         self.last_phid, last_phid = phid, self.last_phid
         s = self.state
         down = wrap(psi - math.pi)
-        if s == CONFIGURE:
-            self._go(WAIT_SAMPLE, 0, tick)
-        elif s == WAIT_SAMPLE:
-            self._go(FAST_MOVE, 1, tick)
-        elif s == FAST_MOVE and abs(down) < p["down_band"]:
-            self._go(SLOW_MOVE, 2, tick)
-        elif s == SLOW_MOVE and not self.held and down < -0.05:
+        if s == SupervisorState.CONFIGURE:
+            self._go(SupervisorState.WAIT_SAMPLE, 0, tick)
+        elif s == SupervisorState.WAIT_SAMPLE:
+            self._go(SupervisorState.FAST_MOVE, 1, tick)
+        elif s == SupervisorState.FAST_MOVE and abs(down) < p["down_band"]:
+            self._go(SupervisorState.SLOW_MOVE, 2, tick)
+        elif s == SupervisorState.SLOW_MOVE and not self.held and down < -0.05:
             self.held = True                                       # event 3: past the down area, hold it
             self.event = 3
-        elif s == SLOW_MOVE and self.held and abs(down) < 0.1 and abs(psid) < p["rest_speed"] \
+        elif s == SupervisorState.SLOW_MOVE and self.held and abs(down) < 0.1 and abs(psid) < p["rest_speed"] \
                 and (phid == 0.0 or phid * last_phid < 0.0):           # the pendulum's velocity passes zero
-            self._go(WAIT, 4, tick, psi)
-        elif s == WAIT and (tick - self.entered) * 0.005 >= p["wait_s"]:
-            self._go(IOFL_SWINGUP if p["swingup"] == "iofl" else SIMPLE_SWINGUP, 5, tick)
-        elif s in (IOFL_SWINGUP, SIMPLE_SWINGUP) and abs(wrap(psi)) < math.pi / 2 and abs(wrap(phi)) < math.pi / 4 \
-                and abs(phid) < p["catch_phid" if s == SIMPLE_SWINGUP else "iofl_catch_phid"] \
+            self._go(SupervisorState.WAIT, 4, tick, psi)
+        elif s == SupervisorState.WAIT and (tick - self.entered) * BASE_STEP >= p["wait_s"]:
+            self._go(SupervisorState.IOFL_SWINGUP if p["swingup"] == "iofl" else SupervisorState.SIMPLE_SWINGUP, 5, tick)
+        elif s in (SupervisorState.IOFL_SWINGUP, SupervisorState.SIMPLE_SWINGUP) \
+                and abs(wrap(psi)) < math.pi / 2 and abs(wrap(phi)) < math.pi / 4 \
+                and abs(phid) < p["catch_phid" if s == SupervisorState.SIMPLE_SWINGUP else "iofl_catch_phid"] \
                 and abs(psid) < p["catch_psid"]:
-            self._go(BALANCE, 6, tick)
-        elif s == BALANCE and abs(wrap(psi)) > math.pi / 2:
-            self._go(STOPPED, 7, tick)
+            self._go(SupervisorState.BALANCE, 6, tick)
+        elif s == SupervisorState.BALANCE and abs(wrap(psi)) > math.pi / 2:
+            self._go(SupervisorState.STOPPED, 7, tick)
         s = self.state
-        if s == FAST_MOVE:
+        if s == SupervisorState.FAST_MOVE:
             volts = self._speed(psid, p["fast_speed"])
-        elif s == SLOW_MOVE:
+        elif s == SupervisorState.SLOW_MOVE:
             volts = self._hold(psi, psid) if self.held else self._speed(psid, p["slow_speed"])
-        elif s == WAIT:
+        elif s == SupervisorState.WAIT:
             if self.hold_at is None:
                 self.hold_at = psi                      # without calibration: hold the arm where it is
             volts = self._hold(psi, psid, self.hold_at)
-        elif s in (IOFL_SWINGUP, SIMPLE_SWINGUP):
+        elif s in (SupervisorState.IOFL_SWINGUP, SupervisorState.SIMPLE_SWINGUP):
             volts = u_swingup
-        elif s == BALANCE:
+        elif s == SupervisorState.BALANCE:
             volts = u_balance
         else:
             volts = 0.0
         volts = min(max(volts, -p["u_max"]), p["u_max"])
-        self.y = (volts, s, self.event)
+        self.y = (volts, int(s), self.event)
         return self.y

@@ -1,12 +1,13 @@
 """Build every block as a self-contained FMI 2.0 co-simulation FMU with pythonfmu.
 
 For each registered block the builder writes a two-line entry script with a
-unique file name (``pendubot_<type>_fmu.py``), bundles a clean copy of the
-``pendubot_fmu`` package into the FMU's resources, and then completes the
-``modelDescription.xml`` that pythonfmu writes: units, a ``ModelStructure``
-with output ``dependencies`` and ``InitialUnknowns`` (pythonfmu emits neither),
-plus ``resources/pendubot_build.json`` (source hash, Python version) and
-``resources/requirements.txt`` (what the FMU needs at run time).
+unique file name (``pendubot_<type>_fmu.py``) and bundles a clean copy of the
+``pendubot_fmu`` package, ``pendubot_build.json`` (source hash, Python version) and
+``requirements.txt`` (what the FMU needs at run time) into the FMU's resources.
+The adapter's ``to_xml`` (pythonfmu calls it while building) completes the
+``modelDescription.xml`` with :func:`complete_model_description`: units, a
+``ModelStructure`` with output ``dependencies`` and ``InitialUnknowns`` (pythonfmu
+emits neither), the Python version and the requirements.
 """
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ import sys
 import tempfile
 import zipfile
 from pathlib import Path
-from xml.etree import ElementTree as ET
+from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu.builder import FmuBuilder
 
@@ -107,85 +108,89 @@ def build(out_dir: Path | str = "fmus", types=None, force: bool = False) -> list
 
 def _build_one(type_name: str, dest: Path, digest: str) -> None:
     cls = BLOCKS[type_name]
-    with tempfile.TemporaryDirectory(prefix="pendubot_build_") as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory(prefix="pendubot_build_") as tmp_name:
+        tmp = Path(tmp_name)
         script = tmp / f"pendubot_{type_name}_fmu.py"
         script.write_text(_ENTRY_TEMPLATE.format(type_name=type_name, model_name=cls.model_name,
                                                  guard=INSTANTIATION_GUARD))
         bundle = tmp / "bundle" / "pendubot_fmu"
         shutil.copytree(PACKAGE_DIR, bundle, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
-        raw = tmp / f"{cls.model_name}.fmu"
-        FmuBuilder.build_FMU(script, dest=raw, project_files=[bundle])
+        info = {
+            "block": type_name,
+            "source_hash": digest,
+            "python": platform.python_version(),
+            "python_requires": f"=={sys.version_info.major}.{sys.version_info.minor}.*",
+            "requirements": list(RUNTIME_REQUIREMENTS),
+        }
+        build_info = tmp / "bundle" / Path(BUILD_INFO).name
+        build_info.write_text(json.dumps(info, indent=2))
+        requirements = tmp / "bundle" / "requirements.txt"
+        requirements.write_text("\n".join(RUNTIME_REQUIREMENTS) + "\n")
+        tmp_dest = tmp / f"{cls.model_name}.fmu"
+        FmuBuilder.build_FMU(script, dest=tmp_dest, project_files=[bundle, build_info, requirements])
         sys.modules.pop(script.stem, None)
-        tmp_dest = dest.with_suffix(".fmu.part")
-        with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(tmp_dest, "w", zipfile.ZIP_DEFLATED) as zout:
-            for item in zin.infolist():
-                data = zin.read(item.filename)
-                if item.filename == "modelDescription.xml":
-                    data = complete_model_description(data, cls)
-                zout.writestr(item, data)
-            info = {
-                "block": type_name,
-                "source_hash": digest,
-                "python": platform.python_version(),
-                "python_requires": f"=={sys.version_info.major}.{sys.version_info.minor}.*",
-                "requirements": list(RUNTIME_REQUIREMENTS),
-            }
-            zout.writestr(BUILD_INFO, json.dumps(info, indent=2))
-            zout.writestr("resources/requirements.txt", "\n".join(RUNTIME_REQUIREMENTS) + "\n")
-        tmp_dest.replace(dest)
+        part = dest.with_suffix(".fmu.part")
+        shutil.copyfile(tmp_dest, part)
+        part.replace(dest)
 
 
-def complete_model_description(xml: bytes, cls) -> bytes:
+def complete_model_description(root: Element, cls) -> Element:
     """Add units, the Python version and requirements (VendorAnnotations), output dependencies and
     InitialUnknowns to pythonfmu's modelDescription.
 
     Parameters
     ----------
-    xml : bytes
-        ``modelDescription.xml`` as written by pythonfmu.
+    root : xml.etree.ElementTree.Element
+        ``fmiModelDescription`` as built by pythonfmu's ``Fmi2Slave.to_xml``; completed in place.
     cls : type
         The block class of the FMU.
 
     Returns
     -------
-    bytes
-        The completed document.
+    xml.etree.ElementTree.Element
+        ``root``.
     """
-    root = ET.fromstring(xml)
     layout = variable_layout(cls)
     root.set("description", cls.description)
     root.set("generationTool", f"pendubot-fmu (pythonfmu {root.get('generationTool', '').split()[-1]}), "
                                f"Python {platform.python_version()}")
     units = sorted({var.unit for var, _ in layout if var.type is float and var.unit})
     if units:
-        unit_defs = ET.Element("UnitDefinitions")
+        unit_defs = Element("UnitDefinitions")
         for unit in units:
-            ET.SubElement(unit_defs, "Unit", name=unit)
-        position = list(root).index(root.find("CoSimulation")) + 1
+            SubElement(unit_defs, "Unit", name=unit)
+        position = list(root).index(_child(root, "CoSimulation")) + 1
         root.insert(position, unit_defs)
-    annotations = ET.Element("VendorAnnotations")
-    tool = ET.SubElement(annotations, "Tool", name="pendubot-fmu")
-    ET.SubElement(tool, "Python", requires=f"=={sys.version_info.major}.{sys.version_info.minor}.*",
+    annotations = Element("VendorAnnotations")
+    tool = SubElement(annotations, "Tool", name="pendubot-fmu")
+    SubElement(tool, "Python", requires=f"=={sys.version_info.major}.{sys.version_info.minor}.*",
                   built=platform.python_version(), implementation=platform.python_implementation(),
                   packages=" ".join(RUNTIME_REQUIREMENTS), requirements="resources/requirements.txt")
-    root.insert(list(root).index(root.find("ModelVariables")), annotations)
-    variables = root.find("ModelVariables").findall("ScalarVariable")
+    model_variables = _child(root, "ModelVariables")
+    root.insert(list(root).index(model_variables), annotations)
+    variables = model_variables.findall("ScalarVariable")
     for (var, _), element in zip(layout, variables):
         if element.get("name") != var.name:
             raise RuntimeError(f"variable order mismatch: {element.get('name')} != {var.name}")
         if var.type is float and var.unit:
-            element.find("Real").set("unit", var.unit)
+            _child(element, "Real").set("unit", var.unit)
     inputs = [str(i + 1) for i, (_, c) in enumerate(layout) if c == "input"]
     dependencies = " ".join(inputs) if cls.feedthrough else ""
-    structure = root.find("ModelStructure")
+    structure = _child(root, "ModelStructure")
     for child in list(structure):
         structure.remove(child)
-    outputs = ET.SubElement(structure, "Outputs")
-    initial = ET.SubElement(structure, "InitialUnknowns")
+    outputs = SubElement(structure, "Outputs")
+    initial = SubElement(structure, "InitialUnknowns")
     for i, (_, causality) in enumerate(layout):
         if causality == "output":
-            ET.SubElement(outputs, "Unknown", index=str(i + 1), dependencies=dependencies)
-            ET.SubElement(initial, "Unknown", index=str(i + 1), dependencies=dependencies)
-    ET.indent(root, space="  ")
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+            SubElement(outputs, "Unknown", index=str(i + 1), dependencies=dependencies)
+            SubElement(initial, "Unknown", index=str(i + 1), dependencies=dependencies)
+    return root
+
+
+def _child(element: Element, tag: str) -> Element:
+    """The first child ``tag`` of ``element`` (pythonfmu always writes it)."""
+    child = element.find(tag)
+    if child is None:
+        raise RuntimeError(f"pythonfmu's modelDescription has no <{tag}> in <{element.tag}>")
+    return child

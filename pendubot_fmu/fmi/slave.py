@@ -21,7 +21,7 @@ from typing import ClassVar
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.default_experiment import DefaultExperiment
 
-from ..blocks import BASE_STEP, TICKS_PER_SECOND, Block, variable_layout
+from ..blocks import BASE_STEP, TICKS_PER_SECOND, Block, ticks_of, variable_layout
 
 _PY_VARS = {float: Real, int: Integer, bool: Boolean, str: String}
 
@@ -91,6 +91,12 @@ class BlockSlave(Fmi2Slave):
                 description=f"{var.description} [{var.unit}]" if var.unit else var.description,
                 getter=lambda: None, setter=lambda value: None))
 
+    def to_xml(self, model_options=None):
+        """pythonfmu's modelDescription completed for the block (called by pythonfmu's builder only)."""
+        from .build import complete_model_description
+
+        return complete_model_description(super().to_xml(model_options or {}), self.block_class)
+
     @_survive_pythonfmu_error
     def exit_initialization_mode(self):
         values = self._values
@@ -108,12 +114,8 @@ class BlockSlave(Fmi2Slave):
     def do_step(self, current_time: float, step_size: float) -> bool:
         try:
             if step_size != self._step_size:
-                n = step_size * TICKS_PER_SECOND
-                self._n_ticks = round(n)
+                self._n_ticks = ticks_of(step_size, f"{self.block_class.model_name}: step")
                 self._step_size = step_size
-                if not -1e-6 < self._n_ticks - n < 1e-6:
-                    raise ValueError(f"{self.block_class.model_name}: step {step_size!r} s is not a multiple of "
-                                     f"{BASE_STEP * 1000:g} ms")
             t = current_time * TICKS_PER_SECOND
             tick = round(t)
             if not -1e-6 < tick - t < 1e-6:

@@ -15,8 +15,8 @@ import math
 import random
 
 from ..blocks import BASE_STEP, Block, ParameterError, Var, real
-from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, NON_NEGATIVE, POSITIVE, PendubotParameters, sign
-from .encoder import counts_to_angles, dac_code, dac_volts, encoder_counts
+from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, NON_NEGATIVE, POSITIVE, PendubotParameters, dynamics, sign
+from .encoder import RIG_DAC_BITS, RIG_ENCODER_BITS, RIG_U_MAX, counts_to_angles, dac_code, dac_volts, encoder_counts
 
 
 class Plant(Block):
@@ -34,9 +34,10 @@ class Plant(Block):
         real("psid0", 0.0, "rad/s", "initial arm velocity"),
         Var("substeps", int, "", "RK4 sub-steps per step; also the time resolution of stick/slip events", 2, low=1),
         Var("saturation", bool, "", "clamp the voltage to +-u_max", True),
-        real("u_max", 5.0, "V", "actuator limit", **POSITIVE),
-        Var("dac_bits", int, "", "DAC resolution in bits over +-u_max (0: no quantisation)", 12),
-        Var("encoder_bits", int, "", "encoder resolution in bits per turn (report: 14)", 14, low=4, high=30),
+        real("u_max", RIG_U_MAX, "V", "actuator limit", **POSITIVE),
+        Var("dac_bits", int, "", "DAC resolution in bits over +-u_max (0: no quantisation)", RIG_DAC_BITS),
+        Var("encoder_bits", int, "", "encoder resolution in bits per turn (report: 14)", RIG_ENCODER_BITS,
+            low=4, high=30),
         real("noise_std", 0.0, "rad", "standard deviation of Gaussian noise added to both measured angles",
              **NON_NEGATIVE),
         Var("seed", int, "", "seed of the measurement-noise generator", 0),
@@ -64,7 +65,7 @@ class Plant(Block):
         if not (p["dac_bits"] == 0 or 2 <= p["dac_bits"] <= 24):
             raise ParameterError("dac_bits", f"must be 0 or in [2, 24] (got {p['dac_bits']})")
         m = self.model
-        self._constants = (p["b1"], p["c1"], p["c2"], m.J, m.J1, m.J2, m.g1, m.g2)
+        self._constants = (p["b1"], p["c1"], p["c2"], m.J, m.J2, m.g1, m.g2)
         self.x = (p["phi0"], p["phid0"], p["psi0"], p["psid0"])
         self._rng = random.Random(p["seed"])
         self.y = self._measure(0.0)
@@ -85,12 +86,11 @@ class Plant(Block):
             volts = dac_volts(code, p["dac_bits"], u_max)
         return volts
 
-    def step(self, tick: int, n_ticks: int, u) -> tuple:
-        self.check_step(n_ticks)
+    def advance(self, tick: int, u) -> tuple:
         volts = self.actuate(u[0])
         tau_d = u[1]
         nsub = self.p["substeps"]
-        h = n_ticks * BASE_STEP / nsub
+        h = self.n_ticks * BASE_STEP / nsub
         x = self.x
         for _ in range(nsub):
             x = self._substep(x, self.model.b * volts, tau_d, h)
@@ -112,7 +112,7 @@ class Plant(Block):
 
     def _substep(self, x, torque: float, tau_d: float, h: float):
         """One RK4 sub-step of length ``h`` with the friction mode decided at its start."""
-        b1, c1, c2, J, J1, J2, g1, g2 = self._constants
+        b1, c1, c2, J, J2, g1, g2 = self._constants
         sin, cos = math.sin, math.cos
         phi, phid, psi, psid = x
 
@@ -124,19 +124,7 @@ class Plant(Block):
             coulomb = math.copysign(c1, hold)
         else:
             coulomb = math.copysign(c1, psid)
-        arm_const = torque - coulomb
-        j1j2 = J1 * J2
-
-        def deriv(ph, phd, ps, psd):
-            d = ps - ph
-            jc = J * cos(d)
-            js = J * sin(d)
-            r_arm = arm_const - b1 * psd + g1 * sin(ps) - js * phd * phd
-            r_pend = tau_d + g2 * sin(ph) + js * psd * psd
-            if c2:
-                r_pend -= c2 * sign(phd - psd)
-            a = j1j2 - jc * jc
-            return (J1 * r_pend - jc * r_arm) / a, (J2 * r_arm - jc * r_pend) / a
+        deriv = dynamics(self.model, torque - coulomb, tau_d, b1, c2)
 
         hh = 0.5 * h
         k1a, k1b = deriv(phi, phid, psi, psid)
