@@ -105,7 +105,7 @@ def casadi_solver(block):
         c0 = ca.cos(par[3] - par[2])
         jump = c0 + m.J2 / m.J
         arm = ca.mtimes(ca.DM(block._eta1_rows), lam) + ca.mtimes(ca.DM(block._eta1_free), par[:2]) \
-            + (math.cos(block.p["psi_max"]) - jump) * ca.mtimes(ca.DM(block._onehot), lam) + jump * par[2]
+            + (math.cos(block.p["psi_max"]) - jump) * ca.mtimes(ca.DM(block.onehot), lam) + jump * par[2]
         g = arm
     nlp = {"x": lam, "p": par, "f": cost, "g": g}
     solver = ca.nlpsol("s", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes",

@@ -185,6 +185,7 @@ class StepAlgorithm(ABC):
     ``current`` names the node being stepped (or None), for the error message of a failure.
     """
 
+    __slots__ = ("current", "observers")
     name = ""
 
     def __init__(self) -> None:
@@ -204,6 +205,7 @@ class GaussSeidel(StepAlgorithm):
     """Sample, compute, actuate: the due feedthrough nodes step in order on the latest outputs,
     the observers see the graph, then the due nodes without feedthrough (the plant) step."""
 
+    __slots__ = ("feed", "lagged", "_observe")
     name = "gauss-seidel"
 
     def start(self, nodes, observers) -> None:
@@ -233,6 +235,7 @@ class Jacobi(StepAlgorithm):
     inputs of the last exchange, a step's outputs are published at its end, then the outputs are
     exchanged (a connection between nodes of periods ``n`` and ``m`` ticks every ``lcm(n, m)``)."""
 
+    __slots__ = ("nodes", "exchanges")
     name = "jacobi"
 
     def start(self, nodes, observers) -> None:
@@ -293,6 +296,7 @@ class RealTime(StepAlgorithm):
     tick that just ran ended after the next deadline.
     """
 
+    __slots__ = ("inner", "period_ns", "t0", "lateness")
     name = "real-time"
 
     def __init__(self, inner: StepAlgorithm | None = None, period_ns: int = round(BASE_STEP * 1e9)):
@@ -342,15 +346,18 @@ class Recorder:
         The recorded outputs (:attr:`Wiring.record`).
     """
 
+    __slots__ = ("sink", "record", "row", "_write")
+
     def __init__(self, sink, record: list[tuple[Node, int]]):
         self.sink = sink
         self.record = record
         self.row: list = []
+        self._write = sink.write
 
     def observe(self, tick: int) -> None:
         row = [tick / TICKS_PER_SECOND]
         row.extend([node.pub[pos] for node, pos in self.record])
-        self.sink.write(row)
+        self._write(row)
         self.row = row
 
 
@@ -366,25 +373,21 @@ class LimitCheck:
         The row whose values must be finite (the :class:`Recorder` of the run).
     """
 
+    __slots__ = ("limits", "rows")
+
     def __init__(self, limits: list[tuple[Any, int, float, str]], rows):
         self.limits = limits
         self.rows = rows
 
     def observe(self, tick: int) -> None:
-        problem = self.problem(tick)
-        if problem:
-            raise LossOfControl(problem)
-
-    def problem(self, tick: int) -> str | None:
-        """The loss-of-control message at ``tick``, or None."""
         for source, pos, bound, name in self.limits:
             value = source.pub[pos]
             if not abs(value) <= bound:
-                return f"loss of control at t = {tick_time(tick):.3f} s: |{name}| = {abs(value):.4g} > {bound:.4g}"
+                raise LossOfControl(f"loss of control at t = {tick_time(tick):.3f} s: |{name}| = {abs(value):.4g} "
+                                    f"> {bound:.4g}")
         total = sum(self.rows.row)
         if total != total:
-            return f"loss of control at t = {tick_time(tick):.3f} s: a recorded value is NaN or infinite"
-        return None
+            raise LossOfControl(f"loss of control at t = {tick_time(tick):.3f} s: a recorded value is NaN or infinite")
 
 
 @dataclass
@@ -423,10 +426,16 @@ def execute(nodes: Sequence[Node], algorithm: StepAlgorithm, observers: Sequence
     step = algorithm.tick
     tick = 0
     try:
-        for tick in range(n_ticks + 1):
-            step(tick, tick == n_ticks)
-            if progress is not None and tick % 200 == 199:
-                progress(200)
+        if progress is None:
+            for tick in range(n_ticks):
+                step(tick, False)
+        else:
+            for tick in range(n_ticks):
+                step(tick, False)
+                if tick % 200 == 199:
+                    progress(200)
+        tick = n_ticks
+        step(tick, True)
     except LossOfControl as exc:
         return Outcome(tick, False, str(exc))
     except Exception as exc:

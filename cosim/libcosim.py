@@ -13,7 +13,7 @@ from pathlib import Path
 
 from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND
 
-from .graph import LimitCheck
+from .graph import LimitCheck, LossOfControl
 from .master import RunResult
 from .results import CsvRecorder, plot_run
 from .scenario import Scenario
@@ -102,9 +102,10 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
                     row = [cursor / TICKS_PER_SECOND] + [known[k] for k, known in zip(keys, got)]
                     recorder.write(row[:1 + len(columns)])
                     current.pub = current.row = row
-                    problem = check.problem(cursor)
-                    if problem:
-                        ok, message, ticks = False, problem, cursor
+                    try:
+                        check.observe(cursor)
+                    except LossOfControl as exc:
+                        ok, message, ticks = False, str(exc), cursor
                     cursor += 1
             loop_time = time.perf_counter() - loop_start
             rows = recorder.rows

@@ -30,22 +30,33 @@ class CsvRecorder:
         self._file = open(self.path, "w", newline="", encoding="utf-8")
         csv.writer(self._file).writerow(["time", *columns])
         self._flush_every = flush_every
-        self._pending = 0
-        self.rows = 0
+        self._lines: list[str] = []           # rows formatted since the last flush
+        self._flushed = 0
+
+    @property
+    def rows(self) -> int:
+        """Rows written so far."""
+        return self._flushed + len(self._lines)
 
     def write(self, row) -> None:
         """Append one row (time first)."""
-        self._file.write(",".join(map(repr, row)) + "\n")
-        self.rows += 1
-        self._pending += 1
-        if self._pending >= self._flush_every:
-            self._file.flush()
-            self._pending = 0
+        lines = self._lines
+        lines.append(",".join(map(repr, row)))
+        if len(lines) >= self._flush_every:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the pending rows and flush the file."""
+        if self._lines:
+            self._file.write("\n".join(self._lines) + "\n")
+            self._flushed += len(self._lines)
+            self._lines.clear()
+        self._file.flush()
 
     def close(self) -> None:
         """Flush and close the file."""
         if not self._file.closed:
-            self._file.flush()
+            self.flush()
             self._file.close()
 
     def __enter__(self) -> "CsvRecorder":

@@ -87,3 +87,14 @@ def test_an_error_outside_the_nodes_propagates(tmp_path):
 
     with pytest.raises(OSError, match="disk full"):
         execute(list(nodes.values()), GaussSeidel(), [Failing()], scenario.n_ticks)
+
+
+def test_the_in_process_master_needs_no_pythonfmu(tmp_path):
+    import subprocess
+    import sys
+
+    scenario = derived_scenario(tmp_path, "nlc_5ms", "lean", "duration = 0.1\n")
+    code = ("import sys; from cosim.master import run; from cosim.scenario import load_scenario; "
+            f"r = run(load_scenario({str(scenario)!r}), 'inprocess', {str(tmp_path / 'out')!r}, plot=False, progress=False); "
+            "assert r.ok, r.message; assert 'pythonfmu' not in sys.modules, 'pythonfmu imported'")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=tmp_path)

@@ -94,8 +94,9 @@ class ConstrainedMPC(MPCBase):
         J = self.model.J
         self._eta1_rows = pred.L_steps[:, 0, :] / J          # eta1_k / J: lambda part ...
         self._eta1_free = pred.M_steps[:, 0, :] / J          # ... and eta0 part
-        self._onehot = np.zeros((steps, n))
-        self._onehot[np.arange(steps), pred.pieces] = 1.0
+        #: ``onehot[k, j] = 1`` when move ``j`` acts on prediction step ``k`` (shape ``(steps, n_moves)``)
+        self.onehot = np.zeros((steps, n))
+        self.onehot[np.arange(steps), pred.pieces] = 1.0
         causal = np.arange(n)[None, :] <= np.asarray(pred.pieces)[:, None]
         pattern = np.vstack([np.hstack([causal, np.ones((steps, 1))])] * 2 + [np.eye(n + 1)])
         self._A = sparse.csc_matrix(pattern.astype(float))
@@ -121,7 +122,7 @@ class ConstrainedMPC(MPCBase):
         a = self.p["psi_max"]
         c0 = max(math.cos(psi0 - phi0), 0.05)
         jump = c0 + m.J2 / m.J                      # eta1 / J drops by this per unit step of yref
-        rows = self._eta1_rows + (math.cos(a) - jump) * self._onehot
+        rows = self._eta1_rows + (math.cos(a) - jump) * self.onehot
         offset = jump * phi0
         return rows, self._eta1_free, -math.sin(a) - offset, math.sin(a) - offset
 
