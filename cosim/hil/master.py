@@ -66,7 +66,7 @@ class HilLimits:
 
 @dataclass
 class HilResult:
-    """Outcome of a HIL run; ``jitter_us`` holds the start-time error of every tick."""
+    """Outcome of a HIL run (each tick's start-time error is the log's ``hil.jitter_us`` column)."""
 
     ok: bool
     reason: str
@@ -75,7 +75,6 @@ class HilResult:
     rows: int
     csv_path: Path
     overruns: int
-    jitter_us: list
     loop_time: float
     realtime: str
 
@@ -234,13 +233,13 @@ def run_hil(scenario: Scenario, rig: Rig, out_dir: Path | str = "results", fmu_d
         gc.collect()                     # before the motor is enabled: a collection takes longer than the watchdog
         with SafeRig(rig) as safe, CsvRecorder(csv_path, [str(p) for p in scenario.record] + HIL_COLUMNS,
                                                flush_every=1) as recorder:
-            ok, reason, message, ticks, overruns, jitter, loop_time = _loop(
+            ok, reason, message, ticks, overruns, _, loop_time = _loop(
                 scenario, safe, rig_slot, feed, record, u_slot, u_pos, recorder, limits, supervisors)
             rows = recorder.rows
     finally:
         for slot in slots.values():
             slot.runtime.close()
-    return HilResult(ok, reason, message, ticks, rows, csv_path, overruns, jitter, loop_time, granted)
+    return HilResult(ok, reason, message, ticks, rows, csv_path, overruns, loop_time, granted)
 
 
 def _loop(scenario, safe, rig_slot, feed, record, u_slot, u_pos, recorder, limits, supervisors):
