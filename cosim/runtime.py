@@ -18,8 +18,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.logging import addLoggerProxy
 
-from pendubot_fmu.blocks import TICKS_PER_SECOND
-from pendubot_fmu.fmi.slave import variable_layout
+from pendubot_fmu.blocks import TICKS_PER_SECOND, variable_layout
 
 from .scenario import Node
 
@@ -38,7 +37,7 @@ class InProcessRuntime:
         self.block = node.block_class(**node.all_parameters())
         self.outputs = [v.name for v in node.block_class.outputs]
         self.pub = self.block.y
-        self.step = self.block.checked_step
+        self.step = self.block.step
 
     def close(self) -> None:
         """Nothing to release."""

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar, Mapping, Sequence
+from typing import Any, ClassVar
 
 #: Base step of every master, in seconds. Time is counted in integer ticks of it.
 BASE_STEP = 0.005
@@ -164,7 +165,8 @@ class Block(ABC):
 
     Subclasses declare ``type_name`` (registry key), ``model_name`` (FMU model
     name), ``parameters``, ``inputs``, ``outputs`` and ``feedthrough``, and
-    implement :meth:`setup` and :meth:`step`.
+    implement :meth:`setup` and :meth:`advance` (:meth:`step`, a template method,
+    checks the step against the period and calls it).
 
     Parameters
     ----------
@@ -238,9 +240,11 @@ class Block(ABC):
     def setup(self) -> None:
         """Validate parameters, compute designs and the initial outputs."""
 
-    @abstractmethod
     def step(self, tick: int, n_ticks: int, u: Sequence[Any]) -> tuple:
         """Advance the block from tick ``tick`` by ``n_ticks`` base steps.
+
+        The common contract is checked here, once for every block (the step must be the
+        block's period, every input finite); :meth:`advance` computes the step.
 
         Parameters
         ----------
@@ -255,10 +259,22 @@ class Block(ABC):
         -------
         tuple
             Output values in the order of :attr:`outputs`; also stored in ``self.y``.
+
+        Raises
+        ------
+        ValueError
+            When ``n_ticks`` is not the block's period.
+        InputError
+            When an input is NaN or infinite (:meth:`check_inputs`).
         """
+        if n_ticks != self.n_ticks:
+            raise ValueError(f"{self.type_name}: step of {n_ticks * BASE_STEP:g} s does not match its period "
+                             f"{self.n_ticks * BASE_STEP:g} s")
+        self.check_inputs(u)
+        return self.advance(tick, u)
 
     def check_inputs(self, u: Sequence[Any]) -> None:
-        """Raise :class:`InputError` naming the first Real input of ``u`` that is NaN or infinite.
+        """Raise :class:`InputError` naming the first input of ``u`` that is NaN or infinite.
 
         The sum is finite for finite inputs (unless they are near the float limit, when the scan finds
         nothing and the inputs pass): one addition per input on the hot path, the scan only on a fault.
@@ -269,18 +285,12 @@ class Block(ABC):
                 if not math.isfinite(value):
                     raise InputError(var.name, f"{self.type_name}: input '{var.name}' is {value} (inputs must be finite)")
 
-    def checked_step(self, tick: int, n_ticks: int, u: Sequence[Any]) -> tuple:
-        """:meth:`step` after :meth:`check_inputs`: what the masters and the FMU adapter call."""
-        self.check_inputs(u)
-        return self.step(tick, n_ticks, u)
+    @abstractmethod
+    def advance(self, tick: int, u: Sequence[Any]) -> tuple:
+        """Compute one step of the block's period from tick ``tick`` with inputs ``u``.
 
-    def check_step(self, n_ticks: int) -> None:
-        """Raise ``ValueError`` when a step does not match the block's period."""
-        if n_ticks != self.n_ticks:
-            raise ValueError(
-                f"{self.type_name}: step of {n_ticks * BASE_STEP:g} s does not match its period "
-                f"{self.n_ticks * BASE_STEP:g} s"
-            )
+        Returns the outputs (in the order of :attr:`outputs`) and stores them in ``self.y``.
+        """
 
     def step_named(self, tick: int, **inputs: Any) -> dict[str, Any]:
         """Convenience wrapper of :meth:`step` with named inputs and outputs (for tests and notebooks)."""
@@ -299,15 +309,28 @@ class Block(ABC):
         return dict(zip((v.name for v in self.outputs), self.y))
 
 
-def ticks_of(period: float, field: str) -> int:
-    """Convert a period in seconds to a positive whole number of base ticks.
+def variable_layout(block_class: type[Block]) -> list[tuple[Var, str]]:
+    """FMU variables of a block in value-reference order, as ``(var, causality)`` pairs.
+
+    The parameters (with ``period``), then the inputs, then the outputs, in declaration
+    order: the FMU adapter, the modelDescription and the masters all index by it.
+    """
+    return ([(v, "parameter") for v in block_class.all_parameters()]
+            + [(v, "input") for v in block_class.inputs]
+            + [(v, "output") for v in block_class.outputs])
+
+
+def ticks_of(period: float, field: str, allow_zero: bool = False) -> int:
+    """Convert a time in seconds to a whole number of base ticks: the one check of "a multiple of 5 ms".
 
     Parameters
     ----------
     period : float
-        Period in seconds.
+        Period (or time) in seconds.
     field : str
         Name used in the error message.
+    allow_zero : bool
+        Accept 0 (a start time) besides positive multiples.
 
     Returns
     -------
@@ -317,11 +340,13 @@ def ticks_of(period: float, field: str) -> int:
     Raises
     ------
     ParameterError
-        If ``period`` is not a positive integer multiple of 5 ms.
+        If ``period`` is not a positive (or, with ``allow_zero``, non-negative) integer multiple of 5 ms.
     """
     if isinstance(period, bool) or not isinstance(period, (int, float)) or not math.isfinite(period):
         raise ParameterError(field, f"must be a finite number of seconds (got {period!r})")
     n = round(period / BASE_STEP)
-    if n < 1 or abs(n * BASE_STEP - period) > 1e-9:
-        raise ParameterError(field, f"must be a positive integer multiple of {BASE_STEP * 1000:g} ms (got {period!r} s)")
+    if n < (0 if allow_zero else 1) or abs(n * BASE_STEP - period) > 1e-9:
+        qualifier = "non-negative" if allow_zero else "positive"
+        raise ParameterError(field, f"must be a {qualifier} integer multiple of {BASE_STEP * 1000:g} ms "
+                                    f"(got {period!r} s)")
     return n

@@ -21,7 +21,7 @@ from cosim.master import run
 from cosim.runtime import FMURuntime, InProcessRuntime, NodeError
 from cosim.scenario import MAX_EXTENDS_DEPTH, MAX_FILE_BYTES, ScenarioError, load_scenario
 from pendubot_fmu.blocks import InputError
-from pendubot_fmu.cli import main
+from pendubot.cli import main
 from pendubot_fmu.controllers.inner import InnerLoop
 from pendubot_fmu.controllers.swingup import Supervisor
 from pendubot_fmu.fmi.build import fmu_path
@@ -199,7 +199,7 @@ def test_unbounded_work_is_refused_at_load(tmp_path, case):
 
 def test_every_bound_is_declared_on_the_variables():
     """The bounds show in the generated reference (``pendubot blocks``)."""
-    from pendubot_fmu.docs import interface_markdown
+    from pendubot.docs import interface_markdown
 
     text = interface_markdown()
     for needle in ("| `substeps` | parameter | Integer |  | 2 | [1, 1000] |", "| `n_moves` | parameter | Integer |  | 10 | [1, 200] |",
@@ -214,9 +214,9 @@ def test_long_runs_warn_with_the_csv_size_and_max_rows_refuses(tmp_path, capsys)
     err = cli_refuses(["simulate", str(path), "--mode", "inprocess", "--out", str(tmp_path / "o"), "--max-rows", "1000"],
                       "--max-rows: ", capsys, tmp_path)
     assert "writes 17280001 rows (86400 s), more than --max-rows 1000" in err
-    from pendubot_fmu.cli import _csv_rows_check
+    from pendubot.options import check_csv_rows
 
-    _csv_rows_check(load_scenario(path), None)
+    check_csv_rows(load_scenario(path), None, "simulate")
     warning = capsys.readouterr().err
     assert warning.count("\n") == 1 and "warning: long.csv will have 17280001 rows, about" in warning
 
@@ -252,7 +252,7 @@ def test_an_early_stop_prints_one_stderr_line(tmp_path):
 
     extra = "[nodes.inner.parameters]\neps = 0.05\n[nodes.outer.parameters]\ndrop_phid = true\n"
     path = derived_scenario(tmp_path, "nlc_5ms", "lost_one_line", extra)
-    proc = subprocess.run([sys.executable, "-m", "pendubot_fmu.cli", "simulate", str(path), "--mode", "inprocess",
+    proc = subprocess.run([sys.executable, "-m", "pendubot.cli", "simulate", str(path), "--mode", "inprocess",
                            "--out", str(tmp_path / "out"), "--no-plot"], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 1 and proc.stderr.count("\n") == 1, proc.stderr
     assert "FAILED: loss of control" in proc.stderr
@@ -550,11 +550,11 @@ def test_fmu_calling_sequence(unpacked):
 
 
 @pytest.mark.parametrize("step, expected", [
-    (math.nan, "communication step nan s: must be a positive finite multiple of 5 ms"),
-    (math.inf, "communication step inf s: must be a positive finite multiple of 5 ms"),
-    (-0.005, "communication step -0.005 s: must be a positive finite multiple of 5 ms"),
-    (0.0, "communication step 0.0 s: must be a positive finite multiple of 5 ms"),
-    (0.0075, "communication step 0.0075 s is not a multiple of 5 ms"),
+    (math.nan, "communication step: must be a finite number of seconds (got nan)"),
+    (math.inf, "communication step: must be a finite number of seconds (got inf)"),
+    (-0.005, "communication step: must be a positive integer multiple of 5 ms (got -0.005 s)"),
+    (0.0, "communication step: must be a positive integer multiple of 5 ms (got 0.0 s)"),
+    (0.0075, "communication step: must be a positive integer multiple of 5 ms (got 0.0075 s)"),
 ])
 def test_fmu_step_sizes(unpacked, step, expected):
     md, directory = unpacked["inner"]

@@ -24,7 +24,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from conftest import SCENARIOS
-from pendubot_fmu.cli import main
+from pendubot.cli import main
 from pendubot_fmu.registry import BLOCKS
 
 FUZZ = settings(database=None, derandomize=True, deadline=None,

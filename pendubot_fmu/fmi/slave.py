@@ -5,7 +5,7 @@ An FMU entry script only names its block class::
     class PendubotNLC(BlockSlave):
         block_class = NLCOuter
 
-Value references follow :func:`variable_layout`: the parameters, then the
+Value references follow :func:`~pendubot_fmu.blocks.variable_layout`: the parameters, then the
 inputs, then the outputs of the block, in declaration order. All values live in
 one flat list indexed by value reference, so ``fmi2Get*``/``fmi2Set*`` are a
 list comprehension. The block object itself is built in
@@ -32,7 +32,7 @@ from typing import ClassVar
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.default_experiment import DefaultExperiment
 
-from ..blocks import BASE_STEP, TICKS_PER_SECOND, Block, Var
+from ..blocks import BASE_STEP, TICKS_PER_SECOND, Block, ticks_of, variable_layout
 
 _PY_VARS = {float: Real, int: Integer, bool: Boolean, str: String}
 
@@ -59,13 +59,6 @@ def _survive_pythonfmu_error(method):
 def _keep_alive(slave) -> None:
     for obj in (slave, type(slave), slave.log_queue):
         ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
-
-
-def variable_layout(block_class: type[Block]) -> list[tuple[Var, str]]:
-    """FMU variables of a block in value-reference order, as ``(var, causality)`` pairs."""
-    return ([(v, "parameter") for v in block_class.all_parameters()]
-            + [(v, "input") for v in block_class.inputs]
-            + [(v, "output") for v in block_class.outputs])
 
 
 class BlockSlave(Fmi2Slave):
@@ -158,6 +151,12 @@ class BlockSlave(Fmi2Slave):
         self._require("enter_initialization_mode", "instantiated")
         self._phase = "initialising"
 
+    def to_xml(self, model_options=None):
+        """pythonfmu's modelDescription completed for the block (called by pythonfmu's builder only)."""
+        from .build import complete_model_description
+
+        return complete_model_description(super().to_xml(model_options or {}), self.block_class)
+
     @_survive_pythonfmu_error
     def exit_initialization_mode(self):
         self._require("exit_initialization_mode", "initialising")
@@ -170,7 +169,7 @@ class BlockSlave(Fmi2Slave):
         values[self._out] = self.block.y
         for kind in self._settable:                       # parameters are fixed from now on
             self._settable[kind].difference_update(self._params)
-        self._step = self.block.checked_step
+        self._step = self.block.step
         self._phase = "stepping"
 
     @_survive_pythonfmu_error
@@ -182,22 +181,11 @@ class BlockSlave(Fmi2Slave):
         for kind in self._settable:
             self._settable[kind].clear()
 
-    def _step_ticks(self, step_size: float) -> None:
-        model = self.block_class.model_name
-        if not (math.isfinite(step_size) and step_size > 0.0):
-            raise ValueError(f"{model}: communication step {step_size!r} s: must be a positive finite multiple "
-                             f"of {BASE_STEP * 1000:g} ms")
-        n = step_size * TICKS_PER_SECOND
-        n_ticks = round(n)
-        if n_ticks < 1 or not -1e-6 < n_ticks - n < 1e-6:
-            raise ValueError(f"{model}: communication step {step_size!r} s is not a multiple of {BASE_STEP * 1000:g} ms")
-        self._n_ticks = n_ticks
-        self._step_size = step_size
-
     def do_step(self, current_time: float, step_size: float) -> bool:
         try:
             if step_size != self._step_size:
-                self._step_ticks(step_size)
+                self._n_ticks = ticks_of(step_size, f"{self.block_class.model_name}: communication step")
+                self._step_size = step_size
             t = current_time * TICKS_PER_SECOND
             if not math.isfinite(t):
                 raise ValueError(f"{self.block_class.model_name}: communication point {current_time!r} s is not finite")
