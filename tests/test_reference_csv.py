@@ -8,6 +8,11 @@ seconds. ``sha256.json`` holds the SHA-256 of every whole CSV (both modes gave t
 CSV for every scenario) and ``<scenario>.csv.gz`` every :data:`STRIDE`-th row of it (all
 columns, for a readable difference): the test compares the whole file through the hash
 and, on a mismatch, names the first differing kept row.
+
+``arm_bound_cmpc`` alone was re-recorded (``python tests/test_reference_csv.py record
+arm_bound_cmpc``) when issue 15 lowered the constrained MPC's default OSQP budget ``max_iter``
+from 4000 to 800 iterations per call (the work bound of one 5 ms call); with ``max_iter = 4000``
+the tree still gives the recorded-before-issue-9 CSV bit for bit.
 """
 from __future__ import annotations
 
@@ -63,21 +68,23 @@ def kept_rows(text: str) -> list[str]:
     return lines[:1] + lines[1::STRIDE]
 
 
-def record(fmu_dir: Path, tmp: Path) -> None:
-    """Write the reference files from the current tree."""
+def record(fmu_dir: Path, tmp: Path, names: list[str] | None = None) -> None:
+    """Write the reference files of ``names`` (default: every shipped scenario) from the current tree."""
     DATA.mkdir(parents=True, exist_ok=True)
-    hashes = {}
-    for name in NAMES:
+    hashes_path = DATA / "sha256.json"
+    hashes = json.loads(hashes_path.read_text()) if names and hashes_path.exists() else {}
+    names = names or NAMES
+    for name in names:
         for mode in MODES:
             text = run_csv(tmp, name, mode, fmu_dir)
             hashes[f"{name}.{mode}"] = hashlib.sha256(text.encode()).hexdigest()
             if mode == MODES[0]:
                 with gzip.GzipFile(DATA / f"{name}.csv.gz", "wb", mtime=0) as f:
                     f.write(("\n".join(kept_rows(text)) + "\n").encode())
-    for name in jacobi_names():
+    for name in [n for n in jacobi_names() if n in names]:
         text = run_csv(tmp, name, "inprocess", fmu_dir, "jacobi")
         hashes[f"{name}.inprocess.jacobi"] = hashlib.sha256(text.encode()).hexdigest()
-    (DATA / "sha256.json").write_text(json.dumps(hashes, indent=1, sort_keys=True) + "\n")
+    hashes_path.write_text(json.dumps(hashes, indent=1, sort_keys=True) + "\n")
 
 
 @pytest.mark.slow
@@ -108,12 +115,12 @@ def test_same_csv_as_before_jacobi(name, tmp_path):
 if __name__ == "__main__":
     import tempfile
 
-    if sys.argv[1:] != ["record"]:
-        sys.exit("usage: python tests/test_reference_csv.py record")
+    if sys.argv[1:2] != ["record"] or not set(sys.argv[2:]) <= set(NAMES):
+        sys.exit("usage: python tests/test_reference_csv.py record [SCENARIO ...]  (default: every shipped scenario)")
     sys.path.insert(0, str(ROOT))
     from pendubot_fmu.fmi.build import build
 
     with tempfile.TemporaryDirectory() as tmp:
         fmus = Path(tmp) / "fmus"
         build(fmus)
-        record(fmus, Path(tmp))
+        record(fmus, Path(tmp), sys.argv[2:] or None)
