@@ -11,11 +11,13 @@ IPOPT / ours.
 Targets (issue 3): MPC-1 <= 50 us and MPC-2 <= 100 us p50, each >= 10x faster than the
 general tool. The report's C code took 150 us (NLC), 500 us (MPC-1), up to 30 000 us (MPC-2).
 
-Usage: ``python benchmarks/mpc_solve.py [--stride 10]`` (CasADi: ``pip install '.[bench]'``).
+Usage: ``python benchmarks/mpc_solve.py [--stride 10] [--json FILE]`` (CasADi: ``pip install '.[bench]'``);
+``--json`` also writes the rows as JSON (``pendubot reproduce`` reads them for its compute-time table).
 """
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import math
 import sys
@@ -39,6 +41,8 @@ CONTROLLERS = {
     "NLC (5 ms)": lambda: NLCOuter(gain_design="lqr", candidate=5),
     "MPC-1 (5 ms, T = 5 ms, 20 it)": lambda: MPC1(candidate=5),
     "MPC-2 (25 ms, T = 0.5 s, 175 it)": lambda: MPC2(period=0.025, horizon=0.5, max_iter=175, candidate=5),
+    "MPC-2 as in the report (25 ms, gradient = report)": lambda: MPC2(period=0.025, horizon=0.5, max_iter=175,
+                                                                      candidate=5, gradient="report"),
     "nonlinear MPC (0.4 s, T = 0.8 s)": lambda: NonlinearMPC(period=0.4, horizon=0.8, h_pred=0.02, candidate=8,
                                                              max_iter=200),
     "constrained MPC (5 ms, 10 moves, T = 1 s)": lambda: ConstrainedMPC(candidate=5),
@@ -131,6 +135,7 @@ def casadi_solver(block):
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--stride", type=int, default=10, help="IPOPT solves every stride-th state (default 10)")
+    parser.add_argument("--json", metavar="FILE", help="also write the rows (name, calls, p50_us, p99_us) as JSON")
     args = parser.parse_args()
     logging.basicConfig(level=logging.ERROR)
     states = record_states()
@@ -141,12 +146,15 @@ def main() -> int:
         have_casadi = False
         print("CasADi is not installed (pip install '.[bench]'): the comparison is skipped")
     print(f"{len(states)} recorded states of nlc_5ms; times per call in microseconds")
-    print(f"{'controller':<44} {'p50':>8} {'p99':>8} {'IPOPT p50':>10} {'IPOPT p99':>10} {'ratio p50':>10}")
+    print(f"{'controller':<50} {'p50':>8} {'p99':>8} {'IPOPT p50':>10} {'IPOPT p99':>10} {'ratio p50':>10}")
+    rows = []
     for name, make in CONTROLLERS.items():
         block = make()
         stride = block.n_ticks
         ours = time_ours(block, states[::stride])
-        line = f"{name:<44} {np.percentile(ours, 50):8.1f} {np.percentile(ours, 99):8.1f}"
+        rows.append({"name": name, "calls": len(ours), "p50_us": float(np.percentile(ours, 50)),
+                     "p99_us": float(np.percentile(ours, 99))})
+        line = f"{name:<50} {np.percentile(ours, 50):8.1f} {np.percentile(ours, 99):8.1f}"
         if have_casadi and name != "NLC (5 ms)":
             solve = casadi_solver(make())
             sample = states[::stride][:: max(1, args.stride // stride) if stride < args.stride else 1]
@@ -154,6 +162,8 @@ def main() -> int:
             line += (f" {np.percentile(ipopt, 50):10.0f} {np.percentile(ipopt, 99):10.0f}"
                      f" {np.percentile(ipopt, 50) / np.percentile(ours, 50):10.0f}x")
         print(line)
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=2) + "\n", encoding="utf-8")
     return 0
 
 

@@ -251,6 +251,9 @@ def main(argv=None) -> int:
     p = sub.add_parser("blocks", help="print every block's FMU variables as Markdown")
     p.set_defaults(func=cmd_blocks)
 
+    from pendubot import estimate_gains, reproduce  # application command modules (arch moves them to pendubot/cli.py)
+    for module in (estimate_gains, reproduce): module.register(sub)  # noqa: E701
+
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")

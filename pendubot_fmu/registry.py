@@ -4,6 +4,7 @@ from __future__ import annotations
 from .blocks import Block
 from .controllers import InnerLoop, LQROuter, NLCOuter, PDOuter
 from .controllers.constrained import ConstrainedMPC
+from .controllers.fullstate import FullStateLQR
 from .controllers.mpc import MPC1, MPC2, NonlinearMPC
 from .controllers.swingup import IOFLSwingUp, SimpleSwingUp, Supervisor
 from .filters import ButterworthFilter
@@ -12,7 +13,7 @@ from .plant import Plant
 BLOCKS: dict[str, type[Block]] = {
     cls.type_name: cls
     for cls in (Plant, ButterworthFilter, InnerLoop, PDOuter, NLCOuter, LQROuter, MPC1, MPC2, NonlinearMPC, ConstrainedMPC,
-                IOFLSwingUp, SimpleSwingUp, Supervisor)
+                FullStateLQR, IOFLSwingUp, SimpleSwingUp, Supervisor)
 }
 
 

@@ -17,7 +17,8 @@ def test_shipped_scenarios_load(path):
     assert s.name == path.stem and s.duration >= 10.0 and s.description
     order = execution_order(s.nodes, s.connections)
     assert order[0] == "filter" and order[-1] == "plant"
-    assert order.index("outer") < order.index("inner")
+    if "inner" in s.nodes:                  # the cascades; the full-state LQR (lqr4_5ms) has no inner loop
+        assert order.index("outer") < order.index("inner")
     if "supervisor" in s.nodes:             # the supervisor guards the arm; the scenario sets no limit
         assert s.limits == {}
     else:

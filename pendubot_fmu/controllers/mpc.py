@@ -21,6 +21,17 @@ rank-one update of eq. 5.9, warm start from the previous solution, and an iterat
 budget per call that bounds the work even without convergence. ``solver = "exact"``
 solves ``H lambda = -F eta0`` instead (the linear-quadratic optimum).
 
+The report's MPC-2 as implemented (``gradient = "report"``, sections 6.6-6.7: "the
+applied lambda is not affected by the final point penalization matrix, hence only the
+Q-matrix affect lambda"): the report's loop integrates one pair of sensitivities, those
+of the lambda piece acting at the step, restarted at zero when the next piece starts.
+So the gradient of piece ``p`` collects only the stage terms of its own interval, and the
+terminal term (with ``P``) enters only the last piece's gradient. That map,
+``g = Hg lambda + Fg eta0``, is not the gradient of ``J`` (``Hg`` is block-triangular, not
+symmetric); the quasi-Newton iteration then takes the report's fixed step ``alpha s``
+without the cost check, and ``solver = "exact"`` returns its root. For one lambda
+(MPC-1) both structures are the same.
+
 Step 0: the prediction starts from the state at the moment the result is applied:
 the current state, or, with ``delay = 1``, the state one sub-sampling period ahead
 predicted with the ``lambda`` applied meanwhile (NOTES.md item 12).
@@ -118,9 +129,13 @@ class LinearPredictor:
         Number of lambda pieces.
     integrator : {"euler", "rk4"}
         Prediction integrator.
+    gradient : {"full", "report"}
+        ``"full"``: the gradient of ``J``; ``"report"``: the report's per-piece sensitivities
+        (see the module docstring). ``Hg, Fg`` hold the gradient map ``g = Hg lambda + Fg eta0``.
     """
 
-    def __init__(self, A, B, Q, P, R: float, horizon: float, h_pred: float, n_lambda: int, integrator: str):
+    def __init__(self, A, B, Q, P, R: float, horizon: float, h_pred: float, n_lambda: int, integrator: str,
+                 gradient: str = "full"):
         self.A = np.asarray(A, dtype=float)
         self.B = np.asarray(B, dtype=float).reshape(2, 1)
         self.Q = np.asarray(Q, dtype=float)
@@ -131,7 +146,9 @@ class LinearPredictor:
         self.n_lambda = n_lambda
         self.phi, self.gamma = step_matrices(self.A, self.B, h_pred, integrator)
         self.pieces = _pieces(self.n_steps, n_lambda)
+        self.gradient_structure = gradient
         self.H, self.F, self.G = self._quadratic_form()
+        self.Hg, self.Fg = (self.H, self.F) if gradient == "full" else self._report_gradient_map()
 
     def _quadratic_form(self):
         """``J = 1/2 l'Hl + l'F eta0 + 1/2 eta0'G eta0`` from one integration of the sensitivities."""
@@ -158,6 +175,24 @@ class LinearPredictor:
         G += M.T @ self.P @ M
         return H, F, G
 
+    def _report_gradient_map(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(Hg, Fg)`` of the report's gradient: row ``p`` sees only the steps of piece ``p``
+        (with the sensitivity of that piece) and, for the last piece, the terminal term."""
+        n = self.n_lambda
+        Hg = np.zeros((n, n))
+        Fg = np.zeros((n, 2))
+        h = self.h
+        for k, p in enumerate(self.pieces):
+            own = self.L_steps[k][:, p]
+            Hg[p] += h * (own @ self.Q @ self.L_steps[k])
+            Hg[p, p] += h * self.R
+            Fg[p] += h * (own @ self.Q @ self.M_steps[k])
+        last = self.pieces[-1]
+        own = self.L_steps[-1][:, last]
+        Hg[last] += own @ self.P @ self.L_steps[-1]
+        Fg[last] += own @ self.P @ self.M_steps[-1]
+        return Hg, Fg
+
     def cost(self, lam, eta0) -> float:
         """Cost of the piecewise-constant input ``lam`` from ``eta0``."""
         lam = np.asarray(lam, dtype=float)
@@ -165,27 +200,37 @@ class LinearPredictor:
         return float(0.5 * lam @ self.H @ lam + lam @ self.F @ eta0 + 0.5 * eta0 @ self.G @ eta0)
 
     def gradient(self, lam, eta0) -> np.ndarray:
-        """Gradient ``H lam + F eta0`` (equal to :meth:`gradient_by_integration`)."""
-        return self.H @ np.asarray(lam, dtype=float) + self.F @ np.asarray(eta0, dtype=float)
+        """Gradient ``Hg lam + Fg eta0`` (equal to :meth:`gradient_by_integration`)."""
+        return self.Hg @ np.asarray(lam, dtype=float) + self.Fg @ np.asarray(eta0, dtype=float)
 
     def gradient_by_integration(self, lam, eta0) -> np.ndarray:
         """The report's gradient loop (section 5.4.1, NOTES.md item 9): integrate the state, the
-        sensitivities and the gradient step by step, then add the terminal term."""
+        sensitivities and the gradient step by step, then add the terminal term. With the
+        report's structure only the acting piece's sensitivity is integrated (restarted at
+        zero when its piece starts) and only its gradient component accumulates."""
         lam = np.asarray(lam, dtype=float)
         eta = np.asarray(eta0, dtype=float).copy()
         sens = np.zeros((2, self.n_lambda))
         g = np.zeros(self.n_lambda)
+        report = self.gradient_structure == "report"
         for p in self.pieces:
             eta = self.phi @ eta + self.gamma[:, 0] * lam[p]
             sens = self.phi @ sens
             sens[:, p] += self.gamma[:, 0]
-            g += self.h * (sens.T @ self.Q @ eta)
+            if report:
+                g[p] += self.h * (sens[:, p] @ self.Q @ eta)
+            else:
+                g += self.h * (sens.T @ self.Q @ eta)
             g[p] += self.h * self.R * lam[p]
+        if report:
+            last = self.pieces[-1]
+            g[last] += sens[:, last] @ self.P @ eta
+            return g
         return g + sens.T @ self.P @ eta
 
     def exact(self, eta0) -> np.ndarray:
-        """The minimiser ``-H^-1 F eta0``."""
-        return -np.linalg.solve(self.H, self.F @ np.asarray(eta0, dtype=float))
+        """The root of the gradient, ``-Hg^-1 Fg eta0`` (the minimiser of ``J`` for ``"full"``)."""
+        return -np.linalg.solve(self.Hg, self.Fg @ np.asarray(eta0, dtype=float))
 
     def predict(self, eta0, lam: float, n_steps: int) -> tuple[float, float]:
         """State after ``n_steps`` prediction steps with ``lambda`` held at ``lam``."""
@@ -204,7 +249,9 @@ def quasi_newton(grad, cost, lam0: list[float], alpha: float, max_iter: int, tol
     Parameters
     ----------
     grad, cost : callable
-        ``grad(lam) -> list`` and ``cost(lam) -> float`` for a list of floats.
+        ``grad(lam) -> list`` and ``cost(lam) -> float`` for a list of floats. ``cost = None``
+        takes the fixed step ``alpha s`` without the cost check (the report's MPC-2, whose
+        gradient is not the gradient of a cost).
     lam0 : list of float
         Starting point (warm start).
     alpha : float
@@ -224,12 +271,12 @@ def quasi_newton(grad, cost, lam0: list[float], alpha: float, max_iter: int, tol
     (lam, iterations, grad_norm)
     """
     n = len(lam0)
-    if n == 1 and project is None:
+    if n == 1 and project is None and cost is not None:
         return _quasi_newton_1d(grad, cost, lam0[0], alpha, max_iter, tol)
     Hinv = [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
     lam = list(lam0)
     g = grad(lam)
-    f = cost(lam)
+    f = cost(lam) if cost is not None else 0.0
     it = 0
     gnorm = math.sqrt(sum(x * x for x in g))
     while it < max_iter and gnorm > tol:
@@ -241,7 +288,7 @@ def quasi_newton(grad, cost, lam0: list[float], alpha: float, max_iter: int, tol
             trial = [lam[i] + a * s[i] for i in range(n)]
             if project is not None:
                 trial = project(trial)
-            f_trial = cost(trial)
+            f_trial = cost(trial) if cost is not None else f
             if f_trial <= f:
                 break
             a *= 0.5
@@ -390,10 +437,11 @@ class LinearMPC(MPCBase):
 
     def build(self) -> None:
         A, B = self.design_model()
+        self.gradient_structure = self.p.get("gradient", "full")
         self.predictor = LinearPredictor(A, B, self.Q, self.P, self.R, self.horizon, self.p["h_pred"],
-                                         self.n_lambda, self.p["integrator"])
-        self._H = self.predictor.H.tolist()
-        self._F = self.predictor.F.tolist()
+                                         self.n_lambda, self.p["integrator"], self.gradient_structure)
+        self._H = self.predictor.Hg.tolist()
+        self._F = self.predictor.Fg.tolist()
 
     def solve(self, eta0):
         if self.p["solver"] == "exact":
@@ -415,7 +463,8 @@ class LinearMPC(MPCBase):
         def cost(lam):
             return sum(lam[i] * (0.5 * sum(H[i][j] * lam[j] for j in range(n)) + f[i]) for i in range(n))
 
-        return quasi_newton(grad, cost, self.lam, p["alpha"], p["max_iter"], p["tol"])
+        report = self.gradient_structure == "report"
+        return quasi_newton(grad, None if report else cost, self.lam, p["alpha"], p["max_iter"], p["tol"])
 
 
 class MPC1(LinearMPC):
@@ -435,7 +484,9 @@ class MPC2(LinearMPC):
     model_name = "PendubotMPC2"
     description = "Outer loop MPC-2: problem 3.9 with two lambdas (only lambda1 applied), feed-forward gain eq. 5.16"
     n_lambda = 2
-    parameters = MPCBase.mpc_parameters(1.0)
+    parameters = MPCBase.mpc_parameters(1.0, extra=(
+        Var("gradient", str, "", "'full' (the gradient of J) or 'report' (the report's per-piece sensitivities: "
+            "lambda1 sees only Q, sections 6.6-6.7)", "full", choices=("full", "report")),))
 
 
 class NonlinearMPC(MPCBase):

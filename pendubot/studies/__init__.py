@@ -1,0 +1,1 @@
+"""Studies on top of the public co-simulation API (:func:`cosim.scenario.load_scenario`, :func:`cosim.master.run`)."""
