@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 
@@ -21,6 +22,9 @@ def run(args: argparse.Namespace) -> int:
     """Print ``K_hat`` and the residual; exit 2 with one line on a bad log."""
     from .studies.gains import GainLogError, estimate_from_log
 
+    if not math.isfinite(args.start):
+        print(f"pendubot estimate-gains: --start: must be a finite time in s (got {args.start})", file=sys.stderr)
+        return 2
     try:
         est, yref_col, node = estimate_from_log(args.log, args.states, args.start)
     except (GainLogError, ValueError) as exc:

@@ -4,7 +4,8 @@ Runs every claim of :mod:`pendubot.studies.claims` (figure runs, Table 6.1, the 
 the compute-time benchmark, the linearised cascade) through the public API
 (:func:`cosim.scenario.load_scenario` on derived scenario files, :func:`cosim.master.run`),
 serially, and writes ``DIR/index.html`` (self-contained) and ``DIR/claims.json``.
-``--quick`` runs 30 s per figure run and a coarser catch study; the full study runs 60 s
+``--quick`` runs 30 s per figure run, every other controller in the 0.6 s sweeps, fewer
+assumptions in the flip search and a coarser catch study; the full study runs 60 s
 and prints its wall time. See docs/reproduction.md.
 """
 from __future__ import annotations
@@ -28,7 +29,7 @@ def register(subparsers) -> None:
                               description="Evaluate every claim of the report's chapter 6 against this project and "
                                           "write DIR/index.html (self-contained) and DIR/claims.json.")
     p.add_argument("--out", default="reproduction", help="output folder (default: reproduction)")
-    p.add_argument("--quick", action="store_true", help="30 s runs and a coarse catch study (under 3 minutes)")
+    p.add_argument("--quick", action="store_true", help="30 s runs, fewer tunings and assumptions, a coarse catch study (under 3 minutes)")
     p.add_argument("--mode", choices=("inprocess", "fmu"), default="inprocess",
                    help="blocks in this process (default) or the built FMUs through fmpy")
     p.add_argument("--fmu-dir", default="fmus", help="folder of the FMUs for --mode fmu (default: fmus)")
@@ -70,13 +71,15 @@ def reproduce(out: Path, quick: bool = False, mode: str = "inprocess", fmu_dir: 
     out : Path
         Output folder (created).
     quick : bool
-        30 s figure runs and the coarse catch study instead of 60 s and the fine one.
+        30 s figure runs, fewer tunings and assumptions and the coarse catch study instead of 60 s
+        and the fine one.
     mode : {"inprocess", "fmu"}
         How :func:`cosim.master.run` steps the blocks.
     fmu_dir : Path
         Built FMUs for ``mode = "fmu"``.
     only : tuple of str
-        Claim ids to evaluate (all when empty).
+        Claim ids to evaluate (all when empty); then only the figures of their scenarios are drawn
+        and Table 6.1, the catch study, the benchmark and the stability table are left out.
 
     Returns
     -------
@@ -102,7 +105,8 @@ def reproduce(out: Path, quick: bool = False, mode: str = "inprocess", fmu_dir: 
             assessments.append(cl.assess(ctx, claim))
             log.info("%s: %s (%.1f s)", claim.id, assessments[-1].base.verdict, time.perf_counter() - t0)
         figures = []
-        for f in FIGURES if not only else ():
+        used = {s for c in selected for s in c.scenarios}
+        for f in (f for f in FIGURES if not only or f.scenario in used):
             o = ctx.run(f.scenario)
             images = [("as the report implemented it" if f.project_variant else "this project",
                        plot_figure(o, f"Fig. {f.number}: {f.scenario}"), describe(o, ctx.duration))]

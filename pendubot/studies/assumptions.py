@@ -29,11 +29,12 @@ VARIANTS: dict[str, str] = {
     "no_delay": "the sub-sampled outer loop's result applied at once (no computation delay of one sub-sample)",
     "mpc2_full": "MPC-2 with the gradient of J (lambda1 sees P) instead of the report's gradient structure",
     "mpc2_report": "MPC-2 with the report's gradient structure (lambda1 sees only Q)",
+    "light_touch": "a finger touch of half the force (0.05 N m for 0.1 s; 6: 'this touch differed in force')",
 }
 
 #: The variants tried when a verdict is not 'reproduced'.
 FLIP_CANDIDATES = ("no_friction", "no_quantisation", "ideal", "friction_drift", "friction_under", "filter_20hz",
-                   "no_delay", "mpc2_full")
+                   "no_delay", "mpc2_full", "light_touch")
 
 _NODES: dict[str, dict[str, tuple[str, int]]] = {}
 
@@ -80,7 +81,10 @@ def overrides(variant: str, base: str) -> dict:
                 nodes.setdefault(name, {})["delay"] = 0
     if variant in ("mpc2_full", "mpc2_report"):
         params(("mpc2",), {"gradient": variant.split("_")[1]})
-    return {"nodes": nodes} if nodes else {}
+    result: dict = {"nodes": nodes} if nodes else {}
+    if variant == "light_touch" and "plant" in types:
+        result["disturbances"] = [{"to": "plant.tau_d", "kind": "pulse", "start": 8.0, "duration": 0.1, "value": 0.05}]
+    return result
 
 
 def applies(variant: str, base: str) -> bool:

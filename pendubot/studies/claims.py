@@ -176,32 +176,40 @@ def c64_mpc1_better(ctx: Context, variant: str) -> Evaluation:
                       {"nlc_excursion": en, "mpc1_excursion": em, "nlc_rms": rn, "mpc1_rms": rm}, verdict)
 
 
-def _sweep(ctx: Context, scenario: str, variant: str, candidates=range(1, 10)) -> dict[int, Outcome]:
-    return {c: ctx.run(scenario, variant, cand(c)) for c in candidates}
+def sweep_candidates(ctx: Context) -> tuple[int, ...]:
+    """Table 5.6 candidates swept at 0.6 s: all nine, or every other one with ``--quick``."""
+    return (1, 3, 5, 7, 9) if ctx.quick else tuple(range(1, 10))
+
+
+def _sweep(ctx: Context, scenario: str, variant: str) -> dict[int, Outcome]:
+    return {c: ctx.run(scenario, variant, cand(c)) for c in sweep_candidates(ctx)}
+
+
+def _mpc1_600ms(ctx: Context, variant: str) -> dict[int, Outcome]:
+    return {c: ctx.run("fig6_10_mpc1_c3_400ms", variant, merge(cand(c), {"nodes": {"outer": {"period": 0.6}}}))
+            for c in sweep_candidates(ctx)}
 
 
 def c65_no_nlc(ctx: Context, variant: str) -> Evaluation:
     runs = _sweep(ctx, "nlc_c3_600ms", variant)
     stable = [c for c, o in runs.items() if m.balanced(o, ctx.duration)]
     verdict = REPRODUCED if not stable else NOT
-    return Evaluation(f"NLC at 0.6 s, controllers 1-9: balanced {ctx.duration:g} s with {stable or 'none'}",
+    return Evaluation(f"NLC at 0.6 s, controllers {sweep_candidates(ctx)}: balanced {ctx.duration:g} s with {stable or 'none'}",
                       {"balanced_candidates": stable}, verdict)
 
 
 def c65_mpc1_sometimes(ctx: Context, variant: str) -> Evaluation:
-    runs = {c: ctx.run("fig6_10_mpc1_c3_400ms", variant, merge(cand(c), {"nodes": {"outer": {"period": 0.6}}}))
-            for c in range(1, 10)}
+    runs = _mpc1_600ms(ctx, variant)
     stable = {c: m.p2p(o, ctx.duration) for c, o in runs.items() if m.balanced(o, ctx.duration)}
     large = [c for c, a in stable.items() if a >= 0.5]
     verdict = REPRODUCED if stable and len(large) == len(stable) else (PARTLY if stable else NOT)
-    return Evaluation(f"MPC-1 at 0.6 s, controllers 1-9: balanced with "
+    return Evaluation(f"MPC-1 at 0.6 s, controllers {sweep_candidates(ctx)}: balanced with "
                       + (", ".join(f"c{c} (psi p2p {fmt(a)} rad)" for c, a in stable.items()) or "none"),
                       {"balanced_p2p": stable}, verdict)
 
 
 def c65_weights(ctx: Context, variant: str) -> Evaluation:
-    mpc1 = {c: ctx.run("fig6_10_mpc1_c3_400ms", variant, merge(cand(c), {"nodes": {"outer": {"period": 0.6}}}))
-            for c in range(1, 10)}
+    mpc1 = _mpc1_600ms(ctx, variant)
     mpc2 = _sweep(ctx, "fig6_13_mpc2_c9_600ms", variant)
     s1 = [c for c, o in mpc1.items() if m.balanced(o, ctx.duration)]
     s2 = [c for c, o in mpc2.items() if m.balanced(o, ctx.duration)]
@@ -355,8 +363,7 @@ def c67_mpc2_5ms(ctx: Context, variant: str) -> Evaluation:
 
 def c67_mpc2_long(ctx: Context, variant: str) -> Evaluation:
     nlc = _sweep(ctx, "nlc_c3_600ms", variant)
-    mpc1 = {c: ctx.run("fig6_10_mpc1_c3_400ms", variant, merge(cand(c), {"nodes": {"outer": {"period": 0.6}}}))
-            for c in range(1, 10)}
+    mpc1 = _mpc1_600ms(ctx, variant)
     mpc2 = _sweep(ctx, "fig6_13_mpc2_c9_600ms", variant)
 
     def best(runs):
@@ -366,7 +373,7 @@ def c67_mpc2_long(ctx: Context, variant: str) -> Evaluation:
     b = {"NLC": best(nlc), "MPC-1": best(mpc1), "MPC-2": best(mpc2)}
     winner = min(b, key=b.get)
     verdict = REPRODUCED if winner == "MPC-2" and math.isfinite(b["MPC-2"]) else NOT
-    return Evaluation("at 0.6 s, smallest psi peak-to-peak over the last 10 s among controllers 1-9: "
+    return Evaluation(f"at 0.6 s, smallest psi peak-to-peak over the last 10 s among controllers {sweep_candidates(ctx)}: "
                       + ", ".join(f"{k} {fmt(v)} rad" for k, v in b.items()), {f"best_{k}": v for k, v in b.items()},
                       verdict)
 
@@ -632,8 +639,15 @@ def jsonable(x):
     return x
 
 
-def assess(ctx: Context, claim: Claim, flip_candidates=FLIP_CANDIDATES) -> Assessment:
-    """Evaluate ``claim`` under the model and, unless reproduced, under each applicable assumption."""
+#: The assumptions tried with ``--quick`` (the two single ones are covered by ``ideal``).
+QUICK_FLIP_CANDIDATES = tuple(v for v in FLIP_CANDIDATES if v not in ("no_friction", "no_quantisation"))
+
+
+def assess(ctx: Context, claim: Claim, flip_candidates=None) -> Assessment:
+    """Evaluate ``claim`` under the model and, unless reproduced, under each applicable assumption
+    (default: :data:`FLIP_CANDIDATES`, :data:`QUICK_FLIP_CANDIDATES` in a quick study)."""
+    if flip_candidates is None:
+        flip_candidates = QUICK_FLIP_CANDIDATES if ctx.quick else FLIP_CANDIDATES
     base = claim.evaluate(ctx, "model")
     flips = []
     if base.verdict != REPRODUCED and claim.scenarios:

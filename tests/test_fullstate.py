@@ -1,0 +1,71 @@
+"""Linear full-state LQR (no IOFL, no cascade): linearisation of eq. 2.1, gains, closed loop."""
+import control
+import numpy as np
+import pytest
+
+from conftest import derived_scenario, read_columns
+from cosim.master import run
+from cosim.scenario import load_scenario
+from pendubot_fmu.controllers.fullstate import FullStateLQR, linearize_upright
+from pendubot_fmu.model import PendubotParameters, accelerations
+
+P = PendubotParameters()
+
+
+def field(x, u):
+    phi_dd, psi_dd = accelerations(P, x[0], x[1], x[2], x[3], P.b * u)
+    return np.array([x[1], phi_dd, x[3], psi_dd])
+
+
+def test_linearisation_matches_finite_differences_of_eq_2_1():
+    A, B = linearize_upright(P)
+    h = 1e-6
+    A_fd = np.column_stack([(field(h * e, 0.0) - field(-h * e, 0.0)) / (2 * h) for e in np.eye(4)])
+    B_fd = ((field(np.zeros(4), h) - field(np.zeros(4), -h)) / (2 * h)).reshape(4, 1)
+    assert A == pytest.approx(A_fd, rel=1e-7, abs=1e-7)
+    assert B == pytest.approx(B_fd, rel=1e-7, abs=1e-9)
+    # the upright is unstable (two real poles in the right half-plane: pendulum and arm)
+    assert np.sum(np.linalg.eigvals(A).real > 0) >= 1
+
+
+def test_gains_are_python_control_lqr_and_stabilise_the_linearisation():
+    block = FullStateLQR(q_phi=50.0, q_psi=5.0)
+    A, B = linearize_upright(P)
+    K, _, _ = control.lqr(A, B, np.diag([50.0, 1.0, 5.0, 1.0]), [[1.0]])
+    assert block.K == pytest.approx(np.asarray(K).ravel(), rel=1e-10)
+    assert np.all(np.linalg.eigvals(A - B @ block.K.reshape(1, 4)).real < 0)
+    discrete = FullStateLQR(period=0.02)
+    assert np.all(np.abs(discrete.poles) < 1)
+
+
+def test_law_with_friction_compensation_and_clamp():
+    block = FullStateLQR()
+    y = block.step_named(0, phi=0.01, phid=0.0, psi=0.0, psid=0.2)
+    lin = -float(block.K @ np.array([0.01, 0.0, 0.0, 0.2]))
+    assert y["u_lqr"] == pytest.approx(lin, rel=1e-12)
+    assert y["u"] == pytest.approx(lin + (0.5 * 0.2 + 2.41) / 3.2, rel=1e-12)
+    assert abs(block.step_named(0, phi=1.0)["u"]) == 5.0
+
+
+def test_balances_the_rig_model(tmp_path):
+    """lqr4_5ms as shipped: friction, 12-bit DAC, 14-bit encoders, filter, touch at 8 s."""
+    result = run(load_scenario("cosim/scenarios/lqr4_5ms.toml"), "inprocess", tmp_path, plot=False,
+                 progress=False)
+    assert result.ok, result.message
+    data = read_columns(result.csv_path)
+    last = data["time"] >= 12.0
+    # measured 0.08 rad peak-to-peak (stiction limit cycle); a fallen pendulum is > 3 rad
+    assert np.ptp(data["plant.psi"][last]) < 0.3
+    assert np.max(np.abs(data["plant.phi"][last])) < 0.05
+
+
+def test_converges_without_friction_and_quantisation(tmp_path):
+    extra = ('disturbances = []\n[nodes.plant.parameters]\nb1 = 0.0\nc1 = 0.0\ndac_bits = 0\nencoder_bits = 30\n'
+             '[nodes.lqr.parameters]\nfriction_compensation = false\n')
+    scenario = load_scenario(derived_scenario(tmp_path, "lqr4_5ms", "lqr4_ideal", extra))
+    result = run(scenario, "inprocess", tmp_path, plot=False, progress=False)
+    assert result.ok, result.message
+    data = read_columns(result.csv_path)
+    last = data["time"] >= 14.0
+    # the linear loop is exponentially stable (slowest pole -2 1/s): from 0.2 rad, 1e-3 after 14 s is a wide margin
+    assert np.max(np.abs(data["plant.psi"][last])) < 1e-3 and np.max(np.abs(data["plant.phi"][last])) < 1e-3

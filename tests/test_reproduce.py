@@ -1,0 +1,71 @@
+"""`pendubot reproduce` on a test-only subset of claims; the page rendered in headless Chromium."""
+import json
+import re
+import shutil
+import subprocess
+
+import pytest
+
+from pendubot.reproduce import reproduce
+from pendubot.studies.claims import CLAIMS
+from pendubot_fmu.cli import main
+
+KEYS = {"id", "section", "quote", "metric", "report_value", "project_value", "verdict", "reason"}
+SUBSET = ("c6.1-equal", "c6.7-mpc2-5ms", "c5.3-drop-phid")
+
+
+@pytest.fixture(scope="module")
+def page(tmp_path_factory):
+    out = tmp_path_factory.mktemp("repro")
+    summary = reproduce(out, quick=True, only=SUBSET)
+    return out, summary
+
+
+def test_claims_json_and_page(page):
+    out, summary = page
+    data = json.loads((out / "claims.json").read_text())
+    assert sorted(c["id"] for c in data["claims"]) == sorted(SUBSET) and summary["claims"] == 3
+    for c in data["claims"]:
+        assert KEYS <= set(c) and c["verdict"] in ("reproduced", "partly", "not reproduced") and c["project_value"]
+    # the report's MPC-2 at 5 ms is measurably worse than MPC-1 (done-when of issue 10)
+    verdicts = {c["id"]: c["verdict"] for c in data["claims"]}
+    assert verdicts["c6.7-mpc2-5ms"] == "reproduced"
+    # eq. 5.3 without J2 phid is unstable at eps = 0.05 (linearised cascade and the Fig. 6.1 run)
+    assert verdicts["c5.3-drop-phid"] == "not reproduced"
+    text = (out / "index.html").read_text()
+    assert "http://" not in text and "https://" not in text and "src='data:image/png;base64," in text
+
+
+def test_every_claim_has_a_quote_metric_and_report_value():
+    assert len(CLAIMS) >= 15 and len({c.id for c in CLAIMS}) == len(CLAIMS)
+    for c in CLAIMS:
+        assert c.quote and c.metric and c.report_value and c.section
+
+
+def test_unknown_claim_is_a_one_line_error(capsys, tmp_path):
+    assert main(["reproduce", "--only", "c9.9", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert "--only: unknown claim 'c9.9'" in err and err.count("\n") == 1
+    assert not (tmp_path / "x").exists()
+
+
+CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                  "--disable-component-update", "--no-first-run", "--disable-sync"]
+
+
+@pytest.mark.slow
+def test_page_renders_in_headless_chromium_with_every_image_loaded(page, tmp_path):
+    chromium = shutil.which("chromium")
+    if chromium is None:
+        pytest.skip("chromium is not installed (scripts/ci-apt-repro.sh installs it)")
+    out, _ = page
+    html = (out / "index.html").read_text()
+    n_images = len(re.findall(r"<img ", html))
+    assert n_images >= 2
+    profile = tmp_path / "profile"
+    dom = subprocess.run([chromium, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--virtual-time-budget=10000",
+                          "--dump-dom", (out / "index.html").as_uri()],
+                         capture_output=True, text=True, timeout=120, check=True).stdout
+    # the page's own script marks the body once every img is complete with naturalWidth > 0
+    assert 'data-images-loaded="yes"' in dom, dom[:300]
+    assert f'data-image-count="{n_images}"' in dom
