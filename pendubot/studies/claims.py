@@ -80,7 +80,8 @@ class Claim:
     report_value: str
     evaluate: Callable[[Context, str], Evaluation]
     scenarios: tuple[str, ...]
-    note: str = ""
+    #: The assumptions tried with ``--quick`` when the claim's runs are costly (default: all quick ones).
+    quick_flips: tuple[str, ...] | None = None
 
 
 def fmt(x: float, digits: int = 3) -> str:
@@ -285,12 +286,22 @@ def c66_table(ctx: Context, variant: str) -> Evaluation:
     close = [r for r in rows if r["rel_error"] <= 0.25]
     near = [r for r in rows if r["rel_error"] <= 0.5]
     verdict = REPRODUCED if len(close) == len(rows) else (PARTLY if len(near) >= len(rows) / 2 else NOT)
-    worst = max(rows, key=lambda r: r["rel_error"])
+    worst = max(rows, key=lambda r: r["rel_error"] if math.isfinite(r["rel_error"]) else math.inf)
+    between = [r for r in rows if r["family"] == "MPC-2"
+               and min(r["project"][0], r["project_full_gradient"][0]) <= r["report"][0]
+               <= max(r["project"][0], r["project_full_gradient"][0])]
+    by_family = {f: [r for r in rows if r["family"] == f] for f in ("NLC", "MPC-1", "MPC-2")}
+    detail = ("Within 25 % by family: " + ", ".join(
+        f"{f} {sum(r['rel_error'] <= 0.25 for r in rs)}/{len(rs)}" for f, rs in by_family.items())
+        + f". MPC-2: the report's K1 lies between this project's report-structure K1 and its gradient-of-J K1 in "
+          f"{len(between)} of {len(by_family['MPC-2'])} rows, so the report's MPC-2 differs from both structures "
+          f"modelled here (its printed loop leaves the sensitivity bookkeeping of the second piece open).")
     return Evaluation(f"{len(close)} of {len(rows)} entries within 25 % of the report, {len(near)} within 50 %; "
                       f"largest error {fmt(100 * worst['rel_error'])} % ({worst['family']} c{worst['controller']} at "
                       f"{worst['h_sub']:g} s: [{worst['project'][0]:.2f} {worst['project'][1]:.2f}] against "
                       f"[{worst['report'][0]:.2f} {worst['report'][1]:.2f}])",
-                      {"within_25pct": len(close), "within_50pct": len(near), "entries": len(rows)}, verdict)
+                      {"within_25pct": len(close), "within_50pct": len(near), "entries": len(rows)}, verdict,
+                      detail)
 
 
 def lambda1_sensitivity_to_p(gradient: str, h_sub: float = 0.2, candidate: int = 8) -> float:
@@ -521,7 +532,8 @@ CLAIMS: tuple[Claim, ...] = (
     Claim("c6.6-table", "6.6", "Estimate feedback gains when not sub-sampling, Table 6.1",
           "Eq. 6.2 on the first 25 s (5000 samples, filtered states) of each figure's run, every entry of Table 6.1. "
           "Reproduced: all within 25 % (largest relative error of the two gains); partly: half within 50 %.",
-          "Table 6.1 (13 entries)", c66_table, tuple(row[3] for row in TABLE_6_1)),
+          "Table 6.1 (13 entries)", c66_table, tuple(row[3] for row in TABLE_6_1),
+          quick_flips=("ideal", "filter_20hz", "no_delay")),
     Claim("c6.6-endpoint", "6.6", "This suggest that using Quasi-Newton in a way as it is done in MPC-2 is not completely "
           "valid due to the missing endpoint penalization, it's not really missing but rather never affected by the "
           "input we are using.",
@@ -578,7 +590,8 @@ CLAIMS: tuple[Claim, ...] = (
           "performance as the linear MPC-2 (MPC-2), just as expected.",
           "c8 at 0.4 s and 0.6 s: psi RMS after the touch, nonlinear MPC over MPC-2 (report's gradient). Reproduced: both "
           "in [2/3, 3/2]; partly: one.", "Figs. A.1, A.2: equivalent", ca2_nlmpc,
-          ("figA_1_nlmpc_c8_400ms", "figA_2_nlmpc_c8_600ms", "fig6_11_mpc2_c8_400ms", "fig6_12_mpc2_c8_600ms")),
+          ("figA_1_nlmpc_c8_400ms", "figA_2_nlmpc_c8_600ms", "fig6_11_mpc2_c8_400ms", "fig6_12_mpc2_c8_600ms"),
+          quick_flips=("ideal", "mpc2_full", "light_touch")),
 )
 
 #: Why a claim can come out differently here, beyond the variants: set by analysis, printed in the reason.
@@ -647,7 +660,7 @@ def assess(ctx: Context, claim: Claim, flip_candidates=None) -> Assessment:
     """Evaluate ``claim`` under the model and, unless reproduced, under each applicable assumption
     (default: :data:`FLIP_CANDIDATES`, :data:`QUICK_FLIP_CANDIDATES` in a quick study)."""
     if flip_candidates is None:
-        flip_candidates = QUICK_FLIP_CANDIDATES if ctx.quick else FLIP_CANDIDATES
+        flip_candidates = (claim.quick_flips or QUICK_FLIP_CANDIDATES) if ctx.quick else FLIP_CANDIDATES
     base = claim.evaluate(ctx, "model")
     flips = []
     if base.verdict != REPRODUCED and claim.scenarios:
