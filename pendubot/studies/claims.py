@@ -617,7 +617,9 @@ class Assessment:
     def reason(self) -> str:
         """Why the verdict is what it is: the measured detail, the assumptions that change it, notes."""
         parts = [self.base.detail] if self.base.detail else []
-        if self.base.verdict != REPRODUCED:
+        if self.base.verdict == REPRODUCED:
+            parts.insert(0, "The value measured under the shipped model meets the metric's rule for 'reproduced'.")
+        else:
             changed = [(v, e) for v, e in self.flips if e.verdict != self.base.verdict]
             if changed:
                 parts.append("Assumptions that change the verdict: " + "; ".join(

@@ -84,12 +84,17 @@ def render(assessments: list[Assessment], figures: list[dict], table61: list[dic
                    f"<td>{_e(c.section)}</td><td>{_e(c.quote)}</td><td>{_e(c.report_value)}</td>"
                    f"<td>{_e(a.base.value)}</td><td>{_e(a.base.verdict)}</td></tr>")
     out.append("</table>")
+    fig_of = {f["scenario"]: f["number"] for f in figures}
     for a in assessments:
         c = a.claim
         out.append(f"<h3 id='{_e(c.id)}'>{_e(c.id)} (section {_e(c.section)}): {_e(a.base.verdict)}</h3>"
                    f"<blockquote>&ldquo;{_e(c.quote)}&rdquo;</blockquote>"
                    f"<p><b>Metric.</b> {_e(c.metric)}</p><p><b>Report.</b> {_e(c.report_value)} &nbsp; "
                    f"<b>Project.</b> {_e(a.base.value)}</p><p><b>Reason.</b> {_e(a.reason)}</p>")
+        numbers = [fig_of[s] for s in c.scenarios if s in fig_of]
+        if numbers:
+            out.append("<p class='small'>Plots: " + ", ".join(
+                f"<a href='#fig-{_e(n)}'>Fig. {_e(n)}</a>" for n in dict.fromkeys(numbers)) + "</p>")
         if a.flips:
             out.append("<table><tr><th>assumption</th><th>verdict</th><th>value</th></tr>")
             out.extend(f"<tr class='{_cls(e.verdict)}'><td>{_e(v)}</td><td>{_e(e.verdict)}</td><td>{_e(e.value)}</td></tr>"
@@ -97,7 +102,7 @@ def render(assessments: list[Assessment], figures: list[dict], table61: list[dic
             out.append("</table>")
     out.append("<h2>Figures</h2>")
     for f in figures:
-        out.append(f"<h3>Fig. {_e(f['number'])}</h3><blockquote>&ldquo;{_e(f['caption'])}&rdquo;</blockquote>"
+        out.append(f"<h3 id='fig-{_e(f['number'])}'>Fig. {_e(f['number'])}</h3><blockquote>&ldquo;{_e(f['caption'])}&rdquo;</blockquote>"
                    f"<p class='small'>scenario <code>cosim/scenarios/{_e(f['scenario'])}.toml</code></p>")
         for label, png, status in f["images"]:
             out.append(f"<div class='fig'><img src='{data_uri(png)}' alt='{_e(label)}' width='460'>"
