@@ -69,3 +69,12 @@ def test_converges_without_friction_and_quantisation(tmp_path):
     last = data["time"] >= 14.0
     # the linear loop is exponentially stable (slowest pole -2 1/s): from 0.2 rad, 1e-3 after 14 s is a wide margin
     assert np.max(np.abs(data["plant.psi"][last])) < 1e-3 and np.max(np.abs(data["plant.phi"][last])) < 1e-3
+
+
+@pytest.mark.slow
+def test_fmu_mode_equals_inprocess(tmp_path, fmu_dir):
+    scenario = load_scenario(derived_scenario(tmp_path, "lqr4_5ms", "lqr4_short", "duration = 10.0\n"))
+    fmu = read_columns(run(scenario, "fmu", tmp_path / "fmu", fmu_dir, plot=False, progress=False).csv_path)
+    ref = read_columns(run(scenario, "inprocess", tmp_path / "inp", plot=False, progress=False).csv_path)
+    for name in ("plant.phi", "plant.psi", "lqr.u"):
+        assert np.array_equal(fmu[name], ref[name]), name
