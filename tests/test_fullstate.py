@@ -53,10 +53,11 @@ def test_balances_the_rig_model(tmp_path):
                  progress=False)
     assert result.ok, result.message
     data = read_columns(result.csv_path)
-    last = data["time"] >= 12.0
-    # measured 0.08 rad peak-to-peak (stiction limit cycle); a fallen pendulum is > 3 rad
-    assert np.ptp(data["plant.psi"][last]) < 0.3
-    assert np.max(np.abs(data["plant.phi"][last])) < 0.05
+    last = data["time"] >= 10.0
+    # the stiction limit cycle: measured over phi0 + k 1e-7, k = 0..7, at most 0.12 rad peak-to-peak in psi and
+    # 0.017 rad in |phi| over the last 5 s (about twice that is the bound; a fallen pendulum is > 3 rad)
+    assert np.ptp(data["plant.psi"][last]) < 0.25
+    assert np.max(np.abs(data["plant.phi"][last])) < 0.035
 
 
 def test_converges_without_friction_and_quantisation(tmp_path):

@@ -47,15 +47,28 @@ def _run(tmp_path, base, name, extra):
     return run(scenario, "inprocess", tmp_path, plot=False, progress=False)
 
 
+def _starts(k):
+    """Start k of the perturbed ensemble phi0 = 0.1 + k 1e-7 rad (docs/testing.md, closed-loop thresholds)."""
+    return f"[nodes.plant.parameters]\nphi0 = {0.1 + k * 1e-7!r}\npsi0 = 0.2\n"
+
+
+@pytest.mark.slow
 def test_report_mpc2_at_5ms_is_worse_than_mpc1(tmp_path):
     """Report 6.7: 'MPC-2 is not able to work good with no sub-sampling'."""
-    mpc2 = _run(tmp_path, "mpc2_5ms", "m2", '[nodes.outer]\nparameters = { gradient = "report" }\n')
-    mpc1 = _run(tmp_path, "mpc1_5ms", "m1", "")
-    # measured: the report's MPC-2 loses the arm at 4.5 s (lambda1 minimises 5 ms of stage cost), MPC-1 balances
-    assert not mpc2.ok and mpc1.ok
+    for k in range(4):
+        mpc2 = _run(tmp_path, "mpc2_5ms", f"m2_{k}", '[nodes.outer]\nparameters = { gradient = "report" }\n' + _starts(k))
+        mpc1 = _run(tmp_path, "mpc1_5ms", f"m1_{k}", _starts(k))
+        # measured over phi0 + k 1e-7, k = 0..7: the report's MPC-2 loses the arm (|psi| > pi/2) at 4.50-4.51 s in
+        # 8 of 8 starts (lambda1 minimises only 5 ms of stage cost), MPC-1 balances the 15 s in 8 of 8
+        assert not mpc2.ok and mpc1.ok, (k, mpc2.message, mpc1.message)
 
 
+@pytest.mark.slow
 def test_report_mpc2_at_600ms_balances_60_s(tmp_path):
-    """Report 6.5 / Fig. 6.13: MPC-2 controller 9 at h_sub = 0.6 s stays stable."""
-    result = _run(tmp_path, "fig6_13_mpc2_c9_600ms", "f613", "duration = 60.0\n")
-    assert result.ok, result.message
+    """Report 6.5 / Figs. 6.12-6.13: MPC-2 (controllers 8 and 9) at h_sub = 0.6 s 'still stable'."""
+    for base in ("fig6_12_mpc2_c8_600ms", "fig6_13_mpc2_c9_600ms"):
+        for k in range(4):
+            result = _run(tmp_path, base, f"{base}_{k}", "duration = 60.0\n" + _starts(k))
+            # measured: balanced 60 s in 8 of 8 starts for both, with the report's gradient structure (with the
+            # gradient of J, controller 9 loses the arm between 40.6 and 57.9 s in 8 of 8 starts)
+            assert result.ok, (base, k, result.message)
