@@ -21,6 +21,7 @@ from typing import Callable
 
 import numpy as np
 
+from cosim.scenario import load_scenario
 from pendubot_fmu.controllers.design import candidate_weights, lqr_design
 from pendubot_fmu.controllers.mpc import MPC2
 
@@ -29,7 +30,7 @@ from .assumptions import FLIP_CANDIDATES, VARIANTS, applies
 from .assumptions import overrides as variant_overrides
 from .catch import families, largest_caught
 from .gains import estimate_from_columns
-from .runs import Outcome, Runner, merge
+from .runs import SCENARIO_DIR, Outcome, Runner, merge
 from .stability import stability_table
 
 log = logging.getLogger(__name__)
@@ -62,6 +63,17 @@ class Context:
         over = merge(variant_overrides(variant, scenario), {"duration": self.duration}, extra or {})
         return self.runner.run(scenario, over, label=scenario)
 
+    def starts(self, scenario: str, variant: str = "model", extra: dict | None = None) -> list[Outcome]:
+        """The run from the perturbed starts ``phi0 + k 1e-7 rad``, ``k = 0 .. n-1`` (n = 8, 4 with ``--quick``).
+
+        With stiction and quantisation a limit cycle's amplitude depends on the last bits of a run
+        (docs/testing.md); a claim about stability is judged on this ensemble, not on one start.
+        """
+        phi0 = self.memo(("phi0", scenario), lambda: load_scenario(
+            SCENARIO_DIR / f"{scenario}.toml").nodes["plant"].parameters.get("phi0", 0.0))
+        return [self.run(scenario, variant, merge(extra or {}, {"nodes": {"plant": {"parameters": {
+            "phi0": phi0 + k * 1e-7}}}})) for k in range(4 if self.quick else 8)]
+
     def memo(self, key, compute: Callable):
         """Compute once per key."""
         if key not in self.cache:
@@ -82,6 +94,8 @@ class Claim:
     scenarios: tuple[str, ...]
     #: The assumptions tried with ``--quick`` when the claim's runs are costly (default: all quick ones).
     quick_flips: tuple[str, ...] | None = None
+    #: Assumptions always evaluated, also when the claim is reproduced (the project's correct controller).
+    contrast: tuple[str, ...] = ()
 
 
 def fmt(x: float, digits: int = 3) -> str:
@@ -222,12 +236,19 @@ def c65_weights(ctx: Context, variant: str) -> Evaluation:
 
 
 def c65_mpc2_stable(ctx: Context, variant: str) -> Evaluation:
-    runs = {"c8": ctx.run("fig6_12_mpc2_c8_600ms", variant), "c9": ctx.run("fig6_13_mpc2_c9_600ms", variant)}
-    ok = [k for k, o in runs.items() if m.balanced(o, ctx.duration)]
-    verdict = REPRODUCED if len(ok) == 2 else (PARTLY if ok else NOT)
-    return Evaluation("MPC-2 at 0.6 s: " + ", ".join(f"{k} {m.describe(o, ctx.duration)} (psi p2p last 10 s "
-                                                     f"{fmt(m.p2p(o, ctx.duration))} rad)" for k, o in runs.items()),
-                      {k: m.balanced(o, ctx.duration) for k, o in runs.items()}, verdict)
+    runs = {"c8": ctx.starts("fig6_12_mpc2_c8_600ms", variant), "c9": ctx.starts("fig6_13_mpc2_c9_600ms", variant)}
+    counts = {k: sum(m.balanced(o, ctx.duration) for o in os) for k, os in runs.items()}
+    n = len(runs["c8"])
+    verdict = REPRODUCED if all(c == n for c in counts.values()) else (
+        PARTLY if any(2 * c >= n for c in counts.values()) else NOT)
+    parts = []
+    for k, os in runs.items():
+        lost = [o.t_end for o in os if not m.balanced(o, ctx.duration)]
+        amp = float(np.median([m.p2p(o, ctx.duration) for o in os]))
+        parts.append(f"{k} in {counts[k]}/{n}" + (f" (earliest loss at {min(lost):.1f} s)" if lost else "")
+                     + f", median psi p2p over the last 10 s {fmt(amp)} rad")
+    return Evaluation(f"MPC-2 at 0.6 s, balanced {ctx.duration:g} s from {n} perturbed starts: " + "; ".join(parts),
+                      {"balanced": counts, "starts": n}, verdict)
 
 
 #: Table 6.1: (h_sub, controller number, family, scenario, the report's K-hat).
@@ -362,14 +383,21 @@ def c67_delay(ctx: Context, variant: str) -> Evaluation:
 
 
 def c67_mpc2_5ms(ctx: Context, variant: str) -> Evaluation:
-    mpc2 = ctx.run("fig6_08_mpc2_c8_200ms", variant, merge(cand(5), {"nodes": {"outer": {"period": 0.005, "delay": 0,
-                                                                                          "parameters": {"ffgain": 1.0}}}}))
-    mpc1 = ctx.run("fig6_02_mpc1_c5_5ms", variant)
-    r2, r1 = m.rms(mpc2, ctx.duration), m.rms(mpc1, ctx.duration)
-    verdict = REPRODUCED if r2 > 1.5 * r1 else (PARTLY if r2 > 1.1 * r1 else NOT)
-    return Evaluation(f"at 5 ms, controller 5: MPC-2 {m.describe(mpc2, ctx.duration)}, psi RMS {fmt(r2)} rad; MPC-1 "
-                      f"{m.describe(mpc1, ctx.duration)}, psi RMS {fmt(r1)} rad", {"mpc2_rms": r2, "mpc1_rms": r1},
-                      verdict)
+    mpc2 = ctx.starts("fig6_08_mpc2_c8_200ms", variant, merge(cand(5), {"nodes": {"outer": {
+        "period": 0.005, "delay": 0, "parameters": {"ffgain": 1.0}}}}))
+    mpc1 = ctx.starts("fig6_02_mpc1_c5_5ms", variant)
+    r2 = [m.rms(o, ctx.duration) for o in mpc2]
+    r1 = [m.rms(o, ctx.duration) for o in mpc1]
+    worse = sum(a > 1.5 * b for a, b in zip(r2, r1))
+    lost = sum(not m.balanced(o, ctx.duration) for o in mpc2)
+    n = len(r1)
+    verdict = REPRODUCED if worse == n else (PARTLY if 2 * worse >= n else NOT)
+    when = [o.t_end for o in mpc2 if not m.balanced(o, ctx.duration)]
+    at = f" (at {min(when):.2f}-{max(when):.2f} s)" if when else ""
+    return Evaluation(f"at 5 ms, controller 5, {n} perturbed starts: MPC-2 loses control in {lost}/{n}{at}, psi "
+                      f"RMS > 1.5 x MPC-1's in {worse}/{n}; MPC-1 balanced in "
+                      f"{sum(m.balanced(o, ctx.duration) for o in mpc1)}/{n}, median psi RMS {fmt(float(np.median(r1)))} rad",
+                      {"mpc2_lost": lost, "worse": worse, "starts": n}, verdict)
 
 
 def c67_mpc2_long(ctx: Context, variant: str) -> Evaluation:
@@ -527,8 +555,10 @@ CLAIMS: tuple[Claim, ...] = (
           ("fig6_10_mpc1_c3_400ms", "fig6_13_mpc2_c9_600ms")),
     Claim("c6.5-mpc2-stable", "6.5", "using MPC-2 which has a two dimensional lambda seems still be stable for long "
           "sampling periods as 0.6 seconds.",
-          "MPC-2 (report's gradient) c8 and c9 at 0.6 s balance the whole run (60 s in the full study). Reproduced: both; "
-          "partly: one.", "Figs. 6.12, 6.13: stable", c65_mpc2_stable, ("fig6_12_mpc2_c8_600ms", "fig6_13_mpc2_c9_600ms")),
+          "MPC-2 (report's gradient) c8 and c9 at 0.6 s from 8 perturbed starts phi0 + k 1e-7 rad (4 with --quick): "
+          "balanced the whole run (60 s; 30 s with --quick). Reproduced: every start of both; partly: half the starts of "
+          "one.", "Figs. 6.12, 6.13: stable", c65_mpc2_stable, ("fig6_12_mpc2_c8_600ms", "fig6_13_mpc2_c9_600ms"),
+          contrast=("mpc2_full",)),
     Claim("c6.6-table", "6.6", "Estimate feedback gains when not sub-sampling, Table 6.1",
           "Eq. 6.2 on the first 25 s (5000 samples, filtered states) of each figure's run, every entry of Table 6.1. "
           "Reproduced: all within 25 % (largest relative error of the two gains); partly: half within 50 %.",
@@ -558,9 +588,9 @@ CLAIMS: tuple[Claim, ...] = (
           "Reproduced: the delay raises the NLC's by > 1.5x and MPC-1's is below the delayed NLC's; partly: one.",
           "delay destabilises the NLC", c67_delay, ("fig6_06_nlc_c5_200ms", "fig6_07_mpc1_c5_200ms")),
     Claim("c6.7-mpc2-5ms", "6.7", "MPC-2 is not able to work good with no sub-sampling",
-          "c5 at 5 ms, T = 2 h_sub, no ffgain: psi RMS of MPC-2 (report's gradient) over MPC-1's. Reproduced: > 1.5 (or "
-          "MPC-2 loses control); partly: > 1.1.", "MPC-2 poor at 5 ms", c67_mpc2_5ms,
-          ("fig6_08_mpc2_c8_200ms", "fig6_02_mpc1_c5_5ms")),
+          "c5 at 5 ms, T = 2 h_sub, no ffgain, 8 perturbed starts (4 with --quick): psi RMS of MPC-2 (report's gradient; "
+          "a lost run counts as infinite) over MPC-1's. Reproduced: > 1.5 in every start; partly: in half of them.",
+          "MPC-2 poor at 5 ms", c67_mpc2_5ms, ("fig6_08_mpc2_c8_200ms", "fig6_02_mpc1_c5_5ms"), contrast=("mpc2_full",)),
     Claim("c6.7-mpc2-long", "6.7", "but shows the best performance for long sub-sampling periods.",
           "0.6 s, controllers 1-9 each: the smallest psi peak-to-peak over the last 10 s of NLC, MPC-1, MPC-2. "
           "Reproduced: MPC-2's is the smallest.", "MPC-2 best at 0.6 s", c67_mpc2_long,
@@ -619,6 +649,7 @@ class Assessment:
         parts = [self.base.detail] if self.base.detail else []
         if self.base.verdict == REPRODUCED:
             parts.insert(0, "The value measured under the shipped model meets the metric's rule for 'reproduced'.")
+            parts.extend(f"With {VARIANTS[v]}: {e.verdict} ({e.value})." for v, e in self.flips)
         else:
             changed = [(v, e) for v, e in self.flips if e.verdict != self.base.verdict]
             if changed:
@@ -664,9 +695,9 @@ def assess(ctx: Context, claim: Claim, flip_candidates=None) -> Assessment:
     if flip_candidates is None:
         flip_candidates = (claim.quick_flips or QUICK_FLIP_CANDIDATES) if ctx.quick else FLIP_CANDIDATES
     base = claim.evaluate(ctx, "model")
-    flips = []
+    flips = [(variant, claim.evaluate(ctx, variant)) for variant in claim.contrast]
     if base.verdict != REPRODUCED and claim.scenarios:
-        for variant in flip_candidates:
+        for variant in (v for v in flip_candidates if v not in claim.contrast):
             if any(applies(variant, s) for s in claim.scenarios):
                 flips.append((variant, claim.evaluate(ctx, variant)))
     return Assessment(claim, base, flips)
