@@ -655,6 +655,9 @@ class Assessment:
             if changed:
                 parts.append("Assumptions that change the verdict: " + "; ".join(
                     f"{VARIANTS[v]} -> {e.verdict} ({e.value})" for v, e in changed) + ".")
+                parts.append("Shown by the runs of " + ", ".join(f"cosim/scenarios/{s}.toml" for s in self.claim.scenarios)
+                             + " with the overrides of pendubot.studies.assumptions.overrides(" + ", ".join(
+                                 repr(v) for v, _ in changed) + ", scenario).")
             elif self.flips:
                 parts.append("No single assumption among " + ", ".join(v for v, _ in self.flips)
                              + " changes the verdict.")
