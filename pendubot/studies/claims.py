@@ -10,7 +10,6 @@ applies: the assumptions that change the verdict go into the claim's ``reason``.
 from __future__ import annotations
 
 import json
-import logging
 import math
 import subprocess
 import sys
@@ -33,7 +32,6 @@ from .gains import estimate_from_columns
 from .runs import SCENARIO_DIR, Outcome, Runner, merge
 from .stability import stability_table
 
-log = logging.getLogger(__name__)
 
 REPRODUCED, PARTLY, NOT = "reproduced", "partly", "not reproduced"
 VERDICT_RANK = {REPRODUCED: 2, PARTLY: 1, NOT: 0}
