@@ -34,7 +34,6 @@ from .stability import stability_table
 
 
 REPRODUCED, PARTLY, NOT = "reproduced", "partly", "not reproduced"
-VERDICT_RANK = {REPRODUCED: 2, PARTLY: 1, NOT: 0}
 
 
 @dataclass
