@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 SCENARIO ?= nlc_5ms
 
-.PHONY: run test test-fast venv sysdeps lock build validate docs bench clean
+.PHONY: run test test-fast lint venv sysdeps lock build validate docs bench clean
 
 LOCK := requirements.lock
 LOCK_TOOL := .lock-tool
@@ -31,13 +31,18 @@ run: venv
 sysdeps:
 	@for script in scripts/ci-apt-*.sh; do [ -e "$$script" ] || continue; bash "$$script"; done
 
-# The whole test suite (it builds the FMUs it needs into a temporary folder).
-test: venv sysdeps
+# Lint and types first, then the whole test suite (it builds the FMUs it needs into a temporary folder).
+test: lint sysdeps
 	$(BIN)/python -m pytest -q
 
 # The unit tier for the edit loop: no slow, real-time or network tests.
 test-fast: venv
 	$(BIN)/python -m pytest -q -m "not slow and not realtime and not network"
+
+# ruff on the whole tree, mypy on the block core (configuration in pyproject.toml).
+lint: venv
+	$(BIN)/ruff check .
+	$(BIN)/mypy
 
 # Re-resolve the lock from pyproject.toml's ranges (every supported Python version, with hashes).
 lock:
@@ -53,7 +58,7 @@ validate: build
 	$(BIN)/pendubot validate
 
 docs: venv
-	$(BIN)/python -m pendubot_fmu.docs README.md
+	$(BIN)/python -m pendubot.docs docs
 
 bench: venv
 	$(BIN)/python benchmarks/cosim_speed.py

@@ -3,7 +3,7 @@
 A scenario declares nodes (which FMU, its parameters, its period as an integer
 multiple of the 5 ms base step, an optional one-activation output delay),
 connections ``["node.output", "node.input"]``, disturbances on inputs, the
-duration, what to record and the loss-of-control limits. See the README for the
+duration, what to record and the loss-of-control limits. See docs/scenarios.md for the
 format. :func:`load_scenario` raises :class:`ScenarioError` with a one-line
 message ``<file>: <field>: <problem>`` on any fault.
 """
@@ -13,11 +13,12 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
-from pendubot_fmu.blocks import BASE_STEP, Block, ParameterError
+from pendubot_fmu.blocks import BASE_STEP, Block, ParameterError, ticks_of
 from pendubot_fmu.registry import BLOCKS
 
+from .graph import execution_order
 
 _TOP_KEYS = {"extends", "name", "description", "duration", "nodes", "connections", "disturbances", "record", "limits"}
 _NODE_KEYS = {"fmu", "period", "delay", "parameters"}
@@ -175,17 +176,16 @@ class _Parser:
     def __init__(self, path: Path):
         self.path = path
 
-    def fail(self, field_name: str, message: str):
+    def fail(self, field_name: str, message: str) -> NoReturn:
         raise ScenarioError(f"{self.path}: {field_name}: {message}")
 
     def ticks(self, value: Any, field_name: str, allow_zero: bool = False) -> int:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             self.fail(field_name, f"expected a number of seconds, got {value!r}")
-        n = round(value / BASE_STEP)
-        if n < (0 if allow_zero else 1) or abs(n * BASE_STEP - value) > 1e-9:
-            qualifier = "non-negative" if allow_zero else "positive"
-            self.fail(field_name, f"must be a {qualifier} integer multiple of {BASE_STEP * 1000:g} ms (got {value!r} s)")
-        return n
+        try:
+            return ticks_of(value, field_name, allow_zero)
+        except ParameterError as exc:
+            self.fail(field_name, exc.message)
 
     def table(self, value: Any, field_name: str) -> dict:
         if not isinstance(value, dict):
@@ -357,35 +357,3 @@ def _names(cls: type[Block], kind: str) -> list[str]:
 
 def _var(cls: type[Block], name: str):
     return next(v for v in cls.inputs + cls.outputs if v.name == name)
-
-
-def execution_order(nodes: dict[str, Node], connections) -> list[str]:
-    """Order in which the master steps the nodes within a tick.
-
-    Nodes with direct feedthrough come first, in topological order of the
-    connections between them (sample, compute, actuate); nodes without
-    feedthrough (the plant) come last, so they integrate with the inputs
-    computed in the same tick.
-
-    Raises
-    ------
-    ValueError
-        On an algebraic loop between feedthrough nodes.
-    """
-    feed = [n for n, node in nodes.items() if node.block_class.feedthrough]
-    deps = {n: set() for n in feed}
-    for src, dst in connections:
-        if src.node in deps and dst.node in deps and src.node != dst.node:
-            deps[dst.node].add(src.node)
-        elif src.node == dst.node and src.node in deps:
-            raise ValueError(f"algebraic loop: '{src}' feeds '{dst}' of the same feedthrough node")
-    order = []
-    remaining = dict(deps)
-    while remaining:
-        ready = [n for n in feed if n in remaining and not (remaining[n] - set(order))]
-        if not ready:
-            raise ValueError(f"algebraic loop between feedthrough nodes {', '.join(sorted(remaining))}")
-        for n in ready:
-            order.append(n)
-            del remaining[n]
-    return order + [n for n, node in nodes.items() if not node.block_class.feedthrough]

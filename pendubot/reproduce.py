@@ -93,7 +93,7 @@ def reproduce(out: Path, quick: bool = False, mode: str = "inprocess", fmu_dir: 
     from .studies.runs import Runner
 
     started = time.perf_counter()
-    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="pendubot-reproduce-") as work:
         runner = Runner(Path(work), mode, fmu_dir)

@@ -1,5 +1,5 @@
 #!/bin/sh
-# System packages of the reproduction page test (tests/test_reproduce_page.py):
+# System packages of the reproduction page test (tests/test_reproduce.py):
 # Debian's headless-capable Chromium, installed only when missing. Needs root (CI container).
 set -eu
 if command -v chromium >/dev/null 2>&1; then

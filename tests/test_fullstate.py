@@ -7,23 +7,24 @@ from conftest import derived_scenario, read_columns
 from cosim.master import run
 from cosim.scenario import load_scenario
 from pendubot_fmu.controllers.fullstate import FullStateLQR, linearize_upright
-from pendubot_fmu.model import PendubotParameters, accelerations
+from pendubot_fmu.model import PendubotParameters
 
 P = PendubotParameters()
 
 
-def field(x, u):
-    phi_dd, psi_dd = accelerations(P, x[0], x[1], x[2], x[3], P.b * u)
-    return np.array([x[1], phi_dd, x[3], psi_dd])
-
-
-def test_linearisation_matches_finite_differences_of_eq_2_1():
+def test_linearisation_matches_the_linearised_mass_matrix():
+    """Independent reference: at the upright cos(psi - phi) = 1, sin x = x, no velocity terms, so
+    [[J2, J], [J, J1]] [phi_dd, psi_dd] = [g2 phi, g1 psi + b ubar]."""
     A, B = linearize_upright(P)
-    h = 1e-6
-    A_fd = np.column_stack([(field(h * e, 0.0) - field(-h * e, 0.0)) / (2 * h) for e in np.eye(4)])
-    B_fd = ((field(np.zeros(4), h) - field(np.zeros(4), -h)) / (2 * h)).reshape(4, 1)
-    assert A == pytest.approx(A_fd, rel=1e-7, abs=1e-7)
-    assert B == pytest.approx(B_fd, rel=1e-7, abs=1e-9)
+    Minv = np.linalg.inv([[P.J2, P.J], [P.J, P.J1]])
+    stiffness = Minv @ np.diag([P.g2, P.g1])
+    A_ref = np.zeros((4, 4))
+    A_ref[0, 1] = A_ref[2, 3] = 1.0
+    A_ref[1, [0, 2]], A_ref[3, [0, 2]] = stiffness
+    B_ref = np.array([[0.0], [(Minv @ [0.0, P.b])[0]], [0.0], [(Minv @ [0.0, P.b])[1]]])
+    # central differences of eq. 2.1 with a 1e-6 step: truncation about 1e-11 relative, 1e-8 is a wide margin
+    assert A == pytest.approx(A_ref, rel=1e-8, abs=1e-8)
+    assert B == pytest.approx(B_ref, rel=1e-12, abs=1e-12)
     # the upright is unstable (two real poles in the right half-plane: pendulum and arm)
     assert np.sum(np.linalg.eigvals(A).real > 0) >= 1
 

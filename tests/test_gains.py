@@ -8,8 +8,9 @@ from conftest import derived_scenario
 from cosim.master import run
 from cosim.scenario import load_scenario
 from pendubot.studies.gains import estimate_from_log, estimate_gains
-from pendubot_fmu.cli import main
+from pendubot.cli import main
 from pendubot_fmu.controllers.design import candidate_weights, lqr_design
+from pendubot_fmu.model import TABLE_2_1
 
 
 def test_recovers_a_known_linear_law():
@@ -38,7 +39,7 @@ def nlc_log(tmp_path_factory):
 
 def test_nlc_at_5ms_gives_its_design_gains(nlc_log):
     est, yref, node = estimate_from_log(nlc_log)
-    K = lqr_design(*candidate_weights(5), 0.36).K
+    K = lqr_design(*candidate_weights(5), TABLE_2_1["g2"]).K
     # the NLC law is linear in eta up to arcsin(lambda) and sin(psi - phi): measured within 1 % (Table 6.1: [3.18 5.33])
     assert est.K == pytest.approx(K, rel=0.03) and yref == "outer.yref" and node == "filter"
 

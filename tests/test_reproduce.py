@@ -8,7 +8,7 @@ import pytest
 
 from pendubot.reproduce import reproduce
 from pendubot.studies.claims import CLAIMS
-from pendubot_fmu.cli import main
+from pendubot.cli import main
 
 KEYS = {"id", "section", "quote", "metric", "report_value", "project_value", "verdict", "reason"}
 SUBSET = ("c6.1-equal", "c6.7-mpc2-5ms", "c5.3-drop-phid")

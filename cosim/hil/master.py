@@ -33,7 +33,7 @@ from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND
 from pendubot_fmu.plant import Plant
 from pendubot_fmu.plant.encoder import counts_to_angles
 
-from ..master import _activate, _Slot, _wire
+from ..graph import Node, activate, wire
 from ..results import CsvRecorder
 from ..runtime import open_runtime
 from ..scenario import Scenario, execution_order
@@ -66,7 +66,7 @@ class HilLimits:
 
 @dataclass
 class HilResult:
-    """Outcome of a HIL run; ``jitter_us`` holds the start-time error of every tick."""
+    """Outcome of a HIL run (each tick's start-time error is the log's ``hil.jitter_us`` column)."""
 
     ok: bool
     reason: str
@@ -75,7 +75,6 @@ class HilResult:
     rows: int
     csv_path: Path
     overruns: int
-    jitter_us: list
     loop_time: float
     realtime: str
 
@@ -219,8 +218,8 @@ def run_hil(scenario: Scenario, rig: Rig, out_dir: Path | str = "results", fmu_d
                 runtime = RigRuntime(node)
             else:
                 runtime = open_runtime(node, mode, fmu_dir, scenario.duration)
-            slots[name] = _Slot(name, runtime, node)
-        record, _ = _wire(scenario, slots)
+            slots[name] = Node(name, runtime, node)
+        record = wire(scenario, slots).record
         u_slot = slots[drives_u[0].node]
         u_pos = u_slot.runtime.outputs.index(drives_u[0].variable)
         rig_slot = slots[plant.name]
@@ -234,13 +233,13 @@ def run_hil(scenario: Scenario, rig: Rig, out_dir: Path | str = "results", fmu_d
         gc.collect()                     # before the motor is enabled: a collection takes longer than the watchdog
         with SafeRig(rig) as safe, CsvRecorder(csv_path, [str(p) for p in scenario.record] + HIL_COLUMNS,
                                                flush_every=1) as recorder:
-            ok, reason, message, ticks, overruns, jitter, loop_time = _loop(
+            ok, reason, message, ticks, overruns, _, loop_time = _loop(
                 scenario, safe, rig_slot, feed, record, u_slot, u_pos, recorder, limits, supervisors)
             rows = recorder.rows
     finally:
         for slot in slots.values():
             slot.runtime.close()
-    return HilResult(ok, reason, message, ticks, rows, csv_path, overruns, jitter, loop_time, granted)
+    return HilResult(ok, reason, message, ticks, rows, csv_path, overruns, loop_time, granted)
 
 
 def _loop(scenario, safe, rig_slot, feed, record, u_slot, u_pos, recorder, limits, supervisors):
@@ -298,7 +297,7 @@ def _loop(scenario, safe, rig_slot, feed, record, u_slot, u_pos, recorder, limit
             for slot in feed:
                 if tick % slot.n == 0:
                     try:
-                        _activate(slot, tick)
+                        activate(slot, tick)
                     except Exception as exc:
                         raise RigError("FMU error", f"node '{slot.name}': {exc}") from None
             for slot, pos in supervisors:

@@ -3,7 +3,7 @@
 ``model`` is the project's plant and loop as shipped: the arm friction of Table 5.1 in the
 plant and exactly compensated by eq. 2.2, a 12-bit DAC and 14-bit encoders, the
 Butterworth cut-off of eq. 5.2 (15.9 Hz at eps = 0.05), and a sub-sampled outer loop whose
-result is applied at the next sub-sample (NOTES.md item 12). Each other variant changes
+result is applied at the next sub-sample (docs/report_notes.md item 12). Each other variant changes
 one of these; :func:`overrides` turns a variant into the overrides of a given scenario
 (only for the nodes that scenario has).
 """

@@ -16,13 +16,15 @@ import sys
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
 from cosim.scenario import load_scenario
+from pendubot_fmu.blocks import BASE_STEP
 from pendubot_fmu.controllers.design import candidate_weights, lqr_design
 from pendubot_fmu.controllers.mpc import MPC2
+from pendubot_fmu.model import TABLE_2_1
 
 from . import metrics as m
 from .assumptions import FLIP_CANDIDATES, VARIANTS, applies
@@ -284,7 +286,7 @@ def table_6_1(ctx: Context, variant: str) -> list[dict]:
     for h_sub, c, family, scenario, report in TABLE_6_1:
         o = ctx.run(scenario, variant)
         K, resid, n = khat(o)
-        design = lqr_design(*candidate_weights(c), 0.36, None if h_sub == 0.005 else h_sub).K
+        design = lqr_design(*candidate_weights(c), TABLE_2_1["g2"], None if h_sub == BASE_STEP else h_sub).K
         row = {"h_sub": h_sub, "controller": c, "family": family, "scenario": scenario, "report": list(report),
                "project": K.tolist(), "relative_residual": resid, "samples": n, "balanced": m.balanced(o, ctx.duration),
                "design": np.asarray(design).ravel().tolist(),
@@ -381,7 +383,7 @@ def c67_delay(ctx: Context, variant: str) -> Evaluation:
 
 def c67_mpc2_5ms(ctx: Context, variant: str) -> Evaluation:
     mpc2 = ctx.starts("fig6_08_mpc2_c8_200ms", variant, merge(cand(5), {"nodes": {"outer": {
-        "period": 0.005, "delay": 0, "parameters": {"ffgain": 1.0}}}}))
+        "period": BASE_STEP, "delay": 0, "parameters": {"ffgain": 1.0}}}}))
     mpc1 = ctx.starts("fig6_02_mpc1_c5_5ms", variant)
     r2 = [m.rms(o, ctx.duration) for o in mpc2]
     r1 = [m.rms(o, ctx.duration) for o in mpc1]

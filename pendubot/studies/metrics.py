@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 
+from pendubot_fmu.blocks import BASE_STEP
+
 from .runs import Outcome
 
 #: Start of the finger touch in the shipped scenarios (s).
@@ -63,7 +65,7 @@ def dominant_frequency(o: Outcome, duration: float, last: float = 20.0, column: 
     x = o.window(column, duration - last)
     x = x - x.mean()
     spectrum = np.abs(np.fft.rfft(x * np.hanning(len(x))))
-    freqs = np.fft.rfftfreq(len(x), d=0.005)
+    freqs = np.fft.rfftfreq(len(x), d=BASE_STEP)
     return float(freqs[1:][np.argmax(spectrum[1:])])
 
 

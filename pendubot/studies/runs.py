@@ -18,14 +18,16 @@ from typing import Any
 
 import numpy as np
 
-import cosim
 from cosim.master import run
 from cosim.results import read_csv
 from cosim.scenario import load_scenario
 
+from ..scenarios import shipped
+
 log = logging.getLogger(__name__)
 
-SCENARIO_DIR = Path(cosim.__file__).resolve().parent / "scenarios"
+#: The shipped scenarios' folder (derived scenarios extend its files by absolute path).
+SCENARIO_DIR = Path(str(shipped()))
 
 
 def toml_value(value: Any) -> str:

@@ -1,13 +1,10 @@
 """Linear full-state LQR about the upright: no IOFL, no cascade (the report's "linear controller", 6.7).
 
-Eq. 2.1 linearised at ``x = 0``, ``ubar = 0`` (``cos(psi - phi) = 1``, ``sin`` terms to first
-order, the velocity-squared terms vanish), with the arm friction cancelled by the
-compensation of eq. 2.2 (the same law as the inner loop)::
-
-    [J2  J ] [phi_dd]   [g2 phi          ]
-    [J   J1] [psi_dd] = [g1 psi + b ubar ]
-
-so ``x' = A x + B ubar`` with ``x = [phi, phid, psi, psid]``. The gains come from
+Eq. 2.1 linearised about the upright ``x = 0``, ``ubar = 0`` (frictionless: the arm friction
+is cancelled by the compensation of eq. 2.2, the same law as the inner loop). The Jacobian
+is taken of :func:`pendubot_fmu.model.dynamics` itself (the plant's equation, not a second
+copy of it): ``B`` exactly (the accelerations are affine in the arm torque), ``A`` by central
+differences, so ``x' = A x + B ubar`` with ``x = [phi, phid, psi, psid]``. The gains come from
 :func:`control.lqr` (block at the 5 ms base step, ``discretization = "auto"``) or from
 :func:`control.dlqr` on the zero-order-hold model at the block's period, with
 ``Q = diag(q_phi, q_phid, q_psi, q_psid)`` and ``R = r``. The law is
@@ -21,17 +18,21 @@ import control
 import numpy as np
 
 from ..blocks import BASE_STEP, Block, Var, real
-from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, NON_NEGATIVE, POSITIVE, PendubotParameters, sign
+from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, NON_NEGATIVE, POSITIVE, PendubotParameters, arm_friction, dynamics
 from .outer import STATE_INPUTS
 
 
-def linearize_upright(p: PendubotParameters) -> tuple[np.ndarray, np.ndarray]:
-    """Linearisation of eq. 2.1 (frictionless) about the upright equilibrium.
+def linearize_upright(p: PendubotParameters, step: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """Linearisation of eq. 2.1 (frictionless, :func:`~pendubot_fmu.model.dynamics`) about the upright.
 
     Parameters
     ----------
     p : PendubotParameters
         Model parameters (Table 2.1).
+    step : float
+        Central-difference step (rad, rad/s). The accelerations vanish at the upright, so the
+        rounding error is relative to values of size ``step`` and the truncation error is
+        ``O(step^2)``: about 1e-11 relative at 1e-6.
 
     Returns
     -------
@@ -40,16 +41,14 @@ def linearize_upright(p: PendubotParameters) -> tuple[np.ndarray, np.ndarray]:
     B : numpy.ndarray, shape (4, 1)
         Input matrix for the motor voltage ``ubar`` (rad/s^2 per V).
     """
-    M = np.array([[p.J2, p.J], [p.J, p.J1]])
-    Minv = np.linalg.inv(M)
-    stiffness = Minv @ np.diag([p.g2, p.g1])      # [phi_dd, psi_dd] per [phi, psi]
-    actuation = Minv @ np.array([0.0, p.b])       # [phi_dd, psi_dd] per volt
-    A = np.zeros((4, 4))
-    A[0, 1] = 1.0
-    A[2, 3] = 1.0
-    A[1, [0, 2]] = stiffness[0]
-    A[3, [0, 2]] = stiffness[1]
-    B = np.array([[0.0], [actuation[0]], [0.0], [actuation[1]]])
+    free = dynamics(p, 0.0, 0.0)
+
+    def field(x: np.ndarray, acc=free) -> np.ndarray:
+        phi_dd, psi_dd = acc(float(x[0]), float(x[1]), float(x[2]), float(x[3]))
+        return np.array([x[1], phi_dd, x[3], psi_dd])
+
+    A = np.column_stack([(field(step * e) - field(-step * e)) / (2.0 * step) for e in np.eye(4)])
+    B = (field(np.zeros(4), dynamics(p, p.b, 0.0)) - field(np.zeros(4))).reshape(4, 1)
     return A, B
 
 
@@ -98,12 +97,11 @@ class FullStateLQR(Block):
         self._b1 = p["b1"] if comp else 0.0
         self._c1 = p["c1"] if comp else 0.0
 
-    def step(self, tick: int, n_ticks: int, u) -> tuple:
-        self.check_step(n_ticks)
+    def advance(self, tick: int, u) -> tuple:
         k0, k1, k2, k3 = self._k
         phi, phid, psi, psid = u
         u_lqr = -(k0 * phi + k1 * phid + k2 * psi + k3 * psid)
-        volts = u_lqr + (self._b1 * psid + self._c1 * sign(psid)) / self.model.b
+        volts = u_lqr + arm_friction(self._b1, self._c1, psid) / self.model.b
         u_max = self.p["u_max"]
         volts = min(max(volts, -u_max), u_max)
         if not math.isfinite(volts):

@@ -1,7 +1,7 @@
 """Inner loop: input-output feedback linearisation of ``y = phi`` plus a linear PD.
 
 * Linear controller, eq. 5.1: ``v = -(phi - yref)/eps^2 - 2 phid/eps`` (double pole at -1/eps).
-* IOFL, eq. 3.1 with NOTES.md item 2: ``tau = (v - Lf2h) / LgLfh`` with
+* IOFL, eq. 3.1 with docs/report_notes.md item 2: ``tau = (v - Lf2h) / LgLfh`` with
   ``Lf2h = -J1 alpha - J cos(psi-phi) beta`` and ``LgLfh = -J cos(psi-phi)/a``.
 * Friction compensation, eq. 2.2: ``ubar = (tau + b1 psid + c1 sign(psid)) / b``.
 * The voltage is clamped to +-u_max.
@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 
 from ..blocks import Block, Var, real
-from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, POSITIVE, PendubotParameters, lie_terms, sign
+from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, POSITIVE, PendubotParameters, arm_friction, lie_terms
 
 
 class InnerLoop(Block):
@@ -70,12 +70,11 @@ class InnerLoop(Block):
             lglfh = -m.J * math.copysign(cos_min, c) / a
         return (v - lf2h) / lglfh, singular
 
-    def step(self, tick: int, n_ticks: int, u) -> tuple:
-        self.check_step(n_ticks)
+    def advance(self, tick: int, u) -> tuple:
         phi, phid, psi, psid, yref = u
         v = -self.k_phi * (phi - yref) - self.k_phid * phid
         tau, singular = self.torque(phi, phid, psi, psid, v)
-        friction = self.b1 * psid + self.c1 * sign(psid)
+        friction = arm_friction(self.b1, self.c1, psid)
         u_max = self.p["u_max"]
         volts = min(max((tau + friction) / self.model.b, -u_max), u_max)
         self.y = (volts, v, tau, 1.0 if singular else 0.0)
