@@ -5,10 +5,10 @@ import argparse
 import logging
 import sys
 
-from . import blocks, build, design, export_ssp, hil, rig_emulator, simulate, validate
+from . import blocks, build, design, estimate_gains, export_ssp, hil, reproduce, rig_emulator, simulate, validate
 
 #: The command modules, in the order of ``pendubot --help``.
-COMMANDS = (build, validate, simulate, export_ssp, hil, rig_emulator, design, blocks)
+COMMANDS = (build, validate, simulate, export_ssp, hil, rig_emulator, design, blocks, estimate_gains, reproduce)
 
 
 def parser() -> argparse.ArgumentParser:
