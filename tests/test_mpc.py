@@ -149,10 +149,10 @@ def test_balanced_for_60_s_where_the_report_found_it_stable(tmp_path, fmu, h_sub
 @pytest.mark.parametrize("fmu", ["mpc2", "nlmpc"])
 def test_at_600ms_balanced_for_20_s_only(tmp_path, fmu):
     """Report 6.5 / A.2: MPC-2 (controller 9) and the nonlinear MPC at 0.6 s oscillate "quite heavily
-    but still stable". Not reproduced with this project's MPC-2, whose gradient carries the final-point
-    penalty P into the applied lambda1 (docs: the report's variant does not): MPC-2 loses the arm
-    between 27 and 45 s in all 8 perturbed starts, the nonlinear MPC in 1 of 8 (at 31 s). What holds
-    everywhere, and is asserted: 20 s balanced within the controllable zone."""
+    but still stable". With this project's default MPC-2 (gradient = "full", the gradient of J, which
+    carries the final-point penalty P into the applied lambda1) that holds for 20 s in every start only:
+    MPC-2 loses the arm between 27 and 45 s in all 8 perturbed starts, the nonlinear MPC in 1 of 8 (at
+    31 s). The report's MPC-2 (gradient = "report") balances 60 s: tests/test_mpc_report.py."""
     _balance(tmp_path, fmu, "600ms", 20.0)
 
 
