@@ -9,6 +9,12 @@ CSV for every scenario) and ``<scenario>.csv.gz`` every :data:`STRIDE`-th row of
 columns, for a readable difference): the test compares the whole file through the hash
 and, on a mismatch, names the first differing kept row.
 
+The scenarios of issue 10 (``fig6_*``, ``figA_*``, ``lqr4_5ms``, ``nlc_c3_600ms``) were added
+when the ``repro`` branch merged issue 9, recorded from the merged tree: every recorded value is
+the same as on the branch before the merge (commit 6fc239f), except ``lqr.u`` / ``lqr.u_lqr`` of
+``lqr4_5ms``, up to 1.9e-12 V (its gains now come from the Jacobian of ``model.dynamics``, the
+same to 1e-11; the 12-bit DAC code, hence the plant, is unchanged).
+
 ``arm_bound_cmpc`` alone was re-recorded (``python tests/test_reference_csv.py record
 arm_bound_cmpc``) when issue 15 lowered the constrained MPC's default OSQP budget ``max_iter``
 from 4000 to 800 iterations per call (the work bound of one 5 ms call); with ``max_iter = 4000``
