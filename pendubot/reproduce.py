@@ -20,6 +20,8 @@ import time
 from collections import Counter
 from pathlib import Path
 
+from .options import OptionError, check_output_dir
+
 log = logging.getLogger(__name__)
 
 
@@ -49,8 +51,12 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 2
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        print(f"pendubot reproduce: --out: {out} exists and is not a folder", file=sys.stderr)
+    try:
+        check_output_dir(args.out, "--out")
+        if args.mode == "fmu":
+            check_output_dir(args.fmu_dir, "--fmu-dir")
+    except OptionError as exc:
+        print(f"pendubot reproduce: {exc}", file=sys.stderr)
         return 2
     if args.mode == "fmu":
         from pendubot_fmu.fmi.build import build

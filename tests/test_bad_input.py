@@ -363,6 +363,15 @@ def test_max_rows_must_be_positive(tmp_path, capsys):
                 "--max-rows: must be a positive number of rows", capsys, tmp_path)
 
 
+def test_reproduce_refuses_an_output_folder_it_cannot_write(tmp_path, capsys):
+    (tmp_path / "file").write_text("")
+    cli_refuses(["reproduce", "--quick", "--out", str(tmp_path / "file")], "--out: ", capsys, tmp_path)
+    cli_refuses(["reproduce", "--quick", "--out", str(tmp_path / "file" / "sub")],
+                f"--out: cannot create {tmp_path / 'file' / 'sub'}: {tmp_path / 'file'} is not a folder", capsys, tmp_path)
+    cli_refuses(["reproduce", "--quick", "--mode", "fmu", "--out", str(tmp_path / "o"), "--fmu-dir",
+                 str(tmp_path / "file")], "--fmu-dir: ", capsys, tmp_path)
+
+
 # ---------------------------------------------------------------- summary.json
 
 def test_summary_has_parameters_versions_metrics_and_units(tmp_path, capsys):
