@@ -174,7 +174,7 @@ class Block(ABC):
         period = self.p["period"]
         self.n_ticks = ticks_of(period, "period")
         self.u = [v.default for v in self.inputs]
-        self.y: tuple = tuple(0.0 for _ in self.outputs)
+        self.y: tuple = tuple(v.type() for v in self.outputs)      # zeros of each output's type
         self.setup()
 
     @classmethod

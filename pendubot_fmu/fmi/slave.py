@@ -61,11 +61,13 @@ class BlockSlave(Fmi2Slave):
     """pythonfmu co-simulation slave wrapping one block class (set ``block_class`` in a subclass)."""
 
     block_class: ClassVar[type[Block]]
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=BASE_STEP)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         cls = self.block_class
+        # Hosts with default settings step at the DefaultExperiment step size: the default period.
+        period = next(v for v in cls.all_parameters() if v.name == "period").default
+        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=period)
         self.modelName = cls.model_name
         self.description = cls.description
         self.block: Block | None = None
@@ -111,27 +113,45 @@ class BlockSlave(Fmi2Slave):
         self._step = self.block.step
         self._step_size = None
         self._n_ticks = 0
+        self._repeat = 1
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        """Advance by ``step_size``: ``k`` steps of the block's period with the inputs held.
+
+        A communication step that is not a whole number ``k >= 1`` of the period is refused
+        (fmi2Error) with a message naming both.
+        """
         try:
             if step_size != self._step_size:
-                n = step_size * TICKS_PER_SECOND
-                self._n_ticks = round(n)
-                self._step_size = step_size
-                if not -1e-6 < self._n_ticks - n < 1e-6:
-                    raise ValueError(f"{self.block_class.model_name}: step {step_size!r} s is not a multiple of "
-                                     f"{BASE_STEP * 1000:g} ms")
+                self._set_step_size(step_size)
             t = current_time * TICKS_PER_SECOND
             tick = round(t)
             if not -1e-6 < tick - t < 1e-6:
                 raise ValueError(f"{self.block_class.model_name}: time {current_time!r} s is not on the "
                                  f"{BASE_STEP * 1000:g} ms grid")
             values = self._values
-            values[self._out] = self._step(tick, self._n_ticks, values[self._in])
+            n = self._n_ticks
+            if self._repeat == 1:
+                values[self._out] = self._step(tick, n, values[self._in])
+            else:
+                u = values[self._in]
+                for i in range(self._repeat):
+                    values[self._out] = self._step(tick + i * n, n, u)
             return True
         except BaseException:
             _keep_alive(self)
             raise
+
+    def _set_step_size(self, step_size: float) -> None:
+        period = self.block.n_ticks
+        n = step_size * TICKS_PER_SECOND
+        total = round(n)
+        if not -1e-6 < total - n < 1e-6 or total < period or total % period:
+            raise ValueError(f"{self.block_class.model_name}: communication step {step_size!r} s is not a whole "
+                             f"number of its period {period * BASE_STEP:g} s")
+        self._n_ticks = period
+        self._repeat = total // period
+        self._step_size = step_size
 
     def _get(self, vrs, kind: type):
         if not self._by_type[kind].issuperset(vrs):
