@@ -85,7 +85,7 @@ class FMURuntime:
         node = self.node
         md = read_model_description(str(self.path))
         by_name = {v.name: v for v in md.modelVariables}
-        layout = variable_layout(node.block_class)
+        layout = variable_layout(node.block_class) if node.source is None else []   # an external FMU: as read
         for var, causality in layout:
             fv = by_name.get(var.name)
             if fv is None or fv.causality != causality or fv.type != var.fmi_type:
@@ -99,7 +99,10 @@ class FMURuntime:
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         addLoggerProxy(ctypes.byref(self._callbacks))
-        fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        try:
+            fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        except Exception as exc:
+            raise NodeError(self._describe(str(exc))) from None
         self._fmu = fmu
         params = node.all_parameters()
         for var in node.block_class.all_parameters():
@@ -234,7 +237,10 @@ class FMURuntime:
 
 
 def open_runtime(node: Node, mode: str, fmu_dir: Path, stop_time: float, needed: set[str] | None = None):
-    """The runtime of ``node``: its FMU in ``fmu_dir`` (``mode = "fmu"``) or its plain block."""
+    """The runtime of ``node``: its FMU in ``fmu_dir`` (``mode = "fmu"``) or its plain block; an external
+    node (``node.source``) always runs its FMU."""
+    if node.source is not None:
+        return FMURuntime(node, node.source, stop_time, needed)
     if mode == "fmu":
         from pendubot_fmu.fmi.build import fmu_path
 

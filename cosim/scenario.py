@@ -18,6 +18,8 @@ from typing import Any
 from pendubot_fmu.blocks import BASE_STEP, Block, ParameterError
 from pendubot_fmu.registry import BLOCKS
 
+from .external import ExternalFMUError, interface_of, node_ticks
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:
@@ -26,6 +28,9 @@ else:
 _TOP_KEYS = {"extends", "name", "description", "duration", "nodes", "connections", "disturbances", "record", "limits"}
 _NODE_KEYS = {"fmu", "period", "delay", "parameters"}
 _DISTURBANCE_KEYS = {"to", "kind", "start", "duration", "value"}
+#: Private key of the merged data: per inherited ``record``/``limits``, the nodes whose ``fmu`` a derived
+#: scenario changed (their entries that the new node lacks are dropped, see :func:`_read_toml`).
+_REPLACED = "__replaced_nodes__"
 
 
 class ScenarioError(ValueError):
@@ -42,6 +47,8 @@ class Node:
     parameters: dict[str, Any]
     n_ticks: int
     delay: int
+    #: The FMU file of an external node (``fmu = "path/Any.fmu"``); None for a block of ours.
+    source: Path | None = None
 
     @property
     def period(self) -> float:
@@ -50,7 +57,9 @@ class Node:
 
     def all_parameters(self) -> dict[str, Any]:
         """Parameters to apply, including the period (and, for blocks that declare it, the delay)
-        that the master imposes."""
+        that the master imposes on our blocks (an external FMU gets only its scenario parameters)."""
+        if self.source is not None:
+            return dict(self.parameters)
         imposed = {"period": self.period}
         if any(v.name == "delay" for v in self.block_class.parameters):
             imposed["delay"] = self.delay
@@ -103,6 +112,11 @@ class Scenario:
         """Simulated time (s)."""
         return self.n_ticks * BASE_STEP
 
+    @property
+    def block_types(self) -> list[str]:
+        """Sorted block type names of the nodes that are our blocks (the FMUs to build; external FMUs excluded)."""
+        return sorted({n.fmu for n in self.nodes.values() if n.source is None})
+
 
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file.
@@ -125,7 +139,8 @@ def load_scenario(path: str | Path) -> Scenario:
     data = _read_toml(path, ())
     if "name" not in data:
         data["name"] = path.stem
-    return _Parser(path).parse(data)
+    replaced = data.pop(_REPLACED, {})
+    return _Parser(path, replaced).parse(data)
 
 
 def _read_toml(path: Path, chain: tuple[Path, ...]) -> dict:
@@ -133,7 +148,11 @@ def _read_toml(path: Path, chain: tuple[Path, ...]) -> dict:
 
     Tables merge key by key (so a derived scenario can change one parameter of
     one node); any other value, lists included, replaces the base's. A node whose
-    ``fmu`` the derived scenario changes keeps none of the base's parameters.
+    ``fmu`` the derived scenario changes keeps none of the base's parameters (nor its
+    period when the new ``fmu`` is an external FMU, whose step size then applies), and the
+    inherited ``record`` and ``limits`` entries of that node that the new FMU does not
+    have are dropped. An ``fmu`` path (ending in ``.fmu``) is relative to the file that
+    names it.
     """
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
@@ -143,6 +162,11 @@ def _read_toml(path: Path, chain: tuple[Path, ...]) -> dict:
         raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
     except UnicodeDecodeError:
         raise ScenarioError(f"{path}: not UTF-8 text") from None
+    data.pop(_REPLACED, None)
+    if isinstance(data.get("nodes"), dict):
+        for node in data["nodes"].values():
+            if isinstance(node, dict) and isinstance(node.get("fmu"), str) and node["fmu"].endswith(".fmu"):
+                node["fmu"] = str((path.parent / node["fmu"]).resolve())
     base = data.pop("extends", None)
     if base is None:
         return data
@@ -156,13 +180,22 @@ def _read_toml(path: Path, chain: tuple[Path, ...]) -> dict:
     merged = _read_toml(base_path, chain + (path.resolve(),))
     merged.pop("name", None)
     merged.pop("description", None)
+    inherited = {key: set(nodes) for key, nodes in merged.pop(_REPLACED, {}).items() if key not in data}
     base_nodes = merged.get("nodes")
     if isinstance(base_nodes, dict) and isinstance(data.get("nodes"), dict):
         for name, node in data["nodes"].items():
             base_node = base_nodes.get(name)
             if isinstance(node, dict) and isinstance(base_node, dict) and node.get("fmu", base_node.get("fmu")) != base_node.get("fmu"):
-                base_nodes[name] = {k: v for k, v in base_node.items() if k not in ("fmu", "parameters")}
-    return _merge(merged, data)
+                # an external FMU's own step size replaces the base node's period (unless this file sets one)
+                dropped = ("fmu", "parameters", "period") if str(node.get("fmu")).endswith(".fmu") else ("fmu", "parameters")
+                base_nodes[name] = {k: v for k, v in base_node.items() if k not in dropped}
+                for key in ("record", "limits"):
+                    if key not in data:
+                        inherited.setdefault(key, set()).add(name)
+    result = _merge(merged, data)
+    if inherited:
+        result[_REPLACED] = inherited
+    return result
 
 
 def _merge(base: dict, override: dict) -> dict:
@@ -176,8 +209,18 @@ def _merge(base: dict, override: dict) -> dict:
 
 
 class _Parser:
-    def __init__(self, path: Path):
+    def __init__(self, path: Path, replaced: dict[str, set[str]] | None = None):
         self.path = path
+        self.replaced = replaced or {}
+
+    def inherited_entry_lacking(self, key: str, item: Any, nodes: dict[str, "Node"]) -> bool:
+        """True for an inherited ``record``/``limits`` entry of a replaced node that the new node lacks."""
+        if not isinstance(item, str) or item.count(".") != 1:
+            return False
+        node_name, var = item.split(".")
+        node = nodes.get(node_name)
+        return (node is not None and node_name in self.replaced.get(key, ())
+                and var not in _names(node.block_class, "output"))
 
     def fail(self, field_name: str, message: str):
         raise ScenarioError(f"{self.path}: {field_name}: {message}")
@@ -234,18 +277,33 @@ class _Parser:
             if "." in name:
                 self.fail(where, "node names cannot contain '.'")
             fmu = spec.get("fmu")
-            if fmu not in BLOCKS:
-                self.fail(f"{where}.fmu", f"unknown FMU {fmu!r} (known: {', '.join(sorted(BLOCKS))})")
-            cls = BLOCKS[fmu]
-            n = self.ticks(spec.get("period", BASE_STEP), f"{where}.period")
+            source = None
+            if isinstance(fmu, str) and fmu.endswith(".fmu"):
+                source = Path(fmu)
+                try:
+                    cls = interface_of(source)
+                except ExternalFMUError as exc:
+                    self.fail(f"{where}.fmu", str(exc))
+                if "period" in spec:
+                    self.ticks(spec["period"], f"{where}.period")
+                try:
+                    n = node_ticks(cls, spec.get("period"))
+                except ParameterError as exc:
+                    self.fail(f"{where}.period", exc.message)
+            elif fmu in BLOCKS:
+                cls = BLOCKS[fmu]
+                n = self.ticks(spec.get("period", BASE_STEP), f"{where}.period")
+            else:
+                self.fail(f"{where}.fmu", f"unknown FMU {fmu!r} (known: {', '.join(sorted(BLOCKS))}; "
+                                          f"or the path of an FMU file ending in .fmu)")
             delay = spec.get("delay", 0)
             if delay not in (0, 1) or isinstance(delay, bool):
                 self.fail(f"{where}.delay", f"must be 0 or 1 (got {delay!r})")
             params = self.table(spec.get("parameters", {}), f"{where}.parameters")
             for imposed in ("period", "delay"):
-                if imposed in params:
+                if imposed in params and source is None:
                     self.fail(f"{where}.parameters.{imposed}", f"set the node's {imposed} with {where}.{imposed}")
-            node = Node(name, fmu, cls, dict(params), n, delay)
+            node = Node(name, fmu, cls, dict(params), n, delay, source)
             try:
                 cls.check_parameters(node.all_parameters())
             except ParameterError as exc:
@@ -337,6 +395,7 @@ class _Parser:
             return [Port(n.name, v.name) for n in nodes.values() for v in n.block_class.outputs]
         if not isinstance(raw, list) or not raw:
             self.fail("record", f"expected a non-empty list of 'node.output', got {raw!r}")
+        raw = [item for item in raw if not self.inherited_entry_lacking("record", item, nodes)]
         ports = [self.port(item, nodes, f"record[{i}]", ("output",)) for i, item in enumerate(raw)]
         if len(set(ports)) != len(ports):
             self.fail("record", "lists a variable twice")
@@ -348,6 +407,8 @@ class _Parser:
         raw = self.table(raw, "limits")
         limits = {}
         for key, value in raw.items():
+            if self.inherited_entry_lacking("limits", key, nodes):
+                continue
             port = self.port(key, nodes, f"limits.{key}", ("output",))
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
                 self.fail(f"limits.{key}", f"expected a positive bound on the absolute value, got {value!r}")

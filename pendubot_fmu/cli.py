@@ -71,7 +71,7 @@ def cmd_simulate(args) -> int:
     if args.mode == "fmu":
         from .fmi.build import build
 
-        build(args.fmu_dir, types=sorted({n.fmu for n in scenario.nodes.values()}))
+        build(args.fmu_dir, types=scenario.block_types)
     try:
         result = run(scenario, args.mode, args.out, args.fmu_dir, plot=not args.no_plot, progress=not args.quiet,
                      ordering=args.ordering)
@@ -127,7 +127,7 @@ def cmd_hil(args) -> int:
     if args.mode == "fmu":
         from .fmi.build import build
 
-        build(args.fmu_dir, types=sorted({n.fmu for n in scenario.nodes.values() if n.fmu != "plant"}))
+        build(args.fmu_dir, types=[t for t in scenario.block_types if t != "plant"])
     try:
         rig = open_rig(args.rig, timeout=args.timeout_ms / 1000)
     except (ValueError, RigError) as exc:

@@ -1,0 +1,188 @@
+"""External FMUs as scenario nodes: the interface of any FMI 2.0 co-simulation FMU.
+
+A node ``fmu = "path/to/Any.fmu"`` (a value ending in ``.fmu``, relative to the scenario
+file that names it) is described by :func:`interface_of`, which reads the FMU's
+``modelDescription.xml`` and returns a class with the same interface declaration as a
+:class:`~pendubot_fmu.blocks.Block` (``parameters``, ``inputs``, ``outputs``,
+``feedthrough``, ``all_parameters``, ``check_parameters``), so the scenario checks, the
+master and the SSP export treat it like one of ours. It cannot run in-process: an external
+node always runs as an FMU (in either ``--mode``). See docs/byo_controller.md.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+from pendubot_fmu.blocks import BASE_STEP, ParameterError, Var
+
+#: FMI 2.0 variable types and the Python type that holds their values.
+_TYPES = {"Real": float, "Integer": int, "Enumeration": int, "Boolean": bool, "String": str}
+
+
+class ExternalFMUError(ValueError):
+    """An FMU cannot be a node (unreadable, not co-simulation, unsupported variables)."""
+
+
+@dataclass(frozen=True)
+class FMUInfo:
+    """What the scenario checks need beyond the variables.
+
+    Parameters
+    ----------
+    path : Path
+        The FMU file.
+    fmi_version : str
+        ``"2.0"``.
+    model_identifier : str
+        Co-simulation model identifier (the binary's name).
+    step_size : float or None
+        ``DefaultExperiment stepSize`` (s), if declared.
+    variable_step : bool
+        ``canHandleVariableCommunicationStepSize``.
+    """
+
+    path: Path
+    fmi_version: str
+    model_identifier: str
+    step_size: float | None
+    variable_step: bool
+
+
+class ExternalInterface:
+    """Interface declaration of an external FMU (subclassed per FMU by :func:`interface_of`)."""
+
+    type_name = ""
+    model_name = ""
+    description = ""
+    parameters: tuple[Var, ...] = ()
+    inputs: tuple[Var, ...] = ()
+    outputs: tuple[Var, ...] = ()
+    feedthrough = True
+    info: FMUInfo
+
+    @classmethod
+    def all_parameters(cls) -> tuple[Var, ...]:
+        """The FMU's parameters (an external FMU gets no imposed ``period`` parameter)."""
+        return cls.parameters
+
+    @classmethod
+    def check_parameters(cls, params: Mapping[str, Any]) -> None:
+        """Check names, types, finiteness and the declared ``min``/``max`` of ``params``.
+
+        Raises
+        ------
+        ParameterError
+            Naming the parameter.
+        """
+        spec = {v.name: v for v in cls.parameters}
+        for name, value in params.items():
+            if name not in spec:
+                raise ParameterError(name, f"not a parameter of {cls.info.path.name} "
+                                           f"(parameters: {', '.join(spec) or 'none'})")
+            value = spec[name].coerce(value)
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ParameterError(name, f"must be finite (got {value})")
+            spec[name].check(value)
+
+
+def interface_of(path: Path) -> type[ExternalInterface]:
+    """The interface class of the FMU at ``path``.
+
+    Raises
+    ------
+    ExternalFMUError
+        With one line saying what is wrong.
+    """
+    from fmpy import read_model_description
+
+    path = Path(path)
+    if not path.is_file():
+        raise ExternalFMUError(f"no such FMU {path}")
+    try:
+        md = read_model_description(str(path))
+    except Exception as exc:                       # fmpy raises plain Exceptions for bad archives and XML
+        raise ExternalFMUError(f"{path.name}: not a readable FMU ({_first_line(exc)})") from None
+    if md.fmiVersion != "2.0":
+        raise ExternalFMUError(f"{path.name}: FMI {md.fmiVersion} is not supported (FMI 2.0 co-simulation only)")
+    if md.coSimulation is None:
+        raise ExternalFMUError(f"{path.name}: not a co-simulation FMU (model exchange only)")
+    groups: dict[str, list[Var]] = {"parameter": [], "input": [], "output": []}
+    for v in md.modelVariables:
+        if v.causality not in groups:
+            continue
+        if v.type not in _TYPES:
+            raise ExternalFMUError(f"{path.name}: variable '{v.name}' has unsupported type {v.type}")
+        if "." in v.name or "[" in v.name:
+            raise ExternalFMUError(f"{path.name}: variable '{v.name}': names with '.' or '[' cannot be "
+                                   f"addressed as 'node.variable'")
+        groups[v.causality].append(_var(v))
+    inputs = {v.name for v in groups["input"]}
+    feedthrough = any(u.dependencies is None or any(d.name in inputs for d in u.dependencies)
+                      for u in md.outputs) if inputs else False
+    experiment = md.defaultExperiment
+    step = float(experiment.stepSize) if experiment is not None and experiment.stepSize else None
+    info = FMUInfo(path, md.fmiVersion, md.coSimulation.modelIdentifier, step,
+                   bool(md.coSimulation.canHandleVariableCommunicationStepSize))
+    return type(f"External_{md.coSimulation.modelIdentifier}", (ExternalInterface,), {
+        "type_name": path.name, "model_name": md.modelName, "description": md.description or "",
+        "parameters": tuple(groups["parameter"]), "inputs": tuple(groups["input"]),
+        "outputs": tuple(groups["output"]), "feedthrough": feedthrough, "info": info})
+
+
+def node_ticks(cls: type[ExternalInterface], period: float | None) -> int:
+    """The node's period in base ticks: the scenario's ``period`` when given, else the FMU's step size.
+
+    Raises
+    ------
+    ParameterError
+        ``period`` when the period is not a positive multiple of the base step, or when the
+        scenario's period is not a whole number of the FMU's declared step size.
+    """
+    info = cls.info
+    if period is None:
+        if info.step_size is None:
+            return 1
+        return _ticks(info.step_size, f"the FMU's DefaultExperiment stepSize ({info.step_size!r} s)")
+    n = _ticks(period, f"{period!r} s")
+    if info.step_size is not None:
+        k = period / info.step_size
+        if abs(k - round(k)) > 1e-9 or round(k) < 1:
+            raise ParameterError("period", f"{period!r} s is not a whole number of {info.path.name}'s step size "
+                                           f"{info.step_size!r} s")
+    return n
+
+
+def _ticks(seconds: float, what: str) -> int:
+    n = round(seconds / BASE_STEP)
+    if n < 1 or abs(n * BASE_STEP - seconds) > 1e-9:
+        raise ParameterError("period", f"{what} is not a positive integer multiple of {BASE_STEP * 1000:g} ms")
+    return n
+
+
+def _var(v) -> Var:
+    kind = _TYPES[v.type]
+    default = _start(v, kind)
+    bounds: dict[str, Any] = {}
+    if kind in (float, int) and v.type != "Enumeration":
+        if v.min is not None:
+            bounds["low"] = float(v.min)
+        if v.max is not None:
+            bounds["high"] = float(v.max)
+    return Var(v.name, kind, v.unit or "", v.description or "", default, False, **bounds)
+
+
+def _start(v, kind: type):
+    if v.start is None:
+        return kind()
+    if kind is bool:
+        return v.start in ("true", "1", True)
+    if kind is str:
+        return str(v.start)
+    return kind(float(v.start)) if kind is int else float(v.start)
+
+
+def _first_line(exc: Exception) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
