@@ -2,7 +2,10 @@
 from __future__ import annotations
 
 import ctypes
+import shutil
+import subprocess
 import zipfile
+from pathlib import Path
 from xml.etree import ElementTree as ET
 
 import fmpy
@@ -14,6 +17,8 @@ from fmpy.logging import addLoggerProxy
 
 from pendubot_fmu.fmi.build import fmu_path
 from pendubot_fmu.registry import BLOCKS
+
+HOSTS = Path(__file__).resolve().parent / "hosts"
 
 
 class Instance:
@@ -83,3 +88,55 @@ def test_other_communication_steps_are_refused_naming_both(fmu_dir, period, step
                    for m in f.messages), f.messages
     finally:
         f.close()
+
+
+@pytest.fixture(scope="module")
+def c_host(tmp_path_factory) -> Path:
+    """tests/hosts/fmi2_host.c compiled with gcc: a host without Python."""
+    if shutil.which("gcc") is None:
+        pytest.skip("needs gcc")
+    out = tmp_path_factory.mktemp("host") / "fmi2_host"
+    subprocess.run(["gcc", "-O2", "-Wall", "-Werror", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
+                    str(HOSTS / "fmi2_host.c"), "-o", str(out), "-ldl"], check=True)
+    linked = subprocess.run(["ldd", str(out)], capture_output=True, text=True).stdout
+    assert "libpython" not in linked
+    return out
+
+
+def _run_host(host: Path, unzipped: Path, md, steps: int, step: float, vrs, env=None):
+    binary = unzipped / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
+    return subprocess.run([str(host), str(binary), md.guid, str(unzipped / "resources"), str(steps), repr(step),
+                           *map(str, vrs)], capture_output=True, text=True, timeout=300,
+                          env=env or {"PATH": "/usr/bin:/bin"})
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("type_name", sorted(BLOCKS))
+def test_a_c_host_without_python_runs_every_fmu(fmu_dir, c_host, tmp_path, type_name):
+    """dlopen, instantiate, 20 communication steps of 10 ms, outputs, terminate, free: the same outputs
+    as fmpy in this Python process."""
+    path = fmu_path(fmu_dir, type_name)
+    md = read_model_description(str(path))
+    outputs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    unzipped = Path(extract(str(path), unzipdir=str(tmp_path / "fmu")))
+    result = _run_host(c_host, unzipped, md, 20, 0.01, outputs)
+    assert result.returncode == 0, (result.stdout, result.stderr[-2000:])
+    theirs = [float(x) for x in result.stdout.split()[1:]]
+    ours = Instance(path)
+    try:
+        for k in range(20):
+            ours.fmu.doStep(k * 0.01, 0.01)
+        assert theirs == ours.fmu.getReal(outputs)
+    finally:
+        ours.close()
+
+
+def test_a_c_host_is_told_why_python_cannot_be_loaded(fmu_dir, c_host, tmp_path):
+    path = fmu_path(fmu_dir, "filter")
+    md = read_model_description(str(path))
+    unzipped = Path(extract(str(path), unzipdir=str(tmp_path / "fmu")))
+    (unzipped / "resources" / "pendubot_python.cfg").write_text("libpython=/nowhere/libpython.so\nsoname=libnope.so\n")
+    result = _run_host(c_host, unzipped, md, 1, 0.005, [])
+    assert result.returncode == 1 and "failed fmi2Instantiate" in result.stdout
+    assert "no Python in this process and libpython cannot be loaded ('/nowhere/libpython.so'" in result.stderr
+    assert "set PENDUBOT_FMU_LIBPYTHON" in result.stderr

@@ -15,7 +15,9 @@ import json
 import logging
 import platform
 import shutil
+import subprocess
 import sys
+import sysconfig
 import tempfile
 import zipfile
 from pathlib import Path
@@ -30,6 +32,9 @@ log = logging.getLogger(__name__)
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
 BUILD_INFO = "resources/pendubot_build.json"
+#: The loader shim that lets a host without Python load the FMU (see host_shim.c and docs/interop.md).
+SHIM_SOURCE = Path(__file__).resolve().with_name("host_shim.c")
+SHIM_CONFIG = "resources/pendubot_python.cfg"
 RUNTIME_REQUIREMENTS = ("numpy", "scipy", "control", "osqp")
 #: Instantiations per process that an FMU survives despite pythonfmu's reference leak (see the template).
 INSTANTIATION_GUARD = 100_000
@@ -55,7 +60,7 @@ def source_hash() -> str:
     import pythonfmu
 
     digest = hashlib.sha256(pythonfmu.__version__.encode())
-    for path in sorted(PACKAGE_DIR.rglob("*.py")):
+    for path in sorted([*PACKAGE_DIR.rglob("*.py"), *PACKAGE_DIR.rglob("*.c")]):
         digest.update(path.relative_to(PACKAGE_DIR).as_posix().encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
@@ -96,17 +101,53 @@ def build(out_dir: Path | str = "fmus", types=None, force: bool = False) -> list
     out_dir.mkdir(parents=True, exist_ok=True)
     digest = source_hash()
     paths = []
-    for type_name in (types or sorted(BLOCKS)):
-        path = fmu_path(out_dir, type_name)
-        if force or not is_current(path, digest):
-            log.info("building %s", path)
-            _build_one(type_name, path, digest)
-        paths.append(path)
+    with tempfile.TemporaryDirectory(prefix="pendubot_shim_") as shim_dir:
+        shim = None
+        for type_name in (types or sorted(BLOCKS)):
+            path = fmu_path(out_dir, type_name)
+            if force or not is_current(path, digest):
+                log.info("building %s", path)
+                shim = shim or compile_shim(Path(shim_dir) / "shim.so")
+                _build_one(type_name, path, digest, shim)
+            paths.append(path)
     return paths
 
 
-def _build_one(type_name: str, dest: Path, digest: str) -> None:
+def compile_shim(out: Path) -> Path:
+    """Compile the loader shim (``host_shim.c``) with gcc against fmpy's FMI 2.0 headers.
+
+    Raises
+    ------
+    RuntimeError
+        When gcc is missing or fails (with its first error line).
+    """
+    import fmpy
+
+    headers = Path(fmpy.__file__).parent / "c-code"
+    command = ["gcc", "-shared", "-fPIC", "-O2", "-Wall", "-Werror", f"-I{headers}", str(SHIM_SOURCE), "-o", str(out),
+               "-ldl", "-lpthread"]
+    try:
+        subprocess.run(command, check=True, capture_output=True, text=True)
+    except FileNotFoundError:
+        raise RuntimeError("building the FMUs needs gcc (for the loader shim that lets C hosts load them)") from None
+    except subprocess.CalledProcessError as exc:
+        errors = [line for line in (exc.stderr or "").splitlines() if "error" in line] or ["(no message)"]
+        raise RuntimeError(f"gcc failed on {SHIM_SOURCE.name}: {errors[0].strip()}") from None
+    return out
+
+
+def shim_config() -> str:
+    """``resources/pendubot_python.cfg``: the Python that built the FMU, for the shim in a host without Python."""
+    libdir = sysconfig.get_config_var("LIBDIR") or ""
+    soname = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
+    library = str(Path(libdir) / soname) if libdir and soname else ""
+    return (f"version={sys.version_info.major}.{sys.version_info.minor}\n"
+            f"executable={sys.executable}\nlibpython={library}\nsoname={soname}\n")
+
+
+def _build_one(type_name: str, dest: Path, digest: str, shim: Path) -> None:
     cls = BLOCKS[type_name]
+    binary = f"binaries/linux64/{cls.model_name}.so"
     with tempfile.TemporaryDirectory(prefix="pendubot_build_") as tmp:
         tmp = Path(tmp)
         script = tmp / f"pendubot_{type_name}_fmu.py"
@@ -123,7 +164,11 @@ def _build_one(type_name: str, dest: Path, digest: str) -> None:
                 data = zin.read(item.filename)
                 if item.filename == "modelDescription.xml":
                     data = complete_model_description(data, cls)
+                elif item.filename == binary:        # pythonfmu's binary, loaded by the shim
+                    item.filename = f"binaries/linux64/{cls.model_name}.pythonfmu.so"
                 zout.writestr(item, data)
+            zout.write(shim, binary)
+            zout.writestr(SHIM_CONFIG, shim_config())
             info = {
                 "block": type_name,
                 "source_hash": digest,
