@@ -27,12 +27,11 @@ from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND, tick_time
 
 from .results import CsvRecorder, plot_run
 from .runtime import open_runtime
-from .scenario import Scenario, execution_order
+from .scenario import ORDERINGS, Scenario, execution_order
 
 log = logging.getLogger(__name__)
 
 MODES = ("fmu", "inprocess")
-ORDERINGS = ("gauss-seidel", "jacobi")
 
 
 @dataclass
@@ -101,6 +100,9 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
         the last exchange, then outputs are exchanged (a connection between nodes of
         periods ``n`` and ``m`` ticks at every ``lcm(n, m)`` ticks); row ``k`` holds the
         outputs after ``k`` base steps, a node's step result from the end of its step on.
+        A node's ``delay = 1`` is what this ordering does anyway (an activation's result is
+        published one period later), so it changes nothing here (blocks that declare a
+        ``delay`` parameter still receive it).
 
     Returns
     -------
@@ -112,11 +114,6 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     if ordering not in ORDERINGS:
         raise ValueError(f"ordering must be one of {ORDERINGS}, got {ordering!r}")
-    if ordering == "jacobi":
-        delayed = [n.name for n in scenario.nodes.values() if n.delay]
-        if delayed:
-            raise ValueError(f"{scenario.path}: nodes.{delayed[0]}.delay: delay = 1 is not available with the jacobi "
-                             f"ordering (an exchange already waits for the next period)")
     out_dir = Path(out_dir)
     csv_path = out_dir / f"{scenario.name}.csv"
     png_path = out_dir / f"{scenario.name}.png"

@@ -25,7 +25,10 @@ if sys.version_info >= (3, 11):
 else:
     import tomli as tomllib
 
-_TOP_KEYS = {"extends", "name", "description", "duration", "nodes", "connections", "disturbances", "record", "limits"}
+_TOP_KEYS = {"extends", "name", "description", "duration", "nodes", "connections", "disturbances", "record", "limits",
+             "unstable_under"}
+#: The masters' orderings of the node steps within a tick (cosim.master.run's ``ordering``).
+ORDERINGS = ("gauss-seidel", "jacobi")
 _NODE_KEYS = {"fmu", "period", "delay", "parameters"}
 _DISTURBANCE_KEYS = {"to", "kind", "start", "duration", "value"}
 #: Private key of the merged data: per inherited ``record``/``limits``, the nodes whose ``fmu`` a derived
@@ -106,6 +109,8 @@ class Scenario:
     disturbances: list[Disturbance]
     record: list[Port]
     limits: dict[Port, float] = field(default_factory=dict)
+    #: Orderings under which this scenario is known to lose control (``unstable_under``, measured; not inherited).
+    unstable_under: tuple[str, ...] = ()
 
     @property
     def duration(self) -> float:
@@ -180,6 +185,7 @@ def _read_toml(path: Path, chain: tuple[Path, ...]) -> dict:
     merged = _read_toml(base_path, chain + (path.resolve(),))
     merged.pop("name", None)
     merged.pop("description", None)
+    merged.pop("unstable_under", None)
     inherited = {key: set(nodes) for key, nodes in merged.pop(_REPLACED, {}).items() if key not in data}
     base_nodes = merged.get("nodes")
     if isinstance(base_nodes, dict) and isinstance(data.get("nodes"), dict):
@@ -261,7 +267,11 @@ class _Parser:
         self.check_inputs(nodes, connections, disturbances)
         record = self.parse_record(data.get("record"), nodes)
         limits = self.parse_limits(data.get("limits"), nodes)
-        return Scenario(self.path, name, description, n_ticks, nodes, connections, disturbances, record, limits)
+        unstable = data.get("unstable_under", [])
+        if not isinstance(unstable, list) or any(o not in ORDERINGS for o in unstable):
+            self.fail("unstable_under", f"expected a list of orderings from {', '.join(ORDERINGS)}, got {unstable!r}")
+        return Scenario(self.path, name, description, n_ticks, nodes, connections, disturbances, record, limits,
+                        tuple(unstable))
 
     def parse_nodes(self, raw: Any) -> dict[str, Node]:
         if raw is None:

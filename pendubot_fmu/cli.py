@@ -24,6 +24,14 @@ def _resolve_scenario(name: str) -> Path:
     return shipped if shipped.exists() else path
 
 
+def _warn_jacobi(command: str, scenario) -> None:
+    """One warning line when ``scenario`` is known to lose control under the jacobi ordering (libcosim's)."""
+    if "jacobi" in scenario.unstable_under:
+        log.warning("%s: %s is known to lose control under the jacobi ordering (libcosim's): a jacobi step adds a "
+                    "communication delay to every connection of the 5 ms loop; see docs/interop.md",
+                    command, scenario.name)
+
+
 def cmd_build(args) -> int:
     from .fmi.build import build
 
@@ -59,6 +67,8 @@ def cmd_simulate(args) -> int:
     except ScenarioError as exc:
         print(f"pendubot simulate: {exc}", file=sys.stderr)
         return 2
+    if args.engine == "libcosim" or args.ordering == "jacobi":
+        _warn_jacobi("simulate", scenario)
     if args.engine == "libcosim":
         from cosim.ssp import SspError, run_libcosim
 
@@ -102,6 +112,7 @@ def cmd_export_ssp(args) -> int:
 
     try:
         scenario = load_scenario(_resolve_scenario(args.scenario))
+        _warn_jacobi("export-ssp", scenario)
         path = export_ssp(scenario, args.out, args.fmu_dir)
     except (ScenarioError, SspError) as exc:
         print(f"pendubot export-ssp: {exc}", file=sys.stderr)

@@ -97,9 +97,14 @@ def test_simulate_with_the_libcosim_engine(tmp_path, fmu_dir):
                  "--fmu-dir", str(fmu_dir), "-q"]) == 2
 
 
-def test_jacobi_ordering_refuses_delay(tmp_path):
-    with pytest.raises(ValueError, match="delay = 1 is not available with the jacobi ordering"):
-        run(load_scenario(derived_scenario(tmp_path, "nlc_25ms", "j")), "inprocess", tmp_path, ordering="jacobi")
+def test_jacobi_ordering_already_delays_a_sub_sampled_node_by_one_period(tmp_path):
+    delayed = run(load_scenario(derived_scenario(tmp_path, "nlc_25ms", "j1")), "inprocess", tmp_path, plot=False,
+                  progress=False, ordering="jacobi")
+    prompt = run(load_scenario(derived_scenario(tmp_path, "nlc_25ms", "j0", "[nodes.outer]\ndelay = 0\n")),
+                 "inprocess", tmp_path, plot=False, progress=False, ordering="jacobi")
+    assert delayed.ok and prompt.ok
+    a, b = read_columns(delayed.csv_path), read_columns(prompt.csv_path)
+    assert all(np.array_equal(a[k], b[k]) for k in a)
 
 
 ISOLATED_SCRIPT = textwrap.dedent('''
