@@ -27,6 +27,7 @@ def test_model_structure_and_bundle(fmu_dir, type_name):
         names = z.namelist()
         root = ET.fromstring(z.read("modelDescription.xml"))
         info = json.loads(z.read(BUILD_INFO))
+        requirements = z.read("resources/requirements.txt").decode().split()
     variables = root.find("ModelVariables").findall("ScalarVariable")
     inputs = {str(i + 1) for i, v in enumerate(variables) if v.get("causality") == "input"}
     outputs = root.find("ModelStructure/Outputs").findall("Unknown")
@@ -36,8 +37,14 @@ def test_model_structure_and_bundle(fmu_dir, type_name):
         deps = set(unknown.get("dependencies").split())
         assert deps == (inputs if cls.feedthrough else set())
     assert f"resources/pendubot_{type_name}_fmu.py" in names           # unique entry-script name
-    assert "resources/pendubot_fmu/controllers/design.py" in names     # the project code is bundled
-    assert "resources/requirements.txt" in names
+    bundled = {n for n in names if n.startswith("resources/pendubot_fmu/")}
+    assert f"resources/{cls.__module__.replace('.', '/')}.py" in bundled      # the block's own module
+    for tool in ("cli.py", "docs.py", "registry.py", "fmi/build.py", "fmi/host_shim.c"):
+        assert f"resources/pendubot_fmu/{tool}" not in bundled               # lean: only what the block imports
+    assert ("resources/pendubot_fmu/controllers/design.py" in bundled) == (type_name not in ("filter", "plant", "inner"))
+    assert requirements == info["requirements"]
+    assert requirements == {"filter": ["numpy", "scipy"], "plant": [], "inner": []}.get(
+        type_name, ["control", "numpy", "osqp", "scipy"] if type_name == "cmpc" else ["control", "numpy", "scipy"])
     assert info["block"] == type_name and info["source_hash"] == source_hash()
     units = {u.get("name") for u in root.find("UnitDefinitions")}
     assert {"rad", "rad/s"} <= units or type_name != "filter"

@@ -4,6 +4,7 @@ from __future__ import annotations
 import ctypes
 import shutil
 import subprocess
+import sys
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -140,3 +141,26 @@ def test_a_c_host_is_told_why_python_cannot_be_loaded(fmu_dir, c_host, tmp_path)
     assert result.returncode == 1 and "failed fmi2Instantiate" in result.stdout
     assert "no Python in this process and libpython cannot be loaded ('/nowhere/libpython.so'" in result.stderr
     assert "set PENDUBOT_FMU_LIBPYTHON" in result.stderr
+
+
+MISSING_SCIPY = """
+import sys
+sys.modules["scipy"] = None          # this Python 'lacks' scipy: importing it raises ModuleNotFoundError
+import fmpy
+try:
+    fmpy.simulate_fmu(sys.argv[1])
+except Exception as exc:
+    print("host:", exc)
+"""
+
+
+def test_a_missing_package_is_reported_through_the_fmi_logger_with_default_logging(fmu_dir, tmp_path):
+    """fmpy.simulate_fmu with defaults (loggingOn = false) still shows the error: the package and the
+    requirements file."""
+    result = subprocess.run([sys.executable, "-c", MISSING_SCIPY, str(fmu_path(fmu_dir, "filter"))], cwd=tmp_path,
+                            capture_output=True, text=True, timeout=300)
+    out = result.stdout + result.stderr
+    assert "host: Failed to instantiate model" in out
+    line = next(line for line in out.splitlines() if "is missing from" in line)
+    assert "PendubotFilter: the Python package 'scipy' is missing from" in line
+    assert line.endswith("/resources/requirements.txt\")")

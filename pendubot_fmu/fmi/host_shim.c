@@ -16,6 +16,11 @@
  *      site-packages are found), and releases the GIL;
  *   3. loads pythonfmu's binary and forwards every FMI 2.0 function to it.
  *
+ * The host's fmi2Component is a small wrapper: pythonfmu 0.7 drops every log message, errors
+ * included, when the host instantiates with loggingOn = false, so the shim instantiates it with
+ * logging on and passes to the host's logger every message whose status is not fmi2OK (and the
+ * fmi2OK ones only when the host asked for logging), as the FMI 2.0 standard intends.
+ *
  * A failure in 2 or 3 is reported through the host's logger callback at fmi2Error, and
  * fmi2Instantiate returns NULL. The interpreter is never finalised (numpy cannot be
  * re-initialised in a process). See docs/interop.md.
@@ -24,6 +29,7 @@
 #include <dlfcn.h>
 #include <limits.h>
 #include <pthread.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -132,6 +138,30 @@ static void load(void) {
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
+/* What the host gets as fmi2Component: pythonfmu's instance and the host's callbacks. */
+typedef struct {
+    fmi2Component real;
+    fmi2CallbackFunctions host;
+    fmi2CallbackFunctions ours;
+    fmi2Boolean logging;
+} Instance;
+
+#define REAL(c) (((Instance *)(c))->real)
+
+/* pythonfmu drops every message, errors included, when logging is off; it runs with logging on and
+ * this logger passes on every message that is not fmi2OK, and fmi2OK ones when the host asked for them. */
+static void filter_log(fmi2ComponentEnvironment env, fmi2String instanceName, fmi2Status status,
+                       fmi2String category, fmi2String message, ...) {
+    Instance *inst = env;
+    if (!inst->host.logger || (status == fmi2OK && !inst->logging)) return;
+    char text[8192];
+    va_list args;
+    va_start(args, message);
+    vsnprintf(text, sizeof text, message ? message : "", args);
+    va_end(args);
+    inst->host.logger(inst->host.componentEnvironment, instanceName, status, category, "%s", text);
+}
+
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
@@ -142,87 +172,105 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               "%s", problem);
         return NULL;
     }
-    return real_fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions, visible, loggingOn);
+    Instance *inst = calloc(1, sizeof *inst);
+    if (!inst) return NULL;
+    if (functions) inst->host = *functions;
+    inst->ours = inst->host;
+    inst->ours.logger = filter_log;
+    inst->ours.componentEnvironment = inst;
+    inst->logging = loggingOn;
+    inst->real = real_fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, &inst->ours, visible,
+                                      fmi2True);
+    if (!inst->real) {
+        free(inst);
+        return NULL;
+    }
+    return inst;
 }
 
 /* Every other function is called with a component from fmi2Instantiate: the binary is loaded. */
-void fmi2FreeInstance(fmi2Component c) { real_fmi2FreeInstance(c); }
+void fmi2FreeInstance(fmi2Component c) {
+    if (!c) return;
+    real_fmi2FreeInstance(REAL(c));
+    free(c);
+}
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String categories[]) {
-    return real_fmi2SetDebugLogging(c, on, n, categories);
+    ((Instance *)c)->logging = on;                  /* pythonfmu keeps logging on; the shim filters */
+    return real_fmi2SetDebugLogging(REAL(c), fmi2True, n, categories);
 }
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
-    return real_fmi2SetupExperiment(c, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime);
+    return real_fmi2SetupExperiment(REAL(c), toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime);
 }
-fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return real_fmi2EnterInitializationMode(c); }
-fmi2Status fmi2ExitInitializationMode(fmi2Component c) { return real_fmi2ExitInitializationMode(c); }
-fmi2Status fmi2Terminate(fmi2Component c) { return real_fmi2Terminate(c); }
-fmi2Status fmi2Reset(fmi2Component c) { return real_fmi2Reset(c); }
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return real_fmi2EnterInitializationMode(REAL(c)); }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) { return real_fmi2ExitInitializationMode(REAL(c)); }
+fmi2Status fmi2Terminate(fmi2Component c) { return real_fmi2Terminate(REAL(c)); }
+fmi2Status fmi2Reset(fmi2Component c) { return real_fmi2Reset(REAL(c)); }
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real value[]) {
-    return real_fmi2GetReal(c, vr, n, value);
+    return real_fmi2GetReal(REAL(c), vr, n, value);
 }
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer value[]) {
-    return real_fmi2GetInteger(c, vr, n, value);
+    return real_fmi2GetInteger(REAL(c), vr, n, value);
 }
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean value[]) {
-    return real_fmi2GetBoolean(c, vr, n, value);
+    return real_fmi2GetBoolean(REAL(c), vr, n, value);
 }
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String value[]) {
-    return real_fmi2GetString(c, vr, n, value);
+    return real_fmi2GetString(REAL(c), vr, n, value);
 }
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real value[]) {
-    return real_fmi2SetReal(c, vr, n, value);
+    return real_fmi2SetReal(REAL(c), vr, n, value);
 }
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer value[]) {
-    return real_fmi2SetInteger(c, vr, n, value);
+    return real_fmi2SetInteger(REAL(c), vr, n, value);
 }
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean value[]) {
-    return real_fmi2SetBoolean(c, vr, n, value);
+    return real_fmi2SetBoolean(REAL(c), vr, n, value);
 }
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String value[]) {
-    return real_fmi2SetString(c, vr, n, value);
+    return real_fmi2SetString(REAL(c), vr, n, value);
 }
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) { return real_fmi2GetFMUstate(c, state); }
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) { return real_fmi2SetFMUstate(c, state); }
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) { return real_fmi2FreeFMUstate(c, state); }
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) { return real_fmi2GetFMUstate(REAL(c), state); }
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) { return real_fmi2SetFMUstate(REAL(c), state); }
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) { return real_fmi2FreeFMUstate(REAL(c), state); }
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
-    return real_fmi2SerializedFMUstateSize(c, state, size);
+    return real_fmi2SerializedFMUstateSize(REAL(c), state, size);
 }
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
-    return real_fmi2SerializeFMUstate(c, state, bytes, size);
+    return real_fmi2SerializeFMUstate(REAL(c), state, bytes, size);
 }
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state) {
-    return real_fmi2DeSerializeFMUstate(c, bytes, size, state);
+    return real_fmi2DeSerializeFMUstate(REAL(c), bytes, size, state);
 }
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference unknown[], size_t nUnknown,
                                         const fmi2ValueReference known[], size_t nKnown, const fmi2Real dvKnown[],
                                         fmi2Real dvUnknown[]) {
-    return real_fmi2GetDirectionalDerivative(c, unknown, nUnknown, known, nKnown, dvKnown, dvUnknown);
+    return real_fmi2GetDirectionalDerivative(REAL(c), unknown, nUnknown, known, nKnown, dvKnown, dvUnknown);
 }
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                        const fmi2Integer order[], const fmi2Real value[]) {
-    return real_fmi2SetRealInputDerivatives(c, vr, n, order, value);
+    return real_fmi2SetRealInputDerivatives(REAL(c), vr, n, order, value);
 }
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                         const fmi2Integer order[], fmi2Real value[]) {
-    return real_fmi2GetRealOutputDerivatives(c, vr, n, order, value);
+    return real_fmi2GetRealOutputDerivatives(REAL(c), vr, n, order, value);
 }
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
-    return real_fmi2DoStep(c, t, h, noSetFMUStatePriorToCurrentPoint);
+    return real_fmi2DoStep(REAL(c), t, h, noSetFMUStatePriorToCurrentPoint);
 }
-fmi2Status fmi2CancelStep(fmi2Component c) { return real_fmi2CancelStep(c); }
+fmi2Status fmi2CancelStep(fmi2Component c) { return real_fmi2CancelStep(REAL(c)); }
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    return real_fmi2GetStatus(c, s, value);
+    return real_fmi2GetStatus(REAL(c), s, value);
 }
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
-    return real_fmi2GetRealStatus(c, s, value);
+    return real_fmi2GetRealStatus(REAL(c), s, value);
 }
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    return real_fmi2GetIntegerStatus(c, s, value);
+    return real_fmi2GetIntegerStatus(REAL(c), s, value);
 }
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    return real_fmi2GetBooleanStatus(c, s, value);
+    return real_fmi2GetBooleanStatus(REAL(c), s, value);
 }
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    return real_fmi2GetStringStatus(c, s, value);
+    return real_fmi2GetStringStatus(REAL(c), s, value);
 }
