@@ -19,6 +19,7 @@ from pendubot_fmu.blocks import BASE_STEP, Block, ParameterError
 from pendubot_fmu.registry import BLOCKS
 
 from .external import ExternalFMUError, interface_of, node_ticks
+from .graph import ALGORITHMS, execution_order
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -27,8 +28,6 @@ else:
 
 _TOP_KEYS = {"extends", "name", "description", "duration", "nodes", "connections", "disturbances", "record", "limits",
              "unstable_under"}
-#: The masters' orderings of the node steps within a tick (cosim.master.run's ``ordering``).
-ORDERINGS = ("gauss-seidel", "jacobi")
 _NODE_KEYS = {"fmu", "period", "delay", "parameters"}
 _DISTURBANCE_KEYS = {"to", "kind", "start", "duration", "value"}
 #: Private key of the merged data: per inherited ``record``/``limits``, the nodes whose ``fmu`` a derived
@@ -268,8 +267,8 @@ class _Parser:
         record = self.parse_record(data.get("record"), nodes)
         limits = self.parse_limits(data.get("limits"), nodes)
         unstable = data.get("unstable_under", [])
-        if not isinstance(unstable, list) or any(o not in ORDERINGS for o in unstable):
-            self.fail("unstable_under", f"expected a list of orderings from {', '.join(ORDERINGS)}, got {unstable!r}")
+        if not isinstance(unstable, list) or any(o not in ALGORITHMS for o in unstable):
+            self.fail("unstable_under", f"expected a list of orderings from {', '.join(ALGORITHMS)}, got {unstable!r}")
         return Scenario(self.path, name, description, n_ticks, nodes, connections, disturbances, record, limits,
                         tuple(unstable))
 
@@ -432,35 +431,3 @@ def _names(cls: type[Block], kind: str) -> list[str]:
 
 def _var(cls: type[Block], name: str):
     return next(v for v in cls.inputs + cls.outputs if v.name == name)
-
-
-def execution_order(nodes: dict[str, Node], connections) -> list[str]:
-    """Order in which the master steps the nodes within a tick.
-
-    Nodes with direct feedthrough come first, in topological order of the
-    connections between them (sample, compute, actuate); nodes without
-    feedthrough (the plant) come last, so they integrate with the inputs
-    computed in the same tick.
-
-    Raises
-    ------
-    ValueError
-        On an algebraic loop between feedthrough nodes.
-    """
-    feed = [n for n, node in nodes.items() if node.block_class.feedthrough]
-    deps = {n: set() for n in feed}
-    for src, dst in connections:
-        if src.node in deps and dst.node in deps and src.node != dst.node:
-            deps[dst.node].add(src.node)
-        elif src.node == dst.node and src.node in deps:
-            raise ValueError(f"algebraic loop: '{src}' feeds '{dst}' of the same feedthrough node")
-    order = []
-    remaining = dict(deps)
-    while remaining:
-        ready = [n for n in feed if n in remaining and not (remaining[n] - set(order))]
-        if not ready:
-            raise ValueError(f"algebraic loop between feedthrough nodes {', '.join(sorted(remaining))}")
-        for n in ready:
-            order.append(n)
-            del remaining[n]
-    return order + [n for n, node in nodes.items() if not node.block_class.feedthrough]

@@ -70,7 +70,8 @@ def cmd_simulate(args) -> int:
     if args.engine == "libcosim" or args.ordering == "jacobi":
         _warn_jacobi("simulate", scenario)
     if args.engine == "libcosim":
-        from cosim.ssp import SspError, run_libcosim
+        from cosim.libcosim import run_libcosim
+        from cosim.ssp import SspError
 
         try:
             result = run_libcosim(scenario, args.out, args.fmu_dir, plot=not args.no_plot)

@@ -12,7 +12,8 @@ import pytest
 from conftest import derived_scenario, read_columns
 from cosim.master import run
 from cosim.scenario import load_scenario
-from cosim.ssp import SSD, SspError, check_ssp, export_ssp, run_libcosim, schema_problems, system_structure
+from cosim.libcosim import run_libcosim
+from cosim.ssp import SSD, SspError, check_ssp, export_ssp, schema_problems, system_structure
 from pendubot_fmu.cli import main
 
 #: The NLC cascade with the outer loop sub-sampled at 25 ms, exportable (no disturbance, no delay).
@@ -139,7 +140,7 @@ ISOLATED_SCRIPT = textwrap.dedent('''
         step("outer", k, state)
         step("inner", k, {**state, "yref": get("outer", "yref")[0]})
         step("plant", k, {"u": get("inner", "u")[0]})
-    modules = {m: sys.modules[m].__file__ for m in ("pendubot_fmu", "pythonfmu")}
+    modules = {m: sys.modules[m].__file__ for m in ("pendubot_fmu.blocks", "pendubot_fmu.filters", "pythonfmu")}
     print(json.dumps({"phi": get("plant", "phi")[0], "psi": get("plant", "psi")[0], "modules": modules}))
 ''')
 

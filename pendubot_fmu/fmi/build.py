@@ -213,17 +213,23 @@ def _is_module(name: str) -> bool:
 def bundle_closure(roots: list[str]) -> tuple[dict[str, str], set[str]]:
     """The project modules that ``roots`` import, transitively, and the third-party packages they import.
 
-    Every ``import`` statement counts, also inside functions. A package's ``__init__.py`` is bundled
-    with its content only when a module imports a name from it (``from pkg import name`` where
-    ``name`` is no submodule); otherwise it is bundled empty, so that importing
-    ``pendubot_fmu.controllers.outer`` does not pull in every other controller.
+    Every ``import`` statement counts, also inside functions. The packages are bundled without
+    their ``__init__.py``, as namespace packages (PEP 420): importing
+    ``pendubot_fmu.controllers.outer`` then does not pull in every other controller, and several
+    lean FMUs in one process complete each other (each FMU's resources folder is on ``sys.path``,
+    and a namespace package's path spans all of them).
 
     Returns
     -------
     modules : dict of str to str
-        Module name -> source text to bundle (package ``__init__`` modules included).
+        Module name -> source text to bundle.
     packages : set of str
         Import names of the :data:`RUNTIME_PACKAGES` that the modules import.
+
+    Raises
+    ------
+    RuntimeError
+        When a module imports a name from a package's ``__init__.py``.
     """
     full: set[str] = set()
     packages: set[str] = set()
@@ -253,14 +259,11 @@ def bundle_closure(roots: list[str]) -> tuple[dict[str, str], set[str]]:
                 elif top == PACKAGE_DIR.name:
                     submodule = f"{base}.{member}"
                     todo.append(submodule if member is not None and _is_module(submodule) else base)
-    modules = {}
-    for name in full:                             # packages run on import: bundled empty unless needed
-        parts = name.split(".")
-        for i in range(1, len(parts)):
-            modules.setdefault(".".join(parts[:i]), "")
-    for name in full:
-        modules[name] = _module_path(name).read_text(encoding="utf-8")
-    return modules, packages
+    packages_used = sorted(name for name in full if _module_path(name).name == "__init__.py")
+    if packages_used:
+        raise RuntimeError(f"a bundled module imports a name from package {packages_used[0]} (its __init__.py): "
+                           f"import it from the module that defines it (FMU bundles are namespace packages)")
+    return {name: _module_path(name).read_text(encoding="utf-8") for name in full}, packages
 
 
 def complete_model_description(xml: bytes, cls, requirements: list[str]) -> bytes:
