@@ -17,6 +17,7 @@ from typing import Any
 
 from pendubot_fmu.blocks import BASE_STEP, Block, ParameterError
 from pendubot_fmu.registry import BLOCKS
+from pendubot_fmu.signals import Breakpoints, breakpoints_of, checked_table, value_at
 
 from .external import ExternalFMUError, interface_of, node_ticks
 from .graph import ALGORITHMS, execution_order
@@ -29,7 +30,7 @@ else:
 _TOP_KEYS = {"extends", "name", "description", "duration", "nodes", "connections", "disturbances", "record", "limits",
              "unstable_under"}
 _NODE_KEYS = {"fmu", "period", "delay", "parameters"}
-_DISTURBANCE_KEYS = {"to", "kind", "start", "duration", "value"}
+_DISTURBANCE_KEYS = {"to", "kind", "start", "duration", "value", "table"}
 #: Private key of the merged data: per inherited ``record``/``limits``, the nodes whose ``fmu`` a derived
 #: scenario changed (their entries that the new node lacks are dropped, see :func:`_read_toml`).
 _REPLACED = "__replaced_nodes__"
@@ -81,18 +82,16 @@ class Port:
 
 @dataclass(frozen=True)
 class Disturbance:
-    """A signal driving an unconnected input: ``pulse`` (start, duration, value) or ``step`` (start, value)."""
+    """A signal driving an unconnected input: ``pulse`` (start, duration, value), ``step`` (start,
+    value) or ``table`` (``[[time, value], ...]``), piecewise constant (:mod:`pendubot_fmu.signals`)."""
 
     to: Port
-    start_tick: int
-    end_tick: int | None
-    value: float
+    kind: str
+    breakpoints: Breakpoints
 
     def value_at(self, tick: int) -> float:
-        """Signal value at ``tick`` (0 outside the active window)."""
-        if tick < self.start_tick or (self.end_tick is not None and tick >= self.end_tick):
-            return 0.0
-        return self.value
+        """Signal value at ``tick`` (0 before its first breakpoint)."""
+        return value_at(self.breakpoints, tick)
 
 
 @dataclass
@@ -301,10 +300,14 @@ class _Parser:
                     self.fail(f"{where}.period", exc.message)
             elif fmu in BLOCKS:
                 cls = BLOCKS[fmu]
+                if not cls.scenario_node:
+                    self.fail(f"{where}.fmu", f"'{fmu}' is not a scenario node ({cls.description}); drive the "
+                                              f"input with [[disturbances]]")
                 n = self.ticks(spec.get("period", BASE_STEP), f"{where}.period")
             else:
-                self.fail(f"{where}.fmu", f"unknown FMU {fmu!r} (known: {', '.join(sorted(BLOCKS))}; "
-                                          f"or the path of an FMU file ending in .fmu)")
+                known = ", ".join(sorted(t for t, c in BLOCKS.items() if c.scenario_node))
+                self.fail(f"{where}.fmu", f"unknown FMU {fmu!r} (known: {known}; or the path of an FMU file ending "
+                                          f"in .fmu)")
             delay = spec.get("delay", 0)
             if delay not in (0, 1) or isinstance(delay, bool):
                 self.fail(f"{where}.delay", f"must be 0 or 1 (got {delay!r})")
@@ -371,20 +374,39 @@ class _Parser:
                 self.fail(f"{where}.to", f"input '{to}' is already driven")
             driven.add(to)
             kind = spec.get("kind", "pulse")
+            if kind == "table":
+                result.append(Disturbance(to, kind, self.signal_table(spec, where)))
+                continue
+            if kind not in ("pulse", "step"):
+                self.fail(f"{where}.kind", f"must be 'pulse', 'step' or 'table' (got {kind!r})")
+            if "table" in spec:
+                self.fail(f"{where}.table", f"a {kind} has no table")
             start = self.ticks(spec.get("start", 0.0), f"{where}.start", allow_zero=True)
             value = spec.get("value")
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 self.fail(f"{where}.value", f"expected a finite number, got {value!r}")
             if kind == "pulse":
-                end = start + self.ticks(spec.get("duration"), f"{where}.duration")
-            elif kind == "step":
+                duration = self.ticks(spec.get("duration"), f"{where}.duration")
+            else:
                 if "duration" in spec:
                     self.fail(f"{where}.duration", "a step has no duration")
-                end = None
-            else:
-                self.fail(f"{where}.kind", f"must be 'pulse' or 'step' (got {kind!r})")
-            result.append(Disturbance(to, start, end, float(value)))
+                duration = 0
+            result.append(Disturbance(to, kind, breakpoints_of(kind, start, duration, float(value))))
         return result
+
+    def signal_table(self, spec: dict, where: str) -> Breakpoints:
+        for key in ("start", "duration", "value"):
+            if key in spec:
+                self.fail(f"{where}.{key}", f"a table has no {key} (its entries are [time, value] pairs)")
+        raw = spec.get("table")
+        if not isinstance(raw, list) or not raw or not all(
+                isinstance(p, list) and len(p) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                            for x in p) for p in raw):
+            self.fail(f"{where}.table", f"expected a non-empty list of [time, value] pairs, got {raw!r}")
+        try:
+            return checked_table([(float(t), float(v)) for t, v in raw], "table")
+        except ParameterError as exc:
+            self.fail(f"{where}.table", exc.message)
 
     def check_inputs(self, nodes, connections, disturbances) -> None:
         driven = {dst for _, dst in connections} | {d.to for d in disturbances}

@@ -3,23 +3,30 @@
 ``export_ssp`` writes a System Structure and Parameterization package (SSP 1.0): a zip
 with ``SystemStructure.ssd`` (components, connectors, parameter values, connections, and
 each component's step size as the ``osp:StepSizeHint`` annotation that libcosim reads, the
-base step as ``osp:FixedStepAlgorithm``) and the FMUs under ``resources/``. The document
-is validated against the SSP 1.0 schema that fmpy ships (no network). Scenario features
-that an SSP cannot express are refused: disturbances (time-varying inputs) and output
-delays (``delay = 1``); loss-of-control limits are the master's and are kept by
-:func:`cosim.libcosim.run_libcosim`.
+base step as ``osp:FixedStepAlgorithm``) and the FMUs under ``resources/``: ours as
+``resources/<Model>.fmu``, an external node's file as ``resources/<node>/<file>.fmu``, and
+each disturbance as a signal-source component ``signal_<node>_<input>``
+(``PendubotSignal.fmu``, :class:`pendubot_fmu.signals.SignalSource`) connected to the input it
+drives. The document is validated against the SSP 1.0 schema that fmpy ships (no network).
+An importer with libcosim's fixed-step algorithm publishes a step's result at its end, so a
+node's ``delay = 1`` needs no expression (it is the jacobi ordering's behaviour, and blocks
+that declare a ``delay`` parameter receive it); loss-of-control limits are the master's and
+are kept by :func:`cosim.libcosim.run_libcosim`. See docs/interop.md.
 """
 from __future__ import annotations
 
 import tempfile
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 from xml.etree import ElementTree as ET
 
 from pendubot_fmu.blocks import BASE_STEP
 from pendubot_fmu.fmi.build import fmu_path
+from pendubot_fmu.signals import SignalSource, format_table
 
-from .scenario import Scenario
+from .scenario import Port, Scenario
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -39,42 +46,69 @@ def _q(ns: str, tag: str) -> str:
     return f"{{{ns}}}{tag}"
 
 
-def system_structure(scenario: Scenario) -> bytes:
-    """The ``SystemStructure.ssd`` document of ``scenario``.
+@dataclass(frozen=True)
+class Component:
+    """One component of the SSP: a scenario node, or the signal source of a disturbance."""
 
-    Raises
-    ------
-    SspError
-        For features an SSP cannot express.
-    """
-    if scenario.disturbances:
-        d = scenario.disturbances[0]
-        raise SspError(f"{scenario.path}: disturbances[0]: a time-varying input ('{d.to}') cannot be expressed in "
-                       f"SSP; remove the disturbances to export")
+    name: str
+    source: str                     # the FMU's path inside the archive
+    block_class: Any                # a Block class or an external FMU's interface
+    parameters: dict[str, Any]
+    period: float
+    external: Path | None = None    # an external FMU's file
+
+
+def components(scenario: Scenario) -> tuple[list[Component], list[tuple[Port, Port]]]:
+    """The SSP's components and connections: the nodes, plus one ``PendubotSignal.fmu`` per
+    disturbance (``signal_<node>_<input>``) connected to the input it drives."""
+    result = []
     for node in scenario.nodes.values():
-        if node.delay:
-            raise SspError(f"{scenario.path}: nodes.{node.name}.delay: an output delay cannot be expressed in SSP "
-                           f"(libcosim has no such option); use delay = 0 to export")
+        cls = node.block_class
+        source = f"resources/{node.name}/{node.source.name}" if node.source else f"resources/{cls.model_name}.fmu"
+        result.append(Component(node.name, source, cls, node.all_parameters(), node.period, node.source))
+    connections = list(scenario.connections)
+    taken = set(scenario.nodes)
+    for d in scenario.disturbances:
+        name = f"signal_{d.to.node}_{d.to.variable}"
+        while name in taken:
+            name += "_"
+        taken.add(name)
+        if d.kind == "table":
+            params = {"kind": "table", "table": format_table(d.breakpoints)}
+        else:
+            (start, value), *rest = d.breakpoints
+            params = {"kind": d.kind, "start": start * BASE_STEP, "value": value}
+            if rest:
+                params["duration"] = (rest[0][0] - start) * BASE_STEP
+        params["period"] = BASE_STEP
+        result.append(Component(name, f"resources/{SignalSource.model_name}.fmu", SignalSource, params, BASE_STEP))
+        connections.append((Port(name, "y"), d.to))
+    return result, connections
+
+
+def system_structure(scenario: Scenario) -> bytes:
+    """The ``SystemStructure.ssd`` document of ``scenario`` (see :func:`components`)."""
+    comps, links = components(scenario)
     root = ET.Element(_q(SSD, "SystemStructureDescription"), {"version": "1.0", "name": scenario.name})
     system = ET.SubElement(root, _q(SSD, "System"), {"name": scenario.name,
                                                       "description": scenario.description or scenario.name})
     elements = ET.SubElement(system, _q(SSD, "Elements"))
-    for node in scenario.nodes.values():
-        cls = node.block_class
+    for component in comps:
+        cls = component.block_class
         comp = ET.SubElement(elements, _q(SSD, "Component"), {
-            "name": node.name, "source": f"resources/{cls.model_name}.fmu",
-            "type": "application/x-fmu-sharedlibrary"})
+            "name": component.name, "source": component.source, "type": "application/x-fmu-sharedlibrary"})
         connectors = ET.SubElement(comp, _q(SSD, "Connectors"))
         for kind, group in (("input", cls.inputs), ("output", cls.outputs)):
             for var in group:
                 c = ET.SubElement(connectors, _q(SSD, "Connector"), {"name": var.name, "kind": kind})
                 ET.SubElement(c, _q(SSC, _TYPE[var.type]))
-        params = node.all_parameters()
+        params = component.parameters
         if params:
             bindings = ET.SubElement(comp, _q(SSD, "ParameterBindings"))
             binding = ET.SubElement(bindings, _q(SSD, "ParameterBinding"))
             values = ET.SubElement(binding, _q(SSD, "ParameterValues"))
-            pset = ET.SubElement(values, _q(SSV, "ParameterSet"), {"version": "1.0", "name": f"{node.name}_parameters"})
+            pset = ET.SubElement(values, _q(SSV, "ParameterSet"), {"version": "1.0",
+                                                                    "name": f"{component.name}_parameters"})
             plist = ET.SubElement(pset, _q(SSV, "Parameters"))
             spec = {v.name: v for v in cls.all_parameters()}
             for name, value in params.items():
@@ -85,9 +119,9 @@ def system_structure(scenario: Scenario) -> bytes:
                 ET.SubElement(p, _q(SSV, kind), {"value": text})
         annotations = ET.SubElement(comp, _q(SSD, "Annotations"))
         annotation = ET.SubElement(annotations, _q(SSC, "Annotation"), {"type": "com.opensimulationplatform"})
-        ET.SubElement(annotation, _q(OSP, "StepSizeHint"), {"value": repr(node.period)})
+        ET.SubElement(annotation, _q(OSP, "StepSizeHint"), {"value": repr(component.period)})
     connections = ET.SubElement(system, _q(SSD, "Connections"))
-    for src, dst in scenario.connections:
+    for src, dst in links:
         ET.SubElement(connections, _q(SSD, "Connection"), {
             "startElement": src.node, "startConnector": src.variable,
             "endElement": dst.node, "endConnector": dst.variable})
@@ -133,16 +167,16 @@ def export_ssp(scenario: Scenario, out: Path | str, fmu_dir: Path | str = "fmus"
     problems = schema_problems(ssd)
     if problems:
         raise SspError(f"{scenario.path}: the SystemStructure.ssd does not validate: {problems[0]}")
-    types = sorted({n.fmu for n in scenario.nodes.values()})
+    comps, _ = components(scenario)
+    types = sorted({c.block_class.type_name for c in comps if c.external is None})
     build(fmu_dir, types=types)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     part = out.with_suffix(out.suffix + ".part")
     with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("SystemStructure.ssd", ssd)
-        for type_name in types:
-            path = fmu_path(Path(fmu_dir), type_name)
-            z.write(path, f"resources/{path.name}")
+        for source in sorted({c.source: c for c in comps}.values(), key=lambda c: c.source):
+            z.write(source.external or fmu_path(Path(fmu_dir), source.block_class.type_name), source.source)
     part.replace(out)
     return out
 

@@ -165,6 +165,8 @@ class Block(ABC):
     outputs: ClassVar[tuple[Var, ...]] = ()
     #: True when the outputs of a tick depend on the inputs of the same tick.
     feedthrough: ClassVar[bool] = True
+    #: False for blocks that only exist as FMUs for other hosts (the SSP's signal source).
+    scenario_node: ClassVar[bool] = True
 
     #: Every block is told its own sample period by the master.
     PERIOD = real("period", BASE_STEP, "s", "sample period of this block (integer multiple of 5 ms)")

@@ -8,11 +8,12 @@ from .controllers.mpc import MPC1, MPC2, NonlinearMPC
 from .controllers.swingup import IOFLSwingUp, SimpleSwingUp, Supervisor
 from .filters import ButterworthFilter
 from .plant import Plant
+from .signals import SignalSource
 
 BLOCKS: dict[str, type[Block]] = {
     cls.type_name: cls
     for cls in (Plant, ButterworthFilter, InnerLoop, PDOuter, NLCOuter, LQROuter, MPC1, MPC2, NonlinearMPC, ConstrainedMPC,
-                IOFLSwingUp, SimpleSwingUp, Supervisor)
+                IOFLSwingUp, SimpleSwingUp, Supervisor, SignalSource)
 }
 
 

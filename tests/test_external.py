@@ -144,3 +144,21 @@ def test_inherited_record_entries_the_new_node_lacks_are_dropped(tmp_path, c_fmu
     derived.write_text('record = ["outer.eta1"]\n' + derived.read_text())
     with pytest.raises(ScenarioError, match=r"record\[0\]: 'outer.eta1': NlcOuterC.fmu has no input or output"):
         load_scenario(derived)
+
+
+@pytest.mark.slow
+def test_an_external_fmu_is_carried_into_the_ssp_and_runs_in_libcosim(tmp_path, c_fmu, fmu_dir):
+    from cosim.libcosim import run_libcosim
+    from cosim.ssp import check_ssp, export_ssp
+
+    scenario = load_scenario(example(tmp_path, c_fmu, "c_ssp"))
+    path = export_ssp(scenario, tmp_path / "c.ssp", fmu_dir)
+    check_ssp(path)
+    with zipfile.ZipFile(path) as z:
+        assert z.read("resources/outer/NlcOuterC.fmu") == c_fmu.read_bytes()
+    scenario.n_ticks = 2000                                    # 10 s: through the touch at 8 s
+    ours = run(scenario, "fmu", tmp_path / "fmpy", fmu_dir, plot=False, progress=False, ordering="jacobi")
+    theirs = run_libcosim(scenario, tmp_path / "libcosim", fmu_dir, plot=False)
+    assert ours.ok and theirs.ok
+    a, b = read_columns(ours.csv_path), read_columns(theirs.csv_path)
+    assert max(np.max(np.abs(a[k] - b[k])) for k in a) <= 1e-12

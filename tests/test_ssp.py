@@ -9,14 +9,14 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pytest
 
-from conftest import derived_scenario, read_columns
+from conftest import SCENARIOS, derived_scenario, read_columns
 from cosim.master import run
 from cosim.scenario import load_scenario
 from cosim.libcosim import run_libcosim
 from cosim.ssp import SSD, SspError, check_ssp, export_ssp, schema_problems, system_structure
 from pendubot_fmu.cli import main
 
-#: The NLC cascade with the outer loop sub-sampled at 25 ms, exportable (no disturbance, no delay).
+#: The NLC cascade with the outer loop sub-sampled at 25 ms, without disturbance and delay.
 EXPORTABLE = "duration = 10.0\ndisturbances = []\n[nodes.outer]\ndelay = 0\n"
 
 
@@ -41,14 +41,48 @@ def test_exported_ssp_validates_and_holds_the_fmus(tmp_path, fmu_dir, exportable
     check_ssp(path)
 
 
-def test_features_an_ssp_cannot_express_are_refused(tmp_path):
-    with pytest.raises(SspError, match=r"disturbances\[0\]: a time-varying input \('plant.tau_d'\)"):
-        system_structure(load_scenario(derived_scenario(tmp_path, "nlc_5ms", "d")))
-    delayed = load_scenario(derived_scenario(tmp_path, "nlc_25ms", "delayed", "disturbances = []\n"))
-    with pytest.raises(SspError, match=r"nodes.outer.delay: an output delay cannot be expressed"):
-        system_structure(delayed)
-    assert main(["export-ssp", "nlc_5ms", "--out", str(tmp_path / "x.ssp")]) == 2
-    assert not (tmp_path / "x.ssp").exists()
+def test_disturbances_become_signal_source_components(tmp_path, fmu_dir):
+    table = 'disturbances = [{ to = "plant.tau_d", kind = "table", table = [[1.0, 0.05], [1.5, -0.05], [2.0, 0]] }]\n'
+    step = 'disturbances = [{ to = "plant.tau_d", kind = "step", start = 0.5, value = 0.01 }]\n'
+    scenarios = [load_scenario(SCENARIOS / "nlc_5ms.toml"), load_scenario(derived_scenario(tmp_path, "nlc_5ms", "t", table)),
+                 load_scenario(derived_scenario(tmp_path, "nlc_5ms", "s", step))]
+    expected = [{"signal_plant_tau_d": {"kind": "pulse", "start": "8.0", "value": "0.1", "duration": "0.1", "period": "0.005"}},
+                {"signal_plant_tau_d": {"kind": "table", "table": "1.0 0.05; 1.5 -0.05; 2.0 0.0", "period": "0.005"}},
+                {"signal_plant_tau_d": {"kind": "step", "start": "0.5", "value": "0.01", "period": "0.005"}}]
+    for scenario, signals in zip(scenarios, expected):
+        path = export_ssp(scenario, tmp_path / f"{scenario.name}.ssp", fmu_dir)
+        check_ssp(path)
+        with zipfile.ZipFile(path) as z:
+            assert "resources/PendubotSignal.fmu" in z.namelist()
+            root = ET.fromstring(z.read("SystemStructure.ssd"))
+        params = {c.get("name"): {p.get("name"): p[0].get("value")
+                                  for p in c.iter("{http://ssp-standard.org/SSP1/SystemStructureParameterValues}Parameter")}
+                  for c in root.iter(f"{{{SSD}}}Component") if c.get("name").startswith("signal_")}
+        assert params == signals
+        links = {(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
+                 for c in root.iter(f"{{{SSD}}}Connection")}
+        assert {(name, "y", "plant", name.split("_", 2)[2]) for name in signals} <= links
+    assert main(["export-ssp", "nlc_5ms", "--out", str(tmp_path / "x.ssp"), "--fmu-dir", str(fmu_dir)]) == 0
+
+
+@pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.toml")), ids=lambda p: p.stem)
+def test_every_shipped_scenario_exports_a_valid_ssp(path):
+    assert schema_problems(system_structure(load_scenario(path))) == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(p.stem for p in SCENARIOS.glob("*.toml")))
+def test_every_shipped_scenario_runs_in_libcosim_as_in_the_fmpy_master(tmp_path, fmu_dir, name):
+    """Disturbances as signal-source FMUs, delays, sub-sampling, MPCs: libcosim and the fmpy master in
+    jacobi ordering give the same rows (measured: identical to the last bit), up to 10 s of each scenario."""
+    scenario = load_scenario(derived_scenario(tmp_path, name, name, ""))
+    scenario.n_ticks = min(scenario.n_ticks, 2000)
+    ours = run(scenario, "fmu", tmp_path / "fmpy", fmu_dir, plot=False, progress=False, ordering="jacobi")
+    theirs = run_libcosim(scenario, tmp_path / "libcosim", fmu_dir, plot=False)
+    assert (ours.ok, ours.message, ours.rows) == (theirs.ok, theirs.message, theirs.rows)
+    a, b = read_columns(ours.csv_path), read_columns(theirs.csv_path)
+    assert list(a) == list(b)
+    assert max(np.max(np.abs(a[k] - b[k])) for k in a) <= 1e-12
 
 
 def _rewrite(src: Path, dst: Path, drop=None, edit=None):
@@ -94,7 +128,7 @@ def test_simulate_with_the_libcosim_engine(tmp_path, fmu_dir):
                  "--fmu-dir", str(fmu_dir), "--no-plot", "-q"]) == 0
     data = read_columns(tmp_path / "o" / "cli25.csv")
     assert data["time"][-1] == 2.0 and "plant.phi" in data
-    assert main(["simulate", "nlc_5ms", "--engine", "libcosim", "--out", str(tmp_path / "p"),
+    assert main(["simulate", "nowhere.toml", "--engine", "libcosim", "--out", str(tmp_path / "p"),
                  "--fmu-dir", str(fmu_dir), "-q"]) == 2
 
 
