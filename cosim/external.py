@@ -11,9 +11,10 @@ node always runs as an FMU (in either ``--mode``). See docs/byo_controller.md.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from pendubot_fmu.blocks import BASE_STEP, ParameterError, Var
 

@@ -217,7 +217,7 @@ class _Parser:
         self.path = path
         self.replaced = replaced or {}
 
-    def inherited_entry_lacking(self, key: str, item: Any, nodes: dict[str, "Node"]) -> bool:
+    def inherited_entry_lacking(self, key: str, item: Any, nodes: dict[str, Node]) -> bool:
         """True for an inherited ``record``/``limits`` entry of a replaced node that the new node lacks."""
         if not isinstance(item, str) or item.count(".") != 1:
             return False

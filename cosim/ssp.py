@@ -137,8 +137,8 @@ def system_structure(scenario: Scenario) -> bytes:
 
 def schema_problems(ssd: bytes) -> list[str]:
     """Problems of ``ssd`` against the SSP 1.0 SystemStructureDescription schema shipped with fmpy."""
-    from lxml import etree
     import fmpy
+    from lxml import etree
 
     xsd = Path(fmpy.__file__).parent / "ssp" / "schema" / "SystemStructureDescription.xsd"
     schema = etree.XMLSchema(etree.parse(str(xsd)))

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import derived_scenario, read_columns
 from fmpy.validation import validate_fmu
 
-from conftest import derived_scenario, read_columns
 from cosim.master import run
 from cosim.runtime import NodeError
 from cosim.scenario import ScenarioError, load_scenario
@@ -132,7 +132,7 @@ def test_missing_and_unreadable_fmus(tmp_path, c_fmu):
 
 
 def test_inherited_record_entries_the_new_node_lacks_are_dropped(tmp_path, c_fmu):
-    base = derived_scenario(tmp_path, "nlc_5ms", "base", 'record = ["plant.phi", "outer.yref", "outer.eta1"]\n'
+    derived_scenario(tmp_path, "nlc_5ms", "base", 'record = ["plant.phi", "outer.yref", "outer.eta1"]\n'
                                                         'limits = { "plant.psi" = 1.5, "outer.eta2" = 1.0 }\n')
     shutil.copy(c_fmu, tmp_path / "NlcOuterC.fmu")
     derived = tmp_path / "derived.toml"

@@ -12,8 +12,13 @@ from xml.etree import ElementTree as ET
 import fmpy
 import pytest
 from fmpy import calloc, extract, free, read_model_description
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
-                       fmi2CallbackLoggerTYPE)
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
 from fmpy.logging import addLoggerProxy
 
 from pendubot_fmu.fmi.build import fmu_path
@@ -99,7 +104,7 @@ def c_host(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("host") / "fmi2_host"
     subprocess.run(["gcc", "-O2", "-Wall", "-Werror", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
                     str(HOSTS / "fmi2_host.c"), "-o", str(out), "-ldl"], check=True)
-    linked = subprocess.run(["ldd", str(out)], capture_output=True, text=True).stdout
+    linked = subprocess.run(["ldd", str(out)], check=True, capture_output=True, text=True).stdout
     assert "libpython" not in linked
     return out
 
@@ -107,7 +112,7 @@ def c_host(tmp_path_factory) -> Path:
 def _run_host(host: Path, unzipped: Path, md, steps: int, step: float, vrs, env=None):
     binary = unzipped / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
     return subprocess.run([str(host), str(binary), md.guid, str(unzipped / "resources"), str(steps), repr(step),
-                           *map(str, vrs)], capture_output=True, text=True, timeout=300,
+                           *map(str, vrs)], check=False, capture_output=True, text=True, timeout=300,
                           env=env or {"PATH": "/usr/bin:/bin"})
 
 
@@ -157,7 +162,7 @@ except Exception as exc:
 def test_a_missing_package_is_reported_through_the_fmi_logger_with_default_logging(fmu_dir, tmp_path):
     """fmpy.simulate_fmu with defaults (loggingOn = false) still shows the error: the package and the
     requirements file."""
-    result = subprocess.run([sys.executable, "-c", MISSING_SCIPY, str(fmu_path(fmu_dir, "filter"))], cwd=tmp_path,
+    result = subprocess.run([sys.executable, "-c", MISSING_SCIPY, str(fmu_path(fmu_dir, "filter"))], check=False, cwd=tmp_path,
                             capture_output=True, text=True, timeout=300)
     out = result.stdout + result.stderr
     assert "host: Failed to instantiate model" in out

@@ -9,8 +9,8 @@ from __future__ import annotations
 import logging
 
 import pytest
-
 from conftest import SCENARIOS
+
 from cosim.master import run
 from cosim.scenario import load_scenario
 from pendubot_fmu.cli import main

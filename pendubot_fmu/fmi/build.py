@@ -17,7 +17,6 @@ import hashlib
 import json
 import logging
 import platform
-import shutil
 import subprocess
 import sys
 import sysconfig
