@@ -118,9 +118,8 @@ class SignalSource(Block):
         self.breakpoints = breakpoints_of(p["kind"], start, duration, p["value"], table)
         self.y = (value_at(self.breakpoints, 0),)
 
-    def step(self, tick: int, n_ticks: int, u) -> tuple:
-        self.check_step(n_ticks)
-        self.y = (value_at(self.breakpoints, tick + n_ticks),)
+    def advance(self, tick: int, u) -> tuple:
+        self.y = (value_at(self.breakpoints, tick + self.n_ticks),)
         return self.y
 
 

@@ -78,7 +78,8 @@ def test_an_external_node_runs_as_an_fmu_in_inprocess_mode(tmp_path, c_fmu):
 
 
 @pytest.mark.parametrize("extra, message", [
-    ("parameters = { gain = 1.0 }\n", r"nodes.outer.parameters.gain: not a parameter of NlcOuterC.fmu \(parameters: K1, K2, J, J2, lambda_max\)"),
+    ("parameters = { gain = 1.0 }\n",
+     r"nodes.outer.parameters.gain: not a parameter of NlcOuterC.fmu \(parameters: K1, K2, J, J2, lambda_max\)"),
     ('parameters = { K1 = "big" }\n', r"nodes.outer.parameters.K1: expected Real, got 'big'"),
     ("parameters = { J = -1.0 }\n", r"nodes.outer.parameters.J: must be >= 0 \(got -1.0\)"),
     ("period = 0.0075\n", r"nodes.outer.period: must be a positive integer multiple of 5 ms"),

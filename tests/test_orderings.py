@@ -13,7 +13,7 @@ from conftest import SCENARIOS
 
 from cosim.master import run
 from cosim.scenario import load_scenario
-from pendubot_fmu.cli import main
+from pendubot.cli import main
 
 #: (completes under gauss-seidel, completes under jacobi), measured in-process on this branch.
 OUTCOMES = {

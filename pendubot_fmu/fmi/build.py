@@ -1,14 +1,17 @@
-"""Build every block as a self-contained FMI 2.0 co-simulation FMU with pythonfmu.
+"""Build every block as a lean, self-contained FMI 2.0 co-simulation FMU with pythonfmu.
 
-For each registered block the builder writes a short entry script with a
-unique file name (``pendubot_<type>_fmu.py``), bundles the modules of the
-``pendubot_fmu`` package that the block imports (:func:`bundle_closure`) into the
-FMU's resources, and then completes the ``modelDescription.xml`` that pythonfmu
-writes: units, a ``ModelStructure`` with output ``dependencies`` and
-``InitialUnknowns`` (pythonfmu emits neither), plus ``resources/pendubot_build.json``
-(source hash, Python version, bundled modules), ``resources/requirements.txt`` (the
-third-party packages those modules import) and the loader shim for hosts without
-Python (``host_shim.c``, ``resources/pendubot_python.cfg``).
+For each registered block the builder writes a short entry script with a unique file
+name (``pendubot_<type>_fmu.py``) and bundles into the FMU's resources the modules of
+the ``pendubot_fmu`` package that the block imports (:func:`bundle_closure`),
+``pendubot_build.json`` (source hash, Python version, bundled modules),
+``requirements.txt`` (the third-party packages those modules import) and
+``pendubot_python.cfg`` (the Python that built it). The adapter's ``to_xml`` (pythonfmu
+calls it while building) completes the ``modelDescription.xml`` with
+:func:`complete_model_description`: units, a ``ModelStructure`` with output
+``dependencies`` and ``InitialUnknowns`` (pythonfmu emits neither), the Python version
+and the requirements. Finally the loader shim (``host_shim.c``, compiled with gcc) takes
+the place of pythonfmu's binary, which it loads, so that hosts without Python can load
+the FMU (docs/interop.md).
 """
 from __future__ import annotations
 
@@ -23,12 +26,12 @@ import sysconfig
 import tempfile
 import zipfile
 from pathlib import Path
-from xml.etree import ElementTree as ET
+from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu.builder import FmuBuilder
 
+from ..blocks import variable_layout
 from ..registry import BLOCKS
-from .slave import variable_layout
 
 log = logging.getLogger(__name__)
 
@@ -160,43 +163,54 @@ def shim_config() -> str:
 def _build_one(type_name: str, dest: Path, digest: str, shim: Path) -> None:
     cls = BLOCKS[type_name]
     binary = f"binaries/linux64/{cls.model_name}.so"
-    with tempfile.TemporaryDirectory(prefix="pendubot_build_") as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory(prefix="pendubot_build_") as tmp_name:
+        tmp = Path(tmp_name)
         script = tmp / f"pendubot_{type_name}_fmu.py"
         script.write_text(_ENTRY_TEMPLATE.format(type_name=type_name, model_name=cls.model_name, module=cls.__module__,
                                                  class_name=cls.__name__, guard=INSTANTIATION_GUARD))
-        modules, packages = bundle_closure([cls.__module__, "pendubot_fmu.fmi.slave"])
-        bundle = tmp / "bundle" / "pendubot_fmu"
+        modules, packages = bundle_closure(bundle_roots(cls))
+        bundle = tmp / "bundle" / PACKAGE_DIR.name
         for name, content in modules.items():
             target = tmp / "bundle" / _module_path(name).relative_to(PACKAGE_DIR.parent)
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_text(content)
         requirements = [RUNTIME_PACKAGES[p] for p in sorted(packages)]
+        info = {
+            "block": type_name,
+            "source_hash": digest,
+            "python": platform.python_version(),
+            "python_requires": f"=={sys.version_info.major}.{sys.version_info.minor}.*",
+            "requirements": requirements,
+            "modules": sorted(modules),
+        }
+        extras = []
+        for name, text in ((Path(BUILD_INFO).name, json.dumps(info, indent=2)),
+                           ("requirements.txt", "".join(f"{r}\n" for r in requirements)),
+                           (Path(SHIM_CONFIG).name, shim_config())):
+            extras.append(tmp / "bundle" / name)
+            extras[-1].write_text(text)
         raw = tmp / f"{cls.model_name}.fmu"
-        FmuBuilder.build_FMU(script, dest=raw, project_files=[bundle])
+        FmuBuilder.build_FMU(script, dest=raw, project_files=[bundle, *extras])
         sys.modules.pop(script.stem, None)
-        tmp_dest = dest.with_suffix(".fmu.part")
-        with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(tmp_dest, "w", zipfile.ZIP_DEFLATED) as zout:
+        part = dest.with_suffix(".fmu.part")
+        with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zout:
             for item in zin.infolist():
                 data = zin.read(item.filename)
-                if item.filename == "modelDescription.xml":
-                    data = complete_model_description(data, cls, requirements)
-                elif item.filename == binary:        # pythonfmu's binary, loaded by the shim
+                if item.filename == binary:          # pythonfmu's binary, loaded by the shim
                     item.filename = f"binaries/linux64/{cls.model_name}.pythonfmu.so"
                 zout.writestr(item, data)
             zout.write(shim, binary)
-            zout.writestr(SHIM_CONFIG, shim_config())
-            info = {
-                "block": type_name,
-                "source_hash": digest,
-                "python": platform.python_version(),
-                "python_requires": f"=={sys.version_info.major}.{sys.version_info.minor}.*",
-                "requirements": requirements,
-                "modules": sorted(modules),
-            }
-            zout.writestr(BUILD_INFO, json.dumps(info, indent=2))
-            zout.writestr("resources/requirements.txt", "".join(f"{r}\n" for r in requirements))
-        tmp_dest.replace(dest)
+        part.replace(dest)
+
+
+def bundle_roots(cls) -> list[str]:
+    """The modules an FMU's entry script imports: the block's module and the adapter."""
+    return [cls.__module__, "pendubot_fmu.fmi.slave"]
+
+
+def requirements_of(cls) -> list[str]:
+    """The distributions the FMU of block class ``cls`` needs (``resources/requirements.txt``)."""
+    return [RUNTIME_PACKAGES[p] for p in sorted(bundle_closure(bundle_roots(cls))[1])]
 
 
 def _module_path(name: str) -> Path:
@@ -212,7 +226,8 @@ def _is_module(name: str) -> bool:
 def bundle_closure(roots: list[str]) -> tuple[dict[str, str], set[str]]:
     """The project modules that ``roots`` import, transitively, and the third-party packages they import.
 
-    Every ``import`` statement counts, also inside functions. The packages are bundled without
+    Every ``import`` statement counts, also inside functions, except this builder module (the
+    adapter's ``to_xml`` imports it; pythonfmu calls that only while building). The packages are bundled without
     their ``__init__.py``, as namespace packages (PEP 420): importing
     ``pendubot_fmu.controllers.outer`` then does not pull in every other controller, and several
     lean FMUs in one process complete each other (each FMU's resources folder is on ``sys.path``,
@@ -235,12 +250,13 @@ def bundle_closure(roots: list[str]) -> tuple[dict[str, str], set[str]]:
     todo = list(roots)
     while todo:
         name = todo.pop()
-        if name in full:
+        if name in full or name == __name__:     # the builder: imported by the adapter's to_xml at build time only
             continue
         full.add(name)
         path = _module_path(name)
         package = name if path.name == "__init__.py" else name.rpartition(".")[0]
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            targets: list[tuple[str, str | None]]
             if isinstance(node, ast.Import):
                 targets = [(alias.name, None) for alias in node.names]
             elif isinstance(node, ast.ImportFrom):
@@ -265,58 +281,63 @@ def bundle_closure(roots: list[str]) -> tuple[dict[str, str], set[str]]:
     return {name: _module_path(name).read_text(encoding="utf-8") for name in full}, packages
 
 
-def complete_model_description(xml: bytes, cls, requirements: list[str]) -> bytes:
+def complete_model_description(root: Element, cls) -> Element:
     """Add units, the Python version and requirements (VendorAnnotations), output dependencies and
     InitialUnknowns to pythonfmu's modelDescription.
 
     Parameters
     ----------
-    xml : bytes
-        ``modelDescription.xml`` as written by pythonfmu.
+    root : xml.etree.ElementTree.Element
+        ``fmiModelDescription`` as built by pythonfmu's ``Fmi2Slave.to_xml``; completed in place.
     cls : type
         The block class of the FMU.
-    requirements : list of str
-        The distributions the FMU needs (``resources/requirements.txt``).
 
     Returns
     -------
-    bytes
-        The completed document.
+    xml.etree.ElementTree.Element
+        ``root``.
     """
-    root = ET.fromstring(xml)
     layout = variable_layout(cls)
     root.set("description", cls.description)
     root.set("generationTool", f"pendubot-fmu (pythonfmu {root.get('generationTool', '').split()[-1]}), "
                                f"Python {platform.python_version()}")
     units = sorted({var.unit for var, _ in layout if var.type is float and var.unit})
     if units:
-        unit_defs = ET.Element("UnitDefinitions")
+        unit_defs = Element("UnitDefinitions")
         for unit in units:
-            ET.SubElement(unit_defs, "Unit", name=unit)
-        position = list(root).index(root.find("CoSimulation")) + 1
+            SubElement(unit_defs, "Unit", name=unit)
+        position = list(root).index(_child(root, "CoSimulation")) + 1
         root.insert(position, unit_defs)
-    annotations = ET.Element("VendorAnnotations")
-    tool = ET.SubElement(annotations, "Tool", name="pendubot-fmu")
-    ET.SubElement(tool, "Python", requires=f"=={sys.version_info.major}.{sys.version_info.minor}.*",
+    annotations = Element("VendorAnnotations")
+    tool = SubElement(annotations, "Tool", name="pendubot-fmu")
+    SubElement(tool, "Python", requires=f"=={sys.version_info.major}.{sys.version_info.minor}.*",
                   built=platform.python_version(), implementation=platform.python_implementation(),
-                  packages=" ".join(requirements), requirements="resources/requirements.txt")
-    root.insert(list(root).index(root.find("ModelVariables")), annotations)
-    variables = root.find("ModelVariables").findall("ScalarVariable")
+                  packages=" ".join(requirements_of(cls)), requirements="resources/requirements.txt")
+    model_variables = _child(root, "ModelVariables")
+    root.insert(list(root).index(model_variables), annotations)
+    variables = model_variables.findall("ScalarVariable")
     for (var, _), element in zip(layout, variables):
         if element.get("name") != var.name:
             raise RuntimeError(f"variable order mismatch: {element.get('name')} != {var.name}")
         if var.type is float and var.unit:
-            element.find("Real").set("unit", var.unit)
+            _child(element, "Real").set("unit", var.unit)
     inputs = [str(i + 1) for i, (_, c) in enumerate(layout) if c == "input"]
     dependencies = " ".join(inputs) if cls.feedthrough else ""
-    structure = root.find("ModelStructure")
+    structure = _child(root, "ModelStructure")
     for child in list(structure):
         structure.remove(child)
-    outputs = ET.SubElement(structure, "Outputs")
-    initial = ET.SubElement(structure, "InitialUnknowns")
+    outputs = SubElement(structure, "Outputs")
+    initial = SubElement(structure, "InitialUnknowns")
     for i, (_, causality) in enumerate(layout):
         if causality == "output":
-            ET.SubElement(outputs, "Unknown", index=str(i + 1), dependencies=dependencies)
-            ET.SubElement(initial, "Unknown", index=str(i + 1), dependencies=dependencies)
-    ET.indent(root, space="  ")
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+            SubElement(outputs, "Unknown", index=str(i + 1), dependencies=dependencies)
+            SubElement(initial, "Unknown", index=str(i + 1), dependencies=dependencies)
+    return root
+
+
+def _child(element: Element, tag: str) -> Element:
+    """The first child ``tag`` of ``element`` (pythonfmu always writes it)."""
+    child = element.find(tag)
+    if child is None:
+        raise RuntimeError(f"pythonfmu's modelDescription has no <{tag}> in <{element.tag}>")
+    return child
