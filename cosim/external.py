@@ -118,6 +118,9 @@ def interface_of(path: Path) -> type[ExternalInterface]:
         if "." in v.name or "[" in v.name:
             raise ExternalFMUError(f"{path.name}: variable '{v.name}': names with '.' or '[' cannot be "
                                    f"addressed as 'node.variable'")
+        if v.causality == "input" and _TYPES[v.type] not in (float, int):
+            raise ExternalFMUError(f"{path.name}: input '{v.name}' is {v.type}: the master exchanges Real and "
+                                   f"Integer inputs only")
         groups[v.causality].append(_var(v))
     inputs = {v.name for v in groups["input"]}
     feedthrough = any(u.dependencies is None or any(d.name in inputs for d in u.dependencies)
