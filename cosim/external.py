@@ -1,4 +1,4 @@
-"""External FMUs as scenario nodes: the interface of any FMI 2.0 co-simulation FMU.
+"""External FMUs as scenario nodes: the interface of any FMI 2.0 or 3.0 co-simulation FMU.
 
 A node ``fmu = "path/to/Any.fmu"`` (a value ending in ``.fmu``, relative to the scenario
 file that names it) is described by :func:`interface_of`, which reads the FMU's
@@ -18,8 +18,12 @@ from typing import Any
 
 from pendubot_fmu.blocks import BASE_STEP, ParameterError, Var
 
-#: FMI 2.0 variable types and the Python type that holds their values.
-_TYPES = {"Real": float, "Integer": int, "Enumeration": int, "Boolean": bool, "String": str}
+#: FMI 2.0 and 3.0 variable types and the Python type that holds their values.
+_TYPES = {"Real": float, "Integer": int, "Enumeration": int, "Boolean": bool, "String": str,
+          "Float64": float, "Float32": float, "Int8": int, "UInt8": int, "Int16": int, "UInt16": int,
+          "Int32": int, "UInt32": int, "Int64": int, "UInt64": int}
+#: The FMI versions an external node may have.
+FMI_VERSIONS = ("2.0", "3.0")
 
 
 class ExternalFMUError(ValueError):
@@ -35,7 +39,7 @@ class FMUInfo:
     path : Path
         The FMU file.
     fmi_version : str
-        ``"2.0"``.
+        ``"2.0"`` or ``"3.0"``.
     model_identifier : str
         Co-simulation model identifier (the binary's name).
     step_size : float or None
@@ -105,8 +109,8 @@ def interface_of(path: Path) -> type[ExternalInterface]:
         md = read_model_description(str(path))
     except Exception as exc:                       # fmpy raises plain Exceptions for bad archives and XML
         raise ExternalFMUError(f"{path.name}: not a readable FMU ({_first_line(exc)})") from None
-    if md.fmiVersion != "2.0":
-        raise ExternalFMUError(f"{path.name}: FMI {md.fmiVersion} is not supported (FMI 2.0 co-simulation only)")
+    if md.fmiVersion not in FMI_VERSIONS:
+        raise ExternalFMUError(f"{path.name}: FMI {md.fmiVersion} is not supported (FMI 2.0 and 3.0 co-simulation)")
     if md.coSimulation is None:
         raise ExternalFMUError(f"{path.name}: not a co-simulation FMU (model exchange only)")
     groups: dict[str, list[Var]] = {"parameter": [], "input": [], "output": []}
@@ -115,6 +119,8 @@ def interface_of(path: Path) -> type[ExternalInterface]:
             continue
         if v.type not in _TYPES:
             raise ExternalFMUError(f"{path.name}: variable '{v.name}' has unsupported type {v.type}")
+        if getattr(v, "dimensions", None):
+            raise ExternalFMUError(f"{path.name}: variable '{v.name}' is an array (scalar variables only)")
         if "." in v.name or "[" in v.name:
             raise ExternalFMUError(f"{path.name}: variable '{v.name}': names with '.' or '[' cannot be "
                                    f"addressed as 'node.variable'")

@@ -17,7 +17,7 @@ from .graph import LimitCheck
 from .master import RunResult
 from .results import CsvRecorder, plot_run
 from .scenario import Scenario
-from .ssp import check_ssp, export_ssp
+from .ssp import SspError, check_ssp, export_ssp
 
 
 class _Row:
@@ -40,12 +40,22 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
     every ``n`` base steps shows each step's result from its end on). The simulation advances
     ``chunk`` steps at a time, and the limits are checked on every row of a chunk: a
     violation ends the run there (the CSV stops at the violating row).
+
+    Raises
+    ------
+    SspError
+        When the scenario cannot be exported, or has an external FMI 3.0 node (libcosim runs
+        FMI 2.0 FMUs only).
     """
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
 
+    for node in scenario.nodes.values():
+        if node.source is not None and node.block_class.info.fmi_version != "2.0":
+            raise SspError(f"{scenario.path}: nodes.{node.name}.fmu: {node.source.name} is FMI "
+                           f"{node.block_class.info.fmi_version}; libcosim runs FMI 2.0 FMUs only (export-ssp carries it)")
     log_output_level(CosimLogLevel.ERROR)
     out_dir = Path(out_dir)
     n_total = scenario.n_ticks

@@ -235,10 +235,92 @@ class FMURuntime:
             self._dir = None
 
 
+class FMU3Runtime:
+    """Runs an external FMI 3.0 co-simulation FMU through fmpy's ``FMU3Slave`` (no event mode).
+
+    Same protocol as :class:`FMURuntime`: ``outputs``, ``pub``, ``step(tick, n_ticks, u)``,
+    ``close()``; the FMU's log messages go to ``logging`` and end the message of a failed call.
+    """
+
+    def __init__(self, node: Node, path: Path, stop_time: float, needed: set[str] | None = None):
+        from fmpy.fmi3 import FMU3Slave
+
+        self.node = node
+        self.path = Path(path)
+        self.messages: collections.deque[str] = collections.deque(maxlen=50)
+        self._fmu = None
+        self._failed = False
+        md = read_model_description(str(self.path))
+        self._types = {v.name: v.type for v in md.modelVariables}
+        self._vr = {v.name: v.valueReference for v in md.modelVariables}
+        self._dir = extract(str(self.path))
+        try:
+            fmu = FMU3Slave(guid=md.guid, unzipDirectory=self._dir, modelIdentifier=md.coSimulation.modelIdentifier,
+                            instanceName=node.name)
+            self._call(fmu.instantiate, loggingOn=True, logMessage=self._log)
+            self._fmu = fmu
+            for name, value in node.all_parameters().items():
+                self._set([name], [value])
+            self._call(fmu.enterInitializationMode, startTime=0.0, stopTime=stop_time)
+            self._call(fmu.exitInitializationMode)
+            self._inputs = [v.name for v in node.block_class.inputs]
+            self.outputs = [v.name for v in node.block_class.outputs]
+            self.pub = self._get(self.outputs)
+        except Exception:
+            self.close()
+            raise
+
+    def _log(self, environment, status, category, message):
+        text = message.decode("utf-8", "replace").strip() if message else ""
+        self.messages.append(text)
+        log.log(_LEVELS.get(status, logging.INFO), "[%s] %s", self.node.name, text)
+
+    def _call(self, call, *args, **kwargs):
+        try:
+            return call(*args, **kwargs)
+        except Exception as exc:                      # fmpy raises FMICallException, or Exception at instantiate
+            self._failed = True
+            detail = _last_line(self.messages)
+            raise NodeError(f"{self.path.name}: {exc}" + (f": {detail}" if detail else "")) from None
+
+    def _set(self, names, values) -> None:
+        for name, value in zip(names, values):
+            self._call(getattr(self._fmu, f"set{self._types[name]}"), [self._vr[name]], [value])
+
+    def _get(self, names) -> list:
+        return [self._call(getattr(self._fmu, f"get{self._types[name]}"), [self._vr[name]])[0] for name in names]
+
+    def step(self, tick: int, n_ticks: int, u):
+        """Set the inputs, call ``fmi3DoStep`` for ``n_ticks`` base steps and read the outputs."""
+        self._set(self._inputs, u)
+        _, terminate, _, _ = self._call(self._fmu.doStep, tick / TICKS_PER_SECOND, n_ticks / TICKS_PER_SECOND)
+        if terminate:
+            self._failed = True
+            raise NodeError(f"{self.path.name}: fmi3DoStep asked to terminate the simulation"
+                            + (f": {_last_line(self.messages)}" if self.messages else ""))
+        return self._get(self.outputs)
+
+    def close(self) -> None:
+        """Terminate (unless a call failed), free the instance and delete the extracted FMU."""
+        if self._fmu is not None:
+            fmu, self._fmu = self._fmu, None
+            if not self._failed:
+                try:
+                    fmu.terminate()
+                except Exception as exc:              # fmpy's FMICallException
+                    log.warning("%s: fmi3Terminate failed: %s", self.path.name, exc)
+            fmu.freeInstance()
+        if self._dir is not None:
+            shutil.rmtree(self._dir, ignore_errors=True)
+            self._dir = None
+
+
 def open_runtime(node: Node, mode: str, fmu_dir: Path, stop_time: float, needed: set[str] | None = None):
     """The runtime of ``node``: its FMU in ``fmu_dir`` (``mode = "fmu"``) or its plain block; an external
-    node (``node.source``) always runs its FMU."""
+    node (``node.source``) always runs its FMU (FMI 2.0 or 3.0)."""
     if node.source is not None:
+        if node.block_class.info.fmi_version == "3.0":
+            return FMU3Runtime(node, node.source, stop_time, needed)
         return FMURuntime(node, node.source, stop_time, needed)
     if mode == "fmu":
         from pendubot_fmu.fmi.build import fmu_path

@@ -163,3 +163,33 @@ def test_an_external_fmu_is_carried_into_the_ssp_and_runs_in_libcosim(tmp_path, 
     assert ours.ok and theirs.ok
     a, b = read_columns(ours.csv_path), read_columns(theirs.csv_path)
     assert max(np.max(np.abs(a[k] - b[k])) for k in a) <= 1e-12
+
+
+@pytest.fixture(scope="module")
+def c_fmu3(tmp_path_factory) -> Path:
+    """NlcOuterC3.fmu: the same controller as an FMI 3.0 FMU (examples/byo_controller/nlc_outer_fmi3.c)."""
+    return _build_module().build_fmu(tmp_path_factory.mktemp("cfmu3") / "NlcOuterC3.fmu", "3.0")
+
+
+def test_an_fmi3_controller_balances_the_cascade_like_the_fmi2_one(tmp_path, c_fmu, c_fmu3, fmu_dir):
+    assert validate_fmu(str(c_fmu3)) == []
+    fmi2 = load_scenario(example(tmp_path, c_fmu, "c2"))
+    (tmp_path / "three").mkdir()
+    shutil.copy(c_fmu3, tmp_path / "three" / "NlcOuterC3.fmu")
+    path = tmp_path / "three" / "c3.toml"
+    path.write_text(f'extends = "{(EXAMPLE / "nlc_c.toml").as_posix()}"\nname = "c3"\n[nodes.outer]\nfmu = "NlcOuterC3.fmu"\n')
+    fmi3 = load_scenario(path)
+    assert fmi3.nodes["outer"].block_class.info.fmi_version == "3.0" and fmi3.nodes["outer"].n_ticks == 1
+    a = run(fmi3, "fmu", tmp_path / "a", fmu_dir, plot=False, progress=False)
+    b = run(fmi2, "fmu", tmp_path / "b", fmu_dir, plot=False, progress=False)
+    assert a.ok and b.ok
+    x, y = read_columns(a.csv_path), read_columns(b.csv_path)
+    assert max(np.max(np.abs(x[k] - y[k])) for k in x) == 0.0        # the same C law (nlc_law.h) behind both APIs
+    fmi3.nodes["outer"].parameters["lambda_max"] = 1.5
+    with pytest.raises(NodeError, match=r"NlcOuterC3.fmu: .*NlcOuterC3: lambda_max must be in \(0, 1\) \(got 1.5\)"):
+        run(fmi3, "fmu", tmp_path / "c", fmu_dir, plot=False, progress=False)
+    from cosim.libcosim import run_libcosim
+    from cosim.ssp import SspError
+
+    with pytest.raises(SspError, match=r"nodes.outer.fmu: NlcOuterC3.fmu is FMI 3.0; libcosim runs FMI 2.0 FMUs only"):
+        run_libcosim(fmi3, tmp_path / "d", fmu_dir, plot=False)

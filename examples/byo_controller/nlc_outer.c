@@ -17,6 +17,7 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "nlc_law.h"
 
 #define GUID "{5d3c1f4e-8a0b-4c1e-9f6a-2b7d9e0c4a11}"
 
@@ -52,15 +53,8 @@ static fmi2Status fail(Controller *c, const char *message) {
 
 static void compute(Controller *c) {
     fmi2Real *v = c->v;
-    double d = v[VR_PSI] - v[VR_PHI];
-    double eta1 = v[VR_J] * sin(d);
-    double eta2 = v[VR_J] * v[VR_PSID] * cos(d) + v[VR_J2] * v[VR_PHID];
-    double lam = -v[VR_K1] * eta1 - v[VR_K2] * eta2;
-    double lmax = v[VR_LAMBDA_MAX];
-    if (lam > lmax) lam = lmax;
-    if (lam < -lmax) lam = -lmax;
-    v[VR_LAM] = lam;
-    v[VR_YREF] = asin(lam);
+    v[VR_YREF] = nlc_law(v[VR_PHI], v[VR_PHID], v[VR_PSI], v[VR_PSID], v[VR_K1], v[VR_K2], v[VR_J], v[VR_J2],
+                         v[VR_LAMBDA_MAX], &v[VR_LAM]);
 }
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
