@@ -10,7 +10,7 @@ message ``<file>: <field>: <problem>`` on any fault.
 from __future__ import annotations
 
 import math
-import sys
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NoReturn
@@ -21,11 +21,6 @@ from pendubot_fmu.signals import Breakpoints, breakpoints_of, checked_table, val
 
 from .external import ExternalFMUError, interface_of, node_ticks
 from .graph import ALGORITHMS, execution_order
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:
-    import tomli as tomllib
 
 _TOP_KEYS = {"extends", "name", "description", "duration", "nodes", "connections", "disturbances", "record", "limits",
              "unstable_under"}
