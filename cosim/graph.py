@@ -233,15 +233,14 @@ class GaussSeidel(StepAlgorithm):
 class Jacobi(StepAlgorithm):
     """libcosim's fixed-step algorithm: the observers see the graph, every due node steps on the
     inputs of the last exchange, a step's outputs are published at its end, then the outputs are
-    exchanged (a connection between nodes of periods ``n`` and ``m`` ticks every ``lcm(n, m)``)."""
+    exchanged (a connection between nodes of periods ``n`` and ``m`` ticks every ``lcm(n, m)``).
+    A node's ``delay = 1`` is what this algorithm does anyway (a step's result is published at
+    its end, one period later), so it is not applied a second time."""
 
     __slots__ = ("nodes", "exchanges")
     name = "jacobi"
 
     def start(self, nodes, observers) -> None:
-        for node in nodes:
-            if node.delay:
-                raise ValueError(f"node '{node.name}': delay = 1 is not available with the jacobi ordering")
         self.nodes = list(nodes)
         self.observers = list(observers)
         self.exchanges = [(node.u, j, src, pos, math.lcm(src.n, node.n))

@@ -37,6 +37,8 @@ def run(args) -> int:
     except ScenarioError as exc:
         print(f"pendubot simulate: {exc}", file=sys.stderr)
         return 2
+    if args.engine == "libcosim" or args.ordering == "jacobi":
+        scenarios.warn_if_unstable_under_jacobi("simulate", scenario)
     if args.engine == "libcosim":
         from cosim.libcosim import run_libcosim
         from cosim.ssp import SspError
@@ -50,7 +52,7 @@ def run(args) -> int:
     if args.mode == "fmu":
         from pendubot_fmu.fmi.build import build
 
-        build(args.fmu_dir, types=sorted({n.fmu for n in scenario.nodes.values()}))
+        build(args.fmu_dir, types=scenario.block_types)
     try:
         result = run_master(scenario, args.mode, args.out, args.fmu_dir, plot=not args.no_plot,
                             progress=not args.quiet, ordering=args.ordering)

@@ -167,6 +167,8 @@ class Block(ABC):
     outputs: ClassVar[tuple[Var, ...]] = ()
     #: True when the outputs of a tick depend on the inputs of the same tick.
     feedthrough: ClassVar[bool] = True
+    #: False for blocks that only exist as FMUs for other hosts (the SSP's signal source).
+    scenario_node: ClassVar[bool] = True
 
     #: Every block is told its own sample period by the master.
     PERIOD = real("period", BASE_STEP, "s", "sample period of this block (integer multiple of 5 ms)")
@@ -176,7 +178,7 @@ class Block(ABC):
         period = self.p["period"]
         self.n_ticks = ticks_of(period, "period")
         self.u = [v.default for v in self.inputs]
-        self.y: tuple = tuple(0.0 for _ in self.outputs)
+        self.y: tuple = tuple(v.type() for v in self.outputs)      # zeros of each output's type
         self.setup()
 
     @classmethod
