@@ -31,8 +31,19 @@ OUTCOMES = {
     "pd_25ms": (True, False),              # jacobi: loses the arm at 2.705 s
     "pd_200ms": (True, True),
     "supervised_nlc": (True, True), "swingup_nlc": (True, True), "swingup_simple_nlc": (True, True),
+    # the report's figures (docs/reproduction.md)
+    "fig6_01_nlc_c5_5ms": (True, True), "fig6_02_mpc1_c5_5ms": (True, True), "fig6_03_nlc_c5_25ms": (True, True),
+    "fig6_04_mpc1_c5_25ms": (True, True),
+    "fig6_05_mpc2_c5_25ms": (False, False),   # the report's MPC-2 falls at the touch (8.365 s; jacobi 4.350 s)
+    "fig6_06_nlc_c5_200ms": (True, True), "fig6_07_mpc1_c5_200ms": (True, True),
+    "fig6_08_mpc2_c8_200ms": (True, False),   # jacobi: loses the arm at 8.225 s
+    "fig6_09_nlc_c3_400ms": (True, True), "fig6_10_mpc1_c3_400ms": (True, True), "fig6_11_mpc2_c8_400ms": (True, True),
+    "fig6_12_mpc2_c8_600ms": (True, True), "fig6_13_mpc2_c9_600ms": (True, True),
+    "figA_1_nlmpc_c8_400ms": (True, True), "figA_2_nlmpc_c8_600ms": (True, True),
+    "nlc_c3_600ms": (True, False),            # jacobi: loses the arm at 9.630 s
+    "lqr4_5ms": (True, True),
 }
-SLOW = {"arm_bound_cmpc", "nlmpc_400ms", "nlmpc_600ms", "mpc2_5ms"}
+SLOW = {"arm_bound_cmpc", "nlmpc_400ms", "nlmpc_600ms", "mpc2_5ms", "figA_1_nlmpc_c8_400ms", "figA_2_nlmpc_c8_600ms"}
 
 
 def test_every_shipped_scenario_has_a_stated_outcome():
