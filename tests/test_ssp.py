@@ -176,6 +176,15 @@ ISOLATED_SCRIPT = textwrap.dedent('''
         step("plant", k, {"u": get("inner", "u")[0]})
     modules = {m: sys.modules[m].__file__ for m in ("pendubot_fmu.blocks", "pendubot_fmu.filters", "pythonfmu")}
     print(json.dumps({"phi": get("plant", "phi")[0], "psi": get("plant", "psi")[0], "modules": modules}))
+    for f, _ in fmus.values():
+        f.terminate()
+        f.freeInstance()
+    # A Python host that finalises its interpreter with these FMUs loaded aborts with heap corruption in
+    # 4-6 of 20 runs, with or without freeing and unloading them (docs/fmus.md, known limitations); this
+    # test is about the FMUs running without the project, so it leaves without finalising.
+    sys.stdout.flush()
+    import os
+    os._exit(0)
 ''')
 
 
