@@ -84,6 +84,9 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
         the last exchange, then outputs are exchanged (a connection between nodes of
         periods ``n`` and ``m`` ticks at every ``lcm(n, m)`` ticks); row ``k`` holds the
         outputs after ``k`` base steps, a node's step result from the end of its step on.
+        A node's ``delay = 1`` is what this ordering does anyway (an activation's result is
+        published one period later), so it changes nothing here (blocks that declare a
+        ``delay`` parameter still receive it).
 
     Returns
     -------
@@ -144,17 +147,12 @@ def check_run_options(scenario: Scenario, mode: str, ordering: str) -> None:
     Raises
     ------
     ScenarioError
-        One line naming the option or the scenario field (``<file>: nodes.<n>.delay: ...``).
+        One line naming the option (``--mode: ...``, ``--ordering: ...``).
     """
     if mode not in MODES:
         raise ScenarioError(f"--mode: must be one of {', '.join(MODES)}, got {mode!r}")
     if ordering not in ORDERINGS:
         raise ScenarioError(f"--ordering: must be one of {', '.join(ORDERINGS)}, got {ordering!r}")
-    if ordering == "jacobi":
-        delayed = [n.name for n in scenario.nodes.values() if n.delay]
-        if delayed:
-            raise ScenarioError(f"{scenario.path}: nodes.{delayed[0]}.delay: delay = 1 is not available with the "
-                                f"jacobi ordering (an exchange already waits for the next period)")
 
 
 def result_path(out_dir: Path | str, scenario: Scenario, suffix: str) -> Path:

@@ -3,8 +3,9 @@
 The CSV stays a plain file with one header line; everything about it that is not a value is here:
 
 * ``scenario``: the file, the name, the description and the duration, every node with its FMU,
-  period, delay and *all* its parameters (defaults resolved), the connections, disturbances,
-  recorded variables and limits;
+  period, delay and *all* its parameters (defaults resolved; an external FMU's as set), the
+  connections, the disturbances (each its ``kind`` and its ``breakpoints``, ``[time_s, value]``
+  pairs of the piecewise-constant signal), recorded variables and limits;
 * ``versions``: Python, the project and each of its run-time dependencies (``importlib.metadata``);
 * ``columns``: the unit of every CSV column (SI, ``""`` for dimensionless);
 * ``metrics``: ``max_abs_phi`` and ``max_abs_psi`` (rad, of the plant's true angles wrapped to
@@ -77,9 +78,10 @@ def scenario_record(scenario: Scenario) -> dict[str, Any]:
     nodes = {}
     for name, node in scenario.nodes.items():
         nodes[name] = {"fmu": node.fmu, "period_s": node.period, "delay": node.delay,
-                       "parameters": node.block_class.resolve_parameters(node.all_parameters())}
-    disturbances = [{"to": str(d.to), "start_s": tick_time(d.start_tick),
-                     "end_s": None if d.end_tick is None else tick_time(d.end_tick), "value": d.value}
+                       "parameters": dict(node.parameters) if node.source is not None     # an external FMU
+                       else node.block_class.resolve_parameters(node.all_parameters())}
+    disturbances = [{"to": str(d.to), "kind": d.kind,
+                     "breakpoints": [[tick_time(tick), value] for tick, value in d.breakpoints]}
                     for d in scenario.disturbances]
     return {"path": str(scenario.path), "name": scenario.name, "description": scenario.description,
             "duration_s": scenario.duration, "nodes": nodes,

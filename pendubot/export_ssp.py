@@ -22,6 +22,7 @@ def run(args) -> int:
 
     try:
         scenario = load_scenario(scenarios.resolve(args.scenario))
+        scenarios.warn_if_unstable_under_jacobi("export-ssp", scenario)
         path = export_ssp(scenario, args.out, args.fmu_dir)
     except (ScenarioError, SspError) as exc:
         print(f"pendubot export-ssp: {exc}", file=sys.stderr)

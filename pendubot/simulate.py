@@ -52,11 +52,13 @@ def run(args) -> int:
         if mode == "fmu":
             from pendubot_fmu.fmi.build import build
 
-            build(args.fmu_dir, types=sorted({n.fmu for n in scenario.nodes.values()}))
+            build(args.fmu_dir, types=scenario.block_types)
     except OSError as exc:
         print(f"pendubot simulate: --fmu-dir: cannot build the FMUs in {args.fmu_dir}: {exc.strerror or exc}",
               file=sys.stderr)
         return 2
+    if args.engine == "libcosim" or ordering == "jacobi":
+        scenarios.warn_if_unstable_under_jacobi("simulate", scenario)
     if args.engine == "libcosim":
         from cosim.libcosim import run_libcosim
         from cosim.ssp import SspError

@@ -3,6 +3,7 @@
 Every case of the issue has a test here: scenario files, unbounded work, CLI options, FMU calls,
 NaN and inf. docs/errors.md is the contract these tests check.
 """
+import ctypes
 import json
 import math
 import os
@@ -341,14 +342,6 @@ def test_libcosim_refuses_what_it_does_not_honour(tmp_path, capsys, monkeypatch,
                 capsys, tmp_path)
 
 
-def test_jacobi_with_a_delayed_node_names_the_path_once(tmp_path, capsys, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    err = cli_refuses(["simulate", "lqr_200ms", "--ordering", "jacobi", "--mode", "inprocess", "--out",
-                       str(tmp_path / "o")], "nodes.outer.delay: delay = 1 is not available with the jacobi ordering",
-                      capsys, tmp_path)
-    assert err.count("lqr_200ms.toml") == 1
-
-
 def test_version(capsys):
     import importlib.metadata
 
@@ -382,6 +375,8 @@ def test_summary_has_parameters_versions_metrics_and_units(tmp_path, capsys):
     nodes = summary["scenario"]["nodes"]
     assert nodes["inner"]["parameters"]["eps"] == 0.05 and nodes["inner"]["fmu"] == "inner"   # defaults resolved
     assert nodes["plant"]["parameters"]["encoder_bits"] == 14 and nodes["outer"]["period_s"] == 0.005
+    assert summary["scenario"]["disturbances"] == [                # nlc_5ms's pulse as breakpoints
+        {"to": "plant.tau_d", "kind": "pulse", "breakpoints": [[8.0, 0.1], [8.1, 0.0]]}]
     versions = summary["versions"]
     for package in ("pendubot-fmu", "numpy", "scipy", "control", "fmpy", "pythonfmu", "python"):
         assert versions[package], package
@@ -471,6 +466,7 @@ class Host:
         from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE, \
             fmi2CallbackFreeMemoryTYPE
         from fmpy import calloc, free
+        from fmpy.logging import addLoggerProxy
 
         self.md = md
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
@@ -479,6 +475,7 @@ class Host:
         self.callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(ctypes.byref(self.callbacks))       # the FMUs log printf-style: format the message
         self.fmu = FMU2Slave(guid=guid or md.guid, unzipDirectory=directory,
                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="host")
         self.fmu.instantiate(callbacks=self.callbacks, loggingOn=True)
@@ -563,12 +560,22 @@ def test_fmu_calling_sequence(unpacked):
     (math.inf, "communication step: must be a finite number of seconds (got inf)"),
     (-0.005, "communication step: must be a positive integer multiple of 5 ms (got -0.005 s)"),
     (0.0, "communication step: must be a positive integer multiple of 5 ms (got 0.0 s)"),
-    (0.0075, "communication step: must be a positive integer multiple of 5 ms (got 0.0075 s)"),
+    (0.0075, "communication step 0.0075 s is not a whole number of its period 0.005 s"),
+    (10.005, "communication step 10.005 s exceeds the bound of 10 s (MAX_PERIOD"),       # k periods, bounded
+    (1e300, "communication step 1e+300 s exceeds the bound of 10 s (MAX_PERIOD"),
 ])
 def test_fmu_step_sizes(unpacked, step, expected):
     md, directory = unpacked["inner"]
     host = Host(md, directory).init()
     assert expected in host.fails("doStep", 0.0, step)
+    host.close()
+
+
+def test_fmu_step_of_max_period_runs_k_periods(unpacked):
+    md, directory = unpacked["inner"]
+    host = Host(md, directory).init()
+    host.fmu.doStep(0.0, 10.0)                                    # 2000 periods of 5 ms, inputs held
+    host.fmu.doStep(10.0, 0.005)
     host.close()
 
 

@@ -123,8 +123,9 @@ def scenarios(draw, workdir: Path):
                                                                             "x.y", "a,b", ""]),
                                                            node_specs(), max_size=4), values))
         elif field == "node":
-            data.setdefault("nodes", {})[draw(st.sampled_from(["plant", "filter", "outer", "inner"]))] = \
-                draw(node_specs())
+            if not isinstance(data.get("nodes"), dict):              # an earlier mutation set a hostile value
+                data["nodes"] = {}
+            data["nodes"][draw(st.sampled_from(["plant", "filter", "outer", "inner"]))] = draw(node_specs())
         elif field == "connections":
             data["connections"] = draw(st.one_of(st.lists(st.lists(ports, max_size=3), max_size=4), values))
         elif field == "record":

@@ -32,7 +32,7 @@ from typing import ClassVar
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.default_experiment import DefaultExperiment
 
-from ..blocks import BASE_STEP, TICKS_PER_SECOND, Block, ticks_of, variable_layout
+from ..blocks import BASE_STEP, MAX_PERIOD, TICKS_PER_SECOND, Block, ticks_of, variable_layout
 
 _PY_VARS = {float: Real, int: Integer, bool: Boolean, str: String}
 
@@ -65,7 +65,6 @@ class BlockSlave(Fmi2Slave):
     """pythonfmu co-simulation slave wrapping one block class (set ``block_class`` in a subclass)."""
 
     block_class: ClassVar[type[Block]]
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=BASE_STEP)
     #: Every FMI entry point a latched instance refuses (pythonfmu looks them up on the instance).
     _ENTRY_POINTS = ("setup_experiment", "enter_initialization_mode", "exit_initialization_mode", "do_step",
                      "terminate", "get_real", "get_integer", "get_boolean", "get_string", "set_real", "set_integer",
@@ -75,6 +74,9 @@ class BlockSlave(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         cls = self.block_class
+        # Hosts with default settings step at the DefaultExperiment step size: the default period.
+        period = next(v for v in cls.all_parameters() if v.name == "period").default
+        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=period)
         self.modelName = cls.model_name
         self.description = cls.description
         self.block: Block | None = None
@@ -170,6 +172,10 @@ class BlockSlave(Fmi2Slave):
         for kind in self._settable:                       # parameters are fixed from now on
             self._settable[kind].difference_update(self._params)
         self._step = self.block.step
+        self._step_size = None
+        self._period = self.block.n_ticks
+        self._n_ticks = 0
+        self._repeat = 1
         self._phase = "stepping"
 
     @_survive_pythonfmu_error
@@ -182,10 +188,16 @@ class BlockSlave(Fmi2Slave):
             self._settable[kind].clear()
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        """Advance by ``step_size``: ``k`` steps of the block's period with the inputs held.
+
+        A communication step that is not a whole number ``k >= 1`` of the period, or that is
+        longer than ``MAX_PERIOD``, is refused (fmi2Error) with a message naming both.
+        """
         try:
+            if self._phase != "stepping":
+                self._not_stepping(0, 0, None)
             if step_size != self._step_size:
-                self._n_ticks = ticks_of(step_size, f"{self.block_class.model_name}: communication step")
-                self._step_size = step_size
+                self._set_step_size(step_size)
             t = current_time * TICKS_PER_SECOND
             if not math.isfinite(t):
                 raise ValueError(f"{self.block_class.model_name}: communication point {current_time!r} s is not finite")
@@ -198,12 +210,40 @@ class BlockSlave(Fmi2Slave):
                                  f"previous step ended at {self._next_tick / TICKS_PER_SECOND!r} s (the FMU cannot "
                                  f"go back or skip time: canGetAndSetFMUstate is false)")
             values = self._values
-            values[self._out] = self._step(tick, self._n_ticks, values[self._in])
-            self._next_tick = tick + self._n_ticks
+            n = self._n_ticks
+            if self._repeat == 1:
+                values[self._out] = self._step(tick, n, values[self._in])
+            else:
+                u = values[self._in]
+                for i in range(self._repeat):
+                    values[self._out] = self._step(tick + i * n, n, u)
+            self._next_tick = tick + n * self._repeat
             return True
         except BaseException as exc:
             self._fail("do_step", exc)
             raise
+
+    def _set_step_size(self, step_size: float) -> None:
+        """Check a new communication step: finite, on the grid, at most ``MAX_PERIOD``, ``k`` periods.
+
+        The bound keeps one ``doStep`` within the work of ``MAX_PERIOD`` seconds of steps
+        (the longest period a block may declare), whatever step a host asks for.
+        """
+        period = self._period
+        model = self.block_class.model_name
+        if not (isinstance(step_size, float) and math.isfinite(step_size) and step_size > 0.0):
+            ticks_of(step_size, f"{model}: communication step")          # raises: not finite, zero or negative
+        n = step_size * TICKS_PER_SECOND
+        total = round(n)
+        if total > round(MAX_PERIOD * TICKS_PER_SECOND):
+            raise ValueError(f"{model}: communication step {step_size!r} s exceeds the bound of {MAX_PERIOD:g} s "
+                             f"(MAX_PERIOD: one fmi2DoStep does at most that many seconds of steps)")
+        if not -1e-6 < total - n < 1e-6 or total < period or total % period:
+            raise ValueError(f"{self.block_class.model_name}: communication step {step_size!r} s is not a whole "
+                             f"number of its period {period * BASE_STEP:g} s")
+        self._n_ticks = period
+        self._repeat = total // period
+        self._step_size = step_size
 
     def _get(self, vrs, kind: type):
         if not self._by_type[kind].issuperset(vrs):
