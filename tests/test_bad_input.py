@@ -365,6 +365,24 @@ def test_reproduce_refuses_an_output_folder_it_cannot_write(tmp_path, capsys):
                  str(tmp_path / "file")], "--fmu-dir: ", capsys, tmp_path)
 
 
+@pytest.mark.parametrize("fmu, expected", [
+    ('["outer.fmu"]', "unknown FMU ['outer.fmu']"),                  # a list (unhashable) is no path
+    ('"a\\u0000b.fmu"', "the path contains a NUL byte"),
+    ('"folder.fmu"', "folder.fmu is not a regular file"),
+    ('"big.fmu"', "bytes, at most 268435456 allowed"),
+])
+def test_external_fmu_paths_get_the_scenario_guards(tmp_path, fmu, expected):
+    from cosim.external import MAX_FMU_BYTES
+
+    (tmp_path / "folder.fmu").mkdir()
+    with open(tmp_path / "big.fmu", "wb") as f:                      # sparse: no disk used
+        f.truncate(MAX_FMU_BYTES + 1)
+    path = derived_scenario(tmp_path, "nlc_5ms", "ext", f"[nodes.outer]\nfmu = {fmu}\n")
+    with pytest.raises(ScenarioError, match="nodes.outer.fmu: ") as exc:
+        load_scenario(path)
+    assert expected in str(exc.value) and "\n" not in str(exc.value)
+
+
 # ---------------------------------------------------------------- summary.json
 
 def test_summary_has_parameters_versions_metrics_and_units(tmp_path, capsys):
