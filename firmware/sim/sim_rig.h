@@ -1,0 +1,45 @@
+/*
+ * The simulated rig behind a HAL: the eq. 2.1 plant held at its initial state until the
+ * motor driver is first enabled (as a technician holds the pendulum until the controller
+ * takes over), then advanced every 5 ms with the DAC voltage held (zero-order hold), as the
+ * Python rig emulator (cosim/hil/emulator.py) does. The 14-bit encoders read the plant.
+ * Fault injection: the rig fault input and an encoder read failure from given times.
+ */
+#ifndef SIM_RIG_H
+#define SIM_RIG_H
+
+#include <stdint.h>
+
+#include "plant.h"
+
+#define SIM_STEP_US 5000u
+
+typedef struct {
+    plant_params params;
+    plant_state x;
+    int16_t dac;              /* code on the DAC pins */
+    int enabled;              /* the driver enable line */
+    int started;              /* the plant runs (first enable seen) */
+    uint32_t t0_us;           /* HAL time of the first enable */
+    uint32_t steps;           /* plant steps taken */
+    int32_t get_a, get_b;     /* encoder counts of the current state */
+    int64_t fault_at_us;      /* rig fault input asserted from this plant time on; -1 never */
+    int64_t encoder_fault_at_us; /* encoder reads fail from this plant time on; -1 never */
+} sim_rig;
+
+void sim_rig_init(sim_rig *s);
+/* Set a plant parameter (see plant_set) or fault_at / encoder_fault_at (s). 0 or -1. */
+int sim_rig_set(sim_rig *s, const char *name, double value);
+/* Step the plant up to the HAL time now_us (5 ms steps since the first enable). */
+void sim_rig_advance(sim_rig *s, uint32_t now_us);
+
+/* HAL pieces (ctx is a sim_rig*). */
+int sim_rig_read_encoders(sim_rig *s, int32_t *get_a, int32_t *get_b);
+void sim_rig_write_dac(sim_rig *s, int16_t code, uint32_t now_us);
+void sim_rig_motor_enable(sim_rig *s, int on, uint32_t now_us);
+int sim_rig_fault(const sim_rig *s);
+
+/* The voltage reaching the motor (V). */
+double sim_rig_volts(const sim_rig *s);
+
+#endif

@@ -1,0 +1,63 @@
+/* USART driver; see uart.h. RM0090 section 30 (USART). */
+#include "uart.h"
+
+#include "regs.h"
+
+void uart_init(uart *u, uint32_t base, uint32_t irq, uint32_t pclk_hz, uint32_t baud)
+{
+    /* Oversampling by 16: BRR = pclk / baud as 12.4 fixed point, rounded. */
+    uint32_t div16 = (pclk_hz + baud / 2u) / baud;
+    u->base = base;
+    u->rx_head = u->rx_tail = u->tx_head = u->tx_tail = 0;
+    u->overruns = 0;
+    USART_CR1(base) = 0;
+    USART_BRR(base) = div16;
+    USART_CR1(base) = USART_CR1_UE | USART_CR1_TE | USART_CR1_RE | USART_CR1_RXNEIE;
+    nvic_enable(irq);
+}
+
+size_t uart_read(uart *u, uint8_t *buf, size_t max)
+{
+    size_t n = 0;
+    while (n < max && u->rx_tail != u->rx_head) {
+        buf[n++] = u->rx[u->rx_tail & (UART_RING - 1u)];
+        u->rx_tail++;
+    }
+    return n;
+}
+
+void uart_write(uart *u, const uint8_t *buf, size_t n)
+{
+    size_t i;
+    for (i = 0; i < n; i++) {
+        while (u->tx_head - u->tx_tail >= UART_RING) {
+        }
+        u->tx[u->tx_head & (UART_RING - 1u)] = buf[i];
+        u->tx_head++;
+    }
+    USART_CR1(u->base) |= USART_CR1_TXEIE;
+}
+
+void uart_isr(uart *u)
+{
+    uint32_t sr = USART_SR(u->base);
+    if (sr & (USART_SR_RXNE | USART_SR_ORE)) {
+        uint8_t byte = (uint8_t)USART_DR(u->base); /* reading DR also clears ORE */
+        if (sr & USART_SR_ORE)
+            u->overruns++;
+        if (u->rx_head - u->rx_tail < UART_RING) {
+            u->rx[u->rx_head & (UART_RING - 1u)] = byte;
+            u->rx_head++;
+        } else {
+            u->overruns++;
+        }
+    }
+    if ((sr & USART_SR_TXE) && (USART_CR1(u->base) & USART_CR1_TXEIE)) {
+        if (u->tx_tail != u->tx_head) {
+            USART_DR(u->base) = u->tx[u->tx_tail & (UART_RING - 1u)];
+            u->tx_tail++;
+        } else {
+            USART_CR1(u->base) &= ~USART_CR1_TXEIE;
+        }
+    }
+}
