@@ -39,3 +39,34 @@ $(B)/host $(B)/stm32f407 $(B)/netduinoplus2:
 
 clean:
 	rm -rf $(B)
+
+# ---- Cortex-M4 (STM32F4) ----
+ARM_FLAGS := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16
+ARM_CFLAGS := -std=gnu99 $(WARN) -Wno-pedantic -Os -g -ffunction-sections -fdata-sections -ffp-contract=off \
+	$(ARM_FLAGS) -Icore -Isim -Istm32f4
+ARM_LDFLAGS := $(ARM_FLAGS) -T stm32f4/stm32f4.ld -nostartfiles --specs=nano.specs --specs=nosys.specs \
+	-Wl,--gc-sections -Wl,--fatal-warnings
+STM32 := stm32f4/startup.c stm32f4/uart.c stm32f4/clock.c
+
+# The link must not pull in malloc (no dynamic memory): check the symbol table.
+define check_no_heap
+	@if arm-none-eabi-nm $(1) | grep -qwE 'malloc|_malloc_r|_sbrk'; then echo "$(1): dynamic memory linked in"; exit 1; fi
+endef
+
+cross: $(B)/stm32f407/rig-firmware.elf
+$(B)/stm32f407/rig-firmware.elf: stm32f4/board_discovery.c $(STM32) $(CORE) core/*.h stm32f4/*.h stm32f4/stm32f4.ld | $(B)/stm32f407
+	$(ARM_CC) $(ARM_CFLAGS) $(ARM_LDFLAGS) -Wl,-Map=$(B)/stm32f407/rig-firmware.map -o $@ stm32f4/board_discovery.c $(STM32) $(CORE)
+	$(call check_no_heap,$@)
+	$(ARM_OBJCOPY) -O binary $@ $(B)/stm32f407/rig-firmware.bin
+	@$(ARM_SIZE) $@ | awk 'NR==2 {printf "STM32F407 Discovery: flash %d bytes (text %d + data %d), RAM %d bytes (data %d + bss %d, incl. 4096 stack)\n", $$1+$$2, $$1, $$2, $$2+$$3, $$2, $$3}'
+
+qemu: $(B)/netduinoplus2/rig-pil.elf
+$(B)/netduinoplus2/rig-pil.elf: stm32f4/board_qemu.c $(STM32) $(CORE) $(SIM) core/*.h sim/*.h stm32f4/*.h stm32f4/stm32f4.ld | $(B)/netduinoplus2
+	$(ARM_CC) $(ARM_CFLAGS) $(ARM_LDFLAGS) -Wl,-Map=$(B)/netduinoplus2/rig-pil.map -o $@ stm32f4/board_qemu.c $(STM32) $(CORE) $(SIM) -lm
+	$(call check_no_heap,$@)
+	@$(ARM_SIZE) $@ | awk 'NR==2 {printf "netduinoplus2 (QEMU, simulated HAL): flash %d bytes, RAM %d bytes (incl. 4096 stack)\n", $$1+$$2, $$2+$$3}'
+
+# Protocol UART on a pty (QEMU prints "char device redirected to /dev/pts/N"), log UART to a file.
+run-qemu: $(B)/netduinoplus2/rig-pil.elf
+	$(QEMU) -M netduinoplus2 -nographic -monitor none -serial pty -serial file:$(B)/netduinoplus2/events.csv \
+		-kernel $<

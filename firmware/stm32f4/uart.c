@@ -26,6 +26,21 @@ size_t uart_read(uart *u, uint8_t *buf, size_t max)
     return n;
 }
 
+/* Move queued bytes to the data register while it is empty; enable the TXE interrupt for
+ * the rest. (QEMU's model keeps TXE set and raises no TXE interrupt, so there every byte
+ * leaves here at once; on the chip the interrupt sends the rest.) Interrupts masked. */
+static void kick(uart *u)
+{
+    while (u->tx_tail != u->tx_head && (USART_SR(u->base) & USART_SR_TXE)) {
+        USART_DR(u->base) = u->tx[u->tx_tail & (UART_RING - 1u)];
+        u->tx_tail++;
+    }
+    if (u->tx_tail != u->tx_head)
+        USART_CR1(u->base) |= USART_CR1_TXEIE;
+    else
+        USART_CR1(u->base) &= ~USART_CR1_TXEIE;
+}
+
 void uart_write(uart *u, const uint8_t *buf, size_t n)
 {
     size_t i;
@@ -34,8 +49,12 @@ void uart_write(uart *u, const uint8_t *buf, size_t n)
         }
         u->tx[u->tx_head & (UART_RING - 1u)] = buf[i];
         u->tx_head++;
+        if (u->tx_head - u->tx_tail == UART_RING || i + 1 == n) {
+            irq_disable();
+            kick(u);
+            irq_enable();
+        }
     }
-    USART_CR1(u->base) |= USART_CR1_TXEIE;
 }
 
 void uart_isr(uart *u)
@@ -52,12 +71,6 @@ void uart_isr(uart *u)
             u->overruns++;
         }
     }
-    if ((sr & USART_SR_TXE) && (USART_CR1(u->base) & USART_CR1_TXEIE)) {
-        if (u->tx_tail != u->tx_head) {
-            USART_DR(u->base) = u->tx[u->tx_tail & (UART_RING - 1u)];
-            u->tx_tail++;
-        } else {
-            USART_CR1(u->base) &= ~USART_CR1_TXEIE;
-        }
-    }
+    if ((sr & USART_SR_TXE) && (USART_CR1(u->base) & USART_CR1_TXEIE))
+        kick(u);
 }
