@@ -6,8 +6,9 @@
  *           [--watchdog-ms MS]
  *
  * Prints one line "rig-sim: listening on serial:/dev/pts/N" (or udp:HOST:PORT) and serves
- * until SIGINT/SIGTERM or --duration. The log is the CSV of the Python emulator
- * (time,event,seq,enabled,dac,status). Bad options: one line on stderr, exit 2.
+ * until SIGINT/SIGTERM or --duration. The log has the columns of the Python emulator's
+ * (time,event,seq,enabled,dac,status), time the host's CLOCK_MONOTONIC in s (the rig clock
+ * is its low 32 bits in microseconds). Bad options: one line on stderr, exit 2.
  */
 #define _DEFAULT_SOURCE
 #include <arpa/inet.h>
@@ -38,7 +39,6 @@ typedef struct {
     struct sockaddr_in peer;
     int have_peer;
     FILE *log;
-    uint32_t start_us; /* log times are relative to the start */
 } host_ctx;
 
 static volatile sig_atomic_t running = 1;
@@ -118,10 +118,12 @@ static void host_log(void *ctx, const rig_event *e)
     static const char *const names[] = {"command", "watchdog", "rig fault", "encoder fault",
                                         "open", "close", "expired"};
     host_ctx *h = ctx;
-    uint32_t t = e->time_us - h->start_us;
+    struct timespec ts;
+    /* the host's CLOCK_MONOTONIC (s), of which the rig clock is the low 32 bits in microseconds */
+    clock_gettime(CLOCK_MONOTONIC, &ts);
     if (h->log)
-        fprintf(h->log, "%u.%06u,%s,%ld,%d,%d,%u\n", (unsigned)(t / 1000000u), (unsigned)(t % 1000000u),
-                names[e->kind], (long)e->seq, e->enabled, e->dac, e->status);
+        fprintf(h->log, "%ld.%06ld,%s,%ld,%d,%d,%u\n", (long)ts.tv_sec, ts.tv_nsec / 1000L, names[e->kind],
+                (long)e->seq, e->enabled, e->dac, e->status);
 }
 
 static int fail(const char *what, const char *detail)
@@ -245,7 +247,6 @@ int main(int argc, char **argv)
     signal(SIGINT, on_signal);
     signal(SIGTERM, on_signal);
     hal.datagrams = h.udp;
-    h.start_us = host_micros(NULL);
     rig_init(&rig, &hal);
     rig.watchdog_ms = (uint16_t)watchdog_ms;
     printf("rig-sim: listening on %s (%s)\n", where, realtime());

@@ -1,0 +1,281 @@
+"""The rig firmware (firmware/, docs/firmware.md): host unit tests, the C plant against the Python
+plant, the cross build, and the firmware in the loop as rig-sim (host process) and in QEMU.
+
+The tools come from Debian (scripts/ci-apt-firmware.sh). Without them a test skips and says so,
+except in CI (CI=true), where a missing tool is a failure.
+"""
+from __future__ import annotations
+
+import os
+import re
+import secrets
+import select
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import tty
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.hil import protocol
+from pendubot_fmu.plant import Plant
+from pendubot_fmu.plant.encoder import dac_code, encoder_counts
+
+ROOT = Path(__file__).resolve().parents[1]
+FIRMWARE = ROOT / "firmware"
+BUILD = FIRMWARE / "build"
+RIG_SIM = BUILD / "host" / "rig-sim"
+PIL_ELF = BUILD / "netduinoplus2" / "rig-pil.elf"
+#: The firmware's watchdog (docs/rig_protocol.md section 6).
+WATCHDOG_S = 0.050
+#: The firmware checks the watchdog on every main-loop pass: rig-sim polls at least every
+#: 0.5 ms, the QEMU build wakes at least every 1 ms (SysTick); the cut comes within that.
+WATCHDOG_RESOLUTION_S = 0.001
+
+
+def require(*tools: str) -> None:
+    """Skip (fail under CI=true) unless every tool is on PATH."""
+    missing = [t for t in tools if shutil.which(t) is None]
+    if not missing:
+        return
+    message = f"{', '.join(missing)} not installed: run scripts/ci-apt-firmware.sh"
+    if os.environ.get("CI") == "true":
+        pytest.fail(message)
+    pytest.skip(message)
+
+
+def require_cmocka() -> None:
+    require("cc", "make")
+    if not Path("/usr/include/cmocka.h").exists():
+        message = "libcmocka-dev not installed: run scripts/ci-apt-firmware.sh"
+        if os.environ.get("CI") == "true":
+            pytest.fail(message)
+        pytest.skip(message)
+
+
+def make(*targets: str) -> subprocess.CompletedProcess:
+    result = subprocess.run(["make", "-C", str(FIRMWARE), *targets], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stdout + result.stderr
+    return result
+
+
+@pytest.fixture(scope="module")
+def host_build():
+    require_cmocka()
+    make("host")
+
+
+@pytest.fixture(scope="module")
+def pil_build():
+    require("arm-none-eabi-gcc", "qemu-system-arm", "make")
+    make("qemu")
+
+
+def test_host_unit_tests_pass():
+    require_cmocka()
+    out = make("test").stdout
+    summary = re.findall(r"^(\d+) passed, (\d+) failed$", out, re.M)
+    assert summary, out
+    passed, failed = map(int, summary[-1])
+    assert failed == 0 and passed >= 31, out
+
+
+@pytest.mark.parametrize("params", [dict(phi0=0.05, psi0=0.1), dict(phi0=2.0, psid0=-1.0, c2=0.01, substeps=3),
+                                    dict(c1=0.0, b1=0.1)], ids=["lab", "pendulum-friction", "no-stiction"])
+def test_c_plant_matches_the_python_plant(host_build, params):
+    """5 s of a 3 V chirp (0.2 .. 4.2 Hz) through the DAC: the C plant (sim/plant.c) stays within
+    1e-9 of pendubot_fmu.plant (the same operations in the same order: it is bit-identical on x86-64)."""
+    t = np.arange(1000) * 0.005
+    volts = 3.0 * np.sin(2 * np.pi * (0.2 * t + 0.4 * t * t))
+    codes = [dac_code(float(v), 12, 5.0) for v in volts]
+    plant = Plant(**params)
+    ref = np.array([plant.step(k, 1, [c * 5.0 / 2048, 0.0]) for k, c in enumerate(codes)], dtype=object)
+    ref = np.array([[r[0], r[1], r[2], r[3], r[7], r[8]] for r in ref], dtype=float)
+    out = subprocess.run([str(BUILD / "host" / "plant-trace"), *(f"{k}={v}" for k, v in params.items())],
+                         input="\n".join(map(str, codes)), capture_output=True, text=True, check=True, timeout=60).stdout
+    c = np.array([line.split() for line in out.splitlines()], dtype=float)
+    assert c.shape == ref.shape
+    assert np.max(np.abs(c[:, :4] - ref[:, :4])) <= 1e-9
+    assert np.array_equal(c[:, 4:], ref[:, 4:])                  # the encoder counts
+    assert np.max(np.abs(ref[:, 2])) > 0.5                         # the chirp did move the arm
+
+
+def test_cross_build_links_without_warnings_and_prints_its_size():
+    require("arm-none-eabi-gcc", "make")
+    result = make("-B", "cross", "qemu")                         # -B: compile again, so warnings would show
+    out = result.stdout
+    assert "warning:" not in out + result.stderr                 # (and -Werror makes any warning an error)
+    size = re.search(r"STM32F407 Discovery: flash (\d+) bytes .* RAM (\d+) bytes", out)
+    assert size, out
+    flash, ram = map(int, size.groups())
+    assert 0 < flash <= 1024 * 1024 and 0 < ram <= 128 * 1024       # the STM32F407VG's flash and SRAM
+    assert (BUILD / "stm32f407" / "rig-firmware.bin").stat().st_size == flash
+
+
+# ---------------------------------------------------------------- the firmware in the loop
+
+class RigProcess:
+    """rig-sim (``kind="rig-sim"``, on UDP or a pty) or QEMU running the PIL build (``kind="qemu"``, pty).
+
+    ``events()`` reads the firmware's event log: ``(time, event, seq, enabled, dac, status)`` rows,
+    ``time`` in s on the rig's clock (rig-sim: the host's CLOCK_MONOTONIC, as ``time.monotonic``;
+    QEMU: the guest's SysTick clock).
+    """
+
+    def __init__(self, tmp_path: Path, kind: str, transport: str = "pty", extra=()):
+        self.kind = kind
+        self.log = tmp_path / f"{kind}-events.csv"
+        self.keeper = None
+        if kind == "rig-sim":
+            args = [str(RIG_SIM), "--pty" if transport == "pty" else "--udp",
+                    *(() if transport == "pty" else ("127.0.0.1:0",)),
+                    "--set", "phi0=0.05", "--set", "psi0=0.1", "--log", str(self.log), *extra]
+        else:
+            args = ["qemu-system-arm", "-M", "netduinoplus2", "-nographic", "-monitor", "none",
+                    "-serial", "pty", "-serial", f"file:{self.log}", "-kernel", str(PIL_ELF)]
+        self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        line = self.proc.stdout.readline()
+        found = re.search(r"(/dev/pts/\d+|udp:[\d.]+:\d+)", line)
+        assert found, line
+        self.spec = found.group(1) if found.group(1).startswith("udp") else f"serial:{found.group(1)}"
+        if self.spec.startswith("serial:"):
+            # Keep the slave side open for the whole test: QEMU's pty back end stops reading
+            # on a hang-up and looks again only once a second, and a killed master must not
+            # cut the line. The test never reads from this descriptor while the master runs.
+            self.keeper = os.open(self.spec[7:], os.O_RDWR | os.O_NOCTTY)
+            tty.setraw(self.keeper)
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        if self.keeper is not None:
+            os.close(self.keeper)
+            self.keeper = None
+
+    def events(self) -> list[tuple]:
+        rows = []
+        for line in self.log.read_text().splitlines()[1:]:
+            t, event, seq, enabled, dac, status = line.split(",")
+            rows.append((float(t), event, int(seq), int(enabled), int(dac), int(status)))
+        return rows
+
+
+@pytest.fixture
+def rig_factory(tmp_path):
+    started = []
+
+    def start(kind, transport="pty", extra=()):
+        rig = RigProcess(tmp_path, kind, transport, extra)
+        started.append(rig)
+        return rig
+
+    yield start
+    for rig in started:
+        rig.stop()
+
+
+class Client:
+    """A minimal protocol v2 master side written from docs/rig_protocol.md, for conformance tests."""
+
+    def __init__(self, rig: RigProcess):
+        self.session = secrets.randbits(32) | 1
+        self.seq = 0
+        if rig.spec.startswith("udp:"):
+            import socket
+
+            host, port = rig.spec[4:].rsplit(":", 1)
+            self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            self.sock.connect((host, int(port)))
+            self.fd = self.sock.fileno()
+            self.send_raw = self.sock.send
+            self.read_raw = lambda: self.sock.recv(4096)
+            self.frames = lambda data: [protocol.decode_datagram(data)]
+        else:
+            self.fd = rig.keeper
+            self.send_raw = lambda data: os.write(self.fd, data)
+            self.read_raw = lambda: os.read(self.fd, 4096)
+            decoder = protocol.StreamDecoder()
+            self.frames = decoder.feed
+
+    def send(self, kind: int, **fields) -> int:
+        self.seq = (self.seq + 1) & 0xFFFF
+        self.send_raw(protocol.encode(kind, self.session, self.seq, **fields))
+        return self.seq
+
+    def receive(self, timeout: float):
+        end = time.monotonic() + timeout
+        while (left := end - time.monotonic()) > 0:
+            if select.select([self.fd], [], [], left)[0]:
+                frames = self.frames(self.read_raw())
+                if frames:
+                    return frames[0]
+        return None
+
+    def open(self, attempts: int = 40):
+        """OPEN until answered (QEMU notices a new pty reader within about a second)."""
+        for _ in range(attempts):
+            seq = self.send(protocol.OPEN)
+            ack = self.receive(0.1)
+            if ack is not None:
+                assert ack.kind == protocol.OPEN_ACK and ack.seq == seq and ack.session == self.session
+                return ack
+        raise AssertionError("no OPEN_ACK")
+
+    def sample(self):
+        token = secrets.randbits(32)
+        sent = time.monotonic()
+        seq = self.send(protocol.SAMPLE, token=token)
+        tel = self.receive(0.1)
+        assert tel is not None and tel.kind == protocol.TELEMETRY
+        assert tel.seq == seq and tel.token == token
+        return tel, time.monotonic() - sent
+
+
+@pytest.mark.realtime
+@pytest.mark.parametrize("kind, transport", [("rig-sim", "pty"), ("rig-sim", "udp"), ("qemu", "pty")],
+                         ids=["rig-sim-pty", "rig-sim-udp", "qemu-pty"])
+def test_the_firmware_speaks_protocol_v2(request, rig_factory, kind, transport):
+    """Handshake, SAMPLE/TELEMETRY, COMMAND with clamping, foreign frames, the watchdog, CLOSE."""
+    request.getfixturevalue("host_build" if kind == "rig-sim" else "pil_build")
+    rig = rig_factory(kind, transport)
+    client = Client(rig)
+    ack = client.open()
+    assert (ack.result, ack.watchdog_ms, ack.deadline_us, ack.encoder_bits, ack.dac_bits) == (0, 50, 1000, 14, 12)
+    tel, _ = client.sample()
+    assert tel.status == 0 and tel.cmd_seq == ack.seq
+    assert (tel.count_a, tel.count_b) == encoder_counts(0.05, 0.1, 14)   # held at the initial state
+    client.send(protocol.COMMAND, flags=protocol.FLAG_ENABLE, dac=4000)
+    tel, _ = client.sample()
+    assert tel.status == protocol.STATUS_ENABLED | protocol.STATUS_DAC_CLAMPED and tel.dac == 2047
+    stale = client.seq - 1
+    client.send_raw(protocol.encode(protocol.COMMAND, client.session, stale, flags=1, dac=5))      # an old seq
+    client.send_raw(protocol.encode(protocol.COMMAND, client.session ^ 0xFFFF, client.seq + 9, flags=1, dac=5))
+    client.send_raw(b"\xa5\x5a\x02\x02" + bytes(11))                                           # a damaged frame
+    client.send(protocol.COMMAND, flags=protocol.FLAG_ENABLE, dac=-300)
+    times = []
+    for _ in range(20):
+        tel, response = client.sample()
+        times.append(response)
+    assert tel.dac == -300 and tel.rejected == 1 and tel.foreign == 1 and tel.status == protocol.STATUS_ENABLED
+    # the rig answers within 1 ms (section 7); the median of 20 round trips through the host's
+    # pty or UDP stack measured 0.1-0.3 ms here, the bound leaves room for a loaded machine
+    assert sorted(times)[len(times) // 2] < 0.005
+    time.sleep(WATCHDOG_S + 0.05)
+    tel, _ = client.sample()
+    assert tel.status == protocol.STATUS_WATCHDOG and tel.dac == 0
+    client.send(protocol.CLOSE)
+    other = Client(rig)
+    ack = other.open()
+    assert ack.result == 0 and ack.prior_status == protocol.STATUS_WATCHDOG
+    rig.stop()
+    events = [e[1] for e in rig.events()]
+    assert events.count("watchdog") == 1 and events.count("open") == 2 and "close" in events
