@@ -3,7 +3,8 @@
  *
  *   arm encoder (GetA)       TIM1 encoder mode: PE9 = A (TIM1_CH1, AF1), PE11 = B (TIM1_CH2, AF1)
  *   pendulum encoder (GetB)  TIM3 encoder mode: PB4 = A (TIM3_CH1, AF2), PB5 = B (TIM3_CH2, AF2)
- *   motor voltage            DAC channel 1 on PA4 (0 .. VREF+, mid-scale = 0 V; external +-5 V stage)
+ *   motor voltage            DAC channel 1 on PA4 (0 .. VREF+, mid-scale = 0 V; external +-5 V stage);
+ *                            PA4 also reaches the on-board CS43L22's LRCK input: PD4 low holds it in reset
  *   driver enable            PD0 push-pull output, high = enabled (external pull-down: off in reset)
  *   driver fault             PD1 input with pull-up, low = fault (open-drain FAULT of the driver)
  *   encoder alarm            PD2 input with pull-up, low = line receiver alarm (leave open if none)
@@ -139,6 +140,8 @@ int main(void)
     /* outputs safe first: driver disabled, DAC at mid-scale (0 V) */
     GPIO_BSRR(PORT_D) = 1u << 16;
     pin_mode(PORT_D, 0, MODE_OUT, PULL_NONE, 0);
+    GPIO_BSRR(PORT_D) = 1u << (16 + 4); /* CS43L22 audio codec in reset: PA4 is ours */
+    pin_mode(PORT_D, 4, MODE_OUT, PULL_NONE, 0);
     pin_mode(PORT_A, 4, MODE_ANALOG, PULL_NONE, 0);
     DAC_DHR12R1 = 2048u;
     DAC_CR = 1u; /* channel 1 enabled, output buffer on */
