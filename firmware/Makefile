@@ -11,9 +11,10 @@ ARM_SIZE ?= arm-none-eabi-size
 ARM_OBJCOPY ?= arm-none-eabi-objcopy
 QEMU ?= qemu-system-arm
 
-WARN := -Wall -Wextra -Werror -Wshadow -Wconversion -Wno-sign-conversion -pedantic
+WARN := -Wall -Wextra -Werror -Wshadow -Wconversion -Wno-sign-conversion
 # -ffp-contract=off: no fused multiply-add, so the C plant rounds like the Python plant.
-HOST_CFLAGS := -std=c99 $(WARN) -O2 -g -ffp-contract=off -Icore -Isim
+# The host build is strict ISO C99; the board code needs GNU C (inline assembly, vector table ranges).
+HOST_CFLAGS := -std=c99 -pedantic $(WARN) -O2 -g -ffp-contract=off -Icore -Isim
 CORE := core/rig_proto.c core/rig_core.c
 SIM := sim/plant.c sim/sim_rig.c
 
@@ -42,7 +43,7 @@ clean:
 
 # ---- Cortex-M4 (STM32F4) ----
 ARM_FLAGS := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16
-ARM_CFLAGS := -std=gnu99 $(WARN) -Wno-pedantic -Os -g -ffunction-sections -fdata-sections -ffp-contract=off \
+ARM_CFLAGS := -std=gnu99 $(WARN) -Os -g -ffunction-sections -fdata-sections -ffp-contract=off \
 	$(ARM_FLAGS) -Icore -Isim -Istm32f4
 ARM_LDFLAGS := $(ARM_FLAGS) -T stm32f4/stm32f4.ld -nostartfiles --specs=nano.specs --specs=nosys.specs \
 	-Wl,--gc-sections -Wl,--fatal-warnings

@@ -118,6 +118,18 @@ def test_cross_build_links_without_warnings_and_prints_its_size():
 
 # ---------------------------------------------------------------- the firmware in the loop
 
+def realtime() -> None:
+    """SCHED_FIFO 40 for QEMU where permitted (rig-sim asks for it itself, as the rig emulator does).
+
+    QEMU hands each received byte to the emulated USART in a round trip between its threads; on a
+    loaded machine those wake-ups are what makes a SAMPLE late. The guest sleeps in WFI between
+    interrupts, so the real-time QEMU does not spin."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(40))
+    except OSError:
+        pass
+
+
 class RigProcess:
     """rig-sim (``kind="rig-sim"``, on UDP or a pty) or QEMU running the PIL build (``kind="qemu"``, pty).
 
@@ -137,7 +149,8 @@ class RigProcess:
         else:
             args = ["qemu-system-arm", "-M", "netduinoplus2", "-nographic", "-monitor", "none",
                     "-serial", "pty", "-serial", f"file:{self.log}", "-kernel", str(PIL_ELF)]
-        self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                     preexec_fn=realtime if kind == "qemu" else None)
         line = self.proc.stdout.readline()
         found = re.search(r"(/dev/pts/\d+|udp:[\d.]+:\d+)", line)
         assert found, line

@@ -164,6 +164,7 @@ static void handle_command(rig_core *rig, const rig_frame *f)
     if (rig->state != RIG_ACTIVE || !rig_seq_newer(f->seq, rig->cmd_seq) || (flags & ~RIG_FLAGS_KNOWN)
         || (flags & RIG_FLAG_CLEAR_FAULTS && flags & RIG_FLAG_ENABLE)) {
         rig->rejected = saturating_inc(rig->rejected);
+        log_event(rig, RIG_EVENT_REJECTED, f->seq);
         return;
     }
     rig->cmd_seq = f->seq;

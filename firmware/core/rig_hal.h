@@ -17,7 +17,8 @@ typedef enum {
     RIG_EVENT_ENCODER_FAULT, /* an encoder read failed or was out of range */
     RIG_EVENT_OPEN,      /* an OPEN was accepted: a new session */
     RIG_EVENT_CLOSE,     /* the owner closed the session */
-    RIG_EVENT_EXPIRED    /* the watchdog expired a session whose driver was already disabled */
+    RIG_EVENT_EXPIRED,   /* the watchdog expired a session whose driver was already disabled */
+    RIG_EVENT_REJECTED   /* a COMMAND of the owner was rejected (not newer, bad flags, expired session) */
 } rig_event_kind;
 
 typedef struct {

@@ -116,7 +116,7 @@ static void host_write(void *ctx, const uint8_t *buf, size_t n)
 static void host_log(void *ctx, const rig_event *e)
 {
     static const char *const names[] = {"command", "watchdog", "rig fault", "encoder fault",
-                                        "open", "close", "expired"};
+                                        "open", "close", "expired", "rejected"};
     host_ctx *h = ctx;
     struct timespec ts;
     /* the host's CLOCK_MONOTONIC (s), of which the rig clock is the low 32 bits in microseconds */

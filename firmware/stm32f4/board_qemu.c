@@ -102,7 +102,7 @@ static char *put_int(char *p, int32_t v)
 static void q_log(void *ctx, const rig_event *e)
 {
     static const char *const names[] = {"command", "watchdog", "rig fault", "encoder fault",
-                                        "open", "close", "expired"};
+                                        "open", "close", "expired", "rejected"};
     char line[80], *p = line;
     const char *s;
     (void)ctx;

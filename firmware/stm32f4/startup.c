@@ -13,11 +13,16 @@ void usart2_handler(void);
 
 void default_handler(void)
 {
-    /* An unexpected exception: stop here; the independent watchdog (board build) resets the
+    /* An unexpected exception: stop here, quietly (SysTick and every interrupt off, so the
+     * core sleeps rather than spins); the independent watchdog (board build) resets the
      * MCU, and the reset state of the pins leaves the motor driver disabled. */
+    uint32_t i;
     irq_disable();
-    for (;;) {
-    }
+    SYST_CSR = 0;
+    for (i = 0; i < 8u; i++)
+        NVIC_ICER(i) = 0xFFFFFFFFu;
+    for (;;)
+        wait_for_interrupt();
 }
 
 void reset_handler(void)

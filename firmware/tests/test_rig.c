@@ -618,13 +618,16 @@ static void test_watchdog_cuts_the_motor_at_50_ms(void **state)
     send_command(b, RIG_FLAG_ENABLE, 1234); /* ignored, counted */
     assert_int_equal(b->f.enable_pin, 0);
     assert_int_equal(sample(b).rejected, 1);
-    send_command(b, 0, 0); /* disabling does not clear it in v2: only OPEN */
+    send_command(b, 0, 0); /* neither does disabling (rejected too): in v2 only an OPEN clears WATCHDOG */
     assert_int_equal(sample(b).status, RIG_STATUS_WATCHDOG);
     send_open(b, SESSION + 1, 0);
     assert_int_equal(rig_decode_datagram(b->f.tx[b->f.n_tx - 1], b->f.tx_len[b->f.n_tx - 1], &out), RIG_OK);
     assert_int_equal(rig_get_u16(out.payload + 1), RIG_STATUS_WATCHDOG); /* prior status */
     assert_int_equal(rig_status(&b->rig), 0);
-    assert_int_equal(b->f.events[b->f.n_events - 2], RIG_EVENT_WATCHDOG);
+    assert_int_equal(b->f.events[b->f.n_events - 1], RIG_EVENT_OPEN);
+    assert_int_equal(b->f.events[b->f.n_events - 2], RIG_EVENT_REJECTED); /* the log says why nothing moved */
+    assert_int_equal(b->f.events[b->f.n_events - 3], RIG_EVENT_REJECTED);
+    assert_int_equal(b->f.events[b->f.n_events - 4], RIG_EVENT_WATCHDOG);
 }
 
 static void test_watchdog_fed_by_every_accepted_command(void **state)
