@@ -81,7 +81,7 @@ def test_host_unit_tests_pass():
     summary = re.findall(r"^(\d+) passed, (\d+) failed$", out, re.M)
     assert summary, out
     passed, failed = map(int, summary[-1])
-    assert failed == 0 and passed >= 31, out
+    assert failed == 0 and passed >= 32, out
 
 
 @pytest.mark.parametrize("params", [dict(phi0=0.05, psi0=0.1), dict(phi0=2.0, psid0=-1.0, c2=0.01, substeps=3),
@@ -234,11 +234,19 @@ class Client:
         return None
 
     def open(self, attempts: int = 40):
-        """OPEN until answered (QEMU notices a new pty reader within about a second)."""
+        """OPEN until answered (QEMU notices a new pty reader within about a second, then answers
+        the OPENs queued so far in order: the first answer may be to an earlier one)."""
+        sent = set()
         for _ in range(attempts):
-            seq = self.send(protocol.OPEN)
+            sent.add(self.send(protocol.OPEN))
             ack = self.receive(0.1)
             if ack is not None:
+                assert ack.kind == protocol.OPEN_ACK and ack.seq in sent and ack.session == self.session
+                self.first_prior_status = ack.prior_status
+                while self.receive(0.02) is not None:    # the answers to the other queued OPENs
+                    pass
+                seq = self.send(protocol.OPEN)           # a fresh session: its watchdog timer starts now
+                ack = self.receive(0.1)
                 assert ack.kind == protocol.OPEN_ACK and ack.seq == seq and ack.session == self.session
                 return ack
         raise AssertionError("no OPEN_ACK")
@@ -288,7 +296,31 @@ def test_the_firmware_speaks_protocol_v2(request, rig_factory, kind, transport):
     client.send(protocol.CLOSE)
     other = Client(rig)
     ack = other.open()
-    assert ack.result == 0 and ack.prior_status == protocol.STATUS_WATCHDOG
+    assert ack.result == 0 and other.first_prior_status == protocol.STATUS_WATCHDOG
     rig.stop()
     events = [e[1] for e in rig.events()]
-    assert events.count("watchdog") == 1 and events.count("open") == 2 and "close" in events
+    assert events.count("watchdog") == 1 and events.count("open") >= 4 and "close" in events
+
+
+@pytest.mark.realtime
+@pytest.mark.parametrize("inject, latched, event", [("fault@0.1", protocol.STATUS_RIG_FAULT, "rig fault"),
+                                                    ("encoder@0.1", protocol.STATUS_ENCODER_FAULT, "encoder fault")],
+                         ids=["rig-fault", "encoder-fault"])
+def test_rig_sim_faults_latch_and_cut_the_motor(host_build, rig_factory, inject, latched, event):
+    """A fault injected behind the HAL (0.1 s after the first enable) latches, drives 0 V and
+    refuses enabling until CLEAR_FAULTS; with the cause still present, the latch stays."""
+    rig = rig_factory("rig-sim", "udp", ["--inject", inject])
+    client = Client(rig)
+    client.open()
+    end = time.monotonic() + 0.3
+    while time.monotonic() < end:                  # the watchdog fed every 5 ms
+        client.send(protocol.COMMAND, flags=protocol.FLAG_ENABLE, dac=500)
+        time.sleep(0.005)
+    tel, _ = client.sample()
+    assert tel.status == latched and tel.dac == 0
+    client.send(protocol.COMMAND, flags=protocol.FLAG_CLEAR_FAULTS, dac=0)
+    client.send(protocol.COMMAND, flags=protocol.FLAG_ENABLE, dac=500)
+    tel, _ = client.sample()
+    assert tel.status == latched and tel.dac == 0 and tel.rejected == 0
+    rig.stop()
+    assert [e[1] for e in rig.events()].count(event) == 1

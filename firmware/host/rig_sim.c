@@ -2,8 +2,13 @@
  * rig-sim: the firmware core (core/) on a simulated HAL (sim/: the eq. 2.1 plant) as a
  * host process, speaking the rig protocol over a pseudo-terminal or UDP on 127.0.0.1.
  *
- *   rig-sim (--pty | --udp HOST:PORT) [--set NAME=VALUE]... [--log CSV] [--duration S]
- *           [--watchdog-ms MS]
+ *   rig-sim (--pty | --udp HOST:PORT) [--set NAME=VALUE]... [--inject KIND@TIME[=VALUE]]...
+ *           [--log CSV] [--duration S] [--watchdog-ms MS]
+ *
+ * --inject as the rig emulator's, TIME in s of plant time (from the first enable): fault (the
+ * rig fault input), encoder (encoder reads fail), glitch[=COUNTS] (GetB jumps for 15 ms),
+ * freeze (counts frozen), and on the transport drop (TELEMETRY not sent), corrupt (its CRC
+ * damaged), delay=MS (TELEMETRY sent MS later).
  *
  * Prints one line "rig-sim: listening on serial:/dev/pts/N" (or udp:HOST:PORT) and serves
  * until SIGINT/SIGTERM or --duration. The log has the columns of the Python emulator's
@@ -39,6 +44,11 @@ typedef struct {
     struct sockaddr_in peer;
     int have_peer;
     FILE *log;
+    /* transport faults (plant time, us; -1 never) and the frames held back by delay */
+    int64_t drop_at_us, corrupt_at_us, delay_at_us;
+    uint32_t delay_us;
+    struct { uint32_t due_us; size_t n; uint8_t bytes[RIG_MAX_FRAME]; } held[32];
+    size_t n_held;
 } host_ctx;
 
 static volatile sig_atomic_t running = 1;
@@ -102,14 +112,102 @@ static size_t host_read(void *ctx, uint8_t *buf, size_t max, uint64_t *peer)
     return n > 0 ? (size_t)n : 0;
 }
 
-static void host_write(void *ctx, const uint8_t *buf, size_t n)
+static void send_now(host_ctx *h, const uint8_t *buf, size_t n)
 {
-    host_ctx *h = ctx;
     if (h->udp) {
         if (h->have_peer)
             (void)sendto(h->fd, buf, n, 0, (const struct sockaddr *)&h->peer, sizeof h->peer);
     } else {
         (void)write(h->fd, buf, n);
+    }
+}
+
+static int from(int64_t at_us, int64_t t)
+{
+    return at_us >= 0 && t >= at_us;
+}
+
+static void host_write(void *ctx, const uint8_t *buf, size_t n)
+{
+    host_ctx *h = ctx;
+    int64_t t = sim_rig_time_us(&h->sim);
+    uint8_t frame[RIG_MAX_FRAME];
+    if (n > sizeof frame || buf[3] != RIG_TELEMETRY) {
+        send_now(h, buf, n);
+        return;
+    }
+    if (from(h->drop_at_us, t))
+        return;
+    memcpy(frame, buf, n);
+    if (from(h->corrupt_at_us, t))
+        frame[n - 1] ^= 0xFFu;
+    if (from(h->delay_at_us, t) && h->n_held < sizeof h->held / sizeof h->held[0]) {
+        h->held[h->n_held].due_us = host_micros(h) + h->delay_us;
+        h->held[h->n_held].n = n;
+        memcpy(h->held[h->n_held++].bytes, frame, n);
+        return;
+    }
+    send_now(h, frame, n);
+}
+
+/* Send the delayed frames that are due (in order). */
+static void release_held(host_ctx *h)
+{
+    while (h->n_held && (int32_t)(host_micros(h) - h->held[0].due_us) >= 0) {
+        send_now(h, h->held[0].bytes, h->held[0].n);
+        memmove(&h->held[0], &h->held[1], --h->n_held * sizeof h->held[0]);
+    }
+}
+
+/* --inject KIND@TIME[=VALUE]: 0, or -1 for a malformed one. */
+static int inject(host_ctx *h, const char *spec)
+{
+    static const char *const kinds[] = {"fault", "encoder", "glitch", "freeze", "drop", "corrupt", "delay"};
+    char kind[16], *end;
+    const char *at = strchr(spec, '@');
+    double when, value = 0.0;
+    size_t i;
+    if (!at || (size_t)(at - spec) >= sizeof kind)
+        return -1;
+    memcpy(kind, spec, (size_t)(at - spec));
+    kind[at - spec] = '\0';
+    when = strtod(at + 1, &end);
+    if (end == at + 1 || !(when >= 0.0 && when < 4000.0))
+        return -1;
+    if (*end == '=') {
+        const char *v = end + 1;
+        value = strtod(v, &end);
+        if (end == v)
+            return -1;
+    }
+    if (*end)
+        return -1;
+    for (i = 0; i < sizeof kinds / sizeof kinds[0]; i++)
+        if (strcmp(kind, kinds[i]) == 0)
+            break;
+    switch (i) {
+    case 0:
+        return sim_rig_set(&h->sim, "fault_at", when);
+    case 1:
+        return sim_rig_set(&h->sim, "encoder_fault_at", when);
+    case 2:
+        return (value != 0.0 && sim_rig_set(&h->sim, "glitch", value)) || sim_rig_set(&h->sim, "glitch_at", when);
+    case 3:
+        return sim_rig_set(&h->sim, "freeze_at", when);
+    case 4:
+        h->drop_at_us = (int64_t)(when * 1e6);
+        return 0;
+    case 5:
+        h->corrupt_at_us = (int64_t)(when * 1e6);
+        return 0;
+    case 6:
+        if (!(value > 0.0 && value <= 1000.0))
+            return -1;
+        h->delay_at_us = (int64_t)(when * 1e6);
+        h->delay_us = (uint32_t)(value * 1000.0);
+        return 0;
+    default:
+        return -1;
     }
 }
 
@@ -200,6 +298,7 @@ int main(int argc, char **argv)
     uint32_t start;
 
     sim_rig_init(&h.sim);
+    h.drop_at_us = h.corrupt_at_us = h.delay_at_us = -1;
     for (i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -217,6 +316,11 @@ int main(int argc, char **argv)
             if (*end || end == v || !(x > 0.0 && x < 1e6) || (a[2] == 'w' && !(x >= 6.0 && x <= 60000.0)))
                 return fail(a, ": must be a number > 0 (--watchdog-ms: 6 .. 60000)");
             *(a[2] == 'd' ? &duration : &watchdog_ms) = x;
+            i++;
+        } else if (strcmp(a, "--inject") == 0 && v) {
+            if (inject(&h, v) != 0)
+                return fail("--inject: expected KIND@TIME[=VALUE] with KIND one of fault, encoder, glitch, freeze, "
+                            "drop, corrupt, delay (delay=MS in 0 .. 1000), got ", v);
             i++;
         } else if (strcmp(a, "--set") == 0 && v) {
             char name[64];
@@ -261,6 +365,7 @@ int main(int argc, char **argv)
             break;
         sim_rig_advance(&h.sim, host_micros(NULL));
         rig_poll(&rig);
+        release_held(&h);
     }
     if (h.log)
         fclose(h.log);

@@ -11,16 +11,35 @@ void sim_rig_init(sim_rig *s)
     plant_default_params(&s->params);
     s->fault_at_us = -1;
     s->encoder_fault_at_us = -1;
+    s->glitch_at_us = -1;
+    s->glitch = 2048;
+    s->freeze_at_us = -1;
+    s->frozen_a = INT32_MIN;
     plant_encoder_counts(&s->x, ENCODER_BITS, &s->get_a, &s->get_b);
 }
 
 int sim_rig_set(sim_rig *s, const char *name, double value)
 {
+    static const char *const times[] = {"fault_at", "encoder_fault_at", "glitch_at", "freeze_at"};
+    int64_t *fields[4];
     int rc;
-    if (strcmp(name, "fault_at") == 0 || strcmp(name, "encoder_fault_at") == 0) {
-        if (!(value >= 0.0 && value < 4000.0))
+    size_t i;
+    fields[0] = &s->fault_at_us;
+    fields[1] = &s->encoder_fault_at_us;
+    fields[2] = &s->glitch_at_us;
+    fields[3] = &s->freeze_at_us;
+    for (i = 0; i < 4; i++) {
+        if (strcmp(name, times[i]) == 0) {
+            if (!(value >= 0.0 && value < 4000.0))
+                return -1;
+            *fields[i] = (int64_t)(value * 1e6 + 0.5);
+            return 0;
+        }
+    }
+    if (strcmp(name, "glitch") == 0) {
+        if (!(value >= -8192.0 && value <= 8192.0) || value != (double)(int32_t)value)
             return -1;
-        *(strcmp(name, "fault_at") == 0 ? &s->fault_at_us : &s->encoder_fault_at_us) = (int64_t)(value * 1e6 + 0.5);
+        s->glitch = (int32_t)value;
         return 0;
     }
     rc = plant_set(&s->params, &s->x, name, value);
@@ -44,17 +63,34 @@ void sim_rig_advance(sim_rig *s, uint32_t now_us)
     }
 }
 
-static int64_t plant_time_us(const sim_rig *s)
+int64_t sim_rig_time_us(const sim_rig *s)
 {
     return s->started ? (int64_t)s->steps * SIM_STEP_US : -1;
 }
 
+static int from(int64_t at_us, int64_t t)
+{
+    return at_us >= 0 && t >= at_us;
+}
+
 int sim_rig_read_encoders(sim_rig *s, int32_t *get_a, int32_t *get_b)
 {
-    if (s->encoder_fault_at_us >= 0 && plant_time_us(s) >= s->encoder_fault_at_us)
+    int64_t t = sim_rig_time_us(s);
+    int32_t a = s->get_a, b = s->get_b;
+    if (from(s->encoder_fault_at_us, t))
         return -1;
-    *get_a = s->get_a;
-    *get_b = s->get_b;
+    if (from(s->freeze_at_us, t)) {
+        if (s->frozen_a == INT32_MIN) {
+            s->frozen_a = a;
+            s->frozen_b = b;
+        }
+        a = s->frozen_a;
+        b = s->frozen_b;
+    }
+    if (from(s->glitch_at_us, t) && t < s->glitch_at_us + SIM_GLITCH_US)
+        b = (int32_t)(((int64_t)b + s->glitch + 8192 + 16384 * 4) % 16384) - 8192;
+    *get_a = a;
+    *get_b = b;
     return 0;
 }
 
@@ -76,5 +112,5 @@ void sim_rig_motor_enable(sim_rig *s, int on, uint32_t now_us)
 
 int sim_rig_fault(const sim_rig *s)
 {
-    return s->fault_at_us >= 0 && plant_time_us(s) >= s->fault_at_us;
+    return from(s->fault_at_us, sim_rig_time_us(s));
 }

@@ -3,7 +3,8 @@
  * motor driver is first enabled (as a technician holds the pendulum until the controller
  * takes over), then advanced every 5 ms with the DAC voltage held (zero-order hold), as the
  * Python rig emulator (cosim/hil/emulator.py) does. The 14-bit encoders read the plant.
- * Fault injection: the rig fault input and an encoder read failure from given times.
+ * Fault injection (plant time, from the first enable): the rig fault input, encoder read
+ * failures, an encoder glitch (GetB jumps for 15 ms, as in the rig emulator) and frozen counts.
  */
 #ifndef SIM_RIG_H
 #define SIM_RIG_H
@@ -25,10 +26,20 @@ typedef struct {
     int32_t get_a, get_b;     /* encoder counts of the current state */
     int64_t fault_at_us;      /* rig fault input asserted from this plant time on; -1 never */
     int64_t encoder_fault_at_us; /* encoder reads fail from this plant time on; -1 never */
+    int64_t glitch_at_us;     /* GetB jumps by glitch counts for SIM_GLITCH_US from then on; -1 never */
+    int32_t glitch;
+    int64_t freeze_at_us;     /* counts frozen from then on; -1 never */
+    int32_t frozen_a, frozen_b;
 } sim_rig;
 
+#define SIM_GLITCH_US 15000
+
+/* Plant time (us since the first enable), -1 before it. */
+int64_t sim_rig_time_us(const sim_rig *s);
+
 void sim_rig_init(sim_rig *s);
-/* Set a plant parameter (see plant_set) or fault_at / encoder_fault_at (s). 0 or -1. */
+/* Set a plant parameter (see plant_set) or a fault time: fault_at, encoder_fault_at,
+ * glitch_at, freeze_at (s), or glitch (counts, default 2048 as the rig emulator's). 0 or -1. */
 int sim_rig_set(sim_rig *s, const char *name, double value);
 /* Step the plant up to the HAL time now_us (5 ms steps since the first enable). */
 void sim_rig_advance(sim_rig *s, uint32_t now_us);
