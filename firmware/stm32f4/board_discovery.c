@@ -167,6 +167,6 @@ int main(void)
     for (;;) {
         IWDG_KR = 0xAAAAu;
         rig_poll(&rig);
-        wait_for_interrupt(); /* a received byte or the 1 ms SysTick wakes the loop */
+        SLEEP_UNLESS(uart_rx_pending(&link)); /* a received byte or the 1 ms SysTick wakes the loop */
     }
 }

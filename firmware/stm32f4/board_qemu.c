@@ -148,6 +148,6 @@ int main(void)
     for (;;) {
         sim_rig_advance(&sim, clock_micros());
         rig_poll(&rig);
-        wait_for_interrupt(); /* a received byte or the 1 ms SysTick wakes the loop */
+        SLEEP_UNLESS(uart_rx_pending(&link)); /* a received byte or the 1 ms SysTick wakes the loop */
     }
 }

@@ -108,4 +108,15 @@ static inline void wait_for_interrupt(void)
     __asm__ volatile("wfi");
 }
 
+/* Sleep until an interrupt unless more_work(): with interrupts masked around the test, a byte
+ * that arrives between the check and WFI still wakes the core (WFI returns on a pending
+ * interrupt even when PRIMASK masks it), and its handler runs at irq_enable. */
+#define SLEEP_UNLESS(more_work)      \
+    do {                             \
+        irq_disable();               \
+        if (!(more_work))            \
+            wait_for_interrupt();    \
+        irq_enable();                \
+    } while (0)
+
 #endif

@@ -41,6 +41,11 @@ static void kick(uart *u)
         USART_CR1(u->base) &= ~USART_CR1_TXEIE;
 }
 
+int uart_rx_pending(const uart *u)
+{
+    return u->rx_tail != u->rx_head;
+}
+
 void uart_write(uart *u, const uint8_t *buf, size_t n)
 {
     size_t i;

@@ -18,6 +18,8 @@ typedef struct {
 /* 8N1 at baud from a peripheral clock of pclk_hz (ignored by QEMU), interrupts enabled. */
 void uart_init(uart *u, uint32_t base, uint32_t irq, uint32_t pclk_hz, uint32_t baud);
 size_t uart_read(uart *u, uint8_t *buf, size_t max);
+/* Whether received bytes are waiting. */
+int uart_rx_pending(const uart *u);
 /* Queue bytes; waits for room when the TX ring is full (never from an interrupt). */
 void uart_write(uart *u, const uint8_t *buf, size_t n);
 /* Call from the USART's interrupt handler. */
