@@ -14,6 +14,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 import tty
 from pathlib import Path
@@ -119,13 +120,14 @@ def test_cross_build_links_without_warnings_and_prints_its_size():
 # ---------------------------------------------------------------- the firmware in the loop
 
 def realtime() -> None:
-    """SCHED_FIFO 40 for QEMU where permitted (rig-sim asks for it itself, as the rig emulator does).
+    """SCHED_FIFO 60 for QEMU where permitted, above the master's 50 (rig-sim asks for the same itself):
+    the emulated rig stands for hardware, which never waits for the master's process.
 
     QEMU hands each received byte to the emulated USART in a round trip between its threads; on a
     loaded machine those wake-ups are what makes a SAMPLE late. The guest sleeps in WFI between
     interrupts, so the real-time QEMU does not spin."""
     try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(40))
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(60))
     except OSError:
         pass
 
@@ -183,11 +185,24 @@ class RigProcess:
 
 
 @pytest.fixture
-def rig_factory(tmp_path):
+def fast_path(tmp_path):
+    """A folder in memory (/dev/shm) where there is one: the logs the real-time processes write
+    must not wait for a disk that other processes keep busy (a write can stall for tens of ms)."""
+    if not Path("/dev/shm").is_dir():
+        yield tmp_path
+        return
+    path = Path(tempfile.mkdtemp(prefix="test-firmware-", dir="/dev/shm"))
+    yield path
+    shutil.copytree(path, tmp_path / "logs", dirs_exist_ok=True)     # kept with pytest's tmp_path
+    shutil.rmtree(path, ignore_errors=True)
+
+
+@pytest.fixture
+def rig_factory(fast_path):
     started = []
 
     def start(kind, transport="pty", extra=()):
-        rig = RigProcess(tmp_path, kind, transport, extra)
+        rig = RigProcess(fast_path, kind, transport, extra)
         started.append(rig)
         return rig
 

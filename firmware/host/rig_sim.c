@@ -280,9 +280,9 @@ static const char *realtime(void)
 {
     struct sched_param sp;
     memset(&sp, 0, sizeof sp);
-    sp.sched_priority = 40;
+    sp.sched_priority = 60; /* above the master's 50: the simulated rig stands for hardware, which never waits */
     mlockall(MCL_CURRENT | MCL_FUTURE);
-    return sched_setscheduler(0, SCHED_FIFO, &sp) == 0 ? "SCHED_FIFO 40" : "normal scheduling";
+    return sched_setscheduler(0, SCHED_FIFO, &sp) == 0 ? "SCHED_FIFO 60" : "normal scheduling";
 }
 
 int main(int argc, char **argv)
@@ -343,9 +343,11 @@ int main(int argc, char **argv)
     if (udp ? open_udp(&h, udp, where, sizeof where) : open_pty(&h, where, sizeof where))
         return fail(udp ? "cannot open UDP port " : "cannot open a pseudo-terminal", udp ? udp : "");
     if (log_path) {
+        static char log_buffer[1 << 20]; /* few write calls: a write may stall on a busy disk */
         h.log = fopen(log_path, "w");
         if (!h.log)
             return fail("--log: cannot write ", log_path);
+        setvbuf(h.log, log_buffer, _IOFBF, sizeof log_buffer);
         fputs("time,event,seq,enabled,dac,status\n", h.log);
     }
     signal(SIGINT, on_signal);
