@@ -23,7 +23,10 @@ if sys.version_info >= (3, 11):
 else:
     import tomli as tomllib
 
-_TOP_KEYS = {"extends", "name", "description", "duration", "nodes", "connections", "disturbances", "record", "limits"}
+_TOP_KEYS = {"extends", "name", "description", "duration", "nodes", "connections", "disturbances", "record", "limits",
+             "hil"}
+#: Keys of the ``[hil]`` table: the fastest the links physically move in the experiment (rad/s).
+HIL_KEYS = ("max_phid", "max_psid")
 _NODE_KEYS = {"fmu", "period", "delay", "parameters"}
 _DISTURBANCE_KEYS = {"to", "kind", "start", "duration", "value"}
 
@@ -97,6 +100,7 @@ class Scenario:
     disturbances: list[Disturbance]
     record: list[Port]
     limits: dict[Port, float] = field(default_factory=dict)
+    hil: dict[str, float] = field(default_factory=dict)
 
     @property
     def duration(self) -> float:
@@ -218,7 +222,8 @@ class _Parser:
         self.check_inputs(nodes, connections, disturbances)
         record = self.parse_record(data.get("record"), nodes)
         limits = self.parse_limits(data.get("limits"), nodes)
-        return Scenario(self.path, name, description, n_ticks, nodes, connections, disturbances, record, limits)
+        hil = self.parse_hil(data.get("hil", {}))
+        return Scenario(self.path, name, description, n_ticks, nodes, connections, disturbances, record, limits, hil)
 
     def parse_nodes(self, raw: Any) -> dict[str, Node]:
         if raw is None:
@@ -353,6 +358,15 @@ class _Parser:
                 self.fail(f"limits.{key}", f"expected a positive bound on the absolute value, got {value!r}")
             limits[port] = float(value)
         return limits
+
+
+    def parse_hil(self, raw: Any) -> dict[str, float]:
+        raw = self.table(raw, "hil")
+        self.unknown_keys(raw, set(HIL_KEYS), "hil")
+        for key, value in raw.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < math.inf:
+                self.fail(f"hil.{key}", f"expected a positive speed in rad/s, got {value!r}")
+        return {key: float(value) for key, value in raw.items()}
 
 
 def _names(cls: type[Block], kind: str) -> list[str]:

@@ -12,6 +12,9 @@ from .blocks import tick_time
 
 log = logging.getLogger("pendubot")
 
+#: The longest HIL run accepted (s): a day.
+HIL_MAX_DURATION = 86400.0
+
 SCENARIO_DIR = Path(__file__).resolve().parents[1] / "cosim" / "scenarios"
 
 
@@ -111,44 +114,73 @@ def cmd_export_ssp(args) -> int:
 
 
 def cmd_hil(args) -> int:
-    from cosim.hil.master import HilLimits, run_hil
-    from cosim.hil.rig import RigError, open_rig
+    from cosim.hil.master import TIMEOUT_RANGE_MS, HilLimits, run_hil
+    from cosim.hil.rig import RigSetupError, open_rig
     from cosim.scenario import ScenarioError, load_scenario
 
     from .blocks import ParameterError, ticks_of
 
     try:
+        low, high = TIMEOUT_RANGE_MS
+        if not (math.isfinite(args.timeout_ms) and low <= args.timeout_ms <= high):
+            raise ValueError(f"--timeout-ms: must be a finite number of ms in [{low:g}, {high:g}], got {args.timeout_ms!r}")
+        if args.max_overruns < 0:
+            raise ValueError(f"--max-overruns: must be >= 0, got {args.max_overruns}")
         scenario = load_scenario(_resolve_scenario(args.scenario))
         if args.duration is not None:
+            if not 0 < args.duration <= HIL_MAX_DURATION:          # also refuses nan
+                raise ValueError(f"--duration: must be a number of seconds in (0, {HIL_MAX_DURATION:g}], "
+                                 f"got {args.duration!r}")
             scenario.n_ticks = ticks_of(args.duration, "--duration")
-    except (ScenarioError, ParameterError) as exc:
-        print(f"pendubot hil: {exc}", file=sys.stderr)
-        return 2
-    if args.mode == "fmu":
-        from .fmi.build import build
-
-        build(args.fmu_dir, types=sorted({n.fmu for n in scenario.nodes.values() if n.fmu != "plant"}))
-    try:
         rig = open_rig(args.rig, timeout=args.timeout_ms / 1000)
-    except (ValueError, RigError) as exc:
+    except (ValueError, ScenarioError, ParameterError, RigSetupError) as exc:
         print(f"pendubot hil: {exc}", file=sys.stderr)
         return 2
-    from cosim.scenario import Port
-
-    plant = next((n.name for n in scenario.nodes.values() if n.fmu == "plant"), "plant")
-    limits = HilLimits(psi_max=scenario.limits.get(Port(plant, "psi"), math.inf), max_overruns=args.max_overruns)
+    out = Path(args.out)
+    run_log = _RunLog(out / f"{scenario.name}.hil.log", args.verbose)
     try:
-        result = run_hil(scenario, rig, args.out, args.fmu_dir, args.mode, limits, realtime=not args.no_rt)
-    except (ValueError, OSError) as exc:
+        if args.mode == "fmu":
+            from .fmi.build import build
+
+            build(args.fmu_dir, types=sorted({n.fmu for n in scenario.nodes.values() if n.fmu != "plant"}))
+        result = run_hil(scenario, rig, out, args.fmu_dir, args.mode, HilLimits(max_overruns=args.max_overruns),
+                         realtime=not args.no_rt, clear_faults=args.clear_faults)
+    except (ValueError, OSError, RigSetupError) as exc:
         print(f"pendubot hil: {exc}", file=sys.stderr)
         return 2
+    finally:
+        run_log.close()
+    note = f"; {len(result.warnings)} warning(s) in {run_log.path}" if result.warnings else ""
     if result.ok:
-        print(f"{scenario.name}: HIL completed, {tick_time(result.ticks):g} s, {result.overruns} overruns "
-              f"({result.realtime}); log: {result.csv_path}")
+        print(f"{scenario.name}: HIL completed, {tick_time(result.ticks):g} s, {result.overruns} overruns, "
+              f"{result.blind_ticks} blind ticks, {result.late_responses} rig answers past 1 ms ({result.realtime}); "
+              f"log: {result.csv_path}{note}")
         return 0
-    print(f"pendubot hil: {scenario.name}: STOPPED at {result.message} (0 V, motor disabled; log: {result.csv_path})",
-          file=sys.stderr)
+    print(f"pendubot hil: {scenario.name}: STOPPED at {result.message} (0 V, motor disabled; log: {result.csv_path}"
+          f"{note})", file=sys.stderr)
     return 1
+
+
+class _RunLog:
+    """The HIL run's text log (``<name>.hil.log``, created at the first message, once the run wrote its
+    folder): every message of ``cosim.hil``; on stderr too only with -v."""
+
+    def __init__(self, path: Path, verbose: bool):
+        self.path = path
+        self.logger = logging.getLogger("cosim.hil")
+        self.propagate = self.logger.propagate
+        self.logger.propagate = verbose
+        self.handler = logging.FileHandler(path, mode="w", encoding="utf-8", delay=True)
+        self.handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+        self.logger.addHandler(self.handler)
+        self.level = self.logger.level
+        self.logger.setLevel(logging.INFO)
+
+    def close(self) -> None:
+        self.logger.removeHandler(self.handler)
+        self.handler.close()
+        self.logger.propagate = self.propagate
+        self.logger.setLevel(self.level)
 
 
 def cmd_rig_emulator(args) -> int:
@@ -217,8 +249,10 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="results", help="log folder (default: results)")
     p.add_argument("--fmu-dir", default="fmus", help="folder of the FMUs (default: fmus)")
     p.add_argument("--duration", type=float, help="run time in s (default: the scenario's duration)")
-    p.add_argument("--timeout-ms", type=float, default=10.0, help="sensor timeout per sample in ms (default 10)")
+    p.add_argument("--timeout-ms", type=float, default=10.0, help="sensor timeout per sample in ms, 1 .. 500, below the rig's watchdog minus 5 ms (default 10)")
     p.add_argument("--max-overruns", type=int, default=5, help="consecutive overruns that stop the run (default 5)")
+    p.add_argument("--clear-faults", action="store_true",
+                   help="clear a rig or encoder fault latched in an earlier session (after checking the rig)")
     p.add_argument("--no-rt", action="store_true", help="do not ask for real-time scheduling and CPU affinity")
     p.set_defaults(func=cmd_hil)
 

@@ -14,9 +14,13 @@ from conftest import read_columns
 
 START = ["--set", "phi0=0.05", "--set", "psi0=0.1"]
 #: The shared test machines stall a process for tens of milliseconds now and then; where a test is
-#: not about the sensor timeout or overruns it allows for that (the lab default is 4 ms, 5 overruns).
-TOLERANT = ["--timeout-ms", "60", "--max-overruns", "40"]
-PATIENT_WATCHDOG = ["--watchdog-ms", "300"]
+#: not about the sensor timeout or overruns it allows for that (the lab defaults: 10 ms, 5 overruns).
+#: After a stall the master runs the missed ticks back to back, each one an overrun: 200 consecutive
+#: overruns ride out a 1 s stall (a 324 ms one was measured, see below).
+TOLERANT = ["--timeout-ms", "60", "--max-overruns", "200"]
+#: A whole-VM stall of 324 ms was measured on the loaded 2-core machine (a master's tick started that
+#: late): where a test is not about the watchdog the emulator's watchdog outlasts it (lab default 50 ms).
+PATIENT_WATCHDOG = ["--watchdog-ms", "1000"]
 FAULT_TIMEOUT_MS = 15
 
 
@@ -106,10 +110,11 @@ FAULTS = [
 
 @pytest.mark.parametrize("inject, reason", FAULTS, ids=[f[0] for f in FAULTS])
 def test_each_fault_stops_in_a_safe_state(tmp_path, fmu_dir, emulator_factory, inject, reason):
-    emu = emulator_factory(extra=["--inject", inject])
-    result = hil(tmp_path, fmu_dir, emu.spec, 4, "--timeout-ms", str(FAULT_TIMEOUT_MS), "--max-overruns", "40")
+    emu = emulator_factory(extra=["--inject", inject, *PATIENT_WATCHDOG])
+    result = hil(tmp_path, fmu_dir, emu.spec, 4, "--timeout-ms", str(FAULT_TIMEOUT_MS), "--max-overruns", "200")
     assert result.returncode == 1
-    message = result.stderr.strip().splitlines()[-1]
+    assert result.stderr.count("\n") == 1                     # the one line the README promises, no WARNING
+    message = result.stderr.strip()
     assert "STOPPED at t = " in message and reason in message and "0 V, motor disabled" in message
     data = hil_log(tmp_path)
     stop = data["time"][-1]
@@ -135,7 +140,10 @@ def test_consecutive_overruns_stop_the_run(tmp_path, fmu_dir, emulator_factory):
     emu = emulator_factory(extra=["--inject", "delay@0.5=6"])
     result = hil(tmp_path, fmu_dir, emu.spec, 4, "--timeout-ms", "20")
     assert result.returncode == 1 and "overruns" in result.stderr
-    assert hil_log(tmp_path)["hil.command_v"][-1] == 0.0
+    data = hil_log(tmp_path)
+    assert data["hil.command_v"][-1] == 0.0
+    # issue 12 item 4: the stopping tick is written once (not with its live voltage and then with 0 V)
+    assert np.array_equal(np.round(data["time"] * 200), np.arange(len(data["time"])))
     assert_zero_volts_in_the_stopping_tick(emu.commands(), 0.020 + 0.006)
 
 
@@ -162,48 +170,221 @@ def test_a_missing_rig_is_a_one_line_error(tmp_path, fmu_dir):
     assert result.returncode == 2 and "expected serial:PATH[@BAUD] or udp:HOST:PORT" in result.stderr
 
 
-def test_nobody_listening_is_a_sensor_timeout(tmp_path, fmu_dir):
+def test_nobody_listening_is_refused_at_open(tmp_path, fmu_dir):
     import socket
 
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     result = hil(tmp_path, fmu_dir, f"udp:127.0.0.1:{port}", 1)
-    assert result.returncode == 1 and "sensor timeout" in result.stderr
+    assert result.returncode == 2 and "no OPEN_ACK" in result.stderr and result.stderr.count("\n") == 1
+    assert not (tmp_path / "out" / "nlc_5ms.hil.csv").exists()
 
 
 def test_emulator_refuses_bad_options(tmp_path):
+    """Issue 12 item 11: every option checked, one line naming it, exit 2 (no traceback)."""
     for args, expected in ((["--inject", "meteor@1"], "--inject"), (["--set", "eps=1"], "eps: unknown parameter"),
-                           (["--drop-rate", "2"], "--drop-rate")):
+                           (["--drop-rate", "2"], "--drop-rate"), (["--drop-rate", "nan"], "--drop-rate"),
+                           (["--watchdog-ms", "nan"], "--watchdog-ms"), (["--watchdog-ms", "0"], "--watchdog-ms"),
+                           (["--watchdog-ms", "5"], "--watchdog-ms"), (["--watchdog-ms", "1e9"], "--watchdog-ms"),
+                           (["--udp", "::1:0"], "--udp"), (["--udp", "127.0.0.1:70000"], "--udp"),
+                           (["--udp", "192.0.2.1:0"], "--udp 192.0.2.1:0: cannot listen there"),
+                           (["--duration", "nan"], "--duration"), (["--duration", "-1"], "--duration"),
+                           (["--inject", "fault@nan"], "--inject"), (["--set", "phi0=inf"], "--set"),
+                           (["--set", "dac_bits=0"], "--set"), (["--set", "encoder_bits=20"], "--set")):
         result = subprocess.run([sys.executable, "-m", "pendubot_fmu.cli", "rig-emulator", *args],
                                 capture_output=True, text=True, timeout=30, env={**os.environ})
-        assert result.returncode == 2 and expected in result.stderr
+        assert result.returncode == 2 and expected in result.stderr, (args, result.stderr)
+        assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr, result.stderr
+
+
+def test_a_tolerated_crc_loss_keeps_its_row_marked_blind(tmp_path, fmu_dir, emulator_factory):
+    """Issue 12 item 3: 2 % corrupted TELEMETRY: the run completes with every row, the blind ones marked."""
+    emu = emulator_factory(extra=[*PATIENT_WATCHDOG, "--corrupt-rate", "0.02", "--seed", "3"])
+    result = hil(tmp_path, fmu_dir, emu.spec, 3, *TOLERANT)
+    assert result.returncode == 0, result.stderr
+    data = hil_log(tmp_path)
+    assert np.array_equal(np.round(data["time"] * 200), np.arange(601))
+    blind = int(data["hil.blind"].sum())
+    assert blind >= 3 and f"{blind} blind ticks" in result.stdout      # seeded: 2 % of 601
+    assert np.all(np.isnan(data["hil.response_us"][data["hil.blind"] == 1]))
+
+
+def test_the_run_after_a_master_crash_starts(tmp_path, fmu_dir, emulator_factory):
+    """Issue 12 item 5: a master killed mid-run leaves the watchdog latched; the next run opens a session,
+    finds the latch, says so in words in its run log, and completes."""
+    emu = emulator_factory(extra=PATIENT_WATCHDOG)
+    first = hil(tmp_path / "first", fmu_dir, emu.spec, 30, "--timeout-ms", "60", "--max-overruns", "200", wait=False)
+    log_path = tmp_path / "first" / "out" / "nlc_5ms.hil.csv"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (not log_path.exists() or log_path.stat().st_size < 20_000):
+        time.sleep(0.05)
+    first.kill()
+    first.communicate(timeout=30)
+    time.sleep(1.5)                                   # the rig's watchdog (1 s) fires
+    result = hil(tmp_path, fmu_dir, emu.spec, 1, "--timeout-ms", "60", "--max-overruns", "200")
+    assert result.returncode == 0 and result.stderr == "", result.stderr
+    run_log = (tmp_path / "out" / "nlc_5ms.hil.log").read_text()
+    assert "the rig's watchdog had fired in an earlier session" in run_log
+
+
+@pytest.mark.parametrize("args, option", [
+    (["--timeout-ms", "nan"], "--timeout-ms"), (["--timeout-ms", "0"], "--timeout-ms"),
+    (["--timeout-ms", "-1"], "--timeout-ms"), (["--timeout-ms", "1000"], "--timeout-ms"),
+    (["--timeout-ms", "inf"], "--timeout-ms"), (["--duration", "nan"], "--duration"),
+    (["--duration", "0"], "--duration"), (["--duration", "-1"], "--duration"), (["--duration", "1e300"], "--duration"),
+    (["--max-overruns", "-1"], "--max-overruns")])
+def test_hil_options_are_checked_before_anything_is_sent(tmp_path, args, option):
+    """Issue 12 item 1: a bad option is one line naming it, exit 2, and the rig received nothing."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as rig:
+        rig.bind(("127.0.0.1", 0))
+        rig.setblocking(False)
+        result = subprocess.run([sys.executable, "-m", "pendubot_fmu.cli", "hil", "nlc_5ms", "--rig",
+                                 f"udp:127.0.0.1:{rig.getsockname()[1]}", "--out", str(tmp_path / "out"), *args],
+                                capture_output=True, text=True, timeout=60)
+        with pytest.raises(BlockingIOError):
+            rig.recv(100)
+    assert result.returncode == 2 and result.stderr.startswith(f"pendubot hil: {option}"), result.stderr
+    assert result.stderr.count("\n") == 1 and not (tmp_path / "out").exists()
+
+
+def test_a_sensor_timeout_above_the_rigs_watchdog_is_refused_before_enabling(tmp_path, fmu_dir, emulator_factory):
+    """Issue 12 item 1: 1000 ms (or 100 ms against a 50 ms watchdog) would hold the last voltage after the
+    rig fell silent: refused after OPEN, before any COMMAND."""
+    emu = emulator_factory()
+    result = hil(tmp_path, fmu_dir, emu.spec, 1, "--timeout-ms", "100")
+    assert result.returncode == 2 and result.stderr.count("\n") == 1
+    assert "--timeout-ms: 100 ms + the 5 ms period must stay below the rig's 50 ms watchdog" in result.stderr
+    assert emu.commands() == []
+
+
+def open_client(spec, timeout=0.5):
+    from cosim.hil.rig import open_rig
+
+    rig = open_rig(spec, timeout=timeout)
+    info = rig.open()
+    return rig, info
 
 
 def test_emulator_firmware_watchdog(tmp_path, emulator_factory):
-    """No command for 50 ms: the rig forces 0 V and latches the watchdog flag until disabled."""
+    """No command for 50 ms: the rig forces 0 V, latches WATCHDOG and expires the session; the next OPEN
+    reports the latch in prior_status and clears it."""
     from cosim.hil import protocol
-    from cosim.hil.rig import open_rig
 
     emu = emulator_factory()
-    rig = open_rig(emu.spec, timeout=0.5)
+    rig, info = open_client(emu.spec)
     try:
-        rig.enable()
-        rig.write(2.0)
-        tel = rig.read()
-        assert tel.status & protocol.STATUS_ENABLED and tel.dac == round(2.0 / 5 * 2048)
+        assert info.watchdog_ms == 50 and info.encoder_bits == 14 and info.dac_bits == 12 and info.prior_status == 0
+        rig.command(True, 819)
+        tel = rig.read().frame
+        assert tel.status & protocol.STATUS_ENABLED and tel.dac == 819 and tel.cmd_seq == rig.cmd_seq
         time.sleep(0.15)
-        tel = rig.read()
+        tel = rig.read().frame                          # an expired session still answers its owner
         assert tel.status & protocol.STATUS_WATCHDOG and tel.dac == 0 and not tel.status & protocol.STATUS_ENABLED
-        rig.write(2.0)                          # still latched: commands are refused
-        assert rig.read().dac == 0
-        rig.disable()
-        rig.enable()
-        rig.write(1.0)
-        tel = rig.read()
-        assert not tel.status & protocol.STATUS_WATCHDOG and tel.dac == round(1.0 / 5 * 2048)
+        rig.command(True, 819)                          # ignored: the session expired
+        tel = rig.read().frame
+        assert tel.dac == 0 and tel.rejected == 1
+        info = rig.open()
+        assert info.prior_status & protocol.STATUS_WATCHDOG
+        rig.command(True, 400)
+        tel = rig.read().frame
+        assert tel.status == protocol.STATUS_ENABLED and tel.dac == 400
     finally:
-        rig.disable()
+        rig.stop()
+        rig.close()
+
+
+def test_emulator_holds_zero_volts_while_a_rig_fault_is_latched(tmp_path, emulator_factory):
+    """Issue 12 item 2: RIG_FAULT (not only WATCHDOG) holds 0 V and refuses enables until CLEAR_FAULTS."""
+    from cosim.hil import protocol
+
+    emu = emulator_factory(extra=["--inject", "fault@0.05", *PATIENT_WATCHDOG])
+    rig, _ = open_client(emu.spec)
+    try:
+        rig.command(True, 1000)
+        time.sleep(0.1)
+        rig.command(True, 1000)
+        tel = rig.read().frame
+        assert tel.status & protocol.STATUS_RIG_FAULT and not tel.status & protocol.STATUS_ENABLED and tel.dac == 0
+        rig.command(True, 1000)                          # refused while latched
+        assert rig.read().frame.dac == 0
+        rig.command(False, 0, clear_faults=True)
+        rig.command(True, 1000)
+        tel = rig.read().frame
+        assert tel.status == protocol.STATUS_ENABLED and tel.dac == 1000
+    finally:
+        rig.stop()
+        rig.close()
+    events = [c for c in emu.commands() if c["dac"] != "0"]
+    assert all(float(c["time"]) < 0.05 or int(c["status"]) & protocol.STATUS_RIG_FAULT == 0 for c in events)
+
+
+def test_emulator_clamps_and_reports_dac_codes_out_of_range(tmp_path, emulator_factory):
+    """Issue 12 item 9: 3000 and -3000 are applied as 2047 and -2048, with DAC_CLAMPED."""
+    from cosim.hil import protocol
+
+    emu = emulator_factory(extra=PATIENT_WATCHDOG)
+    rig, _ = open_client(emu.spec)
+    try:
+        for sent, applied in ((3000, 2047), (-3000, -2048), (2047, 2047)):
+            rig.command(True, sent)
+            rig.dac = applied
+            tel = rig.read().frame
+            assert tel.dac == applied and bool(tel.status & protocol.STATUS_DAC_CLAMPED) == (sent != applied)
+    finally:
+        rig.stop()
+        rig.close()
+
+
+def test_emulator_session_ownership_and_sequence_numbers(tmp_path, emulator_factory):
+    """Only the owner moves the motor; another process's OPEN is refused, its frames are counted as foreign;
+    an older or repeated COMMAND of the owner is ignored and counted as rejected."""
+    import socket
+
+    from cosim.hil import protocol
+    from cosim.hil.rig import RigSetupError
+
+    emu = emulator_factory(extra=PATIENT_WATCHDOG)
+    rig, info = open_client(emu.spec)
+    try:
+        rig.command(True, 500)
+        with pytest.raises(RigSetupError, match="rig busy"):
+            open_client(emu.spec)
+        host, port = emu.spec[4:].rsplit(":", 1)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as other:      # same session id, other address
+            other.sendto(protocol.encode(protocol.COMMAND, rig.session, rig.cmd_seq + 100, flags=1, dac=2000),
+                         (host, int(port)))
+        rig.transport.send(protocol.encode(protocol.COMMAND, rig.session ^ 1, rig.cmd_seq + 100, flags=1, dac=2000))
+        rig.transport.send(protocol.encode(protocol.COMMAND, rig.session, rig.cmd_seq, flags=1, dac=2000))  # repeated
+        rig.transport.send(protocol.encode(protocol.COMMAND, rig.session, rig.cmd_seq - 5, flags=1, dac=2000))  # older
+        time.sleep(0.02)
+        tel = rig.read().frame
+        assert tel.dac == 500 and tel.foreign == 3 and tel.rejected == 2      # busy OPEN + 2 foreign COMMANDs
+    finally:
+        rig.stop()
+        rig.close()
+
+
+def test_emulator_takes_exactly_one_frame_per_datagram(tmp_path, emulator_factory):
+    """Issue 12 item 10: a COMMAND split over two datagrams, or two frames in one, is dropped whole."""
+    from cosim.hil import protocol
+
+    emu = emulator_factory(extra=PATIENT_WATCHDOG)
+    rig, _ = open_client(emu.spec)
+    try:
+        rig.command(True, 100)
+        first = rig.read().frame.cmd_seq
+        frame = protocol.encode(protocol.COMMAND, rig.session, rig.cmd_seq + 1, flags=1, dac=900)
+        rig.transport.send(frame[:7])
+        rig.transport.send(frame[7:])
+        rig.transport.send(frame + protocol.encode(protocol.SAMPLE, rig.session, rig.cmd_seq + 2, token=1))
+        time.sleep(0.02)
+        tel = rig.read().frame
+        assert tel.cmd_seq == first and tel.dac == 100
+    finally:
+        rig.stop()
         rig.close()
 
 

@@ -1,14 +1,17 @@
-"""Rig emulator: the plant model behind the rig protocol, in real time, in its own process.
+"""Rig emulator: the plant model behind rig protocol v2 (``docs/rig_protocol.md``), in real time.
 
-It stands in for the lab rig. Until the first COMMAND that enables the motor, the plant
-is held at its initial state (as a technician holds the pendulum until the controller
-takes over); from then on (emulator time 0) it advances the plant block every 5 ms on
-absolute monotonic deadlines with the voltage last commanded (zero-order hold), answers SAMPLE
-frames with TELEMETRY, and behaves like the firmware: a watchdog forces 0 V and latches
-``STATUS_WATCHDOG`` when no COMMAND arrives for 50 ms (``--watchdog-ms``), until a COMMAND
-that disables the motor clears it. Faults can be injected at given times (deterministic) or at random
-rates (seeded): dropped and delayed frames, corrupted CRC, encoder glitches, a frozen
-sensor, the rig's own fault flag.
+It stands in for the lab rig, in its own process, and implements the firmware's side of
+the document: sessions (OPEN/OPEN_ACK, foreign frames ignored and counted), monotonic
+COMMAND sequence numbers, DAC clamping reported by DAC_CLAMPED, the latched status bits
+(every latch holds 0 V and refuses enables until cleared as the document says), the
+watchdog (``--watchdog-ms``, 50 ms) and one frame per UDP datagram. Each new session
+starts a new experiment: until its first accepted COMMAND that enables the motor, the
+plant is held at its initial state (as a technician holds the pendulum until the
+controller takes over); from then on (emulator time 0, from which fault times count) it
+advances the plant block every 5 ms on absolute monotonic deadlines with the voltage
+applied (zero-order hold). Faults can be injected at given times (deterministic) or at
+random rates (seeded): dropped and delayed frames, corrupted CRC, encoder glitches,
+a frozen sensor, the rig's own fault (latched once at its time).
 
 ``pendubot rig-emulator --udp 127.0.0.1:0`` or ``--pty`` prints one line
 ``rig-emulator: listening on udp:127.0.0.1:PORT`` (or ``serial:/dev/pts/N``) and runs
@@ -31,13 +34,17 @@ import time
 import tty
 from dataclasses import dataclass, field
 
-from pendubot_fmu.blocks import ParameterError
+from pendubot_fmu.blocks import BASE_STEP, ParameterError
 from pendubot_fmu.plant import Plant
+from pendubot_fmu.plant.encoder import dac_volts
 
 from . import protocol
+from .rig import parse_udp_address
 
-STEP_NS = 5_000_000
-WATCHDOG_S = 0.05
+STEP_NS = round(BASE_STEP * 1e9)
+WATCHDOG_MS = 50.0
+#: The watchdog must outlast one period; its OPEN_ACK field is a u16 of milliseconds (document section 9).
+WATCHDOG_RANGE_MS = (6.0, 60000.0)
 #: How long an injected encoder glitch lasts (three steps: a master sampling at 5 ms sees it).
 GLITCH_S = 0.015
 FAULT_KINDS = ("drop", "delay", "corrupt", "glitch", "freeze", "fault")
@@ -66,8 +73,10 @@ class Faults:
                 at[kind] = (float(when), float(value) if value else 0.0)
             except ValueError:
                 raise ValueError(f"--inject {spec!r}: TIME and VALUE must be numbers") from None
+            if not (math.isfinite(at[kind][0]) and at[kind][0] >= 0 and math.isfinite(at[kind][1])):
+                raise ValueError(f"--inject {spec!r}: TIME must be a finite number >= 0 and VALUE finite")
         for name, rate in (("--drop-rate", drop_rate), ("--corrupt-rate", corrupt_rate)):
-            if not 0.0 <= rate <= 1.0:
+            if not 0.0 <= rate <= 1.0:              # also refuses nan
                 raise ValueError(f"{name}: must be in [0, 1], got {rate}")
         return cls(at, drop_rate, corrupt_rate, seed)
 
@@ -77,29 +86,37 @@ class Faults:
 
 
 class UdpServer:
-    """UDP endpoint of the emulator; answers the last peer that wrote to it."""
+    """UDP endpoint of the emulator (IPv4): every datagram is one frame; answers go to its sender."""
+
+    datagrams = True
 
     def __init__(self, host: str, port: int):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind((host, port))
+        try:
+            self.sock.bind((host, port))
+        except OSError as exc:
+            self.sock.close()
+            raise ValueError(f"--udp {host}:{port}: cannot listen there: {exc.strerror}") from None
         self.sock.setblocking(False)
-        self.peer = None
         host, port = self.sock.getsockname()
         self.spec = f"udp:{host}:{port}"
 
     def fileno(self) -> int:
         return self.sock.fileno()
 
-    def read(self) -> bytes:
-        try:
-            data, self.peer = self.sock.recvfrom(4096)
-            return data
-        except BlockingIOError:
-            return b""
+    def read(self) -> list[tuple[bytes, object]]:
+        chunks = []
+        while True:
+            try:
+                chunks.append(self.sock.recvfrom(4096))
+            except (BlockingIOError, ConnectionRefusedError):
+                return chunks
 
-    def send(self, data: bytes) -> None:
-        if self.peer is not None:
-            self.sock.sendto(data, self.peer)
+    def send(self, data: bytes, peer) -> None:
+        try:
+            self.sock.sendto(data, peer)
+        except OSError:
+            pass                              # the master is gone: its next read times out
 
     def close(self) -> None:
         self.sock.close()
@@ -107,6 +124,8 @@ class UdpServer:
 
 class PtyServer:
     """Pseudo-terminal pair: the master side is the emulator's, the slave path is the 'serial port'."""
+
+    datagrams = False
 
     def __init__(self):
         self.master, self.slave = os.openpty()
@@ -117,13 +136,13 @@ class PtyServer:
     def fileno(self) -> int:
         return self.master
 
-    def read(self) -> bytes:
+    def read(self) -> list[tuple[bytes, object]]:
         try:
-            return os.read(self.master, 4096)
+            return [(os.read(self.master, 4096), None)]
         except (BlockingIOError, OSError):
-            return b""
+            return []
 
-    def send(self, data: bytes) -> None:
+    def send(self, data: bytes, peer) -> None:
         try:
             os.write(self.master, data)
         except OSError:
@@ -135,39 +154,54 @@ class PtyServer:
 
 
 class RigEmulator:
-    """The emulated rig.
+    """The emulated rig (the firmware's side of ``docs/rig_protocol.md``).
 
     Parameters
     ----------
     server : UdpServer or PtyServer
         Where the master talks to.
     plant_parameters : dict
-        Parameters of the plant block (initial state, friction, noise, ...).
+        Parameters of the plant block (initial state, friction, noise, encoder and DAC bits, ...).
     faults : Faults
         What to inject.
     log_path : str, optional
-        CSV of every COMMAND received and every status change (time, event, seq, enabled, dac, status).
+        CSV of every frame handled and every status change (time, event, seq, enabled, dac, status).
+    watchdog_ms : float
+        Firmware watchdog (ms); OPEN_ACK reports it rounded down to whole milliseconds.
     """
 
     def __init__(self, server, plant_parameters: dict, faults: Faults, log_path: str | None = None,
-                 watchdog: float = WATCHDOG_S):
-        self.watchdog_ns = int(watchdog * 1e9)
+                 watchdog_ms: float = WATCHDOG_MS):
+        self.watchdog_ms = int(watchdog_ms)
+        self.watchdog_ns = self.watchdog_ms * 1_000_000
         self.server = server
+        self.plant_parameters = dict(plant_parameters)
         self.plant = Plant(**plant_parameters)
+        self.encoder_bits = self.plant.p["encoder_bits"]
+        self.dac_bits = self.plant.p["dac_bits"]
+        self.u_max = self.plant.p["u_max"]
+        self.dac_half = 1 << (self.dac_bits - 1)
         self.faults = faults
         self.rng = random.Random(faults.seed)
-        self.decoder = protocol.Decoder()
+        self.decoder = protocol.StreamDecoder()
         self.enabled = False
-        self.volts = 0.0
         self.dac = 0
         self.status = 0
         self.counts = self._counts()
         self.frozen = None
         self.tick = 0
         self.t0 = time.monotonic_ns()
+        self.clock0 = self.t0
         self.started = False
+        self.fault_raised = False
+        # the session (document section 4)
+        self.owner = None                    # (session id, address)
+        self.session_state = "none"          # none, active, expired
+        self.cmd_seq = 0
+        self.foreign = 0
+        self.rejected = 0
         self.last_command = self.t0
-        self.delayed: list[tuple[int, bytes]] = []
+        self.delayed: list[tuple[int, bytes, object]] = []
         self.running = True
         # line-buffered would block the serving loop on a slow disk; the log is complete when the emulator stops
         self._log_file = open(log_path, "w", newline="", buffering=1 << 16) if log_path else None
@@ -180,55 +214,148 @@ class RigEmulator:
         return y["enc_a"], y["enc_b"]
 
     def now(self) -> float:
-        """Emulator time (s) since start."""
+        """Emulator time (s) since the controller took over (since start before that)."""
         return (time.monotonic_ns() - self.t0) / 1e9
 
     def record(self, event: str, seq: int = -1) -> None:
         if self._log:
             self._log.writerow([f"{self.now():.6f}", event, seq, int(self.enabled), self.dac, self.status])
 
-    def handle(self, frame: protocol.Frame) -> None:
-        t = self.now()
-        if frame.kind == protocol.COMMAND:
-            flags, dac = frame.fields
-            self.last_command = time.monotonic_ns()
-            if flags & protocol.FLAG_ENABLE and not self.started:
+    def _output_off(self) -> None:
+        self.enabled = False
+        self.dac = 0
+
+    def receive(self, chunks) -> None:
+        """Decode what arrived (one frame per datagram on UDP, a byte stream on the pty) and handle it."""
+        for data, peer in chunks:
+            if self.server.datagrams:
+                try:
+                    frame = protocol.decode_datagram(data)
+                except protocol.FrameError as exc:
+                    self.record(f"dropped {exc.verdict}")
+                    continue
+                self.handle(frame, peer)
+            else:
+                for frame in self.decoder.feed(data):
+                    self.handle(frame, peer)
+
+    def _count(self, name: str) -> None:
+        setattr(self, name, min(getattr(self, name) + 1, 0xFFFF))
+
+    def handle(self, frame: protocol.Frame, peer) -> None:
+        """One valid frame from ``peer`` (document sections 4-7)."""
+        if frame.kind == protocol.OPEN:
+            self.open(frame, peer)
+            return
+        if frame.kind not in (protocol.SAMPLE, protocol.COMMAND, protocol.CLOSE):
+            return                                                   # a rig frame: not for the rig
+        if self.owner != (frame.session, peer):
+            if self.owner is not None:
+                self._count("foreign")
+            self.record("foreign", frame.seq)
+            return
+        if frame.kind == protocol.SAMPLE:
+            self.answer(frame, peer)
+        elif frame.kind == protocol.CLOSE:
+            self._output_off()
+            self.owner, self.session_state = None, "none"
+            self.record("close", frame.seq)
+        else:
+            self.command(frame)
+
+    def open(self, frame: protocol.Frame, peer) -> None:
+        ack = dict(prior_status=self.status | (protocol.STATUS_ENABLED if self.enabled else 0),
+                   watchdog_ms=self.watchdog_ms, deadline_us=protocol.DEADLINE_US, encoder_bits=self.encoder_bits,
+                   dac_bits=self.dac_bits)
+        if frame.session == 0:
+            return
+        if self.session_state == "active" and self.owner[1] != peer:
+            self._count("foreign")
+            self.record("open refused", frame.seq)
+            self.server.send(protocol.encode(protocol.OPEN_ACK, frame.session, frame.seq, result=protocol.OPEN_BUSY,
+                                             **ack), peer)
+            return
+        self._output_off()
+        if self.owner is None or self.owner[0] != frame.session:
+            self._restart_plant()
+        self.status &= ~protocol.STATUS_WATCHDOG
+        self.owner, self.session_state = (frame.session, peer), "active"
+        self.cmd_seq = frame.seq
+        self.foreign = self.rejected = 0
+        self.last_command = time.monotonic_ns()
+        self.record("open", frame.seq)
+        self.server.send(protocol.encode(protocol.OPEN_ACK, frame.session, frame.seq, result=protocol.OPEN_ACCEPTED,
+                                         **ack), peer)
+
+    def _restart_plant(self) -> None:
+        """A new session is a new experiment: the plant back at its initial state, held until enabled."""
+        if self.started:
+            self.plant = Plant(**self.plant_parameters)
+            self.counts = self._counts()
+            self.frozen = None
+            self.started = False
+            self.fault_raised = False
+            self.record("plant reset")
+
+    def command(self, frame: protocol.Frame) -> None:
+        flags, dac = frame.flags, frame.dac
+        if self.session_state != "active" or not protocol.newer(frame.seq, self.cmd_seq) or \
+                flags & ~protocol.FLAGS_KNOWN or (flags & protocol.FLAG_CLEAR_FAULTS and flags & protocol.FLAG_ENABLE):
+            self._count("rejected")
+            self.record("rejected", frame.seq)
+            return
+        self.cmd_seq = frame.seq
+        self.last_command = time.monotonic_ns()
+        if flags & protocol.FLAG_CLEAR_FAULTS:
+            self.status &= ~(protocol.STATUS_RIG_FAULT | protocol.STATUS_ENCODER_FAULT)   # injected causes are momentary
+            self.record("clear faults", frame.seq)
+        clamped = min(max(dac, -self.dac_half), self.dac_half - 1)
+        self.status = (self.status | protocol.STATUS_DAC_CLAMPED) if clamped != dac else \
+            (self.status & ~protocol.STATUS_DAC_CLAMPED)
+        if flags & protocol.FLAG_ENABLE and not self.status & protocol.STATUS_LATCHED:
+            if not self.started:
                 self.started = True                                  # time 0: the controller takes over
                 self.t0 = self.last_command
                 self.tick = 0
-                t = 0.0
-            if not flags & protocol.FLAG_ENABLE:
-                self.status &= ~protocol.STATUS_WATCHDOG            # disabling clears the watchdog latch
-            self.enabled = bool(flags & protocol.FLAG_ENABLE) and not self.status & protocol.STATUS_WATCHDOG
-            self.dac = dac if self.enabled else 0
-            self.volts = dac * 5.0 / 2048 if self.enabled else 0.0
-            self.record("command", frame.seq)
-        elif frame.kind == protocol.SAMPLE:
-            if self.faults.active("drop", t) or self.rng.random() < self.faults.drop_rate:
-                return
-            status = self.status | (protocol.STATUS_ENABLED if self.enabled else 0)
-            reply = bytearray(protocol.telemetry(protocol.Telemetry(
-                frame.seq, status, self.counts[0], self.counts[1], self.dac, int(t * 1e6))))
-            if self.faults.active("corrupt", t) or self.rng.random() < self.faults.corrupt_rate:
-                reply[-1] ^= 0xFF
-            if self.faults.active("delay", t):
-                heapq.heappush(self.delayed, (time.monotonic_ns() + int(self.faults.at["delay"][1] * 1e6), bytes(reply)))
-            else:
-                self.server.send(bytes(reply))
+            self.enabled = True
+            self.dac = clamped
+        else:
+            self._output_off()
+        self.record("command", frame.seq)
+
+    def answer(self, frame: protocol.Frame, peer) -> None:
+        t = self.now()
+        if self.faults.active("drop", t) or self.rng.random() < self.faults.drop_rate:
+            return
+        status = self.status | (protocol.STATUS_ENABLED if self.enabled else 0)
+        reply = bytearray(protocol.encode(
+            protocol.TELEMETRY, frame.session, frame.seq, token=frame.token, status=status, count_a=self.counts[0],
+            count_b=self.counts[1], dac=self.dac, cmd_seq=self.cmd_seq,
+            rig_time_us=((time.monotonic_ns() - self.clock0) // 1000) & 0xFFFFFFFF, foreign=self.foreign,
+            rejected=self.rejected))
+        if self.faults.active("corrupt", t) or self.rng.random() < self.faults.corrupt_rate:
+            reply[-1] ^= 0xFF
+        if self.faults.active("delay", t):
+            heapq.heappush(self.delayed, (time.monotonic_ns() + int(self.faults.at["delay"][1] * 1e6), bytes(reply), peer))
+        else:
+            self.server.send(bytes(reply), peer)
 
     def advance(self) -> None:
         """One 5 ms step of the firmware and the plant."""
-        t = (self.tick + 1) * 0.005
-        if self.enabled and time.monotonic_ns() - self.last_command > self.watchdog_ns:
-            self.enabled = False
-            self.volts = 0.0
-            self.dac = 0
-            self.status |= protocol.STATUS_WATCHDOG
+        t = (self.tick + 1) * BASE_STEP
+        if self.session_state == "active" and time.monotonic_ns() - self.last_command > self.watchdog_ns:
+            self.session_state = "expired"
+            if self.enabled:
+                self._output_off()
+                self.status |= protocol.STATUS_WATCHDOG
             self.record("watchdog")
-        if self.faults.active("fault", t) and not self.status & protocol.STATUS_RIG_FAULT:
+        if self.faults.active("fault", t) and not self.fault_raised:
+            self.fault_raised = True
+            self._output_off()
             self.status |= protocol.STATUS_RIG_FAULT
             self.record("rig fault")
-        self.plant.step(self.tick, 1, [self.volts if self.enabled else 0.0, 0.0])
+        volts = dac_volts(self.dac, self.dac_bits, self.u_max) if self.enabled else 0.0
+        self.plant.step(self.tick, 1, [volts, 0.0])
         self.tick += 1
         counts = self._counts()
         if self.faults.active("freeze", t):
@@ -236,7 +363,9 @@ class RigEmulator:
             counts = self.frozen
         glitch_start = self.faults.at.get("glitch", (math.inf, 0))[0]
         if glitch_start <= t < glitch_start + GLITCH_S:
-            counts = (counts[0], (counts[1] + int(self.faults.at["glitch"][1] or 2048) + 8192) % 16384 - 8192)
+            half = 1 << (self.encoder_bits - 1)
+            jump = int(self.faults.at["glitch"][1] or half // 4)
+            counts = (counts[0], (counts[1] + jump + half) % (2 * half) - half)
         self.counts = counts
 
     def run(self, duration: float | None = None) -> None:
@@ -248,18 +377,22 @@ class RigEmulator:
             while True:
                 now = time.monotonic_ns()
                 while self.delayed and self.delayed[0][0] <= now:
-                    self.server.send(heapq.heappop(self.delayed)[1])
+                    _, data, peer = heapq.heappop(self.delayed)
+                    self.server.send(data, peer)
                 wake = min(deadline, self.delayed[0][0]) if self.delayed else deadline
                 if now >= deadline:
                     break
                 ready, _, _ = select.select([fd], [], [], max(wake - now, 0) / 1e9)
                 if ready:
-                    for frame in self.decoder.feed(self.server.read()):
-                        self.handle(frame)
-                    if self.started and deadline > self.t0 + (self.tick + 1) * STEP_NS:
+                    was_started = self.started
+                    self.receive(self.server.read())
+                    if self.started and not was_started:
                         break                                        # time 0 was just set
             if self.started:
                 self.advance()
+            elif self.session_state == "active" and time.monotonic_ns() - self.last_command > self.watchdog_ns:
+                self.session_state = "expired"                       # an idle session before the start
+                self.record("watchdog")
 
     def close(self) -> None:
         self.server.close()
@@ -267,8 +400,14 @@ class RigEmulator:
             self._log_file.close()
 
 
+def _finite_in(value: float, low: float, high: float, option: str, unit: str) -> float:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and low <= value <= high):
+        raise ValueError(f"{option}: must be a finite number in [{low:g}, {high:g}] {unit}, got {value!r}")
+    return value
+
+
 def main(args) -> int:
-    """``pendubot rig-emulator``: parse the options, print where it listens, serve."""
+    """``pendubot rig-emulator``: check every option, print where it listens, serve."""
     try:
         faults = Faults.parse(args.inject, args.drop_rate, args.corrupt_rate, args.seed)
         params = {}
@@ -276,21 +415,28 @@ def main(args) -> int:
             name, sep, value = item.partition("=")
             if not sep:
                 raise ValueError(f"--set: expected NAME=VALUE, got {item!r}")
-            params[name] = int(value) if value.lstrip("-").isdigit() else float(value)
-        if args.watchdog_ms <= 0:
-            raise ValueError(f"--watchdog-ms: must be > 0, got {args.watchdog_ms}")
-        if args.duration is not None and args.duration <= 0:
-            raise ValueError(f"--duration: must be > 0, got {args.duration}")
+            try:
+                params[name] = int(value) if value.lstrip("-").isdigit() else float(value)
+            except ValueError:
+                raise ValueError(f"--set {item!r}: VALUE must be a number") from None
+            if not math.isfinite(params[name]):
+                raise ValueError(f"--set {item!r}: VALUE must be finite")
+        _finite_in(args.watchdog_ms, *WATCHDOG_RANGE_MS, "--watchdog-ms", "ms")
+        if args.duration is not None:
+            _finite_in(args.duration, BASE_STEP, 1e7, "--duration", "s")
         Plant.check_parameters(params)
+        bits = Plant(**params).p
+        if not 2 <= bits["dac_bits"] <= 16 or bits["encoder_bits"] > 16:
+            raise ValueError("--set: the rig has a DAC of 2 .. 16 bits and encoders of at most 16 bits "
+                             f"(the frames carry i16), got dac_bits={bits['dac_bits']}, "
+                             f"encoder_bits={bits['encoder_bits']}")
+        udp = None if args.pty else parse_udp_address(
+            args.udp if args.udp and ":" in args.udp else f"127.0.0.1:{args.udp or 0}", "--udp")
+        server = PtyServer() if args.pty else UdpServer(*udp)
     except (ValueError, ParameterError) as exc:
         print(f"pendubot rig-emulator: {exc}", file=sys.stderr)
         return 2
-    if args.pty:
-        server = PtyServer()
-    else:
-        host, _, port = (args.udp or "127.0.0.1:0").rpartition(":")
-        server = UdpServer(host or "127.0.0.1", int(port))
-    emulator = RigEmulator(server, params, faults, args.log, args.watchdog_ms / 1000)
+    emulator = RigEmulator(server, params, faults, args.log, args.watchdog_ms)
 
     def stop(signum, frame):
         emulator.running = False

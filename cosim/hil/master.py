@@ -1,22 +1,26 @@
 """The hardware-in-the-loop master: a scenario's controller FMUs against the rig, every 5 ms.
 
 The scenario's plant node is replaced by the rig; every other node (filter, outer loop,
-inner loop) runs as the same FMU as in simulation, sub-sampled as in simulation. Each
-tick, paced on absolute monotonic deadlines:
+inner loop, supervisor) runs as the same FMU as in simulation, sub-sampled as in
+simulation. :class:`HilLoop` opens the nodes, opens the rig's session (rig protocol v2,
+``docs/rig_protocol.md``: handshake, latches from an earlier session, the timing relations
+of section 9), enables the motor and runs one tick per 5 ms on absolute monotonic
+deadlines, each tick in four named steps:
 
-1. sample the rig (encoders, status), check it: sensor timeout, CRC errors, the rig's
-   fault flags, encoder glitches, a frozen sensor, ``|psi|`` beyond its limit;
-2. step the due controller nodes (sample, compute, actuate in one tick);
-3. command the voltage (clamped to +-5 V) and log the tick: the simulation's columns
-   plus ``hil.read_us``, ``hil.compute_us``, ``hil.write_us``, ``hil.jitter_us``,
-   ``hil.overruns``, ``hil.status`` and ``hil.command_v`` (the voltage sent), flushed at
-   every tick. A tick that stops the run is logged too, with ``hil.command_v = 0``.
+1. :meth:`HilLoop.read_and_check`: SAMPLE the rig and check the TELEMETRY (status bits,
+   ENABLED, DAC echo, the rig's clock, encoder range, glitch, frozen sensor, loss of
+   control); a tick with damaged frames only is *blind*;
+2. :meth:`HilLoop.step_nodes`: step the due controller nodes, check the filtered
+   velocities against the scenario's maximum speeds;
+3. :meth:`HilLoop.command`: send the voltage as a DAC code;
+4. :meth:`HilLoop.log_row`: exactly one row per tick in ``<name>.hil.csv`` (flushed at
+   once): the simulation's columns plus :data:`HIL_COLUMNS`.
 
-Any fault, an exception in a node, too many consecutive overruns, SIGINT or SIGTERM
-makes the master command 0 V in the same tick, disable the motor and stop with a
-one-line reason; :class:`SafeRig` guarantees 0 V and a disabled motor on every exit path.
-In the log the rig node's ``phi``/``psi`` columns hold the decoded encoder angles and
-``phid``/``psid`` their backward differences (the rig has no other measurement).
+Any fault, an exception in a node, too many consecutive overruns, SIGINT or SIGTERM makes
+the master command 0 V without ENABLE in the same tick, CLOSE the session and write that
+tick's row with ``hil.command_v = 0``; :meth:`HilLoop.run` does so on every exit path
+once the motor may be enabled. In the log the rig node's ``phi``/``psi`` columns hold the
+decoded encoder angles and ``phid``/``psid`` their backward differences.
 """
 from __future__ import annotations
 
@@ -26,26 +30,27 @@ import math
 import os
 import signal
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND
 from pendubot_fmu.plant import Plant
-from pendubot_fmu.plant.encoder import counts_to_angles
+from pendubot_fmu.plant.encoder import counts_to_angles, dac_code, dac_volts
 
-from ..master import _activate, _Slot, _wire
 from ..results import CsvRecorder
 from ..runtime import open_runtime
-from ..scenario import Scenario, execution_order
+from ..scenario import HIL_KEYS, Scenario, execution_order
 from . import protocol
-from .rig import Rig, RigError
+from .rig import MAX_LOST_COMMANDS, Reading, Rig, RigError, RigSetupError
 
 log = logging.getLogger(__name__)
 
 PERIOD_NS = round(BASE_STEP * 1e9)
 SUPERVISOR_STOPPED = 8
-HIL_COLUMNS = ["hil.read_us", "hil.compute_us", "hil.write_us", "hil.jitter_us", "hil.overruns", "hil.status",
-               "hil.command_v"]
+HIL_COLUMNS = ["hil.read_us", "hil.response_us", "hil.compute_us", "hil.write_us", "hil.jitter_us", "hil.overruns",
+               "hil.status", "hil.command_v", "hil.blind", "hil.foreign", "hil.rejected"]
+#: Sensor timeout range accepted by the master (ms): at least the rig's 1 ms deadline, at most half a second.
+TIMEOUT_RANGE_MS = (1.0, 500.0)
 
 
 class Interrupted(Exception):
@@ -54,19 +59,17 @@ class Interrupted(Exception):
 
 @dataclass
 class HilLimits:
-    """Safety limits of the HIL loop."""
+    """Safety limits of the HIL loop (the speeds and the loss-of-control limits come from the scenario)."""
 
-    psi_max: float = math.pi / 2          # rad
     max_overruns: int = 5                 # consecutive ticks that end after the next deadline
-    max_crc_errors: int = 3               # consecutive samples lost to CRC errors
-    max_jump_counts: int = 400            # encoder change in one tick that counts as a glitch
+    max_blind: int = 3                    # consecutive ticks without a valid TELEMETRY (damaged frames only)
     freeze_ticks: int = 100               # counts unchanged this long under |u| >= freeze_volts: frozen sensor
     freeze_volts: float = 0.1
 
 
 @dataclass
 class HilResult:
-    """Outcome of a HIL run; ``jitter_us`` holds the start-time error of every tick."""
+    """Outcome of a HIL run; ``jitter_us`` and ``response_us`` hold one value per tick with an answer."""
 
     ok: bool
     reason: str
@@ -75,67 +78,15 @@ class HilResult:
     rows: int
     csv_path: Path
     overruns: int
-    jitter_us: list
+    blind_ticks: int
+    late_responses: int
+    foreign: int
+    rejected: int
     loop_time: float
     realtime: str
-
-
-class RigRuntime:
-    """Stands in for the plant node: the plant's outputs, measured on the rig."""
-
-    def __init__(self, node):
-        self.outputs = [v.name for v in Plant.outputs]
-        self.bits = node.parameters.get("encoder_bits", 14)
-        self.pub = [0.0] * 7 + [0, 0]
-        self._last = None
-
-    def update(self, tel: protocol.Telemetry) -> None:
-        phi, psi = counts_to_angles(tel.count_a, tel.count_b, self.bits)
-        if self._last is None:
-            phid = psid = 0.0
-        else:
-            phid = math.remainder(phi - self._last[0], 2 * math.pi) / BASE_STEP
-            psid = math.remainder(psi - self._last[1], 2 * math.pi) / BASE_STEP
-        self._last = (phi, psi)
-        self.pub = [phi, phid, psi, psid, phi, psi, tel.dac * 5.0 / 2048, tel.count_a, tel.count_b]
-
-    def close(self) -> None:
-        """Nothing to release (the rig is closed by :class:`SafeRig`)."""
-
-
-class SafeRig:
-    """Context manager: enable the motor on entry; on every exit command 0 V, disable, close.
-
-    While it is active, SIGINT and SIGTERM set ``signalled``; the loop checks it twice a
-    tick (a handler that raised could interrupt the Python code running inside an FMU,
-    which would then report an FMU error instead).
-    """
-
-    def __init__(self, rig: Rig):
-        self.rig = rig
-        self.signalled = None
-        self._handlers = {}
-
-    def __enter__(self) -> "SafeRig":
-        def interrupt(signum, frame):
-            self.signalled = signal.Signals(signum).name
-
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            self._handlers[sig] = signal.signal(sig, interrupt)
-        self.rig.enable()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        try:
-            for _ in range(3):                # the link may be lossy: say it more than once
-                self.rig.write(0.0)
-                self.rig.disable()
-        except OSError as error:
-            log.error("could not command 0 V on exit: %s", error)
-        finally:
-            self.rig.close()
-            for sig, handler in self._handlers.items():
-                signal.signal(sig, handler)
+    jitter_us: list = field(default_factory=list)
+    response_us: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
 
 
 def setup_realtime(enabled: bool = True, cpu: int | None = None, priority: int = 50) -> str:
@@ -144,8 +95,8 @@ def setup_realtime(enabled: bool = True, cpu: int | None = None, priority: int =
     Returns
     -------
     str
-        What was granted, e.g. ``"SCHED_FIFO 50, CPU 1"``; what could not be had is also
-        logged as a warning.
+        What was granted, e.g. ``"SCHED_FIFO 50, CPU 1"`` or ``"default scheduler, CPU 1"``
+        (what was refused is logged at INFO level: the caller reports the string).
     """
     if not enabled:
         return "disabled (--no-rt)"
@@ -156,12 +107,12 @@ def setup_realtime(enabled: bool = True, cpu: int | None = None, priority: int =
         os.sched_setaffinity(0, {chosen})
         granted.append(f"CPU {chosen}")
     except (AttributeError, OSError) as exc:
-        log.warning("CPU affinity not set (%s): expect more jitter", exc)
+        log.info("CPU affinity not set (%s): expect more jitter", exc)
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
         granted.insert(0, f"SCHED_FIFO {priority}")
     except (AttributeError, OSError) as exc:
-        log.warning("real-time scheduling not granted (%s): running with the default scheduler, expect more jitter", exc)
+        log.info("real-time scheduling not granted (%s): default scheduler, expect more jitter", exc)
         granted.insert(0, "default scheduler")
     return ", ".join(granted)
 
@@ -174,174 +125,442 @@ def _sleep_until(target_ns: int) -> None:
         pass
 
 
-def run_hil(scenario: Scenario, rig: Rig, out_dir: Path | str = "results", fmu_dir: Path | str = "fmus",
-            mode: str = "fmu", limits: HilLimits | None = None, realtime: bool = True) -> HilResult:
-    """Run the scenario's controllers against ``rig`` for the scenario's duration.
+class _Node:
+    """One controller node (or the rig) in the tick loop: its runtime, inputs and published outputs."""
+
+    __slots__ = ("name", "runtime", "n", "delay", "u", "links", "signals", "pub", "pending")
+
+    def __init__(self, name, runtime, node):
+        self.name = name
+        self.runtime = runtime
+        self.n = node.n_ticks
+        self.delay = node.delay
+        self.u = [v.default for v in node.block_class.inputs]
+        self.links = []
+        self.signals = []
+        self.pub = runtime.pub
+        self.pending = runtime.pub
+
+    def activate(self, tick: int) -> None:
+        """Read the sources, step, publish (a ``delay = 1`` node publishes at its next activation)."""
+        u = self.u
+        for j, src, pos in self.links:
+            u[j] = src.pub[pos]
+        for j, dist in self.signals:
+            u[j] = dist.value_at(tick)
+        y = self.runtime.step(tick, self.n, u)
+        if self.delay:
+            self.pub, self.pending = self.pending, y
+        else:
+            self.pub = y
+
+
+class RigRuntime:
+    """Stands in for the plant node: the plant's outputs, measured on the rig."""
+
+    def __init__(self, bits: int, dac_bits: int, u_max: float):
+        self.outputs = [v.name for v in Plant.outputs]
+        self.bits, self.dac_bits, self.u_max = bits, dac_bits, u_max
+        self.pub = [0.0] * 7 + [0, 0]
+        self._last = None
+
+    def update(self, tel: protocol.Frame, ticks_since: int) -> None:
+        """Publish a TELEMETRY; velocities are backward differences over ``ticks_since`` ticks."""
+        phi, psi = counts_to_angles(tel.count_a, tel.count_b, self.bits)
+        if self._last is None:
+            phid = psid = 0.0
+        else:
+            dt = ticks_since * BASE_STEP
+            phid = math.remainder(phi - self._last[0], 2 * math.pi) / dt
+            psid = math.remainder(psi - self._last[1], 2 * math.pi) / dt
+        self._last = (phi, psi)
+        self.pub = [phi, phid, psi, psid, phi, psi, dac_volts(tel.dac, self.dac_bits, self.u_max), tel.count_a,
+                    tel.count_b]
+
+    def close(self) -> None:
+        """Nothing to release (the loop closes the rig)."""
+
+
+def glitch_limits(max_phid: float, max_psid: float, bits: int) -> tuple[int, int]:
+    """The largest physical change in one 5 ms tick of GetA (the arm) and GetB (pendulum minus arm), in counts.
+
+    ``ceil(speed * 5 ms * 2^bits / 2 pi) + 1`` (one count of quantisation), with the arm's
+    speed for GetA and the sum of both speeds for GetB.
+    """
+    per_rad = (1 << bits) / (2 * math.pi)
+    return (math.ceil(max_psid * BASE_STEP * per_rad) + 1,
+            math.ceil((max_phid + max_psid) * BASE_STEP * per_rad) + 1)
+
+
+class HilLoop:
+    """One HIL run of ``scenario`` against ``rig`` (see the module docstring).
 
     Parameters
     ----------
     scenario : Scenario
-        The graph; its ``plant`` node is replaced by the rig.
+        The graph; its one ``plant`` node is replaced by the rig. Its ``[hil]`` table must
+        give ``max_phid`` and ``max_psid`` (rad/s).
     rig : Rig
-        An open rig (see :func:`cosim.hil.rig.open_rig`); it is closed on return.
+        An open transport (:func:`cosim.hil.rig.open_rig`); :meth:`run` opens the session and closes it.
     out_dir, fmu_dir : path
         Log folder (``<name>.hil.csv``) and FMU folder.
     mode : {"fmu", "inprocess"}
-        Controllers as FMUs (the default, as on the rig) or as plain blocks.
+        Controllers as FMUs (as on the rig) or as plain blocks.
     limits : HilLimits, optional
-        Safety limits; by default the scenario's limit on the plant's ``psi`` (none when the
-        scenario sets ``limits = {}``, e.g. for a swing-up: its supervisor then stops the run).
+        Safety limits of the loop.
     realtime : bool
         Ask for real-time scheduling and CPU affinity.
+    clear_faults : bool
+        Clear RIG_FAULT / ENCODER_FAULT latched in an earlier session (the operator checked the rig).
 
-    Returns
-    -------
-    HilResult
+    Raises
+    ------
+    ValueError
+        When the scenario cannot run in HIL (no single plant node, no maximum speeds).
     """
-    plant_nodes = [n for n in scenario.nodes.values() if n.fmu == "plant"]
-    if len(plant_nodes) != 1:
-        rig.close()
-        raise ValueError(f"{scenario.path}: a HIL scenario needs exactly one plant node, found {len(plant_nodes)}")
-    plant = plant_nodes[0]
-    if limits is None:
-        from ..scenario import Port
 
-        limits = HilLimits(psi_max=scenario.limits.get(Port(plant.name, "psi"), math.inf))
-    drives_u = [src for src, dst in scenario.connections if dst.node == plant.name and dst.variable == "u"]
-    for dist in scenario.disturbances:
-        if dist.to.node == plant.name:
-            log.warning("disturbance on %s is ignored in HIL (the rig has no such input)", dist.to)
-    slots = {}
-    try:
+    def __init__(self, scenario: Scenario, rig: Rig, out_dir: Path | str = "results", fmu_dir: Path | str = "fmus",
+                 mode: str = "fmu", limits: HilLimits | None = None, realtime: bool = True,
+                 clear_faults: bool = False):
+        plants = [n for n in scenario.nodes.values() if n.fmu == "plant"]
+        if len(plants) != 1:
+            raise ValueError(f"{scenario.path}: a HIL scenario needs exactly one plant node, found {len(plants)}")
+        for key in HIL_KEYS:
+            if key not in scenario.hil:
+                raise ValueError(f"{scenario.path}: hil.{key}: missing: HIL needs the fastest the links physically "
+                                 f"move in the experiment (rad/s) for its glitch and velocity checks")
+        self.scenario, self.rig, self.mode, self.realtime = scenario, rig, mode, realtime
+        self.out_dir, self.fmu_dir = Path(out_dir), Path(fmu_dir)
+        self.limits = limits or HilLimits()
+        self.clear_faults = clear_faults
+        self.plant = plants[0]
+        p = {v.name: v.default for v in Plant.parameters} | self.plant.parameters
+        self.bits, self.dac_bits, self.u_max = p["encoder_bits"], p["dac_bits"], p["u_max"]
+        self.max_phid, self.max_psid = scenario.hil["max_phid"], scenario.hil["max_psid"]
+        self.glitch = glitch_limits(self.max_phid, self.max_psid, self.bits)
+        self.csv_path = self.out_dir / f"{scenario.name}.hil.csv"
+        self.warnings: list[str] = []
+        for dist in scenario.disturbances:
+            if dist.to.node == self.plant.name:
+                self._warn(f"disturbance on {dist.to} is ignored in HIL (the rig has no such input)")
+
+    def _warn(self, text: str) -> None:
+        self.warnings.append(text)
+        if self.out_dir.is_dir():           # else logged once run() made the log's folder
+            log.warning("%s: %s", self.scenario.name, text)
+
+    # -- set-up --------------------------------------------------------------------------------------------
+
+    def _open_nodes(self) -> None:
+        scenario = self.scenario
+        self.nodes: dict[str, _Node] = {}
         for name in execution_order(scenario.nodes, scenario.connections):
             node = scenario.nodes[name]
-            if node is plant:
-                runtime = RigRuntime(node)
-            else:
-                runtime = open_runtime(node, mode, fmu_dir, scenario.duration)
-            slots[name] = _Slot(name, runtime, node)
-        record, _ = _wire(scenario, slots)
-        u_slot = slots[drives_u[0].node]
-        u_pos = u_slot.runtime.outputs.index(drives_u[0].variable)
-        rig_slot = slots[plant.name]
-        feed = [s for s in slots.values() if s.feedthrough]
-        supervisors = [(slots[n.name], slots[n.name].runtime.outputs.index("state"))
-                       for n in scenario.nodes.values() if n.fmu == "supervisor"]
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        csv_path = out_dir / f"{scenario.name}.hil.csv"
-        granted = setup_realtime(realtime)
-        gc.collect()                     # before the motor is enabled: a collection takes longer than the watchdog
-        with SafeRig(rig) as safe, CsvRecorder(csv_path, [str(p) for p in scenario.record] + HIL_COLUMNS,
-                                               flush_every=1) as recorder:
-            ok, reason, message, ticks, overruns, jitter, loop_time = _loop(
-                scenario, safe, rig_slot, feed, record, u_slot, u_pos, recorder, limits, supervisors)
-            rows = recorder.rows
-    finally:
-        for slot in slots.values():
-            slot.runtime.close()
-    return HilResult(ok, reason, message, ticks, rows, csv_path, overruns, jitter, loop_time, granted)
+            runtime = RigRuntime(self.bits, self.dac_bits, self.u_max) if node is self.plant else \
+                open_runtime(node, self.mode, self.fmu_dir, scenario.duration)
+            self.nodes[name] = _Node(name, runtime, node)
+        positions = {name: {o: i for i, o in enumerate(s.runtime.outputs)} for name, s in self.nodes.items()}
+        for src, dst in scenario.connections:
+            j = [v.name for v in scenario.nodes[dst.node].block_class.inputs].index(dst.variable)
+            self.nodes[dst.node].links.append((j, self.nodes[src.node], positions[src.node][src.variable]))
+        for dist in scenario.disturbances:
+            if dist.to.node != self.plant.name:
+                j = [v.name for v in scenario.nodes[dist.to.node].block_class.inputs].index(dist.to.variable)
+                self.nodes[dist.to.node].signals.append((j, dist))
+        self.rig_node = self.nodes[self.plant.name]
+        self.controllers = [s for s in self.nodes.values() if s is not self.rig_node]
+        drive = next(src for src, dst in scenario.connections if dst.node == self.plant.name and dst.variable == "u")
+        self.u_node, self.u_pos = self.nodes[drive.node], positions[drive.node][drive.variable]
+        self.record = [(self.nodes[p.node], positions[p.node][p.variable]) for p in scenario.record]
+        self.rig_limits = [(positions[p.node][p.variable], bound, str(p)) for p, bound in scenario.limits.items()
+                           if p.node == self.plant.name]
+        self.node_limits = [(self.nodes[p.node], positions[p.node][p.variable], bound, str(p))
+                            for p, bound in scenario.limits.items() if p.node != self.plant.name]
+        self.velocities = [(self.nodes[n.name], positions[n.name][v], bound, f"{n.name}.{v}", f"hil.max_{v}")
+                           for n in scenario.nodes.values() if n.fmu == "filter"
+                           for v, bound in (("phid", self.max_phid), ("psid", self.max_psid))]
+        self.supervisors = [(self.nodes[n.name], positions[n.name]["state"]) for n in scenario.nodes.values()
+                            if n.fmu == "supervisor"]
 
+    def _open_session(self) -> None:
+        """OPEN, then check what the rig said against the scenario and the options (document section 9)."""
+        rig = self.rig
+        info = rig.open()
+        timeout_ms = rig.timeout * 1000
+        if timeout_ms < info.deadline_us / 1000:
+            raise RigSetupError("--timeout-ms", f"{timeout_ms:g} ms is shorter than the rig's response deadline "
+                                f"({info.deadline_us} us)")
+        if timeout_ms + PERIOD_NS / 1e6 >= info.watchdog_ms:
+            raise RigSetupError("--timeout-ms", f"{timeout_ms:g} ms + the {PERIOD_NS / 1e6:g} ms period must stay "
+                                f"below the rig's {info.watchdog_ms} ms watchdog (docs/rig_protocol.md, section 9)")
+        for what, rig_bits, ours in (("encoder_bits", info.encoder_bits, self.bits),
+                                     ("dac_bits", info.dac_bits, self.dac_bits)):
+            if rig_bits != ours:
+                raise RigSetupError("rig mismatch", f"the rig reports {what} = {rig_bits}, the scenario's "
+                                    f"nodes.{self.plant.name}.{what} is {ours}")
+        prior = info.prior_status
+        if prior & ~protocol.STATUS_KNOWN:
+            raise RigSetupError("rig status", f"status 0x{prior:04x} at OPEN has bits protocol v2 does not define "
+                                f"({protocol.status_names(prior)})")
+        if prior & protocol.STATUS_WATCHDOG:
+            self._warn("the rig's watchdog had fired in an earlier session (its master stopped without CLOSE); "
+                       "OPEN cleared the latch")
+        faults = prior & (protocol.STATUS_RIG_FAULT | protocol.STATUS_ENCODER_FAULT)
+        if faults:
+            if not self.clear_faults:
+                raise RigSetupError("rig fault latched", f"{protocol.status_names(faults)} latched since an earlier "
+                                    f"session (status 0x{prior:04x}); check the rig, then run with --clear-faults")
+            rig.command(False, 0, clear_faults=True)
+            status = rig.read().frame.status
+            if status & protocol.STATUS_LATCHED:
+                raise RigSetupError("rig fault latched", f"still {protocol.status_names(status & protocol.STATUS_LATCHED)}"
+                                    f" after CLEAR_FAULTS: the cause is present")
+            self._warn(f"cleared {protocol.status_names(faults)} latched in an earlier session (--clear-faults)")
 
-def _loop(scenario, safe, rig_slot, feed, record, u_slot, u_pos, recorder, limits, supervisors):
-    rig = safe.rig
-    n_total = scenario.n_ticks
-    overruns = consecutive_overruns = crc_streak = frozen_for = 0
-    jitter = []
-    last_counts = None
-    status = 0
-    tick = 0
-    gc.disable()
-    start = time.monotonic_ns() + PERIOD_NS
-    try:
-        for tick in range(n_total + 1):
-            target = start + tick * PERIOD_NS
-            _sleep_until(target)
-            if safe.signalled:
-                raise Interrupted(safe.signalled)
-            t_start = time.monotonic_ns()
-            jitter.append((t_start - target) / 1000)
-            try:
-                tel = rig.read()
-                crc_streak = 0
-            except RigError as exc:
-                if exc.reason != "CRC error":
-                    raise
-                crc_streak += 1
-                if crc_streak >= limits.max_crc_errors:
-                    raise RigError("too many CRC errors", f"{crc_streak} consecutive samples lost ({exc})") from None
-                rig.write(rig.dac * 5.0 / 2048)            # hold the last voltage; keep the watchdog fed
-                continue
-            t_read = time.monotonic_ns()
-            status = tel.status
-            if status & protocol.FAULT_MASK:
-                names = [n for bit, n in ((protocol.STATUS_WATCHDOG, "watchdog"), (protocol.STATUS_RIG_FAULT, "rig fault"),
-                                          (protocol.STATUS_ENCODER_FAULT, "encoder fault")) if status & bit]
-                raise RigError("rig fault flag", f"status 0x{status:04x} ({', '.join(names)})")
-            counts = (tel.count_a, tel.count_b)
-            if last_counts is not None:
-                jump = max(abs((counts[i] - last_counts[i] + 8192) % 16384 - 8192) for i in (0, 1))
-                if jump > limits.max_jump_counts:
-                    raise RigError("encoder glitch", f"{jump} counts in one tick (limit {limits.max_jump_counts})")
-                if counts == last_counts and abs(rig.dac * 5.0 / 2048) >= limits.freeze_volts:
-                    frozen_for += 1
-                    if frozen_for >= limits.freeze_ticks:
-                        raise RigError("frozen sensor", f"counts unchanged for {frozen_for} ticks under load")
-                else:
-                    frozen_for = 0
-            last_counts = counts
-            rig_slot.runtime.update(tel)
-            rig_slot.pub = rig_slot.runtime.pub
-            psi = rig_slot.pub[2]
-            if abs(psi) > limits.psi_max:
-                raise RigError("loss of control", f"|psi| = {abs(psi):.4g} rad > {limits.psi_max:.4g} rad")
-            for slot in feed:
-                if tick % slot.n == 0:
-                    try:
-                        _activate(slot, tick)
-                    except Exception as exc:
-                        raise RigError("FMU error", f"node '{slot.name}': {exc}") from None
-            for slot, pos in supervisors:
-                if slot.pub[pos] == SUPERVISOR_STOPPED:
-                    raise RigError("supervisor safe stop", f"node '{slot.name}' lost the pendulum (event 7)")
-            t_comp = time.monotonic_ns()
-            if safe.signalled:
-                raise Interrupted(safe.signalled)
-            volts = u_slot.pub[u_pos]
-            if not math.isfinite(volts):
-                raise RigError("FMU error", f"non-finite voltage {volts!r} from node '{u_slot.name}'")
-            code = rig.write(volts)
-            t_write = time.monotonic_ns()
-            row = [tick / TICKS_PER_SECOND]
-            row.extend([slot.pub[pos] for slot, pos in record])
-            row.extend([(t_read - t_start) / 1000, (t_comp - t_read) / 1000, (t_write - t_comp) / 1000,
-                        jitter[-1], overruns, status, code * 5.0 / 2048])
-            recorder.write(row)
-            if time.monotonic_ns() > target + PERIOD_NS:
-                overruns += 1
-                consecutive_overruns += 1
-                if consecutive_overruns > limits.max_overruns:
-                    raise RigError("overruns", f"{consecutive_overruns} consecutive ticks past their deadline")
-            else:
-                consecutive_overruns = 0
-        return True, "completed", "completed", n_total, overruns, jitter, (time.monotonic_ns() - start) / 1e9
-    except (RigError, Interrupted, OSError) as exc:
+    # -- the tick's steps ----------------------------------------------------------------------------------
+
+    def read_and_check(self, tick: int) -> bool:
+        """Step 1: sample and check the rig; False for a blind tick (damaged frames only)."""
         try:
-            rig.write(0.0)                 # 0 V within the same tick, before anything else
-            rig.disable()
-        except OSError:
-            pass
-        if isinstance(exc, RigError):
-            reason, message = exc.reason, str(exc)
-        elif isinstance(exc, Interrupted):
-            reason, message = "interrupted", f"interrupted: {exc}"
+            reading = self.rig.read()
+        except RigError as exc:
+            if exc.reason != "CRC error":
+                raise
+            self.blind_streak += 1
+            self.blind_ticks += 1
+            if self.blind_streak >= self.limits.max_blind:
+                raise RigError("too many CRC errors", f"{self.blind_streak} consecutive ticks without a valid "
+                               f"TELEMETRY ({exc})") from None
+            return False
+        self.blind_streak = 0
+        self.t_read = time.monotonic_ns()
+        self._check(reading, tick)
+        return True
+
+    def _check(self, reading: Reading, tick: int) -> None:
+        tel, rig = reading.frame, self.rig
+        self.response_ns = reading.response_ns
+        self.response_us.append(reading.response_ns / 1000)
+        if reading.response_ns > protocol.DEADLINE_US * 1000:
+            self.late_responses += 1
+        status = self.status = tel.status
+        self.foreign, self.rejected = tel.foreign, tel.rejected
+        if status & ~protocol.STATUS_KNOWN:
+            raise RigError("unknown status bits", f"status 0x{status:04x} ({protocol.status_names(status)}): "
+                           f"protocol v2 defines 0x{protocol.STATUS_KNOWN:04x} only")
+        if status & protocol.STATUS_LATCHED:
+            raise RigError("rig fault flag", f"status 0x{status:04x} "
+                           f"({protocol.status_names(status & protocol.STATUS_LATCHED)})")
+        if status & protocol.STATUS_DAC_CLAMPED:
+            raise RigError("DAC clamped", f"the rig clamped a code the master sent as {rig.dac}")
+        if tel.cmd_seq == rig.cmd_seq:
+            self.lost_commands = 0
+            if rig.enabled and not status & protocol.STATUS_ENABLED:
+                raise RigError("motor driver not enabled", f"ENABLED bit clear after an enabling COMMAND "
+                               f"(status 0x{status:04x})")
+            if tel.dac != rig.dac:
+                raise RigError("DAC echo", f"the rig applies code {tel.dac}, the last COMMAND sent {rig.dac}")
         else:
-            reason, message = "rig I/O error", f"rig I/O error: {exc}"
-        row = [tick / TICKS_PER_SECOND] + [slot.pub[pos] for slot, pos in record] + [0.0, 0.0, 0.0,
-                                                                                      jitter[-1] if jitter else 0.0,
-                                                                                      overruns, status, 0.0]
-        recorder.write(row)
-        return False, reason, f"t = {tick / TICKS_PER_SECOND:.3f} s: {message}", tick, overruns, jitter, \
-            (time.monotonic_ns() - start) / 1e9
-    finally:
-        gc.enable()
+            self.lost_commands += 1
+            if self.lost_commands >= MAX_LOST_COMMANDS:
+                raise RigError("commands lost", f"the rig's last accepted COMMAND is seq {tel.cmd_seq}, "
+                               f"the master sent {rig.cmd_seq} ({self.lost_commands} ticks behind in a row; the rig "
+                               f"counts {tel.rejected} rejected and {tel.foreign} foreign frames)")
+        rig_dt = None
+        if self.last_clock is not None:
+            rig_dt = (tel.rig_time_us - self.last_clock[0]) & 0xFFFFFFFF
+            bound = (reading.sent_ns - self.last_clock[1]) / 1000 + rig.timeout * 1e6 + 1000
+            if rig_dt == 0 or rig_dt > bound:
+                raise RigError("rig clock", f"rig time advanced {rig_dt} us between two SAMPLEs "
+                               f"{(reading.sent_ns - self.last_clock[1]) / 1000:.0f} us apart (frozen, replayed or "
+                               f"foreign telemetry)")
+        self.last_clock = (tel.rig_time_us, reading.sent_ns)
+        half = 1 << (self.bits - 1)
+        counts = (tel.count_a, tel.count_b)
+        for name, c in zip(("GetA", "GetB"), counts):
+            if not -half <= c < half:
+                raise RigError("encoder fault", f"{name} = {c} outside {-half} .. {half - 1} "
+                               f"({self.bits}-bit encoder)")
+        ticks_since = tick - self.last_tick if self.last_counts is not None else 1
+        if self.last_counts is not None:
+            # the links move at most at their maximum speed for the time between the two readings (the rig's
+            # clock, checked above; at least one period)
+            periods = max(rig_dt / (PERIOD_NS / 1000), 1.0)
+            for i, name in enumerate(("GetA", "GetB")):
+                jump = abs((counts[i] - self.last_counts[i] + half) % (2 * half) - half)
+                if jump > self.glitch[i] * periods:
+                    speeds = "hil.max_psid" if i == 0 else "hil.max_phid + hil.max_psid"
+                    raise RigError("encoder glitch", f"{name} changed by {jump} counts in {rig_dt / 1000:.1f} ms "
+                                   f"(limit {self.glitch[i]} per 5 ms from {speeds})")
+            if counts == self.last_counts and abs(dac_volts(rig.dac, self.dac_bits, self.u_max)) >= \
+                    self.limits.freeze_volts:
+                self.frozen_for += 1
+                if self.frozen_for >= self.limits.freeze_ticks:
+                    raise RigError("frozen sensor", f"counts unchanged for {self.frozen_for} ticks under load")
+            else:
+                self.frozen_for = 0
+        self.last_counts, self.last_tick = counts, tick
+        self.rig_node.runtime.update(tel, ticks_since)
+        self.rig_node.pub = self.rig_node.runtime.pub
+        for pos, bound, name in self.rig_limits:
+            value = self.rig_node.pub[pos]
+            if not abs(value) <= bound:
+                raise RigError("loss of control", f"|{name}| = {abs(value):.4g} > {bound:.4g}")
+
+    def step_nodes(self, tick: int) -> None:
+        """Step 2: the due controller nodes, then the plausibility of what they computed."""
+        for node in self.controllers:
+            if tick % node.n == 0:
+                try:
+                    node.activate(tick)
+                except Exception as exc:
+                    raise RigError("FMU error", f"node '{node.name}': {exc}") from None
+        for node, pos, bound, name, source in self.velocities:
+            if not abs(node.pub[pos]) <= bound:
+                raise RigError("implausible velocity", f"{name} = {node.pub[pos]:.4g} rad/s beyond the "
+                               f"{bound:g} rad/s the links can move ({source})")
+        for node, pos, bound, name in self.node_limits:
+            if not abs(node.pub[pos]) <= bound:
+                raise RigError("loss of control", f"|{name}| = {abs(node.pub[pos]):.4g} > {bound:.4g}")
+        for node, pos in self.supervisors:
+            if node.pub[pos] == SUPERVISOR_STOPPED:
+                raise RigError("supervisor safe stop", f"node '{node.name}' lost the pendulum (event 7)")
+
+    def command(self) -> int:
+        """Step 3: the voltage of this tick as a DAC code (clamped to the DAC range), sent with ENABLE."""
+        volts = self.u_node.pub[self.u_pos]
+        if not math.isfinite(volts):
+            raise RigError("FMU error", f"non-finite voltage {volts!r} from node '{self.u_node.name}'")
+        code = dac_code(volts, self.dac_bits, self.u_max)
+        self.rig.command(True, code)
+        return code
+
+    def log_row(self, tick: int, blind: bool, times_ns: tuple[int, int, int, int], code: int) -> None:
+        """Step 4: the tick's one row (``times_ns``: start, read, computed, written)."""
+        start, read, comp, write = times_ns
+        row = [tick / TICKS_PER_SECOND]
+        row.extend([node.pub[pos] for node, pos in self.record])
+        row.extend([(read - start) / 1000, self.response_ns / 1000 if not blind else math.nan, (comp - read) / 1000,
+                    (write - comp) / 1000, self.jitter_us[-1], self.overruns, self.status,
+                    dac_volts(code, self.dac_bits, self.u_max), int(blind), self.foreign, self.rejected])
+        self.recorder.write(row)
+        self.logged = tick
+
+    # -- the run -------------------------------------------------------------------------------------------
+
+    def run(self) -> HilResult:
+        """Open the nodes and the session, run every tick, stop safely; return the outcome.
+
+        Raises
+        ------
+        RigSetupError
+            When the rig cannot be used (nothing was enabled, no log written).
+        """
+        self.nodes = {}
+        enabled = False
+        try:
+            self._open_nodes()
+            granted = setup_realtime(self.realtime)
+            gc.collect()         # before OPEN: a collection could outlast the watchdog between OPEN and the loop
+            self._open_session()
+            if not self.out_dir.is_dir():
+                self.out_dir.mkdir(parents=True)
+                for text in self.warnings:
+                    log.warning("%s: %s", self.scenario.name, text)
+            with CsvRecorder(self.csv_path, [str(p) for p in self.scenario.record] + HIL_COLUMNS,
+                             flush_every=1) as self.recorder:
+                signalled = []
+                handlers = {sig: signal.signal(sig, lambda signum, frame: signalled.append(signal.Signals(signum).name))
+                            for sig in (signal.SIGINT, signal.SIGTERM)}
+                try:
+                    enabled = True
+                    self.rig.command(True, 0)
+                    ok, reason, message, ticks, loop_time = self._loop(signalled)
+                finally:
+                    self.rig.stop()
+                    enabled = False
+                    for sig, handler in handlers.items():
+                        signal.signal(sig, handler)
+                rows = self.recorder.rows
+        finally:
+            if enabled:
+                self.rig.stop()
+            for node in self.nodes.values():
+                node.runtime.close()
+            self.rig.close()
+        return HilResult(ok, reason, message, ticks, rows, self.csv_path, self.overruns, self.blind_ticks,
+                         self.late_responses, self.foreign, self.rejected, loop_time, granted, self.jitter_us,
+                         self.response_us, self.warnings)
+
+    def _loop(self, signalled: list):
+        self.overruns = consecutive = self.blind_ticks = self.blind_streak = self.late_responses = 0
+        self.frozen_for = self.lost_commands = self.foreign = self.rejected = self.status = 0
+        self.response_ns = 0
+        self.jitter_us, self.response_us = [], []
+        self.last_counts = self.last_clock = None
+        self.last_tick = 0
+        self.logged = -1
+        n_total = self.scenario.n_ticks
+        tick = 0
+        code = 0
+        gc.disable()
+        start = time.monotonic_ns() + PERIOD_NS
+        try:
+            for tick in range(n_total + 1):
+                target = start + tick * PERIOD_NS
+                _sleep_until(target)
+                if signalled:
+                    raise Interrupted(signalled[0])
+                t_start = time.monotonic_ns()
+                self.jitter_us.append((t_start - target) / 1000)
+                if self.read_and_check(tick):
+                    self.step_nodes(tick)
+                    t_comp = time.monotonic_ns()
+                    if signalled:
+                        raise Interrupted(signalled[0])
+                    code = self.command()
+                    t_read = self.t_read
+                else:
+                    t_read = t_comp = time.monotonic_ns()
+                    self.rig.command(True, self.rig.dac)      # blind: hold the last code, keep the watchdog fed
+                    code = self.rig.dac
+                t_write = time.monotonic_ns()
+                if t_write > target + PERIOD_NS:
+                    self.overruns += 1
+                    consecutive += 1
+                    if consecutive > self.limits.max_overruns:
+                        raise RigError("overruns", f"{consecutive} consecutive ticks past their deadline")
+                else:
+                    consecutive = 0
+                self.log_row(tick, self.blind_streak > 0, (t_start, t_read, t_comp, t_write), code)
+            return True, "completed", "completed", n_total, (time.monotonic_ns() - start) / 1e9
+        except (RigError, Interrupted, OSError) as exc:
+            self.rig.stop()                      # 0 V without ENABLE within the same tick, before anything else
+            if isinstance(exc, RigError):
+                reason, message = exc.reason, str(exc)
+            elif isinstance(exc, Interrupted):
+                reason, message = "interrupted", f"interrupted: {exc}"
+            else:
+                reason, message = "rig I/O error", f"rig I/O error: {exc}"
+            if self.logged != tick:
+                now = time.monotonic_ns()
+                if len(self.jitter_us) <= tick:
+                    self.jitter_us.append(0.0)
+                self.log_row(tick, self.blind_streak > 0, (now, now, now, now), 0)
+            log.error("%s: t = %.3f s: %s", self.scenario.name, tick / TICKS_PER_SECOND, message)
+            return False, reason, f"t = {tick / TICKS_PER_SECOND:.3f} s: {message}", tick, \
+                (time.monotonic_ns() - start) / 1e9
+        finally:
+            gc.enable()
+
+
+def run_hil(scenario: Scenario, rig: Rig, out_dir: Path | str = "results", fmu_dir: Path | str = "fmus",
+            mode: str = "fmu", limits: HilLimits | None = None, realtime: bool = True,
+            clear_faults: bool = False) -> HilResult:
+    """Run the scenario's controllers against ``rig`` (see :class:`HilLoop`, which takes the same arguments)."""
+    try:
+        loop = HilLoop(scenario, rig, out_dir, fmu_dir, mode, limits, realtime, clear_faults)
+    except ValueError:
+        rig.close()
+        raise
+    return loop.run()
