@@ -339,3 +339,116 @@ def test_rig_sim_faults_latch_and_cut_the_motor(host_build, rig_factory, inject,
     assert tel.status == latched and tel.dac == 0 and tel.rejected == 0
     rig.stop()
     assert [e[1] for e in rig.events()].count(event) == 1
+
+
+# ---------------------------------------------------------------- the HIL master against the firmware
+
+#: The controllers' room on a machine shared by other test processes: a sensor timeout of 40 ms
+#: keeps the master's timing relation with the firmware's 50 ms watchdog (section 9:
+#: timeout + 5 ms < watchdog) while tolerating stalls of tens of ms; up to 40 overruns.
+TOLERANT = ["--timeout-ms", "40", "--max-overruns", "40"]
+
+
+def hil_master(out: Path, fmu_dir, spec, duration, options=TOLERANT):
+    args = [sys.executable, "-m", "pendubot_fmu.cli", "hil", "nlc_5ms", "--rig", spec, "--duration", str(duration),
+            "--out", str(out / "out"), "--fmu-dir", str(fmu_dir), *options]
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def read_log(path: Path) -> dict[str, np.ndarray]:
+    lines = path.read_text().splitlines()
+    names = lines[0].split(",")
+    rows = [line.split(",") for line in lines[1:] if line.count(",") == len(names) - 1]
+    data = np.array(rows, dtype=float).reshape(len(rows), len(names))     # the file may hold the header only
+    return {name: data[:, i] for i, name in enumerate(names)}
+
+
+@pytest.mark.realtime
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["rig-sim", "qemu"])
+def test_hil_master_balances_the_firmware_then_its_watchdog_cuts_the_motor(request, fast_path, fmu_dir, rig_factory,
+                                                                          kind):
+    """The HIL master balances the pendulum on the firmware for 10 s; killed (SIGKILL, no goodbye),
+    the firmware's watchdog drives 0 V and disables the driver within 50 ms of its last COMMAND."""
+    request.getfixturevalue("host_build" if kind == "rig-sim" else "pil_build")
+    rig = rig_factory(kind)
+    if kind == "qemu":
+        client = Client(rig)                     # until QEMU has noticed the pty reader
+        client.open()
+        client.send(protocol.CLOSE)
+    master = hil_master(fast_path, fmu_dir, rig.spec, 30)
+    log_path = fast_path / "out" / "nlc_5ms.hil.csv"
+    deadline = time.monotonic() + 90
+    data = None
+    while time.monotonic() < deadline and master.poll() is None:
+        time.sleep(0.05)
+        if log_path.exists():
+            data = read_log(log_path)
+            if len(data["time"]) and data["time"][-1] >= 10.0:
+                break
+    assert master.poll() is None, master.communicate()[1]
+    killed_at = time.monotonic()
+    master.kill()
+    master.wait()
+    # balanced: the thresholds of tests/test_hil.py (upright within 0.05 rad over the last second)
+    ten = data["time"] <= 10.0
+    assert data["time"][ten][-1] == 10.0 and len(data["time"][ten]) == 2001
+    last = ten & (data["time"] >= 9.0)
+    assert np.max(np.abs(data["plant.phi"][last])) < 0.05
+    assert np.max(np.abs(data["plant.psi"][last])) < 0.2
+    assert np.max(np.abs(data["inner.u"][ten])) > 0.1
+    time.sleep(0.3)
+    rig.stop()
+    events = rig.events()
+    commands = [e for e in events if e[1] == "command"]
+    cut = [e for e in events if e[1] == "watchdog"]
+    assert len(cut) == 1, events[-5:]
+    _, _, _, enabled, dac, status = cut[0]
+    assert enabled == 0 and dac == 0 and status & protocol.STATUS_WATCHDOG
+    # on the rig's clock, from the last COMMAND: the watchdog's resolution plus as much again for
+    # scheduling (measured on a loaded machine: 50.3 ms on rig-sim, 50.2 ms under QEMU)
+    silence = cut[0][0] - commands[-1][0]
+    assert WATCHDOG_S <= silence <= WATCHDOG_S + 2 * WATCHDOG_RESOLUTION_S, silence
+    if kind == "rig-sim":
+        # rig-sim's clock is ours: from the kill (the master's last COMMAND may still be on its way
+        # when it is killed, so up to the same bound; measured 50.4 ms)
+        after_kill = cut[0][0] - killed_at
+        assert after_kill <= WATCHDOG_S + 2 * WATCHDOG_RESOLUTION_S, after_kill
+
+
+FAULTS = [
+    ("fault@1.0", "rig fault flag"),
+    ("encoder@1.0", "rig fault flag"),
+    ("drop@1.0", "sensor timeout"),
+    ("corrupt@1.0", "too many CRC errors"),
+    ("glitch@1.0=3000", "encoder glitch"),
+    ("freeze@1.0", "frozen sensor"),
+    ("delay@1.0=25", "sensor timeout"),
+]
+FAULT_TIMEOUT_MS = 15
+#: As tests/test_hil.py gives the emulator: these tests are about the faults, not the watchdog, and
+#: the shared test machines stall a process for more than 50 ms now and then.
+PATIENT_WATCHDOG = ["--watchdog-ms", "300"]
+
+
+@pytest.mark.realtime
+@pytest.mark.slow
+@pytest.mark.parametrize("inject, reason", FAULTS, ids=[f[0] for f in FAULTS])
+def test_each_hil_fault_stops_the_master_on_rig_sim(fast_path, fmu_dir, host_build, rig_factory, inject, reason):
+    """The fault tests of tests/test_hil.py against the firmware: the faults injected behind its
+    HAL and on its transport; the master stops in that tick at 0 V, the firmware ends disabled."""
+    rig = rig_factory("rig-sim", "udp", ["--inject", inject, *PATIENT_WATCHDOG])
+    master = hil_master(fast_path, fmu_dir, rig.spec, 4, ["--timeout-ms", str(FAULT_TIMEOUT_MS), "--max-overruns", "200"])
+    _, err = master.communicate(timeout=120)
+    assert master.returncode == 1
+    message = err.strip().splitlines()[-1]
+    assert "STOPPED at t = " in message and reason in message and "0 V, motor disabled" in message
+    data = read_log(fast_path / "out" / "nlc_5ms.hil.csv")
+    assert 0.9 <= data["time"][-1] <= 1.7 and data["hil.command_v"][-1] == 0.0
+    rig.stop()
+    commands = [e for e in rig.events() if e[1] == "command"]
+    live = [i for i, c in enumerate(commands) if c[4] != 0]
+    assert live and all(c[4] == 0 for c in commands[live[-1] + 1:])
+    # the first 0 V came in the stopping tick: one period plus the sensor timeout (+2 ms slack, as test_hil.py)
+    assert commands[live[-1] + 1][0] - commands[live[-1]][0] <= 0.005 + FAULT_TIMEOUT_MS / 1000 + 0.002
+    assert commands[-1][3] == 0
