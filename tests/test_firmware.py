@@ -38,24 +38,25 @@ WATCHDOG_S = 0.050
 WATCHDOG_RESOLUTION_S = 0.001
 
 
-def require(*tools: str) -> None:
-    """Skip (fail under CI=true) unless every tool is on PATH."""
-    missing = [t for t in tools if shutil.which(t) is None]
-    if not missing:
-        return
-    message = f"{', '.join(missing)} not installed: run scripts/ci-apt-firmware.sh"
+def missing(what: str) -> None:
+    """Skip naming what to install; under CI (CI=true) fail instead: CI must have run the script."""
+    message = f"{what} not installed: run scripts/ci-apt-firmware.sh"
     if os.environ.get("CI") == "true":
         pytest.fail(message)
     pytest.skip(message)
 
 
+def require(*tools: str) -> None:
+    """Skip (fail under CI=true) unless every tool is on PATH."""
+    absent = [t for t in tools if shutil.which(t) is None]
+    if absent:
+        missing(", ".join(absent))
+
+
 def require_cmocka() -> None:
     require("cc", "make")
     if not Path("/usr/include/cmocka.h").exists():
-        message = "libcmocka-dev not installed: run scripts/ci-apt-firmware.sh"
-        if os.environ.get("CI") == "true":
-            pytest.fail(message)
-        pytest.skip(message)
+        missing("libcmocka-dev")
 
 
 def make(*targets: str) -> subprocess.CompletedProcess:
