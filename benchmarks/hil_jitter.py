@@ -2,7 +2,9 @@
 
 Starts ``pendubot rig-emulator`` (UDP on loopback by default, ``--pty`` for a pseudo-terminal),
 runs ``pendubot hil nlc_5ms`` against it and prints, from the HIL log: the period jitter
-(start-time error of each tick: p50, p99, p99.9, max), the overruns, the read latency,
+(start-time error of each tick: p50, p99, p99.9, max) beside the rig's response time
+(SAMPLE sent to its TELEMETRY received, ``hil.response_us``: p50, p99, max, and how many
+answers missed the protocol's 1 ms deadline), the overruns, the blind ticks, the read,
 compute and write times, and the CPU time the master used (user + system) per second of run.
 
 Targets (issue 4), on an idle machine: p99 jitter <= 100 us, p99.9 <= 500 us, zero overruns.
@@ -53,11 +55,14 @@ def main() -> int:
         print(result.stdout.strip() or result.stderr.strip().splitlines()[-1])
         data = read_csv(Path(tmp) / "nlc_5ms.hil.csv")
     jitter = data["hil.jitter_us"]
+    response = data["hil.response_us"][~np.isnan(data["hil.response_us"])]
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     print(f"{len(jitter)} ticks over {'pty' if args.pty else 'UDP'}")
     print("period jitter (us): p50 {:.1f}  p99 {:.1f}  p99.9 {:.1f}  max {:.1f}   (targets: p99 <= 100, p99.9 <= 500)"
           .format(*np.percentile(jitter, [50, 99, 99.9]), jitter.max()))
-    print(f"overruns: {int(data['hil.overruns'][-1])}   (target 0)")
+    print("rig response (us): p50 {:.1f}  p99 {:.1f}  max {:.1f}   ({} of {} answers past the 1 ms deadline)"
+          .format(*np.percentile(response, [50, 99]), response.max(), int(np.sum(response > 1000)), len(response)))
+    print(f"overruns: {int(data['hil.overruns'][-1])}   (target 0)   blind ticks: {int(data['hil.blind'].sum())}")
     for column in ("read", "compute", "write"):
         values = data[f"hil.{column}_us"]
         print(f"{column:>7} time (us): p50 {np.percentile(values, 50):.1f}  p99 {np.percentile(values, 99):.1f}  "

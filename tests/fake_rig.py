@@ -56,7 +56,7 @@ class Behaviour:
     busy: bool = False                   # refuses OPEN (result 2)
     prior_status: int = 0                # status reported at OPEN (a latch from an earlier session)
     fault_cause_present: bool = False    # CLEAR_FAULTS does not clear RIG_FAULT
-    watchdog_ms: int = 50
+    watchdog_ms: int = 1000              # long: the test process that runs this thread stalls now and then
     encoder_bits: int = 14
     dead_driver: bool = False            # never sets ENABLED
     dac_offset: int = 0                  # applies (and echoes) the commanded code plus this

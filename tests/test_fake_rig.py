@@ -16,9 +16,10 @@ from fake_rig import CLOSE, COMMAND, DAC_CLAMPED, RIG_FAULT, WATCHDOG, Behaviour
 
 pytestmark = pytest.mark.realtime
 
-#: The fake rig answers from a thread of the (loaded) test process: a 40 ms sensor timeout rides out
-#: its stalls and stays below its 50 ms watchdog minus the 5 ms period (document section 9).
-TIMEOUT = ["--timeout-ms", "40", "--max-overruns", "40"]
+#: The fake rig answers from a thread of the (loaded) test process, which stalls for tens of ms now and
+#: then (324 ms measured): a 200 ms sensor timeout rides that out and stays below the fake rig's 1 s
+#: watchdog minus the 5 ms period (document section 9); 200 overruns cover the catch-up after a stall.
+TIMEOUT = ["--timeout-ms", "200", "--max-overruns", "200"]
 #: Glitch limits of nlc_5ms (hil.max_phid = hil.max_psid = 10 rad/s, 14 bits): GetA 132, GetB 262 counts per tick.
 GETB_LIMIT = 262
 
@@ -47,9 +48,11 @@ CASES = [
     ("rig-fault-cleared", dict(prior_status=RIG_FAULT), ["--clear-faults"], 0, ""),
     ("rig-fault-cause-present", dict(prior_status=RIG_FAULT, fault_cause_present=True), ["--clear-faults"], 2,
      "the cause is present"),
-    ("timeout-above-watchdog", dict(watchdog_ms=40), [], 2, "--timeout-ms: 40 ms + the 5 ms period"),
+    ("timeout-above-watchdog", dict(watchdog_ms=200), [], 2, "--timeout-ms: 200 ms + the 5 ms period"),
     ("encoder-bits-mismatch", dict(encoder_bits=16), [], 2, "encoder_bits = 16"),
-    ("glitch-over-limit", dict(count_b_at=(40, GETB_LIMIT + 1, 1)), [], 1, "encoder glitch"),
+    # three times the limit: the limit scales with the rig-clock time between two readings, which a stall
+    # of the test machine stretches (the exact limit is tested without timing in test_hil.py)
+    ("glitch", dict(count_b_at=(40, 3 * GETB_LIMIT, 1)), [], 1, "encoder glitch"),
     # under the glitch limit every tick, but 250 counts per 5 ms are 19 rad/s of pendulum against arm: the
     # filtered velocity passes hil.max_phid = 10 rad/s within a few ticks
     ("velocity-ramp", dict(count_b_ramp=(40, 250)), [], 1, "implausible velocity: filter.phid"),

@@ -334,10 +334,11 @@ class HilLoop:
             return False
         self.blind_streak = 0
         self.t_read = time.monotonic_ns()
-        self._check(reading, tick)
+        self.check(reading, tick)
         return True
 
-    def _check(self, reading: Reading, tick: int) -> None:
+    def check(self, reading: Reading, tick: int) -> None:
+        """The checks of one TELEMETRY (document section 8, step 3); raises :class:`RigError` on a fault."""
         tel, rig = reading.frame, self.rig
         self.response_ns = reading.response_ns
         self.response_us.append(reading.response_ns / 1000)
@@ -492,14 +493,19 @@ class HilLoop:
                          self.late_responses, self.foreign, self.rejected, loop_time, granted, self.jitter_us,
                          self.response_us, self.warnings)
 
-    def _loop(self, signalled: list):
-        self.overruns = consecutive = self.blind_ticks = self.blind_streak = self.late_responses = 0
+    def reset(self) -> None:
+        """The per-run state of the checks and counters (before the first tick)."""
+        self.overruns = self.blind_ticks = self.blind_streak = self.late_responses = 0
         self.frozen_for = self.lost_commands = self.foreign = self.rejected = self.status = 0
         self.response_ns = 0
         self.jitter_us, self.response_us = [], []
         self.last_counts = self.last_clock = None
         self.last_tick = 0
         self.logged = -1
+
+    def _loop(self, signalled: list):
+        self.reset()
+        consecutive = 0
         n_total = self.scenario.n_ticks
         tick = 0
         code = 0
