@@ -21,7 +21,9 @@ TOLERANT = ["--timeout-ms", "60", "--max-overruns", "200"]
 #: A whole-VM stall of 324 ms was measured on the loaded 2-core machine (a master's tick started that
 #: late): where a test is not about the watchdog the emulator's watchdog outlasts it (lab default 50 ms).
 PATIENT_WATCHDOG = ["--watchdog-ms", "1000"]
-FAULT_TIMEOUT_MS = 15
+#: Sensor timeout of the fault cases: it outlasts most stalls of the emulator process on the shared
+#: machine and stays below the injected 120 ms delay and the 1 s watchdog minus the period.
+FAULT_TIMEOUT_MS = 60
 #: A tick starting this late is a stall of the shared machine, not of the loop (whose p99.9 jitter is
 #: below 20 ms here even under load, benchmarks/hil_jitter.py); stalls of 290-324 ms were measured.
 STALL_US = 50_000
@@ -122,7 +124,7 @@ FAULTS = [
     ("corrupt@1.0", "too many CRC errors"),
     ("glitch@1.0=3000", "encoder glitch"),
     ("freeze@1.0", "frozen sensor"),
-    ("delay@1.0=25", "sensor timeout"),
+    ("delay@1.0=120", "sensor timeout"),
 ]
 
 
@@ -133,6 +135,9 @@ def test_each_fault_stops_in_a_safe_state(tmp_path, fmu_dir, emulator_factory, i
     result = hil(tmp_path, fmu_dir, emu.spec, 4, "--timeout-ms", str(FAULT_TIMEOUT_MS), "--max-overruns", "200")
     if reason not in result.stderr:
         skip_if_a_stall_ended_it(tmp_path, result)
+        stop = hil_log(tmp_path)["time"][-1]
+        if stop < 0.9:                # nothing is injected before 1.0 s: the emulator process stalled
+            pytest.skip(f"stopped at {stop:.3f} s, before the injected fault: {result.stderr.strip()[-120:]}")
     assert result.returncode == 1
     assert result.stderr.count("\n") == 1                     # the one line the README promises, no WARNING
     message = result.stderr.strip()
@@ -159,7 +164,7 @@ def assert_zero_volts_in_the_stopping_tick(commands, timeout: float):
 @pytest.mark.realtime
 def test_consecutive_overruns_stop_the_run(tmp_path, fmu_dir, emulator_factory):
     """Telemetry 6 ms late (tolerated by a 20 ms sensor timeout) makes every tick miss its deadline."""
-    emu = emulator_factory(extra=["--inject", "delay@0.5=6"])
+    emu = emulator_factory(extra=["--inject", "delay@0.5=6", *PATIENT_WATCHDOG])
     result = hil(tmp_path, fmu_dir, emu.spec, 4, "--timeout-ms", "20")
     assert result.returncode == 1 and "overruns" in result.stderr
     data = hil_log(tmp_path)
