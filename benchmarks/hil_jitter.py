@@ -9,8 +9,10 @@ compute and write times, and the CPU time the master used (user + system) per se
 
 Targets (issue 4), on an idle machine: p99 jitter <= 100 us, p99.9 <= 500 us, zero overruns.
 The benchmark measures timing, so it relaxes the stops that a stall of the machine would
-trigger (emulator watchdog 1 s, sensor timeout 500 ms, no overrun limit): a stall is
-measured instead of ending the run.
+trigger (emulator watchdog 1 s, sensor timeout 500 ms, no overrun limit, and a derived
+scenario whose ``[hil]`` maximum speeds are 1000 rad/s, so the glitch and filtered-velocity
+checks do not fire on the jump a stall puts between two readings): a stall is measured
+instead of ending the run.
 
 Usage: ``python benchmarks/hil_jitter.py [--duration 60] [--pty] [--no-rt]``
 """
@@ -40,13 +42,16 @@ def main() -> int:
     cli = [sys.executable, "-m", "pendubot_fmu.cli"]
     rt = ["--no-rt"] if args.no_rt else []
     with tempfile.TemporaryDirectory() as tmp:
+        scenario = Path(tmp) / "nlc_5ms.toml"
+        scenario.write_text(f'extends = "{(ROOT / "cosim" / "scenarios" / "nlc_5ms.toml").as_posix()}"\n'
+                            'hil = { max_phid = 1000.0, max_psid = 1000.0 }\n')
         emulator = subprocess.Popen(
             [*cli, "rig-emulator", "--pty" if args.pty else "--udp=127.0.0.1:0", "--set", "phi0=0.05", "--set",
              "psi0=0.1", "--duration", str(args.duration + 60), "--watchdog-ms", "1000", *rt],
             stdout=subprocess.PIPE, text=True)
         spec = emulator.stdout.readline().split("listening on ", 1)[1].split()[0]
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
-        result = subprocess.run([*cli, "hil", "nlc_5ms", "--rig", spec, "--duration", str(args.duration),
+        result = subprocess.run([*cli, "hil", str(scenario), "--rig", spec, "--duration", str(args.duration),
                                  "--out", tmp, "--fmu-dir", str(ROOT / "fmus"), "--timeout-ms", "500",
                                  "--max-overruns", "100000", *rt], capture_output=True, text=True)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)

@@ -249,7 +249,8 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="results", help="log folder (default: results)")
     p.add_argument("--fmu-dir", default="fmus", help="folder of the FMUs (default: fmus)")
     p.add_argument("--duration", type=float, help="run time in s (default: the scenario's duration)")
-    p.add_argument("--timeout-ms", type=float, default=10.0, help="sensor timeout per sample in ms, 1 .. 500, below the rig's watchdog minus 5 ms (default 10)")
+    p.add_argument("--timeout-ms", type=float, default=10.0,
+                   help="sensor timeout per sample in ms, 1 .. 500, below the rig's watchdog minus 5 ms (default 10)")
     p.add_argument("--max-overruns", type=int, default=5, help="consecutive overruns that stop the run (default 5)")
     p.add_argument("--clear-faults", action="store_true",
                    help="clear a rig or encoder fault latched in an earlier session (after checking the rig)")

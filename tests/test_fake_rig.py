@@ -83,7 +83,7 @@ def test_judged_case(tmp_path, case):
         return
     assert result.stderr.count("\n") == 1 and text in result.stderr, result.stderr
     if code == 2:                                                       # refused: never enabled, nothing logged
-        assert not enables and not csv_path.exists()
+        assert not enables and not csv_path.exists() and not (tmp_path / "nlc_5ms.hil.log").exists()
         return
     assert "STOPPED at t = " in result.stderr and "0 V, motor disabled" in result.stderr
     data = read_columns(csv_path)

@@ -240,13 +240,14 @@ class HilLoop:
         self.glitch = glitch_limits(self.max_phid, self.max_psid, self.bits)
         self.csv_path = self.out_dir / f"{scenario.name}.hil.csv"
         self.warnings: list[str] = []
+        self._started = False
         for dist in scenario.disturbances:
             if dist.to.node == self.plant.name:
                 self._warn(f"disturbance on {dist.to} is ignored in HIL (the rig has no such input)")
 
     def _warn(self, text: str) -> None:
         self.warnings.append(text)
-        if self.out_dir.is_dir():           # else logged once run() made the log's folder
+        if self._started:                   # before, run() logs them once the session is open
             log.warning("%s: %s", self.scenario.name, text)
 
     # -- set-up --------------------------------------------------------------------------------------------
@@ -464,10 +465,10 @@ class HilLoop:
             granted = setup_realtime(self.realtime)
             gc.collect()         # before OPEN: a collection could outlast the watchdog between OPEN and the loop
             self._open_session()
-            if not self.out_dir.is_dir():
-                self.out_dir.mkdir(parents=True)
-                for text in self.warnings:
-                    log.warning("%s: %s", self.scenario.name, text)
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+            self._started = True
+            for text in self.warnings:
+                log.warning("%s: %s", self.scenario.name, text)
             with CsvRecorder(self.csv_path, [str(p) for p in self.scenario.record] + HIL_COLUMNS,
                              flush_every=1) as self.recorder:
                 signalled = []
