@@ -68,7 +68,6 @@ HEADER_SIZE = _HEADER.size
 CRC_SIZE = 2
 _STRUCTS = {kind: struct.Struct("<" + "".join(code for _, code in fields)) for kind, fields in PAYLOAD.items()}
 FRAME_SIZE = {kind: HEADER_SIZE + s.size + CRC_SIZE for kind, s in _STRUCTS.items()}
-MAX_FRAME = max(FRAME_SIZE.values())
 MIN_FRAME = min(FRAME_SIZE.values())
 
 #: Protocol v1 (refused; recognised only to say so): sync | type | seq | payload | crc.
