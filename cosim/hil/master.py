@@ -240,13 +240,14 @@ class HilLoop:
         self.glitch = glitch_limits(self.max_phid, self.max_psid, self.bits)
         self.csv_path = self.out_dir / f"{scenario.name}.hil.csv"
         self.warnings: list[str] = []
+        self._started = False
         for dist in scenario.disturbances:
             if dist.to.node == self.plant.name:
                 self._warn(f"disturbance on {dist.to} is ignored in HIL (the rig has no such input)")
 
     def _warn(self, text: str) -> None:
         self.warnings.append(text)
-        if self.out_dir.is_dir():           # else logged once run() made the log's folder
+        if self._started:                   # before, run() logs them once the session is open
             log.warning("%s: %s", self.scenario.name, text)
 
     # -- set-up --------------------------------------------------------------------------------------------
@@ -334,10 +335,11 @@ class HilLoop:
             return False
         self.blind_streak = 0
         self.t_read = time.monotonic_ns()
-        self._check(reading, tick)
+        self.check(reading, tick)
         return True
 
-    def _check(self, reading: Reading, tick: int) -> None:
+    def check(self, reading: Reading, tick: int) -> None:
+        """The checks of one TELEMETRY (document section 8, step 3); raises :class:`RigError` on a fault."""
         tel, rig = reading.frame, self.rig
         self.response_ns = reading.response_ns
         self.response_us.append(reading.response_ns / 1000)
@@ -463,10 +465,10 @@ class HilLoop:
             granted = setup_realtime(self.realtime)
             gc.collect()         # before OPEN: a collection could outlast the watchdog between OPEN and the loop
             self._open_session()
-            if not self.out_dir.is_dir():
-                self.out_dir.mkdir(parents=True)
-                for text in self.warnings:
-                    log.warning("%s: %s", self.scenario.name, text)
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+            self._started = True
+            for text in self.warnings:
+                log.warning("%s: %s", self.scenario.name, text)
             with CsvRecorder(self.csv_path, [str(p) for p in self.scenario.record] + HIL_COLUMNS,
                              flush_every=1) as self.recorder:
                 signalled = []
@@ -492,14 +494,19 @@ class HilLoop:
                          self.late_responses, self.foreign, self.rejected, loop_time, granted, self.jitter_us,
                          self.response_us, self.warnings)
 
-    def _loop(self, signalled: list):
-        self.overruns = consecutive = self.blind_ticks = self.blind_streak = self.late_responses = 0
+    def reset(self) -> None:
+        """The per-run state of the checks and counters (before the first tick)."""
+        self.overruns = self.blind_ticks = self.blind_streak = self.late_responses = 0
         self.frozen_for = self.lost_commands = self.foreign = self.rejected = self.status = 0
         self.response_ns = 0
         self.jitter_us, self.response_us = [], []
         self.last_counts = self.last_clock = None
         self.last_tick = 0
         self.logged = -1
+
+    def _loop(self, signalled: list):
+        self.reset()
+        consecutive = 0
         n_total = self.scenario.n_ticks
         tick = 0
         code = 0
