@@ -407,7 +407,7 @@ def test_hil_master_balances_the_firmware_then_its_watchdog_cuts_the_motor(reque
     _, _, _, enabled, dac, status = cut[0]
     assert enabled == 0 and dac == 0 and status & protocol.STATUS_WATCHDOG
     # on the rig's clock, from the last COMMAND: the watchdog's resolution plus as much again for
-    # scheduling (measured on a loaded machine: 50.3 ms on rig-sim, 50.2 ms under QEMU)
+    # scheduling (measured on a loaded machine: 50.3 ms on rig-sim, 50.2-50.8 ms under QEMU)
     silence = cut[0][0] - commands[-1][0]
     assert WATCHDOG_S <= silence <= WATCHDOG_S + 2 * WATCHDOG_RESOLUTION_S, silence
     if kind == "rig-sim":
