@@ -67,7 +67,7 @@ def test_judged_case(tmp_path, case):
     name, behaviour, extra, code, text = case
     rig = FakeRig(Behaviour(**behaviour))
     try:
-        result = subprocess.run([sys.executable, "-m", "pendubot_fmu.cli", "hil", "nlc_5ms", "--rig", rig.spec,
+        result = subprocess.run([sys.executable, "-m", "pendubot.cli", "hil", "nlc_5ms", "--rig", rig.spec,
                                  "--duration", "1", "--mode", "inprocess", "--out", str(tmp_path), *TIMEOUT, *extra],
                                 capture_output=True, text=True, timeout=120)
     finally:
@@ -101,7 +101,7 @@ def test_crc_loss_is_logged_as_blind_ticks(tmp_path):
     """Issue 12 item 3: a tolerated CRC loss keeps its row, marked blind (2 % corruption: 1 in 50)."""
     rig = FakeRig(Behaviour(corrupt_every=50))
     try:
-        result = subprocess.run([sys.executable, "-m", "pendubot_fmu.cli", "hil", "nlc_5ms", "--rig", rig.spec,
+        result = subprocess.run([sys.executable, "-m", "pendubot.cli", "hil", "nlc_5ms", "--rig", rig.spec,
                                  "--duration", "3", "--mode", "inprocess", "--out", str(tmp_path), *TIMEOUT],
                                 capture_output=True, text=True, timeout=120)
     finally:
@@ -117,7 +117,7 @@ def test_a_watchdog_latch_from_an_earlier_session_is_said_in_words(tmp_path):
     """Issue 12 item 5: the latch is found at OPEN, cleared by it, and said in the run log (not on stderr)."""
     rig = FakeRig(Behaviour(prior_status=WATCHDOG))
     try:
-        result = subprocess.run([sys.executable, "-m", "pendubot_fmu.cli", "hil", "nlc_5ms", "--rig", rig.spec,
+        result = subprocess.run([sys.executable, "-m", "pendubot.cli", "hil", "nlc_5ms", "--rig", rig.spec,
                                  "--duration", "0.5", "--mode", "inprocess", "--out", str(tmp_path), *TIMEOUT],
                                 capture_output=True, text=True, timeout=120)
     finally:

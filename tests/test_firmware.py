@@ -351,7 +351,7 @@ TOLERANT = ["--timeout-ms", "40", "--max-overruns", "40"]
 
 
 def hil_master(out: Path, fmu_dir, spec, duration, options=TOLERANT):
-    args = [sys.executable, "-m", "pendubot_fmu.cli", "hil", "nlc_5ms", "--rig", spec, "--duration", str(duration),
+    args = [sys.executable, "-m", "pendubot.cli", "hil", "nlc_5ms", "--rig", spec, "--duration", str(duration),
             "--out", str(out / "out"), "--fmu-dir", str(fmu_dir), *options]
     return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 

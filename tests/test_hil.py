@@ -53,7 +53,7 @@ class Emulator:
         self.stderr = tmp_path / "emulator.err"
         with open(self.stderr, "w") as err:
             self.proc = subprocess.Popen(
-                [sys.executable, "-m", "pendubot_fmu.cli", "rig-emulator", *transport, *START, *extra,
+                [sys.executable, "-m", "pendubot.cli", "rig-emulator", *transport, *START, *extra,
                  "--log", str(self.log), "--duration", "60"],
                 stdout=subprocess.PIPE, stderr=err, text=True)
         line = self.proc.stdout.readline()
@@ -91,7 +91,7 @@ def emulator_factory(tmp_path):
 
 
 def hil(tmp_path, fmu_dir, spec, duration, *extra, wait=True, scenario="nlc_5ms"):
-    args = [sys.executable, "-m", "pendubot_fmu.cli", "hil", scenario, "--rig", spec, "--duration", str(duration),
+    args = [sys.executable, "-m", "pendubot.cli", "hil", scenario, "--rig", spec, "--duration", str(duration),
             "--out", str(tmp_path / "out"), "--fmu-dir", str(fmu_dir), *extra]
     if not wait:
         return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -223,7 +223,7 @@ def test_emulator_refuses_bad_options(tmp_path):
                            (["--duration", "nan"], "--duration"), (["--duration", "-1"], "--duration"),
                            (["--inject", "fault@nan"], "--inject"), (["--set", "phi0=inf"], "--set"),
                            (["--set", "dac_bits=0"], "--set"), (["--set", "encoder_bits=20"], "--set")):
-        result = subprocess.run([sys.executable, "-m", "pendubot_fmu.cli", "rig-emulator", *args],
+        result = subprocess.run([sys.executable, "-m", "pendubot.cli", "rig-emulator", *args],
                                 capture_output=True, text=True, timeout=30, env={**os.environ})
         assert result.returncode == 2 and expected in result.stderr, (args, result.stderr)
         assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr, result.stderr
@@ -276,7 +276,7 @@ def test_hil_options_are_checked_before_anything_is_sent(tmp_path, args, option)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as rig:
         rig.bind(("127.0.0.1", 0))
         rig.setblocking(False)
-        result = subprocess.run([sys.executable, "-m", "pendubot_fmu.cli", "hil", "nlc_5ms", "--rig",
+        result = subprocess.run([sys.executable, "-m", "pendubot.cli", "hil", "nlc_5ms", "--rig",
                                  f"udp:127.0.0.1:{rig.getsockname()[1]}", "--out", str(tmp_path / "out"), *args],
                                 capture_output=True, text=True, timeout=60)
         with pytest.raises(BlockingIOError):
@@ -511,7 +511,7 @@ def _checker():
 
     loop = HilLoop(load_scenario(Path(__file__).resolve().parents[1] / "cosim" / "scenarios" / "nlc_5ms.toml"),
                    _StubRig(), mode="inprocess")
-    loop._open_nodes()
+    loop.open_nodes()
     loop.reset()
     return loop
 

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 
 from pendubot_fmu.blocks import BASE_STEP, ParameterError
 from pendubot_fmu.plant import Plant
-from pendubot_fmu.plant.encoder import dac_volts
+from pendubot_fmu.plant.encoder import dac_volts, wrap_counts
 
 from . import protocol
 from .rig import parse_udp_address
@@ -363,9 +363,8 @@ class RigEmulator:
             counts = self.frozen
         glitch_start = self.faults.at.get("glitch", (math.inf, 0))[0]
         if glitch_start <= t < glitch_start + GLITCH_S:
-            half = 1 << (self.encoder_bits - 1)
-            jump = int(self.faults.at["glitch"][1] or half // 4)
-            counts = (counts[0], (counts[1] + jump + half) % (2 * half) - half)
+            jump = int(self.faults.at["glitch"][1] or 1 << (self.encoder_bits - 3))     # 2048 counts at 14 bits
+            counts = (counts[0], wrap_counts(counts[1] + jump, self.encoder_bits))
         self.counts = counts
 
     def run(self, duration: float | None = None) -> None:

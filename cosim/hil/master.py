@@ -35,8 +35,10 @@ from pathlib import Path
 
 from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND
 from pendubot_fmu.plant import Plant
-from pendubot_fmu.plant.encoder import counts_to_angles, dac_code, dac_volts
+from pendubot_fmu.controllers.swingup import SupervisorState
+from pendubot_fmu.plant.encoder import counts_to_angles, dac_code, dac_volts, wrap_counts
 
+from ..graph import Node, activate, sleep_until, wire
 from ..results import CsvRecorder
 from ..runtime import open_runtime
 from ..scenario import HIL_KEYS, Scenario, execution_order
@@ -46,7 +48,6 @@ from .rig import MAX_LOST_COMMANDS, Reading, Rig, RigError, RigSetupError
 log = logging.getLogger(__name__)
 
 PERIOD_NS = round(BASE_STEP * 1e9)
-SUPERVISOR_STOPPED = 8
 HIL_COLUMNS = ["hil.read_us", "hil.response_us", "hil.compute_us", "hil.write_us", "hil.jitter_us", "hil.overruns",
                "hil.status", "hil.command_v", "hil.blind", "hil.foreign", "hil.rejected"]
 #: Sensor timeout range accepted by the master (ms): at least the rig's 1 ms deadline, at most half a second.
@@ -69,7 +70,8 @@ class HilLimits:
 
 @dataclass
 class HilResult:
-    """Outcome of a HIL run; ``jitter_us`` and ``response_us`` hold one value per tick with an answer."""
+    """Outcome of a HIL run (each tick's jitter and rig response time are the log's ``hil.jitter_us`` and
+    ``hil.response_us`` columns)."""
 
     ok: bool
     reason: str
@@ -84,8 +86,6 @@ class HilResult:
     rejected: int
     loop_time: float
     realtime: str
-    jitter_us: list = field(default_factory=list)
-    response_us: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
 
 
@@ -115,44 +115,6 @@ def setup_realtime(enabled: bool = True, cpu: int | None = None, priority: int =
         log.info("real-time scheduling not granted (%s): default scheduler, expect more jitter", exc)
         granted.insert(0, "default scheduler")
     return ", ".join(granted)
-
-
-def _sleep_until(target_ns: int) -> None:
-    remaining = target_ns - time.monotonic_ns()
-    if remaining > 300_000:
-        time.sleep((remaining - 200_000) / 1e9)
-    while time.monotonic_ns() < target_ns:
-        pass
-
-
-class _Node:
-    """One controller node (or the rig) in the tick loop: its runtime, inputs and published outputs."""
-
-    __slots__ = ("name", "runtime", "n", "delay", "u", "links", "signals", "pub", "pending")
-
-    def __init__(self, name, runtime, node):
-        self.name = name
-        self.runtime = runtime
-        self.n = node.n_ticks
-        self.delay = node.delay
-        self.u = [v.default for v in node.block_class.inputs]
-        self.links = []
-        self.signals = []
-        self.pub = runtime.pub
-        self.pending = runtime.pub
-
-    def activate(self, tick: int) -> None:
-        """Read the sources, step, publish (a ``delay = 1`` node publishes at its next activation)."""
-        u = self.u
-        for j, src, pos in self.links:
-            u[j] = src.pub[pos]
-        for j, dist in self.signals:
-            u[j] = dist.value_at(tick)
-        y = self.runtime.step(tick, self.n, u)
-        if self.delay:
-            self.pub, self.pending = self.pending, y
-        else:
-            self.pub = y
 
 
 class RigRuntime:
@@ -252,31 +214,26 @@ class HilLoop:
 
     # -- set-up --------------------------------------------------------------------------------------------
 
-    def _open_nodes(self) -> None:
+    def open_nodes(self) -> None:
+        """The kernel's nodes (:class:`cosim.graph.Node`), the rig standing in for the plant, wired by
+        :func:`cosim.graph.wire` (the plant's disturbances become manipulators of the rig node, which
+        the kernel never activates: the rig has no such input)."""
         scenario = self.scenario
-        self.nodes: dict[str, _Node] = {}
+        self.nodes: dict[str, Node] = {}
         for name in execution_order(scenario.nodes, scenario.connections):
             node = scenario.nodes[name]
             runtime = RigRuntime(self.bits, self.dac_bits, self.u_max) if node is self.plant else \
                 open_runtime(node, self.mode, self.fmu_dir, scenario.duration)
-            self.nodes[name] = _Node(name, runtime, node)
+            self.nodes[name] = Node(name, runtime, node)
+        wiring = wire(scenario, self.nodes)
         positions = {name: {o: i for i, o in enumerate(s.runtime.outputs)} for name, s in self.nodes.items()}
-        for src, dst in scenario.connections:
-            j = [v.name for v in scenario.nodes[dst.node].block_class.inputs].index(dst.variable)
-            self.nodes[dst.node].links.append((j, self.nodes[src.node], positions[src.node][src.variable]))
-        for dist in scenario.disturbances:
-            if dist.to.node != self.plant.name:
-                j = [v.name for v in scenario.nodes[dist.to.node].block_class.inputs].index(dist.to.variable)
-                self.nodes[dist.to.node].signals.append((j, dist))
         self.rig_node = self.nodes[self.plant.name]
         self.controllers = [s for s in self.nodes.values() if s is not self.rig_node]
         drive = next(src for src, dst in scenario.connections if dst.node == self.plant.name and dst.variable == "u")
         self.u_node, self.u_pos = self.nodes[drive.node], positions[drive.node][drive.variable]
-        self.record = [(self.nodes[p.node], positions[p.node][p.variable]) for p in scenario.record]
-        self.rig_limits = [(positions[p.node][p.variable], bound, str(p)) for p, bound in scenario.limits.items()
-                           if p.node == self.plant.name]
-        self.node_limits = [(self.nodes[p.node], positions[p.node][p.variable], bound, str(p))
-                            for p, bound in scenario.limits.items() if p.node != self.plant.name]
+        self.record = wiring.record
+        self.rig_limits = [(pos, bound, name) for node, pos, bound, name in wiring.limits if node is self.rig_node]
+        self.node_limits = [limit for limit in wiring.limits if limit[0] is not self.rig_node]
         self.velocities = [(self.nodes[n.name], positions[n.name][v], bound, f"{n.name}.{v}", f"hil.max_{v}")
                            for n in scenario.nodes.values() if n.fmu == "filter"
                            for v, bound in (("phid", self.max_phid), ("psid", self.max_psid))]
@@ -342,7 +299,6 @@ class HilLoop:
         """The checks of one TELEMETRY (document section 8, step 3); raises :class:`RigError` on a fault."""
         tel, rig = reading.frame, self.rig
         self.response_ns = reading.response_ns
-        self.response_us.append(reading.response_ns / 1000)
         if reading.response_ns > protocol.DEADLINE_US * 1000:
             self.late_responses += 1
         status = self.status = tel.status
@@ -389,7 +345,7 @@ class HilLoop:
             # clock, checked above; at least one period)
             periods = max(rig_dt / (PERIOD_NS / 1000), 1.0)
             for i, name in enumerate(("GetA", "GetB")):
-                jump = abs((counts[i] - self.last_counts[i] + half) % (2 * half) - half)
+                jump = abs(wrap_counts(counts[i] - self.last_counts[i], self.bits))
                 if jump > self.glitch[i] * periods:
                     speeds = "hil.max_psid" if i == 0 else "hil.max_phid + hil.max_psid"
                     raise RigError("encoder glitch", f"{name} changed by {jump} counts in {rig_dt / 1000:.1f} ms "
@@ -414,7 +370,7 @@ class HilLoop:
         for node in self.controllers:
             if tick % node.n == 0:
                 try:
-                    node.activate(tick)
+                    activate(node, tick)
                 except Exception as exc:
                     raise RigError("FMU error", f"node '{node.name}': {exc}") from None
         for node, pos, bound, name, source in self.velocities:
@@ -425,7 +381,7 @@ class HilLoop:
             if not abs(node.pub[pos]) <= bound:
                 raise RigError("loss of control", f"|{name}| = {abs(node.pub[pos]):.4g} > {bound:.4g}")
         for node, pos in self.supervisors:
-            if node.pub[pos] == SUPERVISOR_STOPPED:
+            if node.pub[pos] == SupervisorState.STOPPED:
                 raise RigError("supervisor safe stop", f"node '{node.name}' lost the pendulum (event 7)")
 
     def command(self) -> int:
@@ -443,7 +399,7 @@ class HilLoop:
         row = [tick / TICKS_PER_SECOND]
         row.extend([node.pub[pos] for node, pos in self.record])
         row.extend([(read - start) / 1000, self.response_ns / 1000 if not blind else math.nan, (comp - read) / 1000,
-                    (write - comp) / 1000, self.jitter_us[-1], self.overruns, self.status,
+                    (write - comp) / 1000, self.jitter_us, self.overruns, self.status,
                     dac_volts(code, self.dac_bits, self.u_max), int(blind), self.foreign, self.rejected])
         self.recorder.write(row)
         self.logged = tick
@@ -461,7 +417,7 @@ class HilLoop:
         self.nodes = {}
         enabled = False
         try:
-            self._open_nodes()
+            self.open_nodes()
             granted = setup_realtime(self.realtime)
             gc.collect()         # before OPEN: a collection could outlast the watchdog between OPEN and the loop
             self._open_session()
@@ -491,15 +447,14 @@ class HilLoop:
                 node.runtime.close()
             self.rig.close()
         return HilResult(ok, reason, message, ticks, rows, self.csv_path, self.overruns, self.blind_ticks,
-                         self.late_responses, self.foreign, self.rejected, loop_time, granted, self.jitter_us,
-                         self.response_us, self.warnings)
+                         self.late_responses, self.foreign, self.rejected, loop_time, granted, self.warnings)
 
     def reset(self) -> None:
         """The per-run state of the checks and counters (before the first tick)."""
         self.overruns = self.blind_ticks = self.blind_streak = self.late_responses = 0
         self.frozen_for = self.lost_commands = self.foreign = self.rejected = self.status = 0
         self.response_ns = 0
-        self.jitter_us, self.response_us = [], []
+        self.jitter_us = 0.0
         self.last_counts = self.last_clock = None
         self.last_tick = 0
         self.logged = -1
@@ -515,11 +470,12 @@ class HilLoop:
         try:
             for tick in range(n_total + 1):
                 target = start + tick * PERIOD_NS
-                _sleep_until(target)
+                self.jitter_us = 0.0                 # a stop before the tick started logs no jitter
+                sleep_until(target)
                 if signalled:
                     raise Interrupted(signalled[0])
                 t_start = time.monotonic_ns()
-                self.jitter_us.append((t_start - target) / 1000)
+                self.jitter_us = (t_start - target) / 1000
                 if self.read_and_check(tick):
                     self.step_nodes(tick)
                     t_comp = time.monotonic_ns()
@@ -551,8 +507,6 @@ class HilLoop:
                 reason, message = "rig I/O error", f"rig I/O error: {exc}"
             if self.logged != tick:
                 now = time.monotonic_ns()
-                if len(self.jitter_us) <= tick:
-                    self.jitter_us.append(0.0)
                 self.log_row(tick, self.blind_streak > 0, (now, now, now, now), 0)
             log.error("%s: t = %.3f s: %s", self.scenario.name, tick / TICKS_PER_SECOND, message)
             return False, reason, f"t = {tick / TICKS_PER_SECOND:.3f} s: {message}", tick, \

@@ -40,7 +40,7 @@ from scipy import sparse
 
 from ..blocks import Var, real
 from ..model import POSITIVE
-from .mpc import MPC_OUTPUTS, MPCBase, LinearPredictor
+from .mpc import MPC_OUTPUTS, LinearPredictor, MPCBase
 
 log = logging.getLogger(__name__)
 
@@ -94,8 +94,9 @@ class ConstrainedMPC(MPCBase):
         J = self.model.J
         self._eta1_rows = pred.L_steps[:, 0, :] / J          # eta1_k / J: lambda part ...
         self._eta1_free = pred.M_steps[:, 0, :] / J          # ... and eta0 part
-        self._onehot = np.zeros((steps, n))
-        self._onehot[np.arange(steps), pred.pieces] = 1.0
+        #: ``onehot[k, j] = 1`` when move ``j`` acts on prediction step ``k`` (shape ``(steps, n_moves)``)
+        self.onehot = np.zeros((steps, n))
+        self.onehot[np.arange(steps), pred.pieces] = 1.0
         causal = np.arange(n)[None, :] <= np.asarray(pred.pieces)[:, None]
         pattern = np.vstack([np.hstack([causal, np.ones((steps, 1))])] * 2 + [np.eye(n + 1)])
         self._A = sparse.csc_matrix(pattern.astype(float))
@@ -121,7 +122,7 @@ class ConstrainedMPC(MPCBase):
         a = self.p["psi_max"]
         c0 = max(math.cos(psi0 - phi0), 0.05)
         jump = c0 + m.J2 / m.J                      # eta1 / J drops by this per unit step of yref
-        rows = self._eta1_rows + (math.cos(a) - jump) * self._onehot
+        rows = self._eta1_rows + (math.cos(a) - jump) * self.onehot
         offset = jump * phi0
         return rows, self._eta1_free, -math.sin(a) - offset, math.sin(a) - offset
 
@@ -155,8 +156,7 @@ class ConstrainedMPC(MPCBase):
         z = result.x
         return [float(v) for v in z[:n]], int(info.iter), float(max(z[n], 0.0)), int(info.status_val)
 
-    def step(self, tick: int, n_ticks: int, u) -> tuple:
-        self.check_step(n_ticks)
+    def advance(self, tick: int, u) -> tuple:
         x1, x2 = self.states(u[0], u[1], u[2], u[3])
         start = self.predict((x1, x2), self.applied) if self.p["delay"] else (x1, x2)
         lam, iterations, slack, status = self.solve(start, u[0], u[2])
