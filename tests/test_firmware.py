@@ -202,8 +202,8 @@ def fast_path(tmp_path):
 def rig_factory(fast_path):
     started = []
 
-    def start(kind, transport="pty", extra=()):
-        rig = RigProcess(fast_path, kind, transport, extra)
+    def start(kind, transport="pty", extra=(), tmp_path=None):
+        rig = RigProcess(tmp_path or fast_path, kind, transport, extra)
         started.append(rig)
         return rig
 
@@ -357,11 +357,41 @@ def hil_master(out: Path, fmu_dir, spec, duration, options=TOLERANT):
 
 
 def read_log(path: Path) -> dict[str, np.ndarray]:
-    lines = path.read_text().splitlines()
+    """The columns of a HIL log; empty while the master has not written its header line yet."""
+    text = path.read_text()
+    if "\n" not in text:                          # created, header not flushed yet (the master is polled)
+        return {}
+    lines = text.splitlines()
     names = lines[0].split(",")
     rows = [line.split(",") for line in lines[1:] if line.count(",") == len(names) - 1]
     data = np.array(rows, dtype=float).reshape(len(rows), len(names))     # the file may hold the header only
     return {name: data[:, i] for i, name in enumerate(names)}
+
+
+#: A master tick this late (us) leaves the rig more than its watchdog without a COMMAND (the
+#: COMMANDs come one 5 ms period apart): the run then ends on the watchdog however right both sides are.
+STALL_US = (WATCHDOG_S - 0.005) * 1e6
+#: Fresh rigs tried before a run that each time a stall of the shared machine ended is called inconclusive.
+ATTEMPTS = 3
+
+
+def balance(rig: RigProcess, out: Path, fmu_dir) -> tuple[subprocess.Popen, dict | None]:
+    """Start the master on ``rig`` and wait until it logged 10 s (or stopped); the master and its log."""
+    if rig.kind == "qemu":
+        client = Client(rig)                     # until QEMU has noticed the pty reader
+        client.open()
+        client.send(protocol.CLOSE)
+    master = hil_master(out, fmu_dir, rig.spec, 30)
+    log_path = out / "out" / "nlc_5ms.hil.csv"
+    deadline = time.monotonic() + 90
+    data = None
+    while time.monotonic() < deadline and master.poll() is None:
+        time.sleep(0.05)
+        if log_path.exists():
+            data = read_log(log_path)
+            if data and len(data["time"]) and data["time"][-1] >= 10.0:
+                break
+    return master, data
 
 
 @pytest.mark.realtime
@@ -370,24 +400,35 @@ def read_log(path: Path) -> dict[str, np.ndarray]:
 def test_hil_master_balances_the_firmware_then_its_watchdog_cuts_the_motor(request, fast_path, fmu_dir, rig_factory,
                                                                           kind):
     """The HIL master balances the pendulum on the firmware for 10 s; killed (SIGKILL, no goodbye),
-    the firmware's watchdog drives 0 V and disables the driver within 50 ms of its last COMMAND."""
+    the firmware's watchdog drives 0 V and disables the driver within 50 ms of its last COMMAND.
+
+    The lab's 50 ms watchdog and a 40 ms sensor timeout stay, so a stall of the shared machine can
+    end a run: one that the watchdog ended after a master tick late by more than :data:`STALL_US`
+    (the master was stalled, its log's ``hil.jitter_us``), or a sensor timeout (seen at load 6 on
+    2 cores with both sides under SCHED_FIFO; on the pty the bytes also pass the kernel's tty work
+    queue, which runs at ordinary priority), is repeated on a fresh rig, up to :data:`ATTEMPTS`
+    runs, then skipped naming each stop; any other stop fails at once."""
     request.getfixturevalue("host_build" if kind == "rig-sim" else "pil_build")
-    rig = rig_factory(kind)
-    if kind == "qemu":
-        client = Client(rig)                     # until QEMU has noticed the pty reader
-        client.open()
-        client.send(protocol.CLOSE)
-    master = hil_master(fast_path, fmu_dir, rig.spec, 30)
-    log_path = fast_path / "out" / "nlc_5ms.hil.csv"
-    deadline = time.monotonic() + 90
-    data = None
-    while time.monotonic() < deadline and master.poll() is None:
-        time.sleep(0.05)
-        if log_path.exists():
-            data = read_log(log_path)
-            if len(data["time"]) and data["time"][-1] >= 10.0:
-                break
-    assert master.poll() is None, master.communicate()[1]
+    stalls = []
+    for attempt in range(ATTEMPTS):
+        out = fast_path / f"attempt{attempt}"
+        out.mkdir()
+        rig = rig_factory(kind, tmp_path=out)
+        master, data = balance(rig, out, fmu_dir)
+        if master.poll() is None:
+            break
+        err = master.communicate()[1].strip()
+        log_path = out / "out" / "nlc_5ms.hil.csv"
+        data = read_log(log_path) if log_path.exists() else None        # with the stopping tick's row
+        worst = float(np.max(data["hil.jitter_us"])) if data and len(data["time"]) else 0.0
+        stalled = "(watchdog)" in err and worst > STALL_US
+        if not (stalled or "sensor timeout" in err):
+            pytest.fail(err)
+        stalls.append(err.split("STOPPED at ")[-1].split(" (0 V")[0] + (f" after a {worst / 1000:.0f} ms stall"
+                                                                          if stalled else ""))
+        rig.stop()
+    else:
+        pytest.skip(f"each of {ATTEMPTS} runs ended on a deadline the loaded machine missed: {'; '.join(stalls)}")
     killed_at = time.monotonic()
     master.kill()
     master.wait()
