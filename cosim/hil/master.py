@@ -36,6 +36,7 @@ from pathlib import Path
 from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND
 from pendubot_fmu.plant import Plant
 from pendubot_fmu.controllers.swingup import SupervisorState
+from pendubot_fmu.model import TWO_PI, wrap
 from pendubot_fmu.plant.encoder import counts_to_angles, dac_code, dac_volts, wrap_counts
 
 from ..graph import Node, activate, sleep_until, wire
@@ -133,8 +134,8 @@ class RigRuntime:
             phid = psid = 0.0
         else:
             dt = ticks_since * BASE_STEP
-            phid = math.remainder(phi - self._last[0], 2 * math.pi) / dt
-            psid = math.remainder(psi - self._last[1], 2 * math.pi) / dt
+            phid = wrap(phi - self._last[0]) / dt
+            psid = wrap(psi - self._last[1]) / dt
         self._last = (phi, psi)
         self.pub = [phi, phid, psi, psid, phi, psi, dac_volts(tel.dac, self.dac_bits, self.u_max), tel.count_a,
                     tel.count_b]
@@ -149,7 +150,7 @@ def glitch_limits(max_phid: float, max_psid: float, bits: int) -> tuple[int, int
     ``ceil(speed * 5 ms * 2^bits / 2 pi) + 1`` (one count of quantisation), with the arm's
     speed for GetA and the sum of both speeds for GetB.
     """
-    per_rad = (1 << bits) / (2 * math.pi)
+    per_rad = (1 << bits) / TWO_PI
     return (math.ceil(max_psid * BASE_STEP * per_rad) + 1,
             math.ceil((max_phid + max_psid) * BASE_STEP * per_rad) + 1)
 
