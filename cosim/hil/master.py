@@ -2,10 +2,11 @@
 
 The scenario's plant node is replaced by the rig; every other node (filter, outer loop,
 inner loop, supervisor) runs as the same FMU as in simulation, sub-sampled as in
-simulation. :class:`HilLoop` opens the nodes, opens the rig's session (rig protocol v2,
-``docs/rig_protocol.md``: handshake, latches from an earlier session, the timing relations
-of section 9), enables the motor and runs one tick per 5 ms on absolute monotonic
-deadlines, each tick in four named steps:
+simulation, as nodes of the simulation master's kernel (:mod:`cosim.graph`: ``Node``,
+``wire``, ``activate``, the ticks paced by ``sleep_until``). :class:`HilLoop` opens the
+nodes, opens the rig's session (rig protocol v2, ``docs/rig_protocol.md``: handshake,
+latches from an earlier session, the timing relations of section 9), enables the motor
+and runs one tick per 5 ms on absolute monotonic deadlines, each tick in four named steps:
 
 1. :meth:`HilLoop.read_and_check`: SAMPLE the rig and check the TELEMETRY (status bits,
    ENABLED, DAC echo, the rig's clock, encoder range, glitch, frozen sensor, loss of
