@@ -23,7 +23,9 @@ from .external import ExternalFMUError, interface_of, node_ticks
 from .graph import ALGORITHMS, execution_order
 
 _TOP_KEYS = {"extends", "name", "description", "duration", "nodes", "connections", "disturbances", "record", "limits",
-             "unstable_under"}
+             "unstable_under", "hil"}
+#: Keys of the ``[hil]`` table: the fastest the links physically move in the experiment (rad/s).
+HIL_KEYS = ("max_phid", "max_psid")
 _NODE_KEYS = {"fmu", "period", "delay", "parameters"}
 _DISTURBANCE_KEYS = {"to", "kind", "start", "duration", "value", "table"}
 #: Private key of the merged data: per inherited ``record``/``limits``, the nodes whose ``fmu`` a derived
@@ -104,6 +106,7 @@ class Scenario:
     limits: dict[Port, float] = field(default_factory=dict)
     #: Orderings under which this scenario is known to lose control (``unstable_under``, measured; not inherited).
     unstable_under: tuple[str, ...] = ()
+    hil: dict[str, float] = field(default_factory=dict)
 
     @property
     def duration(self) -> float:
@@ -262,8 +265,9 @@ class _Parser:
         unstable = data.get("unstable_under", [])
         if not isinstance(unstable, list) or any(o not in ALGORITHMS for o in unstable):
             self.fail("unstable_under", f"expected a list of orderings from {', '.join(ALGORITHMS)}, got {unstable!r}")
+        hil = self.parse_hil(data.get("hil", {}))
         return Scenario(self.path, name, description, n_ticks, nodes, connections, disturbances, record, limits,
-                        tuple(unstable))
+                        unstable_under=tuple(unstable), hil=hil)
 
     def parse_nodes(self, raw: Any) -> dict[str, Node]:
         if raw is None:
@@ -439,6 +443,15 @@ class _Parser:
                 self.fail(f"limits.{key}", f"expected a positive bound on the absolute value, got {value!r}")
             limits[port] = float(value)
         return limits
+
+
+    def parse_hil(self, raw: Any) -> dict[str, float]:
+        raw = self.table(raw, "hil")
+        self.unknown_keys(raw, set(HIL_KEYS), "hil")
+        for key, value in raw.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < math.inf:
+                self.fail(f"hil.{key}", f"expected a positive speed in rad/s, got {value!r}")
+        return {key: float(value) for key, value in raw.items()}
 
 
 def _names(cls: type[Block], kind: str) -> list[str]:
