@@ -104,13 +104,18 @@ class Scenario:
         return self.n_ticks * BASE_STEP
 
 
-def load_scenario(path: str | Path) -> Scenario:
+def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
     """Read and validate a scenario file.
 
     Parameters
     ----------
     path : str or Path
         The TOML file.
+    overrides : dict, optional
+        Nested values merged onto the file's data after ``extends`` and before
+        validation, with the rules of ``extends`` (tables merge key by key, any
+        other value replaces): ``{"nodes": {"plant": {"parameters": {"J1": 0.25}}}}``.
+        Faults in them are reported like faults in the file.
 
     Returns
     -------
@@ -125,6 +130,10 @@ def load_scenario(path: str | Path) -> Scenario:
     data = _read_toml(path, ())
     if "name" not in data:
         data["name"] = path.stem
+    if overrides:
+        if not isinstance(overrides, dict):
+            raise ScenarioError(f"{path}: overrides: expected a table, got {overrides!r}")
+        data = _merge_scenario(data, overrides)
     return _Parser(path).parse(data)
 
 
@@ -156,13 +165,20 @@ def _read_toml(path: Path, chain: tuple[Path, ...]) -> dict:
     merged = _read_toml(base_path, chain + (path.resolve(),))
     merged.pop("name", None)
     merged.pop("description", None)
-    base_nodes = merged.get("nodes")
+    return _merge_scenario(merged, data)
+
+
+def _merge_scenario(base: dict, data: dict) -> dict:
+    """``data`` merged over the scenario data ``base`` (a node whose ``fmu`` changes keeps none of its parameters)."""
+    base_nodes = base.get("nodes")
     if isinstance(base_nodes, dict) and isinstance(data.get("nodes"), dict):
+        base_nodes = dict(base_nodes)
         for name, node in data["nodes"].items():
             base_node = base_nodes.get(name)
             if isinstance(node, dict) and isinstance(base_node, dict) and node.get("fmu", base_node.get("fmu")) != base_node.get("fmu"):
                 base_nodes[name] = {k: v for k, v in base_node.items() if k not in ("fmu", "parameters")}
-    return _merge(merged, data)
+        base = {**base, "nodes": base_nodes}
+    return _merge(base, data)
 
 
 def _merge(base: dict, override: dict) -> dict:

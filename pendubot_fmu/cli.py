@@ -251,6 +251,9 @@ def main(argv=None) -> int:
     p = sub.add_parser("blocks", help="print every block's FMU variables as Markdown")
     p.set_defaults(func=cmd_blocks)
 
+    from pendubot import cmd_sweep
+    cmd_sweep.register(sub)
+
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")

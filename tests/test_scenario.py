@@ -109,3 +109,31 @@ def test_circular_extends(tmp_path):
     (tmp_path / "b.toml").write_text('extends = "a.toml"\nduration = 1.0\n')
     with pytest.raises(ScenarioError, match="extends: circular"):
         load_scenario(tmp_path / "a.toml")
+
+
+def test_overrides_merge_after_extends_and_before_validation():
+    path = SCENARIOS / "lqr_200ms.toml"
+    scenario = load_scenario(path, overrides={"duration": 2.0, "nodes": {"plant": {"parameters": {"J1": 0.3}},
+                                                                        "outer": {"period": 0.4}}})
+    assert scenario.n_ticks == 400
+    assert scenario.nodes["plant"].parameters == {"phi0": 0.1, "psi0": 0.2, "J1": 0.3}
+    assert scenario.nodes["outer"].n_ticks == 80 and scenario.nodes["outer"].delay == 1
+    assert load_scenario(path).nodes["plant"].parameters == {"phi0": 0.1, "psi0": 0.2}
+
+
+def test_override_changing_a_node_fmu_drops_its_parameters():
+    scenario = load_scenario(SCENARIOS / "nlc_5ms.toml", overrides={"nodes": {"outer": {"fmu": "lqr"}}})
+    assert scenario.nodes["outer"].fmu == "lqr" and scenario.nodes["outer"].parameters == {}
+
+
+@pytest.mark.parametrize("overrides, expected", [
+    ({"nodes": {"plant": {"parameters": {"J1": -1.0}}}}, "nodes.plant.parameters.J1: must be > 0"),
+    ({"nodes": {"plant": {"parameters": {"mass": 1.0}}}}, "nodes.plant.parameters.mass: unknown parameter"),
+    ({"duration": 0.003}, "duration: must be a positive integer multiple of 5 ms"),
+    ({"bogus": 1}, "bogus: unknown key"),
+])
+def test_bad_overrides_name_the_file_and_field(overrides, expected):
+    path = SCENARIOS / "nlc_5ms.toml"
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(path, overrides=overrides)
+    assert str(err.value).startswith(f"{path}: ") and expected in str(err.value), str(err.value)

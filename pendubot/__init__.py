@@ -1,0 +1,1 @@
+"""The application on top of the block core and the co-simulation kernel: commands and studies."""
