@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from .blocks import Block
+from .channel import Channel
 from .controllers import InnerLoop, LQROuter, NLCOuter, PDOuter
 from .controllers.constrained import ConstrainedMPC
 from .controllers.mpc import MPC1, MPC2, NonlinearMPC
@@ -12,7 +13,7 @@ from .plant import Plant
 BLOCKS: dict[str, type[Block]] = {
     cls.type_name: cls
     for cls in (Plant, ButterworthFilter, InnerLoop, PDOuter, NLCOuter, LQROuter, MPC1, MPC2, NonlinearMPC, ConstrainedMPC,
-                IOFLSwingUp, SimpleSwingUp, Supervisor)
+                IOFLSwingUp, SimpleSwingUp, Supervisor, Channel)
 }
 
 
