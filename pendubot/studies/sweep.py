@@ -74,12 +74,16 @@ class Point:
         Key of the base scenario in :attr:`Job.scenarios`.
     replicate : int
         Repetition index of an otherwise identical point (its seed differs).
+    seed : int, optional
+        The run's seed when the point fixes it itself (already written into ``overrides``);
+        otherwise it derives from the job's seed and the run id.
     """
 
     params: dict
     overrides: dict
     base: str = "base"
     replicate: int = 0
+    seed: int | None = None
 
     @property
     def run_id(self) -> str:
@@ -135,6 +139,8 @@ class Job:
 
     def run_seed(self, point: Point) -> int:
         """The deterministic seed of ``point``'s run (31 bits)."""
+        if point.seed is not None:
+            return point.seed
         digest = hashlib.sha256(f"{self.seed}:{point.run_id}".encode()).digest()
         return int.from_bytes(digest[:4], "little") & 0x7FFFFFFF
 
@@ -309,7 +315,7 @@ def load_spec(path: str | Path, mode: str | None = None, timeout: float | None =
 
     def check(where: str, extra_overrides: dict) -> None:
         try:
-            load_scenario(base, overrides=_merge(overrides, extra_overrides))
+            load_scenario(base, overrides=merge_overrides(overrides, extra_overrides))
         except ScenarioError as exc:
             raise SpecError(f"{path}: {where}: {exc}") from None
 
@@ -346,10 +352,11 @@ def _fmu_values(tree: dict) -> set[str]:
     return found
 
 
-def _merge(base: dict, override: dict) -> dict:
+def merge_overrides(base: dict, override: dict) -> dict:
+    """``override`` merged onto ``base`` by load_scenario's rules (tables key by key, anything else replaces)."""
     result = dict(base)
     for key, value in override.items():
-        result[key] = _merge(result[key], value) if isinstance(value, dict) and isinstance(result.get(key), dict) \
+        result[key] = merge_overrides(result[key], value) if isinstance(value, dict) and isinstance(result.get(key), dict) \
             else value
     return result
 

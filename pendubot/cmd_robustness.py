@@ -1,0 +1,70 @@
+"""``pendubot robustness [CONTROLLERS...]``: the six-criteria robustness benchmark on the sweep engine."""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from .cmd_sweep import add_cluster_options, check_cluster_options
+
+
+def cmd_robustness(args) -> int:
+    from .studies import robustness as rb
+    from .studies.sweep import SchedulerError, SpecError, read_results, run_sweep
+
+    prog = "pendubot robustness"
+    problem = check_cluster_options(args, prog)
+    if problem is None and not args.timeout > 0:
+        problem = f"{prog}: --timeout: expected a positive number of seconds, got {args.timeout}"
+    if problem is None and args.h_sub and any(not h > 0 for h in args.h_sub):
+        problem = f"{prog}: --h-sub: expected positive periods in s, got {args.h_sub}"
+    if problem:
+        print(problem, file=sys.stderr)
+        return 2
+    start = time.perf_counter()
+    try:
+        controllers = rb.load_controllers(Path(args.controllers_file) if args.controllers_file else rb.CONTROLLERS_FILE)
+        names = args.controllers or (list(rb.QUICK_CONTROLLERS) if args.quick else None)
+        h_subs = args.h_sub or (list(rb.QUICK_H_SUB) if args.quick else list(rb.H_SUB))
+        configs = rb.select(controllers, names, h_subs)
+        grids = rb.QUICK_GRIDS if args.quick else rb.GRIDS
+        points = rb.points(configs, grids)
+        job = rb.job(configs, grids, args.mode, args.timeout)
+    except rb.RobustnessError as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out or ("robustness/quick" if args.quick else "robustness/full"))
+    try:
+        summary = run_sweep(job, lambda: iter(points), out / "runs", scheduler=args.scheduler, workers=args.workers,
+                            fmu_dir=args.fmu_dir, progress=False if args.no_progress else None, window=args.window,
+                            connect_timeout=args.connect_timeout,
+                            description={"study": "robustness", "quick": args.quick})
+    except (SpecError, SchedulerError) as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return 2
+    results = rb.scores(read_results(summary.out_dir), configs, grids)
+    csv_path, md_path = rb.write_tables(results, out)
+    rb.plot(results, out)
+    print(rb.markdown(results))
+    print(f"\n{summary.total} runs ({summary.new} new, {summary.skipped} already done) in "
+          f"{time.perf_counter() - start:.1f} s; tables: {md_path}, {csv_path}; bar charts: {out}/*.png")
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add ``pendubot robustness``."""
+    p = subparsers.add_parser("robustness", help="score the outer loops on six robustness criteria "
+                                                 "(docs/robustness.md)")
+    p.add_argument("controllers", nargs="*", help="controller names of controllers.toml (default: all; "
+                                                  "with --quick: nlc lqr mpc1 mpc2)")
+    p.add_argument("--h-sub", type=float, nargs="+", metavar="S",
+                   help="sub-sampling periods in s (default 0.005 0.2 0.4 0.6; with --quick 0.005 0.2)")
+    p.add_argument("--quick", action="store_true", help="5 values per criterion, 1 run per noise level, "
+                                                        "5 perturbations")
+    p.add_argument("--out", help="output folder (default: robustness/quick or robustness/full)")
+    p.add_argument("--mode", choices=("fmu", "inprocess"), default="inprocess",
+                   help="plain blocks (default) or FMUs through fmpy")
+    p.add_argument("--timeout", type=float, default=300.0, metavar="S", help="per-run timeout in s (default 300)")
+    p.add_argument("--controllers-file", help="the controllers table (default: the shipped controllers.toml)")
+    add_cluster_options(p)
+    p.set_defaults(func=cmd_robustness)
