@@ -329,7 +329,7 @@ def plot(results: list[dict], out_dir: Path) -> list[Path]:
     width = 0.8 / len(h_subs)
     paths = []
     for criterion in (*CRITERIA, "score"):
-        fig, ax = plt.subplots(figsize=(max(5.0, 1.2 * len(labels)), 3.5))
+        fig, ax = plt.subplots(figsize=(max(6.0, 1.2 * len(labels) + 1.5), 3.5))
         for j, h in enumerate(h_subs):
             values = [next((r[criterion] for r in results if r["label"] == lab and r["h_sub"] == h), math.nan)
                       for lab in labels]
@@ -340,7 +340,7 @@ def plot(results: list[dict], out_dir: Path) -> list[Path]:
         ax.set_ylabel("success fraction" if criterion != "score" else "overall score")
         ax.set_title(LABELS.get(criterion, "Overall robustness score"))
         ax.grid(True, axis="y", alpha=0.4)
-        ax.legend(fontsize=8, loc="lower right")
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0))
         fig.tight_layout()
         path = out_dir / f"{criterion}.png"
         fig.savefig(path, dpi=100)
