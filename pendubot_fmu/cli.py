@@ -251,10 +251,11 @@ def main(argv=None) -> int:
     p = sub.add_parser("blocks", help="print every block's FMU variables as Markdown")
     p.set_defaults(func=cmd_blocks)
 
-    from pendubot import cmd_roa, cmd_robustness, cmd_sweep
+    from pendubot import cmd_animate, cmd_roa, cmd_robustness, cmd_sweep
     cmd_sweep.register(sub)
     cmd_robustness.register(sub)
     cmd_roa.register(sub)
+    cmd_animate.register(sub)
 
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
