@@ -9,7 +9,13 @@ child and starts a fresh one for the next run. This is a per-thread sandbox,
 not a pool: Dask distributes the runs.
 
 The protocol on the child's stdin/stdout is a sequence of frames, each an
-8-byte little-endian length and a pickle: a task dict in, a result dict out.
+8-byte little-endian length and a pickle: the child's ``{"ready": True}`` once it
+has imported the project, then a task dict in, a result dict out, per run.
+
+:func:`execute` is the Dask task: it unpacks the sweep's bundle (scenario files,
+user metric modules, FMUs) into a worker-local cache once per host and hands the
+run to the thread's child. This module imports only the standard library, so the
+Dask worker itself never imports the project.
 """
 from __future__ import annotations
 
@@ -18,16 +24,20 @@ import logging
 import os
 import pickle
 import select
+import shutil
 import struct
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
 log = logging.getLogger(__name__)
 
 _HEADER = struct.Struct("<Q")
+#: Seconds a new runner process may take to import the project and report ready.
+START_TIMEOUT = 300.0
 
 
 def _write_frame(stream, obj) -> None:
@@ -107,15 +117,25 @@ class Runner:
     def __init__(self):
         self._proc: subprocess.Popen | None = None
 
-    def _start(self) -> subprocess.Popen:
+    def _start(self) -> subprocess.Popen | str:
+        """A ready child, or the reason why none started (its imports are not part of any run's timeout)."""
         proc = subprocess.Popen([sys.executable, "-m", "pendubot.studies.runner"], stdin=subprocess.PIPE,
                                 stdout=subprocess.PIPE, stderr=None, close_fds=True, bufsize=0)
+        ready, _, _ = select.select([proc.stdout], [], [], START_TIMEOUT)
+        hello = _read_frame(proc.stdout) if ready else None
+        if hello != {"ready": True}:
+            proc.kill()
+            proc.wait()
+            return f"runner process did not start within {START_TIMEOUT:g} s (exit code {proc.returncode})"
         return proc
 
     def run(self, task: dict, timeout: float) -> dict:
         """Run ``task`` in the child; a timeout or a dead child gives an ``error``/``timeout`` result."""
         if self._proc is None or self._proc.poll() is not None:
-            self._proc = self._start()
+            started = self._start()
+            if isinstance(started, str):
+                return {"status": "error", "message": started, "metrics": {}, "log": None}
+            self._proc = started
         proc = self._proc
         start = time.monotonic()
         try:
@@ -144,12 +164,65 @@ class Runner:
             self._proc = None
 
 
+def materialise(bundle: dict) -> Path:
+    """The worker-local copy of a bundle, keyed by its hash (written once per host, atomically)."""
+    root = Path(tempfile.gettempdir()) / "pendubot-sweep-cache" / bundle["hash"]
+    if (root / ".complete").exists():
+        return root
+    root.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f"{bundle['hash']}.", dir=root.parent))
+    for rel, text in bundle["scenario_files"].items():
+        target = tmp / "scenarios" / rel
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_text(text, encoding="utf-8")
+    (tmp / "modules").mkdir()
+    for name, data in bundle["modules"].items():
+        (tmp / "modules" / f"{name}.py").write_bytes(data)
+    (tmp / "fmus").mkdir()
+    for name, data in bundle["fmus"].items():
+        (tmp / "fmus" / name).write_bytes(data)
+    (tmp / ".complete").touch()
+    try:
+        tmp.rename(root)
+    except OSError:                      # another worker of this host was first
+        shutil.rmtree(tmp, ignore_errors=True)
+    return root
+
+
+_LOCAL = threading.local()
+
+
+def execute(bundle: dict, task: dict) -> dict:
+    """Dask task: run one point in this worker thread's supervised child process.
+
+    This module imports only the standard library at module level, so a worker that runs the
+    task does not import the project itself: the child does.
+    """
+    root = materialise(bundle)
+    runner = getattr(_LOCAL, "runner", None)
+    if runner is None:
+        runner = _LOCAL.runner = Runner()
+    child_task = {
+        "scenario": str(root / "scenarios" / bundle["bases"][task["base"]]), "overrides": task["overrides"],
+        "mode": task["mode"], "fmu_dir": str(root / "fmus"), "metrics": task["metrics"],
+        "criteria": task["criteria"], "log": task["log"], "sys_path": [str(root / "modules")],
+    }
+    start = time.perf_counter()
+    result = runner.run(child_task, task["timeout"])
+    result["wall_time"] = time.perf_counter() - start
+    return result
+
+
 def main() -> int:
     """Child side: answer task frames on stdin with result frames on stdout until stdin closes."""
     out = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)                      # anything printed by a block goes to stderr, never into the protocol
     # A lost run is an expected outcome of a sweep (its row says so): only critical messages reach the worker's log.
     logging.basicConfig(level=logging.CRITICAL, format="%(levelname)s %(name)s: %(message)s")
+    import cosim.master  # noqa: F401  (imported before the first task, outside its timeout)
+    import cosim.results  # noqa: F401
+
+    _write_frame(out, {"ready": True})
     while True:
         task = _read_frame(sys.stdin.buffer)
         if task is None:

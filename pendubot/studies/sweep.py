@@ -21,7 +21,6 @@ import os
 import shutil
 import sys
 import tempfile
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +31,7 @@ import numpy as np
 from cosim.scenario import ScenarioError, load_scenario
 
 from . import metrics as metric_defs
+from .runner import execute
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -598,53 +598,6 @@ def make_bundle(job: Job, fmu_dir: Path | None) -> dict:
             digest.update(f"{kind}/{name}".encode() + b"\0" + bundle[kind][name])
     bundle["hash"] = digest.hexdigest()[:16]
     return bundle
-
-
-def _materialise(bundle: dict) -> Path:
-    """The worker-local copy of a bundle, keyed by its hash (written once per host, atomically)."""
-    root = Path(tempfile.gettempdir()) / "pendubot-sweep-cache" / bundle["hash"]
-    if (root / ".complete").exists():
-        return root
-    root.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f"{bundle['hash']}.", dir=root.parent))
-    for rel, text in bundle["scenario_files"].items():
-        target = tmp / "scenarios" / rel
-        target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_text(text, encoding="utf-8")
-    (tmp / "modules").mkdir()
-    for name, data in bundle["modules"].items():
-        (tmp / "modules" / f"{name}.py").write_bytes(data)
-    (tmp / "fmus").mkdir()
-    for name, data in bundle["fmus"].items():
-        (tmp / "fmus" / name).write_bytes(data)
-    (tmp / ".complete").touch()
-    try:
-        tmp.rename(root)
-    except OSError:                      # another worker of this host was first
-        shutil.rmtree(tmp, ignore_errors=True)
-    return root
-
-
-_LOCAL = threading.local()
-
-
-def execute(bundle: dict, task: dict) -> dict:
-    """Dask task: run one point in this worker thread's supervised child process (:mod:`.runner`)."""
-    from .runner import Runner
-
-    root = _materialise(bundle)
-    runner = getattr(_LOCAL, "runner", None)
-    if runner is None:
-        runner = _LOCAL.runner = Runner()
-    child_task = {
-        "scenario": str(root / "scenarios" / bundle["bases"][task["base"]]), "overrides": task["overrides"],
-        "mode": task["mode"], "fmu_dir": str(root / "fmus"), "metrics": task["metrics"],
-        "criteria": task["criteria"], "log": task["log"], "sys_path": [str(root / "modules")],
-    }
-    start = time.perf_counter()
-    result = runner.run(child_task, task["timeout"])
-    result["wall_time"] = time.perf_counter() - start
-    return result
 
 
 # --------------------------------------------------------------------------------------------------- results

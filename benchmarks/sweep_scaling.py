@@ -1,0 +1,212 @@
+"""Sweep scaling on Dask: two workers against one, the Dask path against a plain loop, memory of a long queue.
+
+1. ``--runs`` runs (default 64) of the NLC cascade for ``--duration`` s (default 10) in FMU mode,
+   as a sweep over the initial pendulum angle, on a LocalCluster of 1 and of 2 worker processes:
+   the speed-up (target >= 1.8x on two free cores).
+2. The same runs as a plain loop in this process (load_scenario, run, read_csv, metrics, one after
+   the other) against the Dask path on one worker: the overhead of Dask, the supervised child
+   process and the result files (target <= 10 %). The Dask figures include starting the cluster.
+3. ``--queued`` runs (default 10 000) of a trivial scenario (a plant alone, 5 ms, in-process), all
+   queued through the bounded window: the peak resident memory of this process (the client, target
+   under 300 MB and flat) and of the workers with their runner processes, sampled every second.
+
+Every figure is printed side by side with the machine (CPU, cores, load average at the start).
+
+Usage: ``python benchmarks/sweep_scaling.py [--runs 64] [--duration 10] [--queued 10000]``
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import psutil  # noqa: E402  (a dependency of distributed)
+
+from cosim.master import run  # noqa: E402
+from cosim.results import read_csv  # noqa: E402
+from cosim.scenario import load_scenario  # noqa: E402
+from pendubot.studies.metrics import Criteria, Outcome, compute  # noqa: E402
+from pendubot.studies.sweep import load_spec, run_sweep, spec_points  # noqa: E402
+from pendubot_fmu.fmi.build import build  # noqa: E402
+
+CASCADE_SPEC = """base = "{base}"
+mode = "fmu"
+metrics = ["lost", "max_abs_phi", "max_abs_psi", "settling_time", "rms_u", "time_at_u_limit", "success"]
+[overrides]
+duration = {duration}
+[[axes]]
+field = "nodes.plant.parameters.phi0"
+start = -0.2
+stop = 0.2
+num = {runs}
+"""
+
+TRIVIAL_SCENARIO = """name = "trivial"
+duration = 0.005
+[nodes.plant]
+fmu = "plant"
+[[disturbances]]
+to = "plant.u"
+kind = "step"
+value = 0.0
+"""
+
+TRIVIAL_SPEC = """base = "trivial.toml"
+mode = "inprocess"
+metrics = ["lost", "max_abs_phi"]
+[[axes]]
+field = "nodes.plant.parameters.phi0"
+start = -0.5
+stop = 0.5
+num = {queued}
+"""
+
+
+def machine() -> str:
+    """CPU model, cores and load average."""
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    return (f"{model}, {os.cpu_count()} cores, {psutil.virtual_memory().total / 2**30:.0f} GiB, Python "
+            f"{platform.python_version()}, load average at start {load}")
+
+
+def plain_loop(spec, fmu_dir: Path) -> float:
+    """The spec's runs one after the other in this process; wall time (s)."""
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="pendubot_loop_") as tmp:
+        for point in spec_points(spec):
+            scenario = load_scenario(spec.job.scenarios["base"], overrides=point.overrides)
+            result = run(scenario, "fmu", tmp, fmu_dir, plot=False, progress=False)
+            columns = read_csv(result.csv_path)
+            lost = not result.ok
+            compute(spec.job.metrics, columns, scenario, Outcome(lost, float(columns["time"][-1])), Criteria())
+    return time.perf_counter() - start
+
+
+class MemorySampler:
+    """Peak and per-second RSS of this process and, through the client, of the workers and their children."""
+
+    def __init__(self):
+        self.client_mb: list[float] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+
+    def _loop(self) -> None:
+        me = psutil.Process()
+        while not self._stop.wait(1.0):
+            self.client_mb.append(me.memory_info().rss / 2**20)
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join()
+
+
+def worker_memory_mb(pid_root: int) -> tuple[float, float]:
+    """RSS (MB) of the largest worker process and of the largest runner child under this process tree."""
+    workers, runners = [0.0], [0.0]
+    for proc in psutil.Process(pid_root).children(recursive=True):
+        try:
+            cmd = " ".join(proc.cmdline())
+            rss = proc.memory_info().rss / 2**20
+        except psutil.Error:
+            continue
+        (runners if "pendubot.studies.runner" in cmd else workers).append(rss)
+    return max(workers), max(runners)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=64)
+    parser.add_argument("--duration", type=float, default=10.0)
+    parser.add_argument("--queued", type=int, default=10_000)
+    parser.add_argument("--skip-scaling", action="store_true")
+    parser.add_argument("--skip-memory", action="store_true")
+    args = parser.parse_args()
+    print(f"machine: {machine()}")
+    lines = []
+    with tempfile.TemporaryDirectory(prefix="pendubot_sweep_bench_") as tmp:
+        tmp = Path(tmp)
+        fmu_dir = tmp / "fmus"
+        base = (ROOT / "cosim" / "scenarios" / "nlc_5ms.toml").as_posix()
+        if not args.skip_scaling:
+            build(fmu_dir, types=["filter", "inner", "nlc", "plant"])
+            spec_path = tmp / "cascade.toml"
+            spec_path.write_text(CASCADE_SPEC.format(base=base, duration=args.duration, runs=args.runs))
+            spec = load_spec(spec_path)
+            walls, steady = {}, {}
+            for workers in (1, 2):
+                stamps = []
+                summary = run_sweep(spec.job, lambda: spec_points(spec), tmp / f"out{workers}", workers=workers,
+                                    fmu_dir=fmu_dir, progress=False, on_row=lambda row: stamps.append(time.perf_counter()))
+                assert summary.new == args.runs and summary.counts["ok"] == args.runs, summary
+                walls[workers] = summary.wall_time
+                steady[workers] = (stamps[-1] - stamps[0]) / (len(stamps) - 1)      # s per run once started
+            loop = plain_loop(spec, fmu_dir)
+            simulated = args.runs * args.duration
+            lines += [
+                f"{args.runs} runs x {args.duration:g} s, FMU mode (NLC cascade, 4 FMUs):",
+                f"  Dask, 1 worker   {walls[1]:8.1f} s   ({simulated / walls[1]:6.1f} s simulated per s)",
+                f"  Dask, 2 workers  {walls[2]:8.1f} s   ({simulated / walls[2]:6.1f} s simulated per s)",
+                f"  plain loop       {loop:8.1f} s   ({simulated / loop:6.1f} s simulated per s)",
+                f"  speed-up 2 workers / 1 worker: {walls[1] / walls[2]:.2f}x  (target >= 1.8x)",
+                f"  Dask 1 worker / plain loop:    {walls[1] / loop:.3f}  (overhead {100 * (walls[1] / loop - 1):+.1f} %, "
+                f"target <= +10 %; start-up of cluster and runner included)",
+                f"  per run once started: Dask 1 worker {steady[1]:.3f} s, plain loop {loop / args.runs:.3f} s: "
+                f"{steady[1] / (loop / args.runs):.3f} (overhead {100 * (steady[1] * args.runs / loop - 1):+.1f} %)",
+                f"  per run once started, 2 workers: {steady[2]:.3f} s: speed-up {steady[1] / steady[2]:.2f}x",
+            ]
+            print("\n".join(lines))
+        if not args.skip_memory:
+            (tmp / "trivial.toml").write_text(TRIVIAL_SCENARIO)
+            spec_path = tmp / "trivial_sweep.toml"
+            spec_path.write_text(TRIVIAL_SPEC.format(queued=args.queued))
+            spec = load_spec(spec_path)
+            peaks = {"worker": 0.0, "runner": 0.0}
+            rows = [0]
+            me = os.getpid()
+
+            def on_row(row):
+                rows[0] += 1
+                if rows[0] % 500 == 0:
+                    w, r = worker_memory_mb(me)
+                    peaks["worker"] = max(peaks["worker"], w)
+                    peaks["runner"] = max(peaks["runner"], r)
+
+            with MemorySampler() as sampler:
+                summary = run_sweep(spec.job, lambda: spec_points(spec), tmp / "trivial_out", workers=2,
+                                    progress=False, on_row=on_row)
+            mb = sampler.client_mb
+            tenth = max(1, len(mb) // 10)
+            memory = [
+                f"{args.queued} queued runs of a trivial scenario (plant alone, 5 ms, in-process), 2 workers, "
+                f"{summary.wall_time:.0f} s:",
+                f"  client RSS: first 10 % of the run {max(mb[:tenth]):.0f} MB, last 10 % {max(mb[-tenth:]):.0f} MB, "
+                f"peak {max(mb):.0f} MB  (target < 300 MB, flat)",
+                f"  worker RSS peak {peaks['worker']:.0f} MB, runner process RSS peak {peaks['runner']:.0f} MB",
+                f"  rows written {summary.new}, {summary.new / summary.wall_time:.0f} runs/s",
+            ]
+            print("\n".join(memory))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
