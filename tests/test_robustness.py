@@ -100,3 +100,21 @@ def test_quick_prints_the_score_table_of_four_controllers_at_two_h_sub(tmp_path,
         # eight configurations balances (measured, docs/robustness.md): at least 8 of the 40 model runs pass.
         assert fractions[0] >= 8 / 40
     assert all((out / f"{c}.png").stat().st_size > 0 for c in (*rb.CRITERIA, "score"))
+
+
+@pytest.mark.slow
+def test_channel_points_run_in_fmu_mode_like_in_process(tmp_path):
+    from pendubot.studies.sweep import read_results, run_sweep
+
+    configs = rb.select(rb.load_controllers(), ["nlc"], [0.005])
+    chosen = [p for p in rb.points(configs, rb.QUICK_GRIDS)
+              if (p.params["criterion"], p.params["value"]) in (("delay", 0.02), ("volt_response", 0.55))]
+    assert len(chosen) == 2
+    tables = {}
+    for mode in ("fmu", "inprocess"):
+        job = rb.job(configs, rb.QUICK_GRIDS, mode, timeout=300)
+        summary = run_sweep(job, lambda: iter(chosen), tmp_path / mode, workers=1, progress=False)
+        assert summary.counts["ok"] == 2, summary
+        tables[mode] = sorted((r["criterion"], r["success"], r["max_abs_psi"]) for r in read_results(summary.out_dir).to_pylist())
+    # The FMUs run the same block code as the in-process mode (tests/test_fmu.py checks equality run by run).
+    assert tables["fmu"] == tables["inprocess"]

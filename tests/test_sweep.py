@@ -195,7 +195,7 @@ def test_sweep_on_a_dask_scheduler_and_two_dask_worker_processes(tmp_path):
     workdir = tmp_path / "cluster"          # the workers run elsewhere: the spec's folder is not on their path
     workdir.mkdir()
     procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--dashboard-address", ":0", "--no-show"], cwd=workdir,
+                               "--dashboard-address", "127.0.0.1:0", "--no-show"], cwd=workdir,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
         for _ in range(2):

@@ -760,8 +760,10 @@ def connect(scheduler: str | None, workers: int | None, connect_timeout: float =
             raise SchedulerError(f"--scheduler {scheduler}: cannot connect within {connect_timeout:g} s "
                                  f"({type(exc).__name__}: {exc})".replace("\n", " ")) from None
     n = workers or os.cpu_count() or 1
+    # Everything listens on 127.0.0.1; the scheduler's HTTP endpoints take a free port (not 8787, which
+    # another cluster on the machine may hold).
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address=None, scheduler_kwargs={"dashboard": False}, silence_logs=logging.ERROR)
+                           dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
