@@ -173,11 +173,15 @@ def test_a_raising_run_becomes_an_error_row_beside_the_7_others(tmp_path):
 def test_a_hanging_run_becomes_a_timeout_row(tmp_path):
     out = tmp_path / "out"
     path = _spec(tmp_path, user="mymetrics:slow", phi0="[0.1, 0.3]", timeout=4)
-    assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 0
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "--logs"]) == 0
     rows = _rows(out)
     status = sorted((r["nodes.plant.parameters.phi0"], r["h_sub"], r["status"]) for r in rows)
     assert status == [("0.1", "0.005", "ok"), ("0.1", "0.2", "ok"), ("0.3", "0.005", "timeout"),
                       ("0.3", "0.2", "timeout")]
+    for r in rows:                         # --logs: each completed run's CSV comes back from the worker
+        assert (r["log"] != "") == (r["status"] == "ok")
+        if r["log"]:
+            assert (out / r["log"]).read_text().startswith("time,plant.phi,")
 
 
 def _free_port() -> int:
