@@ -156,7 +156,8 @@ def main() -> int:
             for workers in (1, 2):
                 stamps = []
                 summary = run_sweep(spec.job, lambda: spec_points(spec), tmp / f"out{workers}", workers=workers,
-                                    fmu_dir=fmu_dir, progress=False, on_row=lambda row: stamps.append(time.perf_counter()))
+                                    fmu_dir=fmu_dir, progress=False,
+                                    on_row=lambda row: stamps.append(time.perf_counter()))
                 assert summary.new == args.runs and summary.counts["ok"] == args.runs, summary
                 walls[workers] = summary.wall_time
                 steady[workers] = (stamps[-1] - stamps[0]) / (len(stamps) - 1)      # s per run once started
@@ -168,7 +169,8 @@ def main() -> int:
                 f"  Dask, 2 workers  {walls[2]:8.1f} s   ({simulated / walls[2]:6.1f} s simulated per s)",
                 f"  plain loop       {loop:8.1f} s   ({simulated / loop:6.1f} s simulated per s)",
                 f"  speed-up 2 workers / 1 worker: {walls[1] / walls[2]:.2f}x  (target >= 1.8x)",
-                f"  Dask 1 worker / plain loop:    {walls[1] / loop:.3f}  (overhead {100 * (walls[1] / loop - 1):+.1f} %, "
+                f"  Dask 1 worker / plain loop:    {walls[1] / loop:.3f}  "
+                f"(overhead {100 * (walls[1] / loop - 1):+.1f} %, "
                 f"target <= +10 %; start-up of cluster and runner included)",
                 f"  per run once started: Dask 1 worker {steady[1]:.3f} s, plain loop {loop / args.runs:.3f} s: "
                 f"{steady[1] / (loop / args.runs):.3f} (overhead {100 * (steady[1] * args.runs / loop - 1):+.1f} %)",

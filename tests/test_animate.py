@@ -13,7 +13,8 @@ def _log(tmp_path, columns=("plant.phi", "plant.psi")):
     t = np.arange(201) * 0.005
     path = tmp_path / "run.csv"
     rows = [",".join(["time", *columns])]
-    rows += [",".join(repr(float(v)) for v in [x, 0.1 * np.cos(3 * x), 0.3 * np.sin(2 * x)][:1 + len(columns)]) for x in t]
+    values = [[x, 0.1 * np.cos(3 * x), 0.3 * np.sin(2 * x)][:1 + len(columns)] for x in t]
+    rows += [",".join(repr(float(v)) for v in row) for row in values]
     path.write_text("\n".join(rows) + "\n")
     return path
 
@@ -43,7 +44,8 @@ def test_mp4_is_a_video_ffmpeg_reads(tmp_path):
 def test_bad_input_is_one_line_exit_2_and_nothing_written(tmp_path, capsys, args, expected):
     log = _log(tmp_path)
     (tmp_path / "bad.csv").write_text("time,plant.phi\n0.0,x\n")
-    args = [str(log) if a == "LOG" else str(tmp_path / "bad.csv") if a == "BAD" else (str(tmp_path / a) if a.endswith((".csv", ".avi")) else a) for a in args]
+    paths = {"LOG": str(log), "BAD": str(tmp_path / "bad.csv")}
+    args = [paths.get(a) or (str(tmp_path / a) if a.endswith((".csv", ".avi")) else a) for a in args]
     assert main(["animate", *args]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and expected in err, err

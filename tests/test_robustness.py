@@ -35,7 +35,8 @@ def test_points_cover_the_grids_and_every_point_is_a_valid_scenario():
 
 def test_errors_apply_to_the_plant_only_and_channels_sit_on_the_right_signals():
     configs = rb.select(rb.load_controllers(), ["nlc"], [0.005])
-    points = {(p.params["criterion"], p.params["parameter"], p.params["value"]): p for p in rb.points(configs, rb.QUICK_GRIDS)}
+    points = {(p.params["criterion"], p.params["parameter"], p.params["value"]): p
+              for p in rb.points(configs, rb.QUICK_GRIDS)}
     s = load_scenario(configs[0].scenario, overrides=points[("model", "J1", 1.5)].overrides)
     assert s.nodes["plant"].parameters["J1"] == pytest.approx(0.33)
     assert all("J1" not in n.parameters for name, n in s.nodes.items() if name != "plant")
@@ -115,6 +116,7 @@ def test_channel_points_run_in_fmu_mode_like_in_process(tmp_path):
         job = rb.job(configs, rb.QUICK_GRIDS, mode, timeout=300)
         summary = run_sweep(job, lambda: iter(chosen), tmp_path / mode, workers=1, progress=False)
         assert summary.counts["ok"] == 2, summary
-        tables[mode] = sorted((r["criterion"], r["success"], r["max_abs_psi"]) for r in read_results(summary.out_dir).to_pylist())
+        rows = read_results(summary.out_dir).to_pylist()
+        tables[mode] = sorted((r["criterion"], r["success"], r["max_abs_psi"]) for r in rows)
     # The FMUs run the same block code as the in-process mode (tests/test_fmu.py checks equality run by run).
     assert tables["fmu"] == tables["inprocess"]

@@ -356,8 +356,8 @@ def merge_overrides(base: dict, override: dict) -> dict:
     """``override`` merged onto ``base`` by load_scenario's rules (tables key by key, anything else replaces)."""
     result = dict(base)
     for key, value in override.items():
-        result[key] = merge_overrides(result[key], value) if isinstance(value, dict) and isinstance(result.get(key), dict) \
-            else value
+        nested = isinstance(value, dict) and isinstance(result.get(key), dict)
+        result[key] = merge_overrides(result[key], value) if nested else value
     return result
 
 
