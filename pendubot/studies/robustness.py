@@ -22,7 +22,7 @@ import csv
 import hashlib
 import json
 import math
-import sys
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,10 +33,6 @@ from cosim.scenario import load_scenario
 from .metrics import Criteria
 from .sweep import Job, Point, merge_overrides, resolve_scenario
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:
-    import tomli as tomllib
 
 CONTROLLERS_FILE = Path(__file__).with_name("controllers.toml")
 MODEL_PARAMETERS = ("J1", "J2", "J", "g1", "g2", "b", "b1", "c1")
