@@ -222,3 +222,10 @@ def test_sweep_on_a_dask_scheduler_and_two_dask_worker_processes(tmp_path):
                 proc.wait(timeout=30)
             except subprocess.TimeoutExpired:
                 proc.kill()
+
+
+def test_duplicate_axis_values_are_refused(tmp_path, capsys):
+    path = tmp_path / "dup.toml"
+    path.write_text('base = "nlc_5ms"\n[[axes]]\nfield = "duration"\nvalues = [1.0, 2.0, 1.0]\n')
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert "axes[0].values: lists a value twice" in capsys.readouterr().err

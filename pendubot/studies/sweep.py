@@ -432,6 +432,8 @@ def _axes(raw, path: Path):
                 _fail(path, f"{where}.values", f"expected a non-empty list, got {values!r}")
             if any(isinstance(v, (dict, list)) for v in values):
                 _fail(path, f"{where}.values", "values must be numbers, strings or booleans")
+            if len({json.dumps(v) for v in values}) != len(values):
+                _fail(path, f"{where}.values", f"lists a value twice (got {values!r})")
             grid.append((column, fld, values))
         elif kinds[0] == "range":
             for key in ("start", "stop", "num"):
@@ -811,10 +813,12 @@ def run_sweep(job: Job, points: Callable[[], Iterable[Point]], out_dir: Path | s
     store.check()
     done = store.done()
     total = 0
-    pending = 0
+    todo_ids: set[str] = set()           # a point given twice (same run id) runs once
     for point in points():
         total += 1
-        pending += point.run_id not in done
+        if point.run_id not in done:
+            todo_ids.add(point.run_id)
+    pending = len(todo_ids)
     counts = {"ok": 0, "error": 0, "timeout": 0, "lost": 0, "success": 0}
     if pending == 0:
         if store.parts.exists():
@@ -831,7 +835,7 @@ def run_sweep(job: Job, points: Callable[[], Iterable[Point]], out_dir: Path | s
         remote_bundle = client.scatter(bundle, broadcast=True, hash=False)
         threads = sum(client.nthreads().values()) or 1
         window = window or 4 * threads
-        _drive(client, job, store, remote_bundle, points, done, pending, window, progress, counts, on_row)
+        _drive(client, job, store, remote_bundle, points, todo_ids, window, progress, counts, on_row)
     finally:
         store.flush()
         client.close()
@@ -844,7 +848,7 @@ def run_sweep(job: Job, points: Callable[[], Iterable[Point]], out_dir: Path | s
                    store.parquet_path, store.csv_path)
 
 
-def _drive(client, job: Job, store: ResultStore, remote_bundle, points, done: set[str], pending: int, window: int,
+def _drive(client, job: Job, store: ResultStore, remote_bundle, points, todo_ids: set[str], window: int,
            progress, counts: dict, on_row) -> None:
     """Submit with at most ``window`` tasks in flight; write each row as its task completes."""
     from distributed import as_completed
@@ -853,9 +857,15 @@ def _drive(client, job: Job, store: ResultStore, remote_bundle, points, done: se
         progress = sys.stderr.isatty()
     from tqdm import tqdm
 
-    bar = tqdm(total=pending, unit="run", disable=not progress, file=sys.stderr, mininterval=0.5)
+    bar = tqdm(total=len(todo_ids), unit="run", disable=not progress, file=sys.stderr, mininterval=0.5)
     index_of: dict[str, tuple[int, Point, int]] = {}
-    todo = ((i, p) for i, p in enumerate(points()) if p.run_id not in done)
+    def pending():
+        for i, point in enumerate(points()):
+            if point.run_id in todo_ids:
+                todo_ids.discard(point.run_id)
+                yield i, point
+
+    todo = pending()
     ac = as_completed()
 
     def submit_next() -> bool:
