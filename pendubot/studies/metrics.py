@@ -1,9 +1,9 @@
 """Metrics of one run, computed from its recorded columns (docs/sweeps.md, "Metrics").
 
-Every metric is a function ``f(columns, scenario, outcome) -> float | bool`` of the
-result columns (``time`` and ``<node>.<variable>``, as :func:`cosim.results.read_csv`
-returns them), the :class:`cosim.scenario.Scenario` that ran and the run's
-:class:`Outcome`. Built-in metrics find the plant node (the node whose FMU is
+Every built-in metric is a function ``f(columns, scenario, outcome, criteria) -> float | bool``
+of the result columns (``time`` and ``<node>.<variable>``, as :func:`cosim.results.read_csv`
+returns them), the :class:`cosim.scenario.Scenario` that ran, the run's :class:`Outcome` and
+the :class:`Criteria` bands. Built-in metrics find the plant node (the node whose FMU is
 ``plant``) and use its recorded ``phi``, ``phid``, ``psi``, ``psid`` and
 ``u_applied``; a metric whose column is not recorded is NaN.
 

@@ -38,9 +38,11 @@ class Grid:
     psid: tuple[float, ...] = (0.0,)
 
     def phi_values(self) -> np.ndarray:
+        """Initial pendulum angles (rad), shape (n_phi,)."""
         return np.round(np.linspace(-self.phi_max, self.phi_max, self.n_phi), 12)
 
     def phid_values(self) -> np.ndarray:
+        """Initial pendulum velocities (rad/s), shape (n_phid,)."""
         return np.round(np.linspace(-self.phid_max, self.phid_max, self.n_phid), 12)
 
 

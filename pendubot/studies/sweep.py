@@ -620,18 +620,22 @@ class ResultStore:
 
     @property
     def manifest(self) -> Path:
+        """``sweep.json``."""
         return self.out_dir / "sweep.json"
 
     @property
     def parts(self) -> Path:
+        """The folder of the Parquet parts."""
         return self.out_dir / "runs"
 
     @property
     def csv_path(self) -> Path:
+        """``results.csv``."""
         return self.out_dir / "results.csv"
 
     @property
     def parquet_path(self) -> Path:
+        """``results.parquet``."""
         return self.out_dir / "results.parquet"
 
     def check(self) -> None:
