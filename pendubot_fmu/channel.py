@@ -21,8 +21,10 @@ from __future__ import annotations
 
 import collections
 import random
+from collections.abc import Sequence
+from typing import Any
 
-from .blocks import BASE_STEP, Block, ParameterError, Var, real
+from .blocks import BASE_STEP, Block, ParameterError, Var, real, ticks_of
 from .model import NON_NEGATIVE
 
 
@@ -46,19 +48,18 @@ class Channel(Block):
 
     def setup(self) -> None:
         p = self.p
-        period = self.n_ticks * BASE_STEP
-        n = round(p["transport_delay"] / period)
-        if abs(n * period - p["transport_delay"]) > 1e-9:
-            raise ParameterError("transport_delay", f"must be a whole number of periods of {period:g} s "
-                                                    f"(got {p['transport_delay']!r} s)")
+        delay_ticks = ticks_of(p["transport_delay"], "transport_delay", allow_zero=True)
+        n, rest = divmod(delay_ticks, self.n_ticks)
+        if rest:
+            raise ParameterError("transport_delay", f"must be a whole number of periods of "
+                                                    f"{self.n_ticks * BASE_STEP:g} s (got {p['transport_delay']!r} s)")
         self.n_delay = n
         self._buffer: collections.deque[float] = collections.deque(maxlen=n + 1)
         self._r: float | None = None
         self._rng = random.Random(p["seed"])
         self.y = (0.0,)
 
-    def step(self, tick: int, n_ticks: int, u) -> tuple:
-        self.check_step(n_ticks)
+    def advance(self, tick: int, u: Sequence[Any]) -> tuple:
         value = float(u[0])
         buffer = self._buffer
         if not buffer:

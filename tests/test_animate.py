@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from pendubot_fmu.cli import main
+from pendubot.cli import main
 
 
 def _log(tmp_path, columns=("plant.phi", "plant.psi")):

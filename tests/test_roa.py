@@ -3,7 +3,7 @@ import pytest
 
 from pendubot.studies import roa
 from pendubot.studies import robustness as rb
-from pendubot_fmu.cli import main
+from pendubot.cli import main
 
 
 def test_points_span_the_grid_and_slices():

@@ -6,7 +6,7 @@ import pytest
 
 from cosim.scenario import load_scenario
 from pendubot.studies import robustness as rb
-from pendubot_fmu.cli import main
+from pendubot.cli import main
 
 
 def test_every_controller_of_the_table_loads_at_every_h_sub():

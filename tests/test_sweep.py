@@ -12,7 +12,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from pendubot.studies.sweep import Point, load_spec, spec_points
-from pendubot_fmu.cli import main
+from pendubot.cli import main
 
 METRICS = '''
 import time

@@ -31,13 +31,13 @@ import numpy as np
 
 from cosim.scenario import ScenarioError, load_scenario
 
+from .. import scenarios
 from . import metrics as metric_defs
 from .runner import execute
 
 
 log = logging.getLogger(__name__)
 
-SCENARIO_DIR = Path(__file__).resolve().parents[2] / "cosim" / "scenarios"
 MODES = ("fmu", "inprocess")
 DEFAULT_TIMEOUT = 600.0
 #: Rows buffered before a Parquet part and the CSV are written (and at most this many seconds).
@@ -173,16 +173,13 @@ class Summary:
 
 
 def resolve_scenario(name: str, relative_to: Path | None = None) -> Path:
-    """A scenario path: a file (relative to ``relative_to`` when given) or a shipped scenario's name."""
+    """A scenario path: a file (relative to ``relative_to`` first, when given) or a shipped scenario's name."""
     path = Path(name)
     if relative_to is not None and not path.is_absolute():
         candidate = relative_to / path
         if candidate.exists():
             return candidate
-    if path.exists():
-        return path
-    shipped = SCENARIO_DIR / (name if name.endswith(".toml") else f"{name}.toml")
-    return shipped if shipped.exists() else path
+    return scenarios.resolve(name)
 
 
 def set_field(tree: dict, path: str, value: Any) -> dict:
