@@ -154,10 +154,10 @@ def main() -> int:
             spec = load_spec(spec_path)
             walls, steady = {}, {}
             for workers in (1, 2):
-                stamps = []
+                stamps: list[float] = []
                 summary = run_sweep(spec.job, lambda: spec_points(spec), tmp / f"out{workers}", workers=workers,
                                     fmu_dir=fmu_dir, progress=False,
-                                    on_row=lambda row: stamps.append(time.perf_counter()))
+                                    on_row=lambda row, stamps=stamps: stamps.append(time.perf_counter()))
                 assert summary.new == args.runs and summary.counts["ok"] == args.runs, summary
                 walls[workers] = summary.wall_time
                 steady[workers] = (stamps[-1] - stamps[0]) / (len(stamps) - 1)      # s per run once started

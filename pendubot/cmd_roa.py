@@ -5,6 +5,8 @@ import sys
 import time
 from pathlib import Path
 
+from pendubot_fmu.blocks import BASE_STEP
+
 from .cmd_sweep import add_cluster_options, check_cluster_options
 
 
@@ -26,7 +28,7 @@ def cmd_roa(args) -> int:
     start = time.perf_counter()
     try:
         controllers = rb.load_controllers(Path(args.controllers_file) if args.controllers_file else rb.CONTROLLERS_FILE)
-        configs = rb.select(controllers, args.controllers or ["nlc", "lqr"], args.h_sub or [0.005])
+        configs = rb.select(controllers, args.controllers or ["nlc", "lqr"], args.h_sub or [BASE_STEP])
     except rb.RobustnessError as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2

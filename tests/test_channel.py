@@ -45,6 +45,7 @@ def test_noise_is_seeded_and_has_the_requested_deviation():
 @pytest.mark.parametrize("params, field", [
     ({"transport_delay": 0.012}, "transport_delay"),
     ({"transport_delay": -0.005}, "transport_delay"),
+    ({"transport_delay": 0.015, "period": 0.01}, "transport_delay"),     # a multiple of 5 ms, not of the period
     ({"k_resp": 0.0}, "k_resp"),
     ({"k_resp": 2.0}, "k_resp"),
     ({"noise_std": -1.0}, "noise_std"),

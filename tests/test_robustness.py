@@ -18,6 +18,13 @@ def test_every_controller_of_the_table_loads_at_every_h_sub():
         assert outer.period == pytest.approx(config.h_sub)
 
 
+def test_h_sub_is_matched_in_whole_ticks_and_a_non_multiple_of_5_ms_is_refused():
+    controllers = rb.load_controllers()
+    assert [c.h_sub for c in rb.select(controllers, ["nlc"], [0.2 + 1e-12])] == [0.2]
+    with pytest.raises(rb.RobustnessError, match="--h-sub: must be a positive integer multiple of 5 ms"):
+        rb.select(controllers, ["nlc"], [0.003])
+
+
 def test_points_cover_the_grids_and_every_point_is_a_valid_scenario():
     configs = rb.select(rb.load_controllers(), ["nlc"], [0.2])
     g = rb.QUICK_GRIDS

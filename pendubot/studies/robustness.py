@@ -29,9 +29,10 @@ from pathlib import Path
 import numpy as np
 
 from cosim.scenario import load_scenario
+from pendubot_fmu.blocks import BASE_STEP, ParameterError, tick_time, ticks_of
 
 from .metrics import Criteria
-from .sweep import Job, Point, merge_overrides, resolve_scenario
+from .sweep import Job, Point, merge_overrides, resolve_scenario, seed_from
 
 
 CONTROLLERS_FILE = Path(__file__).with_name("controllers.toml")
@@ -138,6 +139,10 @@ def load_controllers(path: Path = CONTROLLERS_FILE) -> dict[str, dict]:
                 h = float(key)
             except ValueError:
                 raise RobustnessError(f"{where}.h_sub.{key}: not a number of seconds") from None
+            try:
+                ticks_of(h, f"{where}.h_sub.{key}")
+            except ParameterError as exc:
+                raise RobustnessError(str(exc)) from None
             if isinstance(value, str):
                 value = {"scenario": value}
             if not isinstance(value, dict) or not isinstance(value.get("scenario"), str):
@@ -156,11 +161,16 @@ def select(controllers: dict, names: list[str] | None, h_subs: list[float] | Non
     unknown = [n for n in names if n not in controllers]
     if unknown:
         raise RobustnessError(f"unknown controller {unknown[0]!r} (known: {', '.join(controllers)})")
+    try:
+        wanted = [ticks_of(h, "--h-sub") for h in h_subs] if h_subs else None
+    except ParameterError as exc:
+        raise RobustnessError(str(exc)) from None
     configs = []
     for name in names:
         entry = controllers[name]
-        for h in h_subs or sorted(entry["h_sub"]):
-            match = next((k for k in entry["h_sub"] if abs(k - h) < 1e-9), None)
+        by_ticks = {ticks_of(h, "h_sub"): h for h in entry["h_sub"]}
+        for n in wanted or sorted(by_ticks):
+            match = by_ticks.get(n)
             if match is not None:
                 scenario, overrides = entry["h_sub"][match]
                 configs.append(Config(name, entry["label"], match, scenario, overrides))
@@ -199,54 +209,56 @@ def _wiring(config: Config) -> tuple[dict[str, list], dict[str, float]]:
 
 def _seed(*parts) -> int:
     """A 31-bit seed from the criterion's values (the same for every controller: common random numbers)."""
-    digest = hashlib.sha256(json.dumps(parts).encode()).digest()
-    return int.from_bytes(digest[:4], "little") & 0x7FFFFFFF
+    return seed_from(json.dumps(parts))
 
 
 def points(configs: list[Config], grids: Grids) -> list[Point]:
     """Every run of the benchmark: each configuration on each criterion's grid (the model factors
     scale the plant's nominal parameter values of the configuration's scenario)."""
+    return [point for config in configs for point in _config_points(config, grids)]
+
+
+def _config_points(config: Config, grids: Grids) -> list[Point]:
+    """The runs of one configuration on every criterion's grid."""
+    wiring, nominal = _wiring(config)
+    key = f"{config.controller}@{config.h_sub:g}"
+    base = merge_overrides(config.overrides, {"duration": DURATION, "disturbances": []})
+
+    def point(criterion, value, extra, parameter="", replicate=0, t_pert=math.nan, seed=None):
+        params = {"controller": config.controller, "h_sub": config.h_sub, "criterion": criterion,
+                  "parameter": parameter, "value": float(value), "t_pert": t_pert}
+        return Point(params, merge_overrides(base, extra), key, replicate, seed)
+
+    def channels(kind, names, params):
+        return {"connections": wiring[kind],
+                "nodes": {n: {"fmu": "channel", "parameters": dict(p)} for n, p in zip(names, params)}}
+
     result = []
-    for config in configs:
-        wiring, nominal = _wiring(config)
-        key = f"{config.controller}@{config.h_sub:g}"
-        base = merge_overrides(config.overrides, {"duration": DURATION, "disturbances": []})
-
-        def point(criterion, value, extra, parameter="", replicate=0, t_pert=math.nan, seed=None):
-            params = {"controller": config.controller, "h_sub": config.h_sub, "criterion": criterion,
-                      "parameter": parameter, "value": float(value), "t_pert": t_pert}
-            return Point(params, merge_overrides(base, extra), key, replicate, seed)
-
-        for name in MODEL_PARAMETERS:
-            for factor in grids.model_factors:
-                value = nominal[name] * factor
-                result.append(point("model", factor, {"nodes": {"plant": {"parameters": {name: value}}}}, name))
-
-        def channels(kind, names, params):
-            return {"connections": wiring[kind],
-                    "nodes": {n: {"fmu": "channel", "parameters": dict(p)} for n, p in zip(names, params)}}
-
-        for criterion, kind, names, field_name, values in (
-                ("vel_noise", "vel", ("vel_phi", "vel_psi"), "noise_std", grids.vel_noise),
-                ("volt_noise", "volt", ("volt",), "noise_std", grids.volt_noise)):
-            for value in values:
-                for rep in range(grids.noise_repeats):
-                    seed = _seed(criterion, value, rep)
-                    params = [{field_name: value, "seed": seed + i} for i in range(len(names))]
-                    result.append(point(criterion, value, channels(kind, names, params), replicate=rep, seed=seed))
-        for value in grids.volt_response:
-            result.append(point("volt_response", value, channels("volt", ("volt",), [{"k_resp": value}])))
-        for value in grids.delay:
-            delay = {"transport_delay": value}
-            result.append(point("delay", value, channels("meas", ("meas_phi", "meas_psi"), [delay, delay])))
-        rng = np.random.default_rng(_seed("perturbation", grids.perturbations))
-        lo, hi = grids.amplitude
-        for rep in range(grids.perturbations):
-            start = round(float(rng.uniform(*grids.window)) / 0.005) * 0.005
-            amplitude = float(rng.uniform(lo, hi)) * (1.0 if rng.random() < 0.5 else -1.0)
-            pulse = {"disturbances": [{"to": "plant.tau_d", "kind": "pulse", "start": round(start, 3),
-                                       "duration": PULSE_WIDTH, "value": amplitude}]}
-            result.append(point("perturbation", amplitude, pulse, replicate=rep, t_pert=round(start, 3)))
+    for name in MODEL_PARAMETERS:
+        for factor in grids.model_factors:
+            value = nominal[name] * factor
+            result.append(point("model", factor, {"nodes": {"plant": {"parameters": {name: value}}}}, name))
+    for criterion, kind, names, field_name, values in (
+            ("vel_noise", "vel", ("vel_phi", "vel_psi"), "noise_std", grids.vel_noise),
+            ("volt_noise", "volt", ("volt",), "noise_std", grids.volt_noise)):
+        for value in values:
+            for rep in range(grids.noise_repeats):
+                seed = _seed(criterion, value, rep)
+                params = [{field_name: value, "seed": seed + i} for i in range(len(names))]
+                result.append(point(criterion, value, channels(kind, names, params), replicate=rep, seed=seed))
+    for value in grids.volt_response:
+        result.append(point("volt_response", value, channels("volt", ("volt",), [{"k_resp": value}])))
+    for value in grids.delay:
+        delay = {"transport_delay": value}
+        result.append(point("delay", value, channels("meas", ("meas_phi", "meas_psi"), [delay, delay])))
+    rng = np.random.default_rng(_seed("perturbation", grids.perturbations))
+    lo, hi = grids.amplitude
+    for rep in range(grids.perturbations):
+        start = tick_time(round(float(rng.uniform(*grids.window)) / BASE_STEP))
+        amplitude = float(rng.uniform(lo, hi)) * (1.0 if rng.random() < 0.5 else -1.0)
+        pulse = {"disturbances": [{"to": "plant.tau_d", "kind": "pulse", "start": start,
+                                   "duration": PULSE_WIDTH, "value": amplitude}]}
+        result.append(point("perturbation", amplitude, pulse, replicate=rep, t_pert=start))
     return result
 
 

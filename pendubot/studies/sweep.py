@@ -23,9 +23,10 @@ import sys
 import tempfile
 import time
 import tomllib
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator
+from typing import Any
 
 import numpy as np
 
@@ -51,6 +52,15 @@ _SAMPLING_KEYS = {"method", "n"}
 _FIXED_COLUMNS = ("run_id", "index", "replicate", "seed")
 _STATUS_COLUMNS = ("status", "message")
 _TRAILING_COLUMNS = ("wall_time", "spec_hash", "log")
+
+
+def seed_from(text: str) -> int:
+    """A deterministic 31-bit seed from ``text``: the first 4 bytes (little-endian) of its SHA-256.
+
+    Every seed a study derives (a run's seed from the spec's seed and the run id, the
+    robustness criteria's common random numbers) comes from here.
+    """
+    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "little") & 0x7FFFFFFF
 
 
 class SpecError(ValueError):
@@ -138,8 +148,7 @@ class Job:
         """The deterministic seed of ``point``'s run (31 bits)."""
         if point.seed is not None:
             return point.seed
-        digest = hashlib.sha256(f"{self.seed}:{point.run_id}".encode()).digest()
-        return int.from_bytes(digest[:4], "little") & 0x7FFFFFFF
+        return seed_from(f"{self.seed}:{point.run_id}")
 
     def metric_columns(self) -> dict[str, str]:
         """Metric column name -> Arrow type."""
@@ -314,10 +323,10 @@ def load_spec(path: str | Path, mode: str | None = None, timeout: float | None =
             raise SpecError(f"{path}: {where}: {exc}") from None
 
     check("overrides", {})
-    for i, (column, fld, values) in enumerate(grid_axes):
+    for i, (_, fld, values) in enumerate(grid_axes):
         for value in values:
             check(f"axes[{i}] ({fld} = {value!r})", set_field({}, fld, value))
-    for i, (column, fld, low, high, scale, integer) in enumerate(sampled_axes):
+    for i, (_, fld, low, high, _, integer) in enumerate(sampled_axes):
         for value in (low, high):
             value = int(round(value)) if integer else value
             check(f"axes[{len(grid_axes) + i}] ({fld} = {value!r})", set_field({}, fld, value))
