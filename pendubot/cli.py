@@ -5,12 +5,12 @@ import argparse
 import logging
 import sys
 
-from . import (blocks, build, cmd_animate, cmd_roa, cmd_robustness, cmd_sweep, design, export_ssp, hil, rig_emulator,
-               simulate, validate)
+from . import (animate, blocks, build, design, export_ssp, hil, rig_emulator, roa, robustness, simulate, sweep,
+               validate)
 
 #: The command modules, in the order of ``pendubot --help``.
 COMMANDS = (build, validate, simulate, export_ssp, hil, rig_emulator, design, blocks,
-            cmd_sweep, cmd_robustness, cmd_roa, cmd_animate)
+            sweep, robustness, roa, animate)
 
 
 def parser() -> argparse.ArgumentParser:

@@ -5,7 +5,8 @@ import sys
 from pathlib import Path
 
 
-def cmd_animate(args) -> int:
+def run(args) -> int:
+    """Write the animation; 0 when written, 2 on a bad log or option."""
     from .studies.animate import AnimateError, animate
 
     prog = "pendubot animate"
@@ -34,4 +35,4 @@ def register(subparsers) -> None:
     p.add_argument("--fps", type=int, default=25, help="video frames per second (default 25)")
     p.add_argument("--phi", help="pendulum angle column (default: plant.phi or the first <node>.phi)")
     p.add_argument("--psi", help="arm angle column (default: plant.psi or the first <node>.psi)")
-    p.set_defaults(func=cmd_animate)
+    p.set_defaults(func=run)

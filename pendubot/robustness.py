@@ -5,10 +5,11 @@ import sys
 import time
 from pathlib import Path
 
-from .cmd_sweep import add_cluster_options, check_cluster_options
+from .sweep import add_cluster_options, check_cluster_options
 
 
-def cmd_robustness(args) -> int:
+def run(args) -> int:
+    """Score the configurations; 0 when the table was written, 2 on bad input or an unreachable scheduler."""
     from .studies import robustness as rb
     from .studies.sweep import SchedulerError, SpecError, read_results, run_sweep
 
@@ -67,4 +68,4 @@ def register(subparsers) -> None:
     p.add_argument("--timeout", type=float, default=300.0, metavar="S", help="per-run timeout in s (default 300)")
     p.add_argument("--controllers-file", help="the controllers table (default: the shipped controllers.toml)")
     add_cluster_options(p)
-    p.set_defaults(func=cmd_robustness)
+    p.set_defaults(func=run)

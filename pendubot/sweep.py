@@ -30,7 +30,8 @@ def check_cluster_options(args, prog: str) -> str | None:
     return None
 
 
-def cmd_sweep(args) -> int:
+def run(args) -> int:
+    """Run the sweep; 0 when it ran (failed runs are rows), 2 on a bad spec, option or scheduler."""
     from .studies.sweep import SchedulerError, SpecError, load_spec, run_sweep, spec_points
 
     problem = check_cluster_options(args, "pendubot sweep")
@@ -64,4 +65,4 @@ def register(subparsers) -> None:
     p.add_argument("--timeout", type=float, metavar="S", help="per-run timeout in s (default: the spec's, else 600)")
     p.add_argument("--logs", action="store_true", help="keep every run's CSV under <out>/logs/")
     add_cluster_options(p)
-    p.set_defaults(func=cmd_sweep)
+    p.set_defaults(func=run)

@@ -7,10 +7,11 @@ from pathlib import Path
 
 from pendubot_fmu.blocks import BASE_STEP
 
-from .cmd_sweep import add_cluster_options, check_cluster_options
+from .sweep import add_cluster_options, check_cluster_options
 
 
-def cmd_roa(args) -> int:
+def run(args) -> int:
+    """Map the regions of attraction; 0 when the maps were written, 2 on bad input or an unreachable scheduler."""
     from .studies import roa
     from .studies import robustness as rb
     from .studies.sweep import SchedulerError, SpecError, read_results, run_sweep
@@ -69,4 +70,4 @@ def register(subparsers) -> None:
     p.add_argument("--timeout", type=float, default=300.0, metavar="S", help="per-run timeout in s (default 300)")
     p.add_argument("--controllers-file", help="the controllers table (default: the shipped controllers.toml)")
     add_cluster_options(p)
-    p.set_defaults(func=cmd_roa)
+    p.set_defaults(func=run)
