@@ -33,7 +33,7 @@ import psutil  # noqa: E402  (a dependency of distributed)
 from cosim.master import run  # noqa: E402
 from cosim.results import read_csv  # noqa: E402
 from cosim.scenario import load_scenario  # noqa: E402
-from pendubot.studies.metrics import Criteria, Outcome, compute  # noqa: E402
+from pendubot.studies.sweep_metrics import Criteria, Outcome, compute  # noqa: E402
 from pendubot.studies.sweep import load_spec, run_sweep, spec_points  # noqa: E402
 from pendubot_fmu.fmi.build import build  # noqa: E402
 

@@ -5,11 +5,11 @@ import argparse
 import logging
 import sys
 
-from . import (animate, blocks, build, design, export_ssp, hil, rig_emulator, roa, robustness, simulate, sweep,
-               validate)
+from . import (animate, blocks, build, design, estimate_gains, export_ssp, hil, reproduce, rig_emulator, roa,
+               robustness, simulate, sweep, validate)
 
 #: The command modules, in the order of ``pendubot --help``.
-COMMANDS = (build, validate, simulate, export_ssp, hil, rig_emulator, design, blocks,
+COMMANDS = (build, validate, simulate, export_ssp, hil, rig_emulator, design, blocks, estimate_gains, reproduce,
             sweep, robustness, roa, animate)
 
 

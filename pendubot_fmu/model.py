@@ -206,6 +206,21 @@ def sign(value: float) -> float:
     return 1.0 if value > 0.0 else (-1.0 if value < 0.0 else 0.0)
 
 
+def arm_friction(b1: float, c1: float, psid: float) -> float:
+    """Arm friction ``F_arm = b1 psid + c1 sign(psid)`` (N m) of eq. 2.1, as eq. 2.2 compensates it.
+
+    Parameters
+    ----------
+    b1 : float
+        Viscous arm friction (N m s/rad).
+    c1 : float
+        Coulomb arm friction (N m).
+    psid : float
+        Arm velocity (rad/s).
+    """
+    return b1 * psid + c1 * sign(psid)
+
+
 def wrap(angle: float, from_down: bool = False) -> float:
     """An angle wrapped to [-pi, pi) (rad, 0 upright).
 

@@ -8,6 +8,12 @@ seconds. ``sha256.json`` holds the SHA-256 of every whole CSV (both modes gave t
 CSV for every scenario) and ``<scenario>.csv.gz`` every :data:`STRIDE`-th row of it (all
 columns, for a readable difference): the test compares the whole file through the hash
 and, on a mismatch, names the first differing kept row.
+
+The scenarios of issue 10 (``fig6_*``, ``figA_*``, ``lqr4_5ms``, ``nlc_c3_600ms``) were added
+when the ``repro`` branch merged issue 9, recorded from the merged tree: every recorded value is
+the same as on the branch before the merge (commit 6fc239f), except ``lqr.u`` / ``lqr.u_lqr`` of
+``lqr4_5ms``, up to 1.9e-12 V (its gains now come from the Jacobian of ``model.dynamics``, the
+same to 1e-11; the 12-bit DAC code, hence the plant, is unchanged).
 """
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 Every grid point is one run of the controller's scenario (controllers.toml) from
 that initial state, without disturbance, for :data:`DURATION` s; it succeeds with
-the ``success`` metric of :mod:`pendubot.studies.metrics` (not lost, balanced over
+the ``success`` metric of :mod:`pendubot.studies.sweep_metrics` (not lost, balanced over
 the final second). The heat maps show success per point; the boundary figure
 overlays the 0.5 contour (the catch boundary) of each controller.
 """
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .metrics import Criteria
+from .sweep_metrics import Criteria
 from .robustness import Config
 from .sweep import Job, Point, merge_overrides
 

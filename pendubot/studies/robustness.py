@@ -2,7 +2,7 @@
 
 Six criteria after the robustness leaderboard of the double_pendulum project, each
 the fraction of perturbed runs that still balance (metric ``success`` of
-:mod:`pendubot.studies.metrics`), and the overall score, their mean:
+:mod:`pendubot.studies.sweep_metrics`), and the overall score, their mean:
 
 ``model``        one plant parameter (J1, J2, J, g1, g2, b, b1, c1) scaled by a factor in [0.5, 1.5];
                  the controllers keep the nominal values;
@@ -31,7 +31,7 @@ import numpy as np
 from cosim.scenario import load_scenario
 from pendubot_fmu.blocks import BASE_STEP, ParameterError, tick_time, ticks_of
 
-from .metrics import Criteria
+from .sweep_metrics import Criteria
 from .sweep import Job, Point, merge_overrides, resolve_scenario, seed_from
 
 

@@ -72,7 +72,7 @@ def run_task(task: dict) -> dict:
     ----------
     task : dict
         ``scenario`` (path), ``overrides`` (nested dict), ``mode``, ``fmu_dir``, ``metrics`` (names),
-        ``criteria`` (:class:`~pendubot.studies.metrics.Criteria` fields), ``log`` (bool: return the CSV),
+        ``criteria`` (:class:`~pendubot.studies.sweep_metrics.Criteria` fields), ``log`` (bool: return the CSV),
         ``sys_path`` (folders to import user metrics from).
 
     Returns
@@ -84,7 +84,7 @@ def run_task(task: dict) -> dict:
     from cosim.results import read_csv
     from cosim.scenario import ScenarioError, load_scenario
 
-    from .metrics import Criteria, Outcome, compute
+    from .sweep_metrics import Criteria, Outcome, compute
 
     for folder in task.get("sys_path", []):
         if folder not in sys.path:

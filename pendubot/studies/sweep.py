@@ -33,7 +33,7 @@ import numpy as np
 from cosim.scenario import ScenarioError, load_scenario
 
 from .. import scenarios
-from . import metrics as metric_defs
+from . import sweep_metrics as metric_defs
 from .runner import execute
 
 
@@ -110,7 +110,7 @@ class Job:
     mode : {"fmu", "inprocess"}
         How the blocks run.
     metrics : list of str
-        Metric names (:data:`pendubot.studies.metrics.BUILTIN` or ``module:function``).
+        Metric names (:data:`pendubot.studies.sweep_metrics.BUILTIN` or ``module:function``).
     param_types : dict of str to str
         Arrow type (``float64``, ``int64``, ``string``, ``bool``) of each parameter column, in column order.
     spec_hash : str
