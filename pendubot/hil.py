@@ -40,7 +40,7 @@ def run(args) -> int:
     if args.mode == "fmu":
         from pendubot_fmu.fmi.build import build
 
-        build(args.fmu_dir, types=sorted({n.fmu for n in scenario.nodes.values() if n.fmu != "plant"}))
+        build(args.fmu_dir, types=[t for t in scenario.block_types if t != "plant"])
     try:
         rig = open_rig(args.rig, timeout=args.timeout_ms / 1000)
     except (ValueError, RigError) as exc:

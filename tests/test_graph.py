@@ -57,10 +57,11 @@ def test_real_time_gives_the_same_rows_as_gauss_seidel_paced_on_the_base_step(tm
     assert len(algorithm.lateness) == 41 and min(algorithm.lateness) >= 0
 
 
-def test_jacobi_refuses_an_output_delay(tmp_path):
-    scenario = load_scenario(derived_scenario(tmp_path, "nlc_25ms", "delayed", "duration = 0.1\n"))
-    with pytest.raises(ValueError, match="node 'outer': delay = 1"):
-        run_rows(scenario, Jacobi())
+def test_jacobi_publishes_a_step_at_its_end_so_delay_changes_nothing(tmp_path):
+    delayed = load_scenario(derived_scenario(tmp_path, "nlc_25ms", "delayed", "duration = 0.5\n"))
+    prompt = load_scenario(derived_scenario(tmp_path, "nlc_25ms", "prompt", "duration = 0.5\n[nodes.outer]\ndelay = 0\n"))
+    (ok_delayed, rows_delayed), (ok_prompt, rows_prompt) = run_rows(delayed, Jacobi()), run_rows(prompt, Jacobi())
+    assert ok_delayed.ok and ok_prompt.ok and rows_delayed == rows_prompt
 
 
 def test_a_node_error_ends_the_run_and_names_the_node(tmp_path):
