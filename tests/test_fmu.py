@@ -41,9 +41,10 @@ def test_model_structure_and_bundle(fmu_dir, type_name):
     assert f"resources/{cls.__module__.replace('.', '/')}.py" in bundled      # the block's own module
     for tool in ("cli.py", "docs.py", "registry.py", "fmi/build.py", "fmi/host_shim.c"):
         assert f"resources/pendubot_fmu/{tool}" not in bundled               # lean: only what the block imports
-    assert ("resources/pendubot_fmu/controllers/design.py" in bundled) == (type_name not in ("filter", "plant", "inner", "signal"))
+    no_design = ("filter", "plant", "inner", "signal", "channel")
+    assert ("resources/pendubot_fmu/controllers/design.py" in bundled) == (type_name not in no_design)
     assert requirements == info["requirements"]
-    assert requirements == {"filter": ["numpy", "scipy"], "plant": [], "inner": [], "signal": []}.get(
+    assert requirements == {"filter": ["numpy", "scipy"], "plant": [], "inner": [], "signal": [], "channel": []}.get(
         type_name, ["control", "numpy", "osqp", "scipy"] if type_name == "cmpc" else ["control", "numpy", "scipy"])
     assert info["block"] == type_name and info["source_hash"] == source_hash()
     units = {u.get("name") for u in root.find("UnitDefinitions")}
