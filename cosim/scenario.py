@@ -119,13 +119,18 @@ class Scenario:
         return sorted({n.fmu for n in self.nodes.values() if n.source is None})
 
 
-def load_scenario(path: str | Path) -> Scenario:
+def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
     """Read and validate a scenario file.
 
     Parameters
     ----------
     path : str or Path
         The TOML file.
+    overrides : dict, optional
+        Nested values merged onto the file's data after ``extends`` and before
+        validation, with the rules of ``extends`` (tables merge key by key, any
+        other value replaces): ``{"nodes": {"plant": {"parameters": {"J1": 0.25}}}}``.
+        Faults in them are reported like faults in the file.
 
     Returns
     -------
@@ -140,6 +145,10 @@ def load_scenario(path: str | Path) -> Scenario:
     data = _read_toml(path, ())
     if "name" not in data:
         data["name"] = path.stem
+    if overrides:
+        if not isinstance(overrides, dict):
+            raise ScenarioError(f"{path}: overrides: expected a table, got {overrides!r}")
+        data = _merge_scenario(data, overrides)
     replaced = data.pop(_REPLACED, {})
     return _Parser(path, replaced).parse(data)
 
@@ -182,9 +191,20 @@ def _read_toml(path: Path, chain: tuple[Path, ...]) -> dict:
     merged.pop("name", None)
     merged.pop("description", None)
     merged.pop("unstable_under", None)
-    inherited = {key: set(nodes) for key, nodes in merged.pop(_REPLACED, {}).items() if key not in data}
-    base_nodes = merged.get("nodes")
+    return _merge_scenario(merged, data)
+
+
+def _merge_scenario(base: dict, data: dict) -> dict:
+    """``data`` merged over the scenario data ``base`` (the rules of :func:`_read_toml`'s ``extends``).
+
+    Records, under ``_REPLACED``, the nodes whose ``fmu`` changed, so that the parser drops their
+    inherited ``record`` and ``limits`` entries; ``base`` and ``data`` are not modified.
+    """
+    inherited = {key: set(nodes) for key, nodes in base.get(_REPLACED, {}).items() if key not in data}
+    base = {key: value for key, value in base.items() if key != _REPLACED}
+    base_nodes = base.get("nodes")
     if isinstance(base_nodes, dict) and isinstance(data.get("nodes"), dict):
+        base_nodes = dict(base_nodes)
         for name, node in data["nodes"].items():
             base_node = base_nodes.get(name)
             if isinstance(node, dict) and isinstance(base_node, dict) and node.get("fmu", base_node.get("fmu")) != base_node.get("fmu"):
@@ -194,7 +214,8 @@ def _read_toml(path: Path, chain: tuple[Path, ...]) -> dict:
                 for key in ("record", "limits"):
                     if key not in data:
                         inherited.setdefault(key, set()).add(name)
-    result = _merge(merged, data)
+        base = {**base, "nodes": base_nodes}
+    result = _merge(base, data)
     if inherited:
         result[_REPLACED] = inherited
     return result

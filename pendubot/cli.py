@@ -5,10 +5,12 @@ import argparse
 import logging
 import sys
 
-from . import blocks, build, design, estimate_gains, export_ssp, hil, reproduce, rig_emulator, simulate, validate
+from . import (animate, blocks, build, design, estimate_gains, export_ssp, hil, reproduce, rig_emulator, roa,
+               robustness, simulate, sweep, validate)
 
 #: The command modules, in the order of ``pendubot --help``.
-COMMANDS = (build, validate, simulate, export_ssp, hil, rig_emulator, design, blocks, estimate_gains, reproduce)
+COMMANDS = (build, validate, simulate, export_ssp, hil, rig_emulator, design, blocks, estimate_gains, reproduce,
+            sweep, robustness, roa, animate)
 
 
 def parser() -> argparse.ArgumentParser:
