@@ -30,6 +30,7 @@ class CsvRecorder:
         self._file = open(self.path, "w", newline="", encoding="utf-8")
         csv.writer(self._file).writerow(["time", *columns])
         self._flush_every = flush_every
+        self._format = ",".join(["%r"] * (1 + len(columns)))   # repr of every value, as ",".join(map(repr, row))
         self._lines: list[str] = []           # rows formatted since the last flush
         self._flushed = 0
 
@@ -39,9 +40,9 @@ class CsvRecorder:
         return self._flushed + len(self._lines)
 
     def write(self, row) -> None:
-        """Append one row (time first)."""
+        """Append one row (time first; one value per column)."""
         lines = self._lines
-        lines.append(",".join(map(repr, row)))
+        lines.append(self._format % tuple(row))
         if len(lines) >= self._flush_every:
             self.flush()
 
