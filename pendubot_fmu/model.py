@@ -75,34 +75,34 @@ class PendubotParameters:
             raise ParameterError("J", f"mass matrix not positive definite: J1*J2 - J^2 = {self.J1 * self.J2 - self.J**2:g} <= 0")
 
 
-def dynamics(p: PendubotParameters, arm_torque: float, pend_torque: float, b1: float = 0.0, c2: float = 0.0):
-    """Eq. 2.1 solved for the accelerations, as a function of the state (the plant's RK4 calls it).
+def dynamics(p: PendubotParameters, b1: float = 0.0, c2: float = 0.0):
+    """Eq. 2.1 solved for the accelerations, as a function of the state and the torques
+    (built once per plant; its RK4 calls it four times a sub-step).
 
     Parameters
     ----------
     p : PendubotParameters
         Model parameters.
-    arm_torque : float
-        Generalised torque on the arm coordinate besides gravity, coupling and viscous
-        friction (N m): ``b*ubar`` minus the Coulomb friction.
-    pend_torque : float
-        Generalised torque on the pendulum coordinate besides gravity, coupling and the
-        pendulum's Coulomb friction (N m): ``tau_d``.
     b1 : float
-        Viscous arm friction (N m s/rad): ``-b1 psid`` is added to ``arm_torque``.
+        Viscous arm friction (N m s/rad): ``-b1 psid`` is added to the arm torque.
     c2 : float
-        Coulomb pendulum friction (N m): ``-c2 sign(phid - psid)`` is added to ``pend_torque``.
+        Coulomb pendulum friction (N m): ``-c2 sign(phid - psid)`` is added to the pendulum torque.
 
     Returns
     -------
     callable
-        ``(phi, phid, psi, psid) -> (phi_dd, psi_dd)`` (rad, rad/s -> rad/s^2).
+        ``(phi, phid, psi, psid, arm_torque, pend_torque) -> (phi_dd, psi_dd)`` (rad, rad/s,
+        N m -> rad/s^2). ``arm_torque``: the generalised torque on the arm coordinate besides
+        gravity, coupling and viscous friction (``b*ubar`` minus the Coulomb friction);
+        ``pend_torque``: on the pendulum coordinate besides gravity, coupling and ``c2``
+        (``tau_d``).
     """
     J, J1, J2, g1, g2 = p.J, p.J1, p.J2, p.g1, p.g2
     j1j2 = J1 * J2
     sin, cos = math.sin, math.cos
 
-    def acc(phi: float, phid: float, psi: float, psid: float) -> tuple[float, float]:
+    def acc(phi: float, phid: float, psi: float, psid: float, arm_torque: float,
+            pend_torque: float) -> tuple[float, float]:
         d = psi - phi
         jc = J * cos(d)
         js = J * sin(d)
@@ -138,7 +138,7 @@ def accelerations(p: PendubotParameters, phi: float, phid: float, psi: float, ps
     (phi_dd, psi_dd) : tuple of float
         Angular accelerations (rad/s^2).
     """
-    return dynamics(p, arm_torque, pend_torque)(phi, phid, psi, psid)
+    return dynamics(p)(phi, phid, psi, psid, arm_torque, pend_torque)
 
 
 def arm_torque(p: PendubotParameters, phi: float, phid: float, psi: float, psid: float, psi_dd: float) -> float:

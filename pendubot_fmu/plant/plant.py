@@ -65,7 +65,8 @@ class Plant(Block):
         if not (p["dac_bits"] == 0 or 2 <= p["dac_bits"] <= 24):
             raise ParameterError("dac_bits", f"must be 0 or in [2, 24] (got {p['dac_bits']})")
         m = self.model
-        self._constants = (p["b1"], p["c1"], p["c2"], m.J, m.J2, m.g1, m.g2)
+        self._constants = (p["c1"], p["c2"], m.J, m.J2, m.g1, m.g2)
+        self._acc = dynamics(m, p["b1"], p["c2"])
         self.x = (p["phi0"], p["phid0"], p["psi0"], p["psid0"])
         self._rng = random.Random(p["seed"])
         self.y = self._measure(0.0)
@@ -112,7 +113,7 @@ class Plant(Block):
 
     def _substep(self, x, torque: float, tau_d: float, h: float):
         """One RK4 sub-step of length ``h`` with the friction mode decided at its start."""
-        b1, c1, c2, J, J2, g1, g2 = self._constants
+        c1, c2, J, J2, g1, g2 = self._constants
         sin, cos = math.sin, math.cos
         phi, phid, psi, psid = x
 
@@ -124,16 +125,17 @@ class Plant(Block):
             coulomb = math.copysign(c1, hold)
         else:
             coulomb = math.copysign(c1, psid)
-        deriv = dynamics(self.model, torque - coulomb, tau_d, b1, c2)
+        acc = self._acc
+        arm = torque - coulomb
 
         hh = 0.5 * h
-        k1a, k1b = deriv(phi, phid, psi, psid)
+        k1a, k1b = acc(phi, phid, psi, psid, arm, tau_d)
         phid2, psid2 = phid + hh * k1a, psid + hh * k1b
-        k2a, k2b = deriv(phi + hh * phid, phid2, psi + hh * psid, psid2)
+        k2a, k2b = acc(phi + hh * phid, phid2, psi + hh * psid, psid2, arm, tau_d)
         phid3, psid3 = phid + hh * k2a, psid + hh * k2b
-        k3a, k3b = deriv(phi + hh * phid2, phid3, psi + hh * psid2, psid3)
+        k3a, k3b = acc(phi + hh * phid2, phid3, psi + hh * psid2, psid3, arm, tau_d)
         phid4, psid4 = phid + h * k3a, psid + h * k3b
-        k4a, k4b = deriv(phi + h * phid3, phid4, psi + h * psid3, psid4)
+        k4a, k4b = acc(phi + h * phid3, phid4, psi + h * psid3, psid4, arm, tau_d)
         h6 = h / 6.0
         phi_n = phi + h6 * (phid + 2.0 * phid2 + 2.0 * phid3 + phid4)
         phid_n = phid + h6 * (k1a + 2.0 * k2a + 2.0 * k3a + k4a)
