@@ -1,6 +1,7 @@
 """The shipped scenarios (``cosim/scenarios/*.toml``), found through :mod:`importlib.resources`."""
 from __future__ import annotations
 
+import logging
 from importlib import resources
 from importlib.resources.abc import Traversable
 from pathlib import Path
@@ -27,3 +28,11 @@ def resolve(name: str) -> Path:
         return path
     entry = shipped().joinpath(f"{name}.toml")
     return Path(str(entry)) if entry.is_file() else path
+
+
+def warn_if_unstable_under_jacobi(command: str, scenario) -> None:
+    """One warning line when ``scenario`` is known to lose control under the jacobi ordering (libcosim's)."""
+    if "jacobi" in scenario.unstable_under:
+        logging.getLogger("pendubot").warning(
+            "%s: %s is known to lose control under the jacobi ordering (libcosim's): a jacobi step adds a "
+            "communication delay to every connection of the 5 ms loop; see docs/interop.md", command, scenario.name)
