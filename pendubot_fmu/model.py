@@ -19,6 +19,7 @@ model equation (eq. 2.1 forwards in :func:`dynamics`, inverted for the arm in
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 
 from .blocks import ParameterError, Var, real
@@ -75,7 +76,8 @@ class PendubotParameters:
             raise ParameterError("J", f"mass matrix not positive definite: J1*J2 - J^2 = {self.J1 * self.J2 - self.J**2:g} <= 0")
 
 
-def dynamics(p: PendubotParameters, b1: float = 0.0, c2: float = 0.0):
+def dynamics(p: PendubotParameters, b1: float = 0.0,
+             c2: float = 0.0) -> Callable[[float, float, float, float, float, float], tuple[float, float]]:
     """Eq. 2.1 solved for the accelerations, as a function of the state and the torques
     (built once per plant; its RK4 calls it four times a sub-step).
 

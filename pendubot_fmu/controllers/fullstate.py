@@ -41,14 +41,14 @@ def linearize_upright(p: PendubotParameters, step: float = 1e-6) -> tuple[np.nda
     B : numpy.ndarray, shape (4, 1)
         Input matrix for the motor voltage ``ubar`` (rad/s^2 per V).
     """
-    free = dynamics(p, 0.0, 0.0)
+    acc = dynamics(p)
 
-    def field(x: np.ndarray, acc=free) -> np.ndarray:
-        phi_dd, psi_dd = acc(float(x[0]), float(x[1]), float(x[2]), float(x[3]))
+    def field(x: np.ndarray, arm_torque: float = 0.0) -> np.ndarray:
+        phi_dd, psi_dd = acc(float(x[0]), float(x[1]), float(x[2]), float(x[3]), arm_torque, 0.0)
         return np.array([x[1], phi_dd, x[3], psi_dd])
 
     A = np.column_stack([(field(step * e) - field(-step * e)) / (2.0 * step) for e in np.eye(4)])
-    B = (field(np.zeros(4), dynamics(p, p.b, 0.0)) - field(np.zeros(4))).reshape(4, 1)
+    B = (field(np.zeros(4), p.b) - field(np.zeros(4))).reshape(4, 1)
     return A, B
 
 
