@@ -41,7 +41,9 @@ NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]{1,100}")
 NODE_PATTERN = re.compile(r"[A-Za-z0-9_-]{1,64}")
 
 _TOP_KEYS = {"extends", "name", "description", "duration", "nodes", "connections", "disturbances", "record", "limits",
-             "unstable_under"}
+             "unstable_under", "hil"}
+#: Keys of the ``[hil]`` table: the fastest the links physically move in the experiment (rad/s).
+HIL_KEYS = ("max_phid", "max_psid")
 _NODE_KEYS = {"fmu", "period", "delay", "parameters"}
 _DISTURBANCE_KEYS = {"to", "kind", "start", "duration", "value", "table"}
 #: Private key of the merged data: per inherited ``record``/``limits``, the nodes whose ``fmu`` a derived
@@ -136,6 +138,7 @@ class Scenario:
     limits: dict[Port, float] = field(default_factory=dict)
     #: Orderings under which this scenario is known to lose control (``unstable_under``, measured; not inherited).
     unstable_under: tuple[str, ...] = ()
+    hil: dict[str, float] = field(default_factory=dict)
 
     @property
     def duration(self) -> float:
@@ -148,13 +151,18 @@ class Scenario:
         return sorted({n.fmu for n in self.nodes.values() if n.source is None})
 
 
-def load_scenario(path: str | Path) -> Scenario:
+def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
     """Read and validate a scenario file.
 
     Parameters
     ----------
     path : str or Path
         The TOML file.
+    overrides : dict, optional
+        Nested values merged onto the file's data after ``extends`` and before
+        validation, with the rules of ``extends`` (tables merge key by key, any
+        other value replaces): ``{"nodes": {"plant": {"parameters": {"J1": 0.25}}}}``.
+        Faults in them are reported like faults in the file.
 
     Returns
     -------
@@ -170,6 +178,10 @@ def load_scenario(path: str | Path) -> Scenario:
         data = _read_toml(path, ())
         if "name" not in data:
             data["name"] = path.stem
+        if overrides:
+            if not isinstance(overrides, dict):
+                raise ScenarioError(f"{path}: overrides: expected a table, got {overrides!r}")
+            data = _merge_scenario(data, overrides)
         replaced = data.pop(_REPLACED, {})
         return _Parser(path, replaced).parse(data)
     except RecursionError:
@@ -246,9 +258,20 @@ def _read_toml(path: Path, chain: tuple[Path, ...]) -> dict:
     merged.pop("name", None)
     merged.pop("description", None)
     merged.pop("unstable_under", None)
-    inherited = {key: set(nodes) for key, nodes in merged.pop(_REPLACED, {}).items() if key not in data}
-    base_nodes = merged.get("nodes")
+    return _merge_scenario(merged, data)
+
+
+def _merge_scenario(base: dict, data: dict) -> dict:
+    """``data`` merged over the scenario data ``base`` (the rules of :func:`_read_toml`'s ``extends``).
+
+    Records, under ``_REPLACED``, the nodes whose ``fmu`` changed, so that the parser drops their
+    inherited ``record`` and ``limits`` entries; ``base`` and ``data`` are not modified.
+    """
+    inherited = {key: set(nodes) for key, nodes in base.get(_REPLACED, {}).items() if key not in data}
+    base = {key: value for key, value in base.items() if key != _REPLACED}
+    base_nodes = base.get("nodes")
     if isinstance(base_nodes, dict) and isinstance(data.get("nodes"), dict):
+        base_nodes = dict(base_nodes)
         for name, node in data["nodes"].items():
             base_node = base_nodes.get(name)
             if isinstance(node, dict) and isinstance(base_node, dict) and node.get("fmu", base_node.get("fmu")) != base_node.get("fmu"):
@@ -258,7 +281,8 @@ def _read_toml(path: Path, chain: tuple[Path, ...]) -> dict:
                 for key in ("record", "limits"):
                     if key not in data:
                         inherited.setdefault(key, set()).add(name)
-    result = _merge(merged, data)
+        base = {**base, "nodes": base_nodes}
+    result = _merge(base, data)
     if inherited:
         result[_REPLACED] = inherited
     return result
@@ -334,8 +358,9 @@ class _Parser:
         unstable = data.get("unstable_under", [])
         if not isinstance(unstable, list) or any(o not in ALGORITHMS for o in unstable):
             self.fail("unstable_under", f"expected a list of orderings from {', '.join(ALGORITHMS)}, got {unstable!r}")
+        hil = self.parse_hil(data.get("hil", {}))
         return Scenario(self.path, name, description, n_ticks, nodes, connections, disturbances, record, limits,
-                        tuple(unstable))
+                        unstable_under=tuple(unstable), hil=hil)
 
     def parse_nodes(self, raw: Any) -> dict[str, Node]:
         if raw is None:
@@ -518,6 +543,15 @@ class _Parser:
                 self.fail(f"limits.{key}", f"expected a positive bound on the absolute value, got {value!r}")
             limits[port] = float(value)
         return limits
+
+
+    def parse_hil(self, raw: Any) -> dict[str, float]:
+        raw = self.table(raw, "hil")
+        self.unknown_keys(raw, set(HIL_KEYS), "hil")
+        for key, value in raw.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < math.inf:
+                self.fail(f"hil.{key}", f"expected a positive speed in rad/s, got {value!r}")
+        return {key: float(value) for key, value in raw.items()}
 
 
 def _names(cls: type[Block], kind: str) -> list[str]:

@@ -1,13 +1,17 @@
-"""``pendubot hil``: the scenario's controller FMUs against the rig (hardware in the loop)."""
+"""``pendubot hil``: the scenario's controller FMUs against the rig (hardware in the loop, rig protocol v2)."""
 from __future__ import annotations
 
+import logging
 import math
 import sys
+from pathlib import Path
 
-from pendubot_fmu.blocks import ParameterError, tick_time
+from pendubot_fmu.blocks import ParameterError, tick_time, ticks_of
 
 from . import scenarios
-from .options import OptionError, check_duration, check_output_dir
+
+#: The longest HIL run accepted (s): a day.
+HIL_MAX_DURATION = 86400.0
 
 
 def register(subparsers) -> None:
@@ -19,56 +23,91 @@ def register(subparsers) -> None:
     p.add_argument("--out", default="results", help="log folder (default: results)")
     p.add_argument("--fmu-dir", default="fmus", help="folder of the FMUs (default: fmus)")
     p.add_argument("--duration", type=float, help="run time in s (default: the scenario's duration)")
-    p.add_argument("--timeout-ms", type=float, default=10.0, help="sensor timeout per sample in ms (default 10)")
+    p.add_argument("--timeout-ms", type=float, default=10.0,
+                   help="sensor timeout per sample in ms, 1 .. 500, below the rig's watchdog minus 5 ms (default 10)")
     p.add_argument("--max-overruns", type=int, default=5, help="consecutive overruns that stop the run (default 5)")
+    p.add_argument("--clear-faults", action="store_true",
+                   help="clear a rig or encoder fault latched in an earlier session (after checking the rig)")
     p.add_argument("--no-rt", action="store_true", help="do not ask for real-time scheduling and CPU affinity")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    """Run against the rig; 0 when completed, 1 after a safety stop, 2 on bad input."""
-    from cosim.hil.address import parse_udp
-    from cosim.hil.master import HilLimits, run_hil
-    from cosim.hil.rig import RigError, open_rig
-    from cosim.scenario import Port, ScenarioError, load_scenario
+    """Run against the rig; 0 when completed, 1 after a safety stop, 2 on bad input or an unusable rig.
+
+    Every option is checked before anything is sent to the rig.
+    """
+    from cosim.hil.master import TIMEOUT_RANGE_MS, HilLimits, run_hil
+    from cosim.hil.rig import RigSetupError, open_rig
+    from cosim.scenario import ScenarioError, load_scenario
 
     try:
+        low, high = TIMEOUT_RANGE_MS
+        if not (math.isfinite(args.timeout_ms) and low <= args.timeout_ms <= high):
+            raise ValueError(f"--timeout-ms: must be a finite number of ms in [{low:g}, {high:g}], got {args.timeout_ms!r}")
+        if args.max_overruns < 0:
+            raise ValueError(f"--max-overruns: must be >= 0, got {args.max_overruns}")
         scenario = load_scenario(scenarios.resolve(args.scenario))
         if args.duration is not None:
-            scenario.n_ticks = check_duration(args.duration, "--duration")
-        if not (math.isfinite(args.timeout_ms) and args.timeout_ms > 0):
-            raise OptionError(f"--timeout-ms: must be a positive finite number of ms (got {args.timeout_ms!r})")
-        if args.max_overruns < 1:
-            raise OptionError(f"--max-overruns: must be >= 1 (got {args.max_overruns})")
-        if args.rig.startswith("udp:"):              # before the FMUs are built: nothing written on a bad port
-            try:
-                parse_udp(args.rig[4:], "--rig udp")
-            except ValueError as exc:
-                raise OptionError(str(exc)) from None
-        check_output_dir(args.out, "--out")
-    except (ScenarioError, ParameterError, OptionError) as exc:
-        print(f"pendubot hil: {exc}", file=sys.stderr)
-        return 2
-    if args.mode == "fmu":
-        from pendubot_fmu.fmi.build import build
-
-        build(args.fmu_dir, types=[t for t in scenario.block_types if t != "plant"])
-    try:
+            if not 0 < args.duration <= HIL_MAX_DURATION:          # also refuses nan
+                raise ValueError(f"--duration: must be a number of seconds in (0, {HIL_MAX_DURATION:g}], "
+                                 f"got {args.duration!r}")
+            scenario.n_ticks = ticks_of(args.duration, "--duration")
         rig = open_rig(args.rig, timeout=args.timeout_ms / 1000)
-    except (ValueError, RigError, OSError) as exc:
+    except (ValueError, ScenarioError, ParameterError, RigSetupError) as exc:
         print(f"pendubot hil: {exc}", file=sys.stderr)
         return 2
-    plant = next((n.name for n in scenario.nodes.values() if n.fmu == "plant"), "plant")
-    limits = HilLimits(psi_max=scenario.limits.get(Port(plant, "psi"), math.inf), max_overruns=args.max_overruns)
+    out = Path(args.out)
+    run_log = RunLog(out / f"{scenario.name}.hil.log", args.verbose)
     try:
-        result = run_hil(scenario, rig, args.out, args.fmu_dir, args.mode, limits, realtime=not args.no_rt)
-    except (ValueError, OSError) as exc:
+        if args.mode == "fmu":
+            from pendubot_fmu.fmi.build import build
+
+            build(args.fmu_dir, types=[t for t in scenario.block_types if t != "plant"])
+        result = run_hil(scenario, rig, out, args.fmu_dir, args.mode, HilLimits(max_overruns=args.max_overruns),
+                         realtime=not args.no_rt, clear_faults=args.clear_faults)
+    except (ValueError, OSError, RigSetupError) as exc:
         print(f"pendubot hil: {exc}", file=sys.stderr)
         return 2
+    finally:
+        run_log.close()
+    note = f"; {len(result.warnings)} warning(s) in {run_log.path}" if result.warnings else ""
     if result.ok:
-        print(f"{scenario.name}: HIL completed, {tick_time(result.ticks):g} s, {result.overruns} overruns "
-              f"({result.realtime}); log: {result.csv_path}")
+        print(f"{scenario.name}: HIL completed, {tick_time(result.ticks):g} s, {result.overruns} overruns, "
+              f"{result.blind_ticks} blind ticks, {result.late_responses} rig answers past 1 ms ({result.realtime}); "
+              f"log: {result.csv_path}{note}")
         return 0
-    print(f"pendubot hil: {scenario.name}: STOPPED at {result.message} (0 V, motor disabled; log: {result.csv_path})",
-          file=sys.stderr)
+    print(f"pendubot hil: {scenario.name}: STOPPED at {result.message} (0 V, motor disabled; log: {result.csv_path}"
+          f"{note})", file=sys.stderr)
     return 1
+
+
+class RunLog:
+    """The HIL run's text log (``<name>.hil.log``, created at the first message, once the run wrote its
+    folder): every message of ``cosim.hil``; on stderr too only with -v.
+
+    Parameters
+    ----------
+    path : Path
+        The log file.
+    verbose : bool
+        Also pass the messages on to the root logger (stderr).
+    """
+
+    def __init__(self, path: Path, verbose: bool):
+        self.path = path
+        self.logger = logging.getLogger("cosim.hil")
+        self.propagate = self.logger.propagate
+        self.logger.propagate = verbose
+        self.handler = logging.FileHandler(path, mode="w", encoding="utf-8", delay=True)
+        self.handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+        self.logger.addHandler(self.handler)
+        self.level = self.logger.level
+        self.logger.setLevel(logging.INFO)
+
+    def close(self) -> None:
+        """Detach the file and restore the logger."""
+        self.logger.removeHandler(self.handler)
+        self.handler.close()
+        self.logger.propagate = self.propagate
+        self.logger.setLevel(self.level)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from .blocks import Block
+from .channel import Channel
 from .controllers import InnerLoop, LQROuter, NLCOuter, PDOuter
 from .controllers.constrained import ConstrainedMPC
 from .controllers.fullstate import FullStateLQR
@@ -14,7 +15,7 @@ from .signals import SignalSource
 BLOCKS: dict[str, type[Block]] = {
     cls.type_name: cls
     for cls in (Plant, ButterworthFilter, InnerLoop, PDOuter, NLCOuter, LQROuter, MPC1, MPC2, NonlinearMPC, ConstrainedMPC,
-                FullStateLQR, IOFLSwingUp, SimpleSwingUp, Supervisor, SignalSource)
+                FullStateLQR, IOFLSwingUp, SimpleSwingUp, Supervisor, SignalSource, Channel)
 }
 
 

@@ -322,14 +322,15 @@ def test_hil_duration(tmp_path, capsys, monkeypatch, value):
 @pytest.mark.parametrize("spec", ["udp:127.0.0.1:99999", "udp:127.0.0.1:0", "udp::5000", "udp:127.0.0.1:x"])
 def test_hil_rig_port(tmp_path, capsys, monkeypatch, spec, mode):
     monkeypatch.chdir(tmp_path)                       # fmu mode would build into ./fmus before opening the rig
-    cli_refuses(["hil", "nlc_5ms", "--mode", mode, "--rig", spec],
-                f"--rig udp: expected HOST:PORT with a port in 1..65535, got '{spec[4:]}'", capsys, tmp_path)
+    expected = "--rig: port 0 is not a rig's port" if spec.endswith(":0") else "--rig: expected HOST:PORT"
+    cli_refuses(["hil", "nlc_5ms", "--mode", mode, "--rig", spec], expected, capsys, tmp_path)
 
 
 @pytest.mark.parametrize("udp", ["99999", "127.0.0.1:70000", "127.0.0.1:-1", "host:"])
 def test_rig_emulator_port(tmp_path, capsys, monkeypatch, udp):
     monkeypatch.chdir(tmp_path)
-    cli_refuses(["rig-emulator", "--udp", udp], "--udp: expected [HOST:]PORT with a port in 0..65535", capsys, tmp_path)
+    cli_refuses(["rig-emulator", "--udp", udp], "--udp: expected HOST:PORT with an IPv4 host and a port 0..65535",
+                capsys, tmp_path)
 
 
 @pytest.mark.parametrize("args, expected", [
