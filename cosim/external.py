@@ -11,6 +11,8 @@ node always runs as an FMU (in either ``--mode``). See docs/byo_controller.md.
 from __future__ import annotations
 
 import math
+import os
+import stat
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +26,9 @@ _TYPES = {"Real": float, "Integer": int, "Enumeration": int, "Boolean": bool, "S
           "Int32": int, "UInt32": int, "Int64": int, "UInt64": int}
 #: The FMI versions an external node may have.
 FMI_VERSIONS = ("2.0", "3.0")
+#: Largest external FMU file (bytes): a compiled controller FMU is a few hundred KB, one that
+#: bundles a Python runtime a few tens of MB; larger archives are refused before unzipping.
+MAX_FMU_BYTES = 256 << 20
 
 
 class ExternalFMUError(ValueError):
@@ -103,8 +108,16 @@ def interface_of(path: Path) -> type[ExternalInterface]:
     from fmpy import read_model_description
 
     path = Path(path)
-    if not path.is_file():
-        raise ExternalFMUError(f"no such FMU {path}")
+    try:
+        info = os.stat(path)
+    except ValueError:                             # an embedded NUL byte
+        raise ExternalFMUError("the path contains a NUL byte") from None
+    except OSError as exc:
+        raise ExternalFMUError(f"no such FMU {path} ({exc.strerror})") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise ExternalFMUError(f"{path} is not a regular file")
+    if info.st_size > MAX_FMU_BYTES:
+        raise ExternalFMUError(f"{path} has {info.st_size} bytes, at most {MAX_FMU_BYTES} allowed")
     try:
         md = read_model_description(str(path))
     except Exception as exc:                       # fmpy raises plain Exceptions for bad archives and XML

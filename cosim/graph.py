@@ -361,7 +361,7 @@ class Recorder:
 
 
 class LimitCheck:
-    """Observer: :class:`LossOfControl` when a watched value leaves its bound or a row holds NaN.
+    """Observer: :class:`LossOfControl` when a watched value leaves its bound or a row holds NaN or +-inf.
 
     Parameters
     ----------
@@ -384,9 +384,13 @@ class LimitCheck:
             if not abs(value) <= bound:
                 raise LossOfControl(f"loss of control at t = {tick_time(tick):.3f} s: |{name}| = {abs(value):.4g} "
                                     f"> {bound:.4g}")
-        total = sum(self.rows.row)
-        if total != total:
-            raise LossOfControl(f"loss of control at t = {tick_time(tick):.3f} s: a recorded value is NaN or infinite")
+        row = self.rows.row
+        total = sum(row)
+        if total - total != 0.0:                   # NaN or +-inf somewhere (or an overflow of the sum)
+            bad = next((value for value in row if not math.isfinite(value)), None)
+            if bad is not None:
+                raise LossOfControl(f"loss of control at t = {tick_time(tick):.3f} s: a recorded value is NaN or "
+                                    f"infinite ({bad})")
 
 
 @dataclass

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import logging
 import math
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,7 +31,7 @@ from pendubot_fmu.blocks import BASE_STEP
 from .graph import ALGORITHMS, LimitCheck, LossOfControl, Node, Recorder, execute, execution_order, wire
 from .results import CsvRecorder, plot_run
 from .runtime import open_runtime
-from .scenario import Scenario
+from .scenario import NAME_PATTERN, Scenario, ScenarioError
 
 log = logging.getLogger(__name__)
 
@@ -76,7 +77,7 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
     plot : bool
         Write the PNG plot.
     progress : bool
-        Show a progress bar on runs longer than two seconds.
+        Show a progress bar on runs longer than two seconds (only when stderr is a terminal).
     ordering : {"gauss-seidel", "jacobi"}
         ``gauss-seidel``: sample, compute, actuate in one tick (the default, see above).
         ``jacobi``: libcosim's fixed-step algorithm: every due node steps on the inputs of
@@ -98,13 +99,10 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
     Exception
         An error that is not a node's (writing the CSV, for instance) propagates.
     """
-    if mode not in MODES:
-        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
-    if ordering not in ORDERINGS:
-        raise ValueError(f"ordering must be one of {ORDERINGS}, got {ordering!r}")
+    check_run_options(scenario, mode, ordering)
     out_dir = Path(out_dir)
-    csv_path = out_dir / f"{scenario.name}.csv"
-    png_path = out_dir / f"{scenario.name}.png"
+    csv_path = result_path(out_dir, scenario, ".csv")
+    png_path = result_path(out_dir, scenario, ".png")
     nodes: dict[str, Node] = {}
     needed: dict[str, set[str]] = {name: set() for name in scenario.nodes}
     for port in [src for src, _ in scenario.connections] + scenario.record + list(scenario.limits):
@@ -135,7 +133,7 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
             node.runtime.close()
     wall = time.perf_counter() - start
     if not outcome.ok:
-        log.error("%s: %s", scenario.name, outcome.message)
+        log.info("%s: %s", scenario.name, outcome.message)     # the result carries it; the caller reports it
     if plot and rows:
         _plot(scenario, csv_path, png_path, outcome.ok, outcome.message)
     else:
@@ -143,8 +141,35 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
     return RunResult(outcome.ok, outcome.message, outcome.ticks, rows, csv_path, png_path, wall, mode, loop_time)
 
 
+def check_run_options(scenario: Scenario, mode: str, ordering: str) -> None:
+    """Refuse a mode or ordering :func:`run` cannot honour for ``scenario``, before anything runs.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the option (``--mode: ...``, ``--ordering: ...``).
+    """
+    if mode not in MODES:
+        raise ScenarioError(f"--mode: must be one of {', '.join(MODES)}, got {mode!r}")
+    if ordering not in ORDERINGS:
+        raise ScenarioError(f"--ordering: must be one of {', '.join(ORDERINGS)}, got {ordering!r}")
+
+
+def result_path(out_dir: Path | str, scenario: Scenario, suffix: str) -> Path:
+    """``<out_dir>/<scenario name><suffix>``; refuses a name that would leave ``out_dir``.
+
+    :func:`~cosim.scenario.load_scenario` admits only plain file names; this guards scenarios
+    built in code.
+    """
+    out_dir = Path(out_dir)
+    path = out_dir / f"{scenario.name}{suffix}"
+    if not NAME_PATTERN.fullmatch(scenario.name) or not scenario.name.strip(".") or path.parent != out_dir:
+        raise ScenarioError(f"{scenario.path}: name: must be a plain file name, got {scenario.name!r}")
+    return path
+
+
 def _progress_bar(n_total: int, enabled: bool, name: str):
-    if not enabled:
+    if not enabled or not sys.stderr.isatty():          # no bar in logs and pipes
         return None
     from tqdm import tqdm
 

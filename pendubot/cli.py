@@ -7,6 +7,7 @@ import sys
 
 from . import (animate, blocks, build, design, estimate_gains, export_ssp, hil, reproduce, rig_emulator, roa,
                robustness, simulate, sweep, validate)
+from .options import version
 
 #: The command modules, in the order of ``pendubot --help``.
 COMMANDS = (build, validate, simulate, export_ssp, hil, rig_emulator, design, blocks, estimate_gains, reproduce,
@@ -17,6 +18,7 @@ def parser() -> argparse.ArgumentParser:
     """The argument parser with every command registered."""
     p = argparse.ArgumentParser(prog="pendubot", description="Pendubot cascade control as FMI 2.0 FMUs")
     p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level, with tracebacks")
+    p.add_argument("--version", action="version", version=f"pendubot {version()}")
     sub = p.add_subparsers(dest="command", required=True)
     for command in COMMANDS:
         command.register(sub)

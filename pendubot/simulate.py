@@ -9,35 +9,55 @@ from pathlib import Path
 from pendubot_fmu.blocks import tick_time
 
 from . import scenarios
+from .options import OptionError, check_csv_rows, check_output_dir
 
 
 def register(subparsers) -> None:
     """Add the ``simulate`` command."""
     p = subparsers.add_parser("simulate", help="co-simulate a scenario")
     p.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario (e.g. nlc_5ms)")
-    p.add_argument("--mode", choices=("fmu", "inprocess"), default="fmu", help="FMUs through fmpy, or plain blocks")
+    p.add_argument("--mode", choices=("fmu", "inprocess"), help="FMUs through fmpy (default), or plain blocks")
     p.add_argument("--out", default="results", help="output folder (default: results)")
     p.add_argument("--fmu-dir", default="fmus", help="folder of the FMUs (default: fmus)")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG")
+    p.add_argument("--max-rows", type=int, help="refuse a run that would write more CSV rows than this")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.add_argument("--engine", choices=("fmpy", "libcosim"), default="fmpy",
                    help="the fmpy master (default) or libcosim on the exported SSP (FMUs, jacobi ordering)")
-    p.add_argument("--ordering", choices=("gauss-seidel", "jacobi"), default="gauss-seidel",
-                   help="fmpy master: sample-compute-actuate in one tick (default) or libcosim's jacobi exchange")
+    p.add_argument("--ordering", choices=("gauss-seidel", "jacobi"),
+                   help="fmpy master: sample-compute-actuate in one tick (gauss-seidel, the default) or libcosim's "
+                        "jacobi exchange (the only ordering of --engine libcosim)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    """Simulate; 0 when the run completed, 1 when it stopped early or failed, 2 on a bad scenario."""
+    """Simulate; 0 when the run completed, 1 when it stopped early or failed, 2 on bad input (nothing written)."""
+    from cosim.master import check_run_options
     from cosim.master import run as run_master
+    from cosim.runtime import NodeError
     from cosim.scenario import ScenarioError, load_scenario
 
     try:
         scenario = load_scenario(scenarios.resolve(args.scenario))
-    except ScenarioError as exc:
+        mode, ordering = options_of(args)
+        check_run_options(scenario, mode, ordering)
+        check_output_dir(args.out, "--out")
+        if mode == "fmu":
+            check_output_dir(args.fmu_dir, "--fmu-dir")
+        check_csv_rows(scenario, args.max_rows, "simulate")
+    except (ScenarioError, OptionError) as exc:
         print(f"pendubot simulate: {exc}", file=sys.stderr)
         return 2
-    if args.engine == "libcosim" or args.ordering == "jacobi":
+    try:
+        if mode == "fmu":
+            from pendubot_fmu.fmi.build import build
+
+            build(args.fmu_dir, types=scenario.block_types)
+    except OSError as exc:
+        print(f"pendubot simulate: --fmu-dir: cannot build the FMUs in {args.fmu_dir}: {exc.strerror or exc}",
+              file=sys.stderr)
+        return 2
+    if args.engine == "libcosim" or ordering == "jacobi":
         scenarios.warn_if_unstable_under_jacobi("simulate", scenario)
     if args.engine == "libcosim":
         from cosim.libcosim import run_libcosim
@@ -49,28 +69,37 @@ def run(args) -> int:
             print(f"pendubot simulate: {exc}", file=sys.stderr)
             return 2
         return report(scenario, result, args.out)
-    if args.mode == "fmu":
-        from pendubot_fmu.fmi.build import build
-
-        build(args.fmu_dir, types=scenario.block_types)
     try:
-        result = run_master(scenario, args.mode, args.out, args.fmu_dir, plot=not args.no_plot,
-                            progress=not args.quiet, ordering=args.ordering)
+        result = run_master(scenario, mode, args.out, args.fmu_dir, plot=not args.no_plot,
+                            progress=not args.quiet, ordering=ordering)
+    except NodeError as exc:                       # a node that cannot even be loaded: nothing ran
+        print(f"pendubot simulate: {exc}", file=sys.stderr)
+        return 2
     except Exception as exc:
-        print(f"pendubot simulate: {scenario.path}: {exc}", file=sys.stderr)
+        print(f"pendubot simulate: {scenario.path}: {type(exc).__name__}: {exc}".splitlines()[0], file=sys.stderr)
         if args.verbose:
             traceback.print_exc()
         return 1
     return report(scenario, result, args.out)
 
 
+def options_of(args) -> tuple[str, str]:
+    """``(mode, ordering)`` of ``simulate``; libcosim runs FMUs with its jacobi ordering and nothing else."""
+    if args.engine == "libcosim":
+        if args.mode not in (None, "fmu"):
+            raise OptionError(f"--mode: the libcosim engine runs FMUs only ('fmu'), got {args.mode!r}")
+        if args.ordering not in (None, "jacobi"):
+            raise OptionError(f"--ordering: the libcosim engine has its own 'jacobi' ordering only, "
+                              f"got {args.ordering!r}")
+        return "fmu", "jacobi"
+    return args.mode or "fmu", args.ordering or "gauss-seidel"
+
+
 def report(scenario, result, out) -> int:
     """Write ``<out>/<name>.summary.json``, print one line; the exit code of the run."""
-    summary = {
-        "scenario": str(scenario.path), "mode": result.mode, "ok": result.ok, "message": result.message,
-        "simulated_s": tick_time(result.ticks), "rows": result.rows, "wall_time_s": round(result.wall_time, 4),
-        "csv": str(result.csv_path), "png": str(result.png_path) if result.png_path else None,
-    }
+    from cosim.summary import build_summary
+
+    summary = build_summary(scenario, result)
     (Path(out) / f"{scenario.name}.summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if result.ok:
         print(f"{scenario.name}: {result.message}, {tick_time(result.ticks):g} s simulated in {result.wall_time:.2f} s "

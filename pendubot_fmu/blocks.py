@@ -19,6 +19,10 @@ from typing import Any, ClassVar
 BASE_STEP = 0.005
 #: Ticks per second (exact: 1 / BASE_STEP).
 TICKS_PER_SECOND = 200
+#: Longest sample period of a block (s). The slowest outer loop of the report runs at 0.6 s and the
+#: pendulum's upright time constant sqrt(J2 / g2) is about 0.1 s: a block sampled more slowly than
+#: this can balance nothing, and the work budgets of the predictive blocks scale with the period.
+MAX_PERIOD = 10.0
 
 
 def tick_time(tick: int) -> float:
@@ -43,6 +47,22 @@ class ParameterError(ValueError):
         super().__init__(f"{field}: {message}")
         self.field = field
         self.message = message
+
+
+class InputError(ValueError):
+    """An input value is NaN or infinite.
+
+    Parameters
+    ----------
+    name : str
+        Name of the offending input.
+    message : str
+        One line naming the block, the input and the value.
+    """
+
+    def __init__(self, name: str, message: str):
+        super().__init__(message)
+        self.name = name
 
 
 @dataclass(frozen=True)
@@ -171,7 +191,8 @@ class Block(ABC):
     scenario_node: ClassVar[bool] = True
 
     #: Every block is told its own sample period by the master.
-    PERIOD = real("period", BASE_STEP, "s", "sample period of this block (integer multiple of 5 ms)")
+    PERIOD = real("period", BASE_STEP, "s", "sample period of this block (integer multiple of 5 ms)",
+                  low=0.0, high=MAX_PERIOD, low_open=True)
 
     def __init__(self, **params: Any):
         self.p = self.resolve_parameters(params)
@@ -225,7 +246,7 @@ class Block(ABC):
         """Advance the block from tick ``tick`` by ``n_ticks`` base steps.
 
         The common contract is checked here, once for every block (the step must be the
-        block's period); :meth:`advance` computes the step.
+        block's period, every input finite); :meth:`advance` computes the step.
 
         Parameters
         ----------
@@ -245,11 +266,26 @@ class Block(ABC):
         ------
         ValueError
             When ``n_ticks`` is not the block's period.
+        InputError
+            When an input is NaN or infinite (:meth:`check_inputs`).
         """
         if n_ticks != self.n_ticks:
             raise ValueError(f"{self.type_name}: step of {n_ticks * BASE_STEP:g} s does not match its period "
                              f"{self.n_ticks * BASE_STEP:g} s")
+        self.check_inputs(u)
         return self.advance(tick, u)
+
+    def check_inputs(self, u: Sequence[Any]) -> None:
+        """Raise :class:`InputError` naming the first input of ``u`` that is NaN or infinite.
+
+        The sum is finite for finite inputs (unless they are near the float limit, when the scan finds
+        nothing and the inputs pass): one addition per input on the hot path, the scan only on a fault.
+        """
+        total = sum(u)
+        if total - total != 0.0:
+            for var, value in zip(self.inputs, u):
+                if not math.isfinite(value):
+                    raise InputError(var.name, f"{self.type_name}: input '{var.name}' is {value} (inputs must be finite)")
 
     @abstractmethod
     def advance(self, tick: int, u: Sequence[Any]) -> tuple:
@@ -308,6 +344,8 @@ def ticks_of(period: float, field: str, allow_zero: bool = False) -> int:
     ParameterError
         If ``period`` is not a positive (or, with ``allow_zero``, non-negative) integer multiple of 5 ms.
     """
+    if isinstance(period, bool) or not isinstance(period, (int, float)) or not math.isfinite(period):
+        raise ParameterError(field, f"must be a finite number of seconds (got {period!r})")
     n = round(period / BASE_STEP)
     if n < (0 if allow_zero else 1) or abs(n * BASE_STEP - period) > 1e-9:
         qualifier = "non-negative" if allow_zero else "positive"

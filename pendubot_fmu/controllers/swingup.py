@@ -23,7 +23,8 @@ import math
 from enum import IntEnum
 
 from ..blocks import BASE_STEP, Block, Var, real
-from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, POSITIVE, PendubotParameters, arm_torque, sign, wrap
+from ..model import (FRICTION_PARAMETERS, MODEL_PARAMETERS, POSITIVE, PendubotParameters, arm_torque, clamp_voltage,
+                     sign, wrap)
 from .outer import STATE_INPUTS
 
 
@@ -93,7 +94,7 @@ class IOFLSwingUp(SwingUpBase):
         energy, psi_ref, pump = self.terms(phi, phid, psi, psid)
         w = -p["kp"] * wrap(psi - psi_ref) - p["kd"] * psid + pump
         torque = arm_torque(m, phi, phid, psi, psid, w) + p["b1"] * psid + p["c1"] * sign(psid)
-        volts = min(max(torque / m.b, -p["u_max"]), p["u_max"])
+        volts = clamp_voltage(torque / m.b, p["u_max"])
         self.y = (volts, energy, psi_ref)
         return self.y
 
@@ -112,7 +113,7 @@ class SimpleSwingUp(SwingUpBase):
         p = self.p
         energy, psi_ref, pump = self.terms(phi, phid, psi, psid)
         volts = 0.1 * (-p["kp"] * wrap(psi - psi_ref) - p["kd"] * psid + pump)
-        volts = min(max(volts, -p["u_max"]), p["u_max"])
+        volts = clamp_voltage(volts, p["u_max"])
         self.y = (volts, energy, psi_ref)
         return self.y
 
@@ -246,6 +247,6 @@ class Supervisor(Block):
             volts = u_balance
         else:
             volts = 0.0
-        volts = min(max(volts, -p["u_max"]), p["u_max"])
+        volts = clamp_voltage(volts, p["u_max"])
         self.y = (volts, int(s), self.event)
         return self.y
