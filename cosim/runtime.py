@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import collections
 import ctypes
+import itertools
 import logging
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 from fmpy import calloc, extract, free, read_model_description
@@ -44,6 +46,59 @@ class InProcessRuntime:
 
 
 _LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR, 4: logging.CRITICAL}
+
+#: Message sinks of the live FMI 2.0 instances of this process, by their componentEnvironment key.
+_SINKS: dict[int, Callable[[int, str], None]] = {}
+_KEYS = itertools.count(1)
+
+
+def _route(environment, instance, status, category, message) -> None:
+    text = message.decode("utf-8", "replace").strip() if message else ""
+    sink = _SINKS.get(environment or 0)
+    if sink is not None:
+        sink(status, text)
+    else:                                       # an instance of this process that is not ours
+        log.log(_LEVELS.get(status, logging.INFO), "[%s] %s", (instance or b"?").decode("utf-8", "replace"), text)
+
+
+# fmpy's logger proxy (fmpy/logging, needed because ctypes cannot read a printf-style message's
+# arguments) formats the message and then calls ONE Python logger per process: the one of the
+# last addLoggerProxy call, for every instance whose callbacks went through addLoggerProxy (fmpy's
+# default callbacks included). A logger per instance would thus receive every instance's messages
+# and leave the proxy calling freed memory once that instance is gone. Every instance of this
+# module therefore logs through this one callback, never freed, which routes each message by the
+# instance's componentEnvironment.
+_ROUTER = fmi2CallbackLoggerTYPE(_route)
+
+
+def fmi2_callbacks(sink: Callable[[int, str], None]) -> fmi2CallbackFunctions:
+    """FMI 2.0 callbacks that deliver the messages of the instance created with them to ``sink``.
+
+    Parameters
+    ----------
+    sink : callable(status: int, message: str)
+        Called with the fmi2Status and the formatted message of each log message.
+
+    Returns
+    -------
+    fmi2CallbackFunctions
+        Pass to ``FMU2Slave.instantiate(callbacks=...)``; keep it while the instance lives and
+        give it to :func:`release_callbacks` after ``fmi2FreeInstance``.
+    """
+    key = next(_KEYS)
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = _ROUTER
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    callbacks.componentEnvironment = key
+    _SINKS[key] = sink
+    addLoggerProxy(ctypes.byref(callbacks))
+    return callbacks
+
+
+def release_callbacks(callbacks: fmi2CallbackFunctions) -> None:
+    """Stop delivering messages to the sink of ``callbacks`` (call after ``fmi2FreeInstance``)."""
+    _SINKS.pop(callbacks.componentEnvironment or 0, None)
 
 
 class FMURuntime:
@@ -95,14 +150,11 @@ class FMURuntime:
             check_unpacked(self.path, Path(self._dir))
         fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
                         modelIdentifier=md.coSimulation.modelIdentifier, instanceName=node.name)
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(ctypes.byref(self._callbacks))
+        self._callbacks = fmi2_callbacks(self._log)
         try:
             fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
         except Exception as exc:
+            release_callbacks(self._callbacks)
             raise NodeError(self._describe(str(exc))) from None
         self._fmu = fmu
         params = node.all_parameters()
@@ -156,9 +208,8 @@ class FMURuntime:
         self._true = ctypes.c_int(1)
         self.pub = self._read()
 
-    def _log(self, component, instance, status, category, message):
-        """FMU logger callback: keep the message (the last one explains an error) and pass it to ``logging``."""
-        text = message.decode("utf-8", "replace").strip() if message else ""
+    def _log(self, status: int, text: str) -> None:
+        """Message sink: keep the message (the last one explains an error) and pass it to ``logging``."""
         self.messages.append(text)
         log.log(_LEVELS.get(status, logging.INFO), "[%s] %s", self.node.name, text)
 
@@ -232,6 +283,7 @@ class FMURuntime:
                 except Exception as exc:
                     log.warning("%s: fmi2Terminate failed: %s", self.path.name, exc)
             fmu.freeInstance()
+            release_callbacks(self._callbacks)
         if self._dir is not None:
             shutil.rmtree(self._dir, ignore_errors=True)
             self._dir = None

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import sys
 
 from . import (animate, blocks, build, design, estimate_gains, export_ssp, hil, reproduce, rig_emulator, roa,
@@ -35,20 +34,8 @@ def main(argv=None) -> int:
 
 
 def console(argv=None) -> None:
-    """The ``pendubot`` console script: :func:`main`, then the exit.
-
-    When pythonfmu FMUs were loaded into this process (fmpy's FMI 2.0 layer imported), the process
-    leaves with ``os._exit`` once every stream is flushed and the logs are closed: finalising the
-    interpreter with them loaded can abort with heap corruption after the work is done (docs/fmus.md,
-    known limitations), which would turn a completed run's exit code into SIGABRT.
-    """
-    code = main(argv)
-    if "fmpy.fmi2" in sys.modules:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        logging.shutdown()
-        os._exit(code)
-    sys.exit(code)
+    """The ``pendubot`` console script: :func:`main`, its result as the exit code."""
+    sys.exit(main(argv))
 
 
 if __name__ == "__main__":

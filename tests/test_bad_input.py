@@ -3,7 +3,6 @@
 Every case of the issue has a test here: scenario files, unbounded work, CLI options, FMU calls,
 NaN and inf. docs/errors.md is the contract these tests check.
 """
-import ctypes
 import json
 import math
 import os
@@ -482,25 +481,15 @@ class Host:
     """A bare FMI host on fmpy for one FMU, keeping every log message."""
 
     def __init__(self, md, directory, guid=None):
-        from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE, \
-            fmi2CallbackFreeMemoryTYPE
-        from fmpy import calloc, free
-        from fmpy.logging import addLoggerProxy
+        from cosim.runtime import fmi2_callbacks
 
         self.md = md
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
         self.messages = []
-        self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
-        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(ctypes.byref(self.callbacks))       # the FMUs log printf-style: format the message
+        self.callbacks = fmi2_callbacks(lambda status, text: self.messages.append(text))
         self.fmu = FMU2Slave(guid=guid or md.guid, unzipDirectory=directory,
                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="host")
         self.fmu.instantiate(callbacks=self.callbacks, loggingOn=True)
-
-    def _log(self, component, instance, status, category, message):
-        self.messages.append(message.decode("utf-8", "replace"))
 
     def init(self):
         self.fmu.setupExperiment(startTime=0.0)
@@ -515,7 +504,10 @@ class Host:
         return self.messages[-1]
 
     def close(self):
+        from cosim.runtime import release_callbacks
+
         self.fmu.freeInstance()
+        release_callbacks(self.callbacks)
 
 
 @pytest.mark.parametrize("type_name", sorted(BLOCKS))

@@ -407,7 +407,9 @@ def test_hil_master_balances_the_firmware_then_its_watchdog_cuts_the_motor(reque
     (the master was stalled, its log's ``hil.jitter_us``), or a sensor timeout (seen at load 6 on
     2 cores with both sides under SCHED_FIFO; on the pty the bytes also pass the kernel's tty work
     queue, which runs at ordinary priority), or pyserial's write timeout (a write call that took
-    more than 50 ms: the master stalled inside it; seen once at load 6), is repeated on a fresh
+    more than 50 ms: the master stalled inside it; seen once at load 6), or more than 40 consecutive
+    overruns (the ticks run back to back after a stall and did not catch up within 40 of them: seen
+    on the 2-core CI machine under QEMU, whose answers take 1.1-1.4 ms there), is repeated on a fresh
     rig, up to :data:`ATTEMPTS` runs, then skipped naming each stop; any other stop fails at once."""
     request.getfixturevalue("host_build" if kind == "rig-sim" else "pil_build")
     stalls = []
@@ -423,7 +425,7 @@ def test_hil_master_balances_the_firmware_then_its_watchdog_cuts_the_motor(reque
         data = read_log(log_path) if log_path.exists() else None        # with the stopping tick's row
         worst = float(np.max(data["hil.jitter_us"])) if data and len(data["time"]) else 0.0
         stalled = "(watchdog)" in err and worst > STALL_US
-        if not (stalled or "sensor timeout" in err or "Write timeout" in err):
+        if not (stalled or any(stop in err for stop in ("sensor timeout", "Write timeout", "overruns"))):
             pytest.fail(err)
         stalls.append(err.split("STOPPED at ")[-1].split(" (0 V")[0] + (f" after a {worst / 1000:.0f} ms stall"
                                                                           if stalled else ""))

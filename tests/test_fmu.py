@@ -1,5 +1,8 @@
 """The FMUs: zero validation problems, complete model structure, self-contained, same results as in-process."""
 import json
+import subprocess
+import sys
+import textwrap
 import zipfile
 from xml.etree import ElementTree as ET
 
@@ -117,6 +120,86 @@ def test_repeated_failed_initialisations_leave_the_fmu_usable(tmp_path, fmu_dir)
         expected = InProcessRuntime(node).step(0, 1, [0.1, 0.0, 0.0, 0.0, 0.0])
         assert runtime.step(0, 1, [0.1, 0.0, 0.0, 0.0, 0.0]) == list(expected)
         runtime.close()
+
+
+MANY_INSTANCES = textwrap.dedent("""
+    import gc, json, sys
+    from fmpy import extract, read_model_description
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave
+    md = read_model_description(sys.argv[1])
+    directory = extract(sys.argv[1])
+    counts = []
+    for k in range(40):
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=directory, modelIdentifier=md.coSimulation.modelIdentifier,
+                        instanceName=f"i{k}")
+        fmu.instantiate()
+        if k % 2:                                   # half of them fail: fmi2DoStep before initialisation
+            try:
+                fmu.doStep(0.0, 0.005)
+            except FMICallException:
+                pass
+        else:
+            fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
+            fmu.exitInitializationMode()
+            fmu.doStep(0.0, 0.005)
+            fmu.terminate()
+        fmu.freeInstance()
+        counts.append(sys.getrefcount(sys.modules["pendubot_nlc_fmu"].__dict__))
+        gc.collect()
+    entry = sys.modules["pendubot_nlc_fmu"]
+    for name in list(vars(entry)):                  # what the interpreter's teardown does to a module
+        if name.startswith("_"):
+            setattr(entry, name, None)
+    gc.collect()
+    print(json.dumps(counts))
+""")
+
+
+def test_many_instances_keep_the_entry_module_alive_through_collection_and_teardown(fmu_dir):
+    """pythonfmu 0.7 releases one reference to the entry script's globals that it never took, at every
+    fmi2Instantiate: the script takes one per run, so the count stays constant over 40 instances
+    (half of them failed), the cycle collector and a teardown of the module's names do not free the
+    dict, and the process exits 0. With a releasable guard instead this aborted 8 of 20 runs with
+    'free(): corrupted unsorted chunks' (docs/fmus.md)."""
+    for _ in range(3):
+        child = subprocess.run([sys.executable, "-c", MANY_INSTANCES, str(fmu_path(fmu_dir, "nlc"))],
+                               capture_output=True, text=True, timeout=300)
+        assert child.returncode == 0, child.stderr[-2000:]
+        counts = json.loads(child.stdout.splitlines()[-1])
+        assert len(set(counts)) == 1, counts
+
+
+def test_each_instance_gets_its_own_messages_and_freed_ones_get_none(tmp_path, fmu_dir):
+    """fmpy's logger proxy calls one Python logger per process: every FMI 2.0 instance routes through
+    cosim.runtime's callback to its own sink, also after another instance was freed."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave
+
+    from cosim.runtime import fmi2_callbacks, release_callbacks
+
+    path = str(fmu_path(fmu_dir, "nlc"))
+    md, directory = read_model_description(path), extract(path)
+    hosts = []
+    for name in ("first", "second", "third"):
+        messages: list[str] = []
+        callbacks = fmi2_callbacks(lambda status, text, messages=messages: messages.append(text))
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=directory, modelIdentifier=md.coSimulation.modelIdentifier,
+                        instanceName=name)
+        fmu.instantiate(callbacks=callbacks, loggingOn=True)
+        hosts.append((fmu, callbacks, messages))
+    first, second, third = hosts
+    third[0].freeInstance()
+    release_callbacks(third[1])
+    with pytest.raises(FMICallException):
+        first[0].doStep(0.0, 0.005)                  # before initialisation: an error with a message
+    assert any("fmi2DoStep before initialisation" in m for m in first[2])
+    assert not second[2] and not third[2]
+    for fmu, callbacks, _ in (first, second):
+        fmu.freeInstance()
+        release_callbacks(callbacks)
 
 
 def test_fmus_bundle_the_block_core_only(fmu_dir):

@@ -16,8 +16,6 @@ import json
 import math
 import os
 import shutil
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
@@ -250,21 +248,6 @@ def unpacked_fmus(fmu_dir):
 
 @pytest.mark.slow
 @pytest.mark.timeout(600)
-def test_fuzz_fmi_call_sequences_in_a_fresh_interpreter():
-    """The call-sequence fuzz in its own process: after the many FMU instances of the other test
-    modules (tests/test_bad_input.py before it) this process may already hold a heap that
-    pythonfmu 0.7 corrupted when freeing failed instances (a SIGSEGV in fmi2DoStep measured
-    on the merge with issue 14); a crash of the fuzz itself still fails this test."""
-    env = {**os.environ, "PENDUBOT_FUZZ_CHILD": "1"}
-    child = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                            f"{__file__}::test_fuzz_fmi_call_sequences"], env=env, capture_output=True, text=True,
-                           cwd=Path(__file__).resolve().parent.parent, timeout=580)
-    assert child.returncode == 0, child.stdout[-3000:] + child.stderr[-2000:]
-
-
-@pytest.mark.slow
-@pytest.mark.timeout(600)
-@pytest.mark.skipif(not os.environ.get("PENDUBOT_FUZZ_CHILD"), reason="run by the fresh-interpreter test above")
 def test_fuzz_fmi_call_sequences(unpacked_fmus):
     from fmpy.fmi1 import FMICallException
     from fmpy.fmi2 import FMU2Slave

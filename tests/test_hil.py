@@ -32,11 +32,19 @@ FAULT_TIMEOUT_MS = 60
 STALL_US = 50_000
 
 
+#: The stops a stall of the machine can cause: the timing checks, and what a broken 5 ms time base does
+#: to the loop (a jump of the encoders, a fall of the pendulum). Any other stop (an FMU error, a DAC or
+#: status fault) is a defect however late the tick was.
+STALL_CONSEQUENCES = ("sensor timeout", "overruns", "(watchdog)", "Write timeout", "commands lost", "rig clock",
+                      "too many CRC errors", "encoder glitch", "frozen sensor", "implausible velocity",
+                      "loss of control")
+
+
 def skip_if_a_stall_ended_it(tmp_path, result, scenario="nlc_5ms"):
-    """A run that stopped after a stall of the machine is inconclusive (its checks did their job: a tick
+    """A run that a stall of the machine stopped is inconclusive (its checks did their job: a tick
     hundreds of ms late breaks the 5 ms time base the filter and controllers assume): skip, saying so."""
     path = tmp_path / "out" / f"{scenario}.hil.csv"
-    if result.returncode == 0 or not path.exists():
+    if result.returncode == 0 or not path.exists() or not any(c in result.stderr for c in STALL_CONSEQUENCES):
         return
     data = read_columns(path)
     if len(data["time"]) and np.max(data["hil.jitter_us"]) > STALL_US:

@@ -1,7 +1,6 @@
 """Our FMUs in other hosts: fmpy with default settings (DefaultExperiment, whole-period communication steps)."""
 from __future__ import annotations
 
-import ctypes
 import shutil
 import subprocess
 import sys
@@ -11,16 +10,10 @@ from xml.etree import ElementTree as ET
 
 import fmpy
 import pytest
-from fmpy import calloc, extract, free, read_model_description
-from fmpy.fmi2 import (
-    FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-)
-from fmpy.logging import addLoggerProxy
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
 
+from cosim.runtime import fmi2_callbacks, release_callbacks
 from pendubot_fmu.fmi.build import fmu_path
 from pendubot_fmu.registry import BLOCKS
 
@@ -36,11 +29,7 @@ class Instance:
         self.messages = []
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(str(path)),
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="x")
-        self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = fmi2CallbackLoggerTYPE(lambda *a: self.messages.append(a[-1].decode()))
-        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(ctypes.byref(self.callbacks))
+        self.callbacks = fmi2_callbacks(lambda status, text: self.messages.append(text))
         self.fmu.instantiate(callbacks=self.callbacks, loggingOn=True)
         for name, value in params.items():
             self.fmu.setReal([self.vr[name]], [value])
@@ -53,6 +42,7 @@ class Instance:
 
     def close(self):
         self.fmu.freeInstance()
+        release_callbacks(self.callbacks)
 
 
 @pytest.mark.parametrize("type_name", sorted(BLOCKS))

@@ -179,12 +179,6 @@ ISOLATED_SCRIPT = textwrap.dedent('''
     for f, _ in fmus.values():
         f.terminate()
         f.freeInstance()
-    # A Python host that finalises its interpreter with these FMUs loaded aborts with heap corruption in
-    # 4-6 of 20 runs, with or without freeing and unloading them (docs/fmus.md, known limitations); this
-    # test is about the FMUs running without the project, so it leaves without finalising.
-    sys.stdout.flush()
-    import os
-    os._exit(0)
 ''')
 
 

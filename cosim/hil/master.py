@@ -486,8 +486,12 @@ class HilLoop:
                     code = self.command()
                     t_read = self.t_read
                 else:
-                    t_read = t_comp = time.monotonic_ns()
-                    self.rig.command(True, self.rig.dac)      # blind: hold the last code, keep the watchdog fed
+                    # Blind: the controllers still step, on the held measurement, so that every FMU's
+                    # time stays continuous; the last code is re-sent, which keeps the watchdog fed.
+                    t_read = time.monotonic_ns()
+                    self.step_nodes(tick)
+                    t_comp = time.monotonic_ns()
+                    self.rig.command(True, self.rig.dac)
                     code = self.rig.dac
                 t_write = time.monotonic_ns()
                 if t_write > target + PERIOD_NS:

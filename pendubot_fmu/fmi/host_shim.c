@@ -24,6 +24,17 @@
  * A failure in 2 or 3 is reported through the host's logger callback at fmi2Error, and
  * fmi2Instantiate returns NULL. The interpreter is never finalised (numpy cannot be
  * re-initialised in a process). See docs/interop.md.
+ *
+ * pythonfmu 0.7 releases its interpreter state twice at process exit: the C++ destructor of its
+ * static std::shared_ptr runs among exit()'s handlers, and its __attribute__((destructor)) function
+ * finalizePythonInterpreter, run later by the dynamic linker, then assigns nullptr to that destroyed
+ * pointer and so touches the freed control block (valgrind: "Invalid read of size 4 at
+ * finalizePythonInterpreter ... inside a block free'd by __run_exit_handlers"): heap corruption in
+ * every process that still has the FMU loaded at exit, seen as "corrupted double-linked list" in
+ * whatever frees memory next. The shim calls finalizePythonInterpreter itself, from a handler
+ * registered after pythonfmu's static constructors ran, so it runs before their destructors (or when
+ * the shim is unloaded, which needs every instance of it freed): both later calls then find an empty
+ * pointer. See docs/fmus.md.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -50,7 +61,11 @@
 #define DECLARE(name) static name##TYPE *real_##name;
 FMI_FUNCTIONS(DECLARE)
 
+extern void *__dso_handle;
+extern int __cxa_atexit(void (*function)(void *), void *argument, void *dso);
+
 static pthread_once_t once = PTHREAD_ONCE_INIT;
+static void (*release_python_state)(void);      /* pythonfmu's finalizePythonInterpreter */
 static char problem[4 * PATH_MAX + 512];         /* empty when loading succeeded */
 
 static void dirname_of(const char *path, char *out, size_t size) {
@@ -108,6 +123,11 @@ static int start_python(const char *config) {
     return 0;
 }
 
+static void release_pythonfmu(void *unused) {
+    (void)unused;
+    release_python_state();
+}
+
 static void load(void) {
     Dl_info self;
     if (!dladdr((void *)&load, &self) || !self.dli_fname) {
@@ -133,6 +153,8 @@ static void load(void) {
         return;                                                                                 \
     }
     FMI_FUNCTIONS(RESOLVE)
+    release_python_state = (void (*)(void))dlsym(fmu, "finalizePythonInterpreter");
+    if (release_python_state) __cxa_atexit(release_pythonfmu, NULL, &__dso_handle);
 }
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
