@@ -127,6 +127,25 @@ def test_a_c_host_without_python_runs_every_fmu(fmu_dir, c_host, tmp_path, type_
         ours.close()
 
 
+@pytest.mark.slow
+def test_a_c_host_with_an_fmu_loaded_makes_no_memory_error_under_valgrind(fmu_dir, c_host, tmp_path):
+    """The C host with the plant FMU (Python started by the loader shim), 5 steps, free, exit, under
+    valgrind: zero errors. pythonfmu 0.7 alone touches freed memory at exit (its static state is
+    destroyed before its destructor function resets it: 3 errors in finalizePythonInterpreter,
+    heap corruption in Python hosts); the shim releases that state first (host_shim.c)."""
+    if shutil.which("valgrind") is None:
+        pytest.skip("needs valgrind (make sysdeps installs it)")
+    path = fmu_path(fmu_dir, "plant")
+    md = read_model_description(str(path))
+    unzipped = Path(extract(str(path), unzipdir=str(tmp_path / "fmu")))
+    binary = unzipped / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
+    result = subprocess.run(["valgrind", "--error-exitcode=99", "--num-callers=20", str(c_host), str(binary), md.guid,
+                             str(unzipped / "resources"), "5", "0.005"], capture_output=True, text=True, timeout=600,
+                            env={"PATH": "/usr/bin:/bin"})
+    assert result.returncode == 0 and result.stdout.startswith("values"), result.stderr[-3000:]
+    assert "ERROR SUMMARY: 0 errors" in result.stderr, result.stderr[-3000:]
+
+
 def test_a_c_host_is_told_why_python_cannot_be_loaded(fmu_dir, c_host, tmp_path):
     path = fmu_path(fmu_dir, "filter")
     md = read_model_description(str(path))
