@@ -348,6 +348,11 @@ def test_rig_sim_faults_latch_and_cut_the_motor(host_build, rig_factory, inject,
 #: keeps the master's timing relation with the firmware's 50 ms watchdog (section 9:
 #: timeout + 5 ms < watchdog) while tolerating stalls of tens of ms; up to 40 overruns.
 TOLERANT = ["--timeout-ms", "40", "--max-overruns", "40"]
+#: Under QEMU a SAMPLE round trip is one QEMU I/O-thread round trip per byte (docs/firmware.md):
+#: 2.4-3 ms median and up to 9 ms on an idle 2-core machine of this round, so ticks overrun in
+#: streaks by design (1113 of 2401 ticks in a 12 s run that balanced, max|phi| 0.016 rad over its
+#: last second). The overrun stop is rig-sim's to test; under QEMU it is effectively off.
+QEMU_TOLERANT = ["--timeout-ms", "40", "--max-overruns", "100000"]
 
 
 def hil_master(out: Path, fmu_dir, spec, duration, options=TOLERANT):
@@ -381,7 +386,7 @@ def balance(rig: RigProcess, out: Path, fmu_dir) -> tuple[subprocess.Popen, dict
         client = Client(rig)                     # until QEMU has noticed the pty reader
         client.open()
         client.send(protocol.CLOSE)
-    master = hil_master(out, fmu_dir, rig.spec, 30)
+    master = hil_master(out, fmu_dir, rig.spec, 30, QEMU_TOLERANT if rig.kind == "qemu" else TOLERANT)
     log_path = out / "out" / "nlc_5ms.hil.csv"
     deadline = time.monotonic() + 90
     data = None
@@ -408,9 +413,9 @@ def test_hil_master_balances_the_firmware_then_its_watchdog_cuts_the_motor(reque
     2 cores with both sides under SCHED_FIFO; on the pty the bytes also pass the kernel's tty work
     queue, which runs at ordinary priority), or pyserial's write timeout (a write call that took
     more than 50 ms: the master stalled inside it; seen once at load 6), or more than 40 consecutive
-    overruns (the ticks run back to back after a stall and did not catch up within 40 of them: seen
-    on the 2-core CI machine under QEMU, whose answers take 1.1-1.4 ms there), is repeated on a fresh
-    rig, up to :data:`ATTEMPTS` runs, then skipped naming each stop; any other stop fails at once."""
+    overruns on rig-sim (the ticks run back to back after a stall and did not catch up within 40 of
+    them), is repeated on a fresh rig, up to :data:`ATTEMPTS` runs, then skipped naming each stop;
+    any other stop fails at once. Under QEMU overruns do not stop the run (:data:`QEMU_TOLERANT`)."""
     request.getfixturevalue("host_build" if kind == "rig-sim" else "pil_build")
     stalls = []
     for attempt in range(ATTEMPTS):
