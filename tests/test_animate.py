@@ -19,6 +19,7 @@ def _log(tmp_path, columns=("plant.phi", "plant.psi")):
     return path
 
 
+@pytest.mark.slow
 def test_gif_has_one_frame_per_fps_step(tmp_path):
     out = tmp_path / "run.gif"
     assert main(["animate", str(_log(tmp_path)), "--out", str(out), "--fps", "10", "--speed", "0.5"]) == 0

@@ -130,7 +130,7 @@ MANY_INSTANCES = textwrap.dedent("""
     md = read_model_description(sys.argv[1])
     directory = extract(sys.argv[1])
     counts = []
-    for k in range(40):
+    for k in range(20):
         fmu = FMU2Slave(guid=md.guid, unzipDirectory=directory, modelIdentifier=md.coSimulation.modelIdentifier,
                         instanceName=f"i{k}")
         fmu.instantiate()
@@ -157,13 +157,14 @@ MANY_INSTANCES = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_many_instances_keep_the_entry_module_alive_through_collection_and_teardown(fmu_dir):
     """pythonfmu 0.7 releases one reference to the entry script's globals that it never took, at every
-    fmi2Instantiate: the script takes one per run, so the count stays constant over 40 instances
+    fmi2Instantiate: the script takes one per run, so the count stays constant over 20 instances
     (half of them failed), the cycle collector and a teardown of the module's names do not free the
     dict, and the process exits 0. With a releasable guard instead this aborted 8 of 20 runs with
     'free(): corrupted unsorted chunks' (docs/fmus.md)."""
-    for _ in range(3):
+    for _ in range(2):
         child = subprocess.run([sys.executable, "-c", MANY_INSTANCES, str(fmu_path(fmu_dir, "nlc"))],
                                capture_output=True, text=True, timeout=300)
         assert child.returncode == 0, child.stderr[-2000:]

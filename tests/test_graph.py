@@ -90,6 +90,7 @@ def test_an_error_outside_the_nodes_propagates(tmp_path):
         execute(list(nodes.values()), GaussSeidel(), [Failing()], scenario.n_ticks)
 
 
+@pytest.mark.slow
 def test_the_in_process_master_needs_no_pythonfmu(tmp_path):
     import subprocess
     import sys

@@ -92,6 +92,7 @@ def test_cli_reports_loss_of_control_with_nonzero_exit(tmp_path, capsys):
     assert json.loads((tmp_path / "out" / "lost_cli.summary.json").read_text())["ok"] is False
 
 
+@pytest.mark.slow
 def test_cli_build_and_validate(tmp_path, capsys):
     assert main(["build", "--out", str(tmp_path)]) == 0
     assert main(["validate", "--dir", str(tmp_path)]) == 0

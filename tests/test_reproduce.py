@@ -21,6 +21,7 @@ def page(tmp_path_factory):
     return out, summary
 
 
+@pytest.mark.slow
 def test_claims_json_and_page(page):
     out, summary = page
     data = json.loads((out / "claims.json").read_text())

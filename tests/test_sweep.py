@@ -129,6 +129,7 @@ def test_bad_spec_is_one_line_exit_2_and_nothing_written(tmp_path, capsys, case)
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_is_one_line_exit_2_and_nothing_written(tmp_path, capsys):
     with socket.socket() as s:                       # a port nobody listens on
         s.bind(("127.0.0.1", 0))

@@ -55,6 +55,7 @@ def _program(data, swing_state):
     return states
 
 
+@pytest.mark.slow
 def test_iofl_swingup_from_hanging_down_to_balanced(tmp_path, fmu_dir):
     """Measured over phi0 = 3.1 + k 1e-7 rad, k = 0..7: caught at 16.9-17.0 s and balanced in 8 of 8."""
     result = run(load_scenario(derived_scenario(tmp_path, "swingup_nlc", "s")), "fmu", tmp_path / "o", fmu_dir,
