@@ -12,13 +12,17 @@
 
 Every figure is printed side by side with the machine (CPU, cores, load average at the start).
 
-Usage: ``python benchmarks/sweep_scaling.py [--runs 64] [--duration 10] [--queued 10000]``
+The scaling part runs Dask on 1 worker, Dask on 2 workers and the plain loop in turn, ``--rounds``
+times (default 3) with the order rotated each round, and reports the median of the per-round ratios.
+
+Usage: ``python benchmarks/sweep_scaling.py [--runs 64] [--duration 10] [--rounds 3] [--queued 10000]``
 """
 from __future__ import annotations
 
 import argparse
 import os
 import platform
+import statistics
 import sys
 import tempfile
 import threading
@@ -138,6 +142,7 @@ def main() -> int:
     parser.add_argument("--runs", type=int, default=64)
     parser.add_argument("--duration", type=float, default=10.0)
     parser.add_argument("--queued", type=int, default=10_000)
+    parser.add_argument("--rounds", type=int, default=3, help="rounds of the three scaling configurations")
     parser.add_argument("--skip-scaling", action="store_true")
     parser.add_argument("--skip-memory", action="store_true")
     args = parser.parse_args()
@@ -152,29 +157,46 @@ def main() -> int:
             spec_path = tmp / "cascade.toml"
             spec_path.write_text(CASCADE_SPEC.format(base=base, duration=args.duration, runs=args.runs))
             spec = load_spec(spec_path)
-            walls, steady = {}, {}
-            for workers in (1, 2):
-                stamps: list[float] = []
-                summary = run_sweep(spec.job, lambda: spec_points(spec), tmp / f"out{workers}", workers=workers,
-                                    fmu_dir=fmu_dir, progress=False,
-                                    on_row=lambda row, stamps=stamps: stamps.append(time.perf_counter()))
-                assert summary.new == args.runs and summary.counts["ok"] == args.runs, summary
-                walls[workers] = summary.wall_time
-                steady[workers] = (stamps[-1] - stamps[0]) / (len(stamps) - 1)      # s per run once started
-            loop = plain_loop(spec, fmu_dir)
+            # The three configurations in turn, the order rotated each round, so that a drift of the
+            # shared machine's speed falls on all of them alike; the ratios are taken round by round.
+            configs = ["dask1", "dask2", "loop"]
+            wall: dict[str, list[float]] = {c: [] for c in configs}
+            steady: dict[str, list[float]] = {c: [] for c in configs}
+            for r in range(args.rounds):
+                for config in configs[r % 3:] + configs[:r % 3]:
+                    if config == "loop":
+                        seconds = plain_loop(spec, fmu_dir)
+                        wall[config].append(seconds)
+                        steady[config].append(seconds / args.runs)
+                        continue
+                    stamps: list[float] = []
+                    out = tmp / f"out-{config}-{r}"
+                    summary = run_sweep(spec.job, lambda: spec_points(spec), out, workers=int(config[-1]),
+                                        fmu_dir=fmu_dir, progress=False,
+                                        on_row=lambda row, stamps=stamps: stamps.append(time.perf_counter()))
+                    assert summary.new == args.runs and summary.counts["ok"] == args.runs, summary
+                    wall[config].append(summary.wall_time)
+                    steady[config].append((stamps[-1] - stamps[0]) / (len(stamps) - 1))   # s per run once started
+
+            def ratio(figures, a, b):
+                return statistics.median(x / y for x, y in zip(figures[a], figures[b]))
+
             simulated = args.runs * args.duration
+            med = {c: statistics.median(wall[c]) for c in configs}
             lines += [
-                f"{args.runs} runs x {args.duration:g} s, FMU mode (NLC cascade, 4 FMUs):",
-                f"  Dask, 1 worker   {walls[1]:8.1f} s   ({simulated / walls[1]:6.1f} s simulated per s)",
-                f"  Dask, 2 workers  {walls[2]:8.1f} s   ({simulated / walls[2]:6.1f} s simulated per s)",
-                f"  plain loop       {loop:8.1f} s   ({simulated / loop:6.1f} s simulated per s)",
-                f"  speed-up 2 workers / 1 worker: {walls[1] / walls[2]:.2f}x  (target >= 1.8x)",
-                f"  Dask 1 worker / plain loop:    {walls[1] / loop:.3f}  "
-                f"(overhead {100 * (walls[1] / loop - 1):+.1f} %, "
-                f"target <= +10 %; start-up of cluster and runner included)",
-                f"  per run once started: Dask 1 worker {steady[1]:.3f} s, plain loop {loop / args.runs:.3f} s: "
-                f"{steady[1] / (loop / args.runs):.3f} (overhead {100 * (steady[1] * args.runs / loop - 1):+.1f} %)",
-                f"  per run once started, 2 workers: {steady[2]:.3f} s: speed-up {steady[1] / steady[2]:.2f}x",
+                f"{args.runs} runs x {args.duration:g} s, FMU mode (NLC cascade, 4 FMUs), {args.rounds} rounds "
+                f"(medians; ratios: median of the per-round ratios):",
+                f"  speed-up 2 workers / 1 worker, whole run:       {ratio(wall, 'dask1', 'dask2'):.2f}x  "
+                f"(target >= 1.8x)",
+                f"  speed-up 2 workers / 1 worker, once running:    {ratio(steady, 'dask1', 'dask2'):.2f}x",
+                f"  Dask 1 worker / plain loop, whole run:          {ratio(wall, 'dask1', 'loop'):.3f}  "
+                f"(target <= 1.10; start-up of cluster and runner included)",
+                f"  Dask 1 worker / plain loop, per run once running: {ratio(steady, 'dask1', 'loop'):.3f}",
+                f"  Dask, 1 worker   {med['dask1']:8.1f} s   ({simulated / med['dask1']:6.1f} s simulated per s)",
+                f"  Dask, 2 workers  {med['dask2']:8.1f} s   ({simulated / med['dask2']:6.1f} s simulated per s)",
+                f"  plain loop       {med['loop']:8.1f} s   ({simulated / med['loop']:6.1f} s simulated per s)",
+                "  per round, s (dask1 / dask2 / loop): " + "; ".join(
+                    f"{a:.1f} / {b:.1f} / {c:.1f}" for a, b, c in zip(wall["dask1"], wall["dask2"], wall["loop"])),
             ]
             print("\n".join(lines))
         if not args.skip_memory:
