@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import csv
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,23 @@ def fmu_dir(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("fmus")
     build(out)
     return out
+
+
+@pytest.fixture(scope="module")
+def unpacked_fmus(fmu_dir):
+    """Each FMU unpacked once per module: ``{type: (model_description, directory)}``."""
+    from fmpy import extract, read_model_description
+
+    from pendubot_fmu.fmi.build import fmu_path
+    from pendubot_fmu.registry import BLOCKS
+
+    found = {}
+    for type_name in BLOCKS:
+        path = fmu_path(fmu_dir, type_name)
+        found[type_name] = (read_model_description(str(path)), extract(str(path)))
+    yield found
+    for _, directory in found.values():
+        shutil.rmtree(directory, ignore_errors=True)
 
 
 def derived_scenario(tmp_path: Path, base: str, name: str, extra: str = "") -> Path:

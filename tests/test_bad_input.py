@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
@@ -465,18 +464,6 @@ def _node(type_name: str, **params):
 
 # ---------------------------------------------------------------- FMU calls
 
-@pytest.fixture(scope="module")
-def unpacked(fmu_dir):
-    """Each FMU unpacked once: ``{type: (model_description, directory)}``."""
-    found = {}
-    for type_name in BLOCKS:
-        path = fmu_path(fmu_dir, type_name)
-        found[type_name] = (read_model_description(str(path)), extract(str(path)))
-    yield found
-    for _, directory in found.values():
-        shutil.rmtree(directory, ignore_errors=True)
-
-
 class Host:
     """A bare FMI host on fmpy for one FMU, keeping every log message."""
 
@@ -511,8 +498,8 @@ class Host:
 
 
 @pytest.mark.parametrize("type_name", sorted(BLOCKS))
-def test_fmu_refuses_non_finite_inputs_at_the_step_where_they_arrive(unpacked, type_name):
-    md, directory = unpacked[type_name]
+def test_fmu_refuses_non_finite_inputs_at_the_step_where_they_arrive(unpacked_fmus, type_name):
+    md, directory = unpacked_fmus[type_name]
     cls = BLOCKS[type_name]
     node = _node(type_name)
     h = node.period
@@ -532,8 +519,8 @@ def test_fmu_refuses_non_finite_inputs_at_the_step_where_they_arrive(unpacked, t
         host.close()
 
 
-def test_fmu_calling_sequence(unpacked):
-    md, directory = unpacked["inner"]
+def test_fmu_calling_sequence(unpacked_fmus):
+    md, directory = unpacked_fmus["inner"]
     host = Host(md, directory)
     assert "fmi2DoStep before initialisation" in host.fails("doStep", 0.0, 0.005)
     host.close()
@@ -575,15 +562,15 @@ def test_fmu_calling_sequence(unpacked):
     (10.005, "communication step 10.005 s exceeds the bound of 10 s (MAX_PERIOD"),       # k periods, bounded
     (1e300, "communication step 1e+300 s exceeds the bound of 10 s (MAX_PERIOD"),
 ])
-def test_fmu_step_sizes(unpacked, step, expected):
-    md, directory = unpacked["inner"]
+def test_fmu_step_sizes(unpacked_fmus, step, expected):
+    md, directory = unpacked_fmus["inner"]
     host = Host(md, directory).init()
     assert expected in host.fails("doStep", 0.0, step)
     host.close()
 
 
-def test_fmu_step_of_max_period_runs_k_periods(unpacked):
-    md, directory = unpacked["inner"]
+def test_fmu_step_of_max_period_runs_k_periods(unpacked_fmus):
+    md, directory = unpacked_fmus["inner"]
     host = Host(md, directory).init()
     host.fmu.doStep(0.0, 10.0)                                    # 2000 periods of 5 ms, inputs held
     host.fmu.doStep(10.0, 0.005)
@@ -591,16 +578,16 @@ def test_fmu_step_of_max_period_runs_k_periods(unpacked):
 
 
 @pytest.mark.parametrize("time", [math.nan, math.inf])
-def test_fmu_communication_points(unpacked, time):
-    md, directory = unpacked["inner"]
+def test_fmu_communication_points(unpacked_fmus, time):
+    md, directory = unpacked_fmus["inner"]
     host = Host(md, directory).init()
     assert f"communication point {time} s is not finite" in host.fails("doStep", time, 0.005)
     host.close()
 
 
 @pytest.mark.parametrize("type_name", sorted(BLOCKS))
-def test_fmu_state_functions_fail_as_declared(unpacked, type_name):
-    md, directory = unpacked[type_name]
+def test_fmu_state_functions_fail_as_declared(unpacked_fmus, type_name):
+    md, directory = unpacked_fmus[type_name]
     assert md.coSimulation.canGetAndSetFMUstate is False and md.coSimulation.canSerializeFMUstate is False
     host = Host(md, directory)
     node = _node(type_name)

@@ -231,21 +231,6 @@ def calls(n_vars: int):
     return st.builds(lambda a, b: a + b, prefix, body)
 
 
-@pytest.fixture(scope="module")
-def unpacked_fmus(fmu_dir):
-    from fmpy import extract, read_model_description
-
-    from pendubot_fmu.fmi.build import fmu_path
-
-    found = {}
-    for type_name in BLOCKS:
-        path = fmu_path(fmu_dir, type_name)
-        found[type_name] = (read_model_description(str(path)), extract(str(path)))
-    yield found
-    for _, directory in found.values():
-        shutil.rmtree(directory, ignore_errors=True)
-
-
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_fuzz_fmi_call_sequences(unpacked_fmus):
