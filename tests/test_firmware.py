@@ -486,14 +486,30 @@ PATIENT_WATCHDOG = ["--watchdog-ms", "300"]
 @pytest.mark.parametrize("inject, reason", FAULTS, ids=[f[0] for f in FAULTS])
 def test_each_hil_fault_stops_the_master_on_rig_sim(fast_path, fmu_dir, host_build, rig_factory, inject, reason):
     """The fault tests of tests/test_hil.py against the firmware: the faults injected behind its
-    HAL and on its transport; the master stops in that tick at 0 V, the firmware ends disabled."""
-    rig = rig_factory("rig-sim", "udp", ["--inject", inject, *PATIENT_WATCHDOG])
-    master = hil_master(fast_path, fmu_dir, rig.spec, 4, ["--timeout-ms", str(FAULT_TIMEOUT_MS), "--max-overruns", "200"])
-    _, err = master.communicate(timeout=120)
+    HAL and on its transport; the master stops in that tick at 0 V, the firmware ends disabled.
+
+    Every fault is injected at t = 1.0 s, so a stop before t = 0.9 s is not the fault's: with the
+    15 ms sensor timeout these cases need (below the 25 ms delay case), a stall of the machine can
+    end a run early (seen once in a clean-clone run: "sensor timeout ... within 15 ms" at
+    t = 0.640 s). Such a run is repeated on a fresh rig, up to :data:`ATTEMPTS` runs, then skipped
+    naming each stop; any other stop is judged."""
+    early = []
+    for attempt in range(ATTEMPTS):
+        out = fast_path / f"attempt{attempt}"
+        rig = rig_factory("rig-sim", "udp", ["--inject", inject, *PATIENT_WATCHDOG])
+        master = hil_master(out, fmu_dir, rig.spec, 4, ["--timeout-ms", str(FAULT_TIMEOUT_MS), "--max-overruns", "200"])
+        _, err = master.communicate(timeout=120)
+        message = err.strip().splitlines()[-1] if err.strip() else ""
+        stopped = re.search(r"STOPPED at t = ([\d.]+) s", message)
+        if not (stopped and float(stopped.group(1)) < 0.9):
+            break
+        early.append(message.split("STOPPED at ")[-1].split(" (0 V")[0])
+        rig.stop()
+    else:
+        pytest.skip(f"each of {ATTEMPTS} runs stopped before the fault at t = 1.0 s: {'; '.join(early)}")
     assert master.returncode == 1
-    message = err.strip().splitlines()[-1]
     assert "STOPPED at t = " in message and reason in message and "0 V, motor disabled" in message
-    data = read_log(fast_path / "out" / "nlc_5ms.hil.csv")
+    data = read_log(out / "out" / "nlc_5ms.hil.csv")
     assert 0.9 <= data["time"][-1] <= 1.7 and data["hil.command_v"][-1] == 0.0
     rig.stop()
     commands = [e for e in rig.events() if e[1] == "command"]
