@@ -19,6 +19,12 @@ same to 1e-11; the 12-bit DAC code, hence the plant, is unchanged).
 arm_bound_cmpc``) when issue 15 lowered the constrained MPC's default OSQP budget ``max_iter``
 from 4000 to 800 iterations per call (the work bound of one 5 ms call); with ``max_iter = 4000``
 the tree still gives the recorded-before-issue-9 CSV bit for bit.
+
+Bit for bit holds for the numerical libraries the references were recorded with,
+``numerics.json`` (the versions of requirements.lock on Python 3.11). With others (the lock's
+numpy 2.5.5 / scipy 1.18.1 on Python >= 3.12, or the newest releases) the last bits differ and a
+marginal closed loop then drifts, so this refactoring guard skips there, naming both sets of
+versions; the behaviour tests judge those environments.
 """
 from __future__ import annotations
 
@@ -39,6 +45,28 @@ CAP = 10.0
 STRIDE = 20
 MODES = ("inprocess", "fmu")
 NAMES = sorted(p.stem for p in SCENARIOS.glob("*.toml"))
+
+
+#: The libraries whose arithmetic the recorded CSVs depend on.
+NUMERIC_PACKAGES = ("numpy", "scipy", "control", "osqp")
+
+
+def installed_numerics() -> dict[str, str]:
+    """The installed versions of :data:`NUMERIC_PACKAGES`."""
+    from importlib.metadata import version
+
+    return {name: version(name) for name in NUMERIC_PACKAGES}
+
+
+def _recorded_numerics() -> dict[str, str]:
+    path = DATA / "numerics.json"
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+pytestmark = pytest.mark.skipif(
+    _recorded_numerics() != installed_numerics(),
+    reason=f"the references are bit for bit for {_recorded_numerics()} (tests/data/reference/numerics.json); "
+           f"this environment has {installed_numerics()}")
 
 
 def capped_scenario(tmp: Path, name: str):
@@ -91,6 +119,7 @@ def record(fmu_dir: Path, tmp: Path, names: list[str] | None = None) -> None:
         text = run_csv(tmp, name, "inprocess", fmu_dir, "jacobi")
         hashes[f"{name}.inprocess.jacobi"] = hashlib.sha256(text.encode()).hexdigest()
     hashes_path.write_text(json.dumps(hashes, indent=1, sort_keys=True) + "\n")
+    (DATA / "numerics.json").write_text(json.dumps(installed_numerics(), indent=1, sort_keys=True) + "\n")
 
 
 @pytest.mark.slow
