@@ -424,8 +424,15 @@ def test_hil_master_balances_the_firmware_then_its_watchdog_cuts_the_motor(reque
         rig = rig_factory(kind, tmp_path=out)
         master, data = balance(rig, out, fmu_dir)
         if master.poll() is None:
-            break
-        err = master.communicate()[1].strip()
+            killed_at = time.monotonic()
+            master.kill()
+            err = master.communicate()[1].strip()
+            if "STOPPED at " not in err:
+                break                            # killed while it ran: the case under test
+            # it stopped by itself between the last look at its log and the kill (seen once under QEMU:
+            # a 40 ms sensor timeout at t = 10.010 s): judged like any other stop
+        else:
+            err = master.communicate()[1].strip()
         log_path = out / "out" / "nlc_5ms.hil.csv"
         data = read_log(log_path) if log_path.exists() else None        # with the stopping tick's row
         worst = float(np.max(data["hil.jitter_us"])) if data and len(data["time"]) else 0.0
@@ -437,9 +444,6 @@ def test_hil_master_balances_the_firmware_then_its_watchdog_cuts_the_motor(reque
         rig.stop()
     else:
         pytest.skip(f"each of {ATTEMPTS} runs ended on a deadline the loaded machine missed: {'; '.join(stalls)}")
-    killed_at = time.monotonic()
-    master.kill()
-    master.wait()
     # balanced: the thresholds of tests/test_hil.py (upright within 0.05 rad over the last second)
     ten = data["time"] <= 10.0
     assert data["time"][ten][-1] == 10.0 and len(data["time"][ten]) == 2001
