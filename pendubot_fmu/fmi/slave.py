@@ -315,23 +315,21 @@ class BlockSlave(Fmi2Slave):
                            f"(canGetAndSetFMUstate is false)")
 
     @classmethod
-    def _fmu_state_from_bytes(cls, state):
+    def _refuse_on_class(cls, call: str):
         # Called on the class, so the failing instance is unknown: every live instance of the class gets the
         # extra references that pythonfmu's release after the exception takes (a leak, never a crash).
         for slave in list(cls._live):
             if isinstance(slave, cls):
                 _keep_alive(slave)
-        raise RuntimeError(f"{cls.block_class.model_name}: fmi2DeSerializeFMUstate is not supported "
-                           f"(canSerializeFMUstate is false)")
+        raise RuntimeError(f"{cls.block_class.model_name}: {call} is not supported (canSerializeFMUstate is false)")
+
+    @classmethod
+    def _fmu_state_from_bytes(cls, state):
+        cls._refuse_on_class("fmi2DeSerializeFMUstate")
 
     @classmethod
     def _fmu_state_to_bytes(cls, state):
-        for slave in list(cls._live):
-            if isinstance(slave, cls):
-                _keep_alive(slave)
-        raise RuntimeError(f"{cls.block_class.model_name}: fmi2SerializeFMUstate is not supported "
-                           f"(canSerializeFMUstate is false)")
-
+        cls._refuse_on_class("fmi2SerializeFMUstate")
 
 _FMI_NAMES = {
     "setup_experiment": "fmi2SetupExperiment", "enter_initialization_mode": "fmi2EnterInitializationMode",
