@@ -55,6 +55,22 @@ def read_columns(path: Path) -> dict[str, np.ndarray]:
     return {name: data[:, i] for i, name in enumerate(rows[0])}
 
 
+def longest_silence(data: dict[str, np.ndarray]) -> tuple[float, float]:
+    """The longest time (us) a HIL master went without finishing a COMMAND, and the time (s) of the
+    tick that ended it, from the log's columns (docs/hil.md): a tick's COMMAND is written at its
+    deadline plus ``hil.jitter_us + hil.read_us + hil.compute_us + hil.write_us``; the stopping
+    tick's ``hil.read_us`` runs up to the stop, so a master stalled in that tick shows too."""
+    if len(data.get("time", ())) < 2:
+        return 0.0, 0.0
+    from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND
+
+    ends = (np.round(data["time"] * TICKS_PER_SECOND) * BASE_STEP * 1e6 + data["hil.jitter_us"] + data["hil.read_us"]
+            + data["hil.compute_us"] + data["hil.write_us"])
+    gaps = np.diff(ends)
+    i = int(np.argmax(gaps))
+    return float(gaps[i]), float(data["time"][i + 1])
+
+
 def lock_constraints(folder: Path) -> Path:
     """requirements.lock as a pip constraints file (pins without hashes), for venvs that install a subset."""
     lines = []

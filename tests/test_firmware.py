@@ -23,6 +23,8 @@ import numpy as np
 import pytest
 
 from cosim.hil import protocol
+from cosim.hil.rig import STOP_REPEATS
+from conftest import longest_silence
 from pendubot_fmu.plant import Plant
 from pendubot_fmu.plant.encoder import dac_code, encoder_counts
 
@@ -373,11 +375,26 @@ def read_log(path: Path) -> dict[str, np.ndarray]:
     return {name: data[:, i] for i, name in enumerate(names)}
 
 
-#: A master tick this late (us) leaves the rig more than its watchdog without a COMMAND (the
-#: COMMANDs come one 5 ms period apart): the run then ends on the watchdog however right both sides are.
+#: A master that went this long (us) without a COMMAND (:func:`conftest.longest_silence`; 5 ms less
+#: than the watchdog: the transit) leaves the rig its watchdog without one: the run then ends on the
+#: watchdog however right both sides are.
 STALL_US = (WATCHDOG_S - 0.005) * 1e6
 #: Fresh rigs tried before a run that each time a stall of the shared machine ended is called inconclusive.
 ATTEMPTS = 3
+
+
+def late_command(events: list[tuple]) -> str:
+    """Where the rig's log shows that its watchdog fired while the master's next COMMAND was on its
+    way, the gap on the rig's clock; else ``""``. Every COMMAND of an expired session is rejected;
+    once the master learns of the watchdog it sends :data:`~cosim.hil.rig.STOP_REPEATS` of them, so
+    a rejected one more was sent before (the master's SAMPLEs take sequence numbers too)."""
+    cut = [i for i, e in enumerate(events) if e[1] == "watchdog"]
+    accepted = [e for e in events[:cut[0]] if e[1] == "command"] if cut else []
+    rejected = [e for e in events[cut[0] + 1:] if e[1] == "rejected"] if cut else []
+    if not accepted or len(rejected) <= STOP_REPEATS:
+        return ""
+    return (f"COMMAND seq {rejected[0][2]} reached the rig {(rejected[0][0] - accepted[-1][0]) * 1000:.0f} ms "
+            f"after seq {accepted[-1][2]}, after its watchdog")
 
 
 def balance(rig: RigProcess, out: Path, fmu_dir) -> tuple[subprocess.Popen, dict | None]:
@@ -408,8 +425,9 @@ def test_hil_master_balances_the_firmware_then_its_watchdog_cuts_the_motor(reque
     the firmware's watchdog drives 0 V and disables the driver within 50 ms of its last COMMAND.
 
     The lab's 50 ms watchdog and a 40 ms sensor timeout stay, so a stall of the shared machine can
-    end a run: one that the watchdog ended after a master tick late by more than :data:`STALL_US`
-    (the master was stalled, its log's ``hil.jitter_us``), or a sensor timeout (seen at load 6 on
+    end a run: one that the watchdog ended after the master went more than :data:`STALL_US` without
+    a COMMAND (the master was stalled: its log's times), or while the next COMMAND was on its way
+    (the rig's log: :func:`late_command`; the bytes were held up between them), or a sensor timeout (seen at load 6 on
     2 cores with both sides under SCHED_FIFO; on the pty the bytes also pass the kernel's tty work
     queue, which runs at ordinary priority), or pyserial's write timeout (a write call that took
     more than 50 ms: the master stalled inside it; seen once at load 6), or more than 40 consecutive
@@ -434,14 +452,18 @@ def test_hil_master_balances_the_firmware_then_its_watchdog_cuts_the_motor(reque
         else:
             err = master.communicate()[1].strip()
         log_path = out / "out" / "nlc_5ms.hil.csv"
-        data = read_log(log_path) if log_path.exists() else None        # with the stopping tick's row
-        worst = float(np.max(data["hil.jitter_us"])) if data and len(data["time"]) else 0.0
-        stalled = "(watchdog)" in err and worst > STALL_US
-        if not (stalled or any(stop in err for stop in ("sensor timeout", "Write timeout", "overruns"))):
-            pytest.fail(err)
-        stalls.append(err.split("STOPPED at ")[-1].split(" (0 V")[0] + (f" after a {worst / 1000:.0f} ms stall"
-                                                                          if stalled else ""))
-        rig.stop()
+        data = read_log(log_path) if log_path.exists() else {}           # with the stopping tick's row
+        rig.stop()                                                        # its log complete
+        silence, at = longest_silence(data)
+        why = ""
+        if "(watchdog)" in err:
+            late = late_command(rig.events())
+            why = (f" after the master went {silence / 1000:.0f} ms without a COMMAND (at t = {at:.3f} s)"
+                   if silence > STALL_US else f" ({late})" if late else "")
+        if not (why or any(stop in err for stop in ("sensor timeout", "Write timeout", "overruns"))):
+            pytest.fail(f"{err} (the master's longest silence: {silence / 1000:.1f} ms at t = {at:.3f} s; the "
+                        f"rig's last events: {rig.events()[-6:]})")
+        stalls.append(err.split("STOPPED at ")[-1].split(" (0 V")[0] + why)
     else:
         pytest.skip(f"each of {ATTEMPTS} runs ended on a deadline the loaded machine missed: {'; '.join(stalls)}")
     # balanced: the thresholds of tests/test_hil.py (upright within 0.05 rad over the last second)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import read_columns
+from conftest import longest_silence, read_columns
 
 pytestmark = pytest.mark.realtime      # every test here starts the real-time rig emulator
 
@@ -46,11 +46,10 @@ def skip_if_a_stall_ended_it(tmp_path, result, scenario="nlc_5ms"):
     path = tmp_path / "out" / f"{scenario}.hil.csv"
     if result.returncode == 0 or not path.exists() or not any(c in result.stderr for c in STALL_CONSEQUENCES):
         return
-    data = read_columns(path)
-    if len(data["time"]) and np.max(data["hil.jitter_us"]) > STALL_US:
-        i = int(np.argmax(data["hil.jitter_us"]))
-        pytest.skip(f"the machine stalled {data['hil.jitter_us'][i] / 1000:.0f} ms at t = {data['time'][i]:.3f} s, "
-                    f"then: {result.stderr.strip().split('STOPPED at ')[-1][:100]}")
+    silence, at = longest_silence(read_columns(path))
+    if silence > STALL_US:
+        pytest.skip(f"the master went {silence / 1000:.0f} ms without a COMMAND at t = {at:.3f} s (a stall of the "
+                    f"machine), then: {result.stderr.strip().split('STOPPED at ')[-1][:100]}")
 
 
 class Emulator:

@@ -467,12 +467,14 @@ class HilLoop:
         n_total = self.scenario.n_ticks
         tick = 0
         code = 0
+        t_start = None
         gc.disable()
         start = time.monotonic_ns() + PERIOD_NS
         try:
             for tick in range(n_total + 1):
                 target = start + tick * PERIOD_NS
                 self.jitter_us = 0.0                 # a stop before the tick started logs no jitter
+                t_start = None
                 sleep_until(target)
                 if signalled:
                     raise Interrupted(signalled[0])
@@ -512,8 +514,9 @@ class HilLoop:
             else:
                 reason, message = "rig I/O error", f"rig I/O error: {exc}"
             if self.logged != tick:
+                # the stopping tick's read_us spans its start to the stop: a master stalled in it shows
                 now = time.monotonic_ns()
-                self.log_row(tick, self.blind_streak > 0, (now, now, now, now), 0)
+                self.log_row(tick, self.blind_streak > 0, (now if t_start is None else t_start, now, now, now), 0)
             log.error("%s: t = %.3f s: %s", self.scenario.name, tick / TICKS_PER_SECOND, message)
             return False, reason, f"t = {tick / TICKS_PER_SECOND:.3f} s: {message}", tick, \
                 (time.monotonic_ns() - start) / 1e9

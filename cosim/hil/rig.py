@@ -27,6 +27,8 @@ OPEN_ATTEMPTS = 3
 OPEN_WAIT = 0.1
 #: Commands the master may see behind in ``cmd_seq`` before it stops ("commands lost").
 MAX_LOST_COMMANDS = 3
+#: A stop's COMMANDs of 0 V without ENABLE before its CLOSE (the link may be lossy).
+STOP_REPEATS = 3
 
 
 class RigError(RuntimeError):
@@ -322,10 +324,10 @@ class Rig:
         return seq
 
     def stop(self) -> None:
-        """0 V without ENABLE (three times: the link may be lossy), then CLOSE; once per session."""
+        """0 V without ENABLE (:data:`STOP_REPEATS` times: the link may be lossy), then CLOSE; once per session."""
         if not self.session:
             return
-        for _ in range(3):
+        for _ in range(STOP_REPEATS):
             self.command(False, 0)
         self.transport.send(protocol.encode(protocol.CLOSE, self.session, self._next_seq()))
         self.session = 0
