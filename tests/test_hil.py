@@ -27,8 +27,9 @@ PATIENT_WATCHDOG = ["--watchdog-ms", "1000"]
 #: Sensor timeout of the fault cases: it outlasts most stalls of the emulator process on the shared
 #: machine and stays below the injected 120 ms delay and the 1 s watchdog minus the period.
 FAULT_TIMEOUT_MS = 60
-#: A tick starting this late is a stall of the shared machine, not of the loop (whose p99.9 jitter is
-#: below 20 ms here even under load, benchmarks/hil_jitter.py); stalls of 290-324 ms were measured.
+#: A master this long (us) without a COMMAND (conftest.longest_silence) is a stall of the shared
+#: machine, not of the loop (whose p99.9 jitter is below 20 ms here even under load,
+#: benchmarks/hil_jitter.py); stalls of 290-324 ms were measured.
 STALL_US = 50_000
 
 
