@@ -258,11 +258,14 @@ def test_constrained_mpc_keeps_the_arm_where_nlc_and_mpc1_lose_it(tmp_path):
                  plot=False, progress=False)
     assert result.ok, result.message
     data = read_columns(result.csv_path)
-    # the bound psi_max = 1.2 rad holds up to the linearisation of the arm bound (measured max 1.1941 rad
-    # over phi0 = k 1e-7 rad, k = 0..7) and is reached (the NLC and MPC-1 pass pi/2 at 0.735 s)
-    assert np.max(np.abs(data["plant.psi"])) <= 1.2 + 0.01
+    # the bound psi_max = 1.2 rad holds up to the linearisation of the arm bound and the moves held
+    # where OSQP reaches its iteration budget, and is reached (the NLC and MPC-1 pass pi/2 at 0.735 s):
+    # max|psi| 1.179-1.204 rad over phi0 = k 1e-6 rad, k = -8..8, with the locked numerics, 1.187-1.225
+    # with the newest (numpy 2.5.5, scipy 1.18.1); 0.05 rad leaves twice the worst overshoot, and
+    # 0.32 rad to pi/2
+    assert np.max(np.abs(data["plant.psi"])) <= 1.2 + 0.05
     assert np.max(np.abs(data["plant.psi"])) > 1.1
-    # back in the stiction limit cycle near upright: worst measured 0.233 rad over the last second
+    # back in the stiction limit cycle near upright: worst measured 0.231 rad over the last second
     assert np.max(np.abs(data["plant.psi"][_tail(data, 1.0)])) < 0.4
 
 
