@@ -38,7 +38,7 @@ from cosim.master import run  # noqa: E402
 from cosim.results import read_csv  # noqa: E402
 from cosim.scenario import load_scenario  # noqa: E402
 from pendubot.studies.sweep_metrics import Criteria, Outcome, compute  # noqa: E402
-from pendubot.studies.sweep import load_spec, run_sweep, spec_points  # noqa: E402
+from pendubot.studies.sweep import connect, load_spec, run_sweep, spec_points  # noqa: E402
 from pendubot_fmu.fmi.build import build  # noqa: E402
 
 CASCADE_SPEC = """base = "{base}"
@@ -137,6 +137,78 @@ def worker_memory_mb(pid_root: int) -> tuple[float, float]:
     return max(workers), max(runners)
 
 
+def scaling(spec, fmu_dir: Path, tmp: Path, args) -> list[str]:
+    """Parts 1 and 2: one LocalCluster, scaled between 1 and 2 workers, and the plain loop, in turn.
+
+    This machine's speed drifts by up to 30 % within a minute (the same 10 s run: 0.19-0.33 s), so the
+    configurations alternate block by block, the order rotated each round, and every ratio is taken
+    within a round. The cluster is started once (its start-up is a figure of its own); each block is a
+    whole ``run_sweep`` through the scheduler's address (client, bundle, rows, results files)."""
+    t0 = time.perf_counter()
+    client, cluster = connect(None, 1)
+    client.wait_for_workers(1)
+    startup = time.perf_counter() - t0
+    configs = ["dask1", "dask2", "loop"]
+    wall: dict[str, list[float]] = {c: [] for c in configs}
+    steady: dict[str, list[float]] = {c: [] for c in configs}
+    inside: dict[str, list[float]] = {"dask1": [], "dask2": []}    # the runner's own time per run (rows' wall_time)
+    try:
+        for r in range(args.rounds):
+            for config in configs[r % 3:] + configs[:r % 3]:
+                if config == "loop":
+                    seconds = plain_loop(spec, fmu_dir)
+                    wall[config].append(seconds)
+                    steady[config].append(seconds / args.runs)
+                    continue
+                n = int(config[-1])
+                cluster.scale(n)
+                while len(client.scheduler_info()["workers"]) != n:
+                    time.sleep(0.1)
+                stamps: list[float] = []
+                times: list[float] = []
+
+                def on_row(row, stamps=stamps, times=times):
+                    stamps.append(time.perf_counter())
+                    times.append(row["wall_time"])
+
+                summary = run_sweep(spec.job, lambda: spec_points(spec), tmp / f"out-{config}-{r}",
+                                    scheduler=cluster.scheduler_address, fmu_dir=fmu_dir, progress=False,
+                                    on_row=on_row)
+                assert summary.new == args.runs and summary.counts["ok"] == args.runs, summary
+                wall[config].append(summary.wall_time)
+                steady[config].append((stamps[-1] - stamps[0]) / (len(stamps) - 1))   # s per run once started
+                inside[config].append(statistics.median(times[n:]))
+    finally:
+        client.close()
+        cluster.close()
+
+    def ratio(figures, a, b):
+        return statistics.median(x / y for x, y in zip(figures[a], figures[b]))
+
+    simulated = args.runs * args.duration
+    med = {c: statistics.median(wall[c]) for c in configs}
+    dispatch = statistics.median(s / i for s, i in zip(steady["dask1"], inside["dask1"]))
+    own = {c: statistics.median(inside[c]) for c in inside}
+    return [
+        f"{args.runs} runs x {args.duration:g} s, FMU mode (NLC cascade, 4 FMUs), {args.rounds} rounds "
+        f"(medians; ratios: median of the per-round ratios):",
+        f"  speed-up 2 workers / 1 worker, whole sweep:      {ratio(wall, 'dask1', 'dask2'):.2f}x  (target >= 1.8x)",
+        f"  speed-up 2 workers / 1 worker, once running:     {ratio(steady, 'dask1', 'dask2'):.2f}x",
+        f"  Dask 1 worker / plain loop, whole sweep:         {ratio(wall, 'dask1', 'loop'):.3f}  (target <= 1.10; "
+        f"a running cluster: client, bundle, first run in a new runner, results files)",
+        f"  Dask 1 worker / plain loop, per run once running: {ratio(steady, 'dask1', 'loop'):.3f}",
+        f"  Dask 1 worker: row interval / the runner's own time per run: {dispatch:.3f}  (dispatch, same runs)",
+        f"  the runner's own time per run: 1 worker {own['dask1']:.3f} s, 2 workers {own['dask2']:.3f} s",
+        f"  LocalCluster start-up (1 worker): {startup:.1f} s, once per sweep command; with it, Dask 1 worker / "
+        f"plain loop: {(med['dask1'] + startup) / med['loop']:.3f} for this sweep",
+        f"  Dask, 1 worker   {med['dask1']:8.1f} s   ({simulated / med['dask1']:6.1f} s simulated per s)",
+        f"  Dask, 2 workers  {med['dask2']:8.1f} s   ({simulated / med['dask2']:6.1f} s simulated per s)",
+        f"  plain loop       {med['loop']:8.1f} s   ({simulated / med['loop']:6.1f} s simulated per s)",
+        "  per round, s (dask1 / dask2 / loop): " + "; ".join(
+            f"{a:.1f} / {b:.1f} / {c:.1f}" for a, b, c in zip(wall["dask1"], wall["dask2"], wall["loop"])),
+    ]
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=64)
@@ -157,47 +229,7 @@ def main() -> int:
             spec_path = tmp / "cascade.toml"
             spec_path.write_text(CASCADE_SPEC.format(base=base, duration=args.duration, runs=args.runs))
             spec = load_spec(spec_path)
-            # The three configurations in turn, the order rotated each round, so that a drift of the
-            # shared machine's speed falls on all of them alike; the ratios are taken round by round.
-            configs = ["dask1", "dask2", "loop"]
-            wall: dict[str, list[float]] = {c: [] for c in configs}
-            steady: dict[str, list[float]] = {c: [] for c in configs}
-            for r in range(args.rounds):
-                for config in configs[r % 3:] + configs[:r % 3]:
-                    if config == "loop":
-                        seconds = plain_loop(spec, fmu_dir)
-                        wall[config].append(seconds)
-                        steady[config].append(seconds / args.runs)
-                        continue
-                    stamps: list[float] = []
-                    out = tmp / f"out-{config}-{r}"
-                    summary = run_sweep(spec.job, lambda: spec_points(spec), out, workers=int(config[-1]),
-                                        fmu_dir=fmu_dir, progress=False,
-                                        on_row=lambda row, stamps=stamps: stamps.append(time.perf_counter()))
-                    assert summary.new == args.runs and summary.counts["ok"] == args.runs, summary
-                    wall[config].append(summary.wall_time)
-                    steady[config].append((stamps[-1] - stamps[0]) / (len(stamps) - 1))   # s per run once started
-
-            def ratio(figures, a, b):
-                return statistics.median(x / y for x, y in zip(figures[a], figures[b]))
-
-            simulated = args.runs * args.duration
-            med = {c: statistics.median(wall[c]) for c in configs}
-            lines += [
-                f"{args.runs} runs x {args.duration:g} s, FMU mode (NLC cascade, 4 FMUs), {args.rounds} rounds "
-                f"(medians; ratios: median of the per-round ratios):",
-                f"  speed-up 2 workers / 1 worker, whole run:       {ratio(wall, 'dask1', 'dask2'):.2f}x  "
-                f"(target >= 1.8x)",
-                f"  speed-up 2 workers / 1 worker, once running:    {ratio(steady, 'dask1', 'dask2'):.2f}x",
-                f"  Dask 1 worker / plain loop, whole run:          {ratio(wall, 'dask1', 'loop'):.3f}  "
-                f"(target <= 1.10; start-up of cluster and runner included)",
-                f"  Dask 1 worker / plain loop, per run once running: {ratio(steady, 'dask1', 'loop'):.3f}",
-                f"  Dask, 1 worker   {med['dask1']:8.1f} s   ({simulated / med['dask1']:6.1f} s simulated per s)",
-                f"  Dask, 2 workers  {med['dask2']:8.1f} s   ({simulated / med['dask2']:6.1f} s simulated per s)",
-                f"  plain loop       {med['loop']:8.1f} s   ({simulated / med['loop']:6.1f} s simulated per s)",
-                "  per round, s (dask1 / dask2 / loop): " + "; ".join(
-                    f"{a:.1f} / {b:.1f} / {c:.1f}" for a, b, c in zip(wall["dask1"], wall["dask2"], wall["loop"])),
-            ]
+            lines += scaling(spec, fmu_dir, tmp, args)
             print("\n".join(lines))
         if not args.skip_memory:
             (tmp / "trivial.toml").write_text(TRIVIAL_SCENARIO)

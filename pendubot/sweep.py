@@ -51,7 +51,8 @@ def run(args) -> int:
         return 2
     counts = ", ".join(f"{v} {k}" for k, v in summary.counts.items() if v)
     print(f"{spec.path.name}: {summary.total} points, {summary.new} new runs ({counts or 'none'}), "
-          f"{summary.skipped} already done, {summary.wall_time:.1f} s; results: {summary.parquet}, {summary.csv}")
+          f"{summary.skipped} already done, {summary.wall_time:.1f} s in {summary.tasks} Dask tasks; results: "
+          f"{summary.parquet}, {summary.csv}")
     return 0
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from pendubot.studies.sweep import Point, load_spec, spec_points
+from pendubot.studies.sweep import Point, batch_size, load_spec, spec_points
 from pendubot.cli import main
 
 METRICS = '''
@@ -29,6 +29,11 @@ def slow(columns, scenario):
     if abs(columns["plant.phi"][0] - 0.3) < 1e-9:
         time.sleep(120)
     return 0.0
+
+def moody(columns, scenario):
+    if abs(columns["plant.phi"][0] - 0.25) < 1e-9:
+        time.sleep(120)
+    return picky(columns, scenario)
 '''
 
 SPEC = '''{extra}base = "nlc_5ms"
@@ -183,6 +188,29 @@ def test_a_hanging_run_becomes_a_timeout_row(tmp_path):
         assert (r["log"] != "") == (r["status"] == "ok")
         if r["log"]:
             assert (out / r["log"]).read_text().startswith("time,plant.phi,")
+
+
+@pytest.mark.slow
+def test_short_runs_go_in_batches_and_each_keeps_its_own_row_timeout_and_error(tmp_path, capsys):
+    """40 runs of 1 s in-process (about 10 ms each) on one worker: after the first two tasks the runs go
+    in batches (docs/sweeps.md); the batch with phi0 = 0.25 (hangs) and 0.3 (raises) gives their rows."""
+    phi0 = [round(0.05 + 0.01 * k, 2) for k in range(9)] + [0.25, 0.3] + [round(0.14 + 0.01 * k, 2) for k in range(9)]
+    out = tmp_path / "out"
+    path = _spec(tmp_path, user="mymetrics:moody", phi0=str(phi0), timeout=4)
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "--window", "2"]) == 0
+    tasks = int(capsys.readouterr().out.split(" Dask tasks")[0].rsplit(" ", 1)[1])
+    rows = _rows(out)
+    assert len(rows) == 40 and tasks < 20, tasks
+    by = {(r["nodes.plant.parameters.phi0"], r["h_sub"]): r for r in rows}
+    assert [by["0.25", h]["status"] for h in ("0.005", "0.2")] == ["timeout", "timeout"]
+    assert all("phi0 = 0.3 is refused" in by["0.3", h]["message"] for h in ("0.005", "0.2"))
+    assert all(r["status"] == "ok" and r["moody"] == "1.0" for k, r in by.items() if k[0] not in ("0.25", "0.3"))
+
+
+def test_batch_size_is_one_until_timed_then_fills_a_second_and_shrinks_at_the_end():
+    assert batch_size(100, 2, None) == 1
+    assert batch_size(100, 2, 0.25) == 4 and batch_size(100, 2, 0.01) == 13 and batch_size(10_000, 2, 0.001) == 32
+    assert batch_size(3, 2, 0.01) == 1 and batch_size(100, 2, 1.5) == 1
 
 
 def _free_port() -> int:

@@ -14,8 +14,9 @@ has imported the project, then a task dict in, a result dict out, per run.
 
 :func:`execute` is the Dask task: it unpacks the sweep's bundle (scenario files,
 user metric modules, FMUs) into a worker-local cache once per host and hands the
-run to the thread's child. This module imports only the standard library, so the
-Dask worker itself never imports the project.
+task's runs (one, or a batch of short ones) to the thread's child, one after the
+other. This module imports only the standard library, so the Dask worker itself
+never imports the project.
 """
 from __future__ import annotations
 
@@ -192,8 +193,12 @@ def materialise(bundle: dict) -> Path:
 _LOCAL = threading.local()
 
 
-def execute(bundle: dict, task: dict) -> dict:
-    """Dask task: run one point in this worker thread's supervised child process.
+def execute(bundle: dict, tasks: list[dict]) -> list[dict]:
+    """Dask task: run one or more points, one after the other, in this worker thread's supervised child process.
+
+    Several points per task when runs are short (the sweep's driver decides, see
+    :func:`pendubot.studies.sweep.batch_size`): each still has its own timeout, and a run that times out
+    or crashes its child is replaced by a fresh child for the next point of the batch.
 
     This module imports only the standard library at module level, so a worker that runs the
     task does not import the project itself: the child does.
@@ -202,15 +207,18 @@ def execute(bundle: dict, task: dict) -> dict:
     runner = getattr(_LOCAL, "runner", None)
     if runner is None:
         runner = _LOCAL.runner = Runner()
-    child_task = {
-        "scenario": str(root / "scenarios" / bundle["bases"][task["base"]]), "overrides": task["overrides"],
-        "mode": task["mode"], "fmu_dir": str(root / "fmus"), "metrics": task["metrics"],
-        "criteria": task["criteria"], "log": task["log"], "sys_path": [str(root / "modules")],
-    }
-    start = time.perf_counter()
-    result = runner.run(child_task, task["timeout"])
-    result["wall_time"] = time.perf_counter() - start
-    return result
+    results = []
+    for task in tasks:
+        child_task = {
+            "scenario": str(root / "scenarios" / bundle["bases"][task["base"]]), "overrides": task["overrides"],
+            "mode": task["mode"], "fmu_dir": str(root / "fmus"), "metrics": task["metrics"],
+            "criteria": task["criteria"], "log": task["log"], "sys_path": [str(root / "modules")],
+        }
+        start = time.perf_counter()
+        result = runner.run(child_task, task["timeout"])
+        result["wall_time"] = time.perf_counter() - start
+        results.append(result)
+    return results
 
 
 def main() -> int:

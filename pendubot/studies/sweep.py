@@ -19,10 +19,12 @@ import logging
 import math
 import os
 import shutil
+import statistics
 import sys
 import tempfile
 import time
 import tomllib
+from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,6 +45,11 @@ MODES = ("fmu", "inprocess")
 DEFAULT_TIMEOUT = 600.0
 #: Rows buffered before a Parquet part and the CSV are written (and at most this many seconds).
 FLUSH_ROWS = 500
+#: Short runs go to the workers in batches of up to this many, each batch filling about TASK_SECONDS
+#: (s): Dask's own cost per task (scheduler, worker, client, the result's trip back) is paid once per
+#: batch; on 2 cores it was 20-45 ms of CPU per task against runs of 0.25 s (docs/benchmarks.md).
+MAX_BATCH = 32
+TASK_SECONDS = 1.0
 FLUSH_SECONDS = 10.0
 
 _SPEC_KEYS = {"base", "mode", "timeout", "seed", "repeat", "metrics", "seed_fields", "logs", "overrides", "success",
@@ -176,6 +183,7 @@ class Summary:
     out_dir: Path
     parquet: Path
     csv: Path
+    tasks: int = 0                     # Dask tasks the new runs went in (batches of short runs)
 
 
 # --------------------------------------------------------------------------------------------------- spec
@@ -745,6 +753,13 @@ class SchedulerError(RuntimeError):
     """The Dask scheduler cannot be reached."""
 
 
+#: Dask configuration of the LocalCluster's worker processes. Dask's statistical profiler samples every
+#: worker thread's stack every 10 ms; a sweep task spends its time blocked on its runner process's pipe,
+#: so the samples say nothing, and on 2 cores they cost: per worker 0.8 s of CPU in a 10 s sweep of
+#: 64 runs with the profiler, 0.47 s without (benchmarks/sweep_scaling.py, docs/benchmarks.md).
+LOCAL_WORKER_CONFIG = {"distributed": {"worker": {"profile": {"enabled": False}}}}
+
+
 def connect(scheduler: str | None, workers: int | None, connect_timeout: float = 10.0):
     """A Dask client: on the scheduler at ``scheduler``, or on a new LocalCluster of ``workers`` processes.
 
@@ -758,6 +773,7 @@ def connect(scheduler: str | None, workers: int | None, connect_timeout: float =
     SchedulerError
         When the scheduler does not answer within ``connect_timeout`` seconds.
     """
+    import dask.config
     from distributed import Client, LocalCluster
 
     # Dask's own INFO messages (scheduler and worker start, connections) are not the sweep's news.
@@ -772,7 +788,8 @@ def connect(scheduler: str | None, workers: int | None, connect_timeout: float =
     # Everything listens on 127.0.0.1; the scheduler's HTTP endpoints take a free port (not 8787, which
     # another cluster on the machine may hold).
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+                           dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+                           config=dask.config.merge(dask.config.config, LOCAL_WORKER_CONFIG))  # Nanny merges shallowly
     return Client(cluster), cluster
 
 
@@ -845,7 +862,7 @@ def run_sweep(job: Job, points: Callable[[], Iterable[Point]], out_dir: Path | s
         remote_bundle = client.scatter(bundle, broadcast=True, hash=False)
         threads = sum(client.nthreads().values()) or 1
         window = window or 4 * threads
-        _drive(client, job, store, remote_bundle, points, todo_ids, window, progress, counts, on_row)
+        tasks = _drive(client, job, store, remote_bundle, points, todo_ids, window, threads, progress, counts, on_row)
     finally:
         store.flush()
         client.close()
@@ -855,12 +872,28 @@ def run_sweep(job: Job, points: Callable[[], Iterable[Point]], out_dir: Path | s
             shutil.rmtree(tmp_fmus, ignore_errors=True)
     store.consolidate()
     return Summary(total, total - pending, pending, counts, time.perf_counter() - start, store.out_dir,
-                   store.parquet_path, store.csv_path)
+                   store.parquet_path, store.csv_path, tasks)
+
+
+def batch_size(remaining: int, threads: int, run_seconds: float | None) -> int:
+    """Runs per Dask task: one until runs have been timed, then as many as fill :data:`TASK_SECONDS`,
+    at most :data:`MAX_BATCH` and at most ``remaining / (4 threads)`` (rounded up), so that batches
+    shrink to single runs towards the end and no worker waits on another's last long batch.
+
+    Examples
+    --------
+    >>> batch_size(64, 2, None), batch_size(64, 2, 0.25), batch_size(6, 2, 0.25), batch_size(64, 2, 30.0)
+    (1, 4, 1, 1)
+    """
+    if run_seconds is None or not run_seconds > 0:
+        return 1
+    return max(1, min(MAX_BATCH, int(TASK_SECONDS / run_seconds), -(-remaining // (4 * threads))))
 
 
 def _drive(client, job: Job, store: ResultStore, remote_bundle, points, todo_ids: set[str], window: int,
-           progress, counts: dict, on_row) -> None:
-    """Submit with at most ``window`` tasks in flight; write each row as its task completes."""
+           threads: int, progress, counts: dict, on_row) -> int:
+    """Submit with at most ``window`` tasks in flight (each one run or a batch of short runs,
+    :func:`batch_size`); write each row as its task completes. Returns the number of tasks."""
     from distributed import as_completed
 
     if progress is None:
@@ -868,7 +901,10 @@ def _drive(client, job: Job, store: ResultStore, remote_bundle, points, todo_ids
     from tqdm import tqdm
 
     bar = tqdm(total=len(todo_ids), unit="run", disable=not progress, file=sys.stderr, mininterval=0.5)
-    index_of: dict[str, tuple[int, Point, int]] = {}
+    index_of: dict[str, list[tuple[int, Point, int]]] = {}
+    remaining = len(todo_ids)
+    recent: deque[float] = deque(maxlen=16)        # the last runs' own times (s), for the batch size
+
     def pending():
         for i, point in enumerate(points()):
             if point.run_id in todo_ids:
@@ -877,22 +913,28 @@ def _drive(client, job: Job, store: ResultStore, remote_bundle, points, todo_ids
 
     todo = pending()
     ac = as_completed()
+    submitted = 0
 
     def submit_next() -> bool:
-        item = next(todo, None)
-        if item is None:
+        nonlocal remaining, submitted
+        size = batch_size(remaining, threads, statistics.median(recent) if recent else None)
+        batch, tasks = [], []
+        for i, point in itertools.islice(todo, size):
+            seed = job.run_seed(point)
+            overrides = point.overrides
+            for k, fld in enumerate(job.seed_fields):
+                overrides = set_field(overrides, fld, seed + k)
+            batch.append((i, point, seed))
+            tasks.append({"base": point.base, "overrides": overrides, "mode": job.mode, "metrics": job.metrics,
+                          "criteria": job.criteria.__dict__, "log": job.logs, "timeout": job.timeout})
+        if not batch:
             return False
-        i, point = item
-        seed = job.run_seed(point)
-        overrides = point.overrides
-        for k, fld in enumerate(job.seed_fields):
-            overrides = set_field(overrides, fld, seed + k)
-        task = {"base": point.base, "overrides": overrides, "mode": job.mode, "metrics": job.metrics,
-                "criteria": job.criteria.__dict__, "log": job.logs, "timeout": job.timeout}
-        future = client.submit(execute, remote_bundle, task, key=f"pendubot-run-{point.run_id}", pure=False,
+        remaining -= len(batch)
+        future = client.submit(execute, remote_bundle, tasks, key=f"pendubot-run-{batch[0][1].run_id}", pure=False,
                                retries=0)
-        index_of[future.key] = (i, point, seed)
+        index_of[future.key] = batch
         ac.add(future)
+        submitted += 1
         return True
 
     for _ in range(window):
@@ -900,27 +942,31 @@ def _drive(client, job: Job, store: ResultStore, remote_bundle, points, todo_ids
             break
     try:
         for future in ac:
-            i, point, seed = index_of.pop(future.key)
+            batch = index_of.pop(future.key)
             try:
-                result = future.result()
-            except Exception as exc:         # the task itself failed (worker lost, ...): an error row
-                result = {"status": "error", "message": f"{type(exc).__name__}: {exc}", "metrics": {},
-                          "log": None, "wall_time": math.nan}
+                results = future.result()
+            except Exception as exc:         # the task itself failed (worker lost, ...): an error row per run
+                results = [{"status": "error", "message": f"{type(exc).__name__}: {exc}", "metrics": {},
+                            "log": None, "wall_time": math.nan}] * len(batch)
             future.release()
-            row = {"run_id": point.run_id, "index": i, "replicate": point.replicate, "seed": seed,
-                   **point.params, "status": result["status"], "message": str(result["message"])[:2000],
-                   **result["metrics"], "wall_time": result.get("wall_time", math.nan),
-                   "spec_hash": job.spec_hash, "log": None}
-            counts[result["status"]] = counts.get(result["status"], 0) + 1
-            counts["lost"] += bool(result["metrics"].get("lost"))
-            counts["success"] += bool(result["metrics"].get("success"))
-            store.add(row, result.get("log"))
-            if on_row is not None:
-                on_row(row)
-            bar.update(1)
+            for (i, point, seed), result in zip(batch, results):
+                row = {"run_id": point.run_id, "index": i, "replicate": point.replicate, "seed": seed,
+                       **point.params, "status": result["status"], "message": str(result["message"])[:2000],
+                       **result["metrics"], "wall_time": result.get("wall_time", math.nan),
+                       "spec_hash": job.spec_hash, "log": None}
+                counts[result["status"]] = counts.get(result["status"], 0) + 1
+                counts["lost"] += bool(result["metrics"].get("lost"))
+                counts["success"] += bool(result["metrics"].get("success"))
+                if result["status"] == "ok":
+                    recent.append(row["wall_time"])
+                store.add(row, result.get("log"))
+                if on_row is not None:
+                    on_row(row)
+            bar.update(len(batch))
             submit_next()
     finally:
         bar.close()
+    return submitted
 
 
 def read_results(out_dir: Path | str):
