@@ -7,11 +7,13 @@ output values, and ``close()``.
 """
 from __future__ import annotations
 
+import atexit
 import collections
 import ctypes
 import itertools
 import logging
 import shutil
+import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -145,7 +147,7 @@ class FMURuntime:
             if fv is None or fv.causality != causality or fv.type != var.fmi_type:
                 raise NodeError(f"{self.path.name}: variable '{var.name}' does not match block '{node.fmu}'; "
                                 f"rebuild the FMUs (pendubot build --force)")
-        self._dir = extract(str(self.path))
+        self._dir = unpacked(self.path)
         if node.source is None or "pythonfmu" in (md.generationTool or "").lower():   # C FMUs need no slave module
             check_unpacked(self.path, Path(self._dir))
         fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
@@ -270,7 +272,7 @@ class FMURuntime:
         return self._out_val[:]
 
     def close(self) -> None:
-        """Terminate (unless an FMI call failed) and free the instance, and delete the extracted FMU.
+        """Terminate (unless an FMI call failed) and free the instance (the unpacked FMU stays: :func:`unpacked`).
 
         After fmi2Error the FMI 2.0 standard allows only fmi2Reset and fmi2FreeInstance, so a failed
         instance is freed without fmi2Terminate.
@@ -284,9 +286,6 @@ class FMURuntime:
                     log.warning("%s: fmi2Terminate failed: %s", self.path.name, exc)
             fmu.freeInstance()
             release_callbacks(self._callbacks)
-        if self._dir is not None:
-            shutil.rmtree(self._dir, ignore_errors=True)
-            self._dir = None
 
 
 class FMU3Runtime:
@@ -307,7 +306,7 @@ class FMU3Runtime:
         md = read_model_description(str(self.path))
         self._types = {v.name: v.type for v in md.modelVariables}
         self._vr = {v.name: v.valueReference for v in md.modelVariables}
-        self._dir = extract(str(self.path))
+        self._dir = unpacked(self.path)
         try:
             fmu = FMU3Slave(guid=md.guid, unzipDirectory=self._dir, modelIdentifier=md.coSimulation.modelIdentifier,
                             instanceName=node.name)
@@ -355,7 +354,7 @@ class FMU3Runtime:
         return self._get(self.outputs)
 
     def close(self) -> None:
-        """Terminate (unless a call failed), free the instance and delete the extracted FMU."""
+        """Terminate (unless a call failed) and free the instance (the unpacked FMU stays: :func:`unpacked`)."""
         if self._fmu is not None:
             fmu, self._fmu = self._fmu, None
             if not self._failed:
@@ -364,9 +363,6 @@ class FMU3Runtime:
                 except Exception as exc:              # fmpy's FMICallException
                     log.warning("%s: fmi3Terminate failed: %s", self.path.name, exc)
             fmu.freeInstance()
-        if self._dir is not None:
-            shutil.rmtree(self._dir, ignore_errors=True)
-            self._dir = None
 
 
 def open_runtime(node: Node, mode: str, fmu_dir: Path, stop_time: float, needed: set[str] | None = None):
@@ -381,6 +377,31 @@ def open_runtime(node: Node, mode: str, fmu_dir: Path, stop_time: float, needed:
 
         return FMURuntime(node, fmu_path(Path(fmu_dir), node.fmu), stop_time, needed)
     return InProcessRuntime(node)
+
+
+#: Each FMU file this process has unpacked: (resolved path, size, mtime in ns) -> its folder.
+_UNPACKED: dict[tuple[str, int, int], str] = {}
+_UNPACK_ROOT: list[str] = []
+
+
+def unpacked(path: Path) -> str:
+    """The folder ``path`` is unpacked into, once per process and FMU file (a rebuilt file is unpacked anew).
+
+    pythonfmu 0.7's binaries cannot be unloaded (``STB_GNU_UNIQUE`` symbols), so unpacking every run
+    anew mapped another copy of each binary per run: in one process, 1.1 MB of RSS and 24 more
+    mappings per run of the 4-FMU cascade, and ``dlopen`` would fail once the kernel's 65 530 mappings
+    are used (after some 2 700 runs in a sweep's runner process). Loading the same file again reuses
+    its mapping. The folders are deleted when the process exits.
+    """
+    stat = path.stat()
+    key = (str(path.resolve()), stat.st_size, stat.st_mtime_ns)
+    folder = _UNPACKED.get(key)
+    if folder is None or not Path(folder).is_dir():
+        if not _UNPACK_ROOT:
+            _UNPACK_ROOT.append(tempfile.mkdtemp(prefix="pendubot_fmus_"))
+            atexit.register(shutil.rmtree, _UNPACK_ROOT[0], True)
+        folder = _UNPACKED[key] = extract(str(path), unzipdir=tempfile.mkdtemp(dir=_UNPACK_ROOT[0]))
+    return folder
 
 
 def check_unpacked(path: Path, directory: Path) -> None:

@@ -1,5 +1,6 @@
 """Master semantics: same-tick propagation, zero-order hold of sub-sampled blocks, delay, loss of control, CLI."""
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -98,3 +99,20 @@ def test_cli_build_and_validate(tmp_path, capsys):
     assert main(["validate", "--dir", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert out.count(": 0 problem(s)") == len(BLOCKS)
+
+
+def _mappings() -> int:
+    with open("/proc/self/maps") as f:
+        return sum(1 for line in f if ".so" in line)
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc/self/maps (Linux)")
+def test_many_fmu_runs_in_one_process_map_each_fmu_binary_once(tmp_path, fmu_dir):
+    """pythonfmu's binaries never unload: a run that unpacked its FMUs anew mapped another copy of each
+    (24 mappings and 1.1 MB per run of the 4-FMU cascade, until dlopen fails in a long sweep)."""
+    scenario = load_scenario(derived_scenario(tmp_path, "nlc_5ms", "short", "duration = 0.1\n"))
+    counts = []
+    for _ in range(4):
+        assert run(scenario, "fmu", tmp_path / "out", fmu_dir, plot=False, progress=False).ok
+        counts.append(_mappings())
+    assert counts[1] == counts[2] == counts[3], counts
