@@ -1,19 +1,19 @@
 """Sweep scaling on Dask: two workers against one, the Dask path against a plain loop, memory of a long queue.
 
 1. ``--runs`` runs (default 64) of the NLC cascade for ``--duration`` s (default 10) in FMU mode,
-   as a sweep over the initial pendulum angle, on a LocalCluster of 1 and of 2 worker processes:
+   as a sweep over the initial pendulum angle, on a LocalCluster of 1 and one of 2 worker processes:
    the speed-up (target >= 1.8x on two free cores).
-2. The same runs as a plain loop in this process (load_scenario, run, read_csv, metrics, one after
-   the other) against the Dask path on one worker: the overhead of Dask, the supervised child
-   process and the result files (target <= 10 %). The Dask figures include starting the cluster.
+2. The same runs as a plain loop in a fresh process (load_scenario, run, read_csv, metrics, one
+   after the other) against the Dask path on one worker: the overhead of Dask, the supervised child
+   process and the result files (target <= 10 %). The clusters' start-up is a figure of its own.
 3. ``--queued`` runs (default 10 000) of a trivial scenario (a plant alone, 5 ms, in-process), all
    queued through the bounded window: the peak resident memory of this process (the client, target
    under 300 MB and flat) and of the workers with their runner processes, sampled every second.
 
 Every figure is printed side by side with the machine (CPU, cores, load average at the start).
 
-The scaling part runs Dask on 1 worker, Dask on 2 workers and the plain loop in turn, ``--rounds``
-times (default 3) with the order rotated each round, and reports the median of the per-round ratios.
+Parts 1 and 2 run Dask on 1 worker, Dask on 2 workers and the plain loop in turn, ``--rounds``
+times (default 3) with the order rotated each round, and report the median of the per-round ratios.
 
 Usage: ``python benchmarks/sweep_scaling.py [--runs 64] [--duration 10] [--rounds 3] [--queued 10000]``
 """
@@ -23,6 +23,7 @@ import argparse
 import os
 import platform
 import statistics
+import subprocess
 import sys
 import tempfile
 import threading
@@ -102,6 +103,14 @@ def plain_loop(spec, fmu_dir: Path) -> float:
     return time.perf_counter() - start
 
 
+def plain_loop_apart(spec_path: Path, fmu_dir: Path) -> float:
+    """:func:`plain_loop` in a fresh process (this one holds both clusters' schedulers, whose event
+    loops would share its GIL); the loop's own wall time (s), imports excluded."""
+    out = subprocess.run([sys.executable, __file__, "--plain-loop", str(spec_path), str(fmu_dir)], check=True,
+                         capture_output=True, text=True).stdout
+    return float(out.split()[-1])
+
+
 class MemorySampler:
     """Peak and per-second RSS of this process and, through the client, of the workers and their children."""
 
@@ -138,16 +147,19 @@ def worker_memory_mb(pid_root: int) -> tuple[float, float]:
 
 
 def scaling(spec, fmu_dir: Path, tmp: Path, args) -> list[str]:
-    """Parts 1 and 2: one LocalCluster, scaled between 1 and 2 workers, and the plain loop, in turn.
+    """Parts 1 and 2: a LocalCluster of 1 and one of 2 workers, both kept up, and the plain loop, in turn.
 
     This machine's speed drifts by up to 30 % within a minute (the same 10 s run: 0.19-0.33 s), so the
     configurations alternate block by block, the order rotated each round, and every ratio is taken
-    within a round. The cluster is started once (its start-up is a figure of its own); each block is a
-    whole ``run_sweep`` through the scheduler's address (client, bundle, rows, results files)."""
+    within a round. The clusters are started once (the start-up is a figure of its own; the first
+    round has cold runner processes on both); each block is a whole ``run_sweep`` through the
+    scheduler's address (client, bundle, rows, results files)."""
     t0 = time.perf_counter()
-    client, cluster = connect(None, 1)
-    client.wait_for_workers(1)
+    clusters = {1: connect(None, 1)}
+    clusters[1][0].wait_for_workers(1)
     startup = time.perf_counter() - t0
+    clusters[2] = connect(None, 2)          # both stay up: their workers and runner processes stay warm
+    clusters[2][0].wait_for_workers(2)
     configs = ["dask1", "dask2", "loop"]
     wall: dict[str, list[float]] = {c: [] for c in configs}
     steady: dict[str, list[float]] = {c: [] for c in configs}
@@ -156,14 +168,11 @@ def scaling(spec, fmu_dir: Path, tmp: Path, args) -> list[str]:
         for r in range(args.rounds):
             for config in configs[r % 3:] + configs[:r % 3]:
                 if config == "loop":
-                    seconds = plain_loop(spec, fmu_dir)
+                    seconds = plain_loop_apart(spec.path, fmu_dir)
                     wall[config].append(seconds)
                     steady[config].append(seconds / args.runs)
                     continue
                 n = int(config[-1])
-                cluster.scale(n)
-                while len(client.scheduler_info()["workers"]) != n:
-                    time.sleep(0.1)
                 stamps: list[float] = []
                 times: list[float] = []
 
@@ -172,15 +181,16 @@ def scaling(spec, fmu_dir: Path, tmp: Path, args) -> list[str]:
                     times.append(row["wall_time"])
 
                 summary = run_sweep(spec.job, lambda: spec_points(spec), tmp / f"out-{config}-{r}",
-                                    scheduler=cluster.scheduler_address, fmu_dir=fmu_dir, progress=False,
+                                    scheduler=clusters[n][1].scheduler_address, fmu_dir=fmu_dir, progress=False,
                                     on_row=on_row)
                 assert summary.new == args.runs and summary.counts["ok"] == args.runs, summary
                 wall[config].append(summary.wall_time)
                 steady[config].append((stamps[-1] - stamps[0]) / (len(stamps) - 1))   # s per run once started
                 inside[config].append(statistics.median(times[n:]))
     finally:
-        client.close()
-        cluster.close()
+        for client, cluster in clusters.values():
+            client.close()
+            cluster.close()
 
     def ratio(figures, a, b):
         return statistics.median(x / y for x, y in zip(figures[a], figures[b]))
@@ -217,7 +227,11 @@ def main() -> int:
     parser.add_argument("--rounds", type=int, default=3, help="rounds of the three scaling configurations")
     parser.add_argument("--skip-scaling", action="store_true")
     parser.add_argument("--skip-memory", action="store_true")
+    parser.add_argument("--plain-loop", nargs=2, metavar=("SPEC", "FMU_DIR"), help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.plain_loop:                          # the child of plain_loop_apart
+        print(f"{plain_loop(load_spec(Path(args.plain_loop[0])), Path(args.plain_loop[1])):.6f}")
+        return 0
     print(f"machine: {machine()}")
     lines = []
     with tempfile.TemporaryDirectory(prefix="pendubot_sweep_bench_") as tmp:
