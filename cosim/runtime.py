@@ -10,6 +10,7 @@ from __future__ import annotations
 import atexit
 import collections
 import ctypes
+import functools
 import itertools
 import logging
 import shutil
@@ -129,7 +130,6 @@ class FMURuntime:
         self.path = Path(path)
         self.messages: collections.deque[str] = collections.deque(maxlen=50)
         self._fmu = None
-        self._dir = None
         self._failed = False
         try:
             self._open(stop_time)
@@ -147,10 +147,10 @@ class FMURuntime:
             if fv is None or fv.causality != causality or fv.type != var.fmi_type:
                 raise NodeError(f"{self.path.name}: variable '{var.name}' does not match block '{node.fmu}'; "
                                 f"rebuild the FMUs (pendubot build --force)")
-        self._dir = unpacked(self.path)
+        folder = unpacked(self.path)
         if node.source is None or "pythonfmu" in (md.generationTool or "").lower():   # C FMUs need no slave module
-            check_unpacked(self.path, Path(self._dir))
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
+            check_unpacked(self.path, Path(folder))
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder,
                         modelIdentifier=md.coSimulation.modelIdentifier, instanceName=node.name)
         self._callbacks = fmi2_callbacks(self._log)
         try:
@@ -306,9 +306,9 @@ class FMU3Runtime:
         md = read_model_description(str(self.path))
         self._types = {v.name: v.type for v in md.modelVariables}
         self._vr = {v.name: v.valueReference for v in md.modelVariables}
-        self._dir = unpacked(self.path)
+        folder = unpacked(self.path)
         try:
-            fmu = FMU3Slave(guid=md.guid, unzipDirectory=self._dir, modelIdentifier=md.coSimulation.modelIdentifier,
+            fmu = FMU3Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
                             instanceName=node.name)
             self._call(fmu.instantiate, loggingOn=True, logMessage=self._log)
             self._fmu = fmu
@@ -381,7 +381,14 @@ def open_runtime(node: Node, mode: str, fmu_dir: Path, stop_time: float, needed:
 
 #: Each FMU file this process has unpacked: (resolved path, size, mtime in ns) -> its folder.
 _UNPACKED: dict[tuple[str, int, int], str] = {}
-_UNPACK_ROOT: list[str] = []
+
+
+@functools.cache
+def _unpack_root() -> str:
+    """This process's folder of unpacked FMUs, deleted when it exits."""
+    root = tempfile.mkdtemp(prefix="pendubot_fmus_")
+    atexit.register(shutil.rmtree, root, True)
+    return root
 
 
 def unpacked(path: Path) -> str:
@@ -397,10 +404,7 @@ def unpacked(path: Path) -> str:
     key = (str(path.resolve()), stat.st_size, stat.st_mtime_ns)
     folder = _UNPACKED.get(key)
     if folder is None or not Path(folder).is_dir():
-        if not _UNPACK_ROOT:
-            _UNPACK_ROOT.append(tempfile.mkdtemp(prefix="pendubot_fmus_"))
-            atexit.register(shutil.rmtree, _UNPACK_ROOT[0], True)
-        folder = _UNPACKED[key] = extract(str(path), unzipdir=tempfile.mkdtemp(dir=_UNPACK_ROOT[0]))
+        folder = _UNPACKED[key] = extract(str(path), unzipdir=tempfile.mkdtemp(dir=_unpack_root()))
     return folder
 
 

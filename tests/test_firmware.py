@@ -455,14 +455,15 @@ def test_hil_master_balances_the_firmware_then_its_watchdog_cuts_the_motor(reque
         data = read_log(log_path) if log_path.exists() else {}           # with the stopping tick's row
         rig.stop()                                                        # its log complete
         silence, at = longest_silence(data)
+        events = rig.events()
         why = ""
         if "(watchdog)" in err:
-            late = late_command(rig.events())
+            late = late_command(events)
             why = (f" after the master went {silence / 1000:.0f} ms without a COMMAND (at t = {at:.3f} s)"
                    if silence > STALL_US else f" ({late})" if late else "")
         if not (why or any(stop in err for stop in ("sensor timeout", "Write timeout", "overruns"))):
             pytest.fail(f"{err} (the master's longest silence: {silence / 1000:.1f} ms at t = {at:.3f} s; the "
-                        f"rig's last events: {rig.events()[-6:]})")
+                        f"rig's last events: {events[-6:]})")
         stalls.append(err.split("STOPPED at ")[-1].split(" (0 V")[0] + why)
     else:
         pytest.skip(f"each of {ATTEMPTS} runs ended on a deadline the loaded machine missed: {'; '.join(stalls)}")

@@ -45,12 +45,12 @@ MODES = ("fmu", "inprocess")
 DEFAULT_TIMEOUT = 600.0
 #: Rows buffered before a Parquet part and the CSV are written (and at most this many seconds).
 FLUSH_ROWS = 500
+FLUSH_SECONDS = 10.0
 #: Short runs go to the workers in batches of up to this many, each batch filling about TASK_SECONDS
 #: (s): Dask's own cost per task (scheduler, worker, client, the result's trip back) is paid once per
 #: batch; on 2 cores it was 20-45 ms of CPU per task against runs of 0.25 s (docs/benchmarks.md).
 MAX_BATCH = 32
 TASK_SECONDS = 1.0
-FLUSH_SECONDS = 10.0
 
 _SPEC_KEYS = {"base", "mode", "timeout", "seed", "repeat", "metrics", "seed_fields", "logs", "overrides", "success",
               "sampling", "axes"}
@@ -902,10 +902,9 @@ def _drive(client, job: Job, store: ResultStore, remote_bundle, points, todo_ids
 
     bar = tqdm(total=len(todo_ids), unit="run", disable=not progress, file=sys.stderr, mininterval=0.5)
     index_of: dict[str, list[tuple[int, Point, int]]] = {}
-    remaining = len(todo_ids)
     recent: deque[float] = deque(maxlen=16)        # the last runs' own times (s), for the batch size
 
-    def pending():
+    def pending():                     # discards each id it yields: len(todo_ids) is what remains to submit
         for i, point in enumerate(points()):
             if point.run_id in todo_ids:
                 todo_ids.discard(point.run_id)
@@ -916,8 +915,8 @@ def _drive(client, job: Job, store: ResultStore, remote_bundle, points, todo_ids
     submitted = 0
 
     def submit_next() -> bool:
-        nonlocal remaining, submitted
-        size = batch_size(remaining, threads, statistics.median(recent) if recent else None)
+        nonlocal submitted
+        size = batch_size(len(todo_ids), threads, statistics.median(recent) if recent else None)
         batch, tasks = [], []
         for i, point in itertools.islice(todo, size):
             seed = job.run_seed(point)
@@ -929,7 +928,6 @@ def _drive(client, job: Job, store: ResultStore, remote_bundle, points, todo_ids
                           "criteria": job.criteria.__dict__, "log": job.logs, "timeout": job.timeout})
         if not batch:
             return False
-        remaining -= len(batch)
         future = client.submit(execute, remote_bundle, tasks, key=f"pendubot-run-{batch[0][1].run_id}", pure=False,
                                retries=0)
         index_of[future.key] = batch
