@@ -97,7 +97,7 @@ def test_c_plant_matches_the_python_plant(host_build, params):
     volts = 3.0 * np.sin(2 * np.pi * (0.2 * t + 0.4 * t * t))
     codes = [dac_code(float(v), 12, 5.0) for v in volts]
     plant = Plant(**params)
-    ref = np.array([plant.step(k, 1, [c * 5.0 / 2048, 0.0]) for k, c in enumerate(codes)], dtype=object)
+    ref = np.array([plant.step(k, 1, [c * 5.0 / 2048, 0.0, 0.0]) for k, c in enumerate(codes)], dtype=object)
     ref = np.array([[r[0], r[1], r[2], r[3], r[7], r[8]] for r in ref], dtype=float)
     out = subprocess.run([str(BUILD / "host" / "plant-trace"), *(f"{k}={v}" for k, v in params.items())],
                          input="\n".join(map(str, codes)), capture_output=True, text=True, check=True, timeout=60).stdout

@@ -34,7 +34,7 @@ def test_step_response_settles_in_eq_5_15_time(eps):
     for k in range(int(1.5 * 5.8339 * eps / BASE_STEP) + 40):
         x = plant.state
         u = inner.step(k, 1, [x[0], x[1], x[2], x[3], step])[0]
-        plant.step(k, 1, [u, 0.0])
+        plant.step(k, 1, [u, 0.0, 0.0])
         phi.append(plant.state[0])
     phi = np.array(phi)
     outside = np.nonzero(np.abs(phi - step) > 0.02 * step)[0]

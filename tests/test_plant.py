@@ -14,9 +14,9 @@ NO_FRICTION = dict(b1=0.0, c1=0.0, c2=0.0)
 IDEAL_ACTUATOR = dict(saturation=False, dac_bits=0)
 
 
-def run(plant, ticks, volts=0.0, tau_d=0.0):
+def run(plant, ticks, volts=0.0, tau_d=0.0, tau_arm=0.0):
     for k in range(ticks):
-        plant.step(k, 1, [volts(k) if callable(volts) else volts, tau_d])
+        plant.step(k, 1, [volts(k) if callable(volts) else volts, tau_d, tau_arm])
     return plant.state
 
 
@@ -38,7 +38,7 @@ def test_upright_is_unstable_hanging_is_stable():
     up = Plant(phi0=1e-4, **NO_FRICTION)
     assert abs(run(up, 400)[0]) > 0.1
     down = Plant(phi0=math.pi + 0.05, psi0=math.pi, **NO_FRICTION)
-    assert max(abs(down.step(k, 1, [0.0, 0.0])[0] - math.pi) for k in range(2000)) < 0.06
+    assert max(abs(down.step(k, 1, [0.0, 0.0, 0.0])[0] - math.pi) for k in range(2000)) < 0.06
 
 
 def test_energy_conserved_without_friction_and_input():
@@ -47,7 +47,7 @@ def test_energy_conserved_without_friction_and_input():
     e0 = energy(m, *plant.state)
     worst = 0.0
     for k in range(int(10.0 / BASE_STEP)):
-        plant.step(k, 1, [0.0, 0.0])
+        plant.step(k, 1, [0.0, 0.0, 0.0])
         worst = max(worst, abs(energy(m, *plant.state) - e0))
     assert worst / abs(e0) < 1e-8, worst / abs(e0)
 
@@ -84,7 +84,7 @@ def test_trajectory_matches_solve_ivp():
     ticks = int(5.0 / BASE_STEP)
     ours = [plant.state]
     for k in range(ticks):
-        plant.step(k, 1, [volts(k), 0.0])
+        plant.step(k, 1, [volts(k), 0.0, 0.0])
         ours.append(plant.state)
     x = np.array(x0)
     worst = 0.0
@@ -108,7 +108,7 @@ def test_arm_sticks_under_small_torque_and_breaks_away_under_large():
 
 def test_sliding_arm_comes_to_rest_without_chattering():
     plant = Plant(phi0=math.pi, psi0=math.pi, psid0=2.0, dac_bits=0)
-    velocities = [plant.step(k, 1, [0.0, 0.0])[3] for k in range(600)]
+    velocities = [plant.step(k, 1, [0.0, 0.0, 0.0])[3] for k in range(600)]
     stopped = velocities.index(0.0)
     assert all(v == 0.0 for v in velocities[stopped:])
     assert all(v > 0.0 for v in velocities[:stopped])
@@ -150,6 +150,18 @@ def test_disturbance_torque_pushes_the_pendulum():
     plant = Plant(**NO_FRICTION)
     run(plant, 20, tau_d=0.1)
     assert plant.state[1] > 0.0
+
+
+def test_arm_disturbance_torque_acts_as_the_same_torque_from_the_motor():
+    """tau_arm adds to b*u on the arm coordinate (friction and stiction see their sum)."""
+    by_motor, by_disturbance = Plant(**IDEAL_ACTUATOR), Plant(**IDEAL_ACTUATOR)
+    b = by_motor.model.b
+    for k in range(200):
+        torque = 3.0 + 0.5 * math.sin(0.05 * k)
+        by_motor.step(k, 1, [torque / b, 0.0, 0.0])
+        by_disturbance.step(k, 1, [0.0, 0.0, torque])
+    assert by_disturbance.state == pytest.approx(by_motor.state, abs=1e-12)
+    assert by_motor.state[3] != 0.0
 
 
 @pytest.mark.parametrize("params, field", [(dict(J1=-1.0), "J1"), (dict(J=0.1), "J"), (dict(substeps=0), "substeps"),

@@ -355,7 +355,7 @@ class RigEmulator:
             self.status |= protocol.STATUS_RIG_FAULT
             self.record("rig fault")
         volts = dac_volts(self.dac, self.dac_bits, self.u_max) if self.enabled else 0.0
-        self.plant.step(self.tick, 1, [volts, 0.0])
+        self.plant.step(self.tick, 1, [volts, 0.0, 0.0])
         self.tick += 1
         counts = self._counts()
         if self.faults.active("freeze", t):

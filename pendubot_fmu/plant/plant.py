@@ -53,6 +53,8 @@ class Plant(Block):
     inputs = (
         real("u", 0.0, "V", "motor voltage command ubar"),
         real("tau_d", 0.0, "N.m", "disturbance torque on the pendulum coordinate (finger touch)", required=False),
+        real("tau_arm", 0.0, "N.m", "disturbance torque on the arm coordinate, added to the motor's b*u",
+             required=False),
     )
     outputs = (
         real("phi", 0.0, "rad", "pendulum angle (true state)"),
@@ -98,11 +100,12 @@ class Plant(Block):
     def advance(self, tick: int, u) -> tuple:
         volts = self.actuate(u[0])
         tau_d = u[1]
+        torque = self.model.b * volts + u[2]
         nsub = self.p["substeps"]
         h = self.n_ticks * BASE_STEP / nsub
         x = self.x
         for _ in range(nsub):
-            x = self._substep(x, self.model.b * volts, tau_d, h)
+            x = self._substep(x, torque, tau_d, h)
         self.x = x
         self.y = self._measure(volts)
         return self.y
