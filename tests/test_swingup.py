@@ -125,3 +125,15 @@ def test_supervisor_selects_the_voltage():
     y = sup.step(2, 1, [0.0, 0.0, 2.0, 0.0, 1.5, -2.0])
     assert y[1] == S.STOPPED and y[0] == 0.0                               # event 7: 0 V, latched
     assert sup.step(3, 1, upright + [1.5, -2.0])[0] == 0.0
+
+
+@pytest.mark.parametrize("swingup, state", [("iofl", S.IOFL_SWINGUP), ("simple", S.SIMPLE_SWINGUP)])
+def test_recover_goes_back_to_the_swing_up_after_event_7_and_catches_again(swingup, state):
+    sup = Supervisor(calibrate=False, wait_s=0.0, recover=True, swingup=swingup)
+    upright = [0.0, 0.0, 0.1, 0.0]
+    sup.step(0, 1, upright + [1.5, -2.0])
+    assert sup.step(1, 1, upright + [1.5, -2.0])[1] == S.BALANCE
+    y = sup.step(2, 1, [0.0, 0.0, 2.0, 0.0, 1.5, -2.0])
+    assert y[1] == state and y[2] == 7 and y[0] == -2.0                   # event 7: the swing-up's voltage
+    y = sup.step(3, 1, upright + [1.5, -2.0])
+    assert y[1] == S.BALANCE and y[2] == 6 and y[0] == 1.5                 # caught again

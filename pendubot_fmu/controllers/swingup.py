@@ -145,8 +145,8 @@ class Supervisor(Block):
     swing-up (``swingup``) -(event 6: |psi| < pi/2 and |phi| < pi/4, and |phid| < 2.5 for
     the simple swing-up; here also for the IOFL swing-up, ``iofl_catch_phid``, and
     |psid| < ``catch_psid`` for both)-> 6 balancing controllers -(event 7: |psi| > pi/2)-> 8 safe stop
-    (0 V, latched). ``calibrate = false`` starts at state 4 (no calibration moves). State 4
-    holds the arm where it was on entering it.
+    (0 V, latched; with ``recover``, back to the swing-up, state 5 or 7). ``calibrate = false`` starts at
+    state 4 (no calibration moves). State 4 holds the arm where it was on entering it.
     """
 
     type_name = "supervisor"
@@ -170,6 +170,8 @@ class Supervisor(Block):
                                               "bound here; a large value restores that)", **POSITIVE),
         real("catch_psid", 3.0, "rad/s", "event 6 (both swing-ups): |psid| below this", **POSITIVE),
         real("u_max", 5.0, "V", "voltage clamp", **POSITIVE),
+        Var("recover", bool, "", "event 7 goes back to the swing-up instead of the latched safe stop (simulation "
+                                 "studies such as the leaderboard protocol; the rig keeps the safe stop)", False),
     )
     inputs = STATE_INPUTS + (
         real("u_balance", 0.0, "V", "voltage of the balancing controllers (inner loop)"),
@@ -195,6 +197,9 @@ class Supervisor(Block):
         self.state, self.event, self.entered = state, event, tick
         self.integral = 0.0
         self.hold_at = psi
+
+    def _swingup_state(self) -> SupervisorState:
+        return SupervisorState.IOFL_SWINGUP if self.p["swingup"] == "iofl" else SupervisorState.SIMPLE_SWINGUP
 
     def _speed(self, psid: float, speed: float) -> float:
         p = self.p
@@ -224,14 +229,14 @@ class Supervisor(Block):
                 and (phid == 0.0 or phid * last_phid < 0.0):           # the pendulum's velocity passes zero
             self._go(SupervisorState.WAIT, 4, tick, psi)
         elif s == SupervisorState.WAIT and (tick - self.entered) * BASE_STEP >= p["wait_s"]:
-            self._go(SupervisorState.IOFL_SWINGUP if p["swingup"] == "iofl" else SupervisorState.SIMPLE_SWINGUP, 5, tick)
+            self._go(self._swingup_state(), 5, tick)
         elif s in (SupervisorState.IOFL_SWINGUP, SupervisorState.SIMPLE_SWINGUP) \
                 and abs(wrap(psi)) < math.pi / 2 and abs(wrap(phi)) < math.pi / 4 \
                 and abs(phid) < p["catch_phid" if s == SupervisorState.SIMPLE_SWINGUP else "iofl_catch_phid"] \
                 and abs(psid) < p["catch_psid"]:
             self._go(SupervisorState.BALANCE, 6, tick)
         elif s == SupervisorState.BALANCE and abs(wrap(psi)) > math.pi / 2:
-            self._go(SupervisorState.STOPPED, 7, tick)
+            self._go(self._swingup_state() if p["recover"] else SupervisorState.STOPPED, 7, tick)
         s = self.state
         if s == SupervisorState.FAST_MOVE:
             volts = self._speed(psid, p["fast_speed"])
