@@ -119,6 +119,8 @@ BAD_SPECS = {
     "missing user metric": ('base = "nlc_5ms"\nmetrics = ["nomodule_xyz:f"]\n', "metrics[0]: cannot import"),
     "malformed": ('base = \n', "malformed TOML"),
     "bad mode": ('base = "nlc_5ms"\nmode = "gpu"\n', "mode: must be one of"),
+    "bad band": ('base = "nlc_5ms"\n[success]\nphi = -0.1\n', "success.phi: expected a positive number"),
+    "bad goal": ('base = "nlc_5ms"\n[success]\ngoal = [0.35, 0.35, 1.0]\n', "success.goal: expected 4 positive numbers"),
 }
 
 

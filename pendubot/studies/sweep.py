@@ -379,10 +379,17 @@ def _criteria(raw, path: Path) -> metric_defs.Criteria:
     extra = sorted(set(raw) - allowed)
     if extra:
         _fail(path, f"success.{extra[0]}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
+    values = {}
     for key, value in raw.items():
-        if not _number(value) or value <= 0:
+        if key == "goal":
+            if not (isinstance(value, list) and len(value) == 4 and all(_number(v) and v > 0 for v in value)):
+                _fail(path, "success.goal", f"expected 4 positive numbers (rad, rad, rad/s, rad/s), got {value!r}")
+            values[key] = tuple(float(v) for v in value)
+        elif not _number(value) or value <= 0:
             _fail(path, f"success.{key}", f"expected a positive number, got {value!r}")
-    return metric_defs.Criteria(**{k: float(v) for k, v in raw.items()})
+        else:
+            values[key] = float(value)
+    return metric_defs.Criteria(**values)
 
 
 def _metrics(raw, path: Path) -> tuple[dict[str, Path], list[str]]:

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pendubot_fmu.model import wrap
+
 
 @dataclass(frozen=True)
 class Outcome:
@@ -41,6 +43,10 @@ class Criteria:
         (the double_pendulum benchmark's goal tolerance: 0.1 rad, 0.5 rad/s).
     settle : float
         Band on ``|phi|`` (rad) of ``settling_time``.
+    goal : (float, float, float, float)
+        Bands of ``goal_success`` on the final state in the double_pendulum project's joint
+        coordinates: shoulder ``psi`` and elbow ``phi - psi`` angles (rad, wrapped), their velocities
+        ``psid`` and ``phid - psid`` (rad/s): the leaderboard's ``epsilon`` (robustness_v2).
     """
 
     window: float = 1.0
@@ -48,6 +54,7 @@ class Criteria:
     phid: float = 0.5
     psid: float = 0.5
     settle: float = 0.02
+    goal: tuple[float, float, float, float] = (0.35, 0.35, 1.0, 1.0)
 
 
 def plant_column(columns: dict[str, np.ndarray], scenario, variable: str) -> np.ndarray | None:
@@ -115,6 +122,19 @@ def _success(columns, scenario, outcome, criteria) -> bool:
     return True
 
 
+def _goal_success(columns, scenario, outcome, criteria) -> bool:
+    """Not lost, and the final state within ``criteria.goal`` of upright in the double_pendulum
+    project's joint coordinates (its ``check_only_final_state``; angles wrapped, so a turn more counts)."""
+    if outcome.lost:
+        return False
+    x = [plant_column(columns, scenario, v) for v in ("phi", "phid", "psi", "psid")]
+    if any(c is None or not c.size for c in x):
+        return False
+    phi, phid, psi, psid = (float(c[-1]) for c in x)
+    joints = (wrap(psi), wrap(phi - psi), psid, phid - psid)
+    return all(abs(value) < band for value, band in zip(joints, criteria.goal))
+
+
 #: Built-in metrics by name, with the Arrow type of their column.
 BUILTIN: dict[str, tuple[Callable, str]] = {
     "lost": (_lost, "bool"),
@@ -125,6 +145,7 @@ BUILTIN: dict[str, tuple[Callable, str]] = {
     "rms_u": (_rms_u, "float64"),
     "time_at_u_limit": (_time_at_u_limit, "float64"),
     "success": (_success, "bool"),
+    "goal_success": (_goal_success, "bool"),
 }
 
 
