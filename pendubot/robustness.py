@@ -7,6 +7,9 @@ from pathlib import Path
 
 from .sweep import add_cluster_options, check_cluster_options
 
+#: The names of pendubot.studies.robustness.PROTOCOLS (not imported here: the CLI starts without numpy).
+PROTOCOL_NAMES = ("leaderboard", "project")
+
 
 def run(args) -> int:
     """Score the configurations; 0 when the table was written, 2 on bad input or an unreachable scheduler."""
@@ -24,26 +27,31 @@ def run(args) -> int:
         return 2
     start = time.perf_counter()
     try:
-        controllers = rb.load_controllers(Path(args.controllers_file) if args.controllers_file else rb.CONTROLLERS_FILE)
-        names = args.controllers or (list(rb.QUICK_CONTROLLERS) if args.quick else None)
-        h_subs = args.h_sub or (list(rb.QUICK_H_SUB) if args.quick else list(rb.H_SUB))
+        protocol = rb.PROTOCOLS[args.protocol]
+        controllers = rb.load_controllers(Path(args.controllers_file) if args.controllers_file
+                                          else protocol.controllers_file)
+        names = args.controllers or (list(protocol.quick_controllers) if args.quick else None)
+        h_subs = args.h_sub or list(protocol.quick_h_sub if args.quick else protocol.h_sub)
         configs = rb.select(controllers, names, h_subs)
-        grids = rb.QUICK_GRIDS if args.quick else rb.GRIDS
-        points = rb.points(configs, grids)
-        job = rb.job(configs, grids, args.mode, args.timeout)
+        grids = protocol.quick_grids if args.quick else protocol.grids
+        points = rb.points(configs, grids, protocol)
+        job = rb.job(configs, grids, args.mode, args.timeout, protocol)
     except rb.RobustnessError as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2
-    out = Path(args.out or ("robustness/quick" if args.quick else "robustness/full"))
+    default_out = Path("robustness") / ("quick" if args.quick else "full")
+    out = Path(args.out) if args.out else default_out if args.protocol == "project" else default_out.with_name(
+        f"{args.protocol}_{default_out.name}")
     try:
         summary = run_sweep(job, lambda: iter(points), out / "runs", scheduler=args.scheduler, workers=args.workers,
                             fmu_dir=args.fmu_dir, progress=False if args.no_progress else None, window=args.window,
                             connect_timeout=args.connect_timeout,
-                            description={"study": "robustness", "quick": args.quick})
+                            description={"study": "robustness", "protocol": args.protocol,
+                                                      "quick": args.quick})
     except (SpecError, SchedulerError) as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2
-    results = rb.scores(read_results(summary.out_dir), configs, grids)
+    results = rb.scores(read_results(summary.out_dir), configs, grids, protocol.success)
     csv_path, md_path = rb.write_tables(results, out)
     rb.plot(results, out)
     print(rb.markdown(results))
@@ -56,8 +64,12 @@ def register(subparsers) -> None:
     """Add ``pendubot robustness``."""
     p = subparsers.add_parser("robustness", help="score the outer loops on six robustness criteria "
                                                  "(docs/robustness.md)")
-    p.add_argument("controllers", nargs="*", help="controller names of controllers.toml (default: all; "
-                                                  "with --quick: nlc lqr mpc1 mpc2)")
+    p.add_argument("controllers", nargs="*", help="controller names of the controllers file (default: all; "
+                                                  "with --quick: nlc lqr mpc1 mpc2, or su_nlc for the leaderboard)")
+    p.add_argument("--protocol", choices=PROTOCOL_NAMES,
+                   default="project", help="project: this project's plant, balancing from near upright (default); "
+                                           "leaderboard: the double_pendulum leaderboard's pendubot, grids and "
+                                           "goal, swing-up and balance from hanging down")
     p.add_argument("--h-sub", type=float, nargs="+", metavar="S",
                    help="sub-sampling periods in s (default 0.005 0.2 0.4 0.6; with --quick 0.005 0.2)")
     p.add_argument("--quick", action="store_true", help="5 values per criterion, 1 run per noise level, "

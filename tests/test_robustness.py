@@ -1,6 +1,8 @@
 """Robustness benchmark: controllers table, channel wiring, grids, scores; the --quick table (slow)."""
 import math
 
+import numpy as np
+
 import pyarrow as pa
 import pytest
 
@@ -30,7 +32,7 @@ def test_points_cover_the_grids_and_every_point_is_a_valid_scenario():
     g = rb.QUICK_GRIDS
     points = rb.points(configs, g)
     per_criterion = {c: sum(p.params["criterion"] == c for p in points) for c in rb.CRITERIA}
-    assert per_criterion == {"model": 8 * len(g.model_factors), "vel_noise": len(g.vel_noise) * g.noise_repeats,
+    assert per_criterion == {"model": sum(len(values) for _, values in g.model), "vel_noise": len(g.vel_noise) * g.noise_repeats,
                              "volt_noise": len(g.volt_noise) * g.noise_repeats,
                              "volt_response": len(g.volt_response), "delay": len(g.delay),
                              "perturbation": g.perturbations}
@@ -127,3 +129,112 @@ def test_channel_points_run_in_fmu_mode_like_in_process(tmp_path):
         tables[mode] = sorted((r["criterion"], r["success"], r["max_abs_psi"]) for r in rows)
     # The FMUs run the same block code as the in-process mode (tests/test_fmu.py checks equality run by run).
     assert tables["fmu"] == tables["inprocess"]
+
+
+def test_perturbations_follow_the_leaderboards_draw_and_reach_both_joints():
+    """3 Gaussian pulses per joint, centres at least `spacing` apart (and from t = 0), the last by
+    T - spacing; sigma and |amplitude| in their ranges; the same pulses for every controller."""
+    g = rb.QUICK_GRIDS
+    by_controller = {}
+    for name in ("nlc", "lqr"):
+        configs = rb.select(rb.load_controllers(), [name], [0.005])
+        by_controller[name] = [p for p in rb.points(configs, g) if p.params["criterion"] == "perturbation"]
+    assert [p.params["pulses"] for p in by_controller["nlc"]] == [p.params["pulses"] for p in by_controller["lqr"]]
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        pulses = rb.pulse_train(rng, g, rb.DURATION)
+        assert sorted(p.joint for p in pulses) == [1, 1, 1, 2, 2, 2]
+        centres = sorted(p.centre for p in pulses)
+        assert centres[0] >= g.spacing and centres[-1] <= rb.DURATION - g.spacing + 1e-12
+        assert min(np.diff(centres)) >= g.spacing - 1e-12
+        assert all(g.sigma[0] <= p.sigma <= g.sigma[1] for p in pulses)
+        assert all(g.amplitude[0] <= abs(p.amplitude) <= g.amplitude[1] for p in pulses)
+
+
+def test_pulse_tables_map_the_joint_torques_onto_the_arm_and_pendulum_coordinates():
+    pulses = [rb.Pulse(1, 2.0, 0.05, 1.5), rb.Pulse(2, 2.1, 0.08, -0.7), rb.Pulse(2, 6.0, 0.1, 0.4)]
+    tables = rb.pulse_tables(pulses, rb.DURATION)
+
+    def gauss(p, t):
+        return p.amplitude * np.exp(-((t - p.centre) ** 2) / (2 * p.sigma ** 2))
+
+    for name, signs in (("tau_arm", (1, -1, -1)), ("tau_d", (0, 1, 1))):
+        table = dict((round(t / 0.005), v) for t, v in tables[name])
+        for k in (400, 410, 420, 1200, 1190):
+            t = k * 0.005
+            assert table[k] == pytest.approx(sum(s * gauss(p, t) for s, p in zip(signs, pulses)), abs=1e-12)
+        times = [t for t, _ in tables[name]]
+        assert times == sorted(times) and tables[name][-1][1] == 0.0
+        assert min(times) >= 2.1 - 5 * 0.08 - 0.005 and max(times) <= 6.0 + 5 * 0.1 + 0.01
+    # Between the two groups of pulses both inputs are exactly zero.
+    zero_from = max(t for t, _ in tables["tau_d"] if t < 4.0)
+    assert dict(map(tuple, tables["tau_d"]))[zero_from] == 0.0
+
+
+def test_leaderboard_protocol_runs_the_double_pendulum_pendubot_everywhere_and_leaves_out_what_eq21_cannot_hold():
+    lb = rb.PROTOCOLS["leaderboard"]
+    configs = rb.select(rb.load_controllers(lb.controllers_file), ["su_nlc"], None)
+    points = rb.points(configs, lb.grids, lb)
+    model = {}
+    for p in points:
+        if p.params["criterion"] == "model":
+            model.setdefault(p.params["parameter"], []).append(p.params["value"])
+    # Ir, b2 and cf2 only at 0 (eq. 2.1 has no such terms); negative friction is refused by the plant.
+    assert model["Ir"] == [0.0] and model["b2"] == [0.0] and model["cf2"] == [0.0]
+    assert model["b1"] == pytest.approx(np.linspace(0.0, 0.1, 11)) and len(model["cf1"]) == 11
+    assert all(len(model[k]) == 21 for k in ("m1r1", "I1", "m2r2", "m2", "I2"))
+    delays = [p.params["value"] for p in points if p.params["criterion"] == "delay"]
+    assert delays == pytest.approx([0.0, 0.01, 0.02, 0.03, 0.04])            # whole 5 ms ticks of 0-40 ms
+    assert max(p.params["value"] for p in points if p.params["criterion"] == "volt_response") < 2.0
+    assert sum(p.params["criterion"] == "vel_noise" for p in points) == 21 * 10
+    s = load_scenario(configs[0].scenario, overrides=next(p for p in points if p.params["parameter"] == "m2r2"
+                                                           and p.params["value"] < 0.15).overrides)
+    dp = rb.eq21_parameters(rb.LEADERBOARD_PENDUBOT)
+    for name, node in s.nodes.items():
+        if name != "plant" and "J1" in node.parameters:
+            assert node.parameters["J"] == pytest.approx(dp["J"])            # controllers keep the nominal model
+    assert s.nodes["plant"].parameters["J"] == pytest.approx(0.2 * 0.119964991432)
+    assert s.nodes["plant"].parameters["g2"] == pytest.approx(9.81 * 0.119964991432)
+    assert s.nodes["plant"].parameters["b"] == pytest.approx(6.0 / 5.0)
+
+
+def test_protocol_names_of_the_cli_are_the_protocols():
+    from pendubot.robustness import PROTOCOL_NAMES
+
+    assert set(PROTOCOL_NAMES) == set(rb.PROTOCOLS)
+
+
+@pytest.mark.slow
+def test_leaderboard_quick_scores_the_swing_up_cascade(tmp_path, capsys):
+    out = tmp_path / "lb"
+    assert main(["robustness", "--protocol", "leaderboard", "--quick", "--out", str(out), "--workers", "1",
+                 "--no-progress"]) == 0
+    assert "| Swing-up + NLC | 0.005 |" in capsys.readouterr().out
+    row = (out / "scores.csv").read_text().splitlines()[1].split(",")
+    assert row[-1] == "0"                                                  # no error or timeout rows
+    # The nominal swing-up and balance reaches the goal (from 11 starts phi0 = pi + k 1e-6, k = -5..5,
+    # for su_nlc and su_lqr alike: caught at 0.72 s); the model runs at Ir = b2 = cf2 = 0 are nominal.
+    from pendubot.studies.sweep import read_results
+
+    rows = read_results(out / "runs").to_pylist()
+    nominal = [r for r in rows if r["criterion"] == "model" and r["parameter"] in ("Ir", "b2", "cf2")]
+    assert len(nominal) == 3 and all(r["goal_success"] for r in nominal)
+    assert float(row[2]) >= 3 / 34
+
+
+@pytest.mark.parametrize("final, expected", [
+    ((2 * math.pi + 0.1, 0.5, 2 * math.pi, 0.2), True),     # a turn more of both links is upright
+    ((0.3, 0.0, -0.1, 0.0), False),                         # elbow angle phi - psi = 0.4 > 0.35
+    ((0.0, 1.5, 0.0, 0.6), True),                           # elbow velocity 0.9 < 1
+    ((0.0, 1.7, 0.0, 0.6), False),                          # elbow velocity 1.1
+    ((0.0, 0.0, 0.0, -1.05), False),                        # shoulder velocity
+])
+def test_goal_success_is_the_leaderboards_final_state_check_in_its_joint_coordinates(final, expected):
+    from pendubot.studies.sweep_metrics import Criteria, Outcome, compute
+
+    scenario = load_scenario("cosim/scenarios/nlc_5ms.toml")
+    columns = {"time": np.array([0.0, 0.005])}
+    for name, value in zip(("phi", "phid", "psi", "psid"), final):
+        columns[f"plant.{name}"] = np.array([3.0, value])
+    assert compute(["goal_success"], columns, scenario, Outcome(False, 0.005), Criteria()) == {"goal_success": expected}
+    assert compute(["goal_success"], columns, scenario, Outcome(True, 0.005), Criteria())["goal_success"] is False
