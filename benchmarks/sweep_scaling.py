@@ -20,6 +20,7 @@ Usage: ``python benchmarks/sweep_scaling.py [--runs 64] [--duration 10] [--round
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import platform
 import statistics
@@ -147,32 +148,35 @@ def worker_memory_mb(pid_root: int) -> tuple[float, float]:
 
 
 def scaling(spec, fmu_dir: Path, tmp: Path, args) -> list[str]:
-    """Parts 1 and 2: a LocalCluster of 1 and one of 2 workers, both kept up, and the plain loop, in turn.
+    """Parts 1 and 2: Dask on 1 worker, Dask on 2 workers and the plain loop, in turn.
 
     This machine's speed drifts by up to 30 % within a minute (the same 10 s run: 0.19-0.33 s), so the
     configurations alternate block by block, the order rotated each round, and every ratio is taken
-    within a round. The clusters are started once (the start-up is a figure of its own; the first
-    round has cold runner processes on both); each block is a whole ``run_sweep`` through the
-    scheduler's address (client, bundle, rows, results files)."""
-    t0 = time.perf_counter()
-    clusters = {1: connect(None, 1)}
-    clusters[1][0].wait_for_workers(1)
-    startup = time.perf_counter() - t0
-    clusters[2] = connect(None, 2)          # both stay up: their workers and runner processes stay warm
-    clusters[2][0].wait_for_workers(2)
+    within a round. Each Dask block starts its own LocalCluster (timed: the start-up is a figure of its
+    own), warms its runner processes with a sweep of two runs per worker (untimed), runs the timed
+    sweep through the scheduler's address (client, bundle, rows, results files) and closes the
+    cluster: a cluster left up would tick, heartbeat and monitor on the cores the other one needs."""
     configs = ["dask1", "dask2", "loop"]
     wall: dict[str, list[float]] = {c: [] for c in configs}
     steady: dict[str, list[float]] = {c: [] for c in configs}
     inside: dict[str, list[float]] = {"dask1": [], "dask2": []}    # the runner's own time per run (rows' wall_time)
-    try:
-        for r in range(args.rounds):
-            for config in configs[r % 3:] + configs[:r % 3]:
-                if config == "loop":
-                    seconds = plain_loop_apart(spec.path, fmu_dir)
-                    wall[config].append(seconds)
-                    steady[config].append(seconds / args.runs)
-                    continue
-                n = int(config[-1])
+    startups: dict[str, list[float]] = {"dask1": [], "dask2": []}
+    for r in range(args.rounds):
+        for config in configs[r % 3:] + configs[:r % 3]:
+            if config == "loop":
+                seconds = plain_loop_apart(spec.path, fmu_dir)
+                wall[config].append(seconds)
+                steady[config].append(seconds / args.runs)
+                continue
+            n = int(config[-1])
+            t0 = time.perf_counter()
+            client, cluster = connect(None, n)
+            try:
+                client.wait_for_workers(n)
+                startups[config].append(time.perf_counter() - t0)
+                address = cluster.scheduler_address
+                run_sweep(spec.job, lambda n=n: itertools.islice(spec_points(spec), 2 * n), tmp / f"warm-{config}-{r}",
+                          scheduler=address, fmu_dir=fmu_dir, progress=False)
                 stamps: list[float] = []
                 times: list[float] = []
 
@@ -180,23 +184,22 @@ def scaling(spec, fmu_dir: Path, tmp: Path, args) -> list[str]:
                     stamps.append(time.perf_counter())
                     times.append(row["wall_time"])
 
-                summary = run_sweep(spec.job, lambda: spec_points(spec), tmp / f"out-{config}-{r}",
-                                    scheduler=clusters[n][1].scheduler_address, fmu_dir=fmu_dir, progress=False,
-                                    on_row=on_row)
-                assert summary.new == args.runs and summary.counts["ok"] == args.runs, summary
-                wall[config].append(summary.wall_time)
-                steady[config].append((stamps[-1] - stamps[0]) / (len(stamps) - 1))   # s per run once started
-                inside[config].append(statistics.median(times[n:]))
-    finally:
-        for client, cluster in clusters.values():
-            client.close()
-            cluster.close()
+                summary = run_sweep(spec.job, lambda: spec_points(spec), tmp / f"out-{config}-{r}", scheduler=address,
+                                    fmu_dir=fmu_dir, progress=False, on_row=on_row)
+            finally:
+                client.close()
+                cluster.close()
+            assert summary.new == args.runs and summary.counts["ok"] == args.runs, summary
+            wall[config].append(summary.wall_time)
+            steady[config].append((stamps[-1] - stamps[0]) / (len(stamps) - 1))   # s per run once started
+            inside[config].append(statistics.median(times))
 
     def ratio(figures, a, b):
         return statistics.median(x / y for x, y in zip(figures[a], figures[b]))
 
     simulated = args.runs * args.duration
     med = {c: statistics.median(wall[c]) for c in configs}
+    startup = {c: statistics.median(v) for c, v in startups.items()}
     dispatch = statistics.median(s / i for s, i in zip(steady["dask1"], inside["dask1"]))
     own = {c: statistics.median(inside[c]) for c in inside}
     return [
@@ -209,8 +212,9 @@ def scaling(spec, fmu_dir: Path, tmp: Path, args) -> list[str]:
         f"  Dask 1 worker / plain loop, per run once running: {ratio(steady, 'dask1', 'loop'):.3f}",
         f"  Dask 1 worker: row interval / the runner's own time per run: {dispatch:.3f}  (dispatch, same runs)",
         f"  the runner's own time per run: 1 worker {own['dask1']:.3f} s, 2 workers {own['dask2']:.3f} s",
-        f"  LocalCluster start-up (1 worker): {startup:.1f} s, once per sweep command; with it, Dask 1 worker / "
-        f"plain loop: {(med['dask1'] + startup) / med['loop']:.3f} for this sweep",
+        f"  LocalCluster start-up: 1 worker {startup['dask1']:.1f} s, 2 workers {startup['dask2']:.1f} s, once per "
+        f"sweep command; with it, Dask 1 worker / plain loop: {(med['dask1'] + startup['dask1']) / med['loop']:.3f}, "
+        f"speed-up 2 / 1: {(med['dask1'] + startup['dask1']) / (med['dask2'] + startup['dask2']):.2f}x for this sweep",
         f"  Dask, 1 worker   {med['dask1']:8.1f} s   ({simulated / med['dask1']:6.1f} s simulated per s)",
         f"  Dask, 2 workers  {med['dask2']:8.1f} s   ({simulated / med['dask2']:6.1f} s simulated per s)",
         f"  plain loop       {med['loop']:8.1f} s   ({simulated / med['loop']:6.1f} s simulated per s)",
