@@ -346,7 +346,10 @@ def ticks_of(period: float, field: str, allow_zero: bool = False) -> int:
     """
     if isinstance(period, bool) or not isinstance(period, (int, float)) or not math.isfinite(period):
         raise ParameterError(field, f"must be a finite number of seconds (got {period!r})")
-    n = round(period / BASE_STEP)
+    ticks = period / BASE_STEP
+    if not math.isfinite(ticks):                 # a finite period near the float limit (fuzzed: 9e305 s)
+        raise ParameterError(field, f"is too large to count in {BASE_STEP * 1000:g} ms ticks (got {period!r} s)")
+    n = round(ticks)
     if n < (0 if allow_zero else 1) or abs(n * BASE_STEP - period) > 1e-9:
         qualifier = "non-negative" if allow_zero else "positive"
         raise ParameterError(field, f"must be a {qualifier} integer multiple of {BASE_STEP * 1000:g} ms "

@@ -164,6 +164,10 @@ def test_a_huge_period_is_refused_with_the_node_field(tmp_path, capsys):
 
 UNBOUNDED = {
     "duration": ("duration = 1e9\n", "duration: must be at most 86400 s"),
+    # Finite, but 9e305 s / 5 ms overflows to inf (found by tests/test_fuzz.py): still one line.
+    "duration near the float limit": ("duration = 8.98846567431158e+305\n",
+                                      "duration: is too large to count in 5 ms ticks"),
+    "period near the float limit": ("[nodes.outer]\nperiod = 1.7e308\n", "nodes.outer.period: "),
     "substeps": ("[nodes.plant.parameters]\nsubsteps = 1000000000\n",
                  "nodes.plant.parameters.substeps: must be in [1, 1000]"),
     "cmpc horizon": ('[nodes.outer]\nfmu = "cmpc"\nparameters = { horizon = 1e5 }\n',
