@@ -10,13 +10,16 @@ energy are those of eq. 2.1 with
     J1 = I1 + m2 l1^2,   J = m2 l1 r2,   J2 = I2,   g1 = g (m1 r1 + m2 l1),   g2 = g m2 r2
 
 and the shoulder torque ``tau1 = b ubar``: ``b = torque_limit / u_max`` so that the rig's voltage
-range +-u_max spans the torque limit. Its viscous and Coulomb shoulder friction are ``b1`` and
-``c1``. A generalised torque ``(tau1, tau2)`` on ``(q1, q2)`` does the virtual work
-``tau1 dq1 + tau2 (dphi - dpsi)``: ``tau1 - tau2`` on the arm coordinate, ``tau2`` on the pendulum
-coordinate (:func:`joint_torques_on_eq21`).
+range +-u_max spans the torque limit. Its shoulder friction ``b1 q1d + cf1 arctan(100 q1d)`` (a
+smoothed Coulomb term that tends to ``+-pi/2 cf1``) becomes eq. 2.1's ``b1 psid + c1 sign(psid)`` with
+``c1 = pi/2 cf1``, the same sliding friction (eq. 2.1 adds stiction below it). A generalised
+torque ``(tau1, tau2)`` on ``(q1, q2)`` does the virtual work ``tau1 dq1 + tau2 (dphi - dpsi)``:
+``tau1 - tau2`` on the arm coordinate, ``tau2`` on the pendulum coordinate
+(:func:`joint_torques_on_eq21`).
 
-Terms eq. 2.1 cannot hold are refused rather than dropped: a motor inertia ``Ir`` (its gear
-coupling adds a constant, not a ``cos(psi - phi)``, coupling inertia) and elbow friction
+Terms eq. 2.1 cannot hold are refused rather than dropped: a motor inertia ``Ir`` (its rotors add
+``(gr^2 + 1) Ir`` to ``M00``, ``-gr Ir`` to ``M01`` and ``gr^2 Ir`` to ``M11``: in ``(psi, phi)`` a constant
+coupling inertia ``-gr (gr + 1) Ir``, not a ``cos(psi - phi)`` one) and elbow friction
 (eq. 2.1's ``c2`` has no reaction on the arm). The leaderboard's robustness simulations set all
 three to zero (:data:`LEADERBOARD_PENDUBOT`).
 """
@@ -84,7 +87,8 @@ def eq21_parameters(dp: dict, u_max: float = U_MAX) -> dict[str, float]:
     m2, l1, r2, g = dp["m2"], dp["l1"], dp["r2"], dp["g"]
     return {"J1": dp["I1"] + m2 * l1 * l1, "J2": dp["I2"], "J": m2 * l1 * r2,
             "g1": g * (dp["m1"] * dp["r1"] + m2 * l1), "g2": g * m2 * r2, "b": dp["torque_limit"] / u_max,
-            "b1": float(dp.get("b1", 0.0)), "c1": float(dp.get("cf1", 0.0)), "c2": 0.0, "u_max": u_max}
+            "b1": float(dp.get("b1", 0.0)), "c1": 0.5 * math.pi * float(dp.get("cf1", 0.0)), "c2": 0.0,
+            "u_max": u_max}
 
 
 def joint_torques_on_eq21(tau1: float, tau2: float) -> tuple[float, float]:

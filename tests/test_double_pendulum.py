@@ -40,3 +40,10 @@ def test_what_eq21_cannot_hold_is_refused_naming_the_field(field, value):
     with pytest.raises(ParameterError) as err:
         eq21_parameters({**LEADERBOARD_PENDUBOT, field: value})
     assert err.value.field == field
+
+
+def test_coulomb_friction_maps_onto_the_same_sliding_level():
+    """Its shoulder friction cf1 arctan(100 q1d) tends to pi/2 cf1: eq. 2.1's c1 sign(psid) at that level."""
+    p = eq21_parameters({**LEADERBOARD_PENDUBOT, "b1": 0.01, "cf1": 0.2})
+    assert p["b1"] == 0.01
+    assert p["c1"] == pytest.approx(0.2 * math.atan(100 * 1e9))
