@@ -71,13 +71,16 @@ def register(subparsers) -> None:
                                            "leaderboard: the double_pendulum leaderboard's pendubot, grids and "
                                            "goal, swing-up and balance from hanging down")
     p.add_argument("--h-sub", type=float, nargs="+", metavar="S",
-                   help="sub-sampling periods in s (default 0.005 0.2 0.4 0.6; with --quick 0.005 0.2)")
+                   help="sub-sampling periods in s (default 0.005 0.2 0.4 0.6, with --quick 0.005 0.2; "
+                        "leaderboard protocol: 0.005)")
     p.add_argument("--quick", action="store_true", help="5 values per criterion, 1 run per noise level, "
                                                         "5 perturbations")
-    p.add_argument("--out", help="output folder (default: robustness/quick or robustness/full)")
+    p.add_argument("--out", help="output folder (default: robustness/quick or robustness/full; leaderboard "
+                                 "protocol: robustness/leaderboard_quick or robustness/leaderboard_full)")
     p.add_argument("--mode", choices=("fmu", "inprocess"), default="inprocess",
                    help="plain blocks (default) or FMUs through fmpy")
     p.add_argument("--timeout", type=float, default=300.0, metavar="S", help="per-run timeout in s (default 300)")
-    p.add_argument("--controllers-file", help="the controllers table (default: the shipped controllers.toml)")
+    p.add_argument("--controllers-file", help="the controllers table (default: the shipped controllers.toml; "
+                                              "leaderboard protocol: leaderboard_controllers.toml)")
     add_cluster_options(p)
     p.set_defaults(func=run)
