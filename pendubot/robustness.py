@@ -39,15 +39,13 @@ def run(args) -> int:
     except rb.RobustnessError as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2
-    default_out = Path("robustness") / ("quick" if args.quick else "full")
-    out = Path(args.out) if args.out else default_out if args.protocol == "project" else default_out.with_name(
-        f"{args.protocol}_{default_out.name}")
+    prefix = "" if args.protocol == "project" else f"{args.protocol}_"
+    out = Path(args.out or f"robustness/{prefix}{'quick' if args.quick else 'full'}")
     try:
         summary = run_sweep(job, lambda: iter(points), out / "runs", scheduler=args.scheduler, workers=args.workers,
                             fmu_dir=args.fmu_dir, progress=False if args.no_progress else None, window=args.window,
                             connect_timeout=args.connect_timeout,
-                            description={"study": "robustness", "protocol": args.protocol,
-                                                      "quick": args.quick})
+                            description={"study": "robustness", "protocol": args.protocol, "quick": args.quick})
     except (SpecError, SchedulerError) as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2

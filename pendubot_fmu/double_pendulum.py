@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 
 from .blocks import ParameterError
+from .plant.encoder import RIG_U_MAX
 
 #: ``data/system_identification/identified_parameters/design_C.1/model_1.0/model_parameters.yml``
 #: of the double_pendulum project (vendored in docs/double_pendulum.md).
@@ -42,11 +43,7 @@ DESIGN_C1_MODEL_1_0 = {
 LEADERBOARD_PENDUBOT = {**DESIGN_C1_MODEL_1_0, "Ir": 0.0, "b1": 0.0, "b2": 0.0, "cf1": 0.0, "cf2": 0.0,
                         "torque_limit": 6.0}
 
-#: The rig's voltage range (V) that the torque limit is mapped onto (pendubot_fmu.plant.encoder.RIG_U_MAX).
-U_MAX = 5.0
-
-
-def eq21_parameters(dp: dict, u_max: float = U_MAX) -> dict[str, float]:
+def eq21_parameters(dp: dict, u_max: float = RIG_U_MAX) -> dict[str, float]:
     """The eq. 2.1 parameters (``J1, J2, J, g1, g2, b``, friction ``b1, c1, c2`` and ``u_max``) of a
     double_pendulum parameter set.
 
@@ -56,7 +53,7 @@ def eq21_parameters(dp: dict, u_max: float = U_MAX) -> dict[str, float]:
         ``m1, m2`` (kg), ``l1, r1, r2`` (m), ``I1, I2`` (kg m^2), ``Ir`` (kg m^2), ``b1, b2`` (N m s/rad),
         ``cf1, cf2`` (N m), ``g`` (m/s^2) and ``torque_limit`` (N m, the shoulder's).
     u_max : float
-        Voltage range (V) the torque limit is mapped onto.
+        Voltage range (V) the torque limit is mapped onto (default: the rig's, 5 V).
 
     Returns
     -------

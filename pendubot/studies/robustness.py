@@ -23,7 +23,7 @@ import hashlib
 import json
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -162,10 +162,11 @@ class Protocol:
     quick_h_sub: tuple[float, ...]
     plant_set: dict | None = None
     success: str = "success"
-    eq21: dict = field(init=False, repr=False)
 
-    def __post_init__(self):
-        object.__setattr__(self, "eq21", eq21_parameters(self.plant_set) if self.plant_set else {})
+    @property
+    def eq21(self) -> dict[str, float]:
+        """The eq. 2.1 parameters of :attr:`plant_set` (empty without one)."""
+        return eq21_parameters(self.plant_set) if self.plant_set else {}
 
 
 PROTOCOLS = {
@@ -291,7 +292,7 @@ def _wiring(config: Config, protocol: Protocol) -> tuple[dict[str, list], dict, 
         wirings[kind] = rewired
     parameter_set = {}
     for name, node in scenario.nodes.items():
-        declared = {v.name for v in getattr(node.block_class, "parameters", ())}
+        declared = {v.name for v in node.block_class.parameters}
         values = {k: v for k, v in protocol.eq21.items() if k in declared}
         if values:
             parameter_set[name] = values
