@@ -105,8 +105,9 @@ def plain_loop(spec, fmu_dir: Path) -> float:
 
 
 def plain_loop_apart(spec_path: Path, fmu_dir: Path) -> float:
-    """:func:`plain_loop` in a fresh process (this one holds both clusters' schedulers, whose event
-    loops would share its GIL); the loop's own wall time (s), imports excluded."""
+    """:func:`plain_loop` in a fresh process, as each Dask block runs in fresh runner processes (this
+    one has run the Dask blocks' clients and schedulers); the loop's own wall time (s), imports
+    excluded."""
     out = subprocess.run([sys.executable, __file__, "--plain-loop", str(spec_path), str(fmu_dir)], check=True,
                          capture_output=True, text=True).stdout
     return float(out.split()[-1])

@@ -40,7 +40,8 @@ class Criteria:
         Final window (s) over which ``success`` checks the bands.
     phi, phid, psid : float
         Bands on ``|phi|`` (rad), ``|phid|`` and ``|psid|`` (rad/s) over the final window
-        (the double_pendulum benchmark's goal tolerance: 0.1 rad, 0.5 rad/s).
+        (0.1 rad, 0.5 rad/s: the commented-out alternative ``epsilon`` of the leaderboard's
+        robustness_v2 scripts, tighter than ``goal``).
     settle : float
         Band on ``|phi|`` (rad) of ``settling_time``.
     goal : (float, float, float, float)
