@@ -27,9 +27,10 @@ run: venv
 	$(BIN)/pendubot validate
 	$(BIN)/pendubot simulate $(SCENARIO) --mode fmu --out results
 
-# Debian packages that the firmware, QEMU and browser tests need: each script installs its own when missing.
+# Debian packages the tests use (scripts/ci-apt-*.sh): each installs what is missing, with sudo when not root;
+# when it cannot, it says so in one line and the tests that need the packages skip.
 sysdeps:
-	@for script in scripts/ci-apt-*.sh; do [ -e "$$script" ] || continue; bash "$$script"; done
+	@for script in scripts/ci-apt-*.sh; do bash "$$script"; done
 
 # Lint and types first, then the whole test suite (it builds the FMUs it needs into a temporary folder).
 test: lint sysdeps
