@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 SCENARIO ?= nlc_5ms
 
-.PHONY: run test test-fast lint venv sysdeps lock build validate docs bench clean
+.PHONY: run test test-numerics test-fast lint venv sysdeps lock build validate docs bench clean
 
 LOCK := requirements.lock
 LOCK_TOOL := .lock-tool
@@ -32,9 +32,15 @@ run: venv
 sysdeps:
 	@for script in scripts/ci-apt-*.sh; do bash "$$script"; done
 
-# Lint and types first, then the whole test suite (it builds the FMUs it needs into a temporary folder).
+# Lint and types first, then the whole test suite (it builds the FMUs it needs into a temporary folder),
+# then the numerics tier again as it runs on other x86-64 CPUs (tests/numerics_variants.py).
 test: lint sysdeps
 	$(BIN)/python -m pytest -q
+	$(BIN)/python tests/numerics_variants.py
+
+# The numerics tier (-m numerics) under each CPU setting of tests/numerics_variants.py.
+test-numerics: venv
+	$(BIN)/python tests/numerics_variants.py
 
 # The unit tier for the edit loop: no slow, real-time or network tests.
 test-fast: venv

@@ -81,3 +81,62 @@ def lock_constraints(folder: Path) -> Path:
     path = folder / "constraints.txt"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+#: Every skip that a stall of the loaded machine causes starts its reason with this.
+STALL = "machine stall: "
+#: More real-time cases than this fraction skipped: the run says the HIL path was not judged.
+STALL_WARNING_FRACTION = 0.25
+
+
+def skip_for_stall(reason: str) -> None:
+    """Skip a real-time case that a stall of the machine made inconclusive, counted in the run's summary."""
+    pytest.skip(STALL + reason)
+
+
+def _skip_reason(report) -> str:
+    longrepr = report.longrepr
+    reason = longrepr[2] if isinstance(longrepr, tuple) else str(longrepr)
+    return reason.removeprefix("Skipped: ")
+
+
+def pytest_terminal_summary(terminalreporter):
+    """How many real-time cases ran and how many were skipped, and a warning when too many were."""
+    outcomes: dict[str, tuple[str, str]] = {}
+    for reports in terminalreporter.stats.values():
+        for report in reports:
+            if getattr(report, "when", None) is None or "realtime" not in report.keywords:
+                continue
+            if report.skipped:
+                outcomes[report.nodeid] = ("skipped", _skip_reason(report))
+            elif report.failed:
+                outcomes[report.nodeid] = ("failed", "")
+            elif report.when == "call":
+                outcomes.setdefault(report.nodeid, ("passed", ""))
+    if not outcomes:
+        return
+    count = {kind: sum(1 for k, _ in outcomes.values() if k == kind) for kind in ("passed", "failed", "skipped")}
+    stalls = sum(1 for k, reason in outcomes.values() if k == "skipped" and reason.startswith(STALL))
+    total = len(outcomes)
+    terminalreporter.write_line(
+        f"real-time cases: {count['passed'] + count['failed']} run ({count['passed']} passed, {count['failed']} "
+        f"failed), {count['skipped']} skipped ({stalls} for a stall of the machine) of {total}")
+    if count["skipped"] > STALL_WARNING_FRACTION * total:
+        cause = ("the machine was too loaded to judge the HIL path" if stalls * 2 >= count["skipped"]
+                 else "the HIL path was not judged (see the skip reasons above)")
+        terminalreporter.write_line(
+            f"WARNING: {count['skipped']} of {total} real-time cases skipped "
+            f"({100 * count['skipped'] / total:.0f} %, more than {STALL_WARNING_FRACTION:.0%}): {cause}")
+
+
+#: The modules whose verdicts rest on closed-loop runs, so on the last bits of the arithmetic: the
+#: ``numerics`` tier, which ``make test`` runs again as on other CPUs (tests/numerics_variants.py).
+NUMERICS_MODULES = frozenset({"test_closed_loop.py", "test_orderings.py", "test_mpc.py", "test_mpc_report.py",
+                              "test_swingup.py", "test_fullstate.py", "test_reference_csv.py"})
+
+
+def pytest_collection_modifyitems(items):
+    """Mark the tests of :data:`NUMERICS_MODULES` ``numerics``."""
+    for item in items:
+        if item.path.name in NUMERICS_MODULES:
+            item.add_marker(pytest.mark.numerics)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import longest_silence, read_columns
+from conftest import longest_silence, read_columns, skip_for_stall
 
 pytestmark = pytest.mark.realtime      # every test here starts the real-time rig emulator
 
@@ -49,7 +49,7 @@ def skip_if_a_stall_ended_it(tmp_path, result, scenario="nlc_5ms"):
         return
     silence, at = longest_silence(read_columns(path))
     if silence > STALL_US:
-        pytest.skip(f"the master went {silence / 1000:.0f} ms without a COMMAND at t = {at:.3f} s (a stall of the "
+        skip_for_stall(f"the master went {silence / 1000:.0f} ms without a COMMAND at t = {at:.3f} s (a stall of the "
                     f"machine), then: {result.stderr.strip().split('STOPPED at ')[-1][:100]}")
 
 
@@ -148,7 +148,7 @@ def test_each_fault_stops_in_a_safe_state(tmp_path, fmu_dir, emulator_factory, i
         skip_if_a_stall_ended_it(tmp_path, result)
         stop = hil_log(tmp_path)["time"][-1]
         if stop < 0.9:                # nothing is injected before 1.0 s: the emulator process stalled
-            pytest.skip(f"stopped at {stop:.3f} s, before the injected fault: {result.stderr.strip()[-120:]}")
+            skip_for_stall(f"stopped at {stop:.3f} s, before the injected fault: {result.stderr.strip()[-120:]}")
     assert result.returncode == 1
     assert result.stderr.count("\n") == 1                     # the one line the README promises, no WARNING
     message = result.stderr.strip()

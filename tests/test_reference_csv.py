@@ -1,40 +1,34 @@
-"""Every shipped scenario gives the same CSV as before the architecture change (issue 9), bit for bit.
+"""Every shipped scenario gives the recorded CSV, bit for bit, on any x86-64 CPU: the refactoring guard.
 
-The references in ``tests/data/reference/`` were recorded from the tree before issue 9
-(commit 1131ebe) with ``python tests/test_reference_csv.py record``: for every shipped
-scenario, in both modes with the default ordering (and in-process with the jacobi ordering
-where the scenario allows it), a derived scenario with the duration capped at :data:`CAP`
-seconds. ``sha256.json`` holds the SHA-256 of every whole CSV (both modes gave the same
-CSV for every scenario) and ``<scenario>.csv.gz`` every :data:`STRIDE`-th row of it (all
-columns, for a readable difference): the test compares the whole file through the hash
-and, on a mismatch, names the first differing kept row.
+For every shipped scenario, capped at :data:`CAP` seconds, in both modes with the default ordering
+(and in-process with the jacobi ordering where the scenario allows it), ``sha256.json`` holds the
+SHA-256 of the whole CSV (both modes give the same CSV for every scenario: the FMU path is the
+in-process path bit for bit) and ``<scenario>.csv.gz`` every :data:`STRIDE`-th row of it (all
+columns, for a readable difference). A change that alters any result by one bit is noticed, and the
+first differing kept row is named.
 
-The scenarios of issue 10 (``fig6_*``, ``figA_*``, ``lqr4_5ms``, ``nlc_c3_600ms``) were added
-when the ``repro`` branch merged issue 9, recorded from the merged tree: every recorded value is
-the same as on the branch before the merge (commit 6fc239f), except ``lqr.u`` / ``lqr.u_lqr`` of
-``lqr4_5ms``, up to 1.9e-12 V (its gains now come from the Jacobian of ``model.dynamics``, the
-same to 1e-11; the 12-bit DAC code, hence the plant, is unchanged).
+The cases run in a child interpreter with the pinned numerics of :mod:`pinned_numerics` (OpenBLAS's
+SSE3 kernels, numpy without its SIMD dispatch, libm without its FMA variants), so the bits do not
+depend on the CPU's instruction set: the same references hold on an AVX-512 Xeon, an AVX2-only EPYC
+and a CPU with neither. What the pin cannot cover is recorded in ``numerics.json``
+(:func:`pinned_numerics.fingerprint`: the numerical packages, Python's minor version, the C library,
+the architecture); in another such environment (the lock's numpy 2.5.5 on Python >= 3.12, the
+newest releases, another glibc) the guard skips in one line naming the difference, and the
+behaviour tests judge that environment.
 
-``arm_bound_cmpc`` alone was re-recorded (``python tests/test_reference_csv.py record
-arm_bound_cmpc``) when issue 15 lowered the constrained MPC's default OSQP budget ``max_iter``
-from 4000 to 800 iterations per call (the work bound of one 5 ms call); with ``max_iter = 4000``
-the tree still gives the recorded-before-issue-9 CSV bit for bit.
-
-Bit for bit holds for the numerical libraries the references were recorded with,
-``numerics.json`` (the versions of requirements.lock on Python 3.11). With others (the lock's
-numpy 2.5.5 / scipy 1.18.1 on Python >= 3.12, or the newest releases) the last bits differ and a
-marginal closed loop then drifts, so this refactoring guard skips there, naming both sets of
-versions; the behaviour tests judge those environments.
+Record (after a change that is meant to alter results): ``python tests/test_reference_csv.py record
+[SCENARIO ...]`` (it pins the numerics itself).
 """
 from __future__ import annotations
 
 import gzip
-import hashlib
 import json
 import sys
 from pathlib import Path
 
 import pytest
+
+from pinned_numerics import PinnedWorker, digest, fingerprint, fingerprint_difference, pinned_env
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "cosim" / "scenarios"
@@ -47,26 +41,18 @@ MODES = ("inprocess", "fmu")
 NAMES = sorted(p.stem for p in SCENARIOS.glob("*.toml"))
 
 
-#: The libraries whose arithmetic the recorded CSVs depend on.
-NUMERIC_PACKAGES = ("numpy", "scipy", "control", "osqp")
-
-
-def installed_numerics() -> dict[str, str]:
-    """The installed versions of :data:`NUMERIC_PACKAGES`."""
-    from importlib.metadata import version
-
-    return {name: version(name) for name in NUMERIC_PACKAGES}
-
-
-def _recorded_numerics() -> dict[str, str]:
+def _recorded_fingerprint() -> dict:
+    """``numerics.json`` without its ``pinned_env`` (the pin itself is in :mod:`pinned_numerics`)."""
     path = DATA / "numerics.json"
-    return json.loads(path.read_text()) if path.exists() else {}
+    recorded = json.loads(path.read_text()) if path.exists() else {}
+    recorded.pop("pinned_env", None)
+    return recorded
 
 
-pytestmark = pytest.mark.skipif(
-    _recorded_numerics() != installed_numerics(),
-    reason=f"the references are bit for bit for {_recorded_numerics()} (tests/data/reference/numerics.json); "
-           f"this environment has {installed_numerics()}")
+_DIFFERENCE = fingerprint_difference(_recorded_fingerprint(), fingerprint())
+
+pytestmark = pytest.mark.skipif(bool(_DIFFERENCE), reason=f"the references are bit for bit for the environment of "
+                                                        f"tests/data/reference/numerics.json; here: {_DIFFERENCE}")
 
 
 def capped_scenario(tmp: Path, name: str):
@@ -80,8 +66,8 @@ def capped_scenario(tmp: Path, name: str):
     return load_scenario(path)
 
 
-def run_csv(tmp: Path, name: str, mode: str, fmu_dir: Path, ordering: str = "gauss-seidel") -> str:
-    """The CSV text of the capped scenario ``name`` in ``mode`` with ``ordering``."""
+def run_csv(tmp: Path, name: str, mode: str, fmu_dir: Path | None, ordering: str = "gauss-seidel") -> str:
+    """The CSV text of the capped scenario ``name`` in ``mode`` with ``ordering``, in this process."""
     from cosim.master import run
 
     scenario = capped_scenario(tmp, name)
@@ -102,60 +88,95 @@ def kept_rows(text: str) -> list[str]:
     return lines[:1] + lines[1::STRIDE]
 
 
-def record(fmu_dir: Path, tmp: Path, names: list[str] | None = None) -> None:
-    """Write the reference files of ``names`` (default: every shipped scenario) from the current tree."""
-    DATA.mkdir(parents=True, exist_ok=True)
-    hashes_path = DATA / "sha256.json"
-    hashes = json.loads(hashes_path.read_text()) if names and hashes_path.exists() else {}
-    names = names or NAMES
-    for name in names:
-        for mode in MODES:
-            text = run_csv(tmp, name, mode, fmu_dir)
-            hashes[f"{name}.{mode}"] = hashlib.sha256(text.encode()).hexdigest()
-            if mode == MODES[0]:
-                with gzip.GzipFile(DATA / f"{name}.csv.gz", "wb", mtime=0) as f:
-                    f.write(("\n".join(kept_rows(text)) + "\n").encode())
-    for name in [n for n in jacobi_names() if n in names]:
-        text = run_csv(tmp, name, "inprocess", fmu_dir, "jacobi")
-        hashes[f"{name}.inprocess.jacobi"] = hashlib.sha256(text.encode()).hexdigest()
-    hashes_path.write_text(json.dumps(hashes, indent=1, sort_keys=True) + "\n")
-    (DATA / "numerics.json").write_text(json.dumps(installed_numerics(), indent=1, sort_keys=True) + "\n")
+@pytest.fixture(scope="module")
+def pinned(fmu_dir):
+    """The child interpreter with the pinned numerics."""
+    worker = PinnedWorker(fmu_dir)
+    yield worker
+    worker.close()
+
+
+def check_case(pinned: PinnedWorker, name: str, mode: str, ordering: str = "gauss-seidel") -> None:
+    key = f"{name}.{mode}" + (f".{ordering}" if ordering != "gauss-seidel" else "")
+    got = pinned.case(name, mode, ordering)
+    expected = json.loads((DATA / "sha256.json").read_text())[key]
+    if got["sha256"] == expected:
+        return
+    with gzip.open(DATA / f"{name}.csv.gz", "rt") as f:
+        reference = f.read().splitlines()
+    for i, (a, b) in enumerate(zip(reference, got["kept"])):
+        assert a == b, f"{key}: kept row {i} differs:\n reference {a}\n now       {b}"
+    pytest.fail(f"{key}: the CSV differs from the reference ({len(got['kept'])} kept rows now, "
+                f"{len(reference)} in the reference)")
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("name", NAMES)
-def test_same_csv_as_before(name, mode, fmu_dir, tmp_path):
-    text = run_csv(tmp_path, name, mode, fmu_dir)
-    expected = json.loads((DATA / "sha256.json").read_text())[f"{name}.{mode}"]
-    if hashlib.sha256(text.encode()).hexdigest() == expected:
-        return
-    with gzip.open(DATA / f"{name}.csv.gz", "rt") as f:
-        reference = f.read().splitlines()
-    got = kept_rows(text)
-    for i, (a, b) in enumerate(zip(reference, got)):
-        assert a == b, f"kept row {i} differs:\n reference {a}\n now       {b}"
-    pytest.fail(f"{name} ({mode}): the CSV differs from the reference ({len(got)} kept rows now, "
-                f"{len(reference)} in the reference)")
+def test_same_csv_as_recorded(name, mode, pinned):
+    check_case(pinned, name, mode)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", jacobi_names())
-def test_same_csv_as_before_jacobi(name, tmp_path):
-    text = run_csv(tmp_path, name, "inprocess", None, "jacobi")
-    expected = json.loads((DATA / "sha256.json").read_text())[f"{name}.inprocess.jacobi"]
-    assert hashlib.sha256(text.encode()).hexdigest() == expected, f"{name} (jacobi): the CSV differs from the reference"
+def test_same_csv_as_recorded_jacobi(name, pinned):
+    check_case(pinned, name, "inprocess", "jacobi")
 
 
-if __name__ == "__main__":
+def serve() -> None:
+    """The pinned child's loop: one JSON request per stdin line, one JSON answer per stdout line."""
     import tempfile
 
-    if sys.argv[1:2] != ["record"] or not set(sys.argv[2:]) <= set(NAMES):
-        sys.exit("usage: python tests/test_reference_csv.py record [SCENARIO ...]  (default: every shipped scenario)")
-    sys.path.insert(0, str(ROOT))
+    for line in sys.stdin:
+        request = json.loads(line)
+        try:
+            with tempfile.TemporaryDirectory() as tmp:
+                fmu_dir = Path(request["fmu_dir"]) if request["fmu_dir"] else None
+                text = run_csv(Path(tmp), request["name"], request["mode"], fmu_dir, request["ordering"])
+            answer = {"sha256": digest(text), "kept": kept_rows(text)}
+        except Exception as exc:  # noqa: BLE001 - reported to the parent test, which fails naming it
+            answer = {"error": f"{type(exc).__name__}: {exc}"}
+        sys.stdout.write(json.dumps(answer) + "\n")
+        sys.stdout.flush()
+
+
+def record(names: list[str]) -> None:
+    """Write the reference files of ``names`` (all shipped scenarios when empty) with the pinned numerics."""
+    import tempfile
+
     from pendubot_fmu.fmi.build import build
 
+    DATA.mkdir(parents=True, exist_ok=True)
+    hashes_path = DATA / "sha256.json"
+    hashes = json.loads(hashes_path.read_text()) if names and hashes_path.exists() else {}
+    names = names or NAMES
     with tempfile.TemporaryDirectory() as tmp:
         fmus = Path(tmp) / "fmus"
         build(fmus)
-        record(fmus, Path(tmp), sys.argv[2:] or None)
+        worker = PinnedWorker(fmus)
+        try:
+            for name in names:
+                for mode in MODES:
+                    got = worker.case(name, mode)
+                    hashes[f"{name}.{mode}"] = got["sha256"]
+                    if mode == MODES[0]:
+                        with gzip.GzipFile(DATA / f"{name}.csv.gz", "wb", mtime=0) as f:
+                            f.write(("\n".join(got["kept"]) + "\n").encode())
+            for name in [n for n in jacobi_names() if n in names]:
+                hashes[f"{name}.inprocess.jacobi"] = worker.case(name, "inprocess", "jacobi")["sha256"]
+        finally:
+            worker.close()
+    hashes_path.write_text(json.dumps(hashes, indent=1, sort_keys=True) + "\n")
+    recorded = fingerprint()
+    recorded["pinned_env"] = {k: v for k, v in pinned_env().items() if k.startswith(("OPENBLAS", "OMP", "GLIBC"))}
+    (DATA / "numerics.json").write_text(json.dumps(recorded, indent=1, sort_keys=True) + "\n")
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(ROOT))
+    if sys.argv[1:] == ["serve"]:
+        serve()
+    elif sys.argv[1:2] == ["record"] and set(sys.argv[2:]) <= set(NAMES):
+        record(sys.argv[2:])
+    else:
+        sys.exit("usage: python tests/test_reference_csv.py record [SCENARIO ...]  (default: every shipped scenario)")
