@@ -10,7 +10,8 @@ from cosim.runtime import FMURuntime, NodeError
 from cosim.scenario import ScenarioError, load_scenario
 from pendubot_fmu.blocks import ParameterError
 from pendubot_fmu.controllers.design import candidate_weights, ffgain, lqr_design
-from pendubot_fmu.controllers.mpc import MPC1, MPC2, LinearPredictor, NonlinearMPC
+from pendubot_fmu.controllers.mpc import MPC1, MPC2, NonlinearMPC
+from pendubot_fmu.controllers.prediction import LinearPredictor
 from pendubot_fmu.fmi.build import fmu_path
 
 STATES = [(0.003, -0.01), (-0.004, 0.02), (0.0005, 0.0)]

@@ -40,7 +40,8 @@ from scipy import sparse
 
 from ..blocks import ParameterError, Var, real
 from ..model import POSITIVE
-from .mpc import MPC_OUTPUTS, LinearPredictor, MPCBase
+from .mpc import MPC_OUTPUTS, MPCBase
+from .prediction import LinearPredictor
 
 log = logging.getLogger(__name__)
 
@@ -82,6 +83,7 @@ class ConstrainedMPC(MPCBase):
         real("slack_weight", 1e3, "", "linear and quadratic penalty on the psi bound's slack (objective scaled to a unit "
                                       "lambda Hessian)", **POSITIVE),
         )) if v.name not in ("solver", "alpha", "tol"))
+    predictor: LinearPredictor
 
     def setup(self) -> None:
         self.n_lambda = self.p["n_moves"]
