@@ -37,14 +37,21 @@ from pendubot_fmu.controllers import NLCOuter  # noqa: E402
 from pendubot_fmu.controllers.constrained import ConstrainedMPC  # noqa: E402
 from pendubot_fmu.controllers.mpc import MPC1, MPC2, NonlinearMPC  # noqa: E402
 
+#: Starting states of a controller slower than the base rate (each a fresh block over the states a period apart).
+STARTS = 8
+
 CONTROLLERS = {
     "NLC (5 ms)": lambda: NLCOuter(gain_design="lqr", candidate=5),
     "MPC-1 (5 ms, T = 5 ms, 20 it)": lambda: MPC1(candidate=5),
     "MPC-2 (25 ms, T = 0.5 s, 175 it)": lambda: MPC2(period=0.025, horizon=0.5, max_iter=175, candidate=5),
     "MPC-2 as in the report (25 ms, gradient = report)": lambda: MPC2(period=0.025, horizon=0.5, max_iter=175,
                                                                       candidate=5, gradient="report"),
-    "nonlinear MPC (0.4 s, T = 0.8 s)": lambda: NonlinearMPC(period=0.4, horizon=0.8, h_pred=0.02, candidate=8,
-                                                             max_iter=200),
+    "nonlinear MPC (0.4 s, T = 0.8 s, rti, 2 steps)": lambda: NonlinearMPC(period=0.4, horizon=0.8, h_pred=0.02,
+                                                                            candidate=8, newton_steps=2),
+    "nonlinear MPC (0.4 s, T = 0.8 s, report's quasi-Newton)": lambda: NonlinearMPC(
+        period=0.4, horizon=0.8, h_pred=0.02, candidate=8, solver="quasi-newton", max_iter=200),
+    "nonlinear MPC (5 ms, T = 0.5 s, rti, 2 steps)": lambda: NonlinearMPC(period=0.005, horizon=0.5, h_pred=0.025,
+                                                                          candidate=8, newton_steps=2),
     "constrained MPC (5 ms, 10 moves, T = 1 s)": lambda: ConstrainedMPC(candidate=5),
 }
 
@@ -60,16 +67,43 @@ def record_states() -> np.ndarray:
     return np.column_stack([data[f"filter.{v}"] for v in ("phi", "phid", "psi", "psid")])
 
 
-def time_ours(block, states: np.ndarray) -> np.ndarray:
-    """Wall time (us) of every ``step`` call over the states."""
-    n = block.n_ticks
-    times = np.empty(len(states))
-    rows = states.tolist()
-    for k, u in enumerate(rows):
-        t0 = time.perf_counter()
-        block.step(k * n, n, u)
-        times[k] = time.perf_counter() - t0
-    return times * 1e6
+def time_ours(make, states: np.ndarray) -> dict[str, np.ndarray]:
+    """Wall and CPU time (us) of every ``step`` call over the states, one call per period.
+
+    A controller slower than the base rate runs :data:`STARTS` times, fresh, from as many
+    starting states (so that its p99 rests on some hundred calls). With the real-time
+    iteration, ``latency`` is the wall time from the state in to the output out: the
+    call without the preparation for the next one. ``lam`` and ``eta`` hold the solutions
+    and the initial states of the first sequence.
+    """
+    first = make()
+    stride = first.n_ticks
+    wall, cpu, latency, lam, eta = [], [], [], [], []
+    for start in sorted({round(i * stride / STARTS) for i in range(STARTS)}) if stride > 1 else [0]:
+        block = make() if start else first
+        prep = [0.0]
+        if getattr(block, "rti", None) is not None:
+            prepare = block.rti.prepare_next
+
+            def timed(prepare=prepare, prep=prep):
+                t0 = time.perf_counter()
+                prepare()
+                prep[0] = time.perf_counter() - t0
+
+            block.rti.prepare_next = timed
+        for k, u in enumerate(states[start::stride].tolist()):
+            c0 = time.thread_time()
+            t0 = time.perf_counter()
+            block.step(k * stride, stride, u)
+            t1 = time.perf_counter()
+            cpu.append(time.thread_time() - c0)
+            wall.append(t1 - t0)
+            latency.append(t1 - t0 - prep[0])
+            if not start and isinstance(block, NonlinearMPC):
+                lam.append(list(block.lam))
+                eta.append(block.states(*u))
+    us = {name: np.array(v) * 1e6 for name, v in (("wall", wall), ("cpu", cpu), ("latency", latency))}
+    return {**us, "lam": np.array(lam), "eta": np.array(eta)}
 
 
 def casadi_solver(block):
@@ -118,6 +152,7 @@ def casadi_solver(block):
     warm = [np.zeros(n)]
 
     def solve(state):
+        """IPOPT from the last solution: ``(seconds, solution)``."""
         phi, phid, psi, psid = state
         eta = block.states(phi, phid, psi, psid)
         args = dict(x0=warm[0], p=[eta[0], eta[1], phi, psi], lbx=-lmax, ubx=lmax)
@@ -127,7 +162,7 @@ def casadi_solver(block):
         sol = solver(**args)
         elapsed = time.perf_counter() - t0
         warm[0] = np.array(sol["x"]).ravel()
-        return elapsed
+        return elapsed, warm[0]
 
     return solve
 
@@ -145,23 +180,37 @@ def main() -> int:
     except ImportError:
         have_casadi = False
         print("CasADi is not installed (pip install '.[bench]'): the comparison is skipped")
-    print(f"{len(states)} recorded states of nlc_5ms; times per call in microseconds")
-    print(f"{'controller':<50} {'p50':>8} {'p99':>8} {'IPOPT p50':>10} {'IPOPT p99':>10} {'ratio p50':>10}")
+    print(f"{len(states)} recorded states of nlc_5ms; times per call in microseconds (wall; CPU p99: the calling "
+          f"thread's CPU time, without the time the machine ran other jobs)")
+    print(f"{'controller':<58} {'calls':>6} {'p50':>8} {'p99':>8} {'CPU p99':>8} {'IPOPT p50':>10} {'IPOPT p99':>10} "
+          f"{'ratio p50':>10} {'cost gap':>9}")
     rows = []
     for name, make in CONTROLLERS.items():
-        block = make()
-        stride = block.n_ticks
-        ours = time_ours(block, states[::stride])
-        rows.append({"name": name, "calls": len(ours), "p50_us": float(np.percentile(ours, 50)),
-                     "p99_us": float(np.percentile(ours, 99))})
-        line = f"{name:<50} {np.percentile(ours, 50):8.1f} {np.percentile(ours, 99):8.1f}"
+        ours = time_ours(make, states)
+        wall = ours["wall"]
+        rows.append({"name": name, "calls": len(wall), "p50_us": float(np.percentile(wall, 50)),
+                     "p99_us": float(np.percentile(wall, 99))})
+        line = (f"{name:<58} {len(wall):6d} {np.percentile(wall, 50):8.1f} {np.percentile(wall, 99):8.1f} "
+                f"{np.percentile(ours['cpu'], 99):8.1f}")
         if have_casadi and name != "NLC (5 ms)":
-            solve = casadi_solver(make())
-            sample = states[::stride][:: max(1, args.stride // stride) if stride < args.stride else 1]
-            ipopt = np.array([solve(s) for s in sample]) * 1e6
+            block = make()
+            solve = casadi_solver(block)
+            stride = block.n_ticks
+            every = max(1, args.stride // stride) if stride < args.stride else 1
+            solved = [solve(s) for s in states[::stride][::every]]
+            ipopt = np.array([t for t, _ in solved]) * 1e6
             line += (f" {np.percentile(ipopt, 50):10.0f} {np.percentile(ipopt, 99):10.0f}"
-                     f" {np.percentile(ipopt, 50) / np.percentile(ours, 50):10.0f}x")
+                     f" {np.percentile(ipopt, 50) / np.percentile(wall, 50):9.1f}x")
+            if isinstance(block, NonlinearMPC):
+                # the same cost function (the block's) at our solution and at IPOPT's, on the same states
+                gaps = [(block.cost(lam, eta) - block.cost(x, eta)) / block.cost(x, eta)
+                        for lam, eta, (_, x) in zip(ours["lam"][::every], ours["eta"][::every], solved)]
+                line += f" {max(gaps):9.1e}"
         print(line)
+        if name.endswith("steps)"):
+            latency = ours["latency"]
+            print(f"{'  state in -> lambda out (without the preparation)':<58} {len(latency):6d} "
+                  f"{np.percentile(latency, 50):8.1f} {np.percentile(latency, 99):8.1f}")
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2) + "\n", encoding="utf-8")
     return 0

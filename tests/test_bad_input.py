@@ -182,9 +182,13 @@ UNBOUNDED = {
     "mpc1 budget per period": ('[nodes.outer]\nfmu = "mpc1"\nparameters = { max_iter = 501 }\n',
                                "nodes.outer.parameters.max_iter: must be <= 500 for a 0.005 s period"),
     "nlmpc budget per period": ('[nodes.outer]\nfmu = "nlmpc"\nperiod = 0.4\n'
-                                'parameters = { horizon = 0.8, h_pred = 0.02, max_iter = 251 }\n',
+                                'parameters = { horizon = 0.8, h_pred = 0.02, max_iter = 251, solver = "quasi-newton" }\n',
                                 "nodes.outer.parameters.max_iter: max_iter * horizon / h_pred = 251 * 40 = 10040 "
                                 "must be <= 10000"),
+    "nlmpc rti budget per period": ('[nodes.outer]\nfmu = "nlmpc"\n'
+                                    'parameters = { horizon = 0.5, h_pred = 0.005, newton_steps = 5 }\n',
+                                    "nodes.outer.parameters.newton_steps: newton_steps * (horizon / h_pred + 5) = "
+                                    "5 * 105 = 525 must be <= 200"),
     "cmpc budget per period": ('[nodes.outer]\nfmu = "cmpc"\nparameters = { max_iter = 4000 }\n',
                                "nodes.outer.parameters.max_iter: max_iter x constraint nonzeros = 4000 x 1311"),
     "cmpc moves": ('[nodes.outer]\nfmu = "cmpc"\nparameters = { n_moves = 100000 }\n',

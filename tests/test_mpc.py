@@ -88,7 +88,7 @@ def test_mpc2_applies_lambda1_with_the_feed_forward_gain():
 
 
 def test_nonlinear_mpc_gradient_and_small_signal_agreement():
-    block = NonlinearMPC(period=0.4, horizon=0.8, h_pred=0.02, candidate=8, max_iter=200)
+    block = NonlinearMPC(period=0.4, horizon=0.8, h_pred=0.02, candidate=8, max_iter=200, solver="quasi-newton")
     eta0 = (0.15, 0.01)
     lam = [0.05, -0.02]
     g = block.gradient(lam, eta0)
@@ -187,7 +187,8 @@ BAD = {
     "lambda_max": ("mpc2", "", "lambda_max = 1.0", "parameters.lambda_max: must be in (0, 1)"),
     "budget": ("mpc1", "", "max_iter = 0", "parameters.max_iter: must be in [1, 1e+06]"),
     "candidate": ("mpc1", "", "candidate = 10", "parameters.candidate: must be one of 1..9"),
-    "exact nonlinear": ("nlmpc", "period = 0.4\n", 'solver = "exact", horizon = 0.8', "parameters.solver: the nonlinear MPC has no"),
+    "exact nonlinear": ("nlmpc", "period = 0.4\n", 'solver = "exact", horizon = 0.8',
+                        "parameters.solver: must be one of 'rti', 'quasi-newton' (got 'exact')"),
 }
 
 

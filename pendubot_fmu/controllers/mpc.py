@@ -23,6 +23,7 @@ from ..blocks import BASE_STEP, Block, ParameterError, Var, real
 from ..model import MODEL_PARAMETERS, POSITIVE, PendubotParameters, internal_states
 from . import design
 from .outer import OUTER_OUTPUTS, SATURATION_PARAMETERS, STATE_INPUTS, WEIGHT_PARAMETERS
+from .gauss_newton import RealTimeIteration
 from .prediction import LinearPredictor, NonlinearPredictor, lambda_pieces
 from .quasi_newton import quasi_newton
 
@@ -48,6 +49,14 @@ LINEAR_ITERATIONS_PER_TICK = 500
 #: like the above: 25000 per second fills the period. The shipped nlmpc scenarios use 8000 per 0.4 s and
 #: 14400 per 0.6 s.
 NLMPC_WORK_PER_SECOND = 25_000
+#: Nonlinear MPC with ``solver = "rti"``: most ``newton_steps * (horizon / h_pred + NEWTON_PASS_OVERHEAD)`` per
+#: second of the period. One Gauss-Newton pass (RK4 with the sensitivities to lambda and to the initial state, the
+#: 2x2 solves and the box QP) costs about 3.5 us per prediction step plus 15 us, measured on the 2-core build
+#: machine, and up to 3x that with the machine loaded by other jobs (load average 13): 40000 per second keeps a
+#: call within half its period even then. The shipped nlmpc_5ms uses 2 x (20 + 5) = 50 per 5 ms.
+NEWTON_WORK_PER_SECOND = 40_000
+#: The fixed part of one Gauss-Newton pass, in prediction steps.
+NEWTON_PASS_OVERHEAD = 5
 #: Static cap on every ``max_iter`` (the per-period rules of each block are tighter).
 MAX_ITER = 1_000_000
 
@@ -247,29 +256,56 @@ class NonlinearMPC(MPCBase):
     ``Q_nl = diag(J^2, 1) Q``, and P is the Riccati solution of the linearisation A.11
     with ``Q_nl``. The gradient integrates the forward sensitivities of A.10 with the
     same integrator as the state; iterates are kept in ``|lambda| <= lambda_max``.
+
+    ``solver = "rti"`` (the default) is the real-time Gauss-Newton iteration of
+    :mod:`.gauss_newton`: ``newton_steps`` steps per call, the first prepared at the end of
+    the previous call (so the state-to-output latency is one pass shorter). It is the
+    default because on the benchmark's recorded states two steps land within 1e-9 of the
+    optimum (relative cost) in two passes over the horizon, where the report's method
+    (``"quasi-newton"``, kept to reproduce Appendix A) takes 10-30 passes per call and
+    stops up to 5e-4 from it (docs/benchmarks.md).
     """
 
     type_name = "nlmpc"
     model_name = "PendubotNLMPC"
     description = "Outer loop nonlinear MPC (Appendix A.2): dynamics A.10, RK4, two lambdas"
     n_lambda = 2
+    outputs = MPC_OUTPUTS[:4] + (
+        Var("iterations", int, "", "Gauss-Newton steps (solver = 'rti') or quasi-Newton iterations used by the last "
+                                   "solve", 0),
+        real("grad_norm", 0.0, "", "gradient norm (projected on the lambda bounds with 'rti') at the point the last "
+                                   "step started from ('rti') or at the returned solution ('quasi-newton')"),
+    )
     parameters = tuple(
         dataclasses.replace(v, default="rk4") if v.name == "integrator" else
-        dataclasses.replace(v, description=f"iteration budget per call; max_iter * horizon / h_pred at most "
-                                           f"{NLMPC_WORK_PER_SECOND} per second of the period") if v.name == "max_iter"
+        dataclasses.replace(v, description=f"quasi-Newton iteration budget per call (solver = 'quasi-newton'); max_iter * "
+                                           f"horizon / h_pred at most {NLMPC_WORK_PER_SECOND} per second of the period")
+        if v.name == "max_iter" else
+        Var("solver", str, "", "'rti': real-time Gauss-Newton iteration, the first step prepared before the state "
+                               "arrives (module gauss_newton); 'quasi-newton': the report's SR1 method (Appendix A, "
+                               "section 5.4.1)", "rti", choices=("rti", "quasi-newton")) if v.name == "solver"
         else v
         for v in MPCBase.mpc_parameters(1.0, extra=(
             real("cos_min", 0.05, "", "floor on |cos(psi - yref)| in A.10 (singularity guard)",
-                 low=0.0, high=1.0, low_open=True, high_open=True),)))
+                 low=0.0, high=1.0, low_open=True, high_open=True),
+            Var("newton_steps", int, "", f"Gauss-Newton steps per call with solver = 'rti' (the prepared one included): "
+                                         f"the iteration budget; newton_steps * (horizon / h_pred + "
+                                         f"{NEWTON_PASS_OVERHEAD}) at most {NEWTON_WORK_PER_SECOND} per second of "
+                                         f"the period", 2, low=1, high=MAX_ITER),)))
     predictor: NonlinearPredictor
 
     def check_budget(self) -> None:
-        work = self.p["max_iter"] * self.n_steps
-        allowed = NLMPC_WORK_PER_SECOND * self.h_sub
+        if self.p["solver"] == "rti":
+            name, rate, steps = "newton_steps", NEWTON_WORK_PER_SECOND, self.n_steps + NEWTON_PASS_OVERHEAD
+            formula = f"newton_steps * (horizon / h_pred + {NEWTON_PASS_OVERHEAD})"
+        else:
+            name, rate, steps = "max_iter", NLMPC_WORK_PER_SECOND, self.n_steps
+            formula = "max_iter * horizon / h_pred"
+        work = self.p[name] * steps
+        allowed = rate * self.h_sub
         if work > allowed + 1e-9:
-            raise ParameterError("max_iter", f"max_iter * horizon / h_pred = {self.p['max_iter']} * {self.n_steps} = "
-                                             f"{work} must be <= {allowed:g} for a {self.h_sub:g} s period "
-                                             f"({NLMPC_WORK_PER_SECOND} per second)")
+            raise ParameterError(name, f"{formula} = {self.p[name]} * {steps} = {work} must be <= {allowed:g} "
+                                       f"for a {self.h_sub:g} s period ({rate} per second)")
 
     def weights(self):
         Q, R = super().weights()
@@ -280,12 +316,13 @@ class NonlinearMPC(MPCBase):
         return np.array([[0.0, 1.0 / self.model.J], [0.0, 0.0]]), np.array([[0.0], [self.model.g2]])
 
     def build(self) -> None:
-        if self.p["solver"] == "exact":
-            raise ParameterError("solver", "the nonlinear MPC has no closed-form optimum; use 'quasi-newton'")
         self.n_steps = round(self.horizon / self.p["h_pred"])
         self.pieces = lambda_pieces(self.n_steps, self.n_lambda)
         self.predictor = NonlinearPredictor(self.model.J, self.model.g2, self.p["cos_min"], self.Q, self.P, self.R,
                                             self.p["h_pred"], self.pieces, self.p["integrator"])
+        if self.p["solver"] == "rti":
+            self.rti = RealTimeIteration(self.predictor, self.p["lambda_max"], self.h_sub / (self.horizon / 2),
+                                         self.h_sub, self.p["newton_steps"], self.p["tol"])
 
     def states(self, phi, phid, psi, psid):
         return psi, internal_states(self.model, phi, phid, psi, psid)[1]
@@ -298,8 +335,16 @@ class NonlinearMPC(MPCBase):
         """Gradient of :meth:`cost` from the integrated sensitivities."""
         return self.predictor.gradient(lam, eta0)
 
+    def advance(self, tick: int, u) -> tuple:
+        y = super().advance(tick, u)
+        if self.p["solver"] == "rti":
+            self.rti.prepare_next()
+        return y
+
     def solve(self, eta0):
         p = self.p
+        if p["solver"] == "rti":
+            return self.rti.solve(eta0)
         lmax = p["lambda_max"]
 
         def project(lam):

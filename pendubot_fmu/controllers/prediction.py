@@ -237,6 +237,10 @@ class NonlinearPredictor:
         self.integrator = integrator
         self._q = self.Q.tolist()
         self._pm = self.P.tolist()
+        #: ``(q11, q12, q22)``, ``(p11, p12, p22)`` and the number of prediction steps of each piece
+        self.q_entries = (self._q[0][0], self._q[0][1], self._q[1][1])
+        self.p_entries = (self._pm[0][0], self._pm[0][1], self._pm[1][1])
+        self.steps_per_piece = tuple(pieces.count(j) for j in range(self.n_lambda))
 
     def rhs(self, x1: float, x2: float, lam: float):
         """A.10 and its partial derivatives: (f1, f2, df1/dx1, df1/dx2, df1/dlam, df2/dlam)."""
@@ -326,15 +330,33 @@ class NonlinearPredictor:
         """Gradient of :meth:`cost` from the integrated sensitivities."""
         return self.simulate(eta0, lam, True)[1]
 
-    def predict(self, eta, lam: float, n_steps: int) -> tuple[float, float]:
-        """State after ``n_steps`` prediction steps with ``lambda`` held at ``lam``."""
-        x1, x2 = eta
-        h = self.h
-        S = [[0.0] * self.n_lambda, [0.0] * self.n_lambda]
-        for _ in range(n_steps):
-            if self.integrator == "euler":
-                f1, f2 = self.rhs(x1, x2, lam)[:2]
-                x1, x2 = x1 + h * f1, x2 + h * f2
+    def predict(self, eta, lam: float, n_steps: int, rest: float = 0.0) -> tuple[float, float]:
+        """State after ``n_steps`` prediction steps and one step of ``rest`` seconds with ``lambda`` held at ``lam``.
+
+        The integrator of :meth:`simulate` without sensitivities, in the same floating-point operations.
+        """
+        J, g2, cos_min = self.J, self.g2, self.cos_min
+        y = math.asin(lam)
+        f2 = g2 * lam
+        euler = self.integrator == "euler"
+        cos = math.cos
+
+        def f1(y1: float, y2: float) -> float:
+            c = cos(y1 - y)
+            if abs(c) < cos_min:
+                c = math.copysign(cos_min, c)
+            return y2 / (J * c)
+
+        x1, x2 = float(eta[0]), float(eta[1])
+        for h in [self.h] * n_steps + ([rest] if rest else []):
+            if euler:
+                x1, x2 = x1 + h * f1(x1, x2), x2 + h * f2
             else:
-                x1, x2, _ = self.rk4(x1, x2, S, lam, 0, h, False)
+                hh = 0.5 * h
+                k1 = f1(x1, x2)
+                k2 = f1(x1 + hh * k1, x2 + hh * f2)
+                k3 = f1(x1 + hh * k2, x2 + hh * f2)
+                k4 = f1(x1 + h * k3, x2 + h * f2)
+                x1 += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+                x2 += h / 6.0 * (f2 + 2.0 * f2 + 2.0 * f2 + f2)
         return x1, x2
