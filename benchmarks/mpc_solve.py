@@ -3,13 +3,18 @@
 The states are the filtered states of the NLC cascade (``nlc_5ms``, 15 s, with the finger
 touch), recorded once in-process. Each controller then runs over the same states in
 sequence (so warm starts act as in closed loop) and the time of every call of its ``step``
-is measured. The same optimisation problems (cost, discretisation, bounds) are also built
-in CasADi and solved by IPOPT, warm-started from the previous solution, on every
-``--stride``-th state. Printed: p50 and p99 per call in microseconds, and the ratio
-IPOPT / ours.
+is measured (wall and thread CPU time; a controller slower than the base rate from
+:data:`STARTS` starting states). The same optimisation problems (cost, discretisation,
+bounds) are also built in CasADi and solved by IPOPT, warm-started from the previous
+solution, on every ``--stride``-th state. Printed: p50 and p99 per call in microseconds, the
+ratio IPOPT / ours, and for the nonlinear MPC the largest relative excess of our cost over
+IPOPT's optimum on the same states, and the latency of the real-time iteration (state in
+to output out, without the preparation for the next call).
 
-Targets (issue 3): MPC-1 <= 50 us and MPC-2 <= 100 us p50, each >= 10x faster than the
-general tool. The report's C code took 150 us (NLC), 500 us (MPC-1), up to 30 000 us (MPC-2).
+Targets: MPC-1 <= 50 us and MPC-2 <= 100 us p50, each >= 10x faster than the general tool;
+the nonlinear MPC >= 5x faster than IPOPT at p50 with p99 <= 2 p50 and its cost within
+1e-6 of IPOPT's optimum, and at the 5 ms base rate within 1 ms at p99 (a fifth of the tick,
+docs/benchmarks.md). The report's C code took 150 us (NLC), 500 us (MPC-1), up to 30 000 us (MPC-2).
 
 Usage: ``python benchmarks/mpc_solve.py [--stride 10] [--json FILE]`` (CasADi: ``pip install '.[bench]'``);
 ``--json`` also writes the rows as JSON (``pendubot reproduce`` reads them for its compute-time table).
@@ -180,10 +185,11 @@ def main() -> int:
     except ImportError:
         have_casadi = False
         print("CasADi is not installed (pip install '.[bench]'): the comparison is skipped")
-    print(f"{len(states)} recorded states of nlc_5ms; times per call in microseconds (wall; CPU p99: the calling "
-          f"thread's CPU time, without the time the machine ran other jobs)")
-    print(f"{'controller':<58} {'calls':>6} {'p50':>8} {'p99':>8} {'CPU p99':>8} {'IPOPT p50':>10} {'IPOPT p99':>10} "
-          f"{'ratio p50':>10} {'cost gap':>9}")
+    print(f"{len(states)} recorded states of nlc_5ms; times per call in microseconds (wall; CPU: the calling "
+          f"thread's CPU time, without the time the machine ran other jobs); cost gap: the largest relative excess of "
+          f"our cost over IPOPT's optimum (the block's cost function at both solutions)")
+    print(f"{'controller':<58} {'calls':>6} {'p50':>8} {'p99':>8} {'CPU p50':>8} {'CPU p99':>8} {'IPOPT p50':>10} "
+          f"{'IPOPT p99':>10} {'ratio p50':>10} {'cost gap':>9}")
     rows = []
     for name, make in CONTROLLERS.items():
         ours = time_ours(make, states)
@@ -191,7 +197,7 @@ def main() -> int:
         rows.append({"name": name, "calls": len(wall), "p50_us": float(np.percentile(wall, 50)),
                      "p99_us": float(np.percentile(wall, 99))})
         line = (f"{name:<58} {len(wall):6d} {np.percentile(wall, 50):8.1f} {np.percentile(wall, 99):8.1f} "
-                f"{np.percentile(ours['cpu'], 99):8.1f}")
+                f"{np.percentile(ours['cpu'], 50):8.1f} {np.percentile(ours['cpu'], 99):8.1f}")
         if have_casadi and name != "NLC (5 ms)":
             block = make()
             solve = casadi_solver(block)
