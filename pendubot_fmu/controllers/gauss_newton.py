@@ -208,21 +208,25 @@ def box_qp(H: np.ndarray, q: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: n
 
     ``step`` is the unconstrained minimiser ``-H^-1 q``. When it leaves the box, the minimiser
     lies on an edge; on each edge the convex one-dimensional minimum is the clipped
-    stationary point, so the best of the four is the exact answer.
+    stationary point, so the best of the four is the exact answer (in scalars: it runs in
+    the feedback phase).
     """
     if lo[0] <= step[0] <= hi[0] and lo[1] <= step[1] <= hi[1]:
         return step
-    best, best_value = step, math.inf
-    for i in (0, 1):
-        j = 1 - i
-        for di in (lo[i], hi[i]):
-            dj = min(max(-(q[j] + H[j, i] * di) / H[j, j], lo[j]), hi[j])
-            d = np.empty(2)
-            d[i], d[j] = di, dj
-            value = 0.5 * float(d @ H @ d) + float(q @ d)
-            if value < best_value:
-                best, best_value = d, value
-    return best
+    (h00, h01), (_, h11) = H.tolist()
+    q0, q1 = float(q[0]), float(q[1])
+    best, best_value = (0.0, 0.0), math.inf
+    for d0 in (float(lo[0]), float(hi[0])):            # d0 on a bound, d1 free in its range
+        d1 = min(max(-(q1 + h01 * d0) / h11, float(lo[1])), float(hi[1]))
+        value = 0.5 * (h00 * d0 * d0 + 2.0 * h01 * d0 * d1 + h11 * d1 * d1) + q0 * d0 + q1 * d1
+        if value < best_value:
+            best, best_value = (d0, d1), value
+    for d1 in (float(lo[1]), float(hi[1])):
+        d0 = min(max(-(q0 + h01 * d1) / h00, float(lo[0])), float(hi[0]))
+        value = 0.5 * (h00 * d0 * d0 + 2.0 * h01 * d0 * d1 + h11 * d1 * d1) + q0 * d0 + q1 * d1
+        if value < best_value:
+            best, best_value = (d0, d1), value
+    return np.array(best)
 
 
 def projected_norm(g: np.ndarray, lam: np.ndarray, lmax: float) -> float:
