@@ -21,7 +21,7 @@ The real-time iteration (Diehl's scheme, in the condensed form of two unknowns):
 * **preparation**, once the output of a call is out: shift the solution by one period
   (``lambda1 <- (1 - s) lambda1 + s lambda2`` with ``s = h_sub / (T / 2)``, the mean of the
   shifted input over the first piece), predict the next initial state ``x0_bar`` with the
-  model, and run one pass there: ``(g, H, G)`` and the factors of ``H``;
+  model, and run one pass there: ``(g, H, G)`` and the steps ``H^-1 g``, ``H^-1 G``;
 * **feedback**, when the state ``x0`` arrives: the box-constrained QP
   ``min 1/2 d'H d + (g + G (x0 - x0_bar))' d`` with ``|lambda_bar + d| <= lambda_max``,
   solved exactly (two unknowns: the unconstrained step, or the best of the four edges),
