@@ -262,8 +262,8 @@ class NonlinearMPC(MPCBase):
     the previous call (so the state-to-output latency is one pass shorter). It is the
     default because on the benchmark's recorded states two steps land within 1e-9 of the
     optimum (relative cost) in two passes over the horizon, where the report's method
-    (``"quasi-newton"``, kept to reproduce Appendix A) takes 10-30 passes per call and
-    stops up to 5e-4 from it (docs/benchmarks.md).
+    (``"quasi-newton"``, kept to reproduce Appendix A) takes 16 passes per call on average
+    and stops up to 5e-4 above it (docs/benchmarks.md).
     """
 
     type_name = "nlmpc"
