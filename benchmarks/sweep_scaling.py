@@ -39,8 +39,9 @@ import psutil  # noqa: E402  (a dependency of distributed)
 from cosim.master import run  # noqa: E402
 from cosim.results import read_csv  # noqa: E402
 from cosim.scenario import load_scenario  # noqa: E402
-from pendubot.studies.sweep_metrics import Criteria, Outcome, compute  # noqa: E402
-from pendubot.studies.sweep import connect, load_spec, run_sweep, spec_points  # noqa: E402
+from pendubot.studies.sweep_metrics import Criteria, compute  # noqa: E402
+from pendubot.studies.sweep import connect, run_sweep  # noqa: E402
+from pendubot.studies.sweep_spec import load_spec, spec_points  # noqa: E402
 from pendubot_fmu.fmi.build import build  # noqa: E402
 
 CASCADE_SPEC = """base = "{base}"
@@ -98,9 +99,7 @@ def plain_loop(spec, fmu_dir: Path) -> float:
         for point in spec_points(spec):
             scenario = load_scenario(spec.job.scenarios["base"], overrides=point.overrides)
             result = run(scenario, "fmu", tmp, fmu_dir, plot=False, progress=False)
-            columns = read_csv(result.csv_path)
-            lost = not result.ok
-            compute(spec.job.metrics, columns, scenario, Outcome(lost, float(columns["time"][-1])), Criteria())
+            compute(spec.job.metrics, read_csv(result.csv_path), scenario, result, Criteria())
     return time.perf_counter() - start
 
 

@@ -97,6 +97,20 @@ class ExternalInterface:
             spec[name].check(value)
 
 
+def fmu_info(interface: type) -> FMUInfo:
+    """The :class:`FMUInfo` of an external node's interface class (the ``block_class`` of a :class:`cosim.scenario.Node`
+    when its ``source`` is set).
+
+    Raises
+    ------
+    TypeError
+        When ``interface`` is not an external FMU's interface (:func:`interface_of`).
+    """
+    if not issubclass(interface, ExternalInterface):
+        raise TypeError(f"{interface.__name__} is not the interface of an external FMU")
+    return interface.info
+
+
 def interface_of(path: Path) -> type[ExternalInterface]:
     """The interface class of the FMU at ``path``.
 
@@ -109,15 +123,15 @@ def interface_of(path: Path) -> type[ExternalInterface]:
 
     path = Path(path)
     try:
-        info = os.stat(path)
+        file_stat = os.stat(path)
     except ValueError:                             # an embedded NUL byte
         raise ExternalFMUError("the path contains a NUL byte") from None
     except OSError as exc:
         raise ExternalFMUError(f"no such FMU {path} ({exc.strerror})") from None
-    if not stat.S_ISREG(info.st_mode):
+    if not stat.S_ISREG(file_stat.st_mode):
         raise ExternalFMUError(f"{path} is not a regular file")
-    if info.st_size > MAX_FMU_BYTES:
-        raise ExternalFMUError(f"{path} has {info.st_size} bytes, at most {MAX_FMU_BYTES} allowed")
+    if file_stat.st_size > MAX_FMU_BYTES:
+        raise ExternalFMUError(f"{path} has {file_stat.st_size} bytes, at most {MAX_FMU_BYTES} allowed")
     try:
         md = read_model_description(str(path))
     except Exception as exc:                       # fmpy raises plain Exceptions for bad archives and XML

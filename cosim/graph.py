@@ -18,6 +18,7 @@ Time is an integer tick count of the base step (``t = tick / TICKS_PER_SECOND``)
 """
 from __future__ import annotations
 
+import enum
 import graphlib
 import math
 import time
@@ -393,13 +394,39 @@ class LimitCheck:
                                     f"infinite ({bad})")
 
 
-@dataclass
+class Stop(enum.Enum):
+    """Why a run ended: the typed reason behind :attr:`Outcome.message`."""
+
+    #: Every tick ran.
+    COMPLETED = "completed"
+    #: :class:`LossOfControl`: a watched variable left its limit, or a recorded value became NaN or infinite.
+    LOSS_OF_CONTROL = "loss of control"
+    #: A node raised while it stepped (``node 'x' failed at t = ...``).
+    NODE_FAILED = "node failed"
+
+
+@dataclass(frozen=True)
 class Outcome:
-    """How a run ended: ``ticks`` run, ``ok`` unless stopped early, and why."""
+    """How a run ended: ``ticks`` run (the last row is at ``tick_time(ticks)``), the reason and its message."""
 
     ticks: int
-    ok: bool
+    reason: Stop
     message: str
+
+    @property
+    def ok(self) -> bool:
+        """True when every tick ran."""
+        return self.reason is Stop.COMPLETED
+
+    @property
+    def lost(self) -> bool:
+        """True when the run stopped on a loss of control."""
+        return self.reason is Stop.LOSS_OF_CONTROL
+
+    @property
+    def t_end(self) -> float:
+        """Time (s) of the last tick run."""
+        return tick_time(self.ticks)
 
 
 def execute(nodes: Sequence[Node], algorithm: StepAlgorithm, observers: Sequence[Observer], n_ticks: int,
@@ -440,13 +467,13 @@ def execute(nodes: Sequence[Node], algorithm: StepAlgorithm, observers: Sequence
         tick = n_ticks
         step(tick, True)
     except LossOfControl as exc:
-        return Outcome(tick, False, str(exc))
+        return Outcome(tick, Stop.LOSS_OF_CONTROL, str(exc))
     except Exception as exc:
         node = algorithm.current
         if node is None:
             raise
-        return Outcome(tick, False, f"node '{node.name}' failed at t = {tick_time(tick):.3f} s: {exc}")
-    return Outcome(n_ticks, True, "completed")
+        return Outcome(tick, Stop.NODE_FAILED, f"node '{node.name}' failed at t = {tick_time(tick):.3f} s: {exc}")
+    return Outcome(n_ticks, Stop.COMPLETED, "completed")
 
 
 ALGORITHMS: dict[str, type[StepAlgorithm]] = {GaussSeidel.name: GaussSeidel, Jacobi.name: Jacobi}

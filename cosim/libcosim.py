@@ -13,10 +13,11 @@ from pathlib import Path
 
 from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND
 
-from .graph import LimitCheck, LossOfControl
+from .graph import LimitCheck, LossOfControl, Outcome, Stop
 from .master import RunResult
 from .results import CsvRecorder, plot_run
 from .scenario import Scenario
+from .external import fmu_info
 from .ssp import SspError, check_ssp, export_ssp
 
 
@@ -53,9 +54,9 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
     from libcosimpy.CosimObserver import CosimObserver
 
     for node in scenario.nodes.values():
-        if node.source is not None and node.block_class.info.fmi_version != "2.0":
+        if node.source is not None and fmu_info(node.block_class).fmi_version != "2.0":
             raise SspError(f"{scenario.path}: nodes.{node.name}.fmu: {node.source.name} is FMI "
-                           f"{node.block_class.info.fmi_version}; libcosim runs FMI 2.0 FMUs only (export-ssp carries it)")
+                           f"{fmu_info(node.block_class).fmi_version}; libcosim runs FMI 2.0 FMUs only (export-ssp carries it)")
     log_output_level(CosimLogLevel.ERROR)
     out_dir = Path(out_dir)
     n_total = scenario.n_ticks
@@ -86,13 +87,13 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
         csv_path = out_dir / f"{scenario.name}.csv"
         png_path = out_dir / f"{scenario.name}.png"
         png_path.unlink(missing_ok=True)
-        ok, message, ticks = True, "completed", n_total
+        outcome = Outcome(n_total, Stop.COMPLETED, "completed")
         with CsvRecorder(csv_path, columns) as recorder:
             loop_start = time.perf_counter()
-            got = [{} for _ in series]                # per variable: step number -> value
+            got: list[dict[int, float]] = [{} for _ in series]   # per variable: step number -> value
             cursor = 0                                # next row to write
             stepped = 0                               # steps taken
-            while cursor <= n_total and ok:
+            while cursor <= n_total and outcome.ok:
                 # the observer delivers a call's last step with the next call: allow one step past the end
                 target = min(stepped + chunk, n_total + 1)
                 if target == stepped:
@@ -104,7 +105,7 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
                     _, steps, values = fetch(slave_index=slave, value_reference=ref, from_step=first,
                                              sample_count=stepped - first + 1)
                     known.update(zip(steps, values))
-                while cursor <= n_total and ok:
+                while cursor <= n_total and outcome.ok:
                     # a component sub-sampled by n holds its value between its samples at multiples of n
                     keys = [(cursor // n) * n for *_, n in series]
                     if not all(k in known for k, known in zip(keys, got)):
@@ -115,17 +116,17 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
                     try:
                         check.observe(cursor)
                     except LossOfControl as exc:
-                        ok, message, ticks = False, str(exc), cursor
+                        outcome = Outcome(cursor, Stop.LOSS_OF_CONTROL, str(exc))
                     cursor += 1
             loop_time = time.perf_counter() - loop_start
             rows = recorder.rows
         wall = time.perf_counter() - start
-    if plot and rows:
+    plotted = bool(plot and rows)
+    if plotted:
         plot_run(csv_path, png_path, _first(columns, ".phi"), _first(columns, ".psi"), _first(columns, ".yref"),
                  _first(columns, "inner.u") or _first(columns, ".u"), f"{scenario.name} (libcosim)")
-    else:
-        png_path = None
-    return RunResult(ok, message, ticks, rows, csv_path, png_path, wall, "libcosim", loop_time)
+    return RunResult(outcome.ticks, outcome.reason, outcome.message, rows, csv_path, png_path if plotted else None,
+                     wall, "libcosim", loop_time)
 
 
 def _first(columns, suffix):

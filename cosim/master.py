@@ -28,25 +28,24 @@ from pathlib import Path
 
 from pendubot_fmu.blocks import BASE_STEP
 
-from .graph import ALGORITHMS, LimitCheck, LossOfControl, Node, Recorder, execute, execution_order, wire
+from . import MODES
+from .graph import (ALGORITHMS, LimitCheck, LossOfControl, Node, Observer, Outcome, Recorder, Stop, execute,
+                    execution_order, wire)
 from .results import CsvRecorder, plot_run
 from .runtime import open_runtime
 from .scenario import NAME_PATTERN, Scenario, ScenarioError
 
 log = logging.getLogger(__name__)
 
-MODES = ("fmu", "inprocess")
 ORDERINGS = tuple(ALGORITHMS)
-__all__ = ["MODES", "ORDERINGS", "LossOfControl", "RunResult", "run"]
+__all__ = ["MODES", "ORDERINGS", "LossOfControl", "Outcome", "RunResult", "Stop", "run"]
 
 
-@dataclass
-class RunResult:
-    """Outcome of a co-simulation run (``wall_time`` includes loading the nodes, ``loop_time`` is the tick loop)."""
+@dataclass(frozen=True)
+class RunResult(Outcome):
+    """A co-simulation run: how it ended (the :class:`~cosim.graph.Outcome`), what it wrote and how long
+    it took (``wall_time`` includes loading the nodes, ``loop_time`` is the tick loop)."""
 
-    ok: bool
-    message: str
-    ticks: int
     rows: int
     csv_path: Path
     png_path: Path | None
@@ -111,13 +110,13 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
     try:
         for name in execution_order(scenario.nodes, scenario.connections):
             spec = scenario.nodes[name]
-            nodes[name] = Node(name, open_runtime(spec, mode, fmu_dir, scenario.duration, needed[name]), spec)
+            nodes[name] = Node(name, open_runtime(spec, mode, Path(fmu_dir), scenario.duration, needed[name]), spec)
         out_dir.mkdir(parents=True, exist_ok=True)
         png_path.unlink(missing_ok=True)      # never leave the plot of an earlier run beside new results
         with CsvRecorder(csv_path, [str(p) for p in scenario.record]) as sink:
             wiring = wire(scenario, nodes)
             recorder = Recorder(sink, wiring.record)
-            observers = [recorder, LimitCheck(wiring.limits, recorder)]
+            observers: list[Observer] = [recorder, LimitCheck(wiring.limits, recorder)]
             bar = _progress_bar(scenario.n_ticks, progress, scenario.name)
             loop_start = time.perf_counter()
             try:
@@ -134,11 +133,11 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
     wall = time.perf_counter() - start
     if not outcome.ok:
         log.info("%s: %s", scenario.name, outcome.message)     # the result carries it; the caller reports it
-    if plot and rows:
+    plotted = bool(plot and rows)
+    if plotted:
         _plot(scenario, csv_path, png_path, outcome.ok, outcome.message)
-    else:
-        png_path = None
-    return RunResult(outcome.ok, outcome.message, outcome.ticks, rows, csv_path, png_path, wall, mode, loop_time)
+    return RunResult(outcome.ticks, outcome.reason, outcome.message, rows, csv_path, png_path if plotted else None, wall,
+                     mode, loop_time)
 
 
 def check_run_options(scenario: Scenario, mode: str, ordering: str) -> None:
@@ -187,7 +186,7 @@ def _plot(scenario: Scenario, csv_path: Path, png_path: Path, ok: bool, message:
 
     yref = next((c for c in columns if c.endswith(".yref")), None)
     motor = [str(src) for src, dst in scenario.connections
-             if scenario.nodes[dst.node].fmu == "plant" and dst.variable == "u" and str(src) in columns]
+             if dst.node == scenario.plant and dst.variable == "u" and str(src) in columns]
     title = f"{scenario.name}" + ("" if ok else f" - FAILED: {message}")
     plot_run(csv_path, png_path, first(("plant",), "phi"), first(("plant",), "psi"), yref,
              motor[0] if motor else first(("inner",), "u"), title)

@@ -25,6 +25,7 @@ from fmpy.logging import addLoggerProxy
 
 from pendubot_fmu.blocks import TICKS_PER_SECOND, variable_layout
 
+from .external import fmu_info
 from .scenario import Node
 
 log = logging.getLogger(__name__)
@@ -301,7 +302,7 @@ class FMU3Runtime:
         self.node = node
         self.path = Path(path)
         self.messages: collections.deque[str] = collections.deque(maxlen=50)
-        self._fmu = None
+        self._fmu: FMU3Slave | None = None
         self._failed = False
         md = read_model_description(str(self.path))
         self._types = {v.name: v.type for v in md.modelVariables}
@@ -346,6 +347,8 @@ class FMU3Runtime:
     def step(self, tick: int, n_ticks: int, u):
         """Set the inputs, call ``fmi3DoStep`` for ``n_ticks`` base steps and read the outputs."""
         self._set(self._inputs, u)
+        if self._fmu is None:
+            raise NodeError(f"{self.path.name}: fmi3DoStep after the instance was freed")
         _, terminate, _, _ = self._call(self._fmu.doStep, tick / TICKS_PER_SECOND, n_ticks / TICKS_PER_SECOND)
         if terminate:
             self._failed = True
@@ -369,7 +372,7 @@ def open_runtime(node: Node, mode: str, fmu_dir: Path, stop_time: float, needed:
     """The runtime of ``node``: its FMU in ``fmu_dir`` (``mode = "fmu"``) or its plain block; an external
     node (``node.source``) always runs its FMU (FMI 2.0 or 3.0)."""
     if node.source is not None:
-        if node.block_class.info.fmi_version == "3.0":
+        if fmu_info(node.block_class).fmi_version == "3.0":
             return FMU3Runtime(node, node.source, stop_time, needed)
         return FMURuntime(node, node.source, stop_time, needed)
     if mode == "fmu":

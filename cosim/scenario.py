@@ -16,13 +16,14 @@ import stat
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NoReturn
+from collections.abc import Mapping
+from typing import Any, NoReturn, cast
 
 import numpy as np
 
 from pendubot_fmu.blocks import BASE_STEP, Block, ParameterError, ticks_of
 from pendubot_fmu.registry import BLOCKS
-from pendubot_fmu.signals import Breakpoints, breakpoints_of, checked_table, value_at
+from pendubot_fmu.signals import KINDS, Breakpoints, breakpoints_of, checked_table, value_at
 
 from .external import ExternalFMUError, interface_of, node_ticks
 from .graph import ALGORITHMS, execution_order
@@ -35,6 +36,8 @@ MAX_DURATION = 86_400.0
 MAX_FILE_BYTES = 1 << 20
 #: Longest ``extends`` chain (the shipped scenarios use one level).
 MAX_EXTENDS_DEPTH = 16
+#: Block type of the plant: the node whose state the limits, metrics and plots read (the rig in HIL).
+PLANT = "plant"
 #: A scenario name is a plain file name: the results are ``<out>/<name>.csv`` etc.
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]{1,100}")
 #: A node name: it forms the CSV column names ``<node>.<variable>``.
@@ -98,6 +101,11 @@ class Node:
         return {**self.parameters, **imposed}
 
 
+def plant_names(nodes: Mapping[str, Node]) -> list[str]:
+    """Names of the nodes whose block is the plant (:data:`PLANT`), in the order of ``nodes``."""
+    return [name for name, node in nodes.items() if node.fmu == PLANT]
+
+
 @dataclass(frozen=True)
 class Port:
     """A variable of a node: ``node.variable``."""
@@ -144,6 +152,11 @@ class Scenario:
     def duration(self) -> float:
         """Simulated time (s)."""
         return self.n_ticks * BASE_STEP
+
+    @property
+    def plant(self) -> str | None:
+        """Name of the first plant node (:func:`plant_names`), None when the graph has none."""
+        return next(iter(plant_names(self.nodes)), None)
 
     @property
     def block_types(self) -> list[str]:
@@ -282,19 +295,24 @@ def _merge_scenario(base: dict, data: dict) -> dict:
                     if key not in data:
                         inherited.setdefault(key, set()).add(name)
         base = {**base, "nodes": base_nodes}
-    result = _merge(base, data)
+    result = merge(base, data)
     if inherited:
         result[_REPLACED] = inherited
     return result
 
 
-def _merge(base: dict, override: dict) -> dict:
-    result = dict(base)
-    for key, value in override.items():
-        if isinstance(value, dict) and isinstance(result.get(key), dict):
-            result[key] = _merge(result[key], value)
-        else:
-            result[key] = value
+def merge(*tables: dict) -> dict:
+    """Deep merge of nested dicts, later ones winning: tables key by key, any other value replaces.
+
+    The rule of ``extends`` and of ``overrides`` (:func:`load_scenario`); no argument is modified.
+    """
+    result: dict = {}
+    for table in tables:
+        for key, value in table.items():
+            if isinstance(value, dict) and isinstance(result.get(key), dict):
+                result[key] = merge(result[key], value)
+            else:
+                result[key] = value
     return result
 
 
@@ -380,15 +398,17 @@ class _Parser:
             if isinstance(fmu, str) and fmu.endswith(".fmu"):
                 source = Path(fmu)
                 try:
-                    cls = interface_of(source)
+                    interface = interface_of(source)
                 except ExternalFMUError as exc:
                     self.fail(f"{where}.fmu", str(exc))
                 if "period" in spec:
                     self.ticks(spec["period"], f"{where}.period")
                 try:
-                    n = node_ticks(cls, spec.get("period"))
+                    n = node_ticks(interface, spec.get("period"))
                 except ParameterError as exc:
                     self.fail(f"{where}.period", exc.message)
+                # the interface declares, as class attributes, what the master reads of a block class
+                cls = cast("type[Block]", interface)
             elif isinstance(fmu, str) and fmu in BLOCKS:
                 cls = BLOCKS[fmu]
                 if not cls.scenario_node:
@@ -475,7 +495,7 @@ class _Parser:
             if kind == "table":
                 result.append(Disturbance(to, kind, self.signal_table(spec, where)))
                 continue
-            if kind not in ("pulse", "step"):
+            if kind not in KINDS:
                 self.fail(f"{where}.kind", f"must be 'pulse', 'step' or 'table' (got {kind!r})")
             if "table" in spec:
                 self.fail(f"{where}.table", f"a {kind} has no table")
@@ -532,7 +552,7 @@ class _Parser:
 
     def parse_limits(self, raw: Any, nodes) -> dict[Port, float]:
         if raw is None:
-            return {Port(n.name, "psi"): math.pi / 2 for n in nodes.values() if n.fmu == "plant"}
+            return {Port(name, "psi"): math.pi / 2 for name in plant_names(nodes)}
         raw = self.table(raw, "limits")
         limits = {}
         for key, value in raw.items():

@@ -73,6 +73,7 @@ def components(scenario: Scenario) -> tuple[list[Component], list[tuple[Port, Po
         while name in taken:
             name += "_"
         taken.add(name)
+        params: dict[str, Any]
         if d.kind == "table":
             params = {"kind": "table", "table": format_table(d.breakpoints)}
         else:

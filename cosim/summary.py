@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from pendubot_fmu.blocks import tick_time
+from pendubot_fmu.model import wrap
 
 from .results import read_csv
 from .scenario import Scenario
@@ -55,7 +56,7 @@ def versions() -> dict[str, str | None]:
     for requirement in requires:
         if "extra ==" in requirement:
             continue
-        name = re.match(r"[A-Za-z0-9_.-]+", requirement).group(0)
+        name = re.split(r"[^A-Za-z0-9_.-]", requirement, maxsplit=1)[0]
         try:
             found[name] = importlib.metadata.version(name)
         except importlib.metadata.PackageNotFoundError:
@@ -90,13 +91,34 @@ def scenario_record(scenario: Scenario) -> dict[str, Any]:
             "limits": {str(p): bound for p, bound in scenario.limits.items()}}
 
 
-def _wrap(values: np.ndarray) -> np.ndarray:
-    return (values + np.pi) % (2.0 * np.pi) - np.pi
+def settling_time(t: np.ndarray, phi: np.ndarray, band: float) -> float | None:
+    """The earliest time from which ``|phi|`` (wrapped to [-pi, pi)) stays within ``band`` to the end.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Sample times (s).
+    phi : ndarray, shape (n,)
+        Pendulum angle (rad) at ``t``.
+    band : float
+        Bound on ``|phi|`` (rad).
+
+    Returns
+    -------
+    float or None
+        ``t[0]`` when every sample is within the band, None when the last one is not (or there is none).
+    """
+    outside = np.flatnonzero(np.abs(wrap(phi)) > band)
+    if not outside.size:
+        return float(t[0]) if len(t) else None
+    if outside[-1] + 1 < len(t):
+        return float(t[outside[-1] + 1])
+    return None
 
 
 def metrics(scenario: Scenario, csv_path: Path, completed: bool) -> dict[str, Any]:
     """Metrics of a run from its CSV (see the module docstring)."""
-    plant = next((n for n, node in scenario.nodes.items() if node.fmu == "plant"), None)
+    plant = scenario.plant
     try:
         data = read_csv(csv_path)
     except (OSError, ValueError):
@@ -114,25 +136,21 @@ def metrics(scenario: Scenario, csv_path: Path, completed: bool) -> dict[str, An
         source = next((str(src) for src, dst in scenario.connections if dst.node == plant and dst.variable == "u"), None)
         voltage = data.get(source) if source else None
     result: dict[str, Any] = {
-        "max_abs_phi": float(np.max(np.abs(_wrap(phi)))) if phi is not None else None,
-        "max_abs_psi": float(np.max(np.abs(_wrap(psi)))) if psi is not None else None,
+        "max_abs_phi": float(np.max(np.abs(wrap(phi)))) if phi is not None else None,
+        "max_abs_psi": float(np.max(np.abs(wrap(psi)))) if psi is not None else None,
         "settling_time_s": None,
         "rms_voltage": float(np.sqrt(np.mean(voltage ** 2))) if voltage is not None else None,
         "caught": None,
     }
     if phi is not None and completed:
-        outside = np.nonzero(np.abs(_wrap(phi)) > SETTLING_BAND)[0]
-        if not len(outside):
-            result["settling_time_s"] = float(t[0])
-        elif outside[-1] + 1 < len(t):
-            result["settling_time_s"] = float(t[outside[-1] + 1])
+        result["settling_time_s"] = settling_time(t, phi, SETTLING_BAND)
     if any(node.fmu in _SWINGUPS for node in scenario.nodes.values()):
         supervisor = next((n for n, node in scenario.nodes.items() if node.fmu == "supervisor"), None)
         state = data.get(f"{supervisor}.state") if supervisor else None
         if state is not None:
             result["caught"] = bool(completed and state[-1] == BALANCE_STATE)
         elif phi is not None:
-            result["caught"] = bool(completed and abs(_wrap(phi[-1:]))[0] < CATCH_BAND)
+            result["caught"] = bool(completed and abs(wrap(phi[-1:]))[0] < CATCH_BAND)
     return result
 
 

@@ -7,6 +7,7 @@ and a test keeps them current.
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from pendubot_fmu.registry import BLOCKS
@@ -63,7 +64,7 @@ def scenario_markdown(paths=None) -> str:
 
 
 #: The generated sections of each page.
-PAGES = {"blocks.md": {"blocks": lambda: interface_markdown().rstrip()},
+PAGES: dict[str, dict[str, Callable[[], str]]] = {"blocks.md": {"blocks": lambda: interface_markdown().rstrip()},
          "scenarios.md": {"scenarios": scenario_markdown}}
 
 

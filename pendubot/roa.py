@@ -5,6 +5,7 @@ import sys
 import time
 from pathlib import Path
 
+from cosim import MODES
 from pendubot_fmu.blocks import BASE_STEP
 
 from .sweep import add_cluster_options, check_cluster_options
@@ -14,7 +15,9 @@ def run(args) -> int:
     """Map the regions of attraction; 0 when the maps were written, 2 on bad input or an unreachable scheduler."""
     from .studies import roa
     from .studies import robustness as rb
-    from .studies.sweep import SchedulerError, SpecError, read_results, run_sweep
+    from .studies.sweep import SchedulerError, run_sweep
+    from .studies.sweep_results import read_results
+    from .studies.sweep_spec import SpecError
 
     prog = "pendubot roa"
     problem = check_cluster_options(args, prog)
@@ -65,7 +68,7 @@ def register(subparsers) -> None:
     p.add_argument("--psi", type=float, nargs="+", default=[0.0], help="psi0 slices in rad (default 0)")
     p.add_argument("--psid", type=float, nargs="+", default=[0.0], help="psid0 slices in rad/s (default 0)")
     p.add_argument("--out", default="roa", help="output folder (default: roa)")
-    p.add_argument("--mode", choices=("fmu", "inprocess"), default="inprocess",
+    p.add_argument("--mode", choices=MODES, default="inprocess",
                    help="plain blocks (default) or FMUs through fmpy")
     p.add_argument("--timeout", type=float, default=300.0, metavar="S", help="per-run timeout in s (default 300)")
     p.add_argument("--controllers-file", help="the controllers table (default: the shipped controllers.toml)")

@@ -5,6 +5,8 @@ import sys
 import time
 from pathlib import Path
 
+from cosim import MODES
+
 from .sweep import add_cluster_options, check_cluster_options
 
 #: The names of pendubot.studies.robustness.PROTOCOLS (not imported here: the CLI starts without numpy).
@@ -14,7 +16,9 @@ PROTOCOL_NAMES = ("leaderboard", "project")
 def run(args) -> int:
     """Score the configurations; 0 when the table was written, 2 on bad input or an unreachable scheduler."""
     from .studies import robustness as rb
-    from .studies.sweep import SchedulerError, SpecError, read_results, run_sweep
+    from .studies.sweep import SchedulerError, run_sweep
+    from .studies.sweep_results import read_results
+    from .studies.sweep_spec import SpecError
 
     prog = "pendubot robustness"
     problem = check_cluster_options(args, prog)
@@ -75,7 +79,7 @@ def register(subparsers) -> None:
                                                         "5 perturbations")
     p.add_argument("--out", help="output folder (default: robustness/quick or robustness/full; leaderboard "
                                  "protocol: robustness/leaderboard_quick or robustness/leaderboard_full)")
-    p.add_argument("--mode", choices=("fmu", "inprocess"), default="inprocess",
+    p.add_argument("--mode", choices=MODES, default="inprocess",
                    help="plain blocks (default) or FMUs through fmpy")
     p.add_argument("--timeout", type=float, default=300.0, metavar="S", help="per-run timeout in s (default 300)")
     p.add_argument("--controllers-file", help="the controllers table (default: the shipped controllers.toml; "

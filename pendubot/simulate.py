@@ -6,6 +6,7 @@ import sys
 import traceback
 from pathlib import Path
 
+from cosim import MODES
 from pendubot_fmu.blocks import tick_time
 
 from . import scenarios
@@ -16,7 +17,7 @@ def register(subparsers) -> None:
     """Add the ``simulate`` command."""
     p = subparsers.add_parser("simulate", help="co-simulate a scenario")
     p.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario (e.g. nlc_5ms)")
-    p.add_argument("--mode", choices=("fmu", "inprocess"), help="FMUs through fmpy (default), or plain blocks")
+    p.add_argument("--mode", choices=MODES, help="FMUs through fmpy (default), or plain blocks")
     p.add_argument("--out", default="results", help="output folder (default: results)")
     p.add_argument("--fmu-dir", default="fmus", help="folder of the FMUs (default: fmus)")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG")

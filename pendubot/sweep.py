@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from cosim import MODES
+
 
 def add_cluster_options(p: argparse.ArgumentParser) -> None:
     """The options shared by every command that runs on Dask."""
@@ -32,7 +34,8 @@ def check_cluster_options(args, prog: str) -> str | None:
 
 def run(args) -> int:
     """Run the sweep; 0 when it ran (failed runs are rows), 2 on a bad spec, option or scheduler."""
-    from .studies.sweep import SchedulerError, SpecError, load_spec, run_sweep, spec_points
+    from .studies.sweep import SchedulerError, run_sweep
+    from .studies.sweep_spec import SpecError, load_spec, spec_points
 
     problem = check_cluster_options(args, "pendubot sweep")
     if problem is None and args.timeout is not None and not args.timeout > 0:
@@ -61,7 +64,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("sweep", help="run a parameter sweep on Dask (docs/sweeps.md)")
     p.add_argument("spec", help="sweep spec (TOML)")
     p.add_argument("--out", help="results folder (default: sweeps/<spec name>)")
-    p.add_argument("--mode", choices=("fmu", "inprocess"), help="FMUs through fmpy or plain blocks (default: the "
+    p.add_argument("--mode", choices=MODES, help="FMUs through fmpy or plain blocks (default: the "
                                                                   "spec's mode, else fmu)")
     p.add_argument("--timeout", type=float, metavar="S", help="per-run timeout in s (default: the spec's, else 600)")
     p.add_argument("--logs", action="store_true", help="keep every run's CSV under <out>/logs/")

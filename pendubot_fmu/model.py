@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, fields
+from typing import Any, overload
 
 from .blocks import ParameterError, Var, real
 
@@ -235,10 +236,30 @@ def arm_friction(b1: float, c1: float, psid: float) -> float:
     return b1 * psid + c1 * sign(psid)
 
 
-def wrap(angle: float, from_down: bool = False) -> float:
-    """An angle wrapped to [-pi, pi) (rad, 0 upright).
+@overload
+def wrap(angle: float, from_down: bool = False) -> float: ...
+
+
+@overload
+def wrap(angle: Any, from_down: bool = False) -> Any: ...   # a numpy array (this module imports no numpy)
+
+
+def wrap(angle, from_down=False):
+    """An angle wrapped to [-pi, pi) (rad, 0 upright), element-wise for an array.
 
     With ``from_down`` the angle is measured from the downward direction (as the arm
     encoder counts) and is returned measured from upright.
+
+    Parameters
+    ----------
+    angle : float or ndarray
+        Angle(s) (rad).
+    from_down : bool
+        ``angle`` is measured from the downward direction.
+
+    Returns
+    -------
+    float or ndarray
+        Same type and shape as ``angle`` (rad).
     """
     return (angle if from_down else angle + math.pi) % TWO_PI - math.pi

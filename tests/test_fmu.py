@@ -11,7 +11,7 @@ import pytest
 from fmpy.validation import validate_fmu
 
 from conftest import derived_scenario, read_columns
-from cosim.master import run
+from cosim.master import Stop, run
 from cosim.runtime import FMURuntime, InProcessRuntime, NodeError
 from cosim.scenario import load_scenario
 from pendubot_fmu.fmi.build import BUILD_INFO, build, fmu_path, is_current, source_hash
@@ -97,7 +97,7 @@ def test_exception_in_do_step_stops_the_run_with_the_fmu_message(tmp_path, fmu_d
     extra = 'disturbances = [{ to = "plant.tau_d", kind = "step", start = 0.5, value = 1e308 }]\n'
     scenario = load_scenario(derived_scenario(tmp_path, "nlc_5ms", "blowup", extra))
     result = run(scenario, "fmu", tmp_path / "out", fmu_dir, plot=False, progress=False)
-    assert not result.ok
+    assert not result.ok and result.reason is Stop.NODE_FAILED
     assert result.message.startswith("node 'plant' failed at t = 0.5")
     assert "PendubotPlant.fmu: fmi2DoStep returned status" in result.message
     assert "math domain error" in result.message

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import derived_scenario, read_columns
-from cosim.master import run
+from cosim.master import Stop, run
 from cosim.scenario import load_scenario
 from pendubot.cli import main
 from pendubot_fmu.controllers import InnerLoop
@@ -64,7 +64,7 @@ def test_loss_of_control_stops_and_keeps_rows(tmp_path):
     extra = "[nodes.inner.parameters]\neps = 0.05\n[nodes.outer.parameters]\ndrop_phid = true\n"
     scenario = load_scenario(derived_scenario(tmp_path, "nlc_5ms", "lost", extra))
     result = run(scenario, "inprocess", tmp_path / "out", progress=False)
-    assert not result.ok
+    assert not result.ok and result.reason is Stop.LOSS_OF_CONTROL
     assert result.message.startswith("loss of control at t = ") and "|plant.psi|" in result.message
     data = read_columns(result.csv_path)
     assert len(data["time"]) == result.ticks + 1 == result.rows

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from conftest import SCENARIOS, read_columns
 
-from cosim.master import run
+from cosim.master import Stop, run
 from cosim.scenario import load_scenario
 from pendubot.cli import main
 
@@ -86,7 +86,7 @@ def test_outcome_under_each_ordering_is_as_stated(tmp_path, name):
         result = run(scenario, "inprocess", tmp_path / ordering, plot=False, progress=False, ordering=ordering)
         if isinstance(stated, Marginal):
             data = read_columns(result.csv_path)
-            assert result.ok or (result.message.startswith("loss of control") and data["time"][-1] > stated.until), \
+            assert result.ok or (result.reason is Stop.LOSS_OF_CONTROL and data["time"][-1] > stated.until), \
                 (ordering, result.message)
             if stated.until >= TOUCH_S:
                 before = (data["time"] >= TOUCH_S - 3.0) & (data["time"] < TOUCH_S)

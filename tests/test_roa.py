@@ -23,7 +23,7 @@ def test_roa_of_nlc_and_lqr_on_a_3x3_grid(tmp_path, capsys):
     assert "| NLC | 0.005 | 0 | 0 |" in capsys.readouterr().out
     grid = roa.Grid(n_phi=3, n_phid=3)
     configs = rb.select(rb.load_controllers(), ["nlc", "lqr"], [0.005])
-    from pendubot.studies.sweep import read_results
+    from pendubot.studies.sweep_results import read_results
 
     maps = roa.success_maps(read_results(out / "runs"), configs, grid)
     for controller in ("nlc", "lqr"):

@@ -114,7 +114,8 @@ def test_quick_prints_the_score_table_of_four_controllers_at_two_h_sub(tmp_path,
 
 @pytest.mark.slow
 def test_channel_points_run_in_fmu_mode_like_in_process(tmp_path):
-    from pendubot.studies.sweep import read_results, run_sweep
+    from pendubot.studies.sweep import run_sweep
+    from pendubot.studies.sweep_results import read_results
 
     configs = rb.select(rb.load_controllers(), ["nlc"], [0.005])
     chosen = [p for p in rb.points(configs, rb.QUICK_GRIDS)
@@ -214,7 +215,7 @@ def test_leaderboard_quick_scores_the_swing_up_cascade(tmp_path, capsys):
     assert row[-1] == "0"                                                  # no error or timeout rows
     # The nominal swing-up and balance reaches the goal (from 11 starts phi0 = pi + k 1e-6, k = -5..5,
     # for su_nlc and su_lqr alike: caught at 0.72 s); the model runs at Ir = b2 = cf2 = 0 are nominal.
-    from pendubot.studies.sweep import read_results
+    from pendubot.studies.sweep_results import read_results
 
     rows = read_results(out / "runs").to_pylist()
     nominal = [r for r in rows if r["criterion"] == "model" and r["parameter"] in ("Ir", "b2", "cf2")]
@@ -230,11 +231,14 @@ def test_leaderboard_quick_scores_the_swing_up_cascade(tmp_path, capsys):
     ((0.0, 0.0, 0.0, -1.05), False),                        # shoulder velocity
 ])
 def test_goal_success_is_the_leaderboards_final_state_check_in_its_joint_coordinates(final, expected):
-    from pendubot.studies.sweep_metrics import Criteria, Outcome, compute
+    from cosim.graph import Outcome, Stop
+    from pendubot.studies.sweep_metrics import Criteria, compute
 
     scenario = load_scenario("cosim/scenarios/nlc_5ms.toml")
     columns = {"time": np.array([0.0, 0.005])}
     for name, value in zip(("phi", "phid", "psi", "psid"), final):
         columns[f"plant.{name}"] = np.array([3.0, value])
-    assert compute(["goal_success"], columns, scenario, Outcome(False, 0.005), Criteria()) == {"goal_success": expected}
-    assert compute(["goal_success"], columns, scenario, Outcome(True, 0.005), Criteria())["goal_success"] is False
+    assert compute(["goal_success"], columns, scenario, Outcome(1, Stop.COMPLETED, "completed"), Criteria()) \
+        == {"goal_success": expected}
+    assert compute(["goal_success"], columns, scenario, Outcome(1, Stop.LOSS_OF_CONTROL, "loss of control"), Criteria()) \
+        ["goal_success"] is False

@@ -11,7 +11,8 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from pendubot.studies.sweep import Point, batch_size, load_spec, spec_points
+from pendubot.studies.sweep import batch_size
+from pendubot.studies.sweep_spec import Point, load_spec, spec_points
 from pendubot.cli import main
 
 METRICS = '''

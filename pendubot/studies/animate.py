@@ -144,7 +144,8 @@ def _write(out, t, phi_v, psi_v, times, frame_phi, frame_psi, fps, phi_col, psi_
         import imageio_ffmpeg
 
         matplotlib.rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
-        writer = animation.FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
+        writer: animation.AbstractMovieWriter = animation.FFMpegWriter(fps=fps, codec="libx264",
+                                                                       extra_args=["-pix_fmt", "yuv420p"])
     else:
         writer = animation.PillowWriter(fps=fps)
     tmp = out.with_name(f".{out.stem}.part{out.suffix}")

@@ -21,8 +21,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from cosim.scenario import merge
+
 from .assumptions import overrides as variant_overrides
-from .runs import Runner, merge
+from .runs import Runner
 
 ENTRY_PHI = -(math.pi / 4 - 0.01)
 

@@ -14,7 +14,7 @@ import base64
 import io
 from dataclasses import dataclass
 
-from .runs import Outcome
+from .runs import StudyRun
 
 
 @dataclass(frozen=True)
@@ -52,12 +52,12 @@ FIGURES: tuple[Figure, ...] = (
 )
 
 
-def plot_figure(outcome: Outcome, title: str) -> bytes:
+def plot_figure(outcome: StudyRun, title: str) -> bytes:
     """PNG of ``plant.phi``, ``outer.yref`` and ``plant.psi`` against time in one axes (the report's layout).
 
     Parameters
     ----------
-    outcome : Outcome
+    outcome : StudyRun
         A run that recorded those columns.
     title : str
         Axes title.

@@ -12,25 +12,25 @@ import numpy as np
 
 from pendubot_fmu.blocks import BASE_STEP
 
-from .runs import Outcome
+from .runs import StudyRun
 
 #: Start of the finger touch in the shipped scenarios (s).
 TOUCH = 8.0
 
 
-def balanced(o: Outcome, duration: float) -> bool:
+def balanced(o: StudyRun, duration: float) -> bool:
     """The run completed ``duration`` seconds within its limits."""
     return o.ok and o.t_end >= duration - 1e-9
 
 
-def p2p(o: Outcome, duration: float, last: float = 10.0, column: str = "plant.psi") -> float:
+def p2p(o: StudyRun, duration: float, last: float = 10.0, column: str = "plant.psi") -> float:
     """Peak-to-peak of ``column`` over the last ``last`` seconds (rad); ``inf`` if control was lost."""
     if not balanced(o, duration):
         return math.inf
     return float(np.ptp(o.window(column, duration - last)))
 
 
-def rms_after_touch(o: Outcome, duration: float, column: str = "plant.psi") -> float:
+def rms_after_touch(o: StudyRun, duration: float, column: str = "plant.psi") -> float:
     """RMS of ``column`` from the touch to the end (rad); ``inf`` if control was lost."""
     if not balanced(o, duration):
         return math.inf
@@ -38,7 +38,7 @@ def rms_after_touch(o: Outcome, duration: float, column: str = "plant.psi") -> f
     return float(np.sqrt(np.mean(x * x)))
 
 
-def rms(o: Outcome, duration: float, start: float = 0.0, column: str = "plant.psi") -> float:
+def rms(o: StudyRun, duration: float, start: float = 0.0, column: str = "plant.psi") -> float:
     """RMS of ``column`` over ``[start, end]``; ``inf`` if control was lost."""
     if not balanced(o, duration):
         return math.inf
@@ -46,7 +46,7 @@ def rms(o: Outcome, duration: float, start: float = 0.0, column: str = "plant.ps
     return float(np.sqrt(np.mean(x * x)))
 
 
-def touch_excursion(o: Outcome, window: float = 5.0) -> float:
+def touch_excursion(o: StudyRun, window: float = 5.0) -> float:
     """Largest ``|psi|`` in the ``window`` seconds after the touch minus the largest in the 5 s before (rad).
 
     ``inf`` when control was lost before the end of the window.
@@ -58,7 +58,7 @@ def touch_excursion(o: Outcome, window: float = 5.0) -> float:
     return after - before
 
 
-def dominant_frequency(o: Outcome, duration: float, last: float = 20.0, column: str = "plant.psi") -> float:
+def dominant_frequency(o: StudyRun, duration: float, last: float = 20.0, column: str = "plant.psi") -> float:
     """Frequency (Hz) of the largest spectral peak of ``column`` over the last ``last`` seconds (mean removed)."""
     if not balanced(o, duration):
         return math.nan
@@ -69,7 +69,7 @@ def dominant_frequency(o: Outcome, duration: float, last: float = 20.0, column: 
     return float(freqs[1:][np.argmax(spectrum[1:])])
 
 
-def voltage_roughness(o: Outcome, duration: float, column: str = "inner.u") -> float:
+def voltage_roughness(o: StudyRun, duration: float, column: str = "inner.u") -> float:
     """RMS of the 5 ms increments of the motor command after the first second (V); ``inf`` if lost."""
     if not balanced(o, duration):
         return math.inf
@@ -77,6 +77,6 @@ def voltage_roughness(o: Outcome, duration: float, column: str = "inner.u") -> f
     return float(np.sqrt(np.mean(np.diff(u) ** 2)))
 
 
-def describe(o: Outcome, duration: float) -> str:
+def describe(o: StudyRun, duration: float) -> str:
     """``balanced 60 s`` or ``lost control at 4.5 s``."""
     return f"balanced {duration:g} s" if balanced(o, duration) else f"lost control at {o.t_end:.2f} s"

@@ -16,9 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.scenario import merge
+
 from .sweep_metrics import Criteria
 from .robustness import Config
-from .sweep import Job, Point, merge_overrides
+from .sweep_spec import Job, Point
 
 DURATION = 10.0
 PARAM_TYPES = {"controller": "string", "h_sub": "float64", "phi0": "float64", "phid0": "float64",
@@ -50,14 +52,14 @@ def points(configs: list[Config], grid: Grid) -> list[Point]:
     """One point per configuration, slice and initial (phi, phid)."""
     result = []
     for config in configs:
-        base = merge_overrides(config.overrides, {"duration": DURATION, "disturbances": []})
+        base = merge(config.overrides, {"duration": DURATION, "disturbances": []})
         for psi0 in grid.psi:
             for psid0 in grid.psid:
                 for phi0 in grid.phi_values():
                     for phid0 in grid.phid_values():
                         state = {"phi0": float(phi0), "phid0": float(phid0), "psi0": float(psi0),
                                  "psid0": float(psid0)}
-                        overrides = merge_overrides(base, {"nodes": {"plant": {"parameters": state}}})
+                        overrides = merge(base, {"nodes": {"plant": {"parameters": state}}})
                         params = {"controller": config.controller, "h_sub": config.h_sub, **state}
                         result.append(Point(params, overrides, f"{config.controller}@{config.h_sub:g}"))
     return result

@@ -28,14 +28,14 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.scenario import load_scenario
+from cosim.scenario import load_scenario, merge, plant_names
 from pendubot_fmu.blocks import BASE_STEP, ParameterError, tick_time, ticks_of
 from pendubot_fmu.channel import Channel
 from pendubot_fmu.double_pendulum import LEADERBOARD_PENDUBOT, eq21_parameters, joint_torques_on_eq21
 from pendubot_fmu.plant import Plant
 
 from .sweep_metrics import Criteria
-from .sweep import Job, Point, merge_overrides, resolve_scenario, seed_from
+from .sweep_spec import Job, Point, resolve_scenario, seed_from
 
 
 CONTROLLERS_FILE = Path(__file__).with_name("controllers.toml")
@@ -271,7 +271,7 @@ def _wiring(config: Config, protocol: Protocol) -> tuple[dict[str, list], dict, 
     ``vel``, ``volt``), the plant's nominal parameters (all of them) and the protocol's parameter-set
     overrides (node -> the eq. 2.1 parameters it has)."""
     scenario = load_scenario(config.scenario, overrides=config.overrides)
-    plant = next(n for n, node in scenario.nodes.items() if node.fmu == "plant")
+    plant = plant_names(scenario.nodes)[0]
     filt = next(n for n, node in scenario.nodes.items() if node.fmu == "filter")
     pairs = [(str(a), str(b)) for a, b in scenario.connections]
     taps = {
@@ -396,13 +396,13 @@ def _config_points(config: Config, grids: Grids, protocol: Protocol) -> list[Poi
     """The runs of one configuration on every criterion's grid."""
     wiring, nominal, parameter_set = _wiring(config, protocol)
     key = f"{config.controller}@{config.h_sub:g}"
-    base = merge_overrides(config.overrides, {"duration": DURATION, "disturbances": [],
+    base = merge(config.overrides, {"duration": DURATION, "disturbances": [],
                                               "nodes": {n: {"parameters": v} for n, v in parameter_set.items()}})
 
     def point(criterion, value, extra, parameter="", replicate=0, t_pert=math.nan, seed=None, pulses=""):
         params = {"controller": config.controller, "h_sub": config.h_sub, "criterion": criterion,
                   "parameter": parameter, "value": float(value), "t_pert": t_pert, "pulses": pulses}
-        return Point(params, merge_overrides(base, extra), key, replicate, seed)
+        return Point(params, merge(base, extra), key, replicate, seed)
 
     def channels(kind, names, params):
         return {"connections": wiring[kind],

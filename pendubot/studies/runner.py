@@ -85,7 +85,7 @@ def run_task(task: dict) -> dict:
     from cosim.results import read_csv
     from cosim.scenario import ScenarioError, load_scenario
 
-    from .sweep_metrics import Criteria, Outcome, compute
+    from .sweep_metrics import Criteria, compute
 
     for folder in task.get("sys_path", []):
         if folder not in sys.path:
@@ -99,20 +99,18 @@ def run_task(task: dict) -> dict:
             result = run(scenario, task["mode"], tmp, task["fmu_dir"], plot=False, progress=False)
         except Exception as exc:
             return {"status": "error", "message": f"{type(exc).__name__}: {exc}", "metrics": {}, "log": None}
-        lost = not result.ok and result.message.startswith("loss of control")
-        if not result.ok and not lost:
+        if not result.ok and not result.lost:
             return {"status": "error", "message": result.message, "metrics": {}, "log": None}
         try:
             columns = read_csv(result.csv_path)
-            outcome = Outcome(lost=lost, t_end=float(columns["time"][-1]) if len(columns["time"]) else 0.0)
-            values = compute(task["metrics"], columns, scenario, outcome, Criteria(**task["criteria"]))
+            values = compute(task["metrics"], columns, scenario, result, Criteria(**task["criteria"]))
         except ValueError as exc:
             return {"status": "error", "message": str(exc), "metrics": {}, "log": None}
         data = gzip.compress(Path(result.csv_path).read_bytes(), 6) if task.get("log") else None
     return {"status": "ok", "message": result.message, "metrics": values, "log": data}
 
 
-class Runner:
+class ChildProcess:
     """The supervised child process of one worker thread (started on first use, replaced after a failure)."""
 
     def __init__(self):
@@ -122,6 +120,7 @@ class Runner:
         """A ready child, or the reason why none started (its imports are not part of any run's timeout)."""
         proc = subprocess.Popen([sys.executable, "-m", "pendubot.studies.runner"], stdin=subprocess.PIPE,
                                 stdout=subprocess.PIPE, stderr=None, close_fds=True, bufsize=0)
+        assert proc.stdout is not None                  # stdout=PIPE
         ready, _, _ = select.select([proc.stdout], [], [], START_TIMEOUT)
         hello = _read_frame(proc.stdout) if ready else None
         if hello != {"ready": True}:
@@ -144,6 +143,7 @@ class Runner:
         except (BrokenPipeError, OSError) as exc:
             self.kill()
             return {"status": "error", "message": f"runner process unavailable: {exc}", "metrics": {}, "log": None}
+        assert proc.stdout is not None                  # stdout=PIPE
         ready, _, _ = select.select([proc.stdout], [], [], timeout)
         if not ready:
             self.kill()
@@ -206,7 +206,7 @@ def execute(bundle: dict, tasks: list[dict]) -> list[dict]:
     root = materialise(bundle)
     runner = getattr(_LOCAL, "runner", None)
     if runner is None:
-        runner = _LOCAL.runner = Runner()
+        runner = _LOCAL.runner = ChildProcess()
     results = []
     for task in tasks:
         child_task = {

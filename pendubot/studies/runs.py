@@ -1,9 +1,9 @@
 """Runs of derived scenarios through the public API, cached by their overrides.
 
 A derived scenario is a TOML file that ``extends`` a shipped one and overrides some of
-its fields (the merge rules of :func:`cosim.scenario.load_scenario`: tables key by key,
-other values replace). It is written into the study's work folder, loaded with
-:func:`cosim.scenario.load_scenario` and run with :func:`cosim.master.run`.
+its fields (:func:`cosim.scenario.merge`: tables key by key, other values replace). It is
+written into the study's work folder, loaded with :func:`cosim.scenario.load_scenario` and run
+with :func:`cosim.master.run`.
 """
 from __future__ import annotations
 
@@ -18,13 +18,16 @@ from typing import Any
 
 import numpy as np
 
+from cosim import graph
 from cosim.master import run
 from cosim.results import read_csv
-from cosim.scenario import load_scenario
+from cosim.scenario import load_scenario, merge
 
 from ..scenarios import shipped
 
 log = logging.getLogger(__name__)
+
+__all__ = ["SCENARIO_DIR", "Outcome", "Runner", "StudyRun", "derived_toml", "merge", "toml_value"]
 
 #: The shipped scenarios' folder (derived scenarios extend its files by absolute path).
 SCENARIO_DIR = Path(str(shipped()))
@@ -68,30 +71,28 @@ def derived_toml(base: Path, name: str, overrides: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def merge(*dicts: dict) -> dict:
-    """Deep merge of nested override dicts (later ones win)."""
-    out: dict = {}
-    for d in dicts:
-        for key, value in d.items():
-            if isinstance(value, dict) and isinstance(out.get(key), dict):
-                out[key] = merge(out[key], value)
-            else:
-                out[key] = value
-    return out
-
-
 @dataclass
-class Outcome:
-    """Result of one run: whether it completed, where it stopped, its columns."""
+class StudyRun:
+    """One run of a study: its :class:`cosim.graph.Outcome`, where it stopped, its columns and files."""
 
     name: str
-    ok: bool
-    message: str
+    outcome: graph.Outcome
+    #: Time (s) of the last recorded row (0 without rows).
     t_end: float
     data: dict[str, np.ndarray] = field(repr=False)
     csv_path: Path
     scenario_path: Path
     wall_time: float
+
+    @property
+    def ok(self) -> bool:
+        """True when the run completed."""
+        return self.outcome.ok
+
+    @property
+    def message(self) -> str:
+        """``completed``, or why the run stopped early."""
+        return self.outcome.message
 
     def column(self, name: str) -> np.ndarray:
         """A recorded column."""
@@ -101,6 +102,10 @@ class Outcome:
         """Column values with ``start <= time < stop``."""
         t = self.data["time"]
         return self.data[name][(t >= start) & (t < stop)]
+
+
+#: :class:`StudyRun` under the name :mod:`pendubot.studies.claims` imports (with :func:`merge`).
+Outcome = StudyRun
 
 
 class Runner:
@@ -121,12 +126,12 @@ class Runner:
         self.work_dir.mkdir(parents=True, exist_ok=True)
         self.mode = mode
         self.fmu_dir = Path(fmu_dir)
-        self.cache: dict[str, Outcome] = {}
+        self.cache: dict[str, StudyRun] = {}
         self.runs = 0
         self.sim_seconds = 0.0
         self.wall_seconds = 0.0
 
-    def run(self, base: str | Path, overrides: dict | None = None, label: str = "") -> Outcome:
+    def run(self, base: str | Path, overrides: dict | None = None, label: str = "") -> StudyRun:
         """Run ``base`` (a path, or the stem of a shipped scenario) with ``overrides``."""
         base_path = Path(base) if Path(base).suffix else SCENARIO_DIR / f"{base}.toml"
         overrides = overrides or {}
@@ -143,7 +148,7 @@ class Runner:
         wall = time.perf_counter() - start
         data = read_csv(result.csv_path)
         t_end = float(data["time"][-1]) if len(data["time"]) else 0.0
-        outcome = Outcome(name, result.ok, result.message, t_end, data, result.csv_path, path, wall)
+        outcome = StudyRun(name, result, t_end, data, result.csv_path, path, wall)
         self.cache[key] = outcome
         self.runs += 1
         self.sim_seconds += t_end

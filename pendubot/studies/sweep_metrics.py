@@ -2,7 +2,7 @@
 
 Every built-in metric is a function ``f(columns, scenario, outcome, criteria) -> float | bool``
 of the result columns (``time`` and ``<node>.<variable>``, as :func:`cosim.results.read_csv`
-returns them), the :class:`cosim.scenario.Scenario` that ran, the run's :class:`Outcome` and
+returns them), the :class:`cosim.scenario.Scenario` that ran, the run's :class:`cosim.graph.Outcome` and
 the :class:`Criteria` bands. Built-in metrics find the plant node (the node whose FMU is
 ``plant``) and use its recorded ``phi``, ``phid``, ``psi``, ``psid`` and
 ``u_applied``; a metric whose column is not recorded is NaN.
@@ -19,15 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cosim.graph import Outcome
+from cosim.scenario import plant_names
+from cosim.summary import settling_time
 from pendubot_fmu.model import wrap
-
-
-@dataclass(frozen=True)
-class Outcome:
-    """How a run ended: ``lost`` when the master stopped it on a limit or a NaN, at ``t_end`` (s)."""
-
-    lost: bool
-    t_end: float
 
 
 @dataclass(frozen=True)
@@ -60,8 +55,8 @@ class Criteria:
 
 def plant_column(columns: dict[str, np.ndarray], scenario, variable: str) -> np.ndarray | None:
     """The recorded column ``<plant>.<variable>`` of the scenario's plant node, or None."""
-    for name, node in scenario.nodes.items():
-        if node.fmu == "plant" and f"{name}.{variable}" in columns:
+    for name in plant_names(scenario.nodes):
+        if f"{name}.{variable}" in columns:
             return columns[f"{name}.{variable}"]
     return None
 
@@ -82,16 +77,13 @@ def _t_lost(columns, scenario, outcome, criteria) -> float:
 
 
 def _settling_time(columns, scenario, outcome, criteria) -> float:
-    """Earliest time from which ``|phi|`` stays within ``criteria.settle`` to the end (NaN if lost or never)."""
+    """Earliest time from which ``|phi|`` (wrapped) stays within ``criteria.settle`` to the end
+    (:func:`cosim.summary.settling_time`; NaN if lost or never)."""
     phi = plant_column(columns, scenario, "phi")
     if outcome.lost or phi is None or not phi.size:
         return math.nan
-    outside = np.flatnonzero(np.abs(phi) > criteria.settle)
-    if outside.size == 0:
-        return float(columns["time"][0])
-    if outside[-1] == phi.size - 1:
-        return math.nan
-    return float(columns["time"][outside[-1] + 1])
+    settled = settling_time(columns["time"], phi, criteria.settle)
+    return math.nan if settled is None else settled
 
 
 def _rms_u(columns, scenario, outcome, criteria) -> float:
@@ -102,9 +94,9 @@ def _rms_u(columns, scenario, outcome, criteria) -> float:
 def _time_at_u_limit(columns, scenario, outcome, criteria) -> float:
     """Time (s) with the applied voltage at the actuator limit (within 0.1 %: the DAC's top code is below it)."""
     u = plant_column(columns, scenario, "u_applied")
-    plant = next((n for n in scenario.nodes.values() if n.fmu == "plant"), None)
-    if u is None or plant is None or u.size < 2:
+    if u is None or scenario.plant is None or u.size < 2:
         return math.nan
+    plant = scenario.nodes[scenario.plant]
     u_max = plant.block_class.resolve_parameters(plant.all_parameters())["u_max"]
     dt = float(columns["time"][1] - columns["time"][0])
     return float(np.count_nonzero(np.abs(u) >= 0.999 * u_max) * dt)
@@ -129,9 +121,10 @@ def _goal_success(columns, scenario, outcome, criteria) -> bool:
     if outcome.lost:
         return False
     x = [plant_column(columns, scenario, v) for v in ("phi", "phid", "psi", "psid")]
-    if any(c is None or not c.size for c in x):
+    final = [float(c[-1]) for c in x if c is not None and c.size]
+    if len(final) < len(x):
         return False
-    phi, phid, psi, psid = (float(c[-1]) for c in x)
+    phi, phid, psi, psid = final
     joints = (wrap(psi), wrap(phi - psi), psid, phid - psid)
     return all(abs(value) < band for value, band in zip(joints, criteria.goal))
 
