@@ -7,7 +7,7 @@ runs ``pendubot hil nlc_5ms`` against it and prints, from the HIL log: the perio
 answers missed the protocol's 1 ms deadline), the overruns, the blind ticks, the read,
 compute and write times, and the CPU time the master used (user + system) per second of run.
 
-Targets (issue 4), on an idle machine: p99 jitter <= 100 us, p99.9 <= 500 us, zero overruns.
+Targets, on an idle machine: p99 jitter <= 100 us, p99.9 <= 500 us, zero overruns.
 The benchmark measures timing, so it relaxes the stops that a stall of the machine would
 trigger (emulator watchdog 1 s, sensor timeout 500 ms, no overrun limit, and a derived
 scenario whose ``[hil]`` maximum speeds are 1000 rad/s, so the glitch and filtered-velocity

@@ -1,6 +1,6 @@
-"""Bad input everywhere (issue 15): one clear line, exit 2, nothing written; FMU calls that fail and stay failed.
+"""Bad input everywhere: one clear line, exit 2, nothing written; FMU calls that fail and stay failed.
 
-Every case of the issue has a test here: scenario files, unbounded work, CLI options, FMU calls,
+Every kind of bad input has a test here: scenario files, unbounded work, CLI options, FMU calls,
 NaN and inf. docs/errors.md is the contract these tests check.
 """
 import json
