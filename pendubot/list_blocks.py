@@ -1,4 +1,7 @@
-"""``pendubot blocks``: every block's FMU variables as Markdown (the content of docs/blocks.md)."""
+"""``pendubot blocks``: every block's FMU variables as Markdown (the content of docs/blocks.md).
+
+The blocks themselves are :mod:`pendubot_fmu.blocks` (the core) and :mod:`pendubot_fmu.registry`.
+"""
 from __future__ import annotations
 
 
