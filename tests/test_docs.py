@@ -123,7 +123,6 @@ def test_readme_quick_start_is_two_commands():
     text = README.read_text()
     quick = text.split("## Quick start", 1)[1].split("```sh", 1)[1].split("```", 1)[0]
     commands = [line.split("#")[0].strip() for line in quick.strip().splitlines()]
-    commands = [c for c in commands if c and not c.startswith(". ")]
     assert commands == ["make run", "make test"]
     assert "make test" in (ROOT / ".ci" / "run").read_text()
 
