@@ -110,7 +110,7 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
     try:
         for name in execution_order(scenario.nodes, scenario.connections):
             spec = scenario.nodes[name]
-            nodes[name] = Node(name, open_runtime(spec, mode, Path(fmu_dir), scenario.duration, needed[name]), spec)
+            nodes[name] = Node(name, open_runtime(spec, mode, fmu_dir, scenario.duration, needed[name]), spec)
         out_dir.mkdir(parents=True, exist_ok=True)
         png_path.unlink(missing_ok=True)      # never leave the plot of an earlier run beside new results
         with CsvRecorder(csv_path, [str(p) for p in scenario.record]) as sink:

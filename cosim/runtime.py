@@ -368,7 +368,7 @@ class FMU3Runtime:
             fmu.freeInstance()
 
 
-def open_runtime(node: Node, mode: str, fmu_dir: Path, stop_time: float, needed: set[str] | None = None):
+def open_runtime(node: Node, mode: str, fmu_dir: Path | str, stop_time: float, needed: set[str] | None = None):
     """The runtime of ``node``: its FMU in ``fmu_dir`` (``mode = "fmu"``) or its plain block; an external
     node (``node.source``) always runs its FMU (FMI 2.0 or 3.0)."""
     if node.source is not None:
