@@ -46,7 +46,7 @@ test-numerics: venv
 test-fast: venv
 	$(BIN)/python -m pytest -q -m "not slow and not realtime and not network"
 
-# ruff on the whole tree, mypy on the block core (configuration in pyproject.toml).
+# ruff on the whole tree, mypy on the three Python layers (configuration in pyproject.toml).
 lint: venv
 	$(BIN)/ruff check .
 	$(BIN)/mypy
