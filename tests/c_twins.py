@@ -77,7 +77,7 @@ def header_fields(type_name: str) -> list[tuple[str, str]]:
     """``(c_type, name)`` of each field of ``<type_name>_params`` as the C header declares it
     (``char[N]`` for an array), and the String codes as ``{PARAM: [CHOICE, ...]}`` in code order."""
     text = c_header(type_name).read_text()
-    body = re.search(r"typedef struct \{(.*?)\}\s*" + type_name + r"_params;", text, re.S)
+    body = re.search(r"typedef struct \{([^{}]*)\}\s*" + type_name + r"_params;", text)
     if body is None:
         raise AssertionError(f"{c_header(type_name).name}: no {type_name}_params struct")
     fields = []
@@ -180,3 +180,33 @@ def twin_class(lib: ctypes.CDLL, type_name: str) -> type[Block]:
         return self.y
 
     return type(f"C{base.__name__}", (base,), {"setup": setup, "advance": advance})
+
+
+def recording_class(type_name: str, log: list) -> type[Block]:
+    """A subclass of the Python block that appends ``(tick, inputs, outputs)`` of every step to ``log``."""
+    base = block_class(type_name)
+
+    def advance(self, tick: int, u) -> tuple:
+        y = base.advance(self, tick, u)
+        log.append((tick, tuple(u), tuple(y)))
+        return y
+
+    return type(f"Recording{base.__name__}", (base,), {"advance": advance})
+
+
+def run_scenario(path: Path, out_dir: Path, replace: dict[str, type[Block]] | None = None,
+                 overrides: dict | None = None) -> tuple[list[str], list[list[float]], bool]:
+    """Run a scenario in-process with some nodes' block classes replaced; ``(header, rows, ok)`` of its CSV."""
+    import csv
+    import dataclasses
+
+    from cosim.master import run
+    from cosim.scenario import load_scenario
+
+    scenario = load_scenario(path, overrides)
+    for name, cls in (replace or {}).items():
+        scenario.nodes[name] = dataclasses.replace(scenario.nodes[name], block_class=cls)
+    result = run(scenario, mode="inprocess", out_dir=out_dir, plot=False, progress=False)
+    with open(Path(out_dir) / f"{scenario.name}.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    return rows[0], [[float(x) for x in row] for row in rows[1:]], result.ok

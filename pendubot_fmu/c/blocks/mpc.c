@@ -63,11 +63,25 @@ static void step_matrices(const double A[4], const double B[2], double h, int rk
     gamma[1] *= h;
 }
 
-/* v' W w for 2-vectors as numpy evaluates (v @ W) @ w. */
+/* The Python design's matrix products are NumPy's, computed by OpenBLAS; its x86-64 kernels (Haswell and
+ * later) accumulate a length-2 product with one fused multiply-add: a0 b0 + a1 b1 as fma(a1, b1, a0 b0)
+ * (matrix-matrix and vector-matrix products), or as fma(a0, b0, a1 b1) (matrix-vector products, gemv).
+ * C99's fma() is correctly rounded everywhere, so these give OpenBLAS's bits on every machine. */
+static double dot_mm(double a0, double b0, double a1, double b1)
+{
+    return fma(a1, b1, a0 * b0);
+}
+
+static double dot_mv(double a0, double b0, double a1, double b1)
+{
+    return fma(a0, b0, a1 * b1);
+}
+
+/* v' W w for 2-vectors as NumPy evaluates (v @ W) @ w. */
 static double quad(const double v[2], const double W[4], const double w[2])
 {
-    double vw0 = v[0] * W[0] + v[1] * W[2], vw1 = v[0] * W[1] + v[1] * W[3];
-    return vw0 * w[0] + vw1 * w[1];
+    double vw0 = dot_mm(v[0], W[0], v[1], W[2]), vw1 = dot_mm(v[0], W[1], v[1], W[3]);
+    return dot_mm(vw0, w[0], vw1, w[1]);
 }
 
 /* LinearPredictor: the quadratic form H, F (_quadratic_form) and, for the report's structure, the
@@ -85,11 +99,14 @@ static void predictor(const struct conf *c, const double Q[4], double R, mpc_sta
     for (k = 0; k < n_steps; k++) {
         double Mc0[2], Mc1[2];
         piece = (int)(k * n / n_steps);
-        pb_matmul(2, 2, 2, s->phi, M, Mn);
+        for (i = 0; i < 2; i++)
+            for (j = 0; j < 2; j++)
+                Mn[i * 2 + j] = dot_mm(s->phi[i * 2], M[j], s->phi[i * 2 + 1], M[2 + j]);
         memcpy(M, Mn, sizeof M);
-        for (j = 0; j < n; j++) {
-            double l0 = s->phi[0] * L[j][0] + s->phi[1] * L[j][1];
-            double l1 = s->phi[2] * L[j][0] + s->phi[3] * L[j][1];
+        for (j = 0; j < n; j++) {     /* phi @ L: a matrix-vector product for one piece */
+            double (*dot)(double, double, double, double) = n == 1 ? dot_mv : dot_mm;
+            double l0 = dot(s->phi[0], L[j][0], s->phi[1], L[j][1]);
+            double l1 = dot(s->phi[2], L[j][0], s->phi[3], L[j][1]);
             L[j][0] = l0;
             L[j][1] = l1;
         }

@@ -8,8 +8,8 @@
 
 #include "pendubot_model.h"
 
-/* Largest matrix of the internal work buffers (the expm of the 5 x 5 ZOH block, n + n of a solve). */
-#define PB_BUF 8
+/* Largest matrix of the internal work buffers: the n^2 x n^2 Kronecker form of a Lyapunov equation. */
+#define PB_BUF 16
 
 int pb_ticks_of(double seconds, const char *field, int allow_zero, long long *ticks, char *msg, size_t msg_len)
 {
@@ -192,66 +192,120 @@ static void transpose(int n, const double *a, double *t)
             t[j * n + i] = a[i * n + j];
 }
 
-/* The doubling iteration: A_{k+1} = A_k W^-1 A_k, G_{k+1} = G_k + A_k W^-1 G_k A_k',
- * H_{k+1} = H_k + A_k' H_k W^-1 A_k with W = I + G_k H_k; H_k converges to the stabilising X
- * quadratically while A_k vanishes (Chu, Fan, Lin, Wang 2004; Chu, Fan, Lin 2005). */
-static int doubling(int n, double *Ak, double *Gk, double *Hk, double *X)
+static void identity(int n, double *a)
 {
-    double W[PB_BUF * PB_BUF], WA[PB_BUF * PB_BUF], WG[PB_BUF * PB_BUF], At[PB_BUF * PB_BUF];
-    double t[PB_BUF * PB_BUF], An[PB_BUF * PB_BUF], Gn[PB_BUF * PB_BUF], Hn[PB_BUF * PB_BUF];
-    int it, i, nn = n * n;
-    for (it = 0; it < 200; it++) {
-        double change = 0.0, size = 0.0;
-        pb_matmul(n, n, n, Gk, Hk, W);
-        for (i = 0; i < n; i++)
-            W[i * n + i] += 1.0;
-        if (pb_solve(n, n, W, Ak, WA) || pb_solve(n, n, W, Gk, WG))
+    int i;
+    for (i = 0; i < n * n; i++)
+        a[i] = i % (n + 1) == 0 ? 1.0 : 0.0;
+}
+
+/* inv = a^-1 and log |det a| by Gaussian elimination with partial pivoting; 0 or -1 (singular). */
+static int invert(int n, const double *a, double *inv, double *log_abs_det)
+{
+    double lu[PB_BUF * PB_BUF], eye[PB_BUF * PB_BUF];
+    int i, j, k;
+    memcpy(lu, a, sizeof(double) * (size_t)(n * n));
+    *log_abs_det = 0.0;
+    for (k = 0; k < n; k++) {               /* the determinant from the same elimination */
+        int piv = k;
+        for (i = k + 1; i < n; i++)
+            if (fabs(lu[i * n + k]) > fabs(lu[piv * n + k]))
+                piv = i;
+        if (!(lu[piv * n + k] != 0.0) || !isfinite(lu[piv * n + k]))
             return -1;
-        transpose(n, Ak, At);
-        pb_matmul(n, n, n, Ak, WA, An);
-        pb_matmul(n, n, n, Ak, WG, t);
-        pb_matmul(n, n, n, t, At, Gn);
-        pb_matmul(n, n, n, Hk, WA, t);
-        pb_matmul(n, n, n, At, t, Hn);
-        for (i = 0; i < nn; i++) {
-            Gn[i] += Gk[i];
-            Hn[i] += Hk[i];
-            change += fabs(Hn[i] - Hk[i]);
-            size += fabs(Hn[i]);
-            if (!isfinite(Hn[i]) || !isfinite(Gn[i]) || !isfinite(An[i]))
+        for (j = 0; j < n && piv != k; j++) {
+            double t = lu[k * n + j];
+            lu[k * n + j] = lu[piv * n + j];
+            lu[piv * n + j] = t;
+        }
+        *log_abs_det += log(fabs(lu[k * n + k]));
+        for (i = k + 1; i < n; i++) {
+            double f = lu[i * n + k] / lu[k * n + k];
+            for (j = k; j < n; j++)
+                lu[i * n + j] -= f * lu[k * n + j];
+        }
+    }
+    identity(n, eye);
+    return pb_solve(n, n, a, eye, inv);
+}
+
+/* The stabilising X of a Riccati equation from its 2n x 2n matrix Z whose stable eigenvalues (left
+ * half-plane) belong to the invariant subspace [I; X]: the matrix sign function W = sign(Z) by the
+ * Newton iteration Z <- (Z / c + c Z^-1) / 2 with determinant scaling c = |det Z|^(1/2n), then the
+ * subspace null(W + I), i.e. [W12; W22 + I] X = -[W11 + I; W21] in the least-squares sense (normal
+ * equations). Roberts 1980; Byers 1987. Returns -1 when Z has eigenvalues on (or too near) the
+ * imaginary axis: no stabilising solution. */
+static int sign_subspace(int n, double *Z, double *X)
+{
+    double inv[PB_BUF * PB_BUF], M[PB_BUF * PB_BUF], rhs[PB_BUF * PB_BUF], MtM[PB_BUF * PB_BUF];
+    double Mtr[PB_BUF * PB_BUF];
+    int m = 2 * n, mm = 4 * n * n, it, i, j, k, scaled = 1;
+    for (it = 0; it < 100; it++) {
+        double logdet, c = 1.0, change = 0.0, size = 0.0;
+        if (invert(m, Z, inv, &logdet))
+            return -1;
+        if (scaled)
+            c = exp(logdet / m);
+        for (i = 0; i < mm; i++) {
+            double z = 0.5 * (Z[i] / c + c * inv[i]);
+            change += fabs(z - Z[i]);
+            size += fabs(z);
+            Z[i] = z;
+            if (!isfinite(z))
                 return -1;
         }
-        memcpy(Ak, An, sizeof(double) * (size_t)nn);
-        memcpy(Gk, Gn, sizeof(double) * (size_t)nn);
-        memcpy(Hk, Hn, sizeof(double) * (size_t)nn);
-        if (change <= 1e-15 * size && norm1(n, Ak) < 1e-6)
+        if (change <= 1e-2 * size)
+            scaled = 0;                     /* near convergence: plain Newton, quadratic */
+        if (change <= 1e-14 * size)
             break;
     }
-    if (it == 200)
+    if (it == 100)
         return -1;
-    /* symmetric by construction up to rounding: return the symmetric part */
-    for (i = 0; i < nn; i++) {
-        int r = i / n, c = i % n;
-        X[i] = 0.5 * (Hk[r * n + c] + Hk[c * n + r]);
+    for (i = 0; i < m; i++) {              /* M = [W12; W22 + I] (2n x n), rhs = -[W11 + I; W21] */
+        for (j = 0; j < n; j++) {
+            M[i * n + j] = Z[i * m + n + j] + (i == n + j ? 1.0 : 0.0);
+            rhs[i * n + j] = -(Z[i * m + j] + (i == j ? 1.0 : 0.0));
+        }
     }
+    for (i = 0; i < n; i++) {
+        for (j = 0; j < n; j++) {
+            double a = 0.0, b = 0.0;
+            for (k = 0; k < m; k++) {
+                a += M[k * n + i] * M[k * n + j];
+                b += M[k * n + i] * rhs[k * n + j];
+            }
+            MtM[i * n + j] = a;
+            Mtr[i * n + j] = b;
+        }
+    }
+    if (pb_solve(n, n, MtM, Mtr, X))
+        return -1;
+    for (i = 0; i < n; i++)
+        for (j = 0; j < n; j++)
+            if (!isfinite(X[i * n + j]))
+                return -1;
     return 0;
 }
 
-int pb_dare(int n, const double *A, const double *B, const double *Q, double R, double *X, double *K)
+/* Newton refinement of a Riccati solution (Kleinman 1968 for continuous, Hewer 1971 for discrete time):
+ * with the gain K of X and Ac = A - B K, solve the Lyapunov equation Ac' X + X Ac + Q + K' R K = 0
+ * (discrete: the Stein equation X = Ac' X Ac + Q + K' R K) for the next X, by its Kronecker form.
+ * Each step halves the number of wrong digits at worst; a few from the sign-function start. */
+static int gain(int n, int discrete, const double *A, const double *B, double R, const double *X, double *K)
 {
-    double Ak[PB_BUF * PB_BUF], Gk[PB_BUF * PB_BUF], Hk[PB_BUF * PB_BUF], xb[PB_BUF], xa[PB_BUF * PB_BUF];
-    double den;
+    double xb[PB_BUF], xa[PB_BUF * PB_BUF], den = R;
     int i, j;
-    memcpy(Ak, A, sizeof(double) * (size_t)(n * n));
-    memcpy(Hk, Q, sizeof(double) * (size_t)(n * n));
-    for (i = 0; i < n; i++)
-        for (j = 0; j < n; j++)
-            Gk[i * n + j] = B[i] * B[j] / R;
-    if (doubling(n, Ak, Gk, Hk, X))
-        return -1;
-    pb_matmul(n, n, 1, X, B, xb);          /* X B */
-    pb_matmul(n, n, n, X, A, xa);          /* X A */
-    den = R;
+    if (!discrete) {
+        for (j = 0; j < n; j++) {
+            double acc = 0.0;
+            for (i = 0; i < n; i++)
+                acc += B[i] * X[i * n + j];
+            K[j] = acc / R;
+        }
+        return 0;
+    }
+    pb_matmul(n, n, 1, X, B, xb);
+    pb_matmul(n, n, n, X, A, xa);
     for (i = 0; i < n; i++)
         den += B[i] * xb[i];
     for (j = 0; j < n; j++) {
@@ -263,59 +317,112 @@ int pb_dare(int n, const double *A, const double *B, const double *Q, double R, 
     return 0;
 }
 
-int pb_care(int n, const double *A, const double *B, const double *Q, double R, double *X, double *K)
+static int newton(int n, int discrete, const double *A, const double *B, const double *Q, double R, double *X,
+                  double *K)
 {
-    double Ag[PB_BUF * PB_BUF], Agt[PB_BUF * PB_BUF], G[PB_BUF * PB_BUF], AiG[PB_BUF * PB_BUF];
-    double AtiQ[PB_BUF * PB_BUF], W[PB_BUF * PB_BUF], V[PB_BUF * PB_BUF], Wt[PB_BUF * PB_BUF];
-    double eye[PB_BUF * PB_BUF] = {0.0}, Vi[PB_BUF * PB_BUF], QAi[PB_BUF * PB_BUF], Ai[PB_BUF * PB_BUF];
-    double Ak[PB_BUF * PB_BUF], Gk[PB_BUF * PB_BUF], Hk[PB_BUF * PB_BUF], t[PB_BUF * PB_BUF];
-    double gamma = 1.0 + norm1(n, A);
-    int i, j, nn = n * n;
-    for (i = 0; i < n; i++) {
-        eye[i * n + i] = 1.0;
+    double L[PB_BUF * PB_BUF * 4], Ac[PB_BUF * PB_BUF], rhs[PB_BUF * 2], next[PB_BUF * 2];
+    int step, i, j, k, l, nn = n * n;
+    for (step = 0; step < 8; step++) {
+        double change = 0.0, size = 0.0;
+        gain(n, discrete, A, B, R, X, K);
+        for (i = 0; i < n; i++)
+            for (j = 0; j < n; j++)
+                Ac[i * n + j] = A[i * n + j] - B[i] * K[j];
+        /* L vec(X) = rhs with vec(X)[i n + j] = X[i][j] */
+        for (i = 0; i < n; i++) {
+            for (j = 0; j < n; j++) {
+                int row = i * n + j;
+                rhs[row] = Q[row] + K[i] * R * K[j];
+                for (k = 0; k < n; k++) {
+                    for (l = 0; l < n; l++) {
+                        double coef;
+                        if (discrete)
+                            coef = (k == i && l == j ? 1.0 : 0.0) - Ac[k * n + i] * Ac[l * n + j];
+                        else
+                            coef = -((l == j ? Ac[k * n + i] : 0.0) + (k == i ? Ac[l * n + j] : 0.0));
+                        L[row * nn + k * n + l] = coef;
+                    }
+                }
+            }
+        }
+        if (pb_solve(nn, 1, L, rhs, next))
+            return -1;
+        for (i = 0; i < nn; i++) {
+            int r = i / n, c = i % n;
+            double x = 0.5 * (next[r * n + c] + next[c * n + r]);
+            change += fabs(x - X[i]);
+            size += fabs(x);
+            if (!isfinite(x))
+                return -1;
+            X[i] = x;
+        }
+        if (change <= 4e-16 * size)
+            break;
+    }
+    gain(n, discrete, A, B, R, X, K);
+    return 0;
+}
+
+/* The 2n x 2n matrix of the sign method: the Hamiltonian [[A, -G], [-Q, -A']] (G = B R^-1 B') or, for the
+ * discrete ARE, the Cayley transform (S - I)(S + I)^-1 of the symplectic S = [[A + G A^-T Q, -G A^-T],
+ * [-A^-T Q, A^-T]] (|lambda| < 1 maps to the left half-plane). */
+static int riccati(int n, int discrete, const double *A, const double *B, const double *Q, double R, double *X,
+                   double *K)
+{
+    double Z[PB_BUF * PB_BUF], G[PB_BUF * PB_BUF];
+    int i, j, m = 2 * n;
+    for (i = 0; i < n; i++)
         for (j = 0; j < n; j++)
             G[i * n + j] = B[i] * B[j] / R;
-    }
-    /* Cayley transform with gamma > 0 (SDA-1): A_g = A - gamma I, W = A_g' + Q A_g^-1 G,
-     * V = A_g + G A_g'^-1 Q; A_0 = I + 2 gamma V^-1, G_0 = 2 gamma A_g^-1 G W^-1, H_0 = 2 gamma W^-1 Q A_g^-1. */
-    memcpy(Ag, A, sizeof(double) * (size_t)nn);
-    for (i = 0; i < n; i++)
-        Ag[i * n + i] -= gamma;
-    transpose(n, Ag, Agt);
-    if (pb_solve(n, n, Ag, G, AiG) || pb_solve(n, n, Agt, Q, AtiQ) || pb_solve(n, n, Ag, eye, Ai))
-        return -1;
-    pb_matmul(n, n, n, Q, AiG, W);
-    pb_matmul(n, n, n, G, AtiQ, V);
-    for (i = 0; i < nn; i++) {
-        W[i] += Agt[i];
-        V[i] += Ag[i];
-    }
-    if (pb_solve(n, n, V, eye, Vi))
-        return -1;
-    for (i = 0; i < nn; i++)
-        Ak[i] = eye[i] + 2.0 * gamma * Vi[i];
-    /* G_0 = 2 gamma (A_g^-1 G) W^-1: solve W' Y = (A_g^-1 G)' and transpose */
-    transpose(n, W, Wt);
-    transpose(n, AiG, t);
-    if (pb_solve(n, n, Wt, t, Gk))
-        return -1;
-    transpose(n, Gk, t);
-    for (i = 0; i < nn; i++)
-        Gk[i] = 2.0 * gamma * t[i];
-    pb_matmul(n, n, n, Q, Ai, QAi);
-    if (pb_solve(n, n, W, QAi, Hk))
-        return -1;
-    for (i = 0; i < nn; i++)
-        Hk[i] *= 2.0 * gamma;
-    if (doubling(n, Ak, Gk, Hk, X))
-        return -1;
-    for (j = 0; j < n; j++) {
-        double acc = 0.0;
+    if (!discrete) {
+        for (i = 0; i < n; i++) {
+            for (j = 0; j < n; j++) {
+                Z[i * m + j] = A[i * n + j];
+                Z[i * m + n + j] = -G[i * n + j];
+                Z[(n + i) * m + j] = -Q[i * n + j];
+                Z[(n + i) * m + n + j] = -A[j * n + i];
+            }
+        }
+    } else {
+        double At[PB_BUF * PB_BUF] = {0.0}, Ait[PB_BUF * PB_BUF], GAit[PB_BUF * PB_BUF], t[PB_BUF * PB_BUF], logdet;
+        double S[PB_BUF * PB_BUF], Sm[PB_BUF * PB_BUF], Sp[PB_BUF * PB_BUF], Spi[PB_BUF * PB_BUF];
+        transpose(n, A, At);
+        if (invert(n, At, Ait, &logdet))
+            return -1;
+        pb_matmul(n, n, n, G, Ait, GAit);
+        pb_matmul(n, n, n, GAit, Q, t);
+        for (i = 0; i < n; i++) {
+            for (j = 0; j < n; j++) {
+                S[i * m + j] = A[i * n + j] + t[i * n + j];
+                S[i * m + n + j] = -GAit[i * n + j];
+                S[(n + i) * m + n + j] = Ait[i * n + j];
+            }
+        }
+        pb_matmul(n, n, n, Ait, Q, t);
         for (i = 0; i < n; i++)
-            acc += B[i] * X[i * n + j];
-        K[j] = acc / R;
+            for (j = 0; j < n; j++)
+                S[(n + i) * m + j] = -t[i * n + j];
+        for (i = 0; i < m * m; i++) {
+            Sm[i] = S[i] - (i % (m + 1) == 0 ? 1.0 : 0.0);
+            Sp[i] = S[i] + (i % (m + 1) == 0 ? 1.0 : 0.0);
+        }
+        if (invert(m, Sp, Spi, &logdet))
+            return -1;
+        pb_matmul(m, m, m, Sm, Spi, Z);
     }
+    if (sign_subspace(n, Z, X) || newton(n, discrete, A, B, Q, R, X, K))
+        return -1;
     return 0;
+}
+
+int pb_dare(int n, const double *A, const double *B, const double *Q, double R, double *X, double *K)
+{
+    return riccati(n, 1, A, B, Q, R, X, K);
+}
+
+int pb_care(int n, const double *A, const double *B, const double *Q, double R, double *X, double *K)
+{
+    return riccati(n, 0, A, B, Q, R, X, K);
 }
 
 void pb_accelerations(double J1, double J2, double J, double g1, double g2, double phi, double phid, double psi,

@@ -1,0 +1,349 @@
+"""The C twins of the controller blocks (pendubot_fmu/c/blocks, docs/c_blocks.md) against the Python blocks.
+
+Each twin is compiled with ``gcc -std=c99 -ffp-contract=off`` and called through ctypes with the
+parameters the Python block resolved. The twins without a numerical design (supervisor, swing-ups,
+signal source, channel) must give the Python block's outputs bit for bit; the LQR and MPC twins
+solve their Riccati equations with their own algorithm, so their designs and outputs are held to
+the tolerances that docs/c_blocks.md states and justifies.
+"""
+from __future__ import annotations
+
+import math
+import re
+import shutil
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import c_twins
+from c_twins import CTwin, TWINS, recording_class, run_scenario, twin_class
+from pendubot_fmu.blocks import ParameterError
+from pendubot_fmu.registry import block_class
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "cosim" / "scenarios"
+#: Relative agreement of the Riccati designs (gains, terminal weights, gradient maps) with SciPy's.
+DESIGN_RTOL = 1e-12
+#: Absolute agreement of the LQR twins' outputs on the same inputs: the gains agree to DESIGN_RTOL,
+#: so the laws agree to DESIGN_RTOL times |K| |x| (measured: 3.2e-15 rad, 4.6e-13 V).
+OUTPUT_ATOL = {"lqr": 1e-12, "lqr4": 1e-11}
+
+
+@pytest.fixture(scope="module")
+def lib(tmp_path_factory):
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc not installed (Debian build-essential)")
+    return c_twins.compile_twins(tmp_path_factory.mktemp("c_blocks"))
+
+
+def bits(values) -> list[bytes]:
+    """The IEEE bytes of each value (so that 0.0 and -0.0 differ)."""
+    return [struct.pack("<d", float(v)) for v in values]
+
+
+@pytest.mark.parametrize("type_name", TWINS)
+def test_params_struct_is_the_declarations(type_name):
+    """The C struct holds one field per declared parameter, in declaration order, with the type of the
+    convention; each String choice has its code macro."""
+    cls = block_class(type_name)
+    expected = []
+    for var in cls.all_parameters():
+        field = c_twins.c_field(type_name, var)[1]
+        ctype = "double" if field is c_twins.ctypes.c_double else "int"
+        if var.type is str and not var.choices:
+            ctype = f"char[{c_twins.STRING_LENGTHS[(type_name, var.name)]}]"
+        expected.append((ctype, var.name))
+    assert c_twins.header_fields(type_name) == expected
+    codes = c_twins.header_codes(type_name)
+    for var in cls.all_parameters():
+        for code, choice in enumerate(var.choices):
+            assert codes[c_twins.choice_macro(type_name, var, choice)] == code
+
+
+@pytest.mark.parametrize("type_name", TWINS)
+def test_default_params_are_the_declared_defaults(lib, type_name):
+    cls = block_class(type_name)
+    got = c_twins.default_params(lib, type_name)
+    want = c_twins.fill_params(type_name, {v.name: v.default for v in cls.all_parameters()})
+    for var in cls.all_parameters():
+        assert getattr(got, var.name) == getattr(want, var.name), var.name
+
+
+# Closed-loop recordings: (scenario, node, overrides). Every step's inputs and outputs of the Python
+# block are recorded, then the C twin is fed the same inputs.
+BIT_IDENTICAL_RUNS = [
+    ("swingup_nlc", "supervisor", {}),
+    ("swingup_nlc", "swingup", {}),
+    ("swingup_simple_nlc", "swingup", {}),
+    ("swingup_simple_nlc", "supervisor", {}),
+    ("supervised_nlc", "supervisor", {"nodes": {"supervisor": {"parameters": {"recover": True}}}}),
+    ("swingup_nlc", "supervisor", {"nodes": {"supervisor": {"parameters": {"calibrate": False, "wait_s": 0.5}},
+                                             "plant": {"parameters": {"phi0": 0.05, "psi0": 2.0}}}}),
+]
+DESIGN_RUNS = [
+    ("lqr_5ms", "outer", {}),
+    ("lqr_200ms", "outer", {}),
+    ("lqr_25ms", "outer", {"nodes": {"outer": {"parameters": {"gain_design": "place"}}}}),
+    ("lqr_5ms", "outer", {"nodes": {"outer": {"parameters": {"candidate": 0, "q11": 4.0, "q12": 1.0, "q22": 2.0,
+                                                             "r": 0.5, "discretization": "discrete"}}}}),
+    ("lqr4_5ms", "lqr", {}),
+    ("lqr4_5ms", "lqr", {"nodes": {"lqr": {"period": 0.01, "parameters": {"friction_compensation": False}}}}),
+    ("mpc1_5ms", "outer", {}),
+    ("mpc2_5ms", "outer", {}),
+    ("mpc1_25ms", "outer", {}),
+    ("mpc1_25ms", "outer", {"nodes": {"outer": {"parameters": {"integrator": "rk4", "solver": "exact"}}}}),
+    ("mpc2_25ms", "outer", {}),
+    ("fig6_05_mpc2_c5_25ms", "outer", {}),
+    ("mpc2_200ms", "outer", {"nodes": {"outer": {"parameters": {"terminal": "explicit", "p11": 30.0, "p12": 5.0,
+                                                                "p22": 9.0, "integrator": "rk4"}}}}),
+    ("mpc2_25ms", "outer", {"nodes": {"outer": {"parameters": {"solver": "exact", "gradient": "report"}}}}),
+]
+
+
+def record(tmp_path, scenario: str, node: str, overrides: dict, duration: float = 6.0):
+    """Run a scenario with the node's Python block recording; (resolved parameters, log)."""
+    from cosim.scenario import load_scenario
+
+    log: list = []
+    overrides = {"duration": duration, **overrides}
+    spec = load_scenario(SCENARIOS / f"{scenario}.toml", overrides).nodes[node]
+    run_scenario(SCENARIOS / f"{scenario}.toml", tmp_path, {node: recording_class(spec.fmu, log)}, overrides)
+    values = block_class(spec.fmu).resolve_parameters(spec.all_parameters())
+    assert len(log) > 10
+    return spec.fmu, values, log
+
+
+@pytest.mark.parametrize("scenario, node, overrides", BIT_IDENTICAL_RUNS,
+                         ids=[f"{s}-{n}-{i}" for i, (s, n, _) in enumerate(BIT_IDENTICAL_RUNS)])
+def test_recorded_steps_bit_identical(lib, tmp_path, scenario, node, overrides):
+    type_name, values, log = record(tmp_path, scenario, node, overrides, duration=40.0)
+    twin = CTwin(lib, type_name, values)
+    assert bits(twin.outputs()) == bits(block_class(type_name)(**values).y)
+    for tick, u, y in log:
+        assert bits(twin.step(tick, u)) == bits(y), f"tick {tick}"
+
+
+@pytest.mark.parametrize("scenario, node, overrides", DESIGN_RUNS,
+                         ids=[f"{s}-{n}-{i}" for i, (s, n, _) in enumerate(DESIGN_RUNS)])
+def test_recorded_steps_within_design_tolerance(lib, tmp_path, scenario, node, overrides):
+    """The LQR twins to OUTPUT_ATOL. An MPC's quasi-Newton iterate ends where the gradient norm falls
+    below tol or where the halving line search can no longer decrease the cost within its rounding;
+    either way lambda lies within |H^-1| |g| of the optimum, so the two lambdas agree to
+    |H^-1| (g_python + g_c), plus, with delay = 1, what the last period's difference in the applied
+    lambda moves the predicted start state and so the optimum (measured: 4.8e-8 in MPC-2 at 5 ms,
+    where one side stops at a gradient of 3.4e-10 and |H^-1| = 200)."""
+    type_name, values, log = record(tmp_path, scenario, node, overrides)
+    twin = CTwin(lib, type_name, values)
+    if type_name in OUTPUT_ATOL:
+        worst = max(abs(a - b) for tick, u, y in log for a, b in zip(twin.step(tick, u), y))
+        assert worst <= OUTPUT_ATOL[type_name]
+        return
+    block = block_class(type_name)(**values)
+    pred = block.predictor
+    inverse = np.linalg.inv(np.atleast_2d(pred.Hg))
+    inverse_norm = float(np.linalg.norm(inverse, 2))
+    start_gain = np.asarray(pred.predict((0.0, 0.0), 1.0, block.sub_steps)) if values["delay"] else np.zeros(2)
+    carry = float(np.linalg.norm(inverse @ pred.Fg @ start_gain))
+    lmax = values["lambda_max"]
+    previous = 0.0
+    for tick, u, y in log:
+        yref, lam, eta1, eta2, _, gnorm = twin.step(tick, u)
+        bound = (inverse_norm * (gnorm + y[5]) + carry * previous) * (1.0 + 1e-6) + 1e-14
+        assert abs(lam - y[1]) <= bound, f"tick {tick}"
+        assert abs(yref - y[0]) <= block.ff * bound / math.sqrt(1.0 - lmax * lmax) + 1e-15, f"tick {tick}"
+        assert bits((eta1, eta2)) == bits(y[2:4])
+        previous = abs(lam - y[1])
+
+
+def relative(a, b) -> float:
+    a, b = np.ravel(np.asarray(a, dtype=float)), np.ravel(np.asarray(b, dtype=float))
+    return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+
+
+@pytest.mark.parametrize("params", [
+    {}, {"period": 0.025}, {"period": 0.2}, {"period": 0.6, "candidate": 9}, {"candidate": 1},
+    {"candidate": 0, "q11": 4.0, "q12": 1.5, "q22": 1.0, "r": 0.2, "period": 0.1},
+    {"gain_design": "place"}, {"gain_design": "place", "period": 0.4, "pole1": -0.8, "pole2": -0.8},
+    {"gain_design": "place", "period": 0.025, "discretization": "continuous"},
+])
+def test_lqr_gains_agree(lib, params):
+    block = block_class("lqr")(**params)
+    twin = CTwin(lib, "lqr", block.p)
+    assert relative(twin.state_doubles(2), [block.K1, block.K2]) <= DESIGN_RTOL
+
+
+@pytest.mark.parametrize("params", [{}, {"period": 0.01}, {"period": 0.05, "q_phi": 10.0, "r": 0.1},
+                                    {"q_phi": 0.0, "q_phid": 0.0, "q_psi": 0.0, "q_psid": 0.0},
+                                    {"discretization": "discrete"}, {"period": 0.2, "discretization": "continuous"}])
+def test_lqr4_design_agrees(lib, params):
+    block = block_class("lqr4")(**params)
+    twin = CTwin(lib, "lqr4", block.p)
+    assert relative(twin.state_doubles(4), block.K) <= DESIGN_RTOL
+
+
+def test_lqr4_linearisation_bit_identical(lib):
+    from pendubot_fmu.controllers.fullstate import linearize_upright
+    from pendubot_fmu.model import PendubotParameters
+
+    values = block_class("lqr4").resolve_parameters({"J1": 0.25, "g1": 1.9})
+    A, B = linearize_upright(PendubotParameters.from_mapping(values))
+    a, b = (c_twins.ctypes.c_double * 16)(), (c_twins.ctypes.c_double * 4)()
+    lib.lqr4_linearize(c_twins.ctypes.byref(c_twins.fill_params("lqr4", values)), a, b)
+    assert bits(a) == bits(A.ravel()) and bits(b) == bits(B.ravel())
+
+
+MPC_CASES = [
+    ("mpc1", {}), ("mpc1", {"period": 0.025, "horizon": 0.5, "max_iter": 175}), ("mpc1", {"integrator": "rk4"}),
+    ("mpc1", {"period": 0.2, "candidate": 8, "delay": 1}),
+    ("mpc2", {}), ("mpc2", {"period": 0.025, "horizon": 0.5, "gradient": "report"}),
+    ("mpc2", {"period": 0.6, "candidate": 9, "integrator": "rk4", "h_pred": 0.01}),
+]
+
+
+@pytest.mark.parametrize("type_name, params", MPC_CASES)
+@pytest.mark.parametrize("terminal", ["riccati", "explicit"])
+def test_mpc_design_agrees(lib, type_name, params, terminal):
+    """Terminal weight, gradient map, prediction step and feed-forward gain. The prediction step and
+    the feed-forward gain are closed-form and the gradient map a fixed sequence of products
+    (bit-identical with an explicit terminal weight); the Riccati terminal weight is SciPy's to
+    DESIGN_RTOL and carries its difference into the gradient map."""
+    if terminal == "explicit":
+        params = {**params, "terminal": "explicit", "p11": 20.0, "p12": 4.0, "p22": 7.0}
+    block = block_class(type_name)(**params)
+    twin = CTwin(lib, type_name, block.p)
+    d = twin.state_doubles(19)
+    n = block.n_lambda
+    pred = block.predictor
+    assert bits(d[12:16]) == bits(pred.phi.ravel()) and bits(d[16:18]) == bits(pred.gamma.ravel())
+    assert bits(d[18:19]) == bits([block.ff])
+    assert relative(d[0:4], block.P) <= (0.0 if terminal == "explicit" else DESIGN_RTOL)
+    exact = terminal == "explicit"
+    assert relative(d[4:4 + n * n], pred.Hg.ravel()) <= (0.0 if exact else DESIGN_RTOL)
+    assert relative(d[8:8 + 2 * n], pred.Fg.ravel()) <= (0.0 if exact else DESIGN_RTOL)
+
+
+@pytest.mark.parametrize("type_name, params", [
+    ("mpc1", {}), ("mpc1", {"period": 0.025, "ffgain": 0.0, "eps": 0.04, "delay": 1, "max_iter": 175}),
+    ("mpc1", {"integrator": "rk4", "horizon": 0.2}),
+    ("mpc2", {}), ("mpc2", {"period": 0.025, "horizon": 0.5, "delay": 1, "max_iter": 175}),
+    ("mpc2", {"period": 0.2, "gradient": "report", "integrator": "rk4", "delay": 1}),
+])
+def test_mpc_explicit_terminal_steps_bit_identical(lib, type_name, params):
+    """With the design bit-identical (explicit terminal weight), the quasi-Newton steps are too (here on
+    a plausible trajectory of the pendulum near upright)."""
+    block = block_class(type_name)(terminal="explicit", p11=2.0, p12=0.3, p22=1.0, **params)
+    twin = CTwin(lib, type_name, block.p)
+    for k in range(300):
+        t = 0.01 * k
+        u = (0.05 * math.sin(3 * t), 0.15 * math.cos(3 * t), 0.3 * math.sin(t), 0.3 * math.cos(t))
+        assert bits(twin.step(k * block.n_ticks, u)) == bits(block.step(k * block.n_ticks, block.n_ticks, u)), k
+
+
+def test_signal_bit_identical(lib):
+    cases = [{"kind": "step", "start": 0.5, "value": -2.5}, {"kind": "pulse", "start": 0.1, "duration": 0.05, "value": 0.1},
+             {"kind": "table", "table": " 0 1e-3 ; 0.25 -7;;0.3 1_000.5; 1.0 0"},
+             {"kind": "table", "table": ""}, {"kind": "pulse", "period": 0.025, "start": 0.05, "duration": 0.1,
+                                              "value": 3.0}]
+    for params in cases:
+        block = block_class("signal")(**params)
+        twin = CTwin(lib, "signal", block.p)
+        assert bits(twin.outputs()) == bits(block.y)
+        for k in range(0, 300, block.n_ticks):
+            assert bits(twin.step(k, ())) == bits(block.step(k, block.n_ticks, ())), (params, k)
+
+
+@pytest.mark.parametrize("params", [
+    {}, {"noise_std": 0.01, "seed": 7}, {"noise_std": 0.3, "seed": -123456789, "k_resp": 0.4},
+    {"transport_delay": 0.02, "k_resp": 1.6, "noise_std": 0.05, "seed": 2**31 - 1},
+    {"period": 0.025, "transport_delay": 0.1, "noise_std": 1.0, "seed": 0},
+])
+def test_channel_bit_identical(lib, params):
+    block = block_class("channel")(**params)
+    twin = CTwin(lib, "channel", block.p)
+    rng = np.random.default_rng(5)
+    for k in range(500):
+        u = (float(np.sin(0.05 * k) + 0.1 * rng.standard_normal()),)
+        assert bits(twin.step(k * block.n_ticks, u)) == bits(block.step(k * block.n_ticks, block.n_ticks, u)), k
+
+
+SETUP_ERRORS = [
+    ("lqr", {"period": 0.0075}, "period"),
+    ("lqr", {"J": 0.1}, "J"),
+    ("lqr", {"candidate": 12}, "candidate"),
+    ("lqr", {"candidate": 0, "q11": -1.0}, "Q"),
+    ("lqr", {"candidate": 0, "r": 0.0}, "R"),
+    ("lqr", {"gain_design": "place", "pole1": 0.5}, "poles"),
+    ("lqr4", {"J2": 0.001}, "J"),
+    ("lqr4", {"period": 0.0125}, "period"),
+    ("mpc1", {"horizon": 0.002}, "horizon"),
+    ("mpc1", {"horizon": 0.5, "h_pred": 0.0001}, "h_pred"),
+    ("mpc1", {"horizon": 0.5, "h_pred": 0.003}, "h_pred"),
+    ("mpc1", {"period": 0.025, "horizon": 0.05, "h_pred": 0.01, "delay": 1}, "h_pred"),
+    ("mpc1", {"max_iter": 501}, "max_iter"),
+    ("mpc1", {"terminal": "explicit", "p11": -1.0}, "P"),
+    ("mpc1", {"candidate": 10}, "candidate"),
+    ("mpc1", {"J1": 0.001}, "J"),
+    ("mpc2", {"horizon": 0.005}, "horizon"),
+    ("mpc2", {"horizon": 0.015}, "h_pred"),
+    ("mpc2", {"period": 0.01, "max_iter": 1001}, "max_iter"),
+    ("supervisor", {"period": 0.003}, "period"),
+    ("iofl_swingup", {"J": 0.07}, "J"),
+    ("simple_swingup", {"period": 0.0101}, "period"),
+    ("signal", {"start": 0.0025}, "start"),
+    ("signal", {"kind": "pulse", "start": 1.0}, "duration"),
+    ("signal", {"kind": "table", "table": "0 1; 0.0025 2"}, "table"),
+    ("signal", {"kind": "table", "table": "0 1; 0 2"}, "table"),
+    ("signal", {"kind": "table", "table": "0 1 2"}, "table"),
+    ("signal", {"kind": "table", "table": "0 0x10"}, "table"),
+    ("signal", {"kind": "table", "table": "0.5 nan"}, "table"),
+    ("channel", {"transport_delay": 0.0075}, "transport_delay"),
+    ("channel", {"period": 0.01, "transport_delay": 0.015}, "transport_delay"),
+]
+
+
+@pytest.mark.parametrize("type_name, params, field", SETUP_ERRORS,
+                         ids=[f"{t}-{f}-{i}" for i, (t, _, f) in enumerate(SETUP_ERRORS)])
+def test_setup_error_names_the_parameter(lib, type_name, params, field):
+    """Both refuse the parameters; the C twin's one line starts with the parameter the Python block names."""
+    with pytest.raises(ParameterError) as python:
+        block_class(type_name)(**params)
+    assert python.value.field == field
+    cls = block_class(type_name)
+    values = {v.name: v.default for v in cls.all_parameters()}
+    values.update({k: cls.resolve_parameters({k: v})[k] for k, v in params.items()})
+    with pytest.raises(ParameterError) as twin:
+        CTwin(lib, type_name, values)
+    assert twin.value.field == field
+    assert "\n" not in str(twin.value)
+
+
+def test_lqr_without_stabilising_solution_is_refused(lib):
+    """Weights that leave the double integrator undetectable: SciPy returns its marginal solution
+    (K1 of the size of the rounding, a closed-loop pole at 0), the C twin refuses them naming Q."""
+    values = block_class("lqr").resolve_parameters({"candidate": 0, "q11": 0.0, "q12": 0.0, "q22": 1.0})
+    block_class("lqr")(**values)
+    with pytest.raises(ParameterError) as twin:
+        CTwin(lib, "lqr", values)
+    assert twin.value.field == "Q"
+
+
+def test_channel_delay_beyond_the_twin_limit_is_refused(lib):
+    limit = int(re.search(r"#define CHANNEL_MAX_DELAY (\d+)", c_twins.c_header("channel").read_text()).group(1))
+    values = block_class("channel").resolve_parameters({"transport_delay": 0.005 * (limit + 1)})
+    with pytest.raises(ParameterError, match="at most"):
+        CTwin(lib, "channel", values)
+
+
+@pytest.mark.parametrize("scenario, nodes", [("supervised_nlc", ("supervisor", "swingup")),
+                                             ("swingup_simple_nlc", ("supervisor", "swingup"))])
+def test_scenario_rows_bit_identical_with_twins(lib, tmp_path, scenario, nodes):
+    """A shipped scenario with its nodes of these blocks replaced by their C twins gives the same rows."""
+    from cosim.scenario import load_scenario
+
+    spec = load_scenario(SCENARIOS / f"{scenario}.toml")
+    header, python_rows, ok = run_scenario(SCENARIOS / f"{scenario}.toml", tmp_path / "py")
+    _, c_rows, c_ok = run_scenario(SCENARIOS / f"{scenario}.toml", tmp_path / "c",
+                                   {n: twin_class(lib, spec.nodes[n].fmu) for n in nodes})
+    assert ok and c_ok
+    assert [bits(r) for r in c_rows] == [bits(r) for r in python_rows]
