@@ -21,39 +21,41 @@ from pendubot_fmu.registry import block_class
 
 ROOT = Path(__file__).resolve().parents[1]
 C_BLOCKS = ROOT / "pendubot_fmu" / "c" / "blocks"
-#: The C twins of this helper's tests (type names), and the shared source every one links.
+#: The C twins these tests cover (type names): each is ``<type>.c`` with its ``<type>.h``, the shared
+#: code header-only.
 TWINS = ("lqr", "lqr4", "mpc1", "mpc2", "supervisor", "simple_swingup", "iofl_swingup", "signal", "channel")
-SHARED = ("pb_design.c",)
 #: Bytes reserved for a C state struct (larger than every NAME_state).
 STATE_BYTES = 1 << 16
 #: Length of a free String parameter's char array (signal's table), as in the C headers.
 STRING_LENGTHS = {("signal", "table"): 4096}
 
 
-#: Twins that share one C file.
-SHARED_SOURCES = {"mpc1": "mpc", "mpc2": "mpc", "iofl_swingup": "swingup", "simple_swingup": "swingup"}
-
-
 def c_source(type_name: str) -> Path:
-    """The C file of a twin (MPC-1 and MPC-2 share ``mpc.c``, the swing-ups ``swingup.c``)."""
-    return C_BLOCKS / f"{SHARED_SOURCES.get(type_name, type_name)}.c"
+    """The C file of a twin."""
+    return C_BLOCKS / f"{type_name}.c"
 
 
 def c_header(type_name: str) -> Path:
     """The C header that declares ``<type_name>_params``."""
-    return C_BLOCKS / f"{SHARED_SOURCES.get(type_name, type_name) if type_name.startswith('mpc') else type_name}.h"
+    return C_BLOCKS / f"{type_name}.h"
 
 
-def compile_twins(out_dir: Path) -> ctypes.CDLL:
-    """Compile every twin and the shared maths into ``out_dir/c_blocks.so`` and load it."""
+def compile_twins(out_dir: Path) -> dict[str, ctypes.CDLL]:
+    """Compile each twin on its own (one translation unit, as an FMU binary holds it) into
+    ``out_dir/<type>.so`` and load them: ``{type: library}``."""
     gcc = shutil.which("gcc")
     if gcc is None:
         raise RuntimeError("gcc not found")
-    sources = sorted({str(c_source(t)) for t in TWINS if c_source(t).exists()} | {str(C_BLOCKS / s) for s in SHARED})
-    lib = out_dir / "c_blocks.so"
-    subprocess.run([gcc, "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", "-pedantic",
-                    "-shared", "-fPIC", "-o", str(lib), *sources, "-lm"], check=True, capture_output=True, text=True)
-    return ctypes.CDLL(str(lib))
+    libs = {}
+    for type_name in TWINS:
+        lib = out_dir / f"{type_name}.so"
+        done = subprocess.run([gcc, "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", "-pedantic",
+                               "-shared", "-fPIC", "-o", str(lib), str(c_source(type_name)), "-lm"],
+                              capture_output=True, text=True)
+        if done.returncode != 0:
+            raise RuntimeError(f"gcc failed on {c_source(type_name).name}:\n{done.stderr}")
+        libs[type_name] = ctypes.CDLL(str(lib))
+    return libs
 
 
 def c_field(type_name: str, var: Var) -> tuple[str, Any]:
@@ -124,7 +126,8 @@ def fill_params(type_name: str, values: dict[str, Any]) -> ctypes.Structure:
 class CTwin:
     """One instance of a C twin: ``setup`` then ``step``, outputs as doubles."""
 
-    def __init__(self, lib: ctypes.CDLL, type_name: str, values: dict[str, Any]):
+    def __init__(self, libs: dict[str, ctypes.CDLL], type_name: str, values: dict[str, Any]):
+        lib = libs[type_name]
         self.type_name = type_name
         self.n_out = len(block_class(type_name).outputs)
         self.n_in = len(block_class(type_name).inputs)
@@ -159,20 +162,20 @@ class CTwin:
         return list((ctypes.c_double * n).from_buffer(self.state))
 
 
-def default_params(lib: ctypes.CDLL, type_name: str) -> ctypes.Structure:
+def default_params(libs: dict[str, ctypes.CDLL], type_name: str) -> ctypes.Structure:
     """The struct that ``<type_name>_default_params`` fills."""
     struct = params_struct(type_name)()
-    getattr(lib, f"{type_name}_default_params")(ctypes.byref(struct))
+    getattr(libs[type_name], f"{type_name}_default_params")(ctypes.byref(struct))
     return struct
 
 
-def twin_class(lib: ctypes.CDLL, type_name: str) -> type[Block]:
+def twin_class(libs: dict[str, ctypes.CDLL], type_name: str) -> type[Block]:
     """A subclass of the Python block that computes with the C twin (same interface and checks)."""
     base = block_class(type_name)
     out_types = [v.type for v in base.outputs]
 
     def setup(self) -> None:
-        self.twin = CTwin(lib, type_name, self.p)
+        self.twin = CTwin(libs, type_name, self.p)
         self.y = tuple(t(v) for t, v in zip(out_types, self.twin.outputs()))
 
     def advance(self, tick: int, u) -> tuple:

@@ -189,7 +189,7 @@ def test_lqr4_linearisation_bit_identical(lib):
     values = block_class("lqr4").resolve_parameters({"J1": 0.25, "g1": 1.9})
     A, B = linearize_upright(PendubotParameters.from_mapping(values))
     a, b = (c_twins.ctypes.c_double * 16)(), (c_twins.ctypes.c_double * 4)()
-    lib.lqr4_linearize(c_twins.ctypes.byref(c_twins.fill_params("lqr4", values)), a, b)
+    lib["lqr4"].lqr4_linearize(c_twins.ctypes.byref(c_twins.fill_params("lqr4", values)), a, b)
     assert bits(a) == bits(A.ravel()) and bits(b) == bits(B.ravel())
 
 
@@ -228,6 +228,9 @@ def test_mpc_design_agrees(lib, type_name, params, terminal):
     ("mpc1", {"integrator": "rk4", "horizon": 0.2}),
     ("mpc2", {}), ("mpc2", {"period": 0.025, "horizon": 0.5, "delay": 1, "max_iter": 175}),
     ("mpc2", {"period": 0.2, "gradient": "report", "integrator": "rk4", "delay": 1}),
+    ("mpc1", {"solver": "exact", "period": 0.2, "integrator": "rk4", "delay": 1}),
+    ("mpc2", {"solver": "exact", "period": 0.025, "horizon": 0.5, "delay": 1}),
+    ("mpc2", {"solver": "exact", "gradient": "report"}),
 ])
 def test_mpc_explicit_terminal_steps_bit_identical(lib, type_name, params):
     """With the design bit-identical (explicit terminal weight), the quasi-Newton steps are too (here on
@@ -238,6 +241,31 @@ def test_mpc_explicit_terminal_steps_bit_identical(lib, type_name, params):
         t = 0.01 * k
         u = (0.05 * math.sin(3 * t), 0.15 * math.cos(3 * t), 0.3 * math.sin(t), 0.3 * math.cos(t))
         assert bits(twin.step(k * block.n_ticks, u)) == bits(block.step(k * block.n_ticks, block.n_ticks, u)), k
+
+
+def supervisor_inputs(rng) -> list[tuple[float, ...]]:
+    """Inputs that walk the supervisor through every event of Fig. 4.2 (0-7), with noise."""
+    pi = math.pi
+    phases = ([(0.0, 0.0, 2.5, -3.0)] * 12 + [(0.0, 0.0, pi - 0.2, -0.5)] * 5 + [(0.0, 0.0, pi - 0.1, -0.3)] * 5
+              + [(0.0, (-1.0) ** k * 0.1, pi - 0.05, 0.01) for k in range(6)] + [(0.3, 2.0, pi, 0.0)] * 30
+              + [(0.1, 1.0, 0.1, 0.5)] * 10 + [(0.05, 0.0, 2.0, 1.0)] * 10 + [(0.1, 1.0, 0.1, 0.5)] * 10)
+    return [(phi, phid, psi, psid, float(rng.normal()), float(rng.normal())) for phi, phid, psi, psid in phases]
+
+
+@pytest.mark.parametrize("params", [{"wait_s": 0.1}, {"wait_s": 0.1, "recover": True, "swingup": "simple",
+                                                      "catch_phid": 1.5}, {"calibrate": False, "wait_s": 0.0},
+                                    {"period": 0.01, "wait_s": 0.05, "speed_ki": 0.0}])
+def test_supervisor_every_event_bit_identical(lib, params):
+    block = block_class("supervisor")(**params)
+    twin = CTwin(lib, "supervisor", block.p)
+    assert bits(twin.outputs()) == bits(block.y)
+    events = set()
+    for k, u in enumerate(supervisor_inputs(np.random.default_rng(3))):
+        y = block.step(k * block.n_ticks, block.n_ticks, u)
+        assert bits(twin.step(k * block.n_ticks, u)) == bits(y), k
+        events.add(y[2])
+    if params.get("calibrate", True):
+        assert events >= {0, 1, 2, 3, 4, 5, 6, 7}
 
 
 def test_signal_bit_identical(lib):
@@ -335,15 +363,54 @@ def test_channel_delay_beyond_the_twin_limit_is_refused(lib):
         CTwin(lib, "channel", values)
 
 
-@pytest.mark.parametrize("scenario, nodes", [("supervised_nlc", ("supervisor", "swingup")),
-                                             ("swingup_simple_nlc", ("supervisor", "swingup"))])
-def test_scenario_rows_bit_identical_with_twins(lib, tmp_path, scenario, nodes):
-    """A shipped scenario with its nodes of these blocks replaced by their C twins gives the same rows."""
+EXPLICIT_TERMINAL = {"nodes": {"outer": {"parameters": {"terminal": "explicit", "p11": 20.0, "p12": 5.0, "p22": 9.0}}}}
+
+
+@pytest.mark.parametrize("scenario, nodes, overrides", [("supervised_nlc", ("supervisor", "swingup"), None),
+                                                        ("swingup_simple_nlc", ("supervisor", "swingup"), None),
+                                                        ("mpc2_5ms", ("outer",), EXPLICIT_TERMINAL)])
+def test_scenario_rows_bit_identical_with_twins(lib, tmp_path, scenario, nodes, overrides):
+    """A shipped scenario with its nodes of these blocks replaced by their C twins gives the same rows
+    (an MPC scenario with an explicit terminal weight, its design being route (a) throughout)."""
     from cosim.scenario import load_scenario
 
-    spec = load_scenario(SCENARIOS / f"{scenario}.toml")
-    header, python_rows, ok = run_scenario(SCENARIOS / f"{scenario}.toml", tmp_path / "py")
-    _, c_rows, c_ok = run_scenario(SCENARIOS / f"{scenario}.toml", tmp_path / "c",
-                                   {n: twin_class(lib, spec.nodes[n].fmu) for n in nodes})
+    path = SCENARIOS / f"{scenario}.toml"
+    spec = load_scenario(path, overrides)
+    header, python_rows, ok = run_scenario(path, tmp_path / "py", overrides=overrides)
+    _, c_rows, c_ok = run_scenario(path, tmp_path / "c", {n: twin_class(lib, spec.nodes[n].fmu) for n in nodes},
+                                   overrides)
     assert ok and c_ok
+    assert len(python_rows) == round(spec.duration / 0.005) + 1
     assert [bits(r) for r in c_rows] == [bits(r) for r in python_rows]
+
+
+def twinned_scenarios() -> list[str]:
+    """The shipped scenarios with at least one node of a block of TWINS."""
+    from cosim.scenario import load_scenario
+
+    return [p.stem for p in sorted(SCENARIOS.glob("*.toml"))
+            if any(n.fmu in TWINS for n in load_scenario(p).nodes.values())]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", twinned_scenarios())
+def test_every_twinned_scenario(lib, tmp_path, scenario):
+    """Every shipped scenario with its nodes of these blocks as C twins (docs/c_blocks.md, "What the
+    differences do"): bit-identical rows with the design-free twins; with a route (b) design the plant
+    and filter columns bit-identical (the differences stay below the DAC's step) and the twins' and the
+    inner loop's outputs within 1e-5 (the largest measured: 1.2e-6 V of inner.u in mpc2_5ms)."""
+    from cosim.scenario import load_scenario
+
+    path = SCENARIOS / f"{scenario}.toml"
+    twinned = {n: node.fmu for n, node in load_scenario(path).nodes.items() if node.fmu in TWINS}
+    header, python_rows, ok = run_scenario(path, tmp_path / "py")
+    _, c_rows, c_ok = run_scenario(path, tmp_path / "c", {n: twin_class(lib, t) for n, t in twinned.items()})
+    assert ok == c_ok and len(c_rows) == len(python_rows)
+    designed = [n for n, t in twinned.items() if t in ("lqr", "lqr4", "mpc1", "mpc2")]
+    loose = {i for i, name in enumerate(header) if name.split(".")[0] in designed + ["inner"]} if designed else set()
+    for c_row, python_row in zip(c_rows, python_rows):
+        for i, (a, b) in enumerate(zip(c_row, python_row)):
+            if i in loose:
+                assert abs(a - b) <= 1e-5, header[i]
+            else:
+                assert bits([a]) == bits([b]), header[i]

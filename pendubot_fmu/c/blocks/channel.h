@@ -5,7 +5,8 @@
 #define PB_CHANNEL_H
 
 #include <stddef.h>
-#include <stdint.h>
+
+#include "pb_random.h"
 
 /* Most periods of transport delay the C twin holds (its state is a fixed struct). */
 #define CHANNEL_MAX_DELAY 4096
@@ -19,10 +20,9 @@ typedef struct {
 typedef struct {
     double buffer[CHANNEL_MAX_DELAY + 1];   /* the last n_delay + 1 inputs, a ring */
     int n_delay, head, filled;               /* head: index of the oldest entry */
-    int has_r, has_gauss_next;
-    double r, gauss_next;
-    uint32_t mt[624];                        /* the Mersenne Twister of random.Random */
-    int mti;
+    int has_r;
+    double r;
+    pb_random rng;                           /* random.Random(seed) */
 } channel_state;
 
 void channel_default_params(channel_params *p);

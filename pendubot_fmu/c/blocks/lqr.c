@@ -1,6 +1,8 @@
-/* C twin of the LQR outer loop; mirrors pendubot_fmu/controllers/outer.py operation by operation. */
+/* C twin of the LQR outer loop; mirrors pendubot_fmu/controllers/outer.py operation by operation (the gains:
+ * outer_design.h, shared with the PD and NLC twins as the Python blocks share design.py). */
 #include "lqr.h"
 
+#include "outer_design.h"
 #include "pb_design.h"
 #include "pendubot_model.h"
 
@@ -28,24 +30,14 @@ void lqr_default_params(lqr_params *p)
 int lqr_setup(const lqr_params *p, lqr_state *s, double *y, char *msg, size_t msg_len)
 {
     long long n_ticks;
-    double h;
-    int i, discrete;
+    int i;
     if (pb_ticks_of(p->period, "period", 0, &n_ticks, msg, msg_len))
         return -1;
     if (pb_check_mass_matrix(p->J1, p->J2, p->J, msg, msg_len))
         return -1;
-    discrete = p->discretization == LQR_DISCRETIZATION_DISCRETE
-               || (p->discretization == LQR_DISCRETIZATION_AUTO && n_ticks > 1);
-    h = discrete ? (double)n_ticks * PB_BASE_STEP : 0.0;
-    if (p->gain_design == LQR_GAIN_DESIGN_PLACE) {
-        if (pb_outer_place(p->pole1, p->pole2, p->g2, h, s->K, msg, msg_len))
-            return -1;
-    } else {
-        double Q[4], R;
-        if (pb_weights(p->candidate, p->q11, p->q12, p->q22, p->r, Q, &R, msg, msg_len)
-            || pb_outer_lqr(Q, R, p->g2, h, s->K, msg, msg_len))
-            return -1;
-    }
+    if (pb_outer_gains(p->gain_design == LQR_GAIN_DESIGN_LQR, p->pole1, p->pole2, p->candidate, p->q11, p->q12,
+                       p->q22, p->r, p->discretization, p->g2, p->period, &s->K[0], &s->K[1], msg, msg_len))
+        return -1;
     for (i = 0; i < 4; i++)
         y[i] = 0.0;
     return 0;

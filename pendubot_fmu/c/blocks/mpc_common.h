@@ -1,15 +1,42 @@
-/* C twins of MPC-1 and MPC-2; mirror pendubot_fmu/controllers/mpc.py operation by operation. */
-#include "mpc.h"
+/* The shared part of the C twins of MPC-1 and MPC-2 (pendubot_fmu/controllers/mpc.py: MPCBase, LinearMPC,
+ * LinearPredictor, quasi_newton): the codes both parameter structs use, the state, and the implementation,
+ * header-only (static inline) for mpc1.c and mpc2.c. Design route: docs/c_blocks.md. */
+#ifndef PB_MPC_COMMON_H
+#define PB_MPC_COMMON_H
 
 #include <math.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <string.h>
 
 #include "pb_design.h"
 #include "pendubot_model.h"
 
+/* The codes of the String parameters both blocks declare (mpc1.h and mpc2.h name them per block). */
+#define MPC_TERMINAL_RICCATI 0
+#define MPC_TERMINAL_EXPLICIT 1
+#define MPC_INTEGRATOR_EULER 0
+#define MPC_INTEGRATOR_RK4 1
+#define MPC_SOLVER_QUASI_NEWTON 0
+#define MPC_SOLVER_EXACT 1
+
+/* mpc.MAX_PREDICTION_STEPS and mpc.LINEAR_ITERATIONS_PER_TICK */
+#define MPC_MAX_PREDICTION_STEPS 2000
+#define MPC_LINEAR_ITERATIONS_PER_TICK 500
+
+/* The state of both: the design first (P, Hg, Fg, the prediction step), then the warm start. */
+typedef struct {
+    double P[4];            /* terminal weight */
+    double H[4], F[4];      /* gradient map g = H lambda + F eta0 (n_lambda x n_lambda, n_lambda x 2) */
+    double phi[4], gamma[2];/* one prediction step eta+ = phi eta + gamma lambda */
+    double ff;              /* feed-forward gain on yref */
+    double lam[2];          /* the previous solution (warm start) */
+    double applied;         /* lambda applied in the current period */
+    int n_lambda, sub_steps;
+} mpc_state;
+
 /* The parameters both blocks share (MPC-1: n_lambda = 1, gradient 'full'). */
-struct conf {
+struct mpc_conf {
     double J1, J2, J, g1, g2, b;
     int candidate;
     double q11, q12, q22, r;
@@ -23,21 +50,21 @@ struct conf {
     double period;
 };
 
-#define CONF_FROM(c, p, n, report_gradient)                                                                   \
+#define MPC_CONF_FROM(c, p, n, report_gradient)                                                                   \
     do {                                                                                                     \
         (c).J1 = (p)->J1; (c).J2 = (p)->J2; (c).J = (p)->J; (c).g1 = (p)->g1; (c).g2 = (p)->g2;              \
         (c).b = (p)->b; (c).candidate = (p)->candidate; (c).q11 = (p)->q11; (c).q12 = (p)->q12;              \
-        (c).q22 = (p)->q22; (c).r = (p)->r; (c).explicit_terminal = (p)->terminal == MPC1_TERMINAL_EXPLICIT; \
+        (c).q22 = (p)->q22; (c).r = (p)->r; (c).explicit_terminal = (p)->terminal == MPC_TERMINAL_EXPLICIT; \
         (c).p11 = (p)->p11; (c).p12 = (p)->p12; (c).p22 = (p)->p22; (c).horizon = (p)->horizon;            \
-        (c).h_pred = (p)->h_pred; (c).rk4 = (p)->integrator == MPC1_INTEGRATOR_RK4;                          \
-        (c).exact = (p)->solver == MPC1_SOLVER_EXACT; (c).max_iter = (p)->max_iter; (c).tol = (p)->tol;      \
+        (c).h_pred = (p)->h_pred; (c).rk4 = (p)->integrator == MPC_INTEGRATOR_RK4;                          \
+        (c).exact = (p)->solver == MPC_SOLVER_EXACT; (c).max_iter = (p)->max_iter; (c).tol = (p)->tol;      \
         (c).delay = (p)->delay; (c).alpha = (p)->alpha; (c).lambda_max = (p)->lambda_max;                    \
         (c).ffgain = (p)->ffgain; (c).eps = (p)->eps; (c).report = (report_gradient); (c).n_lambda = (n);    \
         (c).period = (p)->period;                                                                            \
     } while (0)
 
 /* mpc.step_matrices: Euler, or the fourth-order Taylor polynomials of the ZOH map (2 states, 1 input). */
-static void step_matrices(const double A[4], const double B[2], double h, int rk4, double phi[4], double gamma[2])
+static inline void mpc_step_matrices(const double A[4], const double B[2], double h, int rk4, double phi[4], double gamma[2])
 {
     static const double eye[4] = {1.0, 0.0, 0.0, 1.0};
     double ha[4], ha2[4], ha3[4], ha4[4], poly[4];
@@ -67,27 +94,27 @@ static void step_matrices(const double A[4], const double B[2], double h, int rk
  * later) accumulate a length-2 product with one fused multiply-add: a0 b0 + a1 b1 as fma(a1, b1, a0 b0)
  * (matrix-matrix and vector-matrix products), or as fma(a0, b0, a1 b1) (matrix-vector products, gemv).
  * C99's fma() is correctly rounded everywhere, so these give OpenBLAS's bits on every machine. */
-static double dot_mm(double a0, double b0, double a1, double b1)
+static inline double mpc_dot_mm(double a0, double b0, double a1, double b1)
 {
     return fma(a1, b1, a0 * b0);
 }
 
-static double dot_mv(double a0, double b0, double a1, double b1)
+static inline double mpc_dot_mv(double a0, double b0, double a1, double b1)
 {
     return fma(a0, b0, a1 * b1);
 }
 
 /* v' W w for 2-vectors as NumPy evaluates (v @ W) @ w. */
-static double quad(const double v[2], const double W[4], const double w[2])
+static inline double mpc_quad(const double v[2], const double W[4], const double w[2])
 {
-    double vw0 = dot_mm(v[0], W[0], v[1], W[2]), vw1 = dot_mm(v[0], W[1], v[1], W[3]);
-    return dot_mm(vw0, w[0], vw1, w[1]);
+    double vw0 = mpc_dot_mm(v[0], W[0], v[1], W[2]), vw1 = mpc_dot_mm(v[0], W[1], v[1], W[3]);
+    return mpc_dot_mm(vw0, w[0], vw1, w[1]);
 }
 
 /* LinearPredictor: the quadratic form H, F (_quadratic_form) and, for the report's structure, the
  * gradient map of _report_gradient_map, in one pass over the prediction steps. Column j of L is the
  * sensitivity to lambda piece j, M the sensitivity to eta0 (2 x 2). */
-static void predictor(const struct conf *c, const double Q[4], double R, mpc_state *s, long long n_steps)
+static inline void mpc_predictor(const struct mpc_conf *c, const double Q[4], double R, mpc_state *s, long long n_steps)
 {
     const int n = c->n_lambda;
     double M[4] = {1.0, 0.0, 0.0, 1.0}, Mn[4];
@@ -101,10 +128,10 @@ static void predictor(const struct conf *c, const double Q[4], double R, mpc_sta
         piece = (int)(k * n / n_steps);
         for (i = 0; i < 2; i++)
             for (j = 0; j < 2; j++)
-                Mn[i * 2 + j] = dot_mm(s->phi[i * 2], M[j], s->phi[i * 2 + 1], M[2 + j]);
+                Mn[i * 2 + j] = mpc_dot_mm(s->phi[i * 2], M[j], s->phi[i * 2 + 1], M[2 + j]);
         memcpy(M, Mn, sizeof M);
         for (j = 0; j < n; j++) {     /* phi @ L: a matrix-vector product for one piece */
-            double (*dot)(double, double, double, double) = n == 1 ? dot_mv : dot_mm;
+            double (*dot)(double, double, double, double) = n == 1 ? mpc_dot_mv : mpc_dot_mm;
             double l0 = dot(s->phi[0], L[j][0], s->phi[1], L[j][1]);
             double l1 = dot(s->phi[2], L[j][0], s->phi[3], L[j][1]);
             L[j][0] = l0;
@@ -118,30 +145,30 @@ static void predictor(const struct conf *c, const double Q[4], double R, mpc_sta
         Mc1[1] = M[3];
         for (i = 0; i < n; i++) {
             for (j = 0; j < n; j++)
-                H[i * n + j] += h * quad(L[i], Q, L[j]);
-            F[i * 2 + 0] += h * quad(L[i], Q, Mc0);
-            F[i * 2 + 1] += h * quad(L[i], Q, Mc1);
+                H[i * n + j] += h * mpc_quad(L[i], Q, L[j]);
+            F[i * 2 + 0] += h * mpc_quad(L[i], Q, Mc0);
+            F[i * 2 + 1] += h * mpc_quad(L[i], Q, Mc1);
         }
         H[piece * n + piece] += h * R;
         if (c->report) {
             for (j = 0; j < n; j++)
-                Hg[piece * n + j] += h * quad(L[piece], Q, L[j]);
+                Hg[piece * n + j] += h * mpc_quad(L[piece], Q, L[j]);
             Hg[piece * n + piece] += h * R;
-            Fg[piece * 2 + 0] += h * quad(L[piece], Q, Mc0);
-            Fg[piece * 2 + 1] += h * quad(L[piece], Q, Mc1);
+            Fg[piece * 2 + 0] += h * mpc_quad(L[piece], Q, Mc0);
+            Fg[piece * 2 + 1] += h * mpc_quad(L[piece], Q, Mc1);
         }
         if (k == n_steps - 1) {
             for (i = 0; i < n; i++) {
                 for (j = 0; j < n; j++)
-                    H[i * n + j] += quad(L[i], s->P, L[j]);
-                F[i * 2 + 0] += quad(L[i], s->P, Mc0);
-                F[i * 2 + 1] += quad(L[i], s->P, Mc1);
+                    H[i * n + j] += mpc_quad(L[i], s->P, L[j]);
+                F[i * 2 + 0] += mpc_quad(L[i], s->P, Mc0);
+                F[i * 2 + 1] += mpc_quad(L[i], s->P, Mc1);
             }
             if (c->report) {
                 for (j = 0; j < n; j++)
-                    Hg[piece * n + j] += quad(L[piece], s->P, L[j]);
-                Fg[piece * 2 + 0] += quad(L[piece], s->P, Mc0);
-                Fg[piece * 2 + 1] += quad(L[piece], s->P, Mc1);
+                    Hg[piece * n + j] += mpc_quad(L[piece], s->P, L[j]);
+                Fg[piece * 2 + 0] += mpc_quad(L[piece], s->P, Mc0);
+                Fg[piece * 2 + 1] += mpc_quad(L[piece], s->P, Mc1);
             }
         }
     }
@@ -149,7 +176,7 @@ static void predictor(const struct conf *c, const double Q[4], double R, mpc_sta
     memcpy(s->F, c->report ? Fg : F, sizeof F);
 }
 
-static int setup(const struct conf *c, mpc_state *s, double *y, char *msg, size_t msg_len)
+static inline int mpc_setup(const struct mpc_conf *c, mpc_state *s, double *y, char *msg, size_t msg_len)
 {
     const int n = c->n_lambda;
     const double A[4] = {0.0, 1.0, 0.0, 0.0};
@@ -208,8 +235,8 @@ static int setup(const struct conf *c, mpc_state *s, double *y, char *msg, size_
     }
     s->ff = c->ffgain > 0.0 ? c->ffgain : pb_ffgain(c->eps, h_sub);
     s->n_lambda = n;
-    step_matrices(A, B, c->h_pred, c->rk4, s->phi, s->gamma);
-    predictor(c, Q, R, s, (long long)pb_round(horizon / c->h_pred));
+    mpc_step_matrices(A, B, c->h_pred, c->rk4, s->phi, s->gamma);
+    mpc_predictor(c, Q, R, s, (long long)pb_round(horizon / c->h_pred));
     allowed = MPC_LINEAR_ITERATIONS_PER_TICK * n_ticks;
     if (c->max_iter > allowed) {
         snprintf(msg, msg_len, "max_iter: must be <= %lld for a %g s period (%d per 5 ms; got %d)", allowed, h_sub,
@@ -222,7 +249,7 @@ static int setup(const struct conf *c, mpc_state *s, double *y, char *msg, size_
 }
 
 /* mpc._quasi_newton_1d on g(l) = h11 l + f1, J(l) = l (0.5 h11 l + f1). */
-static double quasi_newton_1d(double h11, double f1, double lam, double alpha, int max_iter, double tol, int *iters,
+static inline double mpc_quasi_newton_1d(double h11, double f1, double lam, double alpha, int max_iter, double tol, int *iters,
                               double *gnorm)
 {
     double hinv = 1.0, g = h11 * lam + f1, f = lam * (0.5 * h11 * lam + f1);
@@ -258,7 +285,7 @@ static double quasi_newton_1d(double h11, double f1, double lam, double alpha, i
 }
 
 /* LinearMPC.solve's grad and cost for two pieces, summed as Python's sum() does (from 0). */
-static void grad2(const double H[4], const double f[2], const double lam[2], double g[2])
+static inline void mpc_grad2(const double H[4], const double f[2], const double lam[2], double g[2])
 {
     int i;
     for (i = 0; i < 2; i++) {
@@ -269,7 +296,7 @@ static void grad2(const double H[4], const double f[2], const double lam[2], dou
     }
 }
 
-static double cost2(const double H[4], const double f[2], const double lam[2])
+static inline double mpc_cost2(const double H[4], const double f[2], const double lam[2])
 {
     double total = 0.0;
     int i;
@@ -282,7 +309,7 @@ static double cost2(const double H[4], const double f[2], const double lam[2])
     return total;
 }
 
-static double norm2(const double v[2])
+static inline double mpc_norm2(const double v[2])
 {
     double acc = 0.0;
     acc += v[0] * v[0];
@@ -292,14 +319,14 @@ static double norm2(const double v[2])
 
 /* mpc.quasi_newton for two unknowns without projection (max_step infinite); with_cost = 0 takes the fixed
  * step alpha s without the cost check (the report's gradient). */
-static void quasi_newton_2d(const double H[4], const double f[2], double lam[2], double alpha, int max_iter,
+static inline void mpc_quasi_newton_2d(const double H[4], const double f[2], double lam[2], double alpha, int max_iter,
                             double tol, int with_cost, int *iters, double *gnorm_out)
 {
     double Hinv[4] = {1.0, 0.0, 0.0, 1.0}, g[2], fval, gnorm;
     int it = 0, i, j;
-    grad2(H, f, lam, g);
-    fval = with_cost ? cost2(H, f, lam) : 0.0;
-    gnorm = norm2(g);
+    mpc_grad2(H, f, lam, g);
+    fval = with_cost ? mpc_cost2(H, f, lam) : 0.0;
+    gnorm = mpc_norm2(g);
     while (it < max_iter && gnorm > tol) {
         double s[2], trial[2], g_new[2], delta[2], gamma[2], v[2], a, s_norm, f_trial = fval, den;
         int tries;
@@ -310,19 +337,19 @@ static void quasi_newton_2d(const double H[4], const double f[2], double lam[2],
             acc += Hinv[i * 2 + 1] * g[1];
             s[i] = -acc;
         }
-        s_norm = norm2(s);
+        s_norm = mpc_norm2(s);
         a = alpha * s_norm <= INFINITY ? alpha : INFINITY / s_norm;
         for (tries = 0; tries < 20; tries++) {
             trial[0] = lam[0] + a * s[0];
             trial[1] = lam[1] + a * s[1];
-            f_trial = with_cost ? cost2(H, f, trial) : fval;
+            f_trial = with_cost ? mpc_cost2(H, f, trial) : fval;
             if (f_trial <= fval)
                 break;
             a *= 0.5;
         }
         if (tries == 20)
             break;
-        grad2(H, f, trial, g_new);
+        mpc_grad2(H, f, trial, g_new);
         for (i = 0; i < 2; i++) {
             delta[i] = trial[i] - lam[i];
             gamma[i] = g_new[i] - g[i];
@@ -336,7 +363,7 @@ static void quasi_newton_2d(const double H[4], const double f[2], double lam[2],
         den = 0.0;
         den += v[0] * gamma[0];
         den += v[1] * gamma[1];
-        if (fabs(den) > 1e-14 * (norm2(v) * norm2(gamma) + 1e-300))
+        if (fabs(den) > 1e-14 * (mpc_norm2(v) * mpc_norm2(gamma) + 1e-300))
             for (i = 0; i < 2; i++)
                 for (j = 0; j < 2; j++)
                     Hinv[i * 2 + j] += v[i] * v[j] / den;
@@ -345,16 +372,34 @@ static void quasi_newton_2d(const double H[4], const double f[2], double lam[2],
         g[0] = g_new[0];
         g[1] = g_new[1];
         fval = f_trial;
-        gnorm = norm2(g);
+        gnorm = mpc_norm2(g);
     }
     *iters = it;
     *gnorm_out = gnorm;
 }
 
-static void step(const struct conf *c, mpc_state *s, const double *u, double *y)
+/* lam = -H^-1 rhs for 2 x 2 H as numpy.linalg.solve computes it (LAPACK dgesv of OpenBLAS): partial
+ * pivoting, the multiplier by the reciprocal pivot, the substitutions with a fused multiply-add. */
+static inline void mpc_solve2(const double H[4], const double rhs[2], double lam[2])
+{
+    double a11 = H[0], a12 = H[1], a21 = H[2], a22 = H[3], b1 = rhs[0], b2 = rhs[1], l, u22, x2;
+    if (fabs(a21) > fabs(a11)) {
+        double t;
+        t = a11; a11 = a21; a21 = t;
+        t = a12; a12 = a22; a22 = t;
+        t = b1; b1 = b2; b2 = t;
+    }
+    l = a21 * (1.0 / a11);
+    u22 = a22 - l * a12;
+    x2 = fma(-l, b1, b2) / u22;
+    lam[0] = -(fma(-a12, x2, b1) / a11);
+    lam[1] = -x2;
+}
+
+static inline void mpc_step(const struct mpc_conf *c, mpc_state *s, const double *u, double *y)
 {
     const int n = s->n_lambda;
-    double eta1, eta2, e1, e2, applied, gnorm, f[2];
+    double eta1, eta2, e1, e2, applied, gnorm, f[2] = {0.0, 0.0};
     int iters, i;
     pb_internal_states(c->J, c->J2, u[0], u[1], u[2], u[3], 1, &eta1, &eta2);
     e1 = eta1;
@@ -370,24 +415,22 @@ static void step(const struct conf *c, mpc_state *s, const double *u, double *y)
     }
     if (c->exact) {
         /* LinearPredictor.exact: -Hg^-1 (Fg eta0) */
-        double rhs[2] = {0.0, 0.0}, x[2];
-        for (i = 0; i < n; i++)
-            rhs[i] = s->F[i * 2 + 0] * e1 + s->F[i * 2 + 1] * e2;
-        if (pb_solve(n, 1, s->H, rhs, x) == 0)
-            for (i = 0; i < n; i++)
-                s->lam[i] = -x[i];
+        double rhs[2] = {0.0, 0.0};
+        for (i = 0; i < n; i++)      /* a one-row product accumulates as a vector-matrix one */
+            rhs[i] = (n == 1 ? mpc_dot_mm : mpc_dot_mv)(s->F[i * 2 + 0], e1, s->F[i * 2 + 1], e2);
+        if (n == 1)
+            s->lam[0] = -(rhs[0] / s->H[0]);
         else
-            for (i = 0; i < n; i++)
-                s->lam[i] = NAN;
+            mpc_solve2(s->H, rhs, s->lam);
         iters = 0;
         gnorm = 0.0;
     } else {
         for (i = 0; i < n; i++)
             f[i] = s->F[i * 2 + 0] * e1 + s->F[i * 2 + 1] * e2;
         if (n == 1)
-            s->lam[0] = quasi_newton_1d(s->H[0], f[0], s->lam[0], c->alpha, c->max_iter, c->tol, &iters, &gnorm);
+            s->lam[0] = mpc_quasi_newton_1d(s->H[0], f[0], s->lam[0], c->alpha, c->max_iter, c->tol, &iters, &gnorm);
         else
-            quasi_newton_2d(s->H, f, s->lam, c->alpha, c->max_iter, c->tol, !c->report, &iters, &gnorm);
+            mpc_quasi_newton_2d(s->H, f, s->lam, c->alpha, c->max_iter, c->tol, !c->report, &iters, &gnorm);
     }
     applied = pb_min(pb_max(s->lam[0], -c->lambda_max), c->lambda_max);
     s->applied = applied;
@@ -399,7 +442,7 @@ static void step(const struct conf *c, mpc_state *s, const double *u, double *y)
     y[5] = gnorm;
 }
 
-static void defaults(double *J1, double *J2, double *J, double *g1, double *g2, double *b)
+static inline void mpc_defaults(double *J1, double *J2, double *J, double *g1, double *g2, double *b)
 {
     *J1 = 0.22;
     *J2 = 0.019;
@@ -411,52 +454,13 @@ static void defaults(double *J1, double *J2, double *J, double *g1, double *g2, 
 
 #define MPC_DEFAULTS(p, alpha_default)                                                                        \
     do {                                                                                                     \
-        defaults(&(p)->J1, &(p)->J2, &(p)->J, &(p)->g1, &(p)->g2, &(p)->b);                                  \
+        mpc_defaults(&(p)->J1, &(p)->J2, &(p)->J, &(p)->g1, &(p)->g2, &(p)->b);                                  \
         (p)->candidate = 5; (p)->q11 = 10.0; (p)->q12 = 0.0; (p)->q22 = 10.0; (p)->r = 1.0;                  \
-        (p)->terminal = MPC1_TERMINAL_RICCATI; (p)->p11 = 0.0; (p)->p12 = 0.0; (p)->p22 = 0.0;               \
-        (p)->horizon = 0.0; (p)->h_pred = PB_BASE_STEP; (p)->integrator = MPC1_INTEGRATOR_EULER;             \
-        (p)->solver = MPC1_SOLVER_QUASI_NEWTON; (p)->max_iter = 20; (p)->tol = 1e-12; (p)->delay = 0;        \
+        (p)->terminal = MPC_TERMINAL_RICCATI; (p)->p11 = 0.0; (p)->p12 = 0.0; (p)->p22 = 0.0;               \
+        (p)->horizon = 0.0; (p)->h_pred = PB_BASE_STEP; (p)->integrator = MPC_INTEGRATOR_EULER;             \
+        (p)->solver = MPC_SOLVER_QUASI_NEWTON; (p)->max_iter = 20; (p)->tol = 1e-12; (p)->delay = 0;        \
         (p)->alpha = (alpha_default); (p)->lambda_max = 0.7; (p)->ffgain = 1.0; (p)->eps = 0.05;             \
         (p)->period = PB_BASE_STEP;                                                                          \
     } while (0)
 
-void mpc1_default_params(mpc1_params *p)
-{
-    MPC_DEFAULTS(p, 0.5);
-}
-
-void mpc2_default_params(mpc2_params *p)
-{
-    MPC_DEFAULTS(p, 1.0);
-    p->gradient = MPC2_GRADIENT_FULL;
-}
-
-int mpc1_setup(const mpc1_params *p, mpc1_state *s, double *y, char *msg, size_t msg_len)
-{
-    struct conf c;
-    CONF_FROM(c, p, 1, 0);
-    return setup(&c, s, y, msg, msg_len);
-}
-
-void mpc1_step(const mpc1_params *p, mpc1_state *s, long long tick, const double *u, double *y)
-{
-    struct conf c;
-    (void)tick;
-    CONF_FROM(c, p, 1, 0);
-    step(&c, s, u, y);
-}
-
-int mpc2_setup(const mpc2_params *p, mpc2_state *s, double *y, char *msg, size_t msg_len)
-{
-    struct conf c;
-    CONF_FROM(c, p, 2, p->gradient == MPC2_GRADIENT_REPORT);
-    return setup(&c, s, y, msg, msg_len);
-}
-
-void mpc2_step(const mpc2_params *p, mpc2_state *s, long long tick, const double *u, double *y)
-{
-    struct conf c;
-    (void)tick;
-    CONF_FROM(c, p, 2, p->gradient == MPC2_GRADIENT_REPORT);
-    step(&c, s, u, y);
-}
+#endif
