@@ -42,13 +42,13 @@ def c_header(type_name: str) -> Path:
 
 def compile_twins(out_dir: Path) -> dict[str, ctypes.CDLL]:
     """Compile each twin on its own (one translation unit, as an FMU binary holds it) into
-    ``out_dir/<type>.so`` and load them: ``{type: library}``."""
+    ``out_dir/c_twin_<type>.so`` and load them: ``{type: library}``."""
     gcc = shutil.which("gcc")
     if gcc is None:
         raise RuntimeError("gcc not found")
     libs = {}
     for type_name in TWINS:
-        lib = out_dir / f"{type_name}.so"
+        lib = out_dir / f"c_twin_{type_name}.so"      # not <type>.so: never an importable module name
         done = subprocess.run([gcc, "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", "-pedantic",
                                "-shared", "-fPIC", "-o", str(lib), str(c_source(type_name)), "-lm"],
                               capture_output=True, text=True)

@@ -222,7 +222,7 @@ static inline int mpc_setup(const struct mpc_conf *c, mpc_state *s, double *y, c
         double mid = 0.5 * (c->p11 + c->p22), rad = hypot(0.5 * (c->p11 - c->p22), c->p12);
         if (mid - rad < -1e-12) {
             snprintf(msg, msg_len, "P: must be positive semi-definite (eigenvalues [%s, %s])",
-                     pb_repr(mid - rad, t1, 32), pb_repr(mid + rad, t2, 32));
+                     pb_float_text(mid - rad, t1, 32), pb_float_text(mid + rad, t2, 32));
             return -1;
         }
         s->P[0] = c->p11;

@@ -27,7 +27,7 @@
 #define PB_BUF 16
 
 /* Python's repr of a float (the shortest text that reads back to it) into buf, for the messages. */
-static inline const char *pb_repr(double x, char *buf, size_t len)
+static inline const char *pb_float_text(double x, char *buf, size_t len)
 {
     int prec;
     if (isnan(x)) {
@@ -56,17 +56,17 @@ static inline int pb_ticks_of(double seconds, const char *field, int allow_zero,
     char text[32];
     double t = seconds / PB_BASE_STEP, n;
     if (!isfinite(seconds)) {
-        snprintf(msg, msg_len, "%s: must be a finite number of seconds (got %s)", field, pb_repr(seconds, text, 32));
+        snprintf(msg, msg_len, "%s: must be a finite number of seconds (got %s)", field, pb_float_text(seconds, text, 32));
         return -1;
     }
     if (!isfinite(t)) {
-        snprintf(msg, msg_len, "%s: is too large to count in 5 ms ticks (got %s s)", field, pb_repr(seconds, text, 32));
+        snprintf(msg, msg_len, "%s: is too large to count in 5 ms ticks (got %s s)", field, pb_float_text(seconds, text, 32));
         return -1;
     }
     n = pb_round(t);
     if (n < (allow_zero ? 0.0 : 1.0) || fabs(n * PB_BASE_STEP - seconds) > 1e-9 || n > 9.0e15) {
         snprintf(msg, msg_len, "%s: must be a %s integer multiple of 5 ms (got %s s)", field,
-                 allow_zero ? "non-negative" : "positive", pb_repr(seconds, text, 32));
+                 allow_zero ? "non-negative" : "positive", pb_float_text(seconds, text, 32));
         return -1;
     }
     *ticks = (long long)n;
