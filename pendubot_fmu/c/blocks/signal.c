@@ -77,7 +77,8 @@ static int read_float(const char *token, size_t len, double *value)
     for (; i < len; i++) {
         char ch = token[i];
         if (ch == '_') {
-            if (i == 0 || i + 1 >= len || !isdigit((unsigned char)token[i - 1]) || !isdigit((unsigned char)token[i + 1]))
+            if (i == 0 || i + 1 >= len || !isdigit((unsigned char)token[i - 1])
+                || !isdigit((unsigned char)token[i + 1]))
                 return -1;
             continue;
         }
@@ -157,12 +158,14 @@ static int parse_table(const char *text, signal_state *s, char *msg, size_t msg_
                 return -1;
             }
             if (!isfinite(v)) {
-                snprintf(msg, msg_len, "table: entry %d: value must be finite (got %s)", entry, pb_float_text(v, t1, 32));
+                snprintf(msg, msg_len, "table: entry %d: value must be finite (got %s)", entry,
+                         pb_float_text(v, t1, 32));
                 return -1;
             }
             if (s->count > 0 && (long long)n <= s->ticks[s->count - 1]) {
                 snprintf(msg, msg_len, "table: entry %d: times must increase (got %s s after %s s)", entry,
-                         pb_float_text(t, t1, 32), pb_float_text((double)s->ticks[s->count - 1] * PB_BASE_STEP, t2, 32));
+                         pb_float_text(t, t1, 32),
+                         pb_float_text((double)s->ticks[s->count - 1] * PB_BASE_STEP, t2, 32));
                 return -1;
             }
             if (s->count == SIGNAL_MAX_POINTS) {
