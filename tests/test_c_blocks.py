@@ -414,3 +414,18 @@ def test_every_twinned_scenario(lib, tmp_path, scenario):
                 assert abs(a - b) <= 1e-5, header[i]
             else:
                 assert bits([a]) == bits([b]), header[i]
+
+
+def test_states_are_plain_data():
+    """Every state struct of these twins (and the structs they embed) holds no pointer, so that a copy of
+    it is a copy of the block (the FMU state and its serialisation)."""
+    headers = {c_twins.c_header(t) for t in TWINS} | {c_twins.C_BLOCKS / h for h in ("mpc_common.h", "swingup.h",
+                                                                                      "pb_random.h")}
+    bodies = 0
+    for header in headers:
+        text = re.sub(r"/\*.*?\*/", "", header.read_text(), flags=re.S)
+        for body, name in re.findall(r"typedef struct \{([^{}]*)\}\s*(\w+);", text):
+            if not name.endswith("_params"):
+                bodies += 1
+                assert "*" not in body, f"{header.name}: {name} holds a pointer"
+    assert bodies >= 8
