@@ -26,7 +26,7 @@ int channel_setup(const channel_params *p, channel_state *s, double *y, char *ms
         return -1;
     if (delay_ticks % n_ticks) {
         snprintf(msg, msg_len, "transport_delay: must be a whole number of periods of %g s (got %s s)",
-                 (double)n_ticks * PB_BASE_STEP, pb_float_text(p->transport_delay, text, 32));
+                 (double)n_ticks * PB_BASE_STEP, pb_repr(p->transport_delay, text, 32));
         return -1;
     }
     if (delay_ticks / n_ticks > CHANNEL_MAX_DELAY) {

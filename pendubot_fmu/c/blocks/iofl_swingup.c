@@ -26,7 +26,8 @@ int iofl_swingup_setup(const iofl_swingup_params *p, iofl_swingup_state *s, doub
     return swingup_setup(p->J1, p->J2, p->J, p->g2, p->margin, p->period, s, y, msg, msg_len);
 }
 
-void iofl_swingup_step(const iofl_swingup_params *p, iofl_swingup_state *s, long long tick, const double *u, double *y)
+void iofl_swingup_step(const iofl_swingup_params *p, iofl_swingup_state *s, long long tick, const double *u,
+                       double *y)
 {
     double phi = u[0], phid = u[1], psi = u[2], psid = u[3], energy, psi_ref, pump, w, torque;
     (void)tick;

@@ -2,8 +2,7 @@
 #include "mpc1.h"
 
 /* The block's codes are the shared ones of mpc_common.h (a negative array size fails the build otherwise). */
-typedef char mpc1_codes_are_shared[MPC1_TERMINAL_EXPLICIT == MPC_TERMINAL_EXPLICIT
-                                    && MPC1_INTEGRATOR_RK4 == MPC_INTEGRATOR_RK4
+typedef char mpc1_codes_are_shared[MPC1_TERMINAL_EXPLICIT == MPC_TERMINAL_EXPLICIT && MPC1_INTEGRATOR_RK4 == MPC_INTEGRATOR_RK4
                                     && MPC1_SOLVER_EXACT == MPC_SOLVER_EXACT ? 1 : -1];
 
 void mpc1_default_params(mpc1_params *p)

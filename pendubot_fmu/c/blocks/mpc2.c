@@ -2,8 +2,7 @@
 #include "mpc2.h"
 
 /* The block's codes are the shared ones of mpc_common.h (a negative array size fails the build otherwise). */
-typedef char mpc2_codes_are_shared[MPC2_TERMINAL_EXPLICIT == MPC_TERMINAL_EXPLICIT
-                                    && MPC2_INTEGRATOR_RK4 == MPC_INTEGRATOR_RK4
+typedef char mpc2_codes_are_shared[MPC2_TERMINAL_EXPLICIT == MPC_TERMINAL_EXPLICIT && MPC2_INTEGRATOR_RK4 == MPC_INTEGRATOR_RK4
                                     && MPC2_SOLVER_EXACT == MPC_SOLVER_EXACT ? 1 : -1];
 
 void mpc2_default_params(mpc2_params *p)

@@ -1,6 +1,5 @@
 /* C twin of pendubot_fmu.controllers.mpc.MPC2: problem 3.9 on the internal dynamics (3.4) with two lambdas (only
- * lambda1 applied), the gradient of J ('full') or the report's per-piece sensitivities ('report').
- * Design route: docs/c_blocks.md. */
+ * lambda1 applied), the gradient of J ('full') or the report's per-piece sensitivities ('report'). Design route: docs/c_blocks.md. */
 #ifndef PB_MPC2_H
 #define PB_MPC2_H
 

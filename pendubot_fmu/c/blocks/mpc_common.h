@@ -64,8 +64,7 @@ struct mpc_conf {
     } while (0)
 
 /* mpc.step_matrices: Euler, or the fourth-order Taylor polynomials of the ZOH map (2 states, 1 input). */
-static inline void mpc_step_matrices(const double A[4], const double B[2], double h, int rk4, double phi[4],
-                                     double gamma[2])
+static inline void mpc_step_matrices(const double A[4], const double B[2], double h, int rk4, double phi[4], double gamma[2])
 {
     static const double eye[4] = {1.0, 0.0, 0.0, 1.0};
     double ha[4], ha2[4], ha3[4], ha4[4], poly[4];
@@ -223,7 +222,7 @@ static inline int mpc_setup(const struct mpc_conf *c, mpc_state *s, double *y, c
         double mid = 0.5 * (c->p11 + c->p22), rad = hypot(0.5 * (c->p11 - c->p22), c->p12);
         if (mid - rad < -1e-12) {
             snprintf(msg, msg_len, "P: must be positive semi-definite (eigenvalues [%s, %s])",
-                     pb_float_text(mid - rad, t1, 32), pb_float_text(mid + rad, t2, 32));
+                     pb_repr(mid - rad, t1, 32), pb_repr(mid + rad, t2, 32));
             return -1;
         }
         s->P[0] = c->p11;
@@ -250,8 +249,8 @@ static inline int mpc_setup(const struct mpc_conf *c, mpc_state *s, double *y, c
 }
 
 /* mpc._quasi_newton_1d on g(l) = h11 l + f1, J(l) = l (0.5 h11 l + f1). */
-static inline double mpc_quasi_newton_1d(double h11, double f1, double lam, double alpha, int max_iter, double tol,
-                                         int *iters, double *gnorm)
+static inline double mpc_quasi_newton_1d(double h11, double f1, double lam, double alpha, int max_iter, double tol, int *iters,
+                              double *gnorm)
 {
     double hinv = 1.0, g = h11 * lam + f1, f = lam * (0.5 * h11 * lam + f1);
     int it = 0;
@@ -321,7 +320,7 @@ static inline double mpc_norm2(const double v[2])
 /* mpc.quasi_newton for two unknowns without projection (max_step infinite); with_cost = 0 takes the fixed
  * step alpha s without the cost check (the report's gradient). */
 static inline void mpc_quasi_newton_2d(const double H[4], const double f[2], double lam[2], double alpha, int max_iter,
-                                       double tol, int with_cost, int *iters, double *gnorm_out)
+                            double tol, int with_cost, int *iters, double *gnorm_out)
 {
     double Hinv[4] = {1.0, 0.0, 0.0, 1.0}, g[2], fval, gnorm;
     int it = 0, i, j;

@@ -27,7 +27,7 @@
 #define PB_BUF 16
 
 /* Python's repr of a float (the shortest text that reads back to it) into buf, for the messages. */
-static inline const char *pb_float_text(double x, char *buf, size_t len)
+static inline const char *pb_repr(double x, char *buf, size_t len)
 {
     int prec;
     if (isnan(x)) {
@@ -51,25 +51,22 @@ static inline const char *pb_float_text(double x, char *buf, size_t len)
 
 /* blocks.ticks_of: seconds as a whole number of 5 ms ticks (positive, or >= 0 with allow_zero) into *ticks.
  * Returns 0, or -1 with the message naming field. */
-static inline int pb_ticks_of(double seconds, const char *field, int allow_zero, long long *ticks, char *msg,
-                              size_t msg_len)
+static inline int pb_ticks_of(double seconds, const char *field, int allow_zero, long long *ticks, char *msg, size_t msg_len)
 {
     char text[32];
     double t = seconds / PB_BASE_STEP, n;
     if (!isfinite(seconds)) {
-        snprintf(msg, msg_len, "%s: must be a finite number of seconds (got %s)", field,
-                 pb_float_text(seconds, text, 32));
+        snprintf(msg, msg_len, "%s: must be a finite number of seconds (got %s)", field, pb_repr(seconds, text, 32));
         return -1;
     }
     if (!isfinite(t)) {
-        snprintf(msg, msg_len, "%s: is too large to count in 5 ms ticks (got %s s)", field,
-                 pb_float_text(seconds, text, 32));
+        snprintf(msg, msg_len, "%s: is too large to count in 5 ms ticks (got %s s)", field, pb_repr(seconds, text, 32));
         return -1;
     }
     n = pb_round(t);
     if (n < (allow_zero ? 0.0 : 1.0) || fabs(n * PB_BASE_STEP - seconds) > 1e-9 || n > 9.0e15) {
         snprintf(msg, msg_len, "%s: must be a %s integer multiple of 5 ms (got %s s)", field,
-                 allow_zero ? "non-negative" : "positive", pb_float_text(seconds, text, 32));
+                 allow_zero ? "non-negative" : "positive", pb_repr(seconds, text, 32));
         return -1;
     }
     *ticks = (long long)n;
@@ -349,7 +346,7 @@ static inline int pb_gain(int n, int discrete, const double *A, const double *B,
 }
 
 static inline int pb_newton(int n, int discrete, const double *A, const double *B, const double *Q, double R, double *X,
-                            double *K)
+                  double *K)
 {
     double L[PB_BUF * PB_BUF * 4], Ac[PB_BUF * PB_BUF], rhs[PB_BUF * 2], next[PB_BUF * 2];
     int step, i, j, k, l, nn = n * n;
@@ -397,8 +394,8 @@ static inline int pb_newton(int n, int discrete, const double *A, const double *
 /* The 2n x 2n matrix of the sign method: the Hamiltonian [[A, -G], [-Q, -A']] (G = B R^-1 B') or, for the
  * discrete ARE, the Cayley transform (S - I)(S + I)^-1 of the symplectic S = [[A + G A^-T Q, -G A^-T],
  * [-A^-T Q, A^-T]] (|lambda| < 1 maps to the left half-plane). */
-static inline int pb_riccati(int n, int discrete, const double *A, const double *B, const double *Q, double R,
-                             double *X, double *K)
+static inline int pb_riccati(int n, int discrete, const double *A, const double *B, const double *Q, double R, double *X,
+                   double *K)
 {
     double Z[PB_BUF * PB_BUF], G[PB_BUF * PB_BUF];
     int i, j, m = 2 * n;
@@ -461,14 +458,13 @@ static inline int pb_care(int n, const double *A, const double *B, const double 
 }
 
 /* Eq. 2.1 solved for (phi_dd, psi_dd) without friction: model.dynamics(p) with b1 = c2 = 0. */
-static inline void pb_accelerations(double J1, double J2, double J, double g1, double g2, double phi, double phid,
-                                    double psi, double psid, double arm_torque, double pend_torque, double *phi_dd,
-                                    double *psi_dd)
+static inline void pb_accelerations(double J1, double J2, double J, double g1, double g2, double phi, double phid, double psi,
+                      double psid, double arm_torque, double pend_torque, double *phi_dd, double *psi_dd)
 {
     double d = psi - phi;
     double jc = J * cos(d);
     double js = J * sin(d);
-    double r_arm = arm_torque - 0.0 * psid + g1 * sin(psi) - js * phid * phid;   /* - b1 psid with b1 = 0 */
+    double r_arm = arm_torque - 0.0 * psid + g1 * sin(psi) - js * phid * phid;
     double r_pend = pend_torque + g2 * sin(phi) + js * psid * psid;
     double a = J1 * J2 - jc * jc;
     *phi_dd = (J1 * r_pend - jc * r_arm) / a;
@@ -476,8 +472,8 @@ static inline void pb_accelerations(double J1, double J2, double J, double g1, d
 }
 
 /* model.arm_torque: eq. 2.1 inverted for the arm (N m besides friction giving psi_dd). */
-static inline double pb_arm_torque(double J1, double J2, double J, double g1, double g2, double phi, double phid,
-                                   double psi, double psid, double psi_dd)
+static inline double pb_arm_torque(double J1, double J2, double J, double g1, double g2, double phi, double phid, double psi,
+                     double psid, double psi_dd)
 {
     double d = psi - phi;
     double jc = J * cos(d), js = J * sin(d);
@@ -496,8 +492,8 @@ static inline double pb_ffgain(double eps, double h_sub)
 
 /* design.weights: Q (2 x 2) and R of Table 5.6 candidate 1-9 or, with candidate = 0, of q11, q12, q22, r
  * (design.check_weights). Returns 0, or -1 with the message naming candidate, Q or R. */
-static inline int pb_weights(int candidate, double q11, double q12, double q22, double r, double Q[4], double *R,
-                             char *msg, size_t msg_len)
+static inline int pb_weights(int candidate, double q11, double q12, double q22, double r, double Q[4], double *R, char *msg,
+               size_t msg_len)
 {
     if (candidate != 0) {
         double q = pb_candidate_q(candidate);

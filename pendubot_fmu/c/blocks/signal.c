@@ -41,7 +41,7 @@ static int ticks(double seconds, const char *field, long long *n, char *msg, siz
     char text[32];
     double r = pb_round(seconds / PB_BASE_STEP);
     if (!(fabs(r * PB_BASE_STEP - seconds) <= 1e-9) || fabs(r) > 9.0e15) {
-        snprintf(msg, msg_len, "%s: must be a multiple of 5 ms (got %s s)", field, pb_float_text(seconds, text, 32));
+        snprintf(msg, msg_len, "%s: must be a multiple of 5 ms (got %s s)", field, pb_repr(seconds, text, 32));
         return -1;
     }
     *n = (long long)r;
@@ -77,8 +77,7 @@ static int read_float(const char *token, size_t len, double *value)
     for (; i < len; i++) {
         char ch = token[i];
         if (ch == '_') {
-            if (i == 0 || i + 1 >= len || !isdigit((unsigned char)token[i - 1])
-                || !isdigit((unsigned char)token[i + 1]))
+            if (i == 0 || i + 1 >= len || !isdigit((unsigned char)token[i - 1]) || !isdigit((unsigned char)token[i + 1]))
                 return -1;
             continue;
         }
@@ -154,18 +153,16 @@ static int parse_table(const char *text, signal_state *s, char *msg, size_t msg_
             n = isfinite(t) ? pb_round(t / PB_BASE_STEP) : 0.0;
             if (!isfinite(t) || n < 0.0 || fabs(n * PB_BASE_STEP - t) > 1e-9 || n > 9.0e15) {
                 snprintf(msg, msg_len, "table: entry %d: time must be a non-negative multiple of 5 ms (got %s s)",
-                         entry, pb_float_text(t, t1, 32));
+                         entry, pb_repr(t, t1, 32));
                 return -1;
             }
             if (!isfinite(v)) {
-                snprintf(msg, msg_len, "table: entry %d: value must be finite (got %s)", entry,
-                         pb_float_text(v, t1, 32));
+                snprintf(msg, msg_len, "table: entry %d: value must be finite (got %s)", entry, pb_repr(v, t1, 32));
                 return -1;
             }
             if (s->count > 0 && (long long)n <= s->ticks[s->count - 1]) {
                 snprintf(msg, msg_len, "table: entry %d: times must increase (got %s s after %s s)", entry,
-                         pb_float_text(t, t1, 32),
-                         pb_float_text((double)s->ticks[s->count - 1] * PB_BASE_STEP, t2, 32));
+                         pb_repr(t, t1, 32), pb_repr((double)s->ticks[s->count - 1] * PB_BASE_STEP, t2, 32));
                 return -1;
             }
             if (s->count == SIGNAL_MAX_POINTS) {

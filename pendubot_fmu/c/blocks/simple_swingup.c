@@ -19,7 +19,8 @@ void simple_swingup_default_params(simple_swingup_params *p)
     p->period = PB_BASE_STEP;
 }
 
-int simple_swingup_setup(const simple_swingup_params *p, simple_swingup_state *s, double *y, char *msg, size_t msg_len)
+int simple_swingup_setup(const simple_swingup_params *p, simple_swingup_state *s, double *y, char *msg,
+                         size_t msg_len)
 {
     return swingup_setup(p->J1, p->J2, p->J, p->g2, p->margin, p->period, s, y, msg, msg_len);
 }

@@ -33,8 +33,8 @@ static inline void swingup_terms(swingup_state *s, double J2, double J, double g
 }
 
 /* SwingUpBase.setup: the period, the mass matrix, the energy target; zero initial outputs. */
-static inline int swingup_setup(double J1, double J2, double J, double g2, double margin, double period,
-                                swingup_state *s, double *y, char *msg, size_t msg_len)
+static inline int swingup_setup(double J1, double J2, double J, double g2, double margin, double period, swingup_state *s,
+                      double *y, char *msg, size_t msg_len)
 {
     long long n_ticks;
     if (pb_ticks_of(period, "period", 0, &n_ticks, msg, msg_len) || pb_check_mass_matrix(J1, J2, J, msg, msg_len))
