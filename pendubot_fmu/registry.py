@@ -5,6 +5,7 @@ from .blocks import Block
 from .channel import Channel
 from .controllers import InnerLoop, LQROuter, NLCOuter, PDOuter
 from .controllers.constrained import ConstrainedMPC
+from .controllers.excitation import Excitation
 from .controllers.fullstate import FullStateLQR
 from .controllers.mpc import MPC1, MPC2, NonlinearMPC
 from .controllers.swingup import IOFLSwingUp, SimpleSwingUp, Supervisor
@@ -15,7 +16,7 @@ from .signals import SignalSource
 BLOCKS: dict[str, type[Block]] = {
     cls.type_name: cls
     for cls in (Plant, ButterworthFilter, InnerLoop, PDOuter, NLCOuter, LQROuter, MPC1, MPC2, NonlinearMPC, ConstrainedMPC,
-                FullStateLQR, IOFLSwingUp, SimpleSwingUp, Supervisor, SignalSource, Channel)
+                FullStateLQR, IOFLSwingUp, SimpleSwingUp, Supervisor, SignalSource, Channel, Excitation)
 }
 
 

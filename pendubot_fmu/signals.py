@@ -1,4 +1,5 @@
-"""Piecewise-constant test signals (pulse, step, table) and the signal-source block.
+"""Piecewise-constant test signals (pulse, step, table), the signal-source block, and the
+excitation waveforms of the identification experiments (:func:`multisine`, :func:`chirp`).
 
 One definition serves the scenario's ``[[disturbances]]`` (the master sets the input to
 :func:`value_at` of the activation tick) and the signal-source FMU that the SSP export
@@ -12,6 +13,7 @@ import bisect
 import math
 
 from .blocks import BASE_STEP, Block, ParameterError, Var, real
+from .model import TWO_PI
 
 KINDS = ("pulse", "step", "table")
 Breakpoints = tuple[tuple[int, float], ...]
@@ -79,6 +81,40 @@ def checked_table(points, field: str) -> Breakpoints:
                                         f"{result[-1][0] * BASE_STEP!r} s)")
         result.append((n, float(v)))
     return tuple(result)
+
+
+def multisine(t: float, rms: float, f_low: float, f_high: float, f_step: float) -> float:
+    """A multi-sine with Schroeder phases: equal sines at ``f_low, f_low + f_step, ... <= f_high`` (Hz).
+
+    Sine ``k`` (of ``n``) has the phase ``-pi k (k - 1) / n``, which keeps the crest factor low
+    (Schroeder, 1970); each has the amplitude ``rms * sqrt(2 / n)``, so the sum's RMS over a
+    common period ``1 / f_step`` is ``rms``.
+
+    Parameters
+    ----------
+    t : float
+        Time (s).
+    rms : float
+        RMS of the sum (the unit of the signal).
+    f_low, f_high, f_step : float
+        Lowest and highest frequency and the spacing (Hz, ``f_step > 0``).
+    """
+    n = int(math.floor((f_high - f_low) / f_step + 1e-9)) + 1
+    amplitude = rms * math.sqrt(2.0 / n)
+    total = 0.0
+    for k in range(1, n + 1):
+        total += math.sin(TWO_PI * (f_low + (k - 1) * f_step) * t - math.pi * k * (k - 1) / n)
+    return amplitude * total
+
+
+def chirp(t: float, amplitude: float, f_low: float, f_high: float, sweep: float) -> float:
+    """A linear chirp ``amplitude sin(2 pi (f_low t + (f_high - f_low) t^2 / (2 sweep)))`` for ``0 <= t <= sweep``.
+
+    The instantaneous frequency rises from ``f_low`` at 0 to ``f_high`` at ``sweep`` (Hz, s); 0 outside.
+    """
+    if not 0.0 <= t <= sweep:
+        return 0.0
+    return amplitude * math.sin(TWO_PI * (f_low * t + 0.5 * (f_high - f_low) / sweep * t * t))
 
 
 class SignalSource(Block):
