@@ -71,3 +71,60 @@ def test_bad_parameters(params, field):
     with pytest.raises(ParameterError) as err:
         InnerLoop(**params)
     assert err.value.field == field
+
+
+def test_rls_friction_update_is_least_squares():
+    """Without forgetting and from a large initial covariance, the recursion gives the batch least-squares fit."""
+    from pendubot_fmu.controllers.inner import rls_friction_update
+
+    rng = np.random.default_rng(3)
+    x1 = rng.uniform(-2.0, 2.0, 400)
+    x2 = np.sign(x1)
+    y = 0.42 * x1 + 2.1 * x2 + rng.normal(0.0, 0.05, 400)
+    b1, c1, p11, p12, p22 = 0.0, 0.0, 1e8, 0.0, 1e8
+    for a, b, c in zip(x1, x2, y):
+        b1, c1, p11, p12, p22 = rls_friction_update(b1, c1, p11, p12, p22, float(a), float(b), float(c), 1.0)
+    batch = np.linalg.lstsq(np.column_stack([x1, x2]), y, rcond=None)[0]
+    assert (b1, c1) == (pytest.approx(batch[0], rel=1e-6), pytest.approx(batch[1], rel=1e-6))
+    assert p12 == pytest.approx(np.linalg.inv(np.column_stack([x1, x2]).T @ np.column_stack([x1, x2]))[0, 1],
+                                rel=1e-4)
+
+
+def test_adaptation_off_reports_the_compensated_constants_and_on_is_frozen_at_rest():
+    off = InnerLoop(b1=0.45, c1=2.2)
+    y = off.step_named(0, phi=0.05, phid=0.1, psi=0.1, psid=0.3, yref=0.0)
+    assert (y["b1_hat"], y["c1_hat"]) == (0.45, 2.2)
+    assert InnerLoop(friction_compensation=False).step_named(0, psid=0.3)["c1_hat"] == 0.0
+    on = InnerLoop(adapt_friction=True)
+    for k in range(200):                              # the arm rests: the update stays frozen
+        y = on.step(k, 1, [0.02, 0.0, 0.05, 0.0, 0.0])
+    assert (y[4], y[5]) == (0.5, 2.41)
+    with pytest.raises(ParameterError, match="adapt_f_cut"):
+        InnerLoop(adapt_friction=True, adapt_f_cut=150.0)
+
+
+@pytest.mark.parametrize("case, b1, c1", [("friction_under", 0.6, 1.2 * 2.41), ("friction_drift", 0.4, 0.8 * 2.41)])
+def test_adaptive_friction_reaches_the_plants_friction(tmp_path, case, b1, c1):
+    """nlc_5ms with the plant's friction 20 % off what eq. 2.2 compensates: after 30 s (a touch at 8 s) the
+    estimates are the plant's (measured within 0.1 % for c1 and 1 % for b1; the bounds allow for the small
+    arm velocities of the limit cycle, which excite the viscous term little)."""
+    from pendubot.studies.adaptive import measure
+
+    m = measure(case, True, 8.0, 30.0, tmp_path)
+    assert m.c1_hat == pytest.approx(c1, rel=0.01) and m.b1_hat == pytest.approx(b1, rel=0.05)
+    assert measure(case, False, 8.0, 30.0, tmp_path).c1_hat == 2.41
+
+
+@pytest.mark.slow
+def test_adaptive_friction_brings_the_limit_cycle_to_the_matched_run(tmp_path):
+    """friction_under (plant friction 20 % above the compensation): the psi limit cycle is 2.3 times the matched
+    run's without adaptation and within 20 % of it with (the goal; measured 1.17). Means over the ten touch
+    times of pendubot.studies.adaptive, since one run's limit cycle depends on where the touch lands."""
+    from pendubot.studies.adaptive import TOUCHES, measure
+
+    def mean_p2p(case, adapt):
+        return np.mean([measure(case, adapt, t, 40.0, tmp_path).p2p for t in TOUCHES])
+
+    matched = mean_p2p("model", False)
+    assert mean_p2p("friction_under", False) > 1.5 * matched
+    assert mean_p2p("friction_under", True) < 1.2 * matched

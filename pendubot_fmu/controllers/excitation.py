@@ -36,14 +36,14 @@ class Excitation(Block):
         real("length", 40.0, "s", "how long the excitation lasts (the chirp's sweep time, the pulse's width)",
              **POSITIVE),
         real("psi_rest", math.pi, "rad", "the arm's rest angle (pi: hanging down)"),
-        real("psi_bound", 1.2, "rad", "0 V while |wrap(psi - psi_rest)| exceeds this", low=0.0, high=math.pi,
+        real("psi_bound", 1.2, "rad", "0 V while abs(wrap(psi - psi_rest)) exceeds this", low=0.0, high=math.pi,
              low_open=True),
         real("u_max", 5.0, "V", "voltage clamp", **POSITIVE),
     )
     inputs = (real("psi", 0.0, "rad", "measured arm angle"),)
     outputs = (
         real("u", 0.0, "V", "excitation voltage (0 while the guard acts), clamped to +-u_max"),
-        real("excursion", 0.0, "rad", "|wrap(psi - psi_rest)|: the arm's distance from its rest angle"),
+        real("excursion", 0.0, "rad", "abs(wrap(psi - psi_rest)): the arm's distance from its rest angle"),
     )
 
     def setup(self) -> None:
