@@ -71,6 +71,8 @@ OUTCOMES = {
     "figA_2_nlmpc_c8_600ms": (Marginal(), Marginal(20.0)),  # gauss-seidel 8/11; 6/11. jacobi 2/11; 7/11 (lost from 20.97 s)
     "nlc_c3_600ms": (True, Marginal()),         # jacobi 3/11; 5/11 (loses the arm at 9.630 s from phi0 = 0.1)
     "lqr4_5ms": (True, True),
+    # the identification experiments (open loop on the hanging arm, docs/identification.md)
+    "ident_arm_multisine": (True, True), "ident_free_swing": (True, True),
 }
 SLOW = {"arm_bound_cmpc", "nlmpc_400ms", "nlmpc_600ms", "mpc2_5ms", "figA_1_nlmpc_c8_400ms", "figA_2_nlmpc_c8_600ms"}
 

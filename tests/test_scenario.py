@@ -21,6 +21,8 @@ def test_shipped_scenarios_load(path):
         assert order.index("outer") < order.index("inner")
     if "supervisor" in s.nodes:             # the supervisor guards the arm; the scenario sets no limit
         assert s.limits == {}
+    elif "exc" in s.nodes:                  # an identification experiment: the arm's distance from hanging
+        assert [(str(p), v) for p, v in s.limits.items()] == [("exc.excursion", 1.5)]
     else:
         assert s.limits == {next(p for p in s.limits): math.pi / 2}
 
