@@ -29,6 +29,8 @@ def register(subparsers) -> None:
     p.add_argument("--start", type=float, default=0.0, help="ignore the rows before this time in s (default 0)")
     p.add_argument("--window", type=int, default=21, help="Savitzky-Golay window of the differentiator, odd number "
                                                           "of 5 ms samples (default 21)")
+    p.add_argument("--horizon", type=float, default=5.0, help="re-simulate in pieces of this many seconds, each "
+                                                              "from the log's state (default 5; 0: one free run)")
     p.add_argument("--extends", metavar="SCENARIO", help="with --out: make the file a scenario that extends this one "
                                                           "(a path, or the name of a shipped scenario)")
     p.set_defaults(func=run)
@@ -66,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
             return fail(str(exc))
     try:
         fixed = parse_fix(args.fix or DEFAULT_FIX)
-        result, checks = identify(args.logs, fixed, args.start, args.window)
+        result, checks = identify(args.logs, fixed, args.start, args.window, horizon=args.horizon)
     except (LogError, IdentificationError) as exc:
         return fail(str(exc))
     print(f"{len(checks)} log(s): {result.rows_arm} arm rows, {result.rows_pendulum} pendulum rows away from "
@@ -78,13 +80,14 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {name:3s} = {result.values[name]:.6g} +- {result.stderr[name]:.2g} {unit}")
     print(f"residual RMS: arm {result.residual_arm:.3g} N.m, pendulum {result.residual_pendulum:.3g} N.m")
     for c in checks:
-        print(f"{c.log.path}: re-simulated through the identified plant: NRMSE phi {c.nrmse_phi:.4f}, "
+        pieces = f"in {args.horizon:g} s pieces" if args.horizon > 0 else "in one free run"
+        print(f"{c.log.path}: re-simulated through the identified plant {pieces}: NRMSE phi {c.nrmse_phi:.4f}, "
               f"psi {c.nrmse_psi:.4f}")
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
+        plot(checks, out.with_suffix(".png"))
         tmp = out.with_suffix(".part.toml")
         tmp.write_text(fragment(result, args.logs, extends), encoding="utf-8")
-        plot(checks, out.with_suffix(".png"))
         tmp.replace(out)
         print(f"wrote {out} and {out.with_suffix('.png')}")
     return 0

@@ -44,10 +44,11 @@ def test_model_structure_and_bundle(fmu_dir, type_name):
     assert f"resources/{cls.__module__.replace('.', '/')}.py" in bundled      # the block's own module
     for tool in ("cli.py", "docs.py", "registry.py", "fmi/build.py", "fmi/host_shim.c"):
         assert f"resources/pendubot_fmu/{tool}" not in bundled               # lean: only what the block imports
-    no_design = ("filter", "plant", "inner", "signal", "channel")
+    no_design = ("filter", "plant", "inner", "signal", "channel", "excitation")
     assert ("resources/pendubot_fmu/controllers/design.py" in bundled) == (type_name not in no_design)
     assert requirements == info["requirements"]
-    assert requirements == {"filter": ["numpy", "scipy"], "plant": [], "inner": [], "signal": [], "channel": []}.get(
+    assert requirements == {"filter": ["numpy", "scipy"], "plant": [], "inner": [], "signal": [], "channel": [],
+                            "excitation": []}.get(
         type_name, ["control", "numpy", "osqp", "scipy"] if type_name == "cmpc" else ["control", "numpy", "scipy"])
     assert info["block"] == type_name and info["source_hash"] == source_hash()
     units = {u.get("name") for u in root.find("UnitDefinitions")}

@@ -87,7 +87,9 @@ def test_identified_within_one_percent_without_quantisation(tmp_path):
     errors = relative_errors(fit.values)
     assert max(errors.values()) < 0.01, errors
     assert abs(fit.values["c2"]) < 1e-3                                # the plant has no pendulum friction
-    assert checks[1].nrmse_phi < 0.05                                  # the free swing re-simulates closely
+    # re-simulated in 5 s pieces: measured NRMSE 0.023 / 0.073 (multisine phi / psi), 0.013 / 0.068 (free swing);
+    # psi's is the larger because the arm rests most of the time, so psi's spread, the denominator, is small
+    assert all(c.nrmse_phi < 0.05 and c.nrmse_psi < 0.15 for c in checks)
 
 
 def test_identified_within_five_percent_with_quantisation_and_noise(tmp_path):
@@ -157,6 +159,7 @@ def short_log(tmp_path) -> Path:
     (["{short}", "--fix", "b"], "--fix b: expected NAME=VALUE"),
     (["{short}", "--fix", "J1=-1"], "--fix J1: must be > 0"),
     (["{short}", "--window", "20"], "--window: must be an odd number"),
+    (["{short}", "--horizon", "-1"], "--horizon: must be a time >= 0"),
     (["{short}", "--out", "{out}", "--extends", "no_such_scenario"], "--extends: no such scenario"),
 ])
 def test_bad_input_one_line_exit_2_nothing_written(tmp_path, short_log, capsys, args, message):

@@ -99,8 +99,6 @@ def test_adaptation_off_reports_the_compensated_constants_and_on_is_frozen_at_re
     for k in range(200):                              # the arm rests: the update stays frozen
         y = on.step(k, 1, [0.02, 0.0, 0.05, 0.0, 0.0])
     assert (y[4], y[5]) == (0.5, 2.41)
-    with pytest.raises(ParameterError, match="adapt_f_cut"):
-        InnerLoop(adapt_friction=True, adapt_f_cut=150.0)
 
 
 @pytest.mark.parametrize("case, b1, c1", [("friction_under", 0.6, 1.2 * 2.41), ("friction_drift", 0.4, 0.8 * 2.41)])

@@ -87,7 +87,7 @@ def read_log(path: Path | str, start: float = 0.0, min_rows: int = 200) -> Log:
 
 @dataclass(frozen=True)
 class Validation:
-    """One log re-simulated through the identified plant: NRMSE of phi and psi, and the traces."""
+    """One log re-simulated through the identified plant: NRMSE of phi and psi, and the traces (unwrapped, rad)."""
 
     log: Log
     nrmse_phi: float
@@ -98,8 +98,8 @@ class Validation:
     psi_sim: np.ndarray
 
 
-def identify(paths, fixed: dict, start: float = 0.0, window: int = 21,
-             v_min: float = 0.05) -> tuple[Fit, list[Validation]]:
+def identify(paths, fixed: dict, start: float = 0.0, window: int = 21, v_min: float = 0.05,
+             horizon: float = 5.0) -> tuple[Fit, list[Validation]]:
     """Read the logs, fit eq. 2.1 (:func:`pendubot_fmu.identification.fit`), re-simulate each log.
 
     Parameters
@@ -114,12 +114,18 @@ def identify(paths, fixed: dict, start: float = 0.0, window: int = 21,
         Savitzky-Golay window (odd number of samples).
     v_min : float
         Smallest speed of a row used (rad/s).
+    horizon : float
+        The re-simulation restarts from the log's (filtered) state every ``horizon`` seconds; 0: one
+        free run over the whole log. An excitation that turns the pendulum over is chaotic: a free run
+        drifts away from the log after some seconds even with nearly exact parameters.
 
     Raises
     ------
     LogError, IdentificationError
         With one line naming the file, option or parameter at fault.
     """
+    if not (math.isfinite(horizon) and horizon >= 0.0):
+        raise IdentificationError(f"--horizon: must be a time >= 0 in s (got {horizon})")
     if window < 7 or window % 2 == 0:
         raise IdentificationError(f"--window: must be an odd number of samples >= 7 (got {window})")
     check_fixed(fixed)
@@ -134,12 +140,18 @@ def identify(paths, fixed: dict, start: float = 0.0, window: int = 21,
         raise IdentificationError("the estimated mass matrix is not positive definite (J1 J2 <= J^2): the logs do not "
                                   "separate the inertias")
     checks = []
-    for lg, s in zip(logs, samples):
-        x0 = (float(s.phi[0]), float(s.phid[0]), float(s.psi[0]), float(s.psid[0]))
-        phi_sim, psi_sim = resimulate(result.values, lg.u_before, x0)
+    step = round(horizon / BASE_STEP) if horizon > 0 else 0
+    for lg, smp in zip(logs, samples):
         phi_m, psi_m = np.unwrap(lg.phi), np.unwrap(lg.psi)
-        phi_sim += phi_m[0] - phi_sim[0]
-        psi_sim += psi_m[0] - psi_sim[0]
+        n = len(smp.t)
+        phi_sim, psi_sim = np.empty(n), np.empty(n)
+        for a in range(0, n, step or n):
+            b = min(a + (step or n), n)
+            x0 = (float(smp.phi[a]), float(smp.phid[a]), float(smp.psi[a]), float(smp.psid[a]))
+            phi_s, psi_s = resimulate(result.values, lg.u_before[a:b], x0)
+            phi_sim[a:b] = phi_s + (phi_m[a] - phi_s[0])
+            psi_sim[a:b] = psi_s + (psi_m[a] - psi_s[0])
+        phi_m, psi_m = phi_m[:n], psi_m[:n]
         checks.append(Validation(lg, nrmse(phi_m, phi_sim), nrmse(psi_m, psi_sim), phi_m, psi_m, phi_sim, psi_sim))
     return result, checks
 
@@ -183,7 +195,7 @@ def plot(checks: list[Validation], png_path: Path) -> None:
 
     fig, axes = plt.subplots(len(checks), 1, figsize=(9, 3.2 * len(checks)), squeeze=False)
     for ax, c in zip(axes[:, 0], checks):
-        t = c.log.t
+        t = c.log.t[:len(c.phi_meas)]
         ax.plot(t, c.phi_meas, label="phi measured", linewidth=1.0)
         ax.plot(t, c.phi_sim, "--", label=f"phi re-simulated (NRMSE {c.nrmse_phi:.3f})", linewidth=1.0)
         ax.plot(t, c.psi_meas, label="psi measured", linewidth=1.0)

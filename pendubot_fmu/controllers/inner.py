@@ -11,9 +11,10 @@ Adaptive friction (``adapt_friction``, off by default): a recursive least-square
 takes the arm row of eq. 2.1 one tick back, at ``t_(k-1)``: the observed friction torque
 ``y = b ubar_f - arm_torque(x, psi_dd)`` with ``psi_dd`` the difference of the filtered arm
 velocities, ``x`` the filtered state (velocities averaged over the two ticks) and ``ubar_f``
-the block's own voltage around ``t_(k-1)``, ``(u_(k-2) + u_(k-1)) / 2``, passed through the
-measurement filter's Butterworth (order 3, eq. 5.2's cut-off from ``eps`` unless ``adapt_f_cut``
-says otherwise), so that the torque lags as the filtered states do. The regressor is
+the block's own voltage around ``t_(k-1)``, ``(u_(k-2) + u_(k-1)) / 2``, delayed by
+``adapt_delay`` ticks, so that the torque lags as the filtered states do: the low-frequency
+group delay of the measurement filter, ``2 / omega_c = 0.4 eps`` for eq. 5.2's 3rd-order
+Butterworth (20 ms, 4 ticks, at eps = 0.05). The regressor is
 ``[psid, sign(psid)]`` (:func:`rls_friction_update`, forgetting factor ``adapt_forgetting``).
 A row is used only when the arm has moved one way (``|psid| >= adapt_v_dead``, no change of
 sign, no singularity guard) for ``adapt_hold`` ticks before it and ``adapt_hold`` ticks after it:
@@ -36,16 +37,9 @@ from __future__ import annotations
 import math
 from collections import deque
 
-from scipy import signal
-
-from ..blocks import BASE_STEP, Block, ParameterError, Var, real
-from ..filters import SosState, default_cutoff, design_sos
+from ..blocks import BASE_STEP, Block, Var, real
 from ..model import (FRICTION_PARAMETERS, MODEL_PARAMETERS, NON_NEGATIVE, POSITIVE, PendubotParameters, arm_friction,
                      arm_torque, clamp_voltage, lie_terms, sign)
-
-#: Order of the measurement filter whose lag the adaptive friction's torque copies (report 5.1.3).
-ADAPT_FILTER_ORDER = 3
-
 
 def rls_friction_update(b1: float, c1: float, p11: float, p12: float, p22: float, x1: float, x2: float, y: float,
                         lam: float) -> tuple[float, float, float, float, float]:
@@ -115,8 +109,8 @@ class InnerLoop(Block):
              **NON_NEGATIVE),
         Var("adapt_hold", int, "", "a row is used only when the arm moved one way for this many ticks before and "
                                    "after it", 20, low=0),
-        real("adapt_f_cut", 0.0, "Hz", "cut-off of the torque's Butterworth, as the measurement filter's; 0: eq. "
-                                      "5.2 from eps", **NON_NEGATIVE),
+        Var("adapt_delay", int, "", "ticks the torque is delayed to lag as the filtered states (the filter's "
+                                    "group delay, 0.4 eps for eq. 5.2's Butterworth)", 4, low=0, high=200),
     )
     inputs = (
         real("phi", 0.0, "rad", "pendulum angle"),
@@ -145,14 +139,7 @@ class InnerLoop(Block):
         self.c1 = p["c1"] if p["friction_compensation"] else 0.0
         self.adapt = p["adapt_friction"] and p["friction_compensation"]
         if self.adapt:
-            period = self.n_ticks * BASE_STEP
-            f_cut = p["adapt_f_cut"] if p["adapt_f_cut"] > 0.0 else default_cutoff(p["eps"])
-            if f_cut >= 0.5 / period:
-                raise ParameterError("adapt_f_cut", f"must be in (0, {0.5 / period:g}) Hz for a {period:g} s period "
-                                                    f"(got {f_cut:g})")
-            self._sos = design_sos(ADAPT_FILTER_ORDER, f_cut, period)
-            self._zi = signal.sosfilt_zi(self._sos)
-            self._torque_filter: SosState | None = None
+            self._torques: deque = deque()           # the last adapt_delay torques, oldest first
             self._p = (p["adapt_p0"], 0.0, p["adapt_p0"])
             r = p["adapt_range"]
             self._bounds = ((1.0 - r) * self.b1, (1.0 + r) * self.b1, (1.0 - r) * self.c1, (1.0 + r) * self.c1)
@@ -191,10 +178,10 @@ class InnerLoop(Block):
         update by the row ``adapt_hold`` ticks older once the arm has kept moving since."""
         p = self.p
         m = self.model
-        torque = m.b * 0.5 * (self._u_prev[0] + self._u_prev[1])
-        if self._torque_filter is None:
-            self._torque_filter = SosState(self._sos, self._zi, torque)
-        torque_f = self._torque_filter(torque)
+        self._torques.append(m.b * 0.5 * (self._u_prev[0] + self._u_prev[1]))
+        if len(self._torques) <= p["adapt_delay"]:
+            return
+        torque_f = self._torques.popleft()
         prev = self._prev
         self._prev = (phi, phid, psi, psid)
         if prev is None:
