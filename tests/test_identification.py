@@ -94,8 +94,8 @@ def test_identified_within_one_percent_without_quantisation(tmp_path):
 
 def test_identified_within_five_percent_with_quantisation_and_noise(tmp_path):
     """14-bit encoders, 12-bit DAC and 2e-4 rad noise: the acceleration noise enters the regressor's
-    columns and biases the inertias low (errors in variables; measured 1.9 % at most, on g2); 5 % is
-    the precision the controllers' design needs (docs/identification.md)."""
+    columns and biases the inertias low (errors in variables; measured 1.9 % at most, on g2, and 1.9-2.3 %
+    over noise seeds 1-5 and perturbed starts); 5 % is about twice the worst of those."""
     fit, _ = identify(experiment_logs(tmp_path, True), {"b": 3.2})
     errors = relative_errors(fit.values)
     assert max(errors.values()) < 0.05, errors
@@ -106,11 +106,12 @@ def test_identified_within_five_percent_with_quantisation_and_noise(tmp_path):
     assert table["inner"]["parameters"]["c1"] == pytest.approx(TRUTH["c1"], rel=0.05)
 
 
-def psi_cycle(tmp: Path, name: str, inner: dict, outer: dict, seed: int) -> float:
-    """Peak-to-peak of psi over 20-60 s of nlc_5ms on the altered plant (noisy, 14-bit) with the given designs."""
+def psi_cycle(tmp: Path, inner: dict, outer: dict, seed: int, k: int) -> float:
+    """Peak-to-peak of psi over 20-60 s of nlc_5ms on the altered plant (noise seed ``seed``, start
+    phi0 = 0.1 + k 1e-7 rad) with the given designs of the inner and the outer loop."""
     sc = load_scenario(SCENARIOS / "nlc_5ms.toml", {
-        "name": f"{name}_{seed}", "duration": 60.0,
-        "nodes": {"plant": {"parameters": dict(ALTERED, noise_std=NOISE, seed=seed)},
+        "duration": 60.0,
+        "nodes": {"plant": {"parameters": dict(ALTERED, noise_std=NOISE, seed=seed, phi0=0.1 + k * 1e-7)},
                   "inner": {"parameters": inner}, "outer": {"parameters": outer}}})
     result = run(sc, "inprocess", tmp, plot=False, progress=False)
     assert result.ok, result.message
@@ -120,19 +121,21 @@ def psi_cycle(tmp: Path, name: str, inner: dict, outer: dict, seed: int) -> floa
 
 @pytest.mark.slow
 def test_cascade_on_identified_parameters_balances_the_altered_plant(tmp_path):
-    """The NLC cascade designed on the identified parameters against the one designed on the truth: the
-    stick-slip limit cycle is irregular (the matched design's psi peak-to-peak ranges 0.11-0.17 rad across
-    noise seeds), so the mean over three seeds is compared; it must be no larger (measured 0.129 / 0.135)."""
+    """The NLC cascade designed on the identified parameters against the one designed on the truth, both on the
+    altered plant with noise. The stick-slip limit cycle is chaotic (docs/testing.md): one run's psi peak-to-peak
+    moves by 20 % with a 1e-7 rad change of the start, and the ratio of the two designs' ranges over 0.82-1.17
+    across eight such starts. So the means over 12 runs (4 starts x 3 noise seeds) are compared: measured ratio
+    0.88 (0.93 over 8 starts); the bound 1.05 is 'no larger' within three standard errors of that mean (0.05)."""
     fit, _ = identify(experiment_logs(tmp_path, True), {"b": 3.2})
     model = ("J1", "J2", "J", "g1", "g2", "b")
     ident_outer = {n: fit.values[n] for n in model}
     ident_inner = dict(ident_outer, b1=fit.values["b1"], c1=fit.values["c1"])
     true_outer = {n: TRUTH[n] for n in model}
     true_inner = dict(true_outer, b1=TRUTH["b1"], c1=TRUTH["c1"])
-    seeds = (1, 2, 7)
-    ident = np.mean([psi_cycle(tmp_path, "ident", ident_inner, ident_outer, s) for s in seeds])
-    matched = np.mean([psi_cycle(tmp_path, "matched", true_inner, true_outer, s) for s in seeds])
-    assert ident <= matched, (ident, matched)
+    runs = [(seed, k) for seed in (1, 2, 7) for k in range(4)]
+    ident = np.mean([psi_cycle(tmp_path, ident_inner, ident_outer, s, k) for s, k in runs])
+    matched = np.mean([psi_cycle(tmp_path, true_inner, true_outer, s, k) for s, k in runs])
+    assert ident <= 1.05 * matched, (ident, matched)
 
 
 def test_free_swing_alone_cannot_identify_the_arm(tmp_path):
