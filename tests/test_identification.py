@@ -138,6 +138,25 @@ def test_cascade_on_identified_parameters_balances_the_altered_plant(tmp_path):
     assert ident <= 1.05 * matched, (ident, matched)
 
 
+def test_a_hil_log_without_phi_meas_is_read_from_the_rig_nodes_angles(tmp_path):
+    """A HIL log's rig node phi, psi are the decoded angles: the same fit as from phi_meas, psi_meas."""
+    paths = experiment_logs(tmp_path, False)
+    hil_paths = []
+    for path in paths:
+        d = read_csv(path)
+        columns = {"time": d["time"], "plant.phi": d["plant.phi_meas"], "plant.psi": d["plant.psi_meas"],
+                   "plant.u_applied": d["plant.u_applied"], "hil.command_v": d["exc.u"]}
+        out = tmp_path / f"{path.stem}.hil.csv"
+        rows = zip(*columns.values())
+        out.write_text(",".join(columns) + "\n" + "".join(",".join(repr(float(v)) for v in r) + "\n" for r in rows))
+        hil_paths.append(out)
+    assert identify(hil_paths, {"b": 3.2})[0].values == identify(paths, {"b": 3.2})[0].values
+    sim_like = tmp_path / "sim_like.csv"                      # without hil.* the true-state columns are not used
+    sim_like.write_text("\n".join(",".join(line.split(",")[:4]) for line in hil_paths[0].read_text().splitlines()))
+    with pytest.raises(ValueError, match="no column plant.phi_meas"):
+        identify([sim_like], {"b": 3.2})
+
+
 def test_free_swing_alone_cannot_identify_the_arm(tmp_path):
     """The arm rests in static friction during the free swing: no arm rows, so J1, g1, b1, c1 are not excited."""
     path = experiment_logs(tmp_path, False)[1]

@@ -8,7 +8,10 @@ Column mapping (the same for a simulation result CSV and a HIL log, docs/identif
 * ``<node>.u_applied``: the voltage that reached the motor over the 5 ms before the row's time
   (the plant's after saturation and DAC; on the rig the DAC code the TELEMETRY echoes).
 
-``<node>`` is the one node that has all three columns. Rows before ``start`` are dropped.
+``<node>`` is the one node that has all three columns. In a HIL log (it has the column
+``hil.command_v``) the rig node's ``phi``, ``psi`` are the same decoded angles, and are used when
+the scenario did not record ``phi_meas``, ``psi_meas``; in a simulation CSV they are the plant's
+true state and are not used. Rows before ``start`` are dropped.
 """
 from __future__ import annotations
 
@@ -25,6 +28,10 @@ from pendubot_fmu.identification import (NAMES, Fit, IdentificationError, Sample
 
 #: The columns read from a log, by suffix.
 COLUMNS = ("phi_meas", "psi_meas", "u_applied")
+#: A HIL log's rig node: ``phi``, ``psi`` are the decoded encoder angles too.
+HIL_COLUMNS = ("phi", "psi", "u_applied")
+#: The column that marks a HIL log (cosim.hil.master.HIL_COLUMNS).
+HIL_MARKER = "hil.command_v"
 
 
 class LogError(ValueError):
@@ -62,7 +69,11 @@ def read_log(path: Path | str, start: float = 0.0, min_rows: int = 200) -> Log:
     if "time" not in data:
         raise LogError(f"{path}: no column 'time'")
     nodes = sorted({c.split(".", 1)[0] for c in data if "." in c})
-    complete = [n for n in nodes if all(f"{n}.{c}" in data for c in COLUMNS)]
+    columns = COLUMNS
+    complete = [n for n in nodes if all(f"{n}.{c}" in data for c in columns)]
+    if not complete and HIL_MARKER in data:
+        columns = HIL_COLUMNS
+        complete = [n for n in nodes if all(f"{n}.{c}" in data for c in columns)]
     if not complete:
         near = max(nodes, key=lambda n: sum(f"{n}.{c}" in data for c in COLUMNS), default=None)
         missing = [f"{near}.{c}" if near else f"*.{c}" for c in COLUMNS if not near or f"{near}.{c}" not in data]
@@ -71,11 +82,11 @@ def read_log(path: Path | str, start: float = 0.0, min_rows: int = 200) -> Log:
     node = complete[0]
     keep = data["time"] >= start - 1e-9
     t = data["time"][keep]
-    cols = [data[f"{node}.{c}"][keep] for c in COLUMNS]
+    cols = [data[f"{node}.{c}"][keep] for c in columns]
     if len(t) < min_rows:
         raise LogError(f"{path}: only {len(t)} rows from t = {start:g} s: identification needs at least {min_rows} "
                        f"({min_rows * BASE_STEP:g} s)")
-    for name, column in zip(("time",) + tuple(f"{node}.{c}" for c in COLUMNS), [t] + cols):
+    for name, column in zip(("time",) + tuple(f"{node}.{c}" for c in columns), [t] + cols):
         if not np.all(np.isfinite(column)):
             raise LogError(f"{path}: column '{name}' has non-finite values")
     steps = np.diff(t)
