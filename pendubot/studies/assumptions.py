@@ -25,6 +25,10 @@ VARIANTS: dict[str, str] = {
     "friction_drift": "plant friction 20 % below Table 5.1 (b1 = 0.4, c1 = 1.93) while eq. 2.2 still compensates "
                       "Table 5.1: the drift of 5.1.2 ('the friction seemed to decrease')",
     "friction_under": "plant friction 20 % above Table 5.1 (b1 = 0.6, c1 = 2.89): under-compensation",
+    "friction_drift_adaptive": "friction_drift with the inner loop's adaptive friction (adapt_friction: b1, c1 "
+                               "estimated online, docs/identification.md)",
+    "friction_under_adaptive": "friction_under with the inner loop's adaptive friction (adapt_friction: b1, c1 "
+                               "estimated online, docs/identification.md)",
     "filter_20hz": "filter cut-off 20 Hz (the value the text of 5.1.3 says was used) instead of eq. 5.2's 15.9 Hz",
     "no_delay": "the sub-sampled outer loop's result applied at once (no computation delay of one sub-sample)",
     "mpc2_full": "MPC-2 with the gradient of J (lambda1 sees P) instead of the report's gradient structure",
@@ -33,8 +37,9 @@ VARIANTS: dict[str, str] = {
 }
 
 #: The variants tried when a verdict is not 'reproduced'.
-FLIP_CANDIDATES = ("no_friction", "no_quantisation", "ideal", "friction_drift", "friction_under", "filter_20hz",
-                   "no_delay", "mpc2_full", "light_touch")
+FLIP_CANDIDATES = ("no_friction", "no_quantisation", "ideal", "friction_drift", "friction_under",
+                   "friction_drift_adaptive", "friction_under_adaptive", "filter_20hz", "no_delay", "mpc2_full",
+                   "light_touch")
 
 _NODES: dict[str, dict[str, tuple[str, int]]] = {}
 
@@ -69,10 +74,12 @@ def overrides(variant: str, base: str) -> dict:
         params(("plant", "inner", "lqr4"), {"b1": 0.0, "c1": 0.0})
     if variant in ("no_quantisation", "ideal"):
         params(("plant",), {"dac_bits": 0, "encoder_bits": 30})
-    if variant == "friction_drift":
+    if variant in ("friction_drift", "friction_drift_adaptive"):
         params(("plant",), {"b1": 0.8 * B1, "c1": round(0.8 * C1, 4)})
-    if variant == "friction_under":
+    if variant in ("friction_under", "friction_under_adaptive"):
         params(("plant",), {"b1": 1.2 * B1, "c1": round(1.2 * C1, 4)})
+    if variant.endswith("_adaptive"):
+        params(("inner",), {"adapt_friction": True})
     if variant == "filter_20hz":
         params(("filter",), {"f_cut": 20.0})
     if variant == "no_delay":
