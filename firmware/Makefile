@@ -3,6 +3,7 @@
 #   make test       build and run the host tests (last line: "N passed, N failed")
 #   make cross      STM32F407 Discovery image (arm-none-eabi-gcc), sizes printed
 #   make qemu       netduinoplus2 image with the simulated HAL (processor in the loop)
+#   make qemu-hanging  the same image starting with both links hanging (for pendubot rig-check)
 #   make run-qemu   boot it in qemu-system-arm, protocol UART on a pty
 B ?= build
 CC ?= cc
@@ -18,7 +19,7 @@ HOST_CFLAGS := -std=c99 -pedantic $(WARN) -O2 -g -ffp-contract=off -Icore -Isim
 CORE := core/rig_proto.c core/rig_core.c
 SIM := sim/plant.c sim/sim_rig.c
 
-.PHONY: all host test cross qemu run-qemu clean
+.PHONY: all host test cross qemu qemu-hanging run-qemu clean
 all: host
 
 host: $(B)/host/rig-sim $(B)/host/plant-trace $(B)/host/test-rig
@@ -35,7 +36,7 @@ $(B)/host/test-rig: tests/*.c tests/*.h $(CORE) $(SIM) core/*.h sim/*.h | $(B)/h
 test: $(B)/host/test-rig
 	cd tests && ../$(B)/host/test-rig
 
-$(B)/host $(B)/stm32f407 $(B)/netduinoplus2:
+$(B)/host $(B)/stm32f407 $(B)/netduinoplus2 $(B)/netduinoplus2-hanging:
 	mkdir -p $@
 
 clean:
@@ -66,6 +67,12 @@ $(B)/netduinoplus2/rig-pil.elf: stm32f4/board_qemu.c $(STM32) $(CORE) $(SIM) cor
 	$(ARM_CC) $(ARM_CFLAGS) $(ARM_LDFLAGS) -Wl,-Map=$(B)/netduinoplus2/rig-pil.map -o $@ stm32f4/board_qemu.c $(STM32) $(CORE) $(SIM) -lm
 	$(call check_no_heap,$@)
 	@$(ARM_SIZE) $@ | awk 'NR==2 {printf "netduinoplus2 (QEMU, simulated HAL): flash %d bytes, RAM %d bytes (incl. 4096 stack)\n", $$1+$$2, $$2+$$3}'
+
+PI := 3.141592653589793
+qemu-hanging: $(B)/netduinoplus2-hanging/rig-pil.elf
+$(B)/netduinoplus2-hanging/rig-pil.elf: stm32f4/board_qemu.c $(STM32) $(CORE) $(SIM) core/*.h sim/*.h stm32f4/*.h stm32f4/stm32f4.ld | $(B)/netduinoplus2-hanging
+	$(ARM_CC) $(ARM_CFLAGS) -DPHI0=$(PI) -DPSI0=$(PI) $(ARM_LDFLAGS) -o $@ stm32f4/board_qemu.c $(STM32) $(CORE) $(SIM) -lm
+	$(call check_no_heap,$@)
 
 # Protocol UART on a pty (QEMU prints "char device redirected to /dev/pts/N"), log UART to a file.
 run-qemu: $(B)/netduinoplus2/rig-pil.elf

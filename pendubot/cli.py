@@ -5,13 +5,13 @@ import argparse
 import logging
 import sys
 
-from . import (animate, blocks, build, design, estimate_gains, export_ssp, hil, reproduce, rig_emulator, roa,
-               robustness, simulate, sweep, validate)
+from . import (animate, blocks, build, design, estimate_gains, export_ssp, hil, hil_report, monitor, reproduce,
+               rig_check, rig_emulator, roa, robustness, simulate, sweep, validate)
 from .options import version
 
 #: The command modules, in the order of ``pendubot --help``.
-COMMANDS = (build, validate, simulate, export_ssp, hil, rig_emulator, design, blocks, estimate_gains, reproduce,
-            sweep, robustness, roa, animate)
+COMMANDS = (build, validate, simulate, export_ssp, hil, hil_report, monitor, rig_check, rig_emulator, design, blocks,
+            estimate_gains, reproduce, sweep, robustness, roa, animate)
 
 
 def parser() -> argparse.ArgumentParser:

@@ -29,6 +29,13 @@ def register(subparsers) -> None:
     p.add_argument("--clear-faults", action="store_true",
                    help="clear a rig or encoder fault latched in an earlier session (after checking the rig)")
     p.add_argument("--no-rt", action="store_true", help="do not ask for real-time scheduling and CPU affinity")
+    live = p.add_mutually_exclusive_group()
+    live.add_argument("--live", action="store_true", help="start pendubot monitor (a window, or text without a "
+                      "display) and send it the run's telemetry")
+    live.add_argument("--telemetry", metavar="HOST:PORT", help="send each tick's telemetry datagram there "
+                      "(a pendubot monitor started separately)")
+    p.add_argument("--no-plot", action="store_true", help="write the outcome (<name>.hil.json) but not the figure "
+                   "(<name>.hil.png)")
     p.set_defaults(func=run)
 
 
@@ -53,10 +60,20 @@ def run(args) -> int:
                 raise ValueError(f"--duration: must be a number of seconds in (0, {HIL_MAX_DURATION:g}], "
                                  f"got {args.duration!r}")
             scenario.n_ticks = ticks_of(args.duration, "--duration")
+        telemetry = None
+        if args.telemetry:
+            from cosim.hil.rig import parse_udp_address
+
+            telemetry = parse_udp_address(args.telemetry, "--telemetry")
         rig = open_rig(args.rig, timeout=args.timeout_ms / 1000)
     except (ValueError, ScenarioError, ParameterError, RigSetupError) as exc:
         print(f"pendubot hil: {exc}", file=sys.stderr)
         return 2
+    from cosim.hil.telemetry import TelemetrySender
+
+    if args.live:
+        telemetry = start_monitor()
+    sender = TelemetrySender(*telemetry) if telemetry else None
     out = Path(args.out)
     run_log = RunLog(out / f"{scenario.name}.hil.log", args.verbose)
     try:
@@ -65,21 +82,57 @@ def run(args) -> int:
 
             build(args.fmu_dir, types=[t for t in scenario.block_types if t != "plant"])
         result = run_hil(scenario, rig, out, args.fmu_dir, args.mode, HilLimits(max_overruns=args.max_overruns),
-                         realtime=not args.no_rt, clear_faults=args.clear_faults)
+                         realtime=not args.no_rt, clear_faults=args.clear_faults, telemetry=sender)
     except (ValueError, OSError, RigSetupError) as exc:
         print(f"pendubot hil: {exc}", file=sys.stderr)
         return 2
     finally:
         run_log.close()
+        if sender is not None:
+            sender.close()
+    report = write_report(result, args.no_plot)
     note = f"; {len(result.warnings)} warning(s) in {run_log.path}" if result.warnings else ""
     if result.ok:
         print(f"{scenario.name}: HIL completed, {tick_time(result.ticks):g} s, {result.overruns} overruns, "
               f"{result.blind_ticks} blind ticks, {result.late_responses} rig answers past 1 ms ({result.realtime}); "
-              f"log: {result.csv_path}{note}")
+              f"log: {result.csv_path}{report}{note}")
         return 0
     print(f"pendubot hil: {scenario.name}: STOPPED at {result.message} (0 V, motor disabled; log: {result.csv_path}"
-          f"{note})", file=sys.stderr)
+          f"{report}{note})", file=sys.stderr)
     return 1
+
+
+def start_monitor() -> tuple[str, int]:
+    """``pendubot monitor`` in a process of its own on a free loopback port (a window with a display, else
+    text on this terminal; it ends 3 s after the run's last datagram); its address."""
+    import os
+    import socket
+    import subprocess
+
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    display = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    subprocess.Popen([sys.executable, "-m", "pendubot.cli", "monitor", "--listen", f"127.0.0.1:{port}",
+                      *(() if display else ("--text",)), "--idle", "3"], stdout=None if display else sys.stderr,
+                     start_new_session=True)
+    return "127.0.0.1", port
+
+
+def write_report(result, no_plot: bool) -> str:
+    """The run's outcome and figure beside its log (after the rig is closed); ``", report: ..."`` for the
+    result line, or what went wrong (the run's outcome stands either way)."""
+    from cosim.hil.report import png_path, render, summary_path, write_summary
+
+    try:
+        write_summary(result, summary_path(result.csv_path))
+        if no_plot or not result.rows:
+            return ""
+        return f", report: {render(result.csv_path)}"
+    except (OSError, ValueError) as exc:
+        logging.getLogger(__name__).warning("the run's report %s was not written: %s", png_path(result.csv_path), exc)
+        return f", report not written: {exc}"
 
 
 class RunLog:

@@ -17,6 +17,11 @@ def register(subparsers) -> None:
     p.add_argument("--log", help="CSV of every command received and every status change")
     p.add_argument("--duration", type=float, help="stop after this many seconds")
     p.add_argument("--watchdog-ms", type=float, default=50.0, help="firmware watchdog in ms (default 50)")
+    p.add_argument("--reverse", action="append", default=[], metavar="WHAT",
+                   help="wire backwards, for bring-up checks: encoder-a (arm), encoder-b (relative) or motor (repeatable)")
+    p.add_argument("--link-latency-ms", default="0", metavar="MS|ftdi",
+                   help="hold answers like a USB-serial adapter's latency timer of MS ms; ftdi: its 16 ms default "
+                        "(default 0: none)")
     p.add_argument("--no-rt", action="store_true", help="do not ask for real-time scheduling and CPU affinity")
     p.set_defaults(func=run)
 

@@ -11,7 +11,10 @@ controller takes over); from then on (emulator time 0, from which fault times co
 advances the plant block every 5 ms on absolute monotonic deadlines with the voltage
 applied (zero-order hold). Faults can be injected at given times (deterministic) or at
 random rates (seeded): dropped and delayed frames, corrupted CRC, encoder glitches,
-a frozen sensor, the rig's own fault (latched once at its time).
+a frozen sensor, the rig's own fault (latched once at its time). Two options make a faulty
+lab rig for bring-up checks (``pendubot rig-check``): ``--reverse`` wires an encoder or the
+motor backwards, ``--link-latency-ms`` holds the rig's answers as a USB-serial adapter does
+(:class:`LinkLatency`).
 
 ``pendubot rig-emulator --udp 127.0.0.1:0`` or ``--pty`` prints one line
 ``rig-emulator: listening on udp:127.0.0.1:PORT`` (or ``serial:/dev/pts/N``) and runs
@@ -48,6 +51,52 @@ WATCHDOG_RANGE_MS = (6.0, 60000.0)
 #: How long an injected encoder glitch lasts (three steps: a master sampling at 5 ms sees it).
 GLITCH_S = 0.015
 FAULT_KINDS = ("drop", "delay", "corrupt", "glitch", "freeze", "fault")
+#: What ``--reverse`` can wire backwards: the arm encoder (GetA), the relative encoder (GetB), the motor.
+REVERSIBLE = ("encoder-a", "encoder-b", "motor")
+#: ``--link-latency-ms ftdi``: the latency timer of an FTDI adapter under Linux's ftdi_sio (ms, its default).
+FTDI_LATENCY_MS = 16.0
+#: Bytes an FT232R sends at once, before its latency timer expires (a 64-byte USB packet less 2 status bytes).
+FTDI_PACKET_BYTES = 62
+#: ``--link-latency-ms`` range (ms): the adapters' latency_timer takes 1 .. 255.
+LINK_LATENCY_RANGE_MS = (0.0, 255.0)
+
+
+class LinkLatency:
+    """The rig-to-host half of a USB-serial adapter: answers held until its latency timer expires.
+
+    An FTDI adapter passes received bytes to the host when a full USB packet is buffered
+    (:data:`FTDI_PACKET_BYTES`) or when its latency timer, free running with period
+    ``latency_ms``, expires; a 34-byte TELEMETRY therefore waits up to one period (uniformly
+    in ``0 .. latency_ms`` for a SAMPLE sent at a random time). On UDP each held frame
+    still leaves as its own datagram.
+
+    Parameters
+    ----------
+    latency_ms : float
+        The timer's period (ms), > 0.
+    t0_ns : int
+        Where the timer's periods start (monotonic ns).
+    """
+
+    def __init__(self, latency_ms: float, t0_ns: int):
+        self.period_ns = max(int(latency_ms * 1e6), 1)
+        self.t0_ns = t0_ns
+        self.held: list[tuple[bytes, object]] = []
+        self.due_ns: int | None = None           # the timer's next expiry while bytes are held
+
+    def hold(self, data: bytes, peer, now_ns: int) -> list[tuple[bytes, object]]:
+        """Buffer one answer received at ``now_ns``; returns what leaves at once (all, when a packet is full)."""
+        if self.due_ns is None:
+            self.due_ns = now_ns + self.period_ns - (now_ns - self.t0_ns) % self.period_ns
+        self.held.append((data, peer))
+        if sum(len(d) for d, _ in self.held) >= FTDI_PACKET_BYTES:
+            return self.release()
+        return []
+
+    def release(self) -> list[tuple[bytes, object]]:
+        """Everything held, in order (the timer expired or a packet is full)."""
+        out, self.held, self.due_ns = self.held, [], None
+        return out
 
 
 @dataclass
@@ -168,16 +217,22 @@ class RigEmulator:
         CSV of every frame handled and every status change (time, event, seq, enabled, dac, status).
     watchdog_ms : float
         Firmware watchdog (ms); OPEN_ACK reports it rounded down to whole milliseconds.
+    reverse : iterable of str
+        What is wired backwards (:data:`REVERSIBLE`): an encoder's count is negated (wrapped),
+        the motor turns the other way for the same code (the DAC echo stays the code).
+    link_latency_ms : float
+        Latency timer of the emulated USB-serial adapter (:class:`LinkLatency`); 0: none.
     """
 
     def __init__(self, server, plant_parameters: dict, faults: Faults, log_path: str | None = None,
-                 watchdog_ms: float = WATCHDOG_MS):
+                 watchdog_ms: float = WATCHDOG_MS, reverse=(), link_latency_ms: float = 0.0):
         self.watchdog_ms = int(watchdog_ms)
         self.watchdog_ns = self.watchdog_ms * 1_000_000
         self.server = server
         self.plant_parameters = dict(plant_parameters)
         self.plant = Plant(**plant_parameters)
         self.encoder_bits = self.plant.p["encoder_bits"]
+        self.reverse = frozenset(reverse)
         self.dac_bits = self.plant.p["dac_bits"]
         self.u_max = self.plant.p["u_max"]
         self.dac_half = 1 << (self.dac_bits - 1)
@@ -202,6 +257,7 @@ class RigEmulator:
         self.rejected = 0
         self.last_command = self.t0
         self.delayed: list[tuple[int, bytes, object]] = []
+        self.link = LinkLatency(link_latency_ms, self.t0) if link_latency_ms > 0 else None
         self.running = True
         # line-buffered would block the serving loop on a slow disk; the log is complete when the emulator stops
         self._log_file = open(log_path, "w", newline="", buffering=1 << 16) if log_path else None
@@ -211,7 +267,20 @@ class RigEmulator:
 
     def _counts(self) -> tuple[int, int]:
         y = self.plant.outputs_named()
-        return y["enc_a"], y["enc_b"]
+        a, b = y["enc_a"], y["enc_b"]
+        if "encoder-a" in self.reverse:
+            a = wrap_counts(-a, self.encoder_bits)
+        if "encoder-b" in self.reverse:
+            b = wrap_counts(-b, self.encoder_bits)
+        return a, b
+
+    def send(self, data: bytes, peer) -> None:
+        """An answer to the master, through the emulated adapter when it has a latency timer."""
+        if self.link is None:
+            self.server.send(data, peer)
+            return
+        for held, to in self.link.hold(data, peer, time.monotonic_ns()):
+            self.server.send(held, to)
 
     def now(self) -> float:
         """Emulator time (s) since the controller took over (since start before that)."""
@@ -272,8 +341,8 @@ class RigEmulator:
         if self.session_state == "active" and self.owner[1] != peer:
             self._count("foreign")
             self.record("open refused", frame.seq)
-            self.server.send(protocol.encode(protocol.OPEN_ACK, frame.session, frame.seq, result=protocol.OPEN_BUSY,
-                                             **ack), peer)
+            self.send(protocol.encode(protocol.OPEN_ACK, frame.session, frame.seq, result=protocol.OPEN_BUSY, **ack),
+                      peer)
             return
         self._output_off()
         if self.owner is None or self.owner[0] != frame.session:
@@ -284,8 +353,8 @@ class RigEmulator:
         self.foreign = self.rejected = 0
         self.last_command = time.monotonic_ns()
         self.record("open", frame.seq)
-        self.server.send(protocol.encode(protocol.OPEN_ACK, frame.session, frame.seq, result=protocol.OPEN_ACCEPTED,
-                                         **ack), peer)
+        self.send(protocol.encode(protocol.OPEN_ACK, frame.session, frame.seq, result=protocol.OPEN_ACCEPTED, **ack),
+                  peer)
 
     def _restart_plant(self) -> None:
         """A new session is a new experiment: the plant back at its initial state, held until enabled."""
@@ -338,7 +407,7 @@ class RigEmulator:
         if self.faults.active("delay", t):
             heapq.heappush(self.delayed, (time.monotonic_ns() + int(self.faults.at["delay"][1] * 1e6), bytes(reply), peer))
         else:
-            self.server.send(bytes(reply), peer)
+            self.send(bytes(reply), peer)
 
     def advance(self) -> None:
         """One 5 ms step of the firmware and the plant."""
@@ -355,6 +424,8 @@ class RigEmulator:
             self.status |= protocol.STATUS_RIG_FAULT
             self.record("rig fault")
         volts = dac_volts(self.dac, self.dac_bits, self.u_max) if self.enabled else 0.0
+        if "motor" in self.reverse:
+            volts = -volts
         self.plant.step(self.tick, 1, [volts, 0.0, 0.0])
         self.tick += 1
         counts = self._counts()
@@ -377,8 +448,13 @@ class RigEmulator:
                 now = time.monotonic_ns()
                 while self.delayed and self.delayed[0][0] <= now:
                     _, data, peer = heapq.heappop(self.delayed)
-                    self.server.send(data, peer)
+                    self.send(data, peer)
+                if self.link and self.link.due_ns is not None and self.link.due_ns <= now:
+                    for data, peer in self.link.release():          # the adapter's latency timer expired
+                        self.server.send(data, peer)
                 wake = min(deadline, self.delayed[0][0]) if self.delayed else deadline
+                if self.link and self.link.due_ns is not None:
+                    wake = min(wake, self.link.due_ns)
                 if now >= deadline:
                     break
                 ready, _, _ = select.select([fd], [], [], max(wake - now, 0) / 1e9)
@@ -397,6 +473,21 @@ class RigEmulator:
         self.server.close()
         if self._log_file:
             self._log_file.close()
+
+
+def parse_link_latency(text: str) -> float:
+    """``--link-latency-ms``: a number of ms in :data:`LINK_LATENCY_RANGE_MS` or ``ftdi`` (:data:`FTDI_LATENCY_MS`)."""
+    if text == "ftdi":
+        return FTDI_LATENCY_MS
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    low, high = LINK_LATENCY_RANGE_MS
+    if not low <= value <= high:                                           # also refuses nan
+        raise ValueError(f"--link-latency-ms: expected a number of ms in [{low:g}, {high:g}] or 'ftdi' "
+                         f"({FTDI_LATENCY_MS:g} ms), got {text!r}")
+    return value
 
 
 def _finite_in(value: float, low: float, high: float, option: str, unit: str) -> float:
@@ -421,6 +512,10 @@ def main(args) -> int:
             if not math.isfinite(params[name]):
                 raise ValueError(f"--set {item!r}: VALUE must be finite")
         _finite_in(args.watchdog_ms, *WATCHDOG_RANGE_MS, "--watchdog-ms", "ms")
+        latency = parse_link_latency(args.link_latency_ms)
+        for item in args.reverse:
+            if item not in REVERSIBLE:
+                raise ValueError(f"--reverse: expected one of {', '.join(REVERSIBLE)}, got {item!r}")
         if args.duration is not None:
             _finite_in(args.duration, BASE_STEP, 1e7, "--duration", "s")
         Plant.check_parameters(params)
@@ -435,7 +530,7 @@ def main(args) -> int:
     except (ValueError, ParameterError) as exc:
         print(f"pendubot rig-emulator: {exc}", file=sys.stderr)
         return 2
-    emulator = RigEmulator(server, params, faults, args.log, args.watchdog_ms)
+    emulator = RigEmulator(server, params, faults, args.log, args.watchdog_ms, args.reverse, latency)
 
     def stop(signum, frame):
         emulator.running = False

@@ -37,15 +37,17 @@ from pathlib import Path
 from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND
 from pendubot_fmu.plant import Plant
 from pendubot_fmu.controllers.swingup import SupervisorState
-from pendubot_fmu.model import TWO_PI, wrap
-from pendubot_fmu.plant.encoder import counts_to_angles, dac_code, dac_volts, wrap_counts
+from pendubot_fmu.model import wrap
+from pendubot_fmu.plant.encoder import counts_to_angles, dac_code, dac_volts
 
 from ..graph import Node, activate, sleep_until, wire
 from ..results import CsvRecorder
 from ..runtime import open_runtime
 from ..scenario import HIL_KEYS, Scenario, execution_order
 from . import protocol
-from .rig import MAX_LOST_COMMANDS, Reading, Rig, RigError, RigSetupError
+from .checks import TelemetryChecks, glitch_limits
+from .rig import Reading, Rig, RigError, RigSetupError
+from .telemetry import TelemetrySender
 
 log = logging.getLogger(__name__)
 
@@ -54,6 +56,8 @@ HIL_COLUMNS = ["hil.read_us", "hil.response_us", "hil.compute_us", "hil.write_us
                "hil.status", "hil.command_v", "hil.blind", "hil.foreign", "hil.rejected"]
 #: Sensor timeout range accepted by the master (ms): at least the rig's 1 ms deadline, at most half a second.
 TIMEOUT_RANGE_MS = (1.0, 500.0)
+#: The stops a slow link causes: their messages name the USB-serial adapter's latency timer when it is the cause.
+LATENCY_STOPS = ("sensor timeout", "overruns")
 
 
 class Interrupted(Exception):
@@ -145,17 +149,6 @@ class RigRuntime:
         """Nothing to release (the loop closes the rig)."""
 
 
-def glitch_limits(max_phid: float, max_psid: float, bits: int) -> tuple[int, int]:
-    """The largest physical change in one 5 ms tick of GetA (the arm) and GetB (pendulum minus arm), in counts.
-
-    ``ceil(speed * 5 ms * 2^bits / 2 pi) + 1`` (one count of quantisation), with the arm's
-    speed for GetA and the sum of both speeds for GetB.
-    """
-    per_rad = (1 << bits) / TWO_PI
-    return (math.ceil(max_psid * BASE_STEP * per_rad) + 1,
-            math.ceil((max_phid + max_psid) * BASE_STEP * per_rad) + 1)
-
-
 class HilLoop:
     """One HIL run of ``scenario`` against ``rig`` (see the module docstring).
 
@@ -176,6 +169,8 @@ class HilLoop:
         Ask for real-time scheduling and CPU affinity.
     clear_faults : bool
         Clear RIG_FAULT / ENCODER_FAULT latched in an earlier session (the operator checked the rig).
+    telemetry : TelemetrySender, optional
+        Where each logged row also goes as a live-view datagram (:mod:`cosim.hil.telemetry`; never blocks).
 
     Raises
     ------
@@ -185,7 +180,7 @@ class HilLoop:
 
     def __init__(self, scenario: Scenario, rig: Rig, out_dir: Path | str = "results", fmu_dir: Path | str = "fmus",
                  mode: str = "fmu", limits: HilLimits | None = None, realtime: bool = True,
-                 clear_faults: bool = False):
+                 clear_faults: bool = False, telemetry: TelemetrySender | None = None):
         plants = [n for n in scenario.nodes.values() if n.fmu == "plant"]
         if len(plants) != 1:
             raise ValueError(f"{scenario.path}: a HIL scenario needs exactly one plant node, found {len(plants)}")
@@ -197,6 +192,7 @@ class HilLoop:
         self.out_dir, self.fmu_dir = Path(out_dir), Path(fmu_dir)
         self.limits = limits or HilLimits()
         self.clear_faults = clear_faults
+        self.telemetry = telemetry
         self.plant = plants[0]
         p = {v.name: v.default for v in Plant.parameters} | self.plant.parameters
         self.bits, self.dac_bits, self.u_max = p["encoder_bits"], p["dac_bits"], p["u_max"]
@@ -241,6 +237,10 @@ class HilLoop:
                            for v, bound in (("phid", self.max_phid), ("psid", self.max_psid))]
         self.supervisors = [(self.nodes[n.name], positions[n.name]["state"]) for n in scenario.nodes.values()
                             if n.fmu == "supervisor"]
+        rig_pos = positions[self.plant.name]
+        self.view = (rig_pos["phi"], rig_pos["psi"],
+                     next(((node, positions[name]["yref"]) for name, node in self.nodes.items()
+                           if "yref" in positions[name]), None))
 
     def _open_session(self) -> None:
         """OPEN, then check what the rig said against the scenario and the options (document section 9)."""
@@ -298,68 +298,13 @@ class HilLoop:
         return True
 
     def check(self, reading: Reading, tick: int) -> None:
-        """The checks of one TELEMETRY (document section 8, step 3); raises :class:`RigError` on a fault."""
-        tel, rig = reading.frame, self.rig
+        """The checks of one TELEMETRY (document section 8, step 3: :class:`~cosim.hil.checks.TelemetryChecks`,
+        then the scenario's limits on the measured angles); raises :class:`RigError` on a fault."""
+        tel = reading.frame
         self.response_ns = reading.response_ns
-        if reading.response_ns > protocol.DEADLINE_US * 1000:
-            self.late_responses += 1
-        status = self.status = tel.status
+        self.status = tel.status
         self.foreign, self.rejected = tel.foreign, tel.rejected
-        if status & ~protocol.STATUS_KNOWN:
-            raise RigError("unknown status bits", f"status 0x{status:04x} ({protocol.status_names(status)}): "
-                           f"protocol v2 defines 0x{protocol.STATUS_KNOWN:04x} only")
-        if status & protocol.STATUS_LATCHED:
-            raise RigError("rig fault flag", f"status 0x{status:04x} "
-                           f"({protocol.status_names(status & protocol.STATUS_LATCHED)})")
-        if status & protocol.STATUS_DAC_CLAMPED:
-            raise RigError("DAC clamped", f"the rig clamped a code the master sent as {rig.dac}")
-        if tel.cmd_seq == rig.cmd_seq:
-            self.lost_commands = 0
-            if rig.enabled and not status & protocol.STATUS_ENABLED:
-                raise RigError("motor driver not enabled", f"ENABLED bit clear after an enabling COMMAND "
-                               f"(status 0x{status:04x})")
-            if tel.dac != rig.dac:
-                raise RigError("DAC echo", f"the rig applies code {tel.dac}, the last COMMAND sent {rig.dac}")
-        else:
-            self.lost_commands += 1
-            if self.lost_commands >= MAX_LOST_COMMANDS:
-                raise RigError("commands lost", f"the rig's last accepted COMMAND is seq {tel.cmd_seq}, "
-                               f"the master sent {rig.cmd_seq} ({self.lost_commands} ticks behind in a row; the rig "
-                               f"counts {tel.rejected} rejected and {tel.foreign} foreign frames)")
-        rig_dt = None
-        if self.last_clock is not None:
-            rig_dt = (tel.rig_time_us - self.last_clock[0]) & 0xFFFFFFFF
-            bound = (reading.sent_ns - self.last_clock[1]) / 1000 + rig.timeout * 1e6 + 1000
-            if rig_dt == 0 or rig_dt > bound:
-                raise RigError("rig clock", f"rig time advanced {rig_dt} us between two SAMPLEs "
-                               f"{(reading.sent_ns - self.last_clock[1]) / 1000:.0f} us apart (frozen, replayed or "
-                               f"foreign telemetry)")
-        self.last_clock = (tel.rig_time_us, reading.sent_ns)
-        half = 1 << (self.bits - 1)
-        counts = (tel.count_a, tel.count_b)
-        for name, c in zip(("GetA", "GetB"), counts):
-            if not -half <= c < half:
-                raise RigError("encoder fault", f"{name} = {c} outside {-half} .. {half - 1} "
-                               f"({self.bits}-bit encoder)")
-        ticks_since = tick - self.last_tick if self.last_counts is not None else 1
-        if self.last_counts is not None:
-            # the links move at most at their maximum speed for the time between the two readings (the rig's
-            # clock, checked above; at least one period)
-            periods = max(rig_dt / (PERIOD_NS / 1000), 1.0)
-            for i, name in enumerate(("GetA", "GetB")):
-                jump = abs(wrap_counts(counts[i] - self.last_counts[i], self.bits))
-                if jump > self.glitch[i] * periods:
-                    speeds = "hil.max_psid" if i == 0 else "hil.max_phid + hil.max_psid"
-                    raise RigError("encoder glitch", f"{name} changed by {jump} counts in {rig_dt / 1000:.1f} ms "
-                                   f"(limit {self.glitch[i]} per 5 ms from {speeds})")
-            if counts == self.last_counts and abs(dac_volts(rig.dac, self.dac_bits, self.u_max)) >= \
-                    self.limits.freeze_volts:
-                self.frozen_for += 1
-                if self.frozen_for >= self.limits.freeze_ticks:
-                    raise RigError("frozen sensor", f"counts unchanged for {self.frozen_for} ticks under load")
-            else:
-                self.frozen_for = 0
-        self.last_counts, self.last_tick = counts, tick
+        ticks_since = self.checks.check(reading, tick, self.rig)
         self.rig_node.runtime.update(tel, ticks_since)
         self.rig_node.pub = self.rig_node.runtime.pub
         for pos, bound, name in self.rig_limits:
@@ -395,8 +340,9 @@ class HilLoop:
         self.rig.command(True, code)
         return code
 
-    def log_row(self, tick: int, blind: bool, times_ns: tuple[int, int, int, int], code: int) -> None:
-        """Step 4: the tick's one row (``times_ns``: start, read, computed, written)."""
+    def log_row(self, tick: int, blind: bool, times_ns: tuple[int, int, int, int], code: int,
+                stopped: bool = False) -> None:
+        """Step 4: the tick's one row (``times_ns``: start, read, computed, written), also to the live view."""
         start, read, comp, write = times_ns
         row = [tick / TICKS_PER_SECOND]
         row.extend([node.pub[pos] for node, pos in self.record])
@@ -405,6 +351,11 @@ class HilLoop:
                     dac_volts(code, self.dac_bits, self.u_max), int(blind), self.foreign, self.rejected])
         self.recorder.write(row)
         self.logged = tick
+        if self.telemetry is not None:
+            phi, psi, yref = self.view
+            pub = self.rig_node.pub
+            self.telemetry.send(tick, pub[phi], pub[psi], math.nan if yref is None else yref[0].pub[yref[1]],
+                                dac_volts(code, self.dac_bits, self.u_max), self.status, stopped)
 
     # -- the run -------------------------------------------------------------------------------------------
 
@@ -449,16 +400,16 @@ class HilLoop:
                 node.runtime.close()
             self.rig.close()
         return HilResult(ok, reason, message, ticks, rows, self.csv_path, self.overruns, self.blind_ticks,
-                         self.late_responses, self.foreign, self.rejected, loop_time, granted, self.warnings)
+                         self.checks.late_responses, self.foreign, self.rejected, loop_time, granted, self.warnings)
 
     def reset(self) -> None:
         """The per-run state of the checks and counters (before the first tick)."""
-        self.overruns = self.blind_ticks = self.blind_streak = self.late_responses = 0
-        self.frozen_for = self.lost_commands = self.foreign = self.rejected = self.status = 0
+        self.overruns = self.blind_ticks = self.blind_streak = 0
+        self.foreign = self.rejected = self.status = 0
+        self.checks = TelemetryChecks(self.bits, self.dac_bits, self.u_max, self.glitch, self.limits.freeze_ticks,
+                                      self.limits.freeze_volts)
         self.response_ns = 0
         self.jitter_us = 0.0
-        self.last_counts = self.last_clock = None
-        self.last_tick = 0
         self.logged = -1
 
     def _loop(self, signalled: list):
@@ -509,6 +460,8 @@ class HilLoop:
             self.rig.stop()                      # 0 V without ENABLE within the same tick, before anything else
             if isinstance(exc, RigError):
                 reason, message = exc.reason, str(exc)
+                if reason in LATENCY_STOPS:
+                    message += self.rig.latency_hint()
             elif isinstance(exc, Interrupted):
                 reason, message = "interrupted", f"interrupted: {exc}"
             else:
@@ -516,7 +469,8 @@ class HilLoop:
             if self.logged != tick:
                 # the stopping tick's read_us spans its start to the stop: a master stalled in it shows
                 now = time.monotonic_ns()
-                self.log_row(tick, self.blind_streak > 0, (now if t_start is None else t_start, now, now, now), 0)
+                self.log_row(tick, self.blind_streak > 0, (now if t_start is None else t_start, now, now, now), 0,
+                             stopped=True)
             log.error("%s: t = %.3f s: %s", self.scenario.name, tick / TICKS_PER_SECOND, message)
             return False, reason, f"t = {tick / TICKS_PER_SECOND:.3f} s: {message}", tick, \
                 (time.monotonic_ns() - start) / 1e9
@@ -526,10 +480,10 @@ class HilLoop:
 
 def run_hil(scenario: Scenario, rig: Rig, out_dir: Path | str = "results", fmu_dir: Path | str = "fmus",
             mode: str = "fmu", limits: HilLimits | None = None, realtime: bool = True,
-            clear_faults: bool = False) -> HilResult:
+            clear_faults: bool = False, telemetry: TelemetrySender | None = None) -> HilResult:
     """Run the scenario's controllers against ``rig`` (see :class:`HilLoop`, which takes the same arguments)."""
     try:
-        loop = HilLoop(scenario, rig, out_dir, fmu_dir, mode, limits, realtime, clear_faults)
+        loop = HilLoop(scenario, rig, out_dir, fmu_dir, mode, limits, realtime, clear_faults, telemetry)
     except ValueError:
         rig.close()
         raise

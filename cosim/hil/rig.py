@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import ipaddress
 import logging
+import os
 import secrets
 import select
 import socket
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from pathlib import Path
 
 from . import protocol
 
@@ -29,6 +31,22 @@ OPEN_WAIT = 0.1
 MAX_LOST_COMMANDS = 3
 #: A stop's COMMANDs of 0 V without ENABLE before its CLOSE (the link may be lossy).
 STOP_REPEATS = 3
+#: Where Linux's USB-serial drivers (ftdi_sio) expose an adapter's latency timer (ms) for its tty.
+LATENCY_TIMER = "/sys/bus/usb-serial/devices/{tty}/latency_timer"
+
+
+def latency_timer_path(port: str) -> Path:
+    """The ``latency_timer`` file of the USB-serial adapter behind ``port`` (a /dev path or a symlink to one,
+    e.g. /dev/serial/by-id/...); it exists only for such an adapter under Linux."""
+    return Path(LATENCY_TIMER.format(tty=Path(os.path.realpath(port)).name))
+
+
+def read_latency_timer(port: str) -> int | None:
+    """The adapter's latency timer (ms), None when ``port`` has none (a pty, a native UART) or it is unreadable."""
+    try:
+        return int(latency_timer_path(port).read_text().strip())
+    except (OSError, ValueError):
+        return None
 
 
 class RigError(RuntimeError):
@@ -122,6 +140,7 @@ class SerialTransport(Transport):
     def __init__(self, port: str, baudrate: int = 921600):
         import serial
 
+        self.path = port
         self.peer = f"serial:{port}"
         try:
             self.port = serial.Serial(port, baudrate=baudrate, timeout=0, write_timeout=0.05)
@@ -201,6 +220,8 @@ class Rig:
         self._source = getattr(transport, "address", None)
         self._raw: list[bytes] = []
         self._leftover = 0                  # frames received with the last answer, after it
+        self.answers = 0                    # OPEN_ACKs and TELEMETRYs received
+        self.late_answers = 0               # those that came after the rig's deadline
 
     def _next_seq(self) -> int:
         self._seq = (self._seq + 1) & 0xFFFF
@@ -244,11 +265,13 @@ class Rig:
         arrivals = _Arrivals()
         for _ in range(OPEN_ATTEMPTS):
             seq = self._next_seq()
+            sent = time.monotonic_ns()
             self.transport.send(protocol.encode(protocol.OPEN, self.session, seq))
             deadline = time.monotonic() + OPEN_WAIT
             while (remaining := deadline - time.monotonic()) > 0:
                 for frame in self._frames(remaining, arrivals):
                     if frame.kind == protocol.OPEN_ACK and frame.session == self.session and frame.seq == seq:
+                        self._count_late(time.monotonic_ns() - sent)
                         return self._accepted(frame)
                 other = _other_version_open_ack(self._raw)
                 if other is not None:
@@ -306,12 +329,33 @@ class Rig:
                     arrivals.counts["stale"] += 1
                 else:
                     self._leftover = len(frames) - i - 1
+                    self._count_late(now - sent)
                     return Reading(frame, now - sent, sent)
             if remaining <= 0.0:
                 detail = f"no valid TELEMETRY within {self.timeout * 1000:g} ms{arrivals.describe()}"
                 if arrivals.counts["damaged"]:
                     raise RigError("CRC error", detail)
                 raise RigError("sensor timeout", detail)
+
+    def _count_late(self, response_ns: int) -> None:
+        self.answers += 1
+        if response_ns > protocol.DEADLINE_US * 1000:
+            self.late_answers += 1
+
+    def latency_hint(self) -> str:
+        """For a stop on time (sensor timeout, overruns): ``"; ..."`` naming the USB-serial adapter's latency
+        timer when it is above 1 ms or when most answers came late (a held link, not a stall), else ``""``."""
+        path = getattr(self.transport, "path", None)
+        timer = read_latency_timer(path) if path else None
+        if timer is not None and timer > 1:
+            where = latency_timer_path(path)
+            return (f"; the USB-serial adapter's latency_timer ({where}) is {timer} ms: it holds every answer of "
+                    f"the rig up to that long; set it to 1 ms: echo 1 | sudo tee {where} (docs/lab.md)")
+        if self.late_answers and 2 * self.late_answers >= self.answers:
+            return (f"; {self.late_answers} of {self.answers} answers of the rig came after its {protocol.DEADLINE_US} us deadline: "
+                    f"a USB-serial adapter's latency timer (16 ms by default under Linux's ftdi_sio) holds the "
+                    f"answers; set it to 1 ms (docs/lab.md, the latency timer)")
+        return ""
 
     def command(self, enabled: bool, code: int, clear_faults: bool = False) -> int:
         """Send one COMMAND (``code`` already a DAC code); returns its sequence number."""

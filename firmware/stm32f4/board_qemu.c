@@ -127,10 +127,15 @@ static void q_log(void *ctx, const rig_event *e)
 static const rig_hal hal = {q_micros, q_read_encoders, q_write_dac, q_motor_enable, q_rig_fault,
                             q_read, q_write, q_log, 0, 0};
 
-/* The initial state of the tests (tests/test_firmware.py): the pendulum 0.05 rad and the
- * arm 0.1 rad off upright, held until the controller takes over. */
+/* The initial state, held until the controller takes over: by default that of the HIL tests
+ * (tests/test_firmware.py), the pendulum 0.05 rad and the arm 0.1 rad off upright;
+ * `make qemu-hanging` builds both links hanging (pi), as the bring-up check needs. */
+#ifndef PHI0
 #define PHI0 0.05
+#endif
+#ifndef PSI0
 #define PSI0 0.1
+#endif
 
 int main(void)
 {
