@@ -225,3 +225,71 @@ def test_rig_check_passes_against_the_firmware(tmp_path, kind):
     assert report["open"]["watchdog_ms"] == 50 and not failures(report)
     assert {c["name"]: c["verdict"] for c in report["checks"] if c["stage"] == "motor"} == dict.fromkeys(
         ("dead_band", "sign", "direction_a", "direction_b", "acceleration"), "pass")
+
+
+class HandRig:
+    """A rig whose links an operator turns by hand (at most 100 counts per 5 ms, under the glitch limit):
+    what :meth:`cosim.hil.bringup.BringUp.sensors` reads, in no real time. ``reverse`` negates GetA or GetB."""
+
+    def __init__(self, reverse=None):
+        self.cmd_seq, self.enabled, self.dac, self.timeout = 0, False, 0, 0.010
+        self.counts, self.target, self.reverse = [0, 0], [0, 0], reverse
+
+    def command(self, enabled, code, clear_faults=False):
+        self.cmd_seq += 1
+        self.enabled, self.dac = enabled, code if enabled else 0
+
+    def read(self):
+        import time
+
+        from cosim.hil import protocol
+        from cosim.hil.rig import Reading
+        from pendubot_fmu.plant.encoder import wrap_counts
+
+        for i in (0, 1):
+            self.counts[i] += max(-100, min(100, self.target[i] - self.counts[i]))
+        a, b = (wrap_counts(c * (-1 if self.reverse == i else 1), 14) for i, c in enumerate(self.counts))
+        now = time.monotonic_ns()
+        return Reading(protocol.Frame(protocol.TELEMETRY, 1, 0, dict(
+            token=0, status=protocol.STATUS_ENABLED if self.enabled else 0, count_a=a, count_b=b, dac=self.dac,
+            cmd_seq=self.cmd_seq, rig_time_us=(now // 1000) & 0xFFFFFFFF, foreign=0, rejected=0)), 100_000, now)
+
+    def settled(self):
+        return self.counts == self.target
+
+
+@pytest.mark.realtime                 # the stage paces itself at 5 ms (about 5 s each), no process is started
+@pytest.mark.parametrize("reverse, failed", [(None, []), (0, ["direction_a"]), (1, ["direction_b", "counts_per_turn"])],
+                         ids=["as-wired", "encoder-a-reversed", "encoder-b-reversed"])
+def test_the_operator_turns_each_link_by_hand(reverse, failed):
+    """The sensors stage with an operator: each prompt moves the links (a quarter turn of the arm, of the
+    pendulum, back, a full turn of the pendulum); Enter once they are there."""
+    import io
+
+    from cosim.hil.bringup import BringUp, Operator
+
+    rig = HandRig(reverse)
+
+    class Hand(Operator):
+        def say(self, text):
+            super().say(text)
+            if "turn the ARM" in text:
+                rig.target[0] += 4096
+            elif "turn the PENDULUM (the arm" in text:
+                rig.target[1] += 4096
+            elif "hang still again" in text:
+                rig.target = [0, 0]
+            elif "one full turn" in text:
+                rig.target[1] += 1 << 14
+
+        def ready(self):
+            return "" if rig.settled() else None
+
+    check = BringUp(rig, {}, (10.0, 10.0), Hand(False, io.StringIO()))
+    assert check.sensors() == (not failed)
+    verdicts = {v.name: v.verdict for v in check.verdicts}
+    assert verdicts == {"noise": "pass", "hanging_zero": "pass"} | {
+        name: "fail" if name in failed else "pass" for name in ("direction_a", "direction_b", "counts_per_turn")}
+    if failed:
+        assert "counts backwards: swap its A and B channels" in next(v.fix for v in check.verdicts
+                                                                       if v.name == failed[0])

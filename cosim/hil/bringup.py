@@ -424,8 +424,10 @@ class BringUp:
             self._add("sensors", "counts_per_turn", "pass", detail, counts=total)
         else:
             ok = False
-            self._add("sensors", "counts_per_turn", "fail", detail, "the encoder's counts per turn differ from "
-                      "encoder_bits: check the encoder's resolution and the firmware's wrap", counts=total)
+            backwards = abs(total + turn) <= 0.05 * turn
+            self._add("sensors", "counts_per_turn", "fail", detail, _direction_fix(1) if backwards else
+                      "the encoder's counts per turn differ from encoder_bits: check the encoder's resolution and "
+                      "the firmware's wrap", counts=total)
         return ok
 
     def _pulse_train(self, u_db: float) -> list[float]:
