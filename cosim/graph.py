@@ -40,6 +40,13 @@ class Runtime(Protocol):
     def close(self) -> None: ...
 
 
+class Sampler(Protocol):
+    """A runtime that measures the world rather than computing it (the HIL master's rig): :class:`GaussSeidel`
+    calls ``sample(tick)`` at the start of every tick and publishes what it returns; its ``step`` actuates."""
+
+    def sample(self, tick: int) -> Sequence[Any]: ...
+
+
 class Manipulator(Protocol):
     """Overrides one input of a node each time the node steps (libcosim's manipulator)."""
 
@@ -202,19 +209,24 @@ class StepAlgorithm(ABC):
 
 
 class GaussSeidel(StepAlgorithm):
-    """Sample, compute, actuate: the due feedthrough nodes step in order on the latest outputs,
-    the observers see the graph, then the due nodes without feedthrough (the plant) step."""
+    """Sample, compute, actuate: the nodes whose runtime is a :class:`Sampler` publish their sample,
+    the due feedthrough nodes step in order on the latest outputs, the observers see the graph,
+    then the due nodes without feedthrough (the plant, or the rig's actuation) step."""
 
-    __slots__ = ("feed", "lagged", "_observe")
+    __slots__ = ("sampled", "feed", "lagged", "_observe")
     name = "gauss-seidel"
 
     def start(self, nodes, observers) -> None:
+        self.sampled = [n for n in nodes if hasattr(n.runtime, "sample")]
         self.feed = [n for n in nodes if n.feedthrough]
         self.lagged = [n for n in nodes if not n.feedthrough]
         self.observers = list(observers)
         self._observe = [o.observe for o in self.observers]
 
     def tick(self, tick: int, final: bool) -> None:
+        for node in self.sampled:
+            self.current = node
+            node.pub = node.runtime.sample(tick)
         for node in self.feed:
             self.current = node
             if tick % node.n == 0:
@@ -291,17 +303,21 @@ class RealTime(StepAlgorithm):
     period_ns : int
         Tick period (the base step).
 
-    Each tick's start-time error (ns) is kept in ``lateness``; :meth:`overran` tells whether the
-    tick that just ran ended after the next deadline.
+    keep : bool
+        Keep every tick's start-time error (ns) in ``lateness`` (else only the last one, for runs of
+        unbounded length); :meth:`overran` tells whether the tick that just ran ended after the next
+        deadline.
     """
 
-    __slots__ = ("inner", "period_ns", "t0", "lateness")
+    __slots__ = ("inner", "period_ns", "t0", "lateness", "keep")
     name = "real-time"
 
-    def __init__(self, inner: StepAlgorithm | None = None, period_ns: int = round(BASE_STEP * 1e9)):
+    def __init__(self, inner: StepAlgorithm | None = None, period_ns: int = round(BASE_STEP * 1e9),
+                 keep: bool = True):
         super().__init__()
         self.inner = inner if inner is not None else GaussSeidel()
         self.period_ns = period_ns
+        self.keep = keep
         self.t0 = 0
         self.lateness: list[int] = []
 
@@ -319,7 +335,10 @@ class RealTime(StepAlgorithm):
         target = self.deadline(tick)
         sleep_until(target)
         now = time.monotonic_ns()
-        self.lateness.append(now - target)
+        if self.keep:
+            self.lateness.append(now - target)
+        else:
+            self.lateness = [now - target]
         return now
 
     def overran(self, tick: int) -> bool:

@@ -57,6 +57,47 @@ def test_real_time_gives_the_same_rows_as_gauss_seidel_paced_on_the_base_step(tm
     assert len(algorithm.lateness) == 41 and min(algorithm.lateness) >= 0
 
 
+class SampledPlant:
+    """A plant runtime that is also a Sampler: it logs when it is sampled and when it steps."""
+
+    def __init__(self, runtime, events):
+        self.runtime, self.events = runtime, events
+        self.outputs, self.pub = runtime.outputs, runtime.pub
+
+    def sample(self, tick):
+        self.events.append(("sample", tick))
+        return self.pub
+
+    def step(self, tick, n_ticks, u):
+        self.events.append(("step", tick))
+        self.pub = self.runtime.step(tick, n_ticks, u)
+        return self.pub
+
+    def close(self):
+        self.runtime.close()
+
+
+def test_gauss_seidel_samples_a_sampler_first_and_steps_it_last(tmp_path):
+    """The HIL master's rig: sampled before the controllers, actuated after the observers; the same rows."""
+    scenario = load_scenario(derived_scenario(tmp_path, "nlc_5ms", "sampled", "duration = 0.05\n"))
+    _, expected = run_rows(scenario, GaussSeidel())
+    nodes = nodes_of(scenario)
+    events = []
+    nodes["plant"].runtime = SampledPlant(nodes["plant"].runtime, events)
+    wiring = wire(scenario, nodes)
+
+    class Seen:
+        def observe(self, tick):
+            events.append(("observe", tick))
+
+    sink = Rows()
+    outcome = execute(list(nodes.values()), RealTime(GaussSeidel(), keep=False),
+                      [Recorder(sink, wiring.record), Seen()], scenario.n_ticks)
+    assert outcome.ok and sink.rows == expected
+    assert events[:6] == [("sample", 0), ("observe", 0), ("step", 0), ("sample", 1), ("observe", 1), ("step", 1)]
+    assert events[-2:] == [("sample", 10), ("observe", 10)]          # the final tick steps nothing
+
+
 def test_jacobi_publishes_a_step_at_its_end_so_delay_changes_nothing(tmp_path):
     delayed = load_scenario(derived_scenario(tmp_path, "nlc_25ms", "delayed", "duration = 0.5\n"))
     prompt = load_scenario(derived_scenario(tmp_path, "nlc_25ms", "prompt", "duration = 0.5\n[nodes.outer]\ndelay = 0\n"))

@@ -73,3 +73,11 @@ def test_the_monitor_shows_what_the_master_logs(tmp_path):
     # every row goes to the view; loopback drops only what arrives while the viewer is stalled for more than its
     # receive buffer (about a second of datagrams)
     assert 0.9 * len(log["time"]) <= received <= len(log["time"]), err
+
+
+def test_hil_refuses_a_bad_telemetry_address_before_anything_is_sent(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "pendubot.cli", "hil", "nlc_5ms", "--rig", "udp:127.0.0.1:9",
+                             "--telemetry", "localhost", "--out", str(tmp_path / "o")], capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 2 and result.stderr.count("\n") == 1 and "--telemetry" in result.stderr, result.stderr
+    assert not (tmp_path / "o").exists()

@@ -2,20 +2,24 @@
 
 The scenario's plant node is replaced by the rig; every other node (filter, outer loop,
 inner loop, supervisor) runs as the same FMU as in simulation, sub-sampled as in
-simulation, as nodes of the simulation master's kernel (:mod:`cosim.graph`: ``Node``,
-``wire``, ``activate``, the ticks paced by ``sleep_until``). :class:`HilLoop` opens the
-nodes, opens the rig's session (rig protocol v2, ``docs/rig_protocol.md``: handshake,
-latches from an earlier session, the timing relations of section 9), enables the motor
-and runs one tick per 5 ms on absolute monotonic deadlines, each tick in four named steps:
+simulation, on the simulation master's kernel (:mod:`cosim.graph`): the nodes are kernel
+``Node`` s wired by ``wire``, the rig is the plant node's runtime (:class:`RigRuntime`, a
+``Sampler``), and the ticks run in the kernel's algorithms: :class:`HilTicks`, the
+kernel's ``RealTime`` pacing (absolute monotonic deadlines) around its ``GaussSeidel``
+tick. :class:`HilLoop` opens the nodes, opens the rig's session (rig protocol v2,
+``docs/rig_protocol.md``: handshake, latches from an earlier session, the timing relations
+of section 9), enables the motor and runs one tick per 5 ms, each in four named steps:
 
-1. :meth:`HilLoop.read_and_check`: SAMPLE the rig and check the TELEMETRY (status bits,
-   ENABLED, DAC echo, the rig's clock, encoder range, glitch, frozen sensor, loss of
-   control); a tick with damaged frames only is *blind*;
-2. :meth:`HilLoop.step_nodes`: step the due controller nodes, check the filtered
-   velocities against the scenario's maximum speeds;
-3. :meth:`HilLoop.command`: send the voltage as a DAC code;
-4. :meth:`HilLoop.log_row`: exactly one row per tick in ``<name>.hil.csv`` (flushed at
-   once): the simulation's columns plus :data:`HIL_COLUMNS`.
+1. the rig node's sample, :meth:`HilLoop.read_and_check`: SAMPLE the rig and check the
+   TELEMETRY (status bits, ENABLED, DAC echo, the rig's clock, encoder range, glitch,
+   frozen sensor, loss of control); a tick with damaged frames only is *blind*;
+2. the due controller nodes step (``GaussSeidel``), then the observer :class:`Plausibility`
+   checks the filtered velocities against the scenario's maximum speeds, the limits and
+   the supervisor's safe stop;
+3. the rig node's step, :meth:`HilLoop.command`: send the voltage as a DAC code;
+4. :meth:`HilLoop.log_row` (after the overrun check of :class:`HilTicks`): exactly one row
+   per tick in ``<name>.hil.csv`` (flushed at once): the simulation's columns plus
+   :data:`HIL_COLUMNS`.
 
 Any fault, an exception in a node, too many consecutive overruns, SIGINT or SIGTERM makes
 the master command 0 V without ENABLE in the same tick, CLOSE the session and write that
@@ -32,7 +36,9 @@ import os
 import signal
 import time
 from dataclasses import dataclass, field
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND
 from pendubot_fmu.plant import Plant
@@ -40,7 +46,7 @@ from pendubot_fmu.controllers.swingup import SupervisorState
 from pendubot_fmu.model import wrap
 from pendubot_fmu.plant.encoder import counts_to_angles, dac_code, dac_volts
 
-from ..graph import Node, activate, sleep_until, wire
+from ..graph import GaussSeidel, Node, RealTime, wire
 from ..results import CsvRecorder
 from ..runtime import open_runtime
 from ..scenario import HIL_KEYS, Scenario, execution_order
@@ -124,13 +130,19 @@ def setup_realtime(enabled: bool = True, cpu: int | None = None, priority: int =
 
 
 class RigRuntime:
-    """Stands in for the plant node: the plant's outputs, measured on the rig."""
+    """The rig as the plant node's runtime (a :class:`cosim.graph.Sampler`): the plant's outputs, measured.
 
-    def __init__(self, bits: int, dac_bits: int, u_max: float):
+    :meth:`sample` (at the start of each tick, before the controllers) reads and checks the
+    rig through its loop and publishes the TELEMETRY; :meth:`step` (the plant's place in the
+    tick: after the controllers and the observers) sends the tick's COMMAND.
+    """
+
+    def __init__(self, loop: HilLoop):
+        self.loop = loop
         self.outputs = [v.name for v in Plant.outputs]
-        self.bits, self.dac_bits, self.u_max = bits, dac_bits, u_max
-        self.pub = [0.0] * 7 + [0, 0]
-        self._last = None
+        self.bits, self.dac_bits, self.u_max = loop.bits, loop.dac_bits, loop.u_max
+        self.pub: Sequence[Any] = [0.0] * 7 + [0, 0]
+        self._last: tuple[float, float] | None = None
 
     def update(self, tel: protocol.Frame, ticks_since: int) -> None:
         """Publish a TELEMETRY; velocities are backward differences over ``ticks_since`` ticks."""
@@ -145,8 +157,101 @@ class RigRuntime:
         self.pub = [phi, phid, psi, psid, phi, psi, dac_volts(tel.dac, self.dac_bits, self.u_max), tel.count_a,
                     tel.count_b]
 
+    def sample(self, tick: int) -> Sequence[Any]:
+        """Step 1 of the tick (:meth:`HilLoop.read_and_check`); the held measurement on a blind tick."""
+        self.loop.read_and_check(tick)
+        return self.pub
+
+    def step(self, tick: int, n_ticks: int, u: list) -> Sequence[Any]:
+        """Step 3 of the tick (:meth:`HilLoop.command`) with the voltage ``u[0]`` the graph computed."""
+        self.loop.command(u[0])
+        return self.pub
+
     def close(self) -> None:
         """Nothing to release (the loop closes the rig)."""
+
+
+class Plausibility:
+    """Observer (:class:`cosim.graph.Observer`) at the tick's sample point, after the controllers stepped:
+    the filtered velocities against the scenario's maximum speeds, the scenario's limits on the
+    controllers' outputs, the supervisor's safe stop; raises :class:`RigError`."""
+
+    def __init__(self, velocities, limits, supervisors):
+        self.velocities, self.limits, self.supervisors = velocities, limits, supervisors
+
+    def observe(self, tick: int) -> None:
+        for node, pos, bound, name, source in self.velocities:
+            if not abs(node.pub[pos]) <= bound:
+                raise RigError("implausible velocity", f"{name} = {node.pub[pos]:.4g} rad/s beyond the "
+                               f"{bound:g} rad/s the links can move ({source})")
+        for node, pos, bound, name in self.limits:
+            if not abs(node.pub[pos]) <= bound:
+                raise RigError("loss of control", f"|{name}| = {abs(node.pub[pos]):.4g} > {bound:.4g}")
+        for node, pos in self.supervisors:
+            if node.pub[pos] == SupervisorState.STOPPED:
+                raise RigError("supervisor safe stop", f"node '{node.name}' lost the pendulum (event 7)")
+
+
+@dataclass
+class TickState:
+    """What the current tick and the run so far have measured (the log's HIL columns)."""
+
+    start_ns: int | None = None        # the tick's start (after its deadline); None before it started
+    read_ns: int = 0
+    computed_ns: int = 0
+    written_ns: int = 0
+    jitter_us: float = 0.0
+    response_ns: int = 0
+    status: int = 0
+    foreign: int = 0
+    rejected: int = 0
+    code: int = 0                      # the DAC code this tick sent
+    blind_streak: int = 0
+    blind_ticks: int = 0
+    overruns: int = 0
+    consecutive_overruns: int = 0
+    logged: int = -1                   # the last tick with a row
+
+
+@dataclass
+class LoopOutcome:
+    """How the tick loop ended."""
+
+    ok: bool
+    reason: str
+    message: str
+    ticks: int
+    loop_time: float
+
+
+class HilTicks(RealTime):
+    """The HIL master's algorithm: the kernel's :class:`~cosim.graph.RealTime` pacing (absolute deadlines,
+    no history kept) around :class:`~cosim.graph.GaussSeidel` (the rig sampled, the controllers, the
+    observers, the rig actuated), then the tick's overrun check and its one row."""
+
+    __slots__ = ("loop",)
+
+    def __init__(self, loop: HilLoop):
+        super().__init__(GaussSeidel(), PERIOD_NS, keep=False)
+        self.loop = loop
+
+    def tick(self, tick: int, final: bool) -> None:
+        loop, state = self.loop, self.loop.state
+        state.start_ns, state.jitter_us = None, 0.0          # a stop before the tick started logs no jitter
+        state.start_ns = self.wait(tick)
+        state.jitter_us = self.lateness[-1] / 1000
+        try:
+            self.inner.tick(tick, False)                       # every tick commands, the last one too
+        finally:
+            self.current = self.inner.current
+        if self.overran(tick):
+            state.overruns += 1
+            state.consecutive_overruns += 1
+            if state.consecutive_overruns > loop.limits.max_overruns:
+                raise RigError("overruns", f"{state.consecutive_overruns} consecutive ticks past their deadline")
+        else:
+            state.consecutive_overruns = 0
+        loop.log_row(tick)
 
 
 class HilLoop:
@@ -201,6 +306,18 @@ class HilLoop:
         self.csv_path = self.out_dir / f"{scenario.name}.hil.csv"
         self.warnings: list[str] = []
         self._started = False
+        self.nodes: dict[str, Node] = {}
+        self.rig_node: Node | None = None
+        self.rig_runtime = RigRuntime(self)
+        self.drive_name = ""                   # the node whose output drives the motor
+        self.record: list[tuple[Node, int]] = []
+        self.rig_limits: list[tuple[int, float, str]] = []
+        self.plausibility = Plausibility([], [], [])
+        self.view: tuple[int, int, tuple[Node, int] | None] = (0, 2, None)
+        self.recorder: CsvRecorder | None = None
+        self.signalled: list[str] = []
+        self.state = TickState()
+        self.checks = self._new_checks()
         for dist in scenario.disturbances:
             if dist.to.node == self.plant.name:
                 self._warn(f"disturbance on {dist.to} is ignored in HIL (the rig has no such input)")
@@ -210,37 +327,44 @@ class HilLoop:
         if self._started:                   # before, run() logs them once the session is open
             log.warning("%s: %s", self.scenario.name, text)
 
+    def _new_checks(self) -> TelemetryChecks:
+        return TelemetryChecks(self.bits, self.dac_bits, self.u_max, self.glitch, self.limits.freeze_ticks,
+                               self.limits.freeze_volts)
+
     # -- set-up --------------------------------------------------------------------------------------------
 
     def open_nodes(self) -> None:
-        """The kernel's nodes (:class:`cosim.graph.Node`), the rig standing in for the plant, wired by
-        :func:`cosim.graph.wire` (the plant's disturbances become manipulators of the rig node, which
-        the kernel never activates: the rig has no such input)."""
+        """The kernel's nodes (:class:`cosim.graph.Node`), the rig (:class:`RigRuntime`) standing in for the
+        plant, wired by :func:`cosim.graph.wire` (the plant's disturbances become manipulators of the rig
+        node's inputs, which the rig ignores: it has no such input)."""
         scenario = self.scenario
-        self.nodes: dict[str, Node] = {}
+        self.nodes = {}
         for name in execution_order(scenario.nodes, scenario.connections):
             node = scenario.nodes[name]
-            runtime = RigRuntime(self.bits, self.dac_bits, self.u_max) if node is self.plant else \
-                open_runtime(node, self.mode, self.fmu_dir, scenario.duration)
+            if node is self.plant:
+                runtime = self.rig_runtime = RigRuntime(self)
+            else:
+                runtime = open_runtime(node, self.mode, self.fmu_dir, scenario.duration)
             self.nodes[name] = Node(name, runtime, node)
+        self.nodes[self.plant.name].n = 1          # the rig is sampled and commanded every tick
         wiring = wire(scenario, self.nodes)
         positions = {name: {o: i for i, o in enumerate(s.runtime.outputs)} for name, s in self.nodes.items()}
         self.rig_node = self.nodes[self.plant.name]
-        self.controllers = [s for s in self.nodes.values() if s is not self.rig_node]
-        drive = next(src for src, dst in scenario.connections if dst.node == self.plant.name and dst.variable == "u")
-        self.u_node, self.u_pos = self.nodes[drive.node], positions[drive.node][drive.variable]
         self.record = wiring.record
         self.rig_limits = [(pos, bound, name) for node, pos, bound, name in wiring.limits if node is self.rig_node]
-        self.node_limits = [limit for limit in wiring.limits if limit[0] is not self.rig_node]
-        self.velocities = [(self.nodes[n.name], positions[n.name][v], bound, f"{n.name}.{v}", f"hil.max_{v}")
-                           for n in scenario.nodes.values() if n.fmu == "filter"
-                           for v, bound in (("phid", self.max_phid), ("psid", self.max_psid))]
-        self.supervisors = [(self.nodes[n.name], positions[n.name]["state"]) for n in scenario.nodes.values()
-                            if n.fmu == "supervisor"]
+        self.plausibility = Plausibility(
+            [(self.nodes[n.name], positions[n.name][v], bound, f"{n.name}.{v}", f"hil.max_{v}")
+             for n in scenario.nodes.values() if n.fmu == "filter"
+             for v, bound in (("phid", self.max_phid), ("psid", self.max_psid))],
+            [limit for limit in wiring.limits if limit[0] is not self.rig_node],
+            [(self.nodes[n.name], positions[n.name]["state"]) for n in scenario.nodes.values()
+             if n.fmu == "supervisor"])
         rig_pos = positions[self.plant.name]
         self.view = (rig_pos["phi"], rig_pos["psi"],
                      next(((node, positions[name]["yref"]) for name, node in self.nodes.items()
                            if "yref" in positions[name]), None))
+        drive = next(src for src, dst in scenario.connections if dst.node == self.plant.name and dst.variable == "u")
+        self.drive_name = drive.node
 
     def _open_session(self) -> None:
         """OPEN, then check what the rig said against the scenario and the options (document section 9)."""
@@ -279,83 +403,85 @@ class HilLoop:
 
     # -- the tick's steps ----------------------------------------------------------------------------------
 
-    def read_and_check(self, tick: int) -> bool:
-        """Step 1: sample and check the rig; False for a blind tick (damaged frames only)."""
+    def _interrupted(self) -> None:
+        if self.signalled:
+            raise Interrupted(self.signalled[0])
+
+    def read_and_check(self, tick: int) -> None:
+        """Step 1: sample and check the rig; on a tick with damaged frames only (*blind*) the measurement is held."""
+        state = self.state
+        self._interrupted()
         try:
             reading = self.rig.read()
         except RigError as exc:
             if exc.reason != "CRC error":
                 raise
-            self.blind_streak += 1
-            self.blind_ticks += 1
-            if self.blind_streak >= self.limits.max_blind:
-                raise RigError("too many CRC errors", f"{self.blind_streak} consecutive ticks without a valid "
+            state.blind_streak += 1
+            state.blind_ticks += 1
+            if state.blind_streak >= self.limits.max_blind:
+                raise RigError("too many CRC errors", f"{state.blind_streak} consecutive ticks without a valid "
                                f"TELEMETRY ({exc})") from None
-            return False
-        self.blind_streak = 0
-        self.t_read = time.monotonic_ns()
+            state.read_ns = time.monotonic_ns()
+            return
+        state.blind_streak = 0
+        state.read_ns = time.monotonic_ns()
         self.check(reading, tick)
-        return True
 
     def check(self, reading: Reading, tick: int) -> None:
         """The checks of one TELEMETRY (document section 8, step 3: :class:`~cosim.hil.checks.TelemetryChecks`,
         then the scenario's limits on the measured angles); raises :class:`RigError` on a fault."""
-        tel = reading.frame
-        self.response_ns = reading.response_ns
-        self.status = tel.status
-        self.foreign, self.rejected = tel.foreign, tel.rejected
+        tel, state = reading.frame, self.state
+        state.response_ns = reading.response_ns
+        state.status = tel.status
+        state.foreign, state.rejected = tel.foreign, tel.rejected
         ticks_since = self.checks.check(reading, tick, self.rig)
-        self.rig_node.runtime.update(tel, ticks_since)
-        self.rig_node.pub = self.rig_node.runtime.pub
+        runtime = self.rig_runtime
+        runtime.update(tel, ticks_since)
         for pos, bound, name in self.rig_limits:
-            value = self.rig_node.pub[pos]
+            value = runtime.pub[pos]
             if not abs(value) <= bound:
                 raise RigError("loss of control", f"|{name}| = {abs(value):.4g} > {bound:.4g}")
 
-    def step_nodes(self, tick: int) -> None:
-        """Step 2: the due controller nodes, then the plausibility of what they computed."""
-        for node in self.controllers:
-            if tick % node.n == 0:
-                try:
-                    activate(node, tick)
-                except Exception as exc:
-                    raise RigError("FMU error", f"node '{node.name}': {exc}") from None
-        for node, pos, bound, name, source in self.velocities:
-            if not abs(node.pub[pos]) <= bound:
-                raise RigError("implausible velocity", f"{name} = {node.pub[pos]:.4g} rad/s beyond the "
-                               f"{bound:g} rad/s the links can move ({source})")
-        for node, pos, bound, name in self.node_limits:
-            if not abs(node.pub[pos]) <= bound:
-                raise RigError("loss of control", f"|{name}| = {abs(node.pub[pos]):.4g} > {bound:.4g}")
-        for node, pos in self.supervisors:
-            if node.pub[pos] == SupervisorState.STOPPED:
-                raise RigError("supervisor safe stop", f"node '{node.name}' lost the pendulum (event 7)")
-
-    def command(self) -> int:
-        """Step 3: the voltage of this tick as a DAC code (clamped to the DAC range), sent with ENABLE."""
-        volts = self.u_node.pub[self.u_pos]
-        if not math.isfinite(volts):
-            raise RigError("FMU error", f"non-finite voltage {volts!r} from node '{self.u_node.name}'")
-        code = dac_code(volts, self.dac_bits, self.u_max)
+    def command(self, volts: float) -> None:
+        """Step 3: the tick's voltage as a DAC code (clamped to the DAC range), sent with ENABLE; a blind tick
+        re-sends the last code (it keeps the watchdog fed)."""
+        state = self.state
+        state.computed_ns = time.monotonic_ns()
+        self._interrupted()
+        if state.blind_streak:
+            code = self.rig.dac
+        else:
+            if not math.isfinite(volts):
+                raise RigError("FMU error", f"non-finite voltage {volts!r} from node '{self.drive_name}'")
+            code = dac_code(volts, self.dac_bits, self.u_max)
         self.rig.command(True, code)
-        return code
+        state.code = code
+        state.written_ns = time.monotonic_ns()
 
-    def log_row(self, tick: int, blind: bool, times_ns: tuple[int, int, int, int], code: int,
-                stopped: bool = False) -> None:
-        """Step 4: the tick's one row (``times_ns``: start, read, computed, written), also to the live view."""
-        start, read, comp, write = times_ns
+    def log_row(self, tick: int, stopped: bool = False) -> None:
+        """Step 4: the tick's one row, also to the live view."""
+        state = self.state
+        blind = state.blind_streak > 0
+        start = state.start_ns
+        read, comp, write = state.read_ns, state.computed_ns, state.written_ns
+        code = 0 if stopped else state.code
+        if stopped:
+            # the stopping tick's read_us spans its start to the stop: a master stalled in it shows
+            read = comp = write = time.monotonic_ns()
+        start = read if start is None else start
+        assert self.recorder is not None             # run() opened it
         row = [tick / TICKS_PER_SECOND]
         row.extend([node.pub[pos] for node, pos in self.record])
-        row.extend([(read - start) / 1000, self.response_ns / 1000 if not blind else math.nan, (comp - read) / 1000,
-                    (write - comp) / 1000, self.jitter_us, self.overruns, self.status,
-                    dac_volts(code, self.dac_bits, self.u_max), int(blind), self.foreign, self.rejected])
+        row.extend([(read - start) / 1000, state.response_ns / 1000 if not blind else math.nan, (comp - read) / 1000,
+                    (write - comp) / 1000, state.jitter_us, state.overruns, state.status,
+                    dac_volts(code, self.dac_bits, self.u_max), int(blind), state.foreign, state.rejected])
         self.recorder.write(row)
-        self.logged = tick
+        state.logged = tick
         if self.telemetry is not None:
             phi, psi, yref = self.view
-            pub = self.rig_node.pub
+            pub = self.rig_runtime.pub
             self.telemetry.send(tick, pub[phi], pub[psi], math.nan if yref is None else yref[0].pub[yref[1]],
-                                dac_volts(code, self.dac_bits, self.u_max), self.status, stopped)
+                                dac_volts(code, self.dac_bits, self.u_max), state.status, stopped)
 
     # -- the run -------------------------------------------------------------------------------------------
 
@@ -367,7 +493,6 @@ class HilLoop:
         RigSetupError
             When the rig cannot be used (nothing was enabled, no log written).
         """
-        self.nodes = {}
         enabled = False
         try:
             self.open_nodes()
@@ -380,13 +505,13 @@ class HilLoop:
                 log.warning("%s: %s", self.scenario.name, text)
             with CsvRecorder(self.csv_path, [str(p) for p in self.scenario.record] + HIL_COLUMNS,
                              flush_every=1) as self.recorder:
-                signalled = []
-                handlers = {sig: signal.signal(sig, lambda signum, frame: signalled.append(signal.Signals(signum).name))
-                            for sig in (signal.SIGINT, signal.SIGTERM)}
+                self.signalled = []
+                handlers = {sig: signal.signal(sig, lambda signum, frame: self.signalled.append(
+                    signal.Signals(signum).name)) for sig in (signal.SIGINT, signal.SIGTERM)}
                 try:
                     enabled = True
                     self.rig.command(True, 0)
-                    ok, reason, message, ticks, loop_time = self._loop(signalled)
+                    outcome = self._loop()
                 finally:
                     self.rig.stop()
                     enabled = False
@@ -399,63 +524,36 @@ class HilLoop:
             for node in self.nodes.values():
                 node.runtime.close()
             self.rig.close()
-        return HilResult(ok, reason, message, ticks, rows, self.csv_path, self.overruns, self.blind_ticks,
-                         self.checks.late_responses, self.foreign, self.rejected, loop_time, granted, self.warnings)
+        state = self.state
+        return HilResult(outcome.ok, outcome.reason, outcome.message, outcome.ticks, rows, self.csv_path,
+                         state.overruns, state.blind_ticks, self.checks.late_responses, state.foreign, state.rejected,
+                         outcome.loop_time, granted, self.warnings)
 
     def reset(self) -> None:
         """The per-run state of the checks and counters (before the first tick)."""
-        self.overruns = self.blind_ticks = self.blind_streak = 0
-        self.foreign = self.rejected = self.status = 0
-        self.checks = TelemetryChecks(self.bits, self.dac_bits, self.u_max, self.glitch, self.limits.freeze_ticks,
-                                      self.limits.freeze_volts)
-        self.response_ns = 0
-        self.jitter_us = 0.0
-        self.logged = -1
+        self.state = TickState()
+        self.checks = self._new_checks()
 
-    def _loop(self, signalled: list):
+    def _loop(self) -> LoopOutcome:
+        """Ticks ``0 .. n`` of :class:`HilTicks`; any fault stops in the tick it happened."""
         self.reset()
-        consecutive = 0
         n_total = self.scenario.n_ticks
+        algorithm = HilTicks(self)
+        algorithm.start(list(self.nodes.values()), [self.plausibility])
         tick = 0
-        code = 0
-        t_start = None
         gc.disable()
-        start = time.monotonic_ns() + PERIOD_NS
         try:
             for tick in range(n_total + 1):
-                target = start + tick * PERIOD_NS
-                self.jitter_us = 0.0                 # a stop before the tick started logs no jitter
-                t_start = None
-                sleep_until(target)
-                if signalled:
-                    raise Interrupted(signalled[0])
-                t_start = time.monotonic_ns()
-                self.jitter_us = (t_start - target) / 1000
-                if self.read_and_check(tick):
-                    self.step_nodes(tick)
-                    t_comp = time.monotonic_ns()
-                    if signalled:
-                        raise Interrupted(signalled[0])
-                    code = self.command()
-                    t_read = self.t_read
-                else:
-                    # Blind: the controllers still step, on the held measurement, so that every FMU's
-                    # time stays continuous; the last code is re-sent, which keeps the watchdog fed.
-                    t_read = time.monotonic_ns()
-                    self.step_nodes(tick)
-                    t_comp = time.monotonic_ns()
-                    self.rig.command(True, self.rig.dac)
-                    code = self.rig.dac
-                t_write = time.monotonic_ns()
-                if t_write > target + PERIOD_NS:
-                    self.overruns += 1
-                    consecutive += 1
-                    if consecutive > self.limits.max_overruns:
-                        raise RigError("overruns", f"{consecutive} consecutive ticks past their deadline")
-                else:
-                    consecutive = 0
-                self.log_row(tick, self.blind_streak > 0, (t_start, t_read, t_comp, t_write), code)
-            return True, "completed", "completed", n_total, (time.monotonic_ns() - start) / 1e9
+                try:
+                    algorithm.tick(tick, tick == n_total)
+                except (RigError, Interrupted, OSError):
+                    raise
+                except Exception as exc:
+                    node = algorithm.current
+                    if node is None or node is self.rig_node:
+                        raise
+                    raise RigError("FMU error", f"node '{node.name}': {exc}") from None
+            return LoopOutcome(True, "completed", "completed", n_total, (time.monotonic_ns() - algorithm.t0) / 1e9)
         except (RigError, Interrupted, OSError) as exc:
             self.rig.stop()                      # 0 V without ENABLE within the same tick, before anything else
             if isinstance(exc, RigError):
@@ -466,14 +564,11 @@ class HilLoop:
                 reason, message = "interrupted", f"interrupted: {exc}"
             else:
                 reason, message = "rig I/O error", f"rig I/O error: {exc}"
-            if self.logged != tick:
-                # the stopping tick's read_us spans its start to the stop: a master stalled in it shows
-                now = time.monotonic_ns()
-                self.log_row(tick, self.blind_streak > 0, (now if t_start is None else t_start, now, now, now), 0,
-                             stopped=True)
+            if self.state.logged != tick:
+                self.log_row(tick, stopped=True)
             log.error("%s: t = %.3f s: %s", self.scenario.name, tick / TICKS_PER_SECOND, message)
-            return False, reason, f"t = {tick / TICKS_PER_SECOND:.3f} s: {message}", tick, \
-                (time.monotonic_ns() - start) / 1e9
+            return LoopOutcome(False, reason, f"t = {tick / TICKS_PER_SECOND:.3f} s: {message}", tick,
+                               (time.monotonic_ns() - algorithm.t0) / 1e9)
         finally:
             gc.enable()
 
