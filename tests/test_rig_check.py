@@ -293,3 +293,43 @@ def test_the_operator_turns_each_link_by_hand(reverse, failed):
     if failed:
         assert "counts backwards: swap its A and B channels" in next(v.fix for v in check.verdicts
                                                                        if v.name == failed[0])
+
+
+@pytest.mark.realtime                 # the link stage paces 400 SAMPLEs at 5 ms, no process is started
+@pytest.mark.parametrize("fix", [False, True], ids=["reported", "fixed"])
+def test_the_adapters_latency_timer_is_read_named_and_fixed(tmp_path, monkeypatch, fix):
+    """A USB-serial adapter's sysfs latency_timer (here a file in tmp_path, the port a symlink to its tty):
+    the master's stop names it; the link check fails on 16 ms, and --fix-latency writes 1."""
+    import io
+
+    from cosim.hil import rig as rig_module
+    from cosim.hil.bringup import BringUp, Operator
+    from cosim.hil.rig import OpenInfo, Rig
+
+    monkeypatch.setattr(rig_module, "LATENCY_TIMER", str(tmp_path / "sys" / "{tty}" / "latency_timer"))
+    (tmp_path / "sys" / "ttyUSB0").mkdir(parents=True)
+    timer = tmp_path / "sys" / "ttyUSB0" / "latency_timer"
+    timer.write_text("16\n")
+    (tmp_path / "dev").mkdir()
+    (tmp_path / "dev" / "ttyUSB0").write_text("")
+    port = tmp_path / "by-id"
+    port.symlink_to(tmp_path / "dev" / "ttyUSB0")
+    assert rig_module.read_latency_timer(str(port)) == 16
+
+    class Transport:
+        path = str(port)
+
+    master = Rig.__new__(Rig)
+    master.transport, master.answers, master.late_answers = Transport(), 0, 0
+    hint = master.latency_hint()
+    assert f"latency_timer ({timer}) is 16 ms" in hint and f"echo 1 | sudo tee {timer}" in hint
+
+    rig = HandRig()
+    rig.transport = Transport()
+    rig.open = lambda: OpenInfo(1, 0, 50, 1000, 14, 12)
+    check = BringUp(rig, {}, (10.0, 10.0), Operator(True, io.StringIO()), fix_latency=fix)
+    check.link()
+    verdict = next(v for v in check.verdicts if v.name == "latency_timer")
+    assert verdict.verdict == ("pass" if fix else "fail") and timer.read_text().strip() == ("1" if fix else "16")
+    if not fix:
+        assert f"echo 1 | sudo tee {timer}" in verdict.fix
