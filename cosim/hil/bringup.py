@@ -91,6 +91,7 @@ STOP_FIXES = {
     "overruns": "run with real-time priority (docs/lab.md, permissions) on a PC with nothing else running",
     "interrupted": "run rig-check again when ready",
     "rig I/O error": "check the cable and the port (unplugged?)",
+    "no answer": "check the cable, the port and the rig's power (the rig stopped answering)",
 }
 
 
@@ -117,6 +118,11 @@ class Stop(Exception):
     def __init__(self, reason: str, detail: str):
         super().__init__(f"{reason}: {detail}")
         self.reason = reason
+
+    @classmethod
+    def of(cls, exc: RigError) -> Stop:
+        """The stop of one of the master's checks (its message already starts with its reason)."""
+        return cls(exc.reason, str(exc).removeprefix(f"{exc.reason}: "))
 
 
 class Operator:
@@ -222,7 +228,7 @@ class BringUp:
             if checked:
                 self.checks.check(reading, self._tick, self.rig)
         except RigError as exc:
-            raise Stop(exc.reason, str(exc)) from None
+            raise Stop.of(exc) from None
         except OSError as exc:
             raise Stop("rig I/O error", str(exc)) from None
         tel = reading.frame
@@ -557,7 +563,7 @@ class BringUp:
             try:
                 reading = rig.read()
             except RigError as exc:
-                raise Stop(exc.reason, str(exc)) from None
+                raise Stop.of(exc) from None
             tel = reading.frame
             self.trace.append(("watchdog", (time.monotonic_ns() - self._t0) / 1e9, tel.rig_time_us, tel.count_a,
                                tel.count_b, 0.0, reading.response_ns / 1000, tel.status))
@@ -570,7 +576,7 @@ class BringUp:
         try:
             rig.open()                         # a new session clears the WATCHDOG latch for the next master
         except RigSetupError as exc:
-            raise Stop("sensor timeout", str(exc)) from None
+            raise Stop.of(exc) from None
         if fired is None:
             self._add("watchdog", "watchdog", "fail", f"the rig stayed enabled {3 * info.watchdog_ms} ms after the "
                       f"last COMMAND (watchdog_ms {info.watchdog_ms})", "the firmware's watchdog does not fire: "
