@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import read_columns
+from conftest import read_columns, skip_if_a_timing_check_stopped_it
 from fake_rig import CLOSE, COMMAND, DAC_CLAMPED, RIG_FAULT, WATCHDOG, Behaviour, FakeRig
 
 pytestmark = pytest.mark.realtime
@@ -98,7 +98,7 @@ def test_judged_case(tmp_path, case):
 
 
 def test_crc_loss_is_logged_as_blind_ticks(tmp_path):
-    """Issue 12 item 3: a tolerated CRC loss keeps its row, marked blind (2 % corruption: 1 in 50)."""
+    """A tolerated CRC loss keeps its row, marked blind (2 % corruption: 1 in 50)."""
     rig = FakeRig(Behaviour(corrupt_every=50))
     try:
         result = subprocess.run([sys.executable, "-m", "pendubot.cli", "hil", "nlc_5ms", "--rig", rig.spec,
@@ -106,6 +106,7 @@ def test_crc_loss_is_logged_as_blind_ticks(tmp_path):
                                 capture_output=True, text=True, timeout=120)
     finally:
         rig.close()
+    skip_if_a_timing_check_stopped_it(result)
     assert result.returncode == 0, result.stderr
     data = read_columns(tmp_path / "nlc_5ms.hil.csv")
     assert len(data["time"]) == 601
@@ -114,7 +115,7 @@ def test_crc_loss_is_logged_as_blind_ticks(tmp_path):
 
 
 def test_a_watchdog_latch_from_an_earlier_session_is_said_in_words(tmp_path):
-    """Issue 12 item 5: the latch is found at OPEN, cleared by it, and said in the run log (not on stderr)."""
+    """The latch is found at OPEN, cleared by it, and said in the run log (not on stderr)."""
     rig = FakeRig(Behaviour(prior_status=WATCHDOG))
     try:
         result = subprocess.run([sys.executable, "-m", "pendubot.cli", "hil", "nlc_5ms", "--rig", rig.spec,

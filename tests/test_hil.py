@@ -180,7 +180,7 @@ def test_consecutive_overruns_stop_the_run(tmp_path, fmu_dir, emulator_factory):
     assert result.returncode == 1 and "overruns" in result.stderr
     data = hil_log(tmp_path)
     assert data["hil.command_v"][-1] == 0.0
-    # issue 12 item 4: the stopping tick is written once (not with its live voltage and then with 0 V)
+    # the stopping tick is written once (not with its live voltage and then with 0 V)
     assert np.array_equal(np.round(data["time"] * 200), np.arange(len(data["time"])))
     assert_zero_volts_in_the_stopping_tick(emu.commands(), 0.020 + 0.006)
 
@@ -221,7 +221,7 @@ def test_nobody_listening_is_refused_at_open(tmp_path, fmu_dir):
 
 
 def test_emulator_refuses_bad_options(tmp_path):
-    """Issue 12 item 11: every option checked, one line naming it, exit 2 (no traceback)."""
+    """Every option checked, one line naming it, exit 2 (no traceback)."""
     for args, expected in ((["--inject", "meteor@1"], "--inject"), (["--set", "eps=1"], "eps: unknown parameter"),
                            (["--drop-rate", "2"], "--drop-rate"), (["--drop-rate", "nan"], "--drop-rate"),
                            (["--watchdog-ms", "nan"], "--watchdog-ms"), (["--watchdog-ms", "0"], "--watchdog-ms"),
@@ -239,7 +239,7 @@ def test_emulator_refuses_bad_options(tmp_path):
 
 @pytest.mark.realtime
 def test_a_tolerated_crc_loss_keeps_its_row_marked_blind(tmp_path, fmu_dir, emulator_factory):
-    """Issue 12 item 3: 2 % corrupted TELEMETRY: the run completes with every row, the blind ones marked."""
+    """2 % corrupted TELEMETRY: the run completes with every row, the blind ones marked."""
     emu = emulator_factory(extra=[*PATIENT_WATCHDOG, "--corrupt-rate", "0.02", "--seed", "3"])
     result = hil(tmp_path, fmu_dir, emu.spec, 3, *TOLERANT)
     skip_if_a_stall_ended_it(tmp_path, result)
@@ -253,7 +253,7 @@ def test_a_tolerated_crc_loss_keeps_its_row_marked_blind(tmp_path, fmu_dir, emul
 
 @pytest.mark.realtime
 def test_the_run_after_a_master_crash_starts(tmp_path, fmu_dir, emulator_factory):
-    """Issue 12 item 5: a master killed mid-run leaves the watchdog latched; the next run opens a session,
+    """A master killed mid-run leaves the watchdog latched; the next run opens a session,
     finds the latch, says so in words in its run log, and completes."""
     emu = emulator_factory(extra=PATIENT_WATCHDOG)
     first = hil(tmp_path / "first", fmu_dir, emu.spec, 30, "--timeout-ms", "60", "--max-overruns", "200", wait=False)
@@ -278,7 +278,7 @@ def test_the_run_after_a_master_crash_starts(tmp_path, fmu_dir, emulator_factory
     (["--duration", "0"], "--duration"), (["--duration", "-1"], "--duration"), (["--duration", "1e300"], "--duration"),
     (["--max-overruns", "-1"], "--max-overruns")])
 def test_hil_options_are_checked_before_anything_is_sent(tmp_path, args, option):
-    """Issue 12 item 1: a bad option is one line naming it, exit 2, and the rig received nothing."""
+    """A bad option is one line naming it, exit 2, and the rig received nothing."""
     import socket
 
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as rig:
@@ -295,7 +295,7 @@ def test_hil_options_are_checked_before_anything_is_sent(tmp_path, args, option)
 
 @pytest.mark.realtime
 def test_a_sensor_timeout_above_the_rigs_watchdog_is_refused_before_enabling(tmp_path, fmu_dir, emulator_factory):
-    """Issue 12 item 1: 1000 ms (or 100 ms against a 50 ms watchdog) would hold the last voltage after the
+    """1000 ms (or 100 ms against a 50 ms watchdog) would hold the last voltage after the
     rig fell silent: refused after OPEN, before any COMMAND."""
     emu = emulator_factory()
     result = hil(tmp_path, fmu_dir, emu.spec, 1, "--timeout-ms", "100")
@@ -343,7 +343,7 @@ def test_emulator_firmware_watchdog(tmp_path, emulator_factory):
 
 @pytest.mark.realtime
 def test_emulator_holds_zero_volts_while_a_rig_fault_is_latched(tmp_path, emulator_factory):
-    """Issue 12 item 2: RIG_FAULT (not only WATCHDOG) holds 0 V and refuses enables until CLEAR_FAULTS."""
+    """RIG_FAULT (not only WATCHDOG) holds 0 V and refuses enables until CLEAR_FAULTS."""
     from cosim.hil import protocol
 
     emu = emulator_factory(extra=["--inject", "fault@0.05", *PATIENT_WATCHDOG])
@@ -369,7 +369,7 @@ def test_emulator_holds_zero_volts_while_a_rig_fault_is_latched(tmp_path, emulat
 
 @pytest.mark.realtime
 def test_emulator_clamps_and_reports_dac_codes_out_of_range(tmp_path, emulator_factory):
-    """Issue 12 item 9: 3000 and -3000 are applied as 2047 and -2048, with DAC_CLAMPED."""
+    """3000 and -3000 are applied as 2047 and -2048, with DAC_CLAMPED."""
     from cosim.hil import protocol
 
     emu = emulator_factory(extra=PATIENT_WATCHDOG)
@@ -417,7 +417,7 @@ def test_emulator_session_ownership_and_sequence_numbers(tmp_path, emulator_fact
 
 @pytest.mark.realtime
 def test_emulator_takes_exactly_one_frame_per_datagram(tmp_path, emulator_factory):
-    """Issue 12 item 10: a COMMAND split over two datagrams, or two frames in one, is dropped whole."""
+    """A COMMAND split over two datagrams, or two frames in one, is dropped whole."""
     from cosim.hil import protocol
 
     emu = emulator_factory(extra=PATIENT_WATCHDOG)
@@ -479,7 +479,7 @@ def test_an_exception_in_a_controller_stops_in_a_safe_state(tmp_path, emulator_f
 
 
 def test_glitch_limits_come_from_the_scenarios_speeds_and_encoder_bits():
-    """Issue 12 item 6: no hard-coded 400 counts; the limit is the scenario's maximum speed over one tick."""
+    """No hard-coded 400 counts; the limit is the scenario's maximum speed over one tick."""
     from cosim.hil.master import glitch_limits
 
     assert glitch_limits(10.0, 10.0, 14) == (132, 262)          # nlc_5ms: 10 rad/s * 5 ms = 0.05 rad = 130.4 counts
@@ -546,7 +546,7 @@ def _reading(tick, **fields):
     (dict(rig_time_us=1000 + 16_000), None),
 ])
 def test_each_telemetry_check(fields, reason):
-    """Issue 12 items 6-8, deterministically (no real time): the second TELEMETRY after a good first one."""
+    """Deterministically (no real time): the second TELEMETRY after a good first one."""
     from cosim.hil.rig import RigError
 
     loop = _checker()
