@@ -148,7 +148,7 @@ class FMURuntime:
                 raise NodeError(f"{self.path.name}: variable '{var.name}' does not match block '{node.fmu}'; "
                                 f"rebuild the FMUs (pendubot build --force)")
         folder = unpacked(self.path)
-        if node.source is None or "pythonfmu" in (md.generationTool or "").lower():   # C FMUs need no slave module
+        if "pythonfmu" in (md.generationTool or "").lower():     # C FMUs (C twins, external ones) need no slave module
             check_unpacked(self.path, Path(folder))
         fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder,
                         modelIdentifier=md.coSimulation.modelIdentifier, instanceName=node.name)

@@ -12,11 +12,11 @@
 
 int main(int argc, char **argv)
 {
-    plant_params p;
-    plant_state x = {0.0, 0.0, 0.0, 0.0};
+    eq21_params p;
+    eq21_state x = {0.0, 0.0, 0.0, 0.0};
     long code;
     int i;
-    plant_default_params(&p);
+    eq21_default_params(&p);
     for (i = 1; i < argc; i++) {
         char name[64];
         const char *eq = strchr(argv[i], '=');
@@ -29,7 +29,7 @@ int main(int argc, char **argv)
         memcpy(name, argv[i], (size_t)(eq - argv[i]));
         name[eq - argv[i]] = '\0';
         v = strtod(eq + 1, &end);
-        if (*end || end == eq + 1 || plant_set(&p, &x, name, v) != 0) {
+        if (*end || end == eq + 1 || eq21_set(&p, &x, name, v) != 0) {
             fprintf(stderr, "plant-trace: bad parameter %s\n", argv[i]);
             return 2;
         }
@@ -40,7 +40,7 @@ int main(int argc, char **argv)
             fprintf(stderr, "plant-trace: DAC code %ld outside -2048 .. 2047\n", code);
             return 2;
         }
-        plant_step(&p, &x, (double)code * 5.0 / 2048, 0.0, 0.005);
+        eq21_step(&p, &x, (double)code * 5.0 / 2048, 0.0, 0.005);
         plant_encoder_counts(&x, 14, &a, &b);
         printf("%.17g %.17g %.17g %.17g %ld %ld\n", x.phi, x.phid, x.psi, x.psid, (long)a, (long)b);
     }

@@ -6,7 +6,7 @@
 
 #define TWO_PI (2.0 * 3.14159265358979323846)
 
-void plant_default_params(plant_params *p)
+void eq21_default_params(eq21_params *p)
 {
     p->J1 = 0.22;
     p->J2 = 0.019;
@@ -20,7 +20,7 @@ void plant_default_params(plant_params *p)
     p->substeps = 2;
 }
 
-int plant_set(plant_params *p, plant_state *x0, const char *name, double value)
+int eq21_set(eq21_params *p, eq21_state *x0, const char *name, double value)
 {
     struct { const char *name; double *field; int positive; } table[] = {
         {"J1", &p->J1, 1}, {"J2", &p->J2, 1}, {"J", &p->J, 1}, {"g1", &p->g1, 1},
@@ -54,7 +54,7 @@ static double sign(double v)
 }
 
 /* Accelerations of eq. 2.1 solved for (phi_dd, psi_dd) with the arm's constant torque arm_const. */
-static void deriv(const plant_params *p, double arm_const, double tau_d, double ph, double phd, double ps,
+static void deriv(const eq21_params *p, double arm_const, double tau_d, double ph, double phd, double ps,
                   double psd, double *acc_phi, double *acc_psi)
 {
     double d = ps - ph;
@@ -70,13 +70,13 @@ static void deriv(const plant_params *p, double arm_const, double tau_d, double 
     *acc_psi = (p->J2 * r_arm - jc * r_pend) / a;
 }
 
-static double stuck_acc(const plant_params *p, double tau_d, double ph, double phd)
+static double stuck_acc(const eq21_params *p, double tau_d, double ph, double phd)
 {
     return (tau_d - p->c2 * sign(phd) + p->g2 * sin(ph)) / p->J2;
 }
 
 /* RK4 sub-step of the pendulum alone while static friction holds the arm. */
-static void stuck_substep(const plant_params *p, plant_state *x, double tau_d, double h)
+static void stuck_substep(const eq21_params *p, eq21_state *x, double tau_d, double h)
 {
     double phi = x->phi, phid = x->phid;
     double hh = 0.5 * h;
@@ -92,7 +92,7 @@ static void stuck_substep(const plant_params *p, plant_state *x, double tau_d, d
     x->psid = 0.0;
 }
 
-static void substep(const plant_params *p, plant_state *x, double torque, double tau_d, double h)
+static void substep(const eq21_params *p, eq21_state *x, double torque, double tau_d, double h)
 {
     double phi = x->phi, phid = x->phid, psi = x->psi, psid = x->psid;
     double coulomb, arm_const, hh, h6;
@@ -133,13 +133,17 @@ static void substep(const plant_params *p, plant_state *x, double torque, double
     x->psid = psid_n;
 }
 
-void plant_step(const plant_params *p, plant_state *x, double u, double tau_d, double dt)
+void eq21_step_torque(const eq21_params *p, eq21_state *x, double torque, double tau_d, double dt)
 {
     double h = dt / p->substeps;
-    double torque = p->b * u;
     int i;
     for (i = 0; i < p->substeps; i++)
         substep(p, x, torque, tau_d, h);
+}
+
+void eq21_step(const eq21_params *p, eq21_state *x, double u, double tau_d, double dt)
+{
+    eq21_step_torque(p, x, p->b * u, tau_d, dt);
 }
 
 int32_t plant_angle_to_counts(double angle, int bits)
@@ -153,7 +157,7 @@ int32_t plant_angle_to_counts(double angle, int bits)
     return (int32_t)(m - half);
 }
 
-void plant_encoder_counts(const plant_state *x, int bits, int32_t *get_a, int32_t *get_b)
+void plant_encoder_counts(const eq21_state *x, int bits, int32_t *get_a, int32_t *get_b)
 {
     *get_a = plant_angle_to_counts(x->psi - 3.14159265358979323846, bits);
     *get_b = plant_angle_to_counts(x->phi - x->psi, bits);

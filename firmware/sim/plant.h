@@ -16,28 +16,32 @@ typedef struct {
     double J1, J2, J, g1, g2, b; /* Table 2.1 (kg m^2, N m, N m/V) */
     double b1, c1, c2;           /* Table 5.1 arm friction, pendulum Coulomb friction */
     int substeps;                /* RK4 sub-steps per 5 ms step */
-} plant_params;
+} eq21_params;
 
 typedef struct {
     double phi, phid, psi, psid;
-} plant_state;
+} eq21_state;
 
 /* The defaults of the Python plant block (Tables 2.1 and 5.1, c2 = 0, 2 sub-steps). */
-void plant_default_params(plant_params *p);
+void eq21_default_params(eq21_params *p);
 
-/* Set one parameter or initial state by name (phi0 phid0 psi0 psid0 or a plant_params field).
+/* Set one parameter or initial state by name (phi0 phid0 psi0 psid0 or a eq21_params field).
  * Returns 0, or -1 for an unknown name or a value out of its range. */
-int plant_set(plant_params *p, plant_state *x0, const char *name, double value);
+int eq21_set(eq21_params *p, eq21_state *x0, const char *name, double value);
 
 /* Advance the state by one step of length dt (s) with the voltage u (V) held and the
  * disturbance torque tau_d (N m) on the pendulum coordinate. */
-void plant_step(const plant_params *p, plant_state *x, double u, double tau_d, double dt);
+void eq21_step(const eq21_params *p, eq21_state *x, double u, double tau_d, double dt);
+
+/* The same with the arm torque (N m) given instead of the voltage: b * u plus any disturbance torque on
+ * the arm coordinate (the C twin of the plant block, pendubot_fmu/c/blocks/plant.c, uses it). */
+void eq21_step_torque(const eq21_params *p, eq21_state *x, double torque, double tau_d, double dt);
 
 /* Wrapped encoder count of an angle: nearest count of 2^bits per turn, in
  * [-2^(bits-1), 2^(bits-1) - 1] (pendubot_fmu/plant/encoder.py angle_to_counts). */
 int32_t plant_angle_to_counts(double angle, int bits);
 
 /* GetA (arm, 0 straight down) and GetB (pendulum relative to the arm, 0 aligned). */
-void plant_encoder_counts(const plant_state *x, int bits, int32_t *get_a, int32_t *get_b);
+void plant_encoder_counts(const eq21_state *x, int bits, int32_t *get_a, int32_t *get_b);
 
 #endif

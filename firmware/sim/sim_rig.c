@@ -8,7 +8,7 @@
 void sim_rig_init(sim_rig *s)
 {
     memset(s, 0, sizeof *s);
-    plant_default_params(&s->params);
+    eq21_default_params(&s->params);
     s->fault_at_us = -1;
     s->encoder_fault_at_us = -1;
     s->glitch_at_us = -1;
@@ -42,7 +42,7 @@ int sim_rig_set(sim_rig *s, const char *name, double value)
         s->glitch = (int32_t)value;
         return 0;
     }
-    rc = plant_set(&s->params, &s->x, name, value);
+    rc = eq21_set(&s->params, &s->x, name, value);
     plant_encoder_counts(&s->x, ENCODER_BITS, &s->get_a, &s->get_b);
     return rc;
 }
@@ -57,7 +57,7 @@ void sim_rig_advance(sim_rig *s, uint32_t now_us)
     if (!s->started)
         return;
     while ((uint32_t)(now_us - s->t0_us) >= (s->steps + 1u) * SIM_STEP_US) {
-        plant_step(&s->params, &s->x, sim_rig_volts(s), 0.0, SIM_STEP_US * 1e-6);
+        eq21_step(&s->params, &s->x, sim_rig_volts(s), 0.0, SIM_STEP_US * 1e-6);
         s->steps++;
         plant_encoder_counts(&s->x, ENCODER_BITS, &s->get_a, &s->get_b);
     }

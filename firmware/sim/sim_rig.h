@@ -16,8 +16,8 @@
 #define SIM_STEP_US 5000u
 
 typedef struct {
-    plant_params params;
-    plant_state x;
+    eq21_params params;
+    eq21_state x;
     int16_t dac;              /* code on the DAC pins */
     int enabled;              /* the driver enable line */
     int started;              /* the plant runs (first enable seen) */
@@ -38,7 +38,7 @@ typedef struct {
 int64_t sim_rig_time_us(const sim_rig *s);
 
 void sim_rig_init(sim_rig *s);
-/* Set a plant parameter (see plant_set) or a fault time: fault_at, encoder_fault_at,
+/* Set a plant parameter (see eq21_set) or a fault time: fault_at, encoder_fault_at,
  * glitch_at, freeze_at (s), or glitch (counts, default 2048 as the rig emulator's). 0 or -1. */
 int sim_rig_set(sim_rig *s, const char *name, double value);
 /* Step the plant up to the HAL time now_us (5 ms steps since the first enable). */

@@ -822,7 +822,7 @@ static void test_corrupted_commands_never_move_the_motor(void **state)
 static void test_plant_encoder_counts_wrap(void **state)
 {
     const double pi = 3.14159265358979323846;
-    plant_state x = {0.0, 0.0, 0.0, 0.0};
+    eq21_state x = {0.0, 0.0, 0.0, 0.0};
     int32_t a, b;
     (void)state;
     plant_encoder_counts(&x, 14, &a, &b); /* upright: arm half a turn from down */

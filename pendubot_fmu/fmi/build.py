@@ -78,6 +78,8 @@ def source_hash() -> str:
 
     digest = hashlib.sha256(pythonfmu.__version__.encode())
     for path in sorted([*PACKAGE_DIR.rglob("*.py"), *PACKAGE_DIR.rglob("*.c")]):
+        if path.relative_to(PACKAGE_DIR).parts[0] == "c":     # the C twins (cbuild.py): not in a pythonfmu FMU
+            continue
         digest.update(path.relative_to(PACKAGE_DIR).as_posix().encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()

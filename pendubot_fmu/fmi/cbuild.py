@@ -1,0 +1,361 @@
+"""Build the C twins of the blocks as portable FMI 2.0 co-simulation FMUs (no Python at run time).
+
+A block has a C twin when ``pendubot_fmu/c/blocks/<type>.c`` exists (the block convention of
+docs/fmus.md, "C twins"). For each twin this module generates, from the block's ``Var``
+declarations (:func:`pendubot_fmu.blocks.variable_layout`, the same as the Python FMU's):
+
+* the adapter ``sources/<Model>.c``: the variable table (value reference = layout index, the
+  parameter fields by ``offsetof``, bounds and choices of each ``Var``), the block macros, then the
+  shared layer ``sources/fmi/pb_layer.h`` and the FMI 2.0 layer ``sources/fmi/pb_fmi2.h``;
+* ``modelDescription.xml`` (:func:`model_description`): names, value references, units, starts,
+  min/max, causality, variability, dependencies, InitialUnknowns, DefaultExperiment and the
+  ``SourceFiles`` that rebuild the binary;
+
+and compiles the binaries: ``binaries/linux64`` with gcc and, when the mingw-w64 cross compiler is
+installed, ``binaries/win64``. :func:`check_interface` refuses a twin whose parameter struct does not
+have exactly the block's parameters (names, C types, String choice codes): the build fails naming them.
+"""
+from __future__ import annotations
+
+import hashlib
+import re
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from pathlib import Path
+from xml.etree.ElementTree import Element, SubElement, indent, tostring
+
+from ..blocks import Block, Var, variable_layout
+from ..registry import BLOCKS
+
+PACKAGE_DIR = Path(__file__).resolve().parents[1]
+C_DIR = PACKAGE_DIR / "c"
+BLOCKS_DIR = C_DIR / "blocks"
+LAYER_DIR = C_DIR / "fmi"
+#: The firmware's plant (eq. 2.1 integrator), shared with the plant's C twin.
+FIRMWARE_SIM = PACKAGE_DIR.parent / "firmware" / "sim"
+#: Compiler flags of every binary: C99, no fused multiply-add (C rounds like Python), warnings are errors.
+CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", "-Wno-unused-function", "-Wno-format-truncation"]
+MINGW = "x86_64-w64-mingw32-gcc"
+#: The C type of each Var type in a ``NAME_params`` struct.
+C_TYPES = {float: "double", int: "int", bool: "int", str: "int"}
+_PB_TYPES = {float: "PB_REAL", int: "PB_INTEGER", bool: "PB_BOOLEAN", str: "PB_STRING"}
+_CAUSALITY = {"parameter": "PB_PARAMETER", "input": "PB_INPUT", "output": "PB_OUTPUT"}
+
+
+class CTwinError(RuntimeError):
+    """A C twin does not match its block's declaration, or its build failed."""
+
+
+def twins() -> list[str]:
+    """Block types with a C twin (``pendubot_fmu/c/blocks/<type>.c``), sorted."""
+    return sorted(t for t in BLOCKS if (BLOCKS_DIR / f"{t}.c").is_file())
+
+
+def fmu_path(out_dir: Path | str, type_name: str) -> Path:
+    """Where the C FMU of block ``type_name`` is built (the same file name as the Python FMU's)."""
+    return Path(out_dir) / f"{BLOCKS[type_name].model_name}.fmu"
+
+
+def _struct_fields(header: str, struct: str) -> list[tuple[str, str]]:
+    match = re.search(r"typedef\s+struct\s*\{(.*?)\}\s*" + re.escape(struct) + r"\s*;", header, re.S)
+    if match is None:
+        raise CTwinError(f"no 'typedef struct {{...}} {struct};' in the block's header")
+    body = re.sub(r"/\*.*?\*/", "", match.group(1), flags=re.S)
+    fields = []
+    for declaration in body.split(";"):
+        words = declaration.split()
+        if not words:
+            continue
+        ctype = words[0]
+        for name in " ".join(words[1:]).split(","):
+            fields.append((name.strip(), ctype))
+    return fields
+
+
+def check_interface(type_name: str) -> None:
+    """Refuse a C twin whose ``<type>_params`` is not exactly the block's parameters.
+
+    Raises
+    ------
+    CTwinError
+        Naming the missing and the extra fields, a field of the wrong C type, or a String
+        choice without its ``#define <TYPE>_<PARAM>_<CHOICE> <index>``.
+    """
+    cls = BLOCKS[type_name]
+    header_path = BLOCKS_DIR / f"{type_name}.h"
+    header = header_path.read_text(encoding="utf-8")
+    try:
+        fields = dict(_struct_fields(header, f"{type_name}_params"))
+    except CTwinError as exc:
+        raise CTwinError(f"{header_path}: {exc}") from None
+    params = cls.all_parameters()
+    missing = [v.name for v in params if v.name not in fields]
+    extra = sorted(set(fields) - {v.name for v in params})
+    if missing or extra:
+        raise CTwinError(f"C twin of '{type_name}' ({header_path.name}) does not match the block's parameters: "
+                         f"missing {', '.join(missing) or 'none'}; not parameters of the block: {', '.join(extra) or 'none'}")
+    for var in params:
+        if fields[var.name] != C_TYPES[var.type]:
+            raise CTwinError(f"C twin of '{type_name}': field '{var.name}' is {fields[var.name]}, the block's "
+                             f"{var.fmi_type} parameter needs {C_TYPES[var.type]}")
+        for code, choice in enumerate(var.choices):
+            macro = f"{type_name}_{var.name}_{choice}".upper()
+            if not re.search(rf"#define\s+{re.escape(macro)}\s+{code}\b", header):
+                raise CTwinError(f"C twin of '{type_name}': {header_path.name} lacks '#define {macro} {code}'")
+
+
+def _c_string(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _c_double(value: float) -> str:
+    return repr(float(value))
+
+
+def _must_be(var: Var) -> str:
+    interval = not var.choices and var.low is not None and var.high is not None
+    return f"must be {'in ' if interval else ''}{var.range_text}" if var.range_text else ""
+
+
+def token(type_name: str) -> str:
+    """The GUID / instantiation token: a UUID from the hash of the twin's sources and interface."""
+    digest = hashlib.sha256()
+    for path in sorted(source_files(type_name).values()):
+        digest.update(path.read_bytes())
+    digest.update(repr([(v.name, v.type.__name__, v.default, c) for v, c in variable_layout(BLOCKS[type_name])])
+                  .encode())
+    return "{" + str(uuid.UUID(bytes=digest.digest()[:16])) + "}"
+
+
+def source_files(type_name: str) -> dict[str, Path]:
+    """The files of ``sources/`` besides the generated adapter: archive name -> file in this checkout."""
+    files = {f"fmi/{p.name}": p for p in sorted(LAYER_DIR.glob("*.h"))}
+    files.update({f"blocks/{p.name}": p for p in sorted(BLOCKS_DIR.glob("*.h"))})
+    files[f"blocks/{type_name}.c"] = BLOCKS_DIR / f"{type_name}.c"
+    if type_name == "plant":
+        files["sim/plant.h"] = FIRMWARE_SIM / "plant.h"
+        files["sim/plant.c"] = FIRMWARE_SIM / "plant.c"
+    return files
+
+
+def compiled_sources(type_name: str) -> list[str]:
+    """The translation units of the binary (``sources/`` relative), the adapter first."""
+    units = [f"{BLOCKS[type_name].model_name}.c", f"blocks/{type_name}.c"]
+    if type_name == "plant":
+        units.append("sim/plant.c")
+    return units
+
+
+def adapter(type_name: str, fmi_version: str = "2.0") -> str:
+    """The generated C adapter of block ``type_name``: macros, variable table, then the FMI layer."""
+    cls = BLOCKS[type_name]
+    layout = variable_layout(cls)
+    n_par, n_in = len(cls.all_parameters()), len(cls.inputs)
+    lines = [f"/* FMI {fmi_version} adapter of the C twin of block '{type_name}' ({cls.model_name}), generated by "
+             f"pendubot_fmu/fmi/cbuild.py from the block's Var declarations. */",
+             f'#include "blocks/{type_name}.h"', "",
+             f'#define PB_TYPE_NAME "{type_name}"', f'#define PB_TOKEN "{token(type_name)}"',
+             f"#define PB_PARAMS {type_name}_params", f"#define PB_STATE {type_name}_state",
+             f"#define PB_DEFAULT {type_name}_default_params", f"#define PB_SETUP {type_name}_setup",
+             f"#define PB_STEP {type_name}_step", f"#define PB_N_VARS {len(layout)}", f"#define PB_N_PARAMS {n_par}",
+             f"#define PB_N_INPUTS {n_in}", f"#define PB_N_OUTPUTS {len(cls.outputs)}", "#define PB_PERIOD_FIELD period",
+             "", '#include "fmi/pb_vars.h"', ""]
+    for var in cls.parameters:
+        if var.choices:
+            lines.append(f"static const char *const PB_CHOICES_{var.name}[] = "
+                         f"{{{', '.join(_c_string(c) for c in var.choices)}}};")
+    starts = [_c_double(v.default) for v in cls.inputs] or ["0.0"]
+    lines.append(f"static const double PB_INPUT_START[] = {{{', '.join(starts)}}};")
+    lines.append("static const pb_var PB_VARS[PB_N_VARS] = {")
+    index = {"input": 0, "output": 0}
+    for var, causality in layout:
+        if causality == "parameter":
+            offset = f"offsetof({type_name}_params, {var.name})"
+        else:
+            offset = str(index[causality])
+            index[causality] += 1
+        bounds = [var.low is not None, var.low_open, var.high is not None, var.high_open]
+        choices = (f"{len(var.choices)}, PB_CHOICES_{var.name}" if var.choices else "0, NULL")
+        must_be = _c_string(_must_be(var)) if _must_be(var) else "NULL"
+        lines.append(f"    {{{_c_string(var.name)}, {_PB_TYPES[var.type]}, {_CAUSALITY[causality]}, {offset}, "
+                     f"{', '.join(str(int(b)) for b in bounds)}, {_c_double(var.low or 0.0)}, "
+                     f"{_c_double(var.high or 0.0)}, {must_be}, {choices}}},")
+    lines += ["};", "", '#include "fmi/pb_layer.h"', f'#include "fmi/pb_fmi{fmi_version[0]}.h"', ""]
+    return "\n".join(lines)
+
+
+def bounds(var: Var) -> dict[str, str]:
+    """The ``min`` / ``max`` attributes of a numeric variable: its closed bounds (FMI bounds are inclusive)."""
+    out = {}
+    if var.type in (float, int) and not var.choices:
+        if var.low is not None and not var.low_open:
+            out["min"] = _fmi_number(var, var.low)
+        if var.high is not None and not var.high_open:
+            out["max"] = _fmi_number(var, var.high)
+    return out
+
+
+def _fmi_number(var: Var, value) -> str:
+    return str(int(value)) if var.type is int else repr(float(value))
+
+
+def _start(var: Var) -> str:
+    if var.type is bool:
+        return "true" if var.default else "false"
+    if var.type is str:
+        return var.default
+    return _fmi_number(var, var.default)
+
+
+def model_description(type_name: str, fmi_version: str = "2.0") -> str:
+    """``modelDescription.xml`` of the C FMU of ``type_name`` from the block's declarations (FMI 2.0)."""
+    cls: type[Block] = BLOCKS[type_name]
+    layout = variable_layout(cls)
+    period = next(v for v in cls.all_parameters() if v.name == "period").default
+    root = Element("fmiModelDescription", fmiVersion="2.0", modelName=cls.model_name, guid=token(type_name),
+                   description=cls.description, generationTool="pendubot-fmu (C twin)",
+                   variableNamingConvention="structured", numberOfEventIndicators="0")
+    cs = SubElement(root, "CoSimulation", modelIdentifier=cls.model_name, needsExecutionTool="false",
+                    canHandleVariableCommunicationStepSize="true", canInterpolateInputs="false",
+                    maxOutputDerivativeOrder="0", canRunAsynchronuously="false",
+                    canBeInstantiatedOnlyOncePerProcess="false", canNotUseMemoryManagementFunctions="false",
+                    canGetAndSetFMUstate="true", canSerializeFMUstate="true", providesDirectionalDerivative="false")
+    files = SubElement(cs, "SourceFiles")
+    for unit in compiled_sources(type_name):
+        SubElement(files, "File", name=unit)
+    units = sorted({var.unit for var, _ in layout if var.type is float and var.unit})
+    if units:
+        unit_defs = SubElement(root, "UnitDefinitions")
+        for unit in units:
+            SubElement(unit_defs, "Unit", name=unit)
+    categories = SubElement(root, "LogCategories")
+    SubElement(categories, "Category", name="logStatusError", description="Log messages with fmi2Error status.")
+    SubElement(categories, "Category", name="logAll", description="Log all messages.")
+    SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="10.0", stepSize=repr(period))
+    variables = SubElement(root, "ModelVariables")
+    for vr, (var, causality) in enumerate(layout):
+        attrs = {"name": var.name, "valueReference": str(vr),
+                 "description": f"{var.description} [{var.unit}]" if var.unit else var.description,
+                 "causality": causality}
+        if causality == "parameter":
+            attrs["variability"] = "fixed"
+        elif var.type is not float:
+            attrs["variability"] = "discrete"
+        element = SubElement(variables, "ScalarVariable", attrs)
+        typed = {"start": _start(var)} if causality != "output" else {}
+        if var.type is float and var.unit:
+            typed["unit"] = var.unit
+        typed.update(bounds(var))
+        SubElement(element, var.fmi_type, typed)
+    structure = SubElement(root, "ModelStructure")
+    inputs = [str(i + 1) for i, (_, c) in enumerate(layout) if c == "input"]
+    dependencies = " ".join(inputs) if cls.feedthrough else ""
+    outputs = SubElement(structure, "Outputs")
+    initial = SubElement(structure, "InitialUnknowns")
+    for i, (_, causality) in enumerate(layout):
+        if causality == "output":
+            SubElement(outputs, "Unknown", index=str(i + 1), dependencies=dependencies)
+            SubElement(initial, "Unknown", index=str(i + 1), dependencies=dependencies)
+    indent(root, "  ")
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"
+
+
+def _fmi_headers() -> Path:
+    import fmpy
+
+    return Path(fmpy.__file__).parent / "c-code"
+
+
+def compile_binary(sources: Path, units: list[str], out: Path, compiler: str = "gcc") -> Path:
+    """Compile the translation units ``units`` of ``sources/`` into the shared library ``out``.
+
+    Raises
+    ------
+    CTwinError
+        When the compiler is missing or fails (with its first error line).
+    """
+    out.parent.mkdir(parents=True, exist_ok=True)
+    command = [compiler, *CFLAGS, "-shared", f"-I{sources}", f"-I{_fmi_headers()}",
+               *(str(sources / u) for u in units), "-o", str(out)]
+    if compiler == MINGW:
+        command += ["-static-libgcc"]
+    else:
+        command[1:1] = ["-fPIC"]
+        command.append("-lm")
+    try:
+        subprocess.run(command, check=True, capture_output=True, text=True)
+    except FileNotFoundError:
+        raise CTwinError(f"building the C FMUs needs {compiler}") from None
+    except subprocess.CalledProcessError as exc:
+        errors = [line for line in (exc.stderr or "").splitlines() if "error" in line] or [exc.stderr.strip()[:200]]
+        raise CTwinError(f"{compiler} failed on the C twin: {errors[0].strip()}") from None
+    return out
+
+
+def has_mingw() -> bool:
+    """True when the mingw-w64 cross compiler for the win64 binaries is installed."""
+    return shutil.which(MINGW) is not None
+
+
+def build(out_dir: Path | str = "fmus/c", types=None, windows: bool | None = None) -> list[Path]:
+    """Build the C FMUs of ``types`` (default: every twin) into ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : path
+        Destination folder (the Python FMUs live in ``fmus/``; the C ones, with the same file names, here).
+    types : iterable of str, optional
+        Block types; every type with a C twin when omitted.
+    windows : bool, optional
+        Also compile ``binaries/win64`` with mingw-w64; by default when the cross compiler is installed.
+
+    Returns
+    -------
+    list of Path
+
+    Raises
+    ------
+    CTwinError
+        For a type without a C twin, a twin that does not match its block, or a failed compilation.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    available = twins()
+    types = list(types) if types is not None else available
+    missing = [t for t in types if t not in available]
+    if missing:
+        raise CTwinError(f"no C twin of block(s) {', '.join(missing)} (C twins: {', '.join(available)})")
+    windows = has_mingw() if windows is None else windows
+    paths = []
+    for type_name in types:
+        check_interface(type_name)
+        path = fmu_path(out_dir, type_name)
+        _build_one(type_name, path, windows)
+        paths.append(path)
+    return paths
+
+
+def _build_one(type_name: str, dest: Path, windows: bool) -> None:
+    model = BLOCKS[type_name].model_name
+    with tempfile.TemporaryDirectory(prefix="pendubot_cfmu_") as tmp_name:
+        root = Path(tmp_name) / "fmu"
+        sources = root / "sources"
+        for name, path in source_files(type_name).items():
+            target = sources / name
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(path, target)
+        (sources / f"{model}.c").write_text(adapter(type_name))
+        (root / "modelDescription.xml").write_text(model_description(type_name))
+        units = compiled_sources(type_name)
+        compile_binary(sources, units, root / "binaries" / "linux64" / f"{model}.so")
+        if windows:
+            compile_binary(sources, units, root / "binaries" / "win64" / f"{model}.dll", MINGW)
+        part = dest.with_suffix(".fmu.part")
+        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
+            for path in sorted(root.rglob("*")):
+                if path.is_file():
+                    z.write(path, path.relative_to(root).as_posix())
+        part.replace(dest)
