@@ -41,7 +41,9 @@ NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]{1,100}")
 NODE_PATTERN = re.compile(r"[A-Za-z0-9_-]{1,64}")
 
 _TOP_KEYS = {"extends", "name", "description", "duration", "nodes", "connections", "disturbances", "record", "limits",
-             "unstable_under", "hil"}
+             "unstable_under", "hil", "fmu_kind"}
+#: ``fmu_kind``: the FMUs a scenario runs in FMU mode: the pythonfmu blocks or their C twins (docs/fmus.md).
+FMU_KINDS = ("python", "c")
 #: Keys of the ``[hil]`` table: the fastest the links physically move in the experiment (rad/s).
 HIL_KEYS = ("max_phid", "max_psid")
 _NODE_KEYS = {"fmu", "period", "delay", "parameters"}
@@ -139,6 +141,8 @@ class Scenario:
     #: Orderings under which this scenario is known to lose control (``unstable_under``, measured; not inherited).
     unstable_under: tuple[str, ...] = ()
     hil: dict[str, float] = field(default_factory=dict)
+    #: The FMUs of FMU mode: ``"python"`` (pythonfmu) or ``"c"`` (the C twins, every block must have one).
+    fmu_kind: str = "python"
 
     @property
     def duration(self) -> float:
@@ -149,6 +153,22 @@ class Scenario:
     def block_types(self) -> list[str]:
         """Sorted block type names of the nodes that are our blocks (the FMUs to build; external FMUs excluded)."""
         return sorted({n.fmu for n in self.nodes.values() if n.source is None})
+
+
+def check_c_twins(scenario: Scenario) -> None:
+    """Refuse a scenario with a block that has no C twin (for ``fmu_kind = "c"`` / ``--fmu-kind c``).
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the first such node and block, and the blocks that have twins.
+    """
+    from pendubot_fmu.fmi.cbuild import twins
+
+    available = twins()
+    for node_name, node in scenario.nodes.items():
+        if node.source is None and node.fmu not in available:
+            raise ScenarioError(f"node '{node_name}': block '{node.fmu}' has no C twin (C twins: {', '.join(available)})")
 
 
 def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
@@ -359,8 +379,17 @@ class _Parser:
         if not isinstance(unstable, list) or any(o not in ALGORITHMS for o in unstable):
             self.fail("unstable_under", f"expected a list of orderings from {', '.join(ALGORITHMS)}, got {unstable!r}")
         hil = self.parse_hil(data.get("hil", {}))
-        return Scenario(self.path, name, description, n_ticks, nodes, connections, disturbances, record, limits,
-                        unstable_under=tuple(unstable), hil=hil)
+        fmu_kind = data.get("fmu_kind", "python")
+        if fmu_kind not in FMU_KINDS:
+            self.fail("fmu_kind", f"must be one of {', '.join(FMU_KINDS)}, got {fmu_kind!r}")
+        scenario = Scenario(self.path, name, description, n_ticks, nodes, connections, disturbances, record, limits,
+                            unstable_under=tuple(unstable), hil=hil, fmu_kind=fmu_kind)
+        if fmu_kind == "c":
+            try:
+                check_c_twins(scenario)
+            except ScenarioError as exc:
+                self.fail("fmu_kind", str(exc))
+        return scenario
 
     def parse_nodes(self, raw: Any) -> dict[str, Node]:
         if raw is None:

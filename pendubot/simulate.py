@@ -6,6 +6,7 @@ import sys
 import traceback
 from pathlib import Path
 
+from cosim.scenario import FMU_KINDS
 from pendubot_fmu.blocks import tick_time
 
 from . import scenarios
@@ -18,7 +19,9 @@ def register(subparsers) -> None:
     p.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario (e.g. nlc_5ms)")
     p.add_argument("--mode", choices=("fmu", "inprocess"), help="FMUs through fmpy (default), or plain blocks")
     p.add_argument("--out", default="results", help="output folder (default: results)")
-    p.add_argument("--fmu-dir", default="fmus", help="folder of the FMUs (default: fmus)")
+    p.add_argument("--fmu-dir", help="folder of the FMUs (default: fmus, with the C twins fmus/c)")
+    p.add_argument("--fmu-kind", choices=FMU_KINDS,
+                   help="FMU mode's FMUs: pythonfmu (python) or the C twins (c); default: the scenario's fmu_kind")
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG")
     p.add_argument("--max-rows", type=int, help="refuse a run that would write more CSV rows than this")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
@@ -35,10 +38,17 @@ def run(args) -> int:
     from cosim.master import check_run_options
     from cosim.master import run as run_master
     from cosim.runtime import NodeError
-    from cosim.scenario import ScenarioError, load_scenario
+    from cosim.scenario import ScenarioError, check_c_twins, load_scenario
 
     try:
         scenario = load_scenario(scenarios.resolve(args.scenario))
+        kind = args.fmu_kind or scenario.fmu_kind
+        if kind == "c":
+            try:
+                check_c_twins(scenario)
+            except ScenarioError as exc:
+                raise OptionError(f"--fmu-kind c: {scenario.path}: {exc}") from None
+        args.fmu_dir = args.fmu_dir or ("fmus/c" if kind == "c" else "fmus")
         mode, ordering = options_of(args)
         check_run_options(scenario, mode, ordering)
         check_output_dir(args.out, "--out")
@@ -49,7 +59,16 @@ def run(args) -> int:
         print(f"pendubot simulate: {exc}", file=sys.stderr)
         return 2
     try:
-        if mode == "fmu":
+        if mode == "fmu" and kind == "c":
+            from pendubot_fmu.fmi.cbuild import CTwinError
+            from pendubot_fmu.fmi.cbuild import build as build_c
+
+            try:
+                build_c(args.fmu_dir, types=scenario.block_types, windows=False)
+            except CTwinError as exc:
+                print(f"pendubot simulate: --fmu-kind c: {exc}", file=sys.stderr)
+                return 2
+        elif mode == "fmu":
             from pendubot_fmu.fmi.build import build
 
             build(args.fmu_dir, types=scenario.block_types)

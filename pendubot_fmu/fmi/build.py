@@ -32,6 +32,7 @@ from pythonfmu.builder import FmuBuilder
 
 from ..blocks import variable_layout
 from ..registry import BLOCKS
+from .cbuild import bounds
 
 log = logging.getLogger(__name__)
 
@@ -325,6 +326,8 @@ def complete_model_description(root: Element, cls) -> Element:
             raise RuntimeError(f"variable order mismatch: {element.get('name')} != {var.name}")
         if var.type is float and var.unit:
             _child(element, "Real").set("unit", var.unit)
+        for key, value in bounds(var).items():              # the same min / max as the C twin's description
+            _child(element, var.fmi_type).set(key, value)
     inputs = [str(i + 1) for i, (_, c) in enumerate(layout) if c == "input"]
     dependencies = " ".join(inputs) if cls.feedthrough else ""
     structure = _child(root, "ModelStructure")

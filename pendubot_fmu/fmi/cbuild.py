@@ -300,7 +300,19 @@ def has_mingw() -> bool:
     return shutil.which(MINGW) is not None
 
 
-def build(out_dir: Path | str = "fmus/c", types=None, windows: bool | None = None) -> list[Path]:
+def is_current(path: Path, type_name: str, windows: bool) -> bool:
+    """True when the C FMU at ``path`` was built from the current sources (its GUID is :func:`token`),
+    with a win64 binary if ``windows``."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            names = set(z.namelist())
+            current = f'guid="{token(type_name)}"' in z.read("modelDescription.xml").decode()
+    except (OSError, KeyError, zipfile.BadZipFile):
+        return False
+    return current and (not windows or f"binaries/win64/{BLOCKS[type_name].model_name}.dll" in names)
+
+
+def build(out_dir: Path | str = "fmus/c", types=None, windows: bool | None = None, force: bool = False) -> list[Path]:
     """Build the C FMUs of ``types`` (default: every twin) into ``out_dir``.
 
     Parameters
@@ -311,6 +323,8 @@ def build(out_dir: Path | str = "fmus/c", types=None, windows: bool | None = Non
         Block types; every type with a C twin when omitted.
     windows : bool, optional
         Also compile ``binaries/win64`` with mingw-w64; by default when the cross compiler is installed.
+    force : bool
+        Rebuild even when an FMU is current (:func:`is_current`).
 
     Returns
     -------
@@ -333,7 +347,8 @@ def build(out_dir: Path | str = "fmus/c", types=None, windows: bool | None = Non
     for type_name in types:
         check_interface(type_name)
         path = fmu_path(out_dir, type_name)
-        _build_one(type_name, path, windows)
+        if force or not is_current(path, type_name, windows):
+            _build_one(type_name, path, windows)
         paths.append(path)
     return paths
 

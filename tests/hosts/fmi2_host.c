@@ -5,14 +5,25 @@
  *   fmi2_host BINARY GUID RESOURCE_DIR STEPS STEP_SIZE [VR...]
  *
  * Prints "values v1 v2 ..." (the Real variables VR... after the last step) and exits 0, or
- * prints the failing call and exits 1. Every log message of the FMU goes to stderr.
+ * prints the failing call and exits 1. Every log message of the FMU goes to stderr. Builds with gcc
+ * (-ldl) and with mingw-w64 for Windows (LoadLibraryA).
  */
-#include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 
 #include "fmi2Functions.h"
+
+#ifdef _WIN32 /* cross-compiled with mingw-w64 for the win64 binaries, run under Wine */
+#include <windows.h>
+#define RTLD_NOW 0
+#define RTLD_LOCAL 0
+static void *dlopen(const char *path, int flags) { (void)flags; return (void *)LoadLibraryA(path); }
+static void *dlsym(void *lib, const char *name) { return (void *)(size_t)GetProcAddress((HMODULE)lib, name); }
+static const char *dlerror(void) { return "LoadLibraryA failed"; }
+#else
+#include <dlfcn.h>
+#endif
 
 static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status, fmi2String category,
                    fmi2String message, ...) {

@@ -1,0 +1,292 @@
+"""The C twins (pendubot_fmu/c, docs/fmus.md "C twins"): one declaration with the Python blocks, rows
+against the in-process Python blocks, fmpy validation, the rebuild from sources/, a host without Python,
+the win64 binaries under Wine, and the CLI's refusals."""
+from __future__ import annotations
+
+import dataclasses
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+
+from cosim.master import run
+from cosim.scenario import load_scenario
+from pendubot import scenarios
+from pendubot.cli import main
+from pendubot_fmu.blocks import Var, variable_layout
+from pendubot_fmu.fmi import cbuild
+from pendubot_fmu.registry import BLOCKS
+
+from conftest import read_columns
+
+ROOT = Path(__file__).resolve().parents[1]
+HOST_SOURCE = ROOT / "tests" / "hosts" / "fmi2_host.c"
+#: The outputs of the outer loops' gains: closed form in C, LAPACK in python-control (a few ulps apart).
+GAIN_COLUMNS = ("outer.yref", "outer.lam", "inner.u")
+
+
+@pytest.fixture(scope="module")
+def c_fmu_dir(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("cfmus")
+    cbuild.build(folder)
+    return folder
+
+
+def c_scenarios() -> list[str]:
+    """Every shipped scenario whose blocks all have C twins (more as twins are added)."""
+    available = set(cbuild.twins())
+    names = []
+    for path in sorted((ROOT / "cosim" / "scenarios").glob("*.toml")):
+        scenario = load_scenario(path)
+        if all(n.source is None and n.fmu in available for n in scenario.nodes.values()):
+            names.append(scenario.name)
+    return names
+
+
+def test_the_core_cascade_has_twins():
+    assert {"plant", "filter", "inner", "pd", "nlc"} <= set(cbuild.twins())
+    assert "nlc_5ms" in c_scenarios()
+
+
+@pytest.mark.parametrize("name", c_scenarios())
+def test_c_fmus_give_the_rows_of_the_python_blocks(name, c_fmu_dir, tmp_path):
+    """Plant and filter columns bit-identical; the controller outputs within 1e-13 (their gains are
+    closed-form designs in C, python-control's LAPACK designs in Python: a few ulps apart)."""
+    scenario = load_scenario(scenarios.resolve(name))
+    python = run(scenario, "inprocess", tmp_path / "py", plot=False, progress=False)
+    c = run(scenario, "fmu", tmp_path / "c", c_fmu_dir, plot=False, progress=False)
+    assert (python.ok, python.rows, python.message) == (c.ok, c.rows, c.message)
+    a, b = read_columns(python.csv_path), read_columns(c.csv_path)
+    for column in a:
+        if column in GAIN_COLUMNS:
+            np.testing.assert_allclose(b[column], a[column], rtol=0, atol=1e-13, err_msg=column)
+        else:
+            assert np.array_equal(a[column], b[column]), column
+
+
+def test_blocks_bit_identical_through_fmi(c_fmu_dir):
+    """Plant (stiction, DAC, noise, both disturbance inputs, 3 substeps), filter and inner loop over a varied
+    input sequence through the FMU: every output bit-identical to the Python block."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+
+    rng = np.random.default_rng(3)
+    cases = {
+        "plant": ({"phi0": 0.3, "psi0": -0.2, "noise_std": 0.01, "seed": 7, "substeps": 3, "c2": 0.01},
+                  lambda k: [4.0 * np.sin(k / 30.0) + rng.normal(0, 0.5), 0.05 * (k % 50 < 5), rng.normal(0, 0.1)]),
+        "filter": ({"f_cut": 20.0, "order": 5},
+                   lambda k: [np.pi * np.sin(k / 9.0) + rng.normal(0, 0.01), 2.5 * np.cos(k / 13.0)]),
+        "inner": ({"eps": 0.07, "cos_min": 0.1},
+                  lambda k: list(rng.normal(0, [0.5, 2.0, 1.5, 3.0, 0.2]))),
+    }
+    for type_name, (params, inputs) in cases.items():
+        cls = BLOCKS[type_name]
+        block = cls(**params)
+        path = cbuild.fmu_path(c_fmu_dir, type_name)
+        md = read_model_description(str(path))
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=cls.model_name)
+        fmu.instantiate()
+        for name, value in params.items():
+            setter = fmu.setInteger if isinstance(value, int) else fmu.setReal
+            setter([vr[name]], [value])
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        real_out = [v for v in cls.outputs if v.type is float]
+        int_out = [v for v in cls.outputs if v.type is not float]
+        for k in range(400):
+            u = [float(x) for x in inputs(k)]
+            fmu.setReal([vr[v.name] for v in cls.inputs], u)
+            fmu.doStep(k * 0.005, 0.005)
+            y = block.step(k, 1, u)
+            got = fmu.getReal([vr[v.name] for v in real_out]) + (
+                fmu.getInteger([vr[v.name] for v in int_out]) if int_out else [])
+            want = [y[cls.outputs.index(v)] for v in real_out + int_out]
+            assert got == want, (type_name, k)
+        fmu.terminate()
+        fmu.freeInstance()
+
+
+def test_every_c_fmu_validates(c_fmu_dir):
+    for type_name in cbuild.twins():
+        assert validate_fmu(str(cbuild.fmu_path(c_fmu_dir, type_name))) == [], type_name
+
+
+def test_c_and_python_descriptions_agree_variable_by_variable():
+    """The C modelDescription against the Python FMU's declaration: the same layout, names, value references,
+    types, causality, variability, start values, units, descriptions, dependencies and default step."""
+    for type_name in cbuild.twins():
+        cls = BLOCKS[type_name]
+        root = ElementTree.fromstring(cbuild.model_description(type_name))
+        scalars = root.find("ModelVariables").findall("ScalarVariable")
+        layout = variable_layout(cls)
+        assert len(scalars) == len(layout)
+        for vr, ((var, causality), element) in enumerate(zip(layout, scalars)):
+            typed = element[0]
+            assert (element.get("name"), int(element.get("valueReference")), element.get("causality"),
+                    typed.tag) == (var.name, vr, causality, var.fmi_type)
+            assert element.get("variability") == ("fixed" if causality == "parameter" else
+                                                  None if var.type is float else "discrete")
+            assert typed.get("unit") == (var.unit if var.type is float and var.unit else None)
+            if causality != "output":
+                start = typed.get("start")
+                expected = {float: float, int: int, str: str, bool: lambda s: s == "true"}[var.type](start)
+                assert expected == var.default, (type_name, var.name)
+        outputs = root.find("ModelStructure/Outputs").findall("Unknown")
+        inputs = " ".join(str(i + 1) for i, (_, c) in enumerate(layout) if c == "input")
+        assert [u.get("dependencies") for u in outputs] == [inputs if cls.feedthrough else ""] * len(cls.outputs)
+        period = next(v for v in cls.all_parameters() if v.name == "period")
+        assert float(root.find("DefaultExperiment").get("stepSize")) == period.default
+
+
+def test_python_fmu_description_matches_the_c_one(fmu_dir):
+    """The pythonfmu FMU of each twin's block: the same variables as the C description (name, value reference,
+    causality, variability, type, start, unit, min/max)."""
+    for type_name in cbuild.twins():
+        python = read_model_description(str(fmu_dir / f"{BLOCKS[type_name].model_name}.fmu"))
+        c = ElementTree.fromstring(cbuild.model_description(type_name)).find("ModelVariables")
+        for pv, element in zip(python.modelVariables, c.findall("ScalarVariable"), strict=True):
+            typed = element[0]
+            assert (pv.name, pv.valueReference, pv.causality, pv.variability, pv.type) == (
+                element.get("name"), int(element.get("valueReference")), element.get("causality"),
+                element.get("variability") or "continuous", typed.tag)
+            assert (pv.unit, pv.min, pv.max) == (typed.get("unit"), typed.get("min"), typed.get("max")), pv.name
+            if pv.causality != "output" and pv.type in ("Real", "Integer"):
+                assert float(pv.start) == float(typed.get("start")), pv.name
+
+
+def test_a_twin_that_lacks_a_parameter_fails_the_build(monkeypatch):
+    """A block that declares a parameter its twin's struct lacks (the interfaces drifted): the build stops,
+    naming it."""
+    cls = BLOCKS["inner"]
+    extra = Var("adaptive_gain", float, "", "a parameter the C twin does not have", 0.0)
+    monkeypatch.setattr(cls, "parameters", cls.parameters + (extra,))
+    with pytest.raises(cbuild.CTwinError, match="missing adaptive_gain"):
+        cbuild.check_interface("inner")
+    monkeypatch.setattr(cls, "parameters", tuple(dataclasses.replace(v, type=int) if v.name == "eps" else v
+                                                 for v in cls.parameters[:-1]))
+    with pytest.raises(cbuild.CTwinError, match="'eps' is double"):
+        cbuild.check_interface("inner")
+
+
+def test_archive_layout(c_fmu_dir):
+    with zipfile.ZipFile(cbuild.fmu_path(c_fmu_dir, "plant")) as z:
+        names = set(z.namelist())
+    assert {"modelDescription.xml", "binaries/linux64/PendubotPlant.so", "sources/PendubotPlant.c",
+            "sources/blocks/plant.c", "sources/sim/plant.c", "sources/fmi/pb_fmi2.h"} <= names
+    if cbuild.has_mingw():
+        assert "binaries/win64/PendubotPlant.dll" in names
+    assert not any(n.startswith("resources/") and n.endswith(".py") for n in names)
+
+
+@pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake is not installed (fmpy's build_platform_binary)")
+def test_rebuilt_from_sources_gives_the_same_rows(c_fmu_dir, tmp_path):
+    """Delete every binary, rebuild it from sources/ with fmpy (its SourceFiles), run nlc_5ms: the same rows."""
+    from fmpy.build import build_platform_binary
+
+    rebuilt = tmp_path / "rebuilt"
+    rebuilt.mkdir()
+    for path in c_fmu_dir.glob("*.fmu"):
+        folder = tmp_path / path.stem
+        with zipfile.ZipFile(path) as z:
+            z.extractall(folder)
+        shutil.rmtree(folder / "binaries")
+        (tmp_path / f"build_{path.stem}").mkdir()
+        build_platform_binary(folder, build_dir=tmp_path / f"build_{path.stem}")
+        assert (folder / "binaries" / "linux64" / f"{path.stem}.so").is_file()
+        with zipfile.ZipFile(rebuilt / path.name, "w") as z:
+            for item in sorted(folder.rglob("*")):
+                if item.is_file():
+                    z.write(item, item.relative_to(folder).as_posix())
+    scenario = load_scenario(scenarios.resolve("nlc_5ms"))
+    a = run(scenario, "fmu", tmp_path / "a", c_fmu_dir, plot=False, progress=False)
+    b = run(scenario, "fmu", tmp_path / "b", rebuilt, plot=False, progress=False)
+    assert a.csv_path.read_bytes() == b.csv_path.read_bytes()
+
+
+def _host_runs(c_fmu_dir, tmp_path, binary_dir, suffix, command):
+    """Run the C host on every C FMU for 200 steps; the outputs after them, as printed."""
+    results = {}
+    for type_name in cbuild.twins():
+        cls = BLOCKS[type_name]
+        path = cbuild.fmu_path(c_fmu_dir, type_name)
+        folder = tmp_path / type_name
+        with zipfile.ZipFile(path) as z:
+            z.extractall(folder)
+        md = read_model_description(str(path))
+        real_out = [str(v.valueReference) for v in md.modelVariables
+                    if v.causality == "output" and v.type == "Real"]
+        binary = folder / "binaries" / binary_dir / f"{cls.model_name}{suffix}"
+        out = subprocess.run([*command, str(binary), md.guid, str(folder / "resources"), "200", "0.005", *real_out],
+                             capture_output=True, text=True, timeout=120, env={})
+        assert out.returncode == 0, (type_name, out.stdout, out.stderr[-500:])
+        line = next(x for x in out.stdout.splitlines() if x.startswith("values"))
+        results[type_name] = [float(x) for x in line.split()[1:]]
+    return results
+
+
+def _python_values(type_name):
+    cls = BLOCKS[type_name]
+    block = cls()
+    y = block.y
+    for k in range(200):
+        y = block.step(k, 1, [v.default for v in cls.inputs])
+    return [value for value, var in zip(y, cls.outputs) if var.type is float]
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed (scripts/ci-apt-interop.sh)")
+def test_c_host_without_python_runs_every_c_fmu(c_fmu_dir, tmp_path):
+    """The C host under `env -i` (no PATH, no PYTHONHOME, no venv): every C FMU steps and equals its Python block."""
+    import fmpy
+
+    host = tmp_path / "fmi2_host"
+    subprocess.run(["gcc", "-std=c99", f"-I{Path(fmpy.__file__).parent / 'c-code'}", str(HOST_SOURCE), "-o", str(host),
+                    "-ldl"], check=True)
+    results = _host_runs(c_fmu_dir, tmp_path, "linux64", ".so", ["/usr/bin/env", "-i", str(host)])
+    for type_name, values in results.items():
+        assert values == _python_values(type_name), type_name
+
+
+@pytest.mark.skipif(not cbuild.has_mingw() or shutil.which("wine") is None,
+                    reason="mingw-w64 or wine is not installed (scripts/ci-apt-cfmu.sh)")
+def test_win64_binaries_under_wine_give_the_linux_rows(c_fmu_dir, tmp_path):
+    """The C host cross-compiled for Windows loads every win64 binary under Wine: the Linux host's values, to 0.0."""
+    import fmpy
+
+    headers = Path(fmpy.__file__).parent / "c-code"
+    host = tmp_path / "fmi2_host.exe"
+    subprocess.run([cbuild.MINGW, "-std=c99", f"-I{headers}", str(HOST_SOURCE), "-o", str(host)], check=True)
+    linux_host = tmp_path / "fmi2_host"
+    subprocess.run(["gcc", "-std=c99", f"-I{headers}", str(HOST_SOURCE), "-o", str(linux_host), "-ldl"], check=True)
+    prefix = tmp_path / "wineprefix"
+    wine = ["/usr/bin/env", f"WINEPREFIX={prefix}", "WINEDEBUG=-all", f"HOME={tmp_path}", shutil.which("wine"),
+            str(host)]
+    windows = _host_runs(c_fmu_dir, tmp_path / "win", "win64", ".dll", wine)
+    linux = _host_runs(c_fmu_dir, tmp_path / "linux", "linux64", ".so", [str(linux_host)])
+    assert windows == linux
+
+
+def test_scenario_asking_for_a_missing_twin_gets_one_line(tmp_path, capsys):
+    assert main(["simulate", "mpc1_5ms", "--fmu-kind", "c", "--out", str(tmp_path / "out"), "--no-plot", "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "block 'mpc1' has no C twin" in err[0]
+    scenario = tmp_path / "s.toml"
+    scenario.write_text('extends = "' + str(ROOT / "cosim/scenarios/mpc1_5ms.toml") + '"\nname = "s"\nfmu_kind = "c"\n')
+    assert main(["simulate", str(scenario), "--out", str(tmp_path / "out"), "--no-plot", "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "fmu_kind" in err[0] and "has no C twin" in err[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_simulate_with_c_fmus(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["simulate", "nlc_5ms", "--fmu-kind", "c", "--fmu-dir", str(tmp_path / "cf"), "--out", str(out),
+                 "--no-plot", "-q"]) == 0
+    assert (tmp_path / "cf" / "PendubotNLC.fmu").is_file() and (out / "nlc_5ms.csv").is_file()
