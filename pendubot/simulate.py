@@ -64,7 +64,7 @@ def run(args) -> int:
             from pendubot_fmu.fmi.cbuild import build as build_c
 
             try:
-                build_c(args.fmu_dir, types=scenario.block_types, windows=False)
+                build_c(args.fmu_dir, types=scenario.block_types, windows=False, versions=("2.0",))
             except CTwinError as exc:
                 print(f"pendubot simulate: --fmu-kind c: {exc}", file=sys.stderr)
                 return 2

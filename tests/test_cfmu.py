@@ -116,7 +116,87 @@ def test_blocks_bit_identical_through_fmi(c_fmu_dir):
 
 def test_every_c_fmu_validates(c_fmu_dir):
     for type_name in cbuild.twins():
-        assert validate_fmu(str(cbuild.fmu_path(c_fmu_dir, type_name))) == [], type_name
+        for version in ("2.0", "3.0"):
+            assert validate_fmu(str(cbuild.fmu_path(c_fmu_dir, type_name, version))) == [], (type_name, version)
+
+
+def test_fmi3_twins_give_the_fmi2_rows(c_fmu_dir, tmp_path):
+    """nlc_5ms with the FMI 3.0 C FMUs as external nodes: the rows of the FMI 2.0 C FMUs, to the byte."""
+    base = load_scenario(scenarios.resolve("nlc_5ms"))
+    lines = [f'extends = "{base.path}"', 'name = "nlc_5ms_fmi3"']
+    for name, node in base.nodes.items():
+        path = cbuild.fmu_path(c_fmu_dir, node.fmu, "3.0")
+        params = ", ".join(f"{k} = {v!r}" for k, v in node.parameters.items())
+        lines += [f"[nodes.{name}]", f'fmu = "{path}"', f"parameters = {{ {params} }}"]
+    scenario_path = tmp_path / "fmi3.toml"
+    scenario_path.write_text("\n".join(lines) + "\n")
+    fmi3 = run(load_scenario(scenario_path), "fmu", tmp_path / "a", c_fmu_dir, plot=False, progress=False)
+    fmi2 = run(base, "fmu", tmp_path / "b", c_fmu_dir, plot=False, progress=False)
+    assert fmi3.ok and fmi3.rows == fmi2.rows == base.n_ticks + 1
+    assert fmi3.csv_path.read_bytes().split(b"\n", 1)[1] == fmi2.csv_path.read_bytes().split(b"\n", 1)[1]
+
+
+def test_fmu_state_get_set_and_serialise(c_fmu_dir):
+    """Save the plant's FMU state, step on, restore it (directly and through serialisation): the same outputs again."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+
+    path = cbuild.fmu_path(c_fmu_dir, "plant")
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier="PendubotPlant")
+    fmu.instantiate()
+    fmu.setReal([vr["phi0"], vr["noise_std"]], [0.3, 0.01])
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    outputs = [vr[v.name] for v in BLOCKS["plant"].outputs if v.type is float]
+
+    def advance(start):
+        rows = []
+        for k in range(start, start + 50):
+            fmu.setReal([vr["u"]], [np.sin(k / 7.0)])
+            fmu.doStep(k * 0.005, 0.005)
+            rows.append(fmu.getReal(outputs))
+        return rows
+
+    advance(0)
+    state = fmu.getFMUstate()
+    blob = fmu.serializeFMUstate(state)
+    first = advance(50)
+    fmu.setFMUstate(state)
+    assert advance(50) == first
+    restored = fmu.deSerializeFMUstate(blob)
+    fmu.setFMUstate(restored)
+    assert advance(50) == first
+    fmu.freeFMUstate(state)
+    fmu.freeFMUstate(restored)
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_wrong_guid_and_missing_resources(c_fmu_dir):
+    """A wrong GUID is refused (NULL, one log line); no resource location at all is fine (no crash)."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+
+    path = cbuild.fmu_path(c_fmu_dir, "nlc")
+    folder = extract(str(path))
+    messages = []
+    wrong = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=folder,
+                      modelIdentifier="PendubotNLC")
+    with pytest.raises(Exception, match="instantiate"):
+        wrong.instantiate(logger=lambda *args: messages.append(args[-1]))
+    md = read_model_description(str(path))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier="PendubotNLC")
+    fmu.fmuLocation = None
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.doStep(0.0, 0.005)
+    fmu.terminate()
+    fmu.freeInstance()
 
 
 def test_c_and_python_descriptions_agree_variable_by_variable():
@@ -183,29 +263,37 @@ def test_archive_layout(c_fmu_dir):
             "sources/blocks/plant.c", "sources/sim/plant.c", "sources/fmi/pb_fmi2.h"} <= names
     if cbuild.has_mingw():
         assert "binaries/win64/PendubotPlant.dll" in names
+    with zipfile.ZipFile(cbuild.fmu_path(c_fmu_dir, "plant", "3.0")) as z:
+        names3 = set(z.namelist())
+    assert {"binaries/x86_64-linux/PendubotPlant.so", "sources/buildDescription.xml", "sources/fmi/pb_fmi3.h"} <= names3
     assert not any(n.startswith("resources/") and n.endswith(".py") for n in names)
 
 
 @pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake is not installed (fmpy's build_platform_binary)")
 def test_rebuilt_from_sources_gives_the_same_rows(c_fmu_dir, tmp_path):
-    """Delete every binary, rebuild it from sources/ with fmpy (its SourceFiles), run nlc_5ms: the same rows."""
+    """Delete the binaries of nlc_5ms's FMUs and of the FMI 3.0 plant, rebuild them from sources/ with fmpy
+    (FMI 2.0: SourceFiles; FMI 3.0: buildDescription.xml), run nlc_5ms on the rebuilt FMUs: the same rows."""
     from fmpy.build import build_platform_binary
 
     rebuilt = tmp_path / "rebuilt"
     rebuilt.mkdir()
-    for path in c_fmu_dir.glob("*.fmu"):
-        folder = tmp_path / path.stem
+    scenario = load_scenario(scenarios.resolve("nlc_5ms"))
+    paths = [cbuild.fmu_path(c_fmu_dir, t) for t in scenario.block_types] + [cbuild.fmu_path(c_fmu_dir, "plant", "3.0")]
+    for path in paths:
+        folder = tmp_path / path.parent.name / path.stem
         with zipfile.ZipFile(path) as z:
             z.extractall(folder)
         shutil.rmtree(folder / "binaries")
-        (tmp_path / f"build_{path.stem}").mkdir()
-        build_platform_binary(folder, build_dir=tmp_path / f"build_{path.stem}")
-        assert (folder / "binaries" / "linux64" / f"{path.stem}.so").is_file()
-        with zipfile.ZipFile(rebuilt / path.name, "w") as z:
+        build_dir = tmp_path / "build" / path.parent.name / path.stem
+        build_dir.mkdir(parents=True)
+        build_platform_binary(folder, build_dir=build_dir)
+        fmi3 = path.parent.name == "fmi3"
+        assert (folder / "binaries" / ("x86_64-linux" if fmi3 else "linux64") / f"{path.stem}.so").is_file()
+        (rebuilt / path.parent.name).mkdir(exist_ok=True)
+        with zipfile.ZipFile(rebuilt / path.parent.name / path.name if fmi3 else rebuilt / path.name, "w") as z:
             for item in sorted(folder.rglob("*")):
                 if item.is_file():
                     z.write(item, item.relative_to(folder).as_posix())
-    scenario = load_scenario(scenarios.resolve("nlc_5ms"))
     a = run(scenario, "fmu", tmp_path / "a", c_fmu_dir, plot=False, progress=False)
     b = run(scenario, "fmu", tmp_path / "b", rebuilt, plot=False, progress=False)
     assert a.csv_path.read_bytes() == b.csv_path.read_bytes()
@@ -285,8 +373,12 @@ def test_scenario_asking_for_a_missing_twin_gets_one_line(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
-def test_simulate_with_c_fmus(tmp_path, capsys):
-    out = tmp_path / "out"
-    assert main(["simulate", "nlc_5ms", "--fmu-kind", "c", "--fmu-dir", str(tmp_path / "cf"), "--out", str(out),
+def test_simulate_with_c_fmus(c_fmu_dir, tmp_path):
+    """`simulate --fmu-kind c` on current C FMUs (not rebuilt) and on an empty folder (built there)."""
+    before = cbuild.fmu_path(c_fmu_dir, "nlc").stat().st_mtime_ns
+    assert main(["simulate", "nlc_5ms", "--fmu-kind", "c", "--fmu-dir", str(c_fmu_dir), "--out", str(tmp_path / "a"),
                  "--no-plot", "-q"]) == 0
-    assert (tmp_path / "cf" / "PendubotNLC.fmu").is_file() and (out / "nlc_5ms.csv").is_file()
+    assert cbuild.fmu_path(c_fmu_dir, "nlc").stat().st_mtime_ns == before
+    assert main(["simulate", "pd_5ms", "--fmu-kind", "c", "--fmu-dir", str(tmp_path / "cf"), "--out", str(tmp_path / "b"),
+                 "--no-plot", "-q"]) == 0
+    assert (tmp_path / "cf" / "PendubotPD.fmu").is_file() and (tmp_path / "b" / "pd_5ms.csv").is_file()

@@ -6,14 +6,16 @@ declarations (:func:`pendubot_fmu.blocks.variable_layout`, the same as the Pytho
 
 * the adapter ``sources/<Model>.c``: the variable table (value reference = layout index, the
   parameter fields by ``offsetof``, bounds and choices of each ``Var``), the block macros, then the
-  shared layer ``sources/fmi/pb_layer.h`` and the FMI 2.0 layer ``sources/fmi/pb_fmi2.h``;
-* ``modelDescription.xml`` (:func:`model_description`): names, value references, units, starts,
-  min/max, causality, variability, dependencies, InitialUnknowns, DefaultExperiment and the
-  ``SourceFiles`` that rebuild the binary;
+  shared layer ``sources/fmi/pb_layer.h`` and the FMI 2.0 or 3.0 layer (``pb_fmi2.h``, ``pb_fmi3.h``);
+* ``modelDescription.xml`` (:func:`model_description`, :func:`model_description3`): names, value
+  references, units, starts, min/max, causality, variability, dependencies, InitialUnknowns,
+  DefaultExperiment, and the sources that rebuild the binary (FMI 2.0 ``SourceFiles``; FMI 3.0
+  ``sources/buildDescription.xml``);
 
-and compiles the binaries: ``binaries/linux64`` with gcc and, when the mingw-w64 cross compiler is
-installed, ``binaries/win64``. :func:`check_interface` refuses a twin whose parameter struct does not
-have exactly the block's parameters (names, C types, String choice codes): the build fails naming them.
+and compiles the binaries: ``binaries/linux64`` (FMI 3.0: ``x86_64-linux``) with gcc and, when the
+mingw-w64 cross compiler is installed, ``binaries/win64`` (``x86_64-windows``). :func:`check_interface`
+refuses a twin whose parameter struct does not have exactly the block's parameters (names, C types,
+String choice codes): the build fails naming them.
 """
 from __future__ import annotations
 
@@ -54,9 +56,11 @@ def twins() -> list[str]:
     return sorted(t for t in BLOCKS if (BLOCKS_DIR / f"{t}.c").is_file())
 
 
-def fmu_path(out_dir: Path | str, type_name: str) -> Path:
-    """Where the C FMU of block ``type_name`` is built (the same file name as the Python FMU's)."""
-    return Path(out_dir) / f"{BLOCKS[type_name].model_name}.fmu"
+def fmu_path(out_dir: Path | str, type_name: str, fmi_version: str = "2.0") -> Path:
+    """Where the C FMU of block ``type_name`` is built: ``<out_dir>/<Model>.fmu`` (the file name of the Python FMU)
+    for FMI 2.0, ``<out_dir>/fmi3/<Model>.fmu`` for FMI 3.0."""
+    folder = Path(out_dir) if fmi_version == "2.0" else Path(out_dir) / "fmi3"
+    return folder / f"{BLOCKS[type_name].model_name}.fmu"
 
 
 def _struct_fields(header: str, struct: str) -> list[tuple[str, str]]:
@@ -263,6 +267,77 @@ def model_description(type_name: str, fmi_version: str = "2.0") -> str:
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"
 
 
+_FMI3_TYPES = {float: "Float64", int: "Int32", bool: "Boolean", str: "String"}
+#: Binary folders of each FMI version: (Linux, Windows).
+PLATFORMS = {"2.0": ("linux64", "win64"), "3.0": ("x86_64-linux", "x86_64-windows")}
+
+
+def model_description3(type_name: str) -> str:
+    """``modelDescription.xml`` of the FMI 3.0 C FMU of ``type_name``: the same variables as the FMI 2.0 one
+    (:func:`model_description`) in FMI 3.0's types (Float64, Int32, Boolean, String), and the independent
+    variable ``time`` (value reference: the number of block variables)."""
+    cls: type[Block] = BLOCKS[type_name]
+    layout = variable_layout(cls)
+    period = next(v for v in cls.all_parameters() if v.name == "period").default
+    root = Element("fmiModelDescription", fmiVersion="3.0", modelName=cls.model_name,
+                   instantiationToken=token(type_name), description=cls.description,
+                   generationTool="pendubot-fmu (C twin)", variableNamingConvention="structured")
+    SubElement(root, "CoSimulation", modelIdentifier=cls.model_name, needsExecutionTool="false",
+               canBeInstantiatedOnlyOncePerProcess="false", canGetAndSetFMUState="true", canSerializeFMUState="true",
+               providesDirectionalDerivatives="false", providesAdjointDerivatives="false",
+               providesPerElementDependencies="false", canHandleVariableCommunicationStepSize="true",
+               maxOutputDerivativeOrder="0", providesIntermediateUpdate="false",
+               mightReturnEarlyFromDoStep="false", canReturnEarlyAfterIntermediateUpdate="false",
+               hasEventMode="false", providesEvaluateDiscreteStates="false")
+    units = sorted({var.unit for var, _ in layout if var.type is float and var.unit} | {"s"})
+    unit_defs = SubElement(root, "UnitDefinitions")
+    for unit in units:
+        SubElement(unit_defs, "Unit", name=unit)
+    categories = SubElement(root, "LogCategories")
+    SubElement(categories, "Category", name="logStatusError", description="Log messages with fmi3Error status.")
+    SubElement(categories, "Category", name="logAll", description="Log all messages.")
+    SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="10.0", stepSize=repr(period))
+    variables = SubElement(root, "ModelVariables")
+    for vr, (var, causality) in enumerate(layout):
+        attrs = {"name": var.name, "valueReference": str(vr),
+                 "description": f"{var.description} [{var.unit}]" if var.unit else var.description,
+                 "causality": causality}
+        if causality == "parameter":
+            attrs["variability"] = "fixed"
+        elif var.type is not float:
+            attrs["variability"] = "discrete"
+        if var.type is float and var.unit:
+            attrs["unit"] = var.unit
+        attrs.update(bounds(var))
+        if causality != "output" and var.type is not str:
+            attrs["start"] = _start(var)
+        element = SubElement(variables, _FMI3_TYPES[var.type], attrs)
+        if causality != "output" and var.type is str:
+            SubElement(element, "Start", value=var.default)
+    SubElement(variables, "Float64", name="time", valueReference=str(len(layout)), causality="independent",
+               variability="continuous", description="simulation time [s]", unit="s")
+    structure = SubElement(root, "ModelStructure")
+    inputs = " ".join(str(i) for i, (_, c) in enumerate(layout) if c == "input")
+    dependencies = {"dependencies": inputs} if cls.feedthrough and inputs else {"dependencies": ""}
+    for tag in ("Output", "InitialUnknown"):
+        for i, (_, causality) in enumerate(layout):
+            if causality == "output":
+                SubElement(structure, tag, valueReference=str(i), **dependencies)
+    indent(root, "  ")
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"
+
+
+def build_description(type_name: str) -> str:
+    """``sources/buildDescription.xml`` of the FMI 3.0 C FMU: the translation units, C99."""
+    root = Element("fmiBuildDescription", fmiVersion="3.0")
+    config = SubElement(root, "BuildConfiguration", modelIdentifier=BLOCKS[type_name].model_name)
+    files = SubElement(config, "SourceFileSet", language="C99")
+    for unit in compiled_sources(type_name):
+        SubElement(files, "SourceFile", name=unit)
+    indent(root, "  ")
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"
+
+
 def _fmi_headers() -> Path:
     import fmpy
 
@@ -300,20 +375,22 @@ def has_mingw() -> bool:
     return shutil.which(MINGW) is not None
 
 
-def is_current(path: Path, type_name: str, windows: bool) -> bool:
-    """True when the C FMU at ``path`` was built from the current sources (its GUID is :func:`token`),
-    with a win64 binary if ``windows``."""
+def is_current(path: Path, type_name: str, windows: bool, fmi_version: str = "2.0") -> bool:
+    """True when the C FMU at ``path`` was built from the current sources (its GUID / instantiation token is
+    :func:`token`), with a Windows binary if ``windows``."""
     try:
         with zipfile.ZipFile(path) as z:
             names = set(z.namelist())
-            current = f'guid="{token(type_name)}"' in z.read("modelDescription.xml").decode()
+            current = f'"{token(type_name)}"' in z.read("modelDescription.xml").decode()
     except (OSError, KeyError, zipfile.BadZipFile):
         return False
-    return current and (not windows or f"binaries/win64/{BLOCKS[type_name].model_name}.dll" in names)
+    dll = f"binaries/{PLATFORMS[fmi_version][1]}/{BLOCKS[type_name].model_name}.dll"
+    return current and (not windows or dll in names)
 
 
-def build(out_dir: Path | str = "fmus/c", types=None, windows: bool | None = None, force: bool = False) -> list[Path]:
-    """Build the C FMUs of ``types`` (default: every twin) into ``out_dir``.
+def build(out_dir: Path | str = "fmus/c", types=None, windows: bool | None = None, force: bool = False,
+          versions: tuple[str, ...] = ("2.0", "3.0")) -> list[Path]:
+    """Build the C FMUs of ``types`` (default: every twin) into ``out_dir`` (FMI 3.0 into ``out_dir/fmi3``).
 
     Parameters
     ----------
@@ -325,6 +402,8 @@ def build(out_dir: Path | str = "fmus/c", types=None, windows: bool | None = Non
         Also compile ``binaries/win64`` with mingw-w64; by default when the cross compiler is installed.
     force : bool
         Rebuild even when an FMU is current (:func:`is_current`).
+    versions : tuple of str
+        The FMI versions to build ("2.0", "3.0").
 
     Returns
     -------
@@ -346,14 +425,16 @@ def build(out_dir: Path | str = "fmus/c", types=None, windows: bool | None = Non
     paths = []
     for type_name in types:
         check_interface(type_name)
-        path = fmu_path(out_dir, type_name)
-        if force or not is_current(path, type_name, windows):
-            _build_one(type_name, path, windows)
-        paths.append(path)
+        for version in versions:
+            path = fmu_path(out_dir, type_name, version)
+            if force or not is_current(path, type_name, windows, version):
+                path.parent.mkdir(parents=True, exist_ok=True)
+                _build_one(type_name, path, windows, version)
+            paths.append(path)
     return paths
 
 
-def _build_one(type_name: str, dest: Path, windows: bool) -> None:
+def _build_one(type_name: str, dest: Path, windows: bool, fmi_version: str) -> None:
     model = BLOCKS[type_name].model_name
     with tempfile.TemporaryDirectory(prefix="pendubot_cfmu_") as tmp_name:
         root = Path(tmp_name) / "fmu"
@@ -362,12 +443,17 @@ def _build_one(type_name: str, dest: Path, windows: bool) -> None:
             target = sources / name
             target.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(path, target)
-        (sources / f"{model}.c").write_text(adapter(type_name))
-        (root / "modelDescription.xml").write_text(model_description(type_name))
+        (sources / f"{model}.c").write_text(adapter(type_name, fmi_version))
+        if fmi_version == "2.0":
+            (root / "modelDescription.xml").write_text(model_description(type_name))
+        else:
+            (root / "modelDescription.xml").write_text(model_description3(type_name))
+            (sources / "buildDescription.xml").write_text(build_description(type_name))
         units = compiled_sources(type_name)
-        compile_binary(sources, units, root / "binaries" / "linux64" / f"{model}.so")
+        linux, win = PLATFORMS[fmi_version]
+        compile_binary(sources, units, root / "binaries" / linux / f"{model}.so")
         if windows:
-            compile_binary(sources, units, root / "binaries" / "win64" / f"{model}.dll", MINGW)
+            compile_binary(sources, units, root / "binaries" / win / f"{model}.dll", MINGW)
         part = dest.with_suffix(".fmu.part")
         with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
             for path in sorted(root.rglob("*")):
