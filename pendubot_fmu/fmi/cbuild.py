@@ -318,11 +318,11 @@ def model_description3(type_name: str) -> str:
                variability="continuous", description="simulation time [s]", unit="s")
     structure = SubElement(root, "ModelStructure")
     inputs = " ".join(str(i) for i, (_, c) in enumerate(layout) if c == "input")
-    dependencies = {"dependencies": inputs} if cls.feedthrough and inputs else {"dependencies": ""}
+    dependencies = inputs if cls.feedthrough else ""
     for tag in ("Output", "InitialUnknown"):
         for i, (_, causality) in enumerate(layout):
             if causality == "output":
-                SubElement(structure, tag, valueReference=str(i), **dependencies)
+                SubElement(structure, tag, valueReference=str(i), dependencies=dependencies)
     indent(root, "  ")
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"
 
