@@ -56,6 +56,11 @@ class LossOfControl(RuntimeError):
     """A watched variable left its limit or a recorded value became NaN."""
 
 
+class Terminated(RuntimeError):
+    """A node asked to end the simulation (FMI 2.0 ``fmi2Discard`` with ``fmi2Terminated``, FMI 3.0
+    ``terminateSimulation``): the run ends in order, with the rows so far."""
+
+
 class Node:
     """A node of the graph in the tick loop: its runtime, period, inputs and published outputs.
 
@@ -423,7 +428,9 @@ def execute(nodes: Sequence[Node], algorithm: StepAlgorithm, observers: Sequence
     -------
     Outcome
         Not ok after :class:`LossOfControl` or an exception in a node (``node 'x' failed at
-        t = ...``); an exception raised outside any node is not the graph's and propagates.
+        t = ...``); ok with ``terminated by node 'x' at t = ...`` when a node raised
+        :class:`Terminated` in its step from ``t``; an exception raised outside any node is not the
+        graph's and propagates.
     """
     algorithm.start(nodes, observers)
     step = algorithm.tick
@@ -441,6 +448,9 @@ def execute(nodes: Sequence[Node], algorithm: StepAlgorithm, observers: Sequence
         step(tick, True)
     except LossOfControl as exc:
         return Outcome(tick, False, str(exc))
+    except Terminated:
+        node = algorithm.current
+        return Outcome(tick, True, f"terminated by node '{node.name if node else '?'}' at t = {tick_time(tick):.3f} s")
     except Exception as exc:
         node = algorithm.current
         if node is None:

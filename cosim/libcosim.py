@@ -31,7 +31,7 @@ class _Row:
 
 
 def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: Path | str = "fmus",
-                 plot: bool = True, chunk: int = 200) -> RunResult:
+                 plot: bool = True, chunk: int = 200, fmu_kind: str = "python") -> RunResult:
     """Run ``scenario`` in libcosim (exported as an SSP) and write the same result files as the fmpy master.
 
     libcosim's fixed-step algorithm steps every component on the values of the previous
@@ -60,7 +60,7 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
     out_dir = Path(out_dir)
     n_total = scenario.n_ticks
     with tempfile.TemporaryDirectory(prefix="pendubot_ssp_") as tmp:
-        archive = export_ssp(scenario, Path(tmp) / f"{scenario.name}.ssp", fmu_dir)
+        archive = export_ssp(scenario, Path(tmp) / f"{scenario.name}.ssp", fmu_dir, fmu_kind)
         check_ssp(archive)
         start = time.perf_counter()
         execution = CosimExecution.from_ssp_file(str(archive), step_size=round(BASE_STEP * 1e9))

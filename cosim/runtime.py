@@ -25,6 +25,7 @@ from fmpy.logging import addLoggerProxy
 
 from pendubot_fmu.blocks import TICKS_PER_SECOND, variable_layout
 
+from .graph import Terminated
 from .scenario import Node
 
 log = logging.getLogger(__name__)
@@ -48,6 +49,9 @@ class InProcessRuntime:
         """Nothing to release."""
 
 
+#: fmi2Status fmi2Discard and fmi2StatusKind fmi2Terminated (fmi2FunctionTypes.h).
+_FMI2_DISCARD = 2
+_FMI2_TERMINATED = 3
 _LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING, 3: logging.ERROR, 4: logging.CRITICAL}
 
 #: Message sinks of the live FMI 2.0 instances of this process, by their componentEnvironment key.
@@ -199,6 +203,7 @@ class FMURuntime:
         dll = ctypes.PyDLL(None, handle=fmu.dll._handle)
         for name in ("fmi2SetReal", "fmi2SetInteger", "fmi2DoStep", "fmi2GetReal", "fmi2GetInteger"):
             getattr(dll, name).restype = ctypes.c_int
+        self._c_get_boolean_status = getattr(dll, "fmi2GetBooleanStatus", None)     # an FMU may lack it
         self._c_set_real, self._c_set_int = dll.fmi2SetReal, dll.fmi2SetInteger
         self._c_do_step, self._c_get_real, self._c_get_int = dll.fmi2DoStep, dll.fmi2GetReal, dll.fmi2GetInteger
         self._component = ctypes.c_void_p(fmu.component)
@@ -263,6 +268,8 @@ class FMURuntime:
         self._h.value = n_ticks / TICKS_PER_SECOND
         status = self._c_do_step(c, self._t, self._h, self._true)
         if status > 1:
+            if status == _FMI2_DISCARD and self._asks_to_terminate():
+                raise Terminated(f"{self.path.name}: fmi2DoStep asked to terminate the simulation")
             self._fail("fmi2DoStep", status)
         if self._has_int_out:
             return self._read()
@@ -270,6 +277,15 @@ class FMURuntime:
         if status > 1:
             self._fail("fmi2GetReal", status)
         return self._out_val[:]
+
+    def _asks_to_terminate(self) -> bool:
+        """After ``fmi2Discard``: whether ``fmi2GetBooleanStatus(fmi2Terminated)`` says the FMU wants to end the run."""
+        if self._c_get_boolean_status is None:
+            return False
+        value = ctypes.c_int(0)
+        self._c_get_boolean_status.restype = ctypes.c_int
+        status = self._c_get_boolean_status(self._component, _FMI2_TERMINATED, ctypes.byref(value))
+        return status == 0 and bool(value.value)
 
     def close(self) -> None:
         """Terminate (unless an FMI call failed) and free the instance (the unpacked FMU stays: :func:`unpacked`).
@@ -348,9 +364,7 @@ class FMU3Runtime:
         self._set(self._inputs, u)
         _, terminate, _, _ = self._call(self._fmu.doStep, tick / TICKS_PER_SECOND, n_ticks / TICKS_PER_SECOND)
         if terminate:
-            self._failed = True
-            raise NodeError(f"{self.path.name}: fmi3DoStep asked to terminate the simulation"
-                            + (f": {_last_line(self.messages)}" if self.messages else ""))
+            raise Terminated(f"{self.path.name}: fmi3DoStep asked to terminate the simulation")
         return self._get(self.outputs)
 
     def close(self) -> None:

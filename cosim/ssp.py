@@ -147,8 +147,14 @@ def schema_problems(ssd: bytes) -> list[str]:
     return []
 
 
-def export_ssp(scenario: Scenario, out: Path | str, fmu_dir: Path | str = "fmus") -> Path:
+def export_ssp(scenario: Scenario, out: Path | str, fmu_dir: Path | str = "fmus", fmu_kind: str = "python") -> Path:
     """Write ``scenario`` as an SSP archive with its FMUs (built when missing or stale).
+
+    Parameters
+    ----------
+    fmu_kind : {"python", "c"}
+        Pack the pythonfmu FMUs of ``fmu_dir`` or the C twins (FMI 2.0, with the win64 binaries when
+        mingw-w64 is installed; an SSP that runs with no Python on the machine).
 
     Returns
     -------
@@ -162,13 +168,29 @@ def export_ssp(scenario: Scenario, out: Path | str, fmu_dir: Path | str = "fmus"
     """
     from pendubot_fmu.fmi.build import build
 
+    if fmu_kind == "c":
+        from .scenario import ScenarioError, check_c_twins
+
+        try:
+            check_c_twins(scenario)
+        except ScenarioError as exc:
+            raise SspError(f"{scenario.path}: {exc}") from None
     ssd = system_structure(scenario)
     problems = schema_problems(ssd)
     if problems:
         raise SspError(f"{scenario.path}: the SystemStructure.ssd does not validate: {problems[0]}")
     comps, _ = components(scenario)
     types = sorted({c.block_class.type_name for c in comps if c.external is None})
-    build(fmu_dir, types=types)
+    if fmu_kind == "c":
+        from pendubot_fmu.fmi.cbuild import CTwinError
+        from pendubot_fmu.fmi.cbuild import build as build_c
+
+        try:
+            build_c(fmu_dir, types=types, versions=("2.0",))
+        except CTwinError as exc:
+            raise SspError(f"{scenario.path}: {exc}") from None
+    else:
+        build(fmu_dir, types=types)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     part = out.with_suffix(out.suffix + ".part")

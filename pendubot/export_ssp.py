@@ -11,7 +11,9 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("export-ssp", help="write a scenario as an SSP archive (SystemStructure.ssd and the FMUs)")
     p.add_argument("scenario", help="scenario TOML file or shipped scenario name")
     p.add_argument("--out", required=True, help="the .ssp file to write")
-    p.add_argument("--fmu-dir", default="fmus", help="folder of the FMUs (default: fmus)")
+    p.add_argument("--fmu-dir", help="folder of the FMUs (default: fmus, with --fmu-kind c fmus/c)")
+    p.add_argument("--fmu-kind", choices=("python", "c"),
+                   help="pack the pythonfmu FMUs or the C twins (default: the scenario's fmu_kind)")
     p.set_defaults(func=run)
 
 
@@ -23,7 +25,8 @@ def run(args) -> int:
     try:
         scenario = load_scenario(scenarios.resolve(args.scenario))
         scenarios.warn_if_unstable_under_jacobi("export-ssp", scenario)
-        path = export_ssp(scenario, args.out, args.fmu_dir)
+        kind = args.fmu_kind or scenario.fmu_kind
+        path = export_ssp(scenario, args.out, args.fmu_dir or ("fmus/c" if kind == "c" else "fmus"), kind)
     except (ScenarioError, SspError) as exc:
         print(f"pendubot export-ssp: {exc}", file=sys.stderr)
         return 2

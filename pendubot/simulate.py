@@ -83,7 +83,7 @@ def run(args) -> int:
         from cosim.ssp import SspError
 
         try:
-            result = run_libcosim(scenario, args.out, args.fmu_dir, plot=not args.no_plot)
+            result = run_libcosim(scenario, args.out, args.fmu_dir, plot=not args.no_plot, fmu_kind=kind)
         except SspError as exc:
             print(f"pendubot simulate: {exc}", file=sys.stderr)
             return 2

@@ -382,3 +382,38 @@ def test_simulate_with_c_fmus(c_fmu_dir, tmp_path):
     assert main(["simulate", "pd_5ms", "--fmu-kind", "c", "--fmu-dir", str(tmp_path / "cf"), "--out", str(tmp_path / "b"),
                  "--no-plot", "-q"]) == 0
     assert (tmp_path / "cf" / "PendubotPD.fmu").is_file() and (tmp_path / "b" / "pd_5ms.csv").is_file()
+
+
+def _stop_at_fmu(folder: Path) -> Path:
+    """StopAt.fmu (tests/fmus/stop_at.c): asks to end the simulation at its parameter stop_time."""
+    import fmpy
+
+    root = folder / "StopAt"
+    (root / "binaries" / "linux64").mkdir(parents=True)
+    shutil.copy(ROOT / "tests" / "fmus" / "StopAt.xml", root / "modelDescription.xml")
+    subprocess.run(["gcc", "-std=c99", "-shared", "-fPIC", "-Wall", "-Werror", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
+                    str(ROOT / "tests" / "fmus" / "stop_at.c"), "-o", str(root / "binaries" / "linux64" / "StopAt.so")],
+                   check=True)
+    path = folder / "StopAt.fmu"
+    with zipfile.ZipFile(path, "w") as z:
+        for item in sorted(root.rglob("*")):
+            if item.is_file():
+                z.write(item, item.relative_to(root).as_posix())
+    return path
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed (scripts/ci-apt-interop.sh)")
+@pytest.mark.parametrize("ordering", ["gauss-seidel", "jacobi"])
+def test_a_node_that_asks_to_terminate_ends_the_run_in_order(c_fmu_dir, tmp_path, ordering):
+    """fmi2DoStep -> fmi2Discard with fmi2Terminated at 2 s: the run ends there, ok, with the rows so far."""
+    fmu = _stop_at_fmu(tmp_path)
+    assert validate_fmu(str(fmu)) == []
+    base = load_scenario(scenarios.resolve("nlc_5ms"))
+    path = tmp_path / "stop.toml"
+    path.write_text(f'extends = "{base.path}"\nname = "stop"\nrecord = ["plant.phi", "stop.count"]\n'
+                    f'[nodes.stop]\nfmu = "{fmu}"\nparameters = {{ stop_time = 2.0 }}\n')
+    result = run(load_scenario(path), "fmu", tmp_path / "out", c_fmu_dir, plot=False, progress=False, ordering=ordering)
+    assert result.ok and result.message == "terminated by node 'stop' at t = 2.000 s"
+    data = read_columns(result.csv_path)
+    assert result.rows == len(data["time"]) == 401 and data["time"][-1] == 2.0
+    assert data["stop.count"][-1] == 400.0

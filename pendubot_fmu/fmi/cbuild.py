@@ -41,7 +41,8 @@ FIRMWARE_SIM = PACKAGE_DIR.parent / "firmware" / "sim"
 #: Compiler flags of every binary: C99, no fused multiply-add (C rounds like Python), warnings are errors.
 CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", "-Wno-unused-function", "-Wno-format-truncation"]
 MINGW = "x86_64-w64-mingw32-gcc"
-#: The C type of each Var type in a ``NAME_params`` struct.
+#: The C type of each Var type in a ``NAME_params`` struct (a String with choices: the choice's index; without
+#: choices: ``char name[N]``, the text with its terminating NUL).
 C_TYPES = {float: "double", int: "int", bool: "int", str: "int"}
 _PB_TYPES = {float: "PB_REAL", int: "PB_INTEGER", bool: "PB_BOOLEAN", str: "PB_STRING"}
 _CAUSALITY = {"parameter": "PB_PARAMETER", "input": "PB_INPUT", "output": "PB_OUTPUT"}
@@ -51,9 +52,23 @@ class CTwinError(RuntimeError):
     """A C twin does not match its block's declaration, or its build failed."""
 
 
+#: Twins whose convention functions live in a module shared with other twins: type -> (header, C file) stems.
+#: Every other twin ``NAME`` is ``blocks/NAME.h`` and ``blocks/NAME.c``.
+SHARED_MODULES = {"mpc1": ("mpc", "mpc"), "mpc2": ("mpc", "mpc"), "iofl_swingup": ("iofl_swingup", "swingup"),
+                  "simple_swingup": ("simple_swingup", "swingup")}
+#: C files of shared maths that every twin links when they exist (the controller designs).
+COMMON_UNITS = ("pb_design.c",)
+
+
+def module_of(type_name: str) -> tuple[Path, Path]:
+    """The header and the C file of the twin of ``type_name``."""
+    header, source = SHARED_MODULES.get(type_name, (type_name, type_name))
+    return BLOCKS_DIR / f"{header}.h", BLOCKS_DIR / f"{source}.c"
+
+
 def twins() -> list[str]:
-    """Block types with a C twin (``pendubot_fmu/c/blocks/<type>.c``), sorted."""
-    return sorted(t for t in BLOCKS if (BLOCKS_DIR / f"{t}.c").is_file())
+    """Block types with a C twin (their header and C file exist, :func:`module_of`), sorted."""
+    return sorted(t for t in BLOCKS if all(p.is_file() for p in module_of(t)))
 
 
 def fmu_path(out_dir: Path | str, type_name: str, fmi_version: str = "2.0") -> Path:
@@ -75,7 +90,10 @@ def _struct_fields(header: str, struct: str) -> list[tuple[str, str]]:
             continue
         ctype = words[0]
         for name in " ".join(words[1:]).split(","):
-            fields.append((name.strip(), ctype))
+            name = name.strip()
+            if "[" in name:                              # char name[N]: a free String parameter
+                name, ctype = name.split("[")[0].strip(), f"{words[0]}[]"
+            fields.append((name, ctype))
     return fields
 
 
@@ -89,7 +107,7 @@ def check_interface(type_name: str) -> None:
         choice without its ``#define <TYPE>_<PARAM>_<CHOICE> <index>``.
     """
     cls = BLOCKS[type_name]
-    header_path = BLOCKS_DIR / f"{type_name}.h"
+    header_path = module_of(type_name)[0]
     header = header_path.read_text(encoding="utf-8")
     try:
         fields = dict(_struct_fields(header, f"{type_name}_params"))
@@ -102,9 +120,10 @@ def check_interface(type_name: str) -> None:
         raise CTwinError(f"C twin of '{type_name}' ({header_path.name}) does not match the block's parameters: "
                          f"missing {', '.join(missing) or 'none'}; not parameters of the block: {', '.join(extra) or 'none'}")
     for var in params:
-        if fields[var.name] != C_TYPES[var.type]:
+        ctype = "char[]" if var.type is str and not var.choices else C_TYPES[var.type]
+        if fields[var.name] != ctype:
             raise CTwinError(f"C twin of '{type_name}': field '{var.name}' is {fields[var.name]}, the block's "
-                             f"{var.fmi_type} parameter needs {C_TYPES[var.type]}")
+                             f"{var.fmi_type} parameter needs {ctype}")
         for code, choice in enumerate(var.choices):
             macro = f"{type_name}_{var.name}_{choice}".upper()
             if not re.search(rf"#define\s+{re.escape(macro)}\s+{code}\b", header):
@@ -138,7 +157,11 @@ def source_files(type_name: str) -> dict[str, Path]:
     """The files of ``sources/`` besides the generated adapter: archive name -> file in this checkout."""
     files = {f"fmi/{p.name}": p for p in sorted(LAYER_DIR.glob("*.h"))}
     files.update({f"blocks/{p.name}": p for p in sorted(BLOCKS_DIR.glob("*.h"))})
-    files[f"blocks/{type_name}.c"] = BLOCKS_DIR / f"{type_name}.c"
+    source = module_of(type_name)[1]
+    files[f"blocks/{source.name}"] = source
+    for unit in COMMON_UNITS:
+        if (BLOCKS_DIR / unit).is_file():
+            files[f"blocks/{unit}"] = BLOCKS_DIR / unit
     if type_name == "plant":
         files["sim/plant.h"] = FIRMWARE_SIM / "plant.h"
         files["sim/plant.c"] = FIRMWARE_SIM / "plant.c"
@@ -147,7 +170,8 @@ def source_files(type_name: str) -> dict[str, Path]:
 
 def compiled_sources(type_name: str) -> list[str]:
     """The translation units of the binary (``sources/`` relative), the adapter first."""
-    units = [f"{BLOCKS[type_name].model_name}.c", f"blocks/{type_name}.c"]
+    units = [f"{BLOCKS[type_name].model_name}.c", f"blocks/{module_of(type_name)[1].name}"]
+    units += [f"blocks/{unit}" for unit in COMMON_UNITS if (BLOCKS_DIR / unit).is_file()]
     if type_name == "plant":
         units.append("sim/plant.c")
     return units
@@ -160,7 +184,7 @@ def adapter(type_name: str, fmi_version: str = "2.0") -> str:
     n_par, n_in = len(cls.all_parameters()), len(cls.inputs)
     lines = [f"/* FMI {fmi_version} adapter of the C twin of block '{type_name}' ({cls.model_name}), generated by "
              f"pendubot_fmu/fmi/cbuild.py from the block's Var declarations. */",
-             f'#include "blocks/{type_name}.h"', "",
+             f'#include "blocks/{module_of(type_name)[0].name}"', "",
              f'#define PB_TYPE_NAME "{type_name}"', f'#define PB_TOKEN "{token(type_name)}"',
              f"#define PB_PARAMS {type_name}_params", f"#define PB_STATE {type_name}_state",
              f"#define PB_DEFAULT {type_name}_default_params", f"#define PB_SETUP {type_name}_setup",
@@ -183,10 +207,12 @@ def adapter(type_name: str, fmi_version: str = "2.0") -> str:
             index[causality] += 1
         bounds = [var.low is not None, var.low_open, var.high is not None, var.high_open]
         choices = (f"{len(var.choices)}, PB_CHOICES_{var.name}" if var.choices else "0, NULL")
+        size = (f"sizeof((({type_name}_params *)0)->{var.name})" if causality == "parameter" and var.type is str
+                and not var.choices else "0")
         must_be = _c_string(_must_be(var)) if _must_be(var) else "NULL"
         lines.append(f"    {{{_c_string(var.name)}, {_PB_TYPES[var.type]}, {_CAUSALITY[causality]}, {offset}, "
                      f"{', '.join(str(int(b)) for b in bounds)}, {_c_double(var.low or 0.0)}, "
-                     f"{_c_double(var.high or 0.0)}, {must_be}, {choices}}},")
+                     f"{_c_double(var.high or 0.0)}, {must_be}, {choices}, {size}}},")
     lines += ["};", "", '#include "fmi/pb_layer.h"', f'#include "fmi/pb_fmi{fmi_version[0]}.h"', ""]
     return "\n".join(lines)
 

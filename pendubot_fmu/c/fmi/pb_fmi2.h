@@ -248,7 +248,7 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
         if (pb2_check_vr(m, "fmi2GetString", vr[i], PB_STRING) != fmi2OK)
             return fmi2Error;
         v = &PB_VARS[vr[i]];
-        value[i] = v->choices[*pb_int_field(&m->core, v)];
+        value[i] = pb_string_value(&m->core, v);
     }
     return fmi2OK;
 }
@@ -294,17 +294,11 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     size_t i;
     PB2_INSTANCE
     for (i = 0; i < nvr; i++) {
-        const pb_var *v;
-        int k;
+        char text[300];
         if (pb2_check_set(m, "fmi2SetString", vr[i], PB_STRING) != fmi2OK)
             return fmi2Error;
-        v = &PB_VARS[vr[i]];
-        for (k = 0; k < v->n_choices; k++)
-            if (value[i] && strcmp(value[i], v->choices[k]) == 0)
-                break;
-        if (k == v->n_choices)
-            return pb2_error(m, 1, "%s: %s (got '%s')", v->name, v->must_be, value[i] ? value[i] : "NULL");
-        *pb_int_field(&m->core, v) = k;
+        if (pb_set_string(&m->core, &PB_VARS[vr[i]], value[i], text, sizeof text))
+            return pb2_error(m, 1, "%s", text);
     }
     return fmi2OK;
 }

@@ -287,7 +287,7 @@ fmi3Status fmi3GetString(fmi3Instance instance, const fmi3ValueReference valueRe
         if (pb3_check_vr(m, "fmi3GetString", valueReferences[i], PB_STRING) != fmi3OK)
             return fmi3Error;
         v = &PB_VARS[valueReferences[i]];
-        values[i] = v->choices[*pb_int_field(&m->core, v)];
+        values[i] = pb_string_value(&m->core, v);
     }
     return fmi3OK;
 }
@@ -341,17 +341,11 @@ fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference valueRe
     PB3_INSTANCE
     PB3_SIZES("fmi3SetString")
     for (i = 0; i < nValueReferences; i++) {
-        const pb_var *v;
-        int k;
+        char text[300];
         if (pb3_check_set(m, "fmi3SetString", valueReferences[i], PB_STRING) != fmi3OK)
             return fmi3Error;
-        v = &PB_VARS[valueReferences[i]];
-        for (k = 0; k < v->n_choices; k++)
-            if (values[i] && strcmp(values[i], v->choices[k]) == 0)
-                break;
-        if (k == v->n_choices)
-            return pb3_error(m, 1, "%s: %s (got '%s')", v->name, v->must_be, values[i] ? values[i] : "NULL");
-        *pb_int_field(&m->core, v) = k;
+        if (pb_set_string(&m->core, &PB_VARS[valueReferences[i]], values[i], text, sizeof text))
+            return pb3_error(m, 1, "%s", text);
     }
     return fmi3OK;
 }

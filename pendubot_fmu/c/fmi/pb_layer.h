@@ -37,7 +37,7 @@ static const char *const PB_PHASE_TEXT[] = {"before initialisation mode", "in in
                                             "after initialisation", "after terminate", "after an error"};
 
 /* Python's repr of a float (the shortest text that reads back), for messages that match Python's. */
-static void pb_repr(double v, char *out, size_t n)
+static void pb_layer_repr(double v, char *out, size_t n)
 {
     int prec;
     if (v != v) {
@@ -67,6 +67,35 @@ static int *pb_int_field(pb_core *c, const pb_var *v)
     return (int *)((char *)&c->p + v->offset);
 }
 
+/* The text of String parameter v: its choice, or its char array. */
+static const char *pb_string_value(pb_core *c, const pb_var *v)
+{
+    return v->n_choices ? v->choices[*pb_int_field(c, v)] : (const char *)&c->p + v->offset;
+}
+
+/* Set String parameter v to text: a choice (stored as its index) or a text that fits the char array. */
+static int pb_set_string(pb_core *c, const pb_var *v, const char *text, char *msg, size_t n)
+{
+    int k;
+    if (!text)
+        text = "";
+    if (!v->n_choices) {
+        if (strlen(text) >= v->text_size) {
+            snprintf(msg, n, "%s: longer than %lu characters", v->name, (unsigned long)(v->text_size - 1));
+            return -1;
+        }
+        memcpy((char *)&c->p + v->offset, text, strlen(text) + 1);
+        return 0;
+    }
+    for (k = 0; k < v->n_choices; k++)
+        if (strcmp(text, v->choices[k]) == 0) {
+            *pb_int_field(c, v) = k;
+            return 0;
+        }
+    snprintf(msg, n, "%s: %s (got '%s')", v->name, v->must_be, text);
+    return -1;
+}
+
 /* The value of variable v as a double (parameters, inputs, outputs). */
 static double pb_value(pb_core *c, const pb_var *v)
 {
@@ -92,7 +121,7 @@ static int pb_initialise(pb_core *c, char *msg, size_t n)
             continue;
         x = pb_value(c, v);
         if (v->type == PB_REAL && !isfinite(x)) {
-            pb_repr(x, text, sizeof text);
+            pb_layer_repr(x, text, sizeof text);
             snprintf(msg, n, "%s: must be finite (got %s)", v->name, text);
             return -1;
         }
@@ -102,7 +131,7 @@ static int pb_initialise(pb_core *c, char *msg, size_t n)
             ok = v->high_open ? x < v->high : x <= v->high;
         if (!ok) {
             if (v->type == PB_REAL)
-                pb_repr(x, text, sizeof text);
+                pb_layer_repr(x, text, sizeof text);
             else
                 snprintf(text, sizeof text, "%d", *pb_int_field(c, v));
             snprintf(msg, n, "%s: %s (got %s)", v->name, v->must_be, text);
@@ -112,7 +141,7 @@ static int pb_initialise(pb_core *c, char *msg, size_t n)
     period = c->p.PB_PERIOD_FIELD;
     ticks = (long long)round(period / 0.005);
     if (ticks < 1 || fabs((double)ticks * 0.005 - period) > 1e-9) {
-        pb_repr(period, text, sizeof text);
+        pb_layer_repr(period, text, sizeof text);
         snprintf(msg, n, "period: must be a positive integer multiple of 5 ms (got %s s)", text);
         return -1;
     }
@@ -129,7 +158,7 @@ static int pb_check_inputs(const pb_core *c, char *msg, size_t n)
     char text[40];
     for (j = 0; j < PB_N_INPUTS; j++) {
         if (!isfinite(c->u[j])) {
-            pb_repr(c->u[j], text, sizeof text);
+            pb_layer_repr(c->u[j], text, sizeof text);
             snprintf(msg, n, "%s: input '%s' is %s (inputs must be finite)", PB_TYPE_NAME, PB_VARS[PB_N_PARAMS + j].name,
                      text);
             return -1;
@@ -150,37 +179,37 @@ static int pb_do_step(pb_core *c, double t, double h, char *msg, size_t n)
         return -1;
     }
     if (!(isfinite(h) && h > 0.0)) {
-        pb_repr(h, a, sizeof a);
+        pb_layer_repr(h, a, sizeof a);
         snprintf(msg, n, "%s: communication step %s s is not a positive finite number", PB_TYPE_NAME, a);
         return -1;
     }
     total = (long long)round(steps);
     if (total > PB_MAX_TICKS) {
-        pb_repr(h, a, sizeof a);
+        pb_layer_repr(h, a, sizeof a);
         snprintf(msg, n, "%s: communication step %s s exceeds the bound of 10 s (MAX_PERIOD: one DoStep does at most "
                  "that many seconds of steps)", PB_TYPE_NAME, a);
         return -1;
     }
     if (!(fabs((double)total - steps) < 1e-6) || total < c->period_ticks || total % c->period_ticks) {
-        pb_repr(h, a, sizeof a);
+        pb_layer_repr(h, a, sizeof a);
         snprintf(msg, n, "%s: communication step %s s is not a whole number of its period %g s", PB_TYPE_NAME, a,
                  (double)c->period_ticks * 0.005);
         return -1;
     }
     if (!isfinite(ticks_f)) {
-        pb_repr(t, a, sizeof a);
+        pb_layer_repr(t, a, sizeof a);
         snprintf(msg, n, "%s: communication point %s s is not finite", PB_TYPE_NAME, a);
         return -1;
     }
     tick = (long long)round(ticks_f);
     if (!(fabs((double)tick - ticks_f) < 1e-6)) {
-        pb_repr(t, a, sizeof a);
+        pb_layer_repr(t, a, sizeof a);
         snprintf(msg, n, "%s: time %s s is not on the 5 ms grid", PB_TYPE_NAME, a);
         return -1;
     }
     if (c->next_tick >= 0 && tick != c->next_tick) {
-        pb_repr(t, a, sizeof a);
-        pb_repr((double)c->next_tick / 200.0, b, sizeof b);
+        pb_layer_repr(t, a, sizeof a);
+        pb_layer_repr((double)c->next_tick / 200.0, b, sizeof b);
         snprintf(msg, n, "%s: DoStep at t = %s s, but the previous step ended at %s s (restore an FMU state to go "
                  "back)", PB_TYPE_NAME, a, b);
         return -1;

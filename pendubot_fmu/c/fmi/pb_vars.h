@@ -26,7 +26,8 @@ typedef struct {
     double low, high;
     const char *must_be;          /* "must be > 0" etc. (Var.range_text) or NULL */
     int n_choices;
-    const char *const *choices;   /* String parameters: the code is the index */
+    const char *const *choices;   /* String parameters with choices: the code (an int field) is the index */
+    size_t text_size;             /* String parameters without choices: the size of the char array field */
 } pb_var;
 
 #endif
