@@ -12,6 +12,11 @@ master with libcosim's ordering (``jacobi``) and in libcosim itself on the expor
 same FMUs: the fmpy-master / libcosim wall-time ratio (issue 5 target: libcosim at least
 1.5x slower). libcosim's time includes its time-series observer of the recorded variables.
 
+Finally the C twins (``pendubot build --kind c``) in the same run: the C-FMU cascade in the fmpy
+master against the in-process Python blocks (target: ratio <= 1.0), and libcosim on the SSP of
+the C FMUs against the fmpy master with the pythonfmu FMUs (target: libcosim with C FMUs at least
+3x faster than the pythonfmu FMU mode).
+
 Usage: ``python benchmarks/cosim_speed.py [--duration 60] [--repeat 3]``
 """
 from __future__ import annotations
@@ -28,6 +33,7 @@ from cosim.master import run  # noqa: E402
 from cosim.scenario import load_scenario  # noqa: E402
 from cosim.libcosim import run_libcosim  # noqa: E402
 from pendubot_fmu.blocks import BASE_STEP  # noqa: E402
+from pendubot_fmu.fmi import cbuild  # noqa: E402
 from pendubot_fmu.fmi.build import build  # noqa: E402
 
 
@@ -81,6 +87,23 @@ def main() -> int:
                   key=lambda r: r.loop_time)
     print(f"fmpy master (jacobi, FMUs): {jacobi.loop_time:.3f} s   libcosim (same FMUs, SSP): {lib.loop_time:.3f} s")
     print(f"libcosim / fmpy-master wall-time ratio: {lib.loop_time / jacobi.loop_time:.2f}   (target >= 1.5)")
+
+    with tempfile.TemporaryDirectory(prefix="pendubot_bench_") as tmp:
+        tmp = Path(tmp)
+        c_dir = tmp / "cfmus"
+        cbuild.build(c_dir, types=sorted({n.fmu for n in scenario.nodes.values()}), windows=False, versions=("2.0",))
+        c_scenario = derived(tmp, "bench_nlc_c", f"duration = {args.duration}\n")
+        c_fmu = min((run(c_scenario, "fmu", tmp / "c", c_dir, plot=False, progress=False) for _ in range(args.repeat)),
+                    key=lambda r: r.loop_time)
+        exportable = derived(tmp, "bench_ssp_c", f"duration = {args.duration}\ndisturbances = []\n")
+        lib_c = min((run_libcosim(exportable, tmp / "lc", c_dir, plot=False, fmu_kind="c") for _ in range(args.repeat)),
+                    key=lambda r: r.loop_time)
+    print(f"C FMUs, fmpy master: {c_fmu.loop_time:.3f} s   in-process Python: {inproc.loop_time:.3f} s   "
+          f"ratio {c_fmu.loop_time / inproc.loop_time:.2f}   (target <= 1.0)")
+    print(f"libcosim, C FMUs: {lib_c.loop_time:.3f} s   fmpy master, pythonfmu FMUs: {fmu.loop_time:.3f} s "
+          f"(jacobi {jacobi.loop_time:.3f} s)   speed-up {fmu.loop_time / lib_c.loop_time:.2f}x "
+          f"(jacobi {jacobi.loop_time / lib_c.loop_time:.2f}x)   (target >= 3)")
+    print(f"libcosim, C FMUs / libcosim, pythonfmu FMUs: {lib_c.loop_time / lib.loop_time:.2f}")
     return 0
 
 
