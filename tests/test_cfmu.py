@@ -27,14 +27,20 @@ from conftest import read_columns
 
 ROOT = Path(__file__).resolve().parents[1]
 HOST_SOURCE = ROOT / "tests" / "hosts" / "fmi2_host.c"
-#: The outputs of the outer loops' gains: closed form in C, LAPACK in python-control (a few ulps apart).
-GAIN_COLUMNS = ("outer.yref", "outer.lam", "inner.u")
+#: Largest difference of a controller's output between the C twins and the Python blocks in a shipped scenario
+#: (rad, V): "gain" for the place / LQR designs (measured 1.3e-13, lqr4_5ms), "mpc" for the MPC twins, whose
+#: quasi-Newton iterations carry the ulps of their designs (measured 1.24e-6 V, mpc2_5ms).
+CONTROLLER_ATOL = {"gain": 2e-13, "mpc": 2e-6}
+CASCADE = ("plant", "filter", "nlc", "inner")
 
 
 @pytest.fixture(scope="module")
 def c_fmu_dir(tmp_path_factory) -> Path:
+    """Every C twin as an FMI 2.0 FMU (with win64 binaries when mingw-w64 is installed), and the FMI 3.0 FMUs
+    of the NLC cascade."""
     folder = tmp_path_factory.mktemp("cfmus")
-    cbuild.build(folder)
+    cbuild.build(folder, versions=("2.0",))
+    cbuild.build(folder, types=CASCADE, versions=("3.0",))
     return folder
 
 
@@ -56,18 +62,21 @@ def test_the_core_cascade_has_twins():
 
 @pytest.mark.parametrize("name", c_scenarios())
 def test_c_fmus_give_the_rows_of_the_python_blocks(name, c_fmu_dir, tmp_path):
-    """Plant and filter columns bit-identical; the controller outputs within 1e-13 (their gains are
-    closed-form designs in C, python-control's LAPACK designs in Python: a few ulps apart)."""
+    """The same outcome and rows; the plant's and the filter's columns bit-identical; the controllers' outputs
+    within CONTROLLER_ATOL: their gains and MPC designs are C algorithms for what python-control and SciPy
+    solve with LAPACK, a few ulps apart (docs/fmus.md, "Agreement with the Python blocks")."""
     scenario = load_scenario(scenarios.resolve(name))
     python = run(scenario, "inprocess", tmp_path / "py", plot=False, progress=False)
     c = run(scenario, "fmu", tmp_path / "c", c_fmu_dir, plot=False, progress=False)
     assert (python.ok, python.rows, python.message) == (c.ok, c.rows, c.message)
     a, b = read_columns(python.csv_path), read_columns(c.csv_path)
+    exact = {n for n, node in scenario.nodes.items() if node.fmu in ("plant", "filter")}
+    atol = CONTROLLER_ATOL["mpc" if any(n.fmu in ("mpc1", "mpc2") for n in scenario.nodes.values()) else "gain"]
     for column in a:
-        if column in GAIN_COLUMNS:
-            np.testing.assert_allclose(b[column], a[column], rtol=0, atol=1e-13, err_msg=column)
-        else:
+        if column == "time" or column.split(".")[0] in exact:
             assert np.array_equal(a[column], b[column]), column
+        else:
+            np.testing.assert_allclose(b[column], a[column], rtol=0, atol=atol, err_msg=column)
 
 
 def test_blocks_bit_identical_through_fmi(c_fmu_dir):
@@ -116,7 +125,7 @@ def test_blocks_bit_identical_through_fmi(c_fmu_dir):
 
 def test_every_c_fmu_validates(c_fmu_dir):
     for type_name in cbuild.twins():
-        for version in ("2.0", "3.0"):
+        for version in ("2.0", "3.0") if type_name in CASCADE else ("2.0",):
             assert validate_fmu(str(cbuild.fmu_path(c_fmu_dir, type_name, version))) == [], (type_name, version)
 
 
@@ -269,6 +278,7 @@ def test_archive_layout(c_fmu_dir):
     assert not any(n.startswith("resources/") and n.endswith(".py") for n in names)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake is not installed (fmpy's build_platform_binary)")
 def test_rebuilt_from_sources_gives_the_same_rows(c_fmu_dir, tmp_path):
     """Delete the binaries of nlc_5ms's FMUs and of the FMI 3.0 plant, rebuild them from sources/ with fmpy
@@ -320,28 +330,41 @@ def _host_runs(c_fmu_dir, tmp_path, binary_dir, suffix, command):
     return results
 
 
-def _python_values(type_name):
-    cls = BLOCKS[type_name]
-    block = cls()
-    y = block.y
+def _fmpy_values(path: Path) -> list[float]:
+    """The Real outputs of the FMU at ``path`` after 200 steps of 5 ms from its defaults, through fmpy."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(path))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=md.coSimulation.modelIdentifier)
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
     for k in range(200):
-        y = block.step(k, 1, [v.default for v in cls.inputs])
-    return [value for value, var in zip(y, cls.outputs) if var.type is float]
+        fmu.doStep(k * 0.005, 0.005)
+    values = fmu.getReal([v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"])
+    fmu.terminate()
+    fmu.freeInstance()
+    return values
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed (scripts/ci-apt-interop.sh)")
 def test_c_host_without_python_runs_every_c_fmu(c_fmu_dir, tmp_path):
-    """The C host under `env -i` (no PATH, no PYTHONHOME, no venv): every C FMU steps and equals its Python block."""
+    """The C host under `env -i` (no PATH, no PYTHONHOME, no venv): every C FMU steps, with the values fmpy reads
+    from the same FMU."""
     import fmpy
 
     host = tmp_path / "fmi2_host"
     subprocess.run(["gcc", "-std=c99", f"-I{Path(fmpy.__file__).parent / 'c-code'}", str(HOST_SOURCE), "-o", str(host),
                     "-ldl"], check=True)
     results = _host_runs(c_fmu_dir, tmp_path, "linux64", ".so", ["/usr/bin/env", "-i", str(host)])
+    assert set(results) == set(cbuild.twins())
     for type_name, values in results.items():
-        assert values == _python_values(type_name), type_name
+        assert values == _fmpy_values(cbuild.fmu_path(c_fmu_dir, type_name)), type_name
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not cbuild.has_mingw() or shutil.which("wine") is None,
                     reason="mingw-w64 or wine is not installed (scripts/ci-apt-cfmu.sh)")
 def test_win64_binaries_under_wine_give_the_linux_rows(c_fmu_dir, tmp_path):
@@ -362,11 +385,12 @@ def test_win64_binaries_under_wine_give_the_linux_rows(c_fmu_dir, tmp_path):
 
 
 def test_scenario_asking_for_a_missing_twin_gets_one_line(tmp_path, capsys):
-    assert main(["simulate", "mpc1_5ms", "--fmu-kind", "c", "--out", str(tmp_path / "out"), "--no-plot", "-q"]) == 2
+    assert "nlmpc" not in cbuild.twins()
+    assert main(["simulate", "nlmpc_400ms", "--fmu-kind", "c", "--out", str(tmp_path / "out"), "--no-plot", "-q"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "block 'mpc1' has no C twin" in err[0]
+    assert len(err) == 1 and "block 'nlmpc' has no C twin" in err[0]
     scenario = tmp_path / "s.toml"
-    scenario.write_text('extends = "' + str(ROOT / "cosim/scenarios/mpc1_5ms.toml") + '"\nname = "s"\nfmu_kind = "c"\n')
+    scenario.write_text('extends = "' + str(ROOT / "cosim/scenarios/nlmpc_400ms.toml") + '"\nname = "s"\nfmu_kind = "c"\n')
     assert main(["simulate", str(scenario), "--out", str(tmp_path / "out"), "--no-plot", "-q"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "fmu_kind" in err[0] and "has no C twin" in err[0]

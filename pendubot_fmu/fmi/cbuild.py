@@ -20,12 +20,14 @@ String choice codes): the build fails naming them.
 from __future__ import annotations
 
 import hashlib
+import os
 import re
 import shutil
 import subprocess
 import tempfile
 import uuid
 import zipfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement, indent, tostring
 
@@ -52,18 +54,9 @@ class CTwinError(RuntimeError):
     """A C twin does not match its block's declaration, or its build failed."""
 
 
-#: Twins whose convention functions live in a module shared with other twins: type -> (header, C file) stems.
-#: Every other twin ``NAME`` is ``blocks/NAME.h`` and ``blocks/NAME.c``.
-SHARED_MODULES = {"mpc1": ("mpc", "mpc"), "mpc2": ("mpc", "mpc"), "iofl_swingup": ("iofl_swingup", "swingup"),
-                  "simple_swingup": ("simple_swingup", "swingup")}
-#: C files of shared maths that every twin links when they exist (the controller designs).
-COMMON_UNITS = ("pb_design.c",)
-
-
 def module_of(type_name: str) -> tuple[Path, Path]:
-    """The header and the C file of the twin of ``type_name``."""
-    header, source = SHARED_MODULES.get(type_name, (type_name, type_name))
-    return BLOCKS_DIR / f"{header}.h", BLOCKS_DIR / f"{source}.c"
+    """The header and the C file of the twin of ``type_name`` (code shared by twins is header-only)."""
+    return BLOCKS_DIR / f"{type_name}.h", BLOCKS_DIR / f"{type_name}.c"
 
 
 def twins() -> list[str]:
@@ -104,7 +97,8 @@ def check_interface(type_name: str) -> None:
     ------
     CTwinError
         Naming the missing and the extra fields, a field of the wrong C type, or a String
-        choice without its ``#define <TYPE>_<PARAM>_<CHOICE> <index>``.
+        choice without its ``#define <TYPE>_<PARAM>_<CHOICE> <index>`` (upper case, every character
+        but letters and digits as ``_``).
     """
     cls = BLOCKS[type_name]
     header_path = module_of(type_name)[0]
@@ -125,7 +119,7 @@ def check_interface(type_name: str) -> None:
             raise CTwinError(f"C twin of '{type_name}': field '{var.name}' is {fields[var.name]}, the block's "
                              f"{var.fmi_type} parameter needs {ctype}")
         for code, choice in enumerate(var.choices):
-            macro = f"{type_name}_{var.name}_{choice}".upper()
+            macro = f"{type_name}_{var.name}_{re.sub(r'[^0-9A-Za-z]', '_', choice)}".upper()
             if not re.search(rf"#define\s+{re.escape(macro)}\s+{code}\b", header):
                 raise CTwinError(f"C twin of '{type_name}': {header_path.name} lacks '#define {macro} {code}'")
 
@@ -159,9 +153,6 @@ def source_files(type_name: str) -> dict[str, Path]:
     files.update({f"blocks/{p.name}": p for p in sorted(BLOCKS_DIR.glob("*.h"))})
     source = module_of(type_name)[1]
     files[f"blocks/{source.name}"] = source
-    for unit in COMMON_UNITS:
-        if (BLOCKS_DIR / unit).is_file():
-            files[f"blocks/{unit}"] = BLOCKS_DIR / unit
     if type_name == "plant":
         files["sim/plant.h"] = FIRMWARE_SIM / "plant.h"
         files["sim/plant.c"] = FIRMWARE_SIM / "plant.c"
@@ -171,7 +162,6 @@ def source_files(type_name: str) -> dict[str, Path]:
 def compiled_sources(type_name: str) -> list[str]:
     """The translation units of the binary (``sources/`` relative), the adapter first."""
     units = [f"{BLOCKS[type_name].model_name}.c", f"blocks/{module_of(type_name)[1].name}"]
-    units += [f"blocks/{unit}" for unit in COMMON_UNITS if (BLOCKS_DIR / unit).is_file()]
     if type_name == "plant":
         units.append("sim/plant.c")
     return units
@@ -448,15 +438,18 @@ def build(out_dir: Path | str = "fmus/c", types=None, windows: bool | None = Non
     if missing:
         raise CTwinError(f"no C twin of block(s) {', '.join(missing)} (C twins: {', '.join(available)})")
     windows = has_mingw() if windows is None else windows
-    paths = []
+    paths, jobs = [], []
     for type_name in types:
         check_interface(type_name)
         for version in versions:
             path = fmu_path(out_dir, type_name, version)
             if force or not is_current(path, type_name, windows, version):
                 path.parent.mkdir(parents=True, exist_ok=True)
-                _build_one(type_name, path, windows, version)
+                jobs.append((type_name, path, windows, version))
             paths.append(path)
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:     # one compiler process per core
+        for future in [pool.submit(_build_one, *job) for job in jobs]:
+            future.result()
     return paths
 
 

@@ -1,7 +1,8 @@
 /* C twin of the plant block; mirrors pendubot_fmu/plant/plant.py and encoder.py operation by operation
- * (the dynamics: firmware/sim/plant.c; the noise: CPython's Mersenne Twister and random.gauss). */
+ * (the dynamics: firmware/sim/plant.c; the noise: CPython's Mersenne Twister and random.gauss, pb_random.h). */
 #include "plant.h"
 
+#include "pb_random.h"
 #include "pendubot_model.h"
 
 void plant_default_params(plant_params *p)
@@ -29,93 +30,6 @@ void plant_default_params(plant_params *p)
     p->period = PB_BASE_STEP;
 }
 
-/* CPython's _randommodule.c: init_genrand, init_by_array, genrand_uint32, random(). */
-static void mt_init_genrand(plant_state *s, uint32_t seed)
-{
-    int i;
-    s->mt[0] = seed;
-    for (i = 1; i < 624; i++)
-        s->mt[i] = 1812433253U * (s->mt[i - 1] ^ (s->mt[i - 1] >> 30)) + (uint32_t)i;
-    s->mti = 624;
-}
-
-static void mt_seed(plant_state *s, int seed)
-{
-    /* random.seed(n) for an int n: init_by_array with the 32-bit words of abs(n) (one word, 0 for n = 0) */
-    uint32_t key = seed < 0 ? (uint32_t)0 - (uint32_t)seed : (uint32_t)seed;
-    int i = 1, j = 0, k;
-    mt_init_genrand(s, 19650218U);
-    for (k = 624; k; k--) {
-        s->mt[i] = (s->mt[i] ^ ((s->mt[i - 1] ^ (s->mt[i - 1] >> 30)) * 1664525U)) + key + (uint32_t)j;
-        i++;
-        j = 0;                                   /* one key word: j wraps at once */
-        if (i >= 624) {
-            s->mt[0] = s->mt[623];
-            i = 1;
-        }
-    }
-    for (k = 623; k; k--) {
-        s->mt[i] = (s->mt[i] ^ ((s->mt[i - 1] ^ (s->mt[i - 1] >> 30)) * 1566083941U)) - (uint32_t)i;
-        i++;
-        if (i >= 624) {
-            s->mt[0] = s->mt[623];
-            i = 1;
-        }
-    }
-    s->mt[0] = 0x80000000U;
-    s->has_gauss_next = 0;
-    s->gauss_next = 0.0;
-}
-
-static uint32_t mt_next(plant_state *s)
-{
-    static const uint32_t mag01[2] = {0x0U, 0x9908b0dfU};
-    uint32_t y;
-    if (s->mti >= 624) {
-        int kk;
-        for (kk = 0; kk < 624 - 397; kk++) {
-            y = (s->mt[kk] & 0x80000000U) | (s->mt[kk + 1] & 0x7fffffffU);
-            s->mt[kk] = s->mt[kk + 397] ^ (y >> 1) ^ mag01[y & 0x1U];
-        }
-        for (; kk < 623; kk++) {
-            y = (s->mt[kk] & 0x80000000U) | (s->mt[kk + 1] & 0x7fffffffU);
-            s->mt[kk] = s->mt[kk + (397 - 624)] ^ (y >> 1) ^ mag01[y & 0x1U];
-        }
-        y = (s->mt[623] & 0x80000000U) | (s->mt[0] & 0x7fffffffU);
-        s->mt[623] = s->mt[396] ^ (y >> 1) ^ mag01[y & 0x1U];
-        s->mti = 0;
-    }
-    y = s->mt[s->mti++];
-    y ^= (y >> 11);
-    y ^= (y << 7) & 0x9d2c5680U;
-    y ^= (y << 15) & 0xefc60000U;
-    y ^= (y >> 18);
-    return y;
-}
-
-static double mt_random(plant_state *s)
-{
-    uint32_t a = mt_next(s) >> 5, b = mt_next(s) >> 6;
-    return (a * 67108864.0 + b) * (1.0 / 9007199254740992.0);
-}
-
-/* random.Random.gauss(mu, sigma) of Python 3.11 */
-static double gauss(plant_state *s, double mu, double sigma)
-{
-    double z;
-    if (s->has_gauss_next) {
-        z = s->gauss_next;
-        s->has_gauss_next = 0;
-    } else {
-        double x2pi = mt_random(s) * PB_TWO_PI;
-        double g2rad = sqrt(-2.0 * log(1.0 - mt_random(s)));
-        z = cos(x2pi) * g2rad;
-        s->gauss_next = sin(x2pi) * g2rad;
-        s->has_gauss_next = 1;
-    }
-    return mu + z * sigma;
-}
-
 /* Plant._measure: the outputs for the current state and the applied voltage. */
 static void measure(const plant_params *p, plant_state *s, double volts, double *y)
 {
@@ -123,8 +37,8 @@ static void measure(const plant_params *p, plant_state *s, double volts, double 
     double res, psi_m, phi_m;
     eq21_state noisy = s->x;
     if (p->noise_std > 0.0) {
-        noisy.phi = s->x.phi + gauss(s, 0.0, p->noise_std);
-        noisy.psi = s->x.psi + gauss(s, 0.0, p->noise_std);
+        noisy.phi = s->x.phi + pb_gauss(&s->rng, p->noise_std);
+        noisy.psi = s->x.psi + pb_gauss(&s->rng, p->noise_std);
     }
     plant_encoder_counts(&noisy, p->encoder_bits, &count_a, &count_b);
     res = PB_TWO_PI / (double)((int64_t)1 << p->encoder_bits);
@@ -163,7 +77,7 @@ int plant_setup(const plant_params *p, plant_state *s, double *y, char *msg, siz
     s->x.phid = p->phid0;
     s->x.psi = p->psi0;
     s->x.psid = p->psid0;
-    mt_seed(s, p->seed);
+    pb_seed_int(&s->rng, p->seed);
     measure(p, s, 0.0, y);
     return 0;
 }

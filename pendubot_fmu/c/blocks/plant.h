@@ -7,6 +7,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "pb_random.h"
 #include "sim/plant.h"
 
 typedef struct {
@@ -22,10 +23,7 @@ typedef struct {
 typedef struct {
     eq21_params model;        /* the firmware plant's parameters */
     eq21_state x;             /* [phi, phid, psi, psid] */
-    uint32_t mt[624];         /* Python's random.Random(seed): Mersenne Twister state */
-    int mti;
-    int has_gauss_next;       /* random.Random.gauss's cached second variate */
-    double gauss_next;
+    pb_random rng;            /* Python's random.Random(seed) of the measurement noise */
 } plant_state;
 
 void plant_default_params(plant_params *p);

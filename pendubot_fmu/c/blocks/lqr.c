@@ -1,0 +1,57 @@
+/* C twin of the LQR outer loop; mirrors pendubot_fmu/controllers/outer.py operation by operation (the gains:
+ * outer_design.h, shared with the PD and NLC twins as the Python blocks share design.py). */
+#include "lqr.h"
+
+#include "outer_design.h"
+#include "pb_design.h"
+#include "pendubot_model.h"
+
+void lqr_default_params(lqr_params *p)
+{
+    p->J1 = 0.22;
+    p->J2 = 0.019;
+    p->J = 0.0185;
+    p->g1 = 1.7;
+    p->g2 = 0.36;
+    p->b = 3.2;
+    p->gain_design = LQR_GAIN_DESIGN_LQR;
+    p->pole1 = -1.0;
+    p->pole2 = -1.5;
+    p->candidate = 5;
+    p->q11 = 10.0;
+    p->q12 = 0.0;
+    p->q22 = 10.0;
+    p->r = 1.0;
+    p->discretization = LQR_DISCRETIZATION_AUTO;
+    p->lambda_max = 0.7;
+    p->period = PB_BASE_STEP;
+}
+
+int lqr_setup(const lqr_params *p, lqr_state *s, double *y, char *msg, size_t msg_len)
+{
+    long long n_ticks;
+    int i;
+    if (pb_ticks_of(p->period, "period", 0, &n_ticks, msg, msg_len))
+        return -1;
+    if (pb_check_mass_matrix(p->J1, p->J2, p->J, msg, msg_len))
+        return -1;
+    if (pb_outer_gains(p->gain_design == LQR_GAIN_DESIGN_LQR, p->pole1, p->pole2, p->candidate, p->q11, p->q12,
+                       p->q22, p->r, p->discretization, p->g2, p->period, &s->K[0], &s->K[1], msg, msg_len))
+        return -1;
+    for (i = 0; i < 4; i++)
+        y[i] = 0.0;
+    return 0;
+}
+
+void lqr_step(const lqr_params *p, lqr_state *s, long long tick, const double *u, double *y)
+{
+    double eta1, eta2, lam;
+    (void)tick;
+    pb_internal_states(p->J, p->J2, u[0], u[1], u[2], u[3], 1, &eta1, &eta2);
+    lam = -s->K[0] * eta1 - s->K[1] * eta2;
+    lam = pb_min(pb_max(lam, -p->lambda_max), p->lambda_max);
+    y[0] = asin(lam);
+    y[1] = lam;
+    y[2] = eta1;
+    y[3] = eta2;
+}
