@@ -7,11 +7,12 @@ row by the kernel's :class:`cosim.graph.LimitCheck`.
 """
 from __future__ import annotations
 
+import re
 import tempfile
 import time
 from pathlib import Path
 
-from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND
+from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND, tick_time
 
 from .graph import LimitCheck, LossOfControl
 from .master import RunResult
@@ -51,6 +52,7 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy._internal import get_last_error_message
 
     for node in scenario.nodes.values():
         if node.source is not None and node.block_class.info.fmi_version != "2.0":
@@ -92,13 +94,17 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
             got = [{} for _ in series]                # per variable: step number -> value
             cursor = 0                                # next row to write
             stepped = 0                               # steps taken
-            while cursor <= n_total and ok:
+            ended = None                              # (ok, message) when a component ended the run
+            while cursor <= n_total and ok and ended is None:
                 # the observer delivers a call's last step with the next call: allow one step past the end
                 target = min(stepped + chunk, n_total + 1)
                 if target == stepped:
                     raise RuntimeError(f"libcosim recorded no sample for step {cursor}")
-                execution.step(step_count=target - stepped)
-                stepped = target
+                if execution.step(step_count=target - stepped):
+                    stepped = target
+                else:
+                    stepped = execution.status().current_time // round(BASE_STEP * 1e9)
+                    ended = _ended(get_last_error_message(), stepped)
                 for known, (fetch, slave, ref, _) in zip(got, series):
                     first = max(known) + 1 if known else 0
                     _, steps, values = fetch(slave_index=slave, value_reference=ref, from_step=first,
@@ -117,6 +123,8 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
                     except LossOfControl as exc:
                         ok, message, ticks = False, str(exc), cursor
                     cursor += 1
+            if ended is not None and ok:
+                (ok, message), ticks = ended, stepped
             loop_time = time.perf_counter() - loop_start
             rows = recorder.rows
         wall = time.perf_counter() - start
@@ -126,6 +134,23 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
     else:
         png_path = None
     return RunResult(ok, message, ticks, rows, csv_path, png_path, wall, "libcosim", loop_time)
+
+
+#: libcosim's error when a component's fmi2DoStep returned fmi2Discard (it does not ask fmi2Terminated).
+_DISCARD = re.compile(r"Simulation error: (.+): Step not complete")
+
+
+def _ended(error: str, stepped: int) -> tuple[bool, str]:
+    """The outcome of a run libcosim stopped after ``stepped`` steps with ``error``.
+
+    A component whose step returned ``fmi2Discard`` (libcosim: "Step not complete") ended the run:
+    libcosim cannot ask it whether it wants to terminate (``fmi2Terminated``), and it retries no step,
+    so the run ends there in order, as a termination. Any other error is a failure.
+    """
+    found = _DISCARD.search(error)
+    if found:
+        return True, f"terminated by node '{found.group(1)}' at t = {tick_time(stepped):.3f} s"
+    return False, f"libcosim stopped at t = {tick_time(stepped):.3f} s: {error.strip().splitlines()[0] if error.strip() else '?'}"
 
 
 def _first(columns, suffix):

@@ -15,6 +15,7 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
+from cosim.libcosim import run_libcosim
 from cosim.master import run
 from cosim.scenario import load_scenario
 from pendubot import scenarios
@@ -427,17 +428,41 @@ def _stop_at_fmu(folder: Path) -> Path:
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed (scripts/ci-apt-interop.sh)")
-@pytest.mark.parametrize("ordering", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("ordering", ["gauss-seidel", "jacobi", "libcosim"])
 def test_a_node_that_asks_to_terminate_ends_the_run_in_order(c_fmu_dir, tmp_path, ordering):
-    """fmi2DoStep -> fmi2Discard with fmi2Terminated at 2 s: the run ends there, ok, with the rows so far."""
+    """fmi2DoStep -> fmi2Discard with fmi2Terminated at 2 s: the run ends there, ok, with the rows so far (the fmpy
+    master in both orderings, and libcosim on the SSP of the C FMUs)."""
     fmu = _stop_at_fmu(tmp_path)
     assert validate_fmu(str(fmu)) == []
     base = load_scenario(scenarios.resolve("nlc_5ms"))
     path = tmp_path / "stop.toml"
     path.write_text(f'extends = "{base.path}"\nname = "stop"\nrecord = ["plant.phi", "stop.count"]\n'
                     f'[nodes.stop]\nfmu = "{fmu}"\nparameters = {{ stop_time = 2.0 }}\n')
-    result = run(load_scenario(path), "fmu", tmp_path / "out", c_fmu_dir, plot=False, progress=False, ordering=ordering)
+    scenario = load_scenario(path)
+    if ordering == "libcosim":
+        result = run_libcosim(scenario, tmp_path / "out", c_fmu_dir, plot=False, fmu_kind="c")
+    else:
+        result = run(scenario, "fmu", tmp_path / "out", c_fmu_dir, plot=False, progress=False, ordering=ordering)
     assert result.ok and result.message == "terminated by node 'stop' at t = 2.000 s"
     data = read_columns(result.csv_path)
     assert result.rows == len(data["time"]) == 401 and data["time"][-1] == 2.0
     assert data["stop.count"][-1] == 400.0
+
+
+def test_libcosim_runs_the_ssp_of_c_fmus_as_the_fmpy_master(c_fmu_dir, tmp_path):
+    """nlc_5ms (its finger touch from the signal source's twin) exported with the C FMUs only: libcosim gives the
+    fmpy master's jacobi rows to the byte."""
+    from cosim.ssp import export_ssp
+
+    scenario = load_scenario(scenarios.resolve("nlc_5ms"))
+    archive = export_ssp(scenario, tmp_path / "nlc.ssp", c_fmu_dir, "c")
+    with zipfile.ZipFile(archive) as z:
+        fmus = [n for n in z.namelist() if n.endswith(".fmu")]
+        assert len(fmus) == 5
+        for name in fmus:
+            with zipfile.ZipFile(z.open(name)) as fmu:
+                assert "generationTool=\"pendubot-fmu (C twin)\"" in fmu.read("modelDescription.xml").decode()
+    theirs = run_libcosim(scenario, tmp_path / "libcosim", c_fmu_dir, plot=False, fmu_kind="c")
+    ours = run(scenario, "fmu", tmp_path / "fmpy", c_fmu_dir, plot=False, progress=False, ordering="jacobi")
+    assert theirs.ok and ours.ok and theirs.rows == ours.rows == scenario.n_ticks + 1
+    assert theirs.csv_path.read_bytes() == ours.csv_path.read_bytes()
