@@ -37,6 +37,10 @@ for _prefix, _uri in (("ssd", SSD), ("ssc", SSC), ("ssv", SSV), ("osp", OSP)):
 
 _TYPE = {float: "Real", int: "Integer", bool: "Boolean", str: "String"}
 
+#: The name of every component's parameter set: importers that apply a ParameterBinding only when its set is
+#: named (Ecos: ``--parameterSet``) apply the whole system's with this one name.
+PARAMETER_SET = "scenario"
+
 
 class SspError(ValueError):
     """An SSP cannot be written or is not usable; the message names the file and the item."""
@@ -107,8 +111,7 @@ def system_structure(scenario: Scenario) -> bytes:
             bindings = ET.SubElement(comp, _q(SSD, "ParameterBindings"))
             binding = ET.SubElement(bindings, _q(SSD, "ParameterBinding"))
             values = ET.SubElement(binding, _q(SSD, "ParameterValues"))
-            pset = ET.SubElement(values, _q(SSV, "ParameterSet"), {"version": "1.0",
-                                                                    "name": f"{component.name}_parameters"})
+            pset = ET.SubElement(values, _q(SSV, "ParameterSet"), {"version": "1.0", "name": PARAMETER_SET})
             plist = ET.SubElement(pset, _q(SSV, "Parameters"))
             spec = {v.name: v for v in cls.all_parameters()}
             for name, value in params.items():

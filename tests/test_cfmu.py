@@ -466,3 +466,12 @@ def test_libcosim_runs_the_ssp_of_c_fmus_as_the_fmpy_master(c_fmu_dir, tmp_path)
     ours = run(scenario, "fmu", tmp_path / "fmpy", c_fmu_dir, plot=False, progress=False, ordering="jacobi")
     assert theirs.ok and ours.ok and theirs.rows == ours.rows == scenario.n_ticks + 1
     assert theirs.csv_path.read_bytes() == ours.csv_path.read_bytes()
+
+
+def test_one_parameter_set_name_applies_the_whole_system(tmp_path):
+    """Every component's ParameterSet has the one name cosim.ssp.PARAMETER_SET (Ecos: --parameterSet scenario)."""
+    from cosim.ssp import PARAMETER_SET, system_structure
+
+    root = ElementTree.fromstring(system_structure(load_scenario(scenarios.resolve("nlc_5ms"))))
+    names = {e.get("name") for e in root.iter("{http://ssp-standard.org/SSP1/SystemStructureParameterValues}ParameterSet")}
+    assert names == {PARAMETER_SET} == {"scenario"}
