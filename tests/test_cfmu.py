@@ -328,6 +328,7 @@ def _host_runs(c_fmu_dir, tmp_path, binary_dir, suffix, command):
         assert out.returncode == 0, (type_name, out.stdout, out.stderr[-500:])
         line = next(x for x in out.stdout.splitlines() if x.startswith("values"))
         results[type_name] = [float(x) for x in line.split()[1:]]
+        assert "allocations after fmi2Instantiate: 0" in out.stderr, (type_name, out.stderr[-300:])   # no heap after
     return results
 
 

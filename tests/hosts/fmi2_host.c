@@ -5,7 +5,8 @@
  *   fmi2_host BINARY GUID RESOURCE_DIR STEPS STEP_SIZE [VR...]
  *
  * Prints "values v1 v2 ..." (the Real variables VR... after the last step) and exits 0, or
- * prints the failing call and exits 1. Every log message of the FMU goes to stderr. Builds with gcc
+ * prints the failing call and exits 1. Every log message of the FMU goes to stderr, and at the end the
+ * number of allocateMemory calls after fmi2Instantiate returned. Builds with gcc
  * (-ldl) and with mingw-w64 for Windows (LoadLibraryA).
  */
 #include <stdarg.h>
@@ -36,6 +37,13 @@ static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status
     va_end(args);
 }
 
+/* The host's allocateMemory: calloc, counting the calls (reported on stderr after the run). */
+static int allocations = 0;
+static void *counting_calloc(size_t n, size_t size) {
+    allocations++;
+    return calloc(n, size);
+}
+
 #define LOAD(name)                                                                 \
     name##TYPE *name = (name##TYPE *)dlsym(lib, #name);                            \
     if (!name) { printf("missing %s\n", #name); return 1; }
@@ -57,12 +65,13 @@ int main(int argc, char **argv) {
     LOAD(fmi2ExitInitializationMode) LOAD(fmi2DoStep) LOAD(fmi2GetReal) LOAD(fmi2Terminate) LOAD(fmi2FreeInstance)
     char uri[4200];
     snprintf(uri, sizeof uri, "file://%s", argv[3]);
-    fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+    fmi2CallbackFunctions callbacks = {logger, counting_calloc, free, NULL, NULL};
     fmi2Component c = fmi2Instantiate("host", fmi2CoSimulation, argv[2], uri, &callbacks, fmi2False, fmi2False);
     if (!c) {
         printf("failed fmi2Instantiate\n");
         return 1;
     }
+    int at_instantiation = allocations;
     int steps = atoi(argv[4]);
     double h = atof(argv[5]);
     CHECK(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0))
@@ -79,5 +88,6 @@ int main(int argc, char **argv) {
     printf("\n");
     CHECK(fmi2Terminate(c))
     fmi2FreeInstance(c);
+    fprintf(stderr, "allocations after fmi2Instantiate: %d\n", allocations - at_instantiation);
     return 0;
 }
