@@ -410,17 +410,19 @@ def test_simulate_with_c_fmus(c_fmu_dir, tmp_path):
     assert (tmp_path / "cf" / "PendubotPD.fmu").is_file() and (tmp_path / "b" / "pd_5ms.csv").is_file()
 
 
-def _stop_at_fmu(folder: Path) -> Path:
-    """StopAt.fmu (tests/fmus/stop_at.c): asks to end the simulation at its parameter stop_time."""
+def _stop_at_fmu(folder: Path, fmi3: bool = False) -> Path:
+    """StopAt.fmu (tests/fmus/stop_at.c; FMI 3.0: StopAt3.fmu, stop_at3.c): asks to end the simulation at its
+    parameter stop_time."""
     import fmpy
 
-    root = folder / "StopAt"
-    (root / "binaries" / "linux64").mkdir(parents=True)
-    shutil.copy(ROOT / "tests" / "fmus" / "StopAt.xml", root / "modelDescription.xml")
+    model, source = ("StopAt3", "stop_at3.c") if fmi3 else ("StopAt", "stop_at.c")
+    root = folder / model
+    binaries = root / "binaries" / ("x86_64-linux" if fmi3 else "linux64")
+    binaries.mkdir(parents=True)
+    shutil.copy(ROOT / "tests" / "fmus" / f"{model}.xml", root / "modelDescription.xml")
     subprocess.run(["gcc", "-std=c99", "-shared", "-fPIC", "-Wall", "-Werror", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
-                    str(ROOT / "tests" / "fmus" / "stop_at.c"), "-o", str(root / "binaries" / "linux64" / "StopAt.so")],
-                   check=True)
-    path = folder / "StopAt.fmu"
+                    str(ROOT / "tests" / "fmus" / source), "-o", str(binaries / f"{model}.so")], check=True)
+    path = folder / f"{model}.fmu"
     with zipfile.ZipFile(path, "w") as z:
         for item in sorted(root.rglob("*")):
             if item.is_file():
@@ -429,11 +431,11 @@ def _stop_at_fmu(folder: Path) -> Path:
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed (scripts/ci-apt-interop.sh)")
-@pytest.mark.parametrize("ordering", ["gauss-seidel", "jacobi", "libcosim"])
+@pytest.mark.parametrize("ordering", ["gauss-seidel", "jacobi", "libcosim", "fmi3"])
 def test_a_node_that_asks_to_terminate_ends_the_run_in_order(c_fmu_dir, tmp_path, ordering):
-    """fmi2DoStep -> fmi2Discard with fmi2Terminated at 2 s: the run ends there, ok, with the rows so far (the fmpy
-    master in both orderings, and libcosim on the SSP of the C FMUs)."""
-    fmu = _stop_at_fmu(tmp_path)
+    """fmi2DoStep -> fmi2Discard with fmi2Terminated at 2 s (FMI 3.0: terminateSimulation): the run ends there, ok,
+    with the rows so far (the fmpy master in both orderings, libcosim on the SSP of the C FMUs)."""
+    fmu = _stop_at_fmu(tmp_path, fmi3=ordering == "fmi3")
     assert validate_fmu(str(fmu)) == []
     base = load_scenario(scenarios.resolve("nlc_5ms"))
     path = tmp_path / "stop.toml"
@@ -443,7 +445,8 @@ def test_a_node_that_asks_to_terminate_ends_the_run_in_order(c_fmu_dir, tmp_path
     if ordering == "libcosim":
         result = run_libcosim(scenario, tmp_path / "out", c_fmu_dir, plot=False, fmu_kind="c")
     else:
-        result = run(scenario, "fmu", tmp_path / "out", c_fmu_dir, plot=False, progress=False, ordering=ordering)
+        result = run(scenario, "fmu", tmp_path / "out", c_fmu_dir, plot=False, progress=False,
+                     ordering="gauss-seidel" if ordering == "fmi3" else ordering)
     assert result.ok and result.message == "terminated by node 'stop' at t = 2.000 s"
     data = read_columns(result.csv_path)
     assert result.rows == len(data["time"]) == 401 and data["time"][-1] == 2.0
