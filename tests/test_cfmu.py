@@ -479,3 +479,23 @@ def test_one_parameter_set_name_applies_the_whole_system(tmp_path):
     root = ElementTree.fromstring(system_structure(load_scenario(scenarios.resolve("nlc_5ms"))))
     names = {e.get("name") for e in root.iter("{http://ssp-standard.org/SSP1/SystemStructureParameterValues}ParameterSet")}
     assert names == {PARAMETER_SET} == {"scenario"}
+
+
+def test_the_twins_defaults_are_the_declared_ones(c_fmu_dir):
+    """Every parameter of every C FMU, read back after fmi2Instantiate (NAME_default_params), is its Var default."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+
+    for type_name in cbuild.twins():
+        cls = BLOCKS[type_name]
+        path = cbuild.fmu_path(c_fmu_dir, type_name)
+        md = read_model_description(str(path))
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=cls.model_name)
+        fmu.instantiate()
+        for var in cls.all_parameters():
+            getter = {"Real": fmu.getReal, "Integer": fmu.getInteger, "Boolean": fmu.getBoolean,
+                      "String": fmu.getString}[var.fmi_type]
+            value = getter([vr[var.name]])[0]
+            assert (value.decode() if isinstance(value, bytes) else value) == var.default, (type_name, var.name)
+        fmu.freeInstance()

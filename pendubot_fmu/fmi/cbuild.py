@@ -1,7 +1,7 @@
-"""Build the C twins of the blocks as portable FMI 2.0 co-simulation FMUs (no Python at run time).
+"""Build the C twins of the blocks as portable FMI 2.0 and 3.0 co-simulation FMUs (no Python at run time).
 
-A block has a C twin when ``pendubot_fmu/c/blocks/<type>.c`` exists (the block convention of
-docs/fmus.md, "C twins"). For each twin this module generates, from the block's ``Var``
+A block has a C twin when ``pendubot_fmu/c/blocks/<type>.h`` and ``<type>.c`` exist (the block
+convention of docs/fmus.md, "C twins"). For each twin this module generates, from the block's ``Var``
 declarations (:func:`pendubot_fmu.blocks.variable_layout`, the same as the Python FMU's):
 
 * the adapter ``sources/<Model>.c``: the variable table (value reference = layout index, the
@@ -40,8 +40,10 @@ BLOCKS_DIR = C_DIR / "blocks"
 LAYER_DIR = C_DIR / "fmi"
 #: The firmware's plant (eq. 2.1 integrator), shared with the plant's C twin.
 FIRMWARE_SIM = PACKAGE_DIR.parent / "firmware" / "sim"
-#: Compiler flags of every binary: C99, no fused multiply-add (C rounds like Python), warnings are errors.
-CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", "-Wno-unused-function", "-Wno-format-truncation"]
+#: Compiler flags of every binary: C99, no fused multiply-add (C rounds like Python), warnings are errors (but
+#: the layer's unused static helpers and its truncated, bounded messages).
+CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", "-Wno-unused-function",
+          "-Wno-format-truncation"]
 MINGW = "x86_64-w64-mingw32-gcc"
 #: The C type of each Var type in a ``NAME_params`` struct (a String with choices: the choice's index; without
 #: choices: ``char name[N]``, the text with its terminating NUL).
@@ -230,7 +232,7 @@ def _start(var: Var) -> str:
     return _fmi_number(var, var.default)
 
 
-def model_description(type_name: str, fmi_version: str = "2.0") -> str:
+def model_description(type_name: str) -> str:
     """``modelDescription.xml`` of the C FMU of ``type_name`` from the block's declarations (FMI 2.0)."""
     cls: type[Block] = BLOCKS[type_name]
     layout = variable_layout(cls)
