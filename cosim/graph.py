@@ -64,6 +64,11 @@ class LossOfControl(RuntimeError):
     """A watched variable left its limit or a recorded value became NaN."""
 
 
+class Terminated(RuntimeError):
+    """A node asked to end the simulation (FMI 2.0 ``fmi2Discard`` with ``fmi2Terminated``, FMI 3.0
+    ``terminateSimulation``): the run ends in order, with the rows so far."""
+
+
 class Node:
     """A node of the graph in the tick loop: its runtime, period, inputs and published outputs.
 
@@ -422,6 +427,8 @@ class Stop(enum.Enum):
     LOSS_OF_CONTROL = "loss of control"
     #: A node raised while it stepped (``node 'x' failed at t = ...``).
     NODE_FAILED = "node failed"
+    #: A node asked to end the run (FMI ``fmi2Terminated`` / ``terminateSimulation``): ended in order.
+    TERMINATED = "terminated"
 
 
 @dataclass(frozen=True)
@@ -434,8 +441,8 @@ class Outcome:
 
     @property
     def ok(self) -> bool:
-        """True when every tick ran."""
-        return self.reason is Stop.COMPLETED
+        """True when the run ended in order: every tick ran, or a node asked to terminate."""
+        return self.reason in (Stop.COMPLETED, Stop.TERMINATED)
 
     @property
     def lost(self) -> bool:
@@ -469,7 +476,9 @@ def execute(nodes: Sequence[Node], algorithm: StepAlgorithm, observers: Sequence
     -------
     Outcome
         Not ok after :class:`LossOfControl` or an exception in a node (``node 'x' failed at
-        t = ...``); an exception raised outside any node is not the graph's and propagates.
+        t = ...``); ok with ``terminated by node 'x' at t = ...`` when a node raised
+        :class:`Terminated` in its step from ``t``; an exception raised outside any node is not the
+        graph's and propagates.
     """
     algorithm.start(nodes, observers)
     step = algorithm.tick
@@ -487,6 +496,9 @@ def execute(nodes: Sequence[Node], algorithm: StepAlgorithm, observers: Sequence
         step(tick, True)
     except LossOfControl as exc:
         return Outcome(tick, Stop.LOSS_OF_CONTROL, str(exc))
+    except Terminated:
+        node = algorithm.current
+        return Outcome(tick, Stop.TERMINATED, f"terminated by node '{node.name if node else '?'}' at t = {tick_time(tick):.3f} s")
     except Exception as exc:
         node = algorithm.current
         if node is None:

@@ -5,14 +5,26 @@
  *   fmi2_host BINARY GUID RESOURCE_DIR STEPS STEP_SIZE [VR...]
  *
  * Prints "values v1 v2 ..." (the Real variables VR... after the last step) and exits 0, or
- * prints the failing call and exits 1. Every log message of the FMU goes to stderr.
+ * prints the failing call and exits 1. Every log message of the FMU goes to stderr, and at the end the
+ * number of allocateMemory calls after fmi2Instantiate returned. Builds with gcc
+ * (-ldl) and with mingw-w64 for Windows (LoadLibraryA).
  */
-#include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 
 #include "fmi2Functions.h"
+
+#ifdef _WIN32 /* cross-compiled with mingw-w64 for the win64 binaries, run under Wine */
+#include <windows.h>
+#define RTLD_NOW 0
+#define RTLD_LOCAL 0
+static void *dlopen(const char *path, int flags) { (void)flags; return (void *)LoadLibraryA(path); }
+static void *dlsym(void *lib, const char *name) { return (void *)(size_t)GetProcAddress((HMODULE)lib, name); }
+static const char *dlerror(void) { return "LoadLibraryA failed"; }
+#else
+#include <dlfcn.h>
+#endif
 
 static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status, fmi2String category,
                    fmi2String message, ...) {
@@ -23,6 +35,13 @@ static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status
     vfprintf(stderr, message, args);
     fputc('\n', stderr);
     va_end(args);
+}
+
+/* The host's allocateMemory: calloc, counting the calls (reported on stderr after the run). */
+static int allocations = 0;
+static void *counting_calloc(size_t n, size_t size) {
+    allocations++;
+    return calloc(n, size);
 }
 
 #define LOAD(name)                                                                 \
@@ -46,12 +65,13 @@ int main(int argc, char **argv) {
     LOAD(fmi2ExitInitializationMode) LOAD(fmi2DoStep) LOAD(fmi2GetReal) LOAD(fmi2Terminate) LOAD(fmi2FreeInstance)
     char uri[4200];
     snprintf(uri, sizeof uri, "file://%s", argv[3]);
-    fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+    fmi2CallbackFunctions callbacks = {logger, counting_calloc, free, NULL, NULL};
     fmi2Component c = fmi2Instantiate("host", fmi2CoSimulation, argv[2], uri, &callbacks, fmi2False, fmi2False);
     if (!c) {
         printf("failed fmi2Instantiate\n");
         return 1;
     }
+    int at_instantiation = allocations;
     int steps = atoi(argv[4]);
     double h = atof(argv[5]);
     CHECK(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0))
@@ -68,5 +88,6 @@ int main(int argc, char **argv) {
     printf("\n");
     CHECK(fmi2Terminate(c))
     fmi2FreeInstance(c);
+    fprintf(stderr, "allocations after fmi2Instantiate: %d\n", allocations - at_instantiation);
     return 0;
 }
