@@ -151,7 +151,8 @@ def _ended(error: str, stepped: int) -> tuple[Stop, str]:
     found = _DISCARD.search(error)
     if found:
         return Stop.TERMINATED, f"terminated by node '{found.group(1)}' at t = {tick_time(stepped):.3f} s"
-    return Stop.NODE_FAILED, f"libcosim stopped at t = {tick_time(stepped):.3f} s: {error.strip().splitlines()[0] if error.strip() else '?'}"
+    first_line = error.strip().splitlines()[0] if error.strip() else "?"
+    return Stop.NODE_FAILED, f"libcosim stopped at t = {tick_time(stepped):.3f} s: {first_line}"
 
 
 def _first(columns, suffix):
