@@ -81,21 +81,27 @@ def test_c_fmus_give_the_rows_of_the_python_blocks(name, c_fmu_dir, tmp_path):
 
 
 def test_blocks_bit_identical_through_fmi(c_fmu_dir):
-    """Plant (stiction, DAC, noise, both disturbance inputs, 3 substeps), filter and inner loop over a varied
-    input sequence through the FMU: every output bit-identical to the Python block."""
+    """Plant (stiction, DAC, noise, both disturbance inputs, 3 substeps), filter and inner loop (also with its
+    friction estimate) over a varied input sequence through the FMU: every output bit-identical to the
+    Python block."""
     from fmpy import extract
     from fmpy.fmi2 import FMU2Slave
 
     rng = np.random.default_rng(3)
-    cases = {
-        "plant": ({"phi0": 0.3, "psi0": -0.2, "noise_std": 0.01, "seed": 7, "substeps": 3, "c2": 0.01},
-                  lambda k: [4.0 * np.sin(k / 30.0) + rng.normal(0, 0.5), 0.05 * (k % 50 < 5), rng.normal(0, 0.1)]),
-        "filter": ({"f_cut": 20.0, "order": 5},
-                   lambda k: [np.pi * np.sin(k / 9.0) + rng.normal(0, 0.01), 2.5 * np.cos(k / 13.0)]),
-        "inner": ({"eps": 0.07, "cos_min": 0.1},
-                  lambda k: list(rng.normal(0, [0.5, 2.0, 1.5, 3.0, 0.2]))),
-    }
-    for type_name, (params, inputs) in cases.items():
+    cases = [
+        ("plant", {"phi0": 0.3, "psi0": -0.2, "noise_std": 0.01, "seed": 7, "substeps": 3, "c2": 0.01},
+         lambda k: [4.0 * np.sin(k / 30.0) + rng.normal(0, 0.5), 0.05 * (k % 50 < 5), rng.normal(0, 0.1)]),
+        ("filter", {"f_cut": 20.0, "order": 5},
+         lambda k: [np.pi * np.sin(k / 9.0) + rng.normal(0, 0.01), 2.5 * np.cos(k / 13.0)]),
+        ("inner", {"eps": 0.07, "cos_min": 0.1},
+         lambda k: list(rng.normal(0, [0.5, 2.0, 1.5, 3.0, 0.2]))),
+        # the friction estimate: the arm keeps turning one way for stretches of 0.5-1 s, reversing between
+        # them, so rows enter, wait adapt_hold ticks and update the estimate, and the dead band resets it
+        ("inner", {"adapt_friction": True, "adapt_hold": 5, "adapt_delay": 3, "adapt_forgetting": 0.99},
+         lambda k: [0.05 * np.sin(k / 7.0), 0.3 * np.cos(k / 7.0), 0.4 * np.sin(k / 25.0),
+                    1.5 * np.cos(k / 25.0) + rng.normal(0, 0.05), 0.0]),
+    ]
+    for type_name, params, inputs in cases:
         cls = BLOCKS[type_name]
         block = cls(**params)
         path = cbuild.fmu_path(c_fmu_dir, type_name)
@@ -104,7 +110,8 @@ def test_blocks_bit_identical_through_fmi(c_fmu_dir):
         fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=cls.model_name)
         fmu.instantiate()
         for name, value in params.items():
-            setter = fmu.setInteger if isinstance(value, int) else fmu.setReal
+            setter = (fmu.setBoolean if isinstance(value, bool) else
+                      fmu.setInteger if isinstance(value, int) else fmu.setReal)
             setter([vr[name]], [value])
         fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()

@@ -108,7 +108,7 @@ class InnerLoop(Block):
         real("adapt_v_dead", 0.05, "rad/s", "the update is frozen while |psid| is below this (dead band)",
              **NON_NEGATIVE),
         Var("adapt_hold", int, "", "a row is used only when the arm moved one way for this many ticks before and "
-                                   "after it", 20, low=0),
+                                   "after it (at most 1000)", 20, low=0, high=1000),
         Var("adapt_delay", int, "", "ticks the torque is delayed to lag as the filtered states (the filter's "
                                     "group delay, 0.4 eps for eq. 5.2's Butterworth)", 4, low=0, high=200),
     )
