@@ -243,14 +243,14 @@ class RigEmulator:
         self.dac = 0
         self.status = 0
         self.counts = self._counts()
-        self.frozen = None
+        self.frozen: tuple[int, int] | None = None
         self.tick = 0
         self.t0 = time.monotonic_ns()
         self.clock0 = self.t0
         self.started = False
         self.fault_raised = False
         # the session (document section 4)
-        self.owner = None                    # (session id, address)
+        self.owner: tuple[int, object] | None = None   # (session id, address)
         self.session_state = "none"          # none, active, expired
         self.cmd_seq = 0
         self.foreign = 0
@@ -338,7 +338,7 @@ class RigEmulator:
                    dac_bits=self.dac_bits)
         if frame.session == 0:
             return
-        if self.session_state == "active" and self.owner[1] != peer:
+        if self.session_state == "active" and self.owner is not None and self.owner[1] != peer:
             self._count("foreign")
             self.record("open refused", frame.seq)
             self.send(protocol.encode(protocol.OPEN_ACK, frame.session, frame.seq, result=protocol.OPEN_BUSY, **ack),
@@ -430,7 +430,8 @@ class RigEmulator:
         self.tick += 1
         counts = self._counts()
         if self.faults.active("freeze", t):
-            self.frozen = self.frozen or self.counts
+            if self.frozen is None:
+                self.frozen = self.counts
             counts = self.frozen
         glitch_start = self.faults.at.get("glitch", (math.inf, 0))[0]
         if glitch_start <= t < glitch_start + GLITCH_S:
@@ -524,9 +525,8 @@ def main(args) -> int:
             raise ValueError("--set: the rig has a DAC of 2 .. 16 bits and encoders of at most 16 bits "
                              f"(the frames carry i16), got dac_bits={bits['dac_bits']}, "
                              f"encoder_bits={bits['encoder_bits']}")
-        udp = None if args.pty else parse_udp_address(
-            args.udp if args.udp and ":" in args.udp else f"127.0.0.1:{args.udp or 0}", "--udp")
-        server = PtyServer() if args.pty else UdpServer(*udp)
+        server = PtyServer() if args.pty else UdpServer(*parse_udp_address(
+            args.udp if args.udp and ":" in args.udp else f"127.0.0.1:{args.udp or 0}", "--udp"))
     except (ValueError, ParameterError) as exc:
         print(f"pendubot rig-emulator: {exc}", file=sys.stderr)
         return 2

@@ -191,7 +191,7 @@ class StreamDecoder:
         """Append ``data`` and return the frames completed by it."""
         buf = self._buffer
         buf += data
-        frames = []
+        frames: list[Frame] = []
         while True:
             start = buf.find(SYNC)
             if start < 0:
@@ -311,8 +311,8 @@ def test_vectors() -> dict:
     by_bytes = {raw: name for name, raw in encoded.items()}
     for name, data, expected, crc_errors in stream_cases:
         decoder = StreamDecoder()
-        got = [encode(f.kind, f.session, f.seq, **f.fields) for f in decoder.feed(data)]
-        if [by_bytes[g] for g in got] != expected or decoder.crc_errors != crc_errors:
+        decoded = [encode(f.kind, f.session, f.seq, **f.fields) for f in decoder.feed(data)]
+        if [by_bytes[g] for g in decoded] != expected or decoder.crc_errors != crc_errors:
             raise RuntimeError(f"stream vector {name}: the codec disagrees with the document")
     return {
         "protocol": "pendubot rig protocol",

@@ -96,7 +96,7 @@ def parse_udp_address(text: str, option: str) -> tuple[str, int]:
     except ValueError:
         pass
     try:
-        return socket.getaddrinfo(host, None, socket.AF_INET, socket.SOCK_DGRAM)[0][4][0], int(port)
+        return str(socket.getaddrinfo(host, None, socket.AF_INET, socket.SOCK_DGRAM)[0][4][0]), int(port)
     except (socket.gaierror, UnicodeError):
         raise ValueError(f"{option}: {host!r} is not an IPv4 address or a host name with one "
                          f"(rig protocol v2 runs on IPv4 UDP)") from None
@@ -215,7 +215,7 @@ class Rig:
         self.session = 0
         self.enabled = False
         self.dac = 0
-        self.cmd_seq = None
+        self.cmd_seq: int | None = None
         self._seq = secrets.randbits(16)
         self._source = getattr(transport, "address", None)
         self._raw: list[bytes] = []
@@ -348,7 +348,7 @@ class Rig:
         path = getattr(self.transport, "path", None)
         timer = read_latency_timer(path) if path else None
         if timer is not None and timer > 1:
-            where = latency_timer_path(path)
+            where = latency_timer_path(str(path))
             return (f"; the USB-serial adapter's latency_timer ({where}) is {timer} ms: it holds every answer of "
                     f"the rig up to that long; set it to 1 ms: echo 1 | sudo tee {where} (docs/lab.md)")
         if self.late_answers and 2 * self.late_answers >= self.answers:

@@ -409,7 +409,7 @@ def c67_mpc2_long(ctx: Context, variant: str) -> Evaluation:
         return min(amps)
 
     b = {"NLC": best(nlc), "MPC-1": best(mpc1), "MPC-2": best(mpc2)}
-    winner = min(b, key=b.get)
+    winner = min(b, key=lambda k: b[k])
     verdict = REPRODUCED if winner == "MPC-2" and math.isfinite(b["MPC-2"]) else NOT
     return Evaluation(f"at 0.6 s, smallest psi peak-to-peak over the last 10 s among controllers {sweep_candidates(ctx)}: "
                       + ", ".join(f"{k} {fmt(v)} rad" for k, v in b.items()), {f"best_{k}": v for k, v in b.items()},
