@@ -1,16 +1,19 @@
 """`pendubot reproduce` on a test-only subset of claims; the page rendered in headless Chromium."""
 import json
+import os
 import re
 import shutil
 import subprocess
+import sys
 
 import pytest
 
 from pendubot.reproduce import reproduce
-from pendubot.studies.claims import CLAIMS
+from pendubot.studies.claims import CLAIMS, STARTS
 from pendubot.cli import main
 
-KEYS = {"id", "section", "quote", "metric", "report_value", "project_value", "verdict", "reason"}
+KEYS = {"id", "section", "quote", "metric", "report_value", "project_value", "verdict", "reason", "verdict_text",
+        "starts", "start_verdicts", "agreeing_starts", "borderline", "numbers", "variants"}
 SUBSET = ("c6.1-equal", "c6.7-mpc2-5ms", "c5.3-drop-phid")
 
 
@@ -28,6 +31,15 @@ def test_claims_json_and_page(page):
     assert sorted(c["id"] for c in data["claims"]) == sorted(SUBSET) and summary["claims"] == 3
     for c in data["claims"]:
         assert KEYS <= set(c) and c["verdict"] in ("reproduced", "partly", "not reproduced") and c["project_value"]
+        # judged over the quick ensemble: every measure with its value per start, the spread beside it
+        assert c["starts"] == STARTS[True][0] == len(c["start_verdicts"]) and data["starts"] == STARTS[True][0]
+        assert c["agreeing_starts"] == c["start_verdicts"].count(c["verdict"])
+        assert c["borderline"] == (c["agreeing_starts"] < c["starts"])
+        assert c["verdict_text"] == (f"{c['verdict']} (borderline: {c['agreeing_starts']} of {c['starts']} starts)"
+                                     if c["borderline"] else c["verdict"])
+        spreads = [v for v in c["numbers"].values() if isinstance(v, dict)]
+        assert spreads and all(set(v) == {"value", "min", "max", "starts"} and len(v["starts"]) == c["starts"]
+                               for v in spreads)
     # the report's MPC-2 at 5 ms is measurably worse than MPC-1 (done-when of issue 10)
     verdicts = {c["id"]: c["verdict"] for c in data["claims"]}
     assert verdicts["c6.7-mpc2-5ms"] == "reproduced"
@@ -70,3 +82,39 @@ def test_page_renders_in_headless_chromium_with_every_image_loaded(page, tmp_pat
     # the page's own script marks the body once every img is complete with naturalWidth > 0
     assert 'data-images-loaded="yes"' in dom, dom[:300]
     assert f'data-image-count="{n_images}"' in dom
+
+
+#: Two numerics settings: this CPU's own kernels, and those of a CPU without AVX-512 (OpenBLAS's Haswell kernels,
+#: numpy's AVX2 loops) whose libm takes no FMA variants. These change the last bits of every run on any x86-64
+#: CPU with FMA; they must be set before the process starts (the Dask workers inherit them).
+NUMERICS = {"native": {}, "haswell-no-fma": {"OPENBLAS_CORETYPE": "Haswell",
+                                             "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",
+                                             "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX512F"}}
+#: An amplitude ratio and a balanced/lost outcome whose single-start verdicts differed between an AVX-512 machine
+#: and an AVX2 one, and an excursion ratio.
+NUMERICS_SUBSET = ("c6.4-nlc-heavy", "c6.6-ffgain", "c6.1-equal")
+
+
+@pytest.mark.slow
+def test_verdicts_agree_under_another_cpus_numerics(tmp_path):
+    results = {}
+    for name, extra in NUMERICS.items():
+        env = {k: v for k, v in os.environ.items() if k not in NUMERICS["haswell-no-fma"]} | extra
+        out = tmp_path / name
+        args = [sys.executable, "-m", "pendubot.cli", "reproduce", "--quick", "--out", str(out)]
+        subprocess.run(args + [a for c in NUMERICS_SUBSET for a in ("--only", c)], env=env, check=True,
+                       capture_output=True, text=True, timeout=1200)
+        results[name] = {c["id"]: c for c in json.loads((out / "claims.json").read_text())["claims"]}
+    native, other = results["native"], results["haswell-no-fma"]
+    assert set(native) == set(other) == set(NUMERICS_SUBSET)
+
+    def per_start(c):
+        return [v["starts"] for _, v in sorted(c["numbers"].items())]
+
+    # the second setting did change the arithmetic (some start's measure differs) ...
+    assert any(per_start(native[i]) != per_start(other[i]) for i in NUMERICS_SUBSET)
+    # ... and no verdict, under the shipped model or any assumption of the flip search
+    for i in NUMERICS_SUBSET:
+        assert native[i]["verdict"] == other[i]["verdict"], (i, native[i]["project_value"], other[i]["project_value"])
+        assert {v: e["verdict"] for v, e in native[i]["variants"].items()} == {
+            v: e["verdict"] for v, e in other[i]["variants"].items()}, i

@@ -6,6 +6,15 @@ assumption (:data:`pendubot.studies.assumptions.VARIANTS`) and returns an
 stated in the claim's ``metric``. :func:`assess` evaluates under the shipped model and,
 unless that reproduces the claim, under each assumption in :data:`FLIP_CANDIDATES` that
 applies: the assumptions that change the verdict go into the claim's ``reason``.
+
+A claim whose metric is an amplitude, an RMS, an excursion, a balanced/lost outcome or a
+ratio of them is judged over an ensemble of perturbed starts (:func:`judged`): with
+stiction and quantisation a limit cycle's amplitude, and whether a marginal run keeps the
+arm, depend on the last bits of the arithmetic (docs/testing.md), so one start would give
+a verdict that depends on the CPU. Every run of such a claim starts from
+``phi0 + k PERTURBATION`` (k = 0 .. n-1, n odd: :data:`STARTS`); each measure is taken per
+start, the metric's rule is applied to the measures' medians, and the starts whose own
+measures give another verdict make it *borderline*.
 """
 from __future__ import annotations
 
@@ -37,15 +46,50 @@ from .stability import stability_table
 
 REPRODUCED, PARTLY, NOT = "reproduced", "partly", "not reproduced"
 
+#: Perturbed starts of an ensemble, ``(under the shipped model, under any other assumption)``, by ``quick``.
+#: Odd, so that a median is one start's value.
+STARTS: dict[bool, tuple[int, int]] = {False: (9, 3), True: (5, 3)}
+#: Start ``k`` of an ensemble begins at ``phi0 + k PERTURBATION`` (rad); start 0 is the scenario's own run.
+PERTURBATION = 1e-6
+#: The recorded columns kept of a perturbed start (k >= 1): all that the ensemble measures read.
+ENSEMBLE_COLUMNS = ("plant.psi", "inner.u")
+
 
 @dataclass
 class Evaluation:
-    """Outcome of one claim under one assumption."""
+    """Outcome of one claim under one assumption.
+
+    ``start_verdicts`` holds the verdict each perturbed start's own measures give (empty for a
+    claim that is not judged over an ensemble); the verdict is that of the medians.
+    """
 
     value: str
     numbers: dict
     verdict: str
     detail: str = ""
+    start_verdicts: tuple[str, ...] = ()
+
+    @property
+    def starts(self) -> int:
+        """Perturbed starts the verdict was judged over (0: one run, or no run)."""
+        return len(self.start_verdicts)
+
+    @property
+    def agreeing(self) -> int:
+        """Starts whose own measures give :attr:`verdict`."""
+        return sum(v == self.verdict for v in self.start_verdicts)
+
+    @property
+    def borderline(self) -> bool:
+        """Some starts on their own give another verdict: a threshold lies inside the ensemble's spread."""
+        return self.agreeing < self.starts
+
+    @property
+    def verdict_text(self) -> str:
+        """The verdict, with ``(borderline: a of n starts)`` when it is borderline."""
+        if self.borderline:
+            return f"{self.verdict} (borderline: {self.agreeing} of {self.starts} starts)"
+        return self.verdict
 
 
 @dataclass
@@ -57,27 +101,153 @@ class Context:
     duration: float
     cache: dict = field(default_factory=dict)
 
+    def overrides(self, scenario: str, variant: str, extra: dict | None = None) -> dict:
+        """The overrides of a run of ``scenario`` for :attr:`duration` under ``variant`` with ``extra``."""
+        return merge(variant_overrides(variant, scenario), {"duration": self.duration}, extra or {})
+
     def run(self, scenario: str, variant: str = "model", extra: dict | None = None) -> Outcome:
         """Run a shipped scenario for :attr:`duration` under ``variant`` with ``extra`` overrides."""
-        over = merge(variant_overrides(variant, scenario), {"duration": self.duration}, extra or {})
-        return self.runner.run(scenario, over, label=scenario)
+        return self.runner.run(scenario, self.overrides(scenario, variant, extra), label=scenario)
 
-    def starts(self, scenario: str, variant: str = "model", extra: dict | None = None) -> list[Outcome]:
-        """The run from the perturbed starts ``phi0 + k 1e-7 rad``, ``k = 0 .. n-1`` (n = 8, 4 with ``--quick``).
+    def run_all(self, runs: list[tuple[str, str, dict | None]]) -> list[Outcome]:
+        """:meth:`run` for each ``(scenario, variant, extra)``, in parallel."""
+        return self.runner.run_many([(s, self.overrides(s, v, e), s, None) for s, v, e in runs])
 
-        With stiction and quantisation a limit cycle's amplitude depends on the last bits of a run
-        (docs/testing.md); a claim about stability is judged on this ensemble, not on one start.
+    def n_starts(self, variant: str) -> int:
+        """Starts of an ensemble under ``variant`` (:data:`STARTS`)."""
+        base, other = STARTS[self.quick]
+        return base if variant == "model" else other
+
+    def ensemble(self, variant: str, runs: dict[str, tuple[str, dict | None]]) -> dict[str, list[Outcome]]:
+        """Each named ``(scenario, extra)`` run from :meth:`n_starts` perturbed starts, all in parallel.
+
+        Start ``k`` sets the plant's ``phi0`` to the scenario's ``phi0 + k PERTURBATION``; start 0
+        is :meth:`run` itself (the figures and Table 6.1 use it), the others keep only
+        :data:`ENSEMBLE_COLUMNS`.
         """
-        phi0 = self.memo(("phi0", scenario), lambda: load_scenario(
-            SCENARIO_DIR / f"{scenario}.toml").nodes["plant"].parameters.get("phi0", 0.0))
-        return [self.run(scenario, variant, merge(extra or {}, {"nodes": {"plant": {"parameters": {
-            "phi0": phi0 + k * 1e-7}}}})) for k in range(4 if self.quick else 8)]
+        n = self.n_starts(variant)
+        items = []
+        for scenario, extra in runs.values():
+            phi0 = self.memo(("phi0", scenario), lambda s=scenario: load_scenario(
+                SCENARIO_DIR / f"{s}.toml").nodes["plant"].parameters.get("phi0", 0.0))
+            for k in range(n):
+                start = {"nodes": {"plant": {"parameters": {"phi0": phi0 + k * PERTURBATION}}}} if k else {}
+                items.append((scenario, self.overrides(scenario, variant, merge(extra or {}, start)), scenario,
+                              ENSEMBLE_COLUMNS if k else None))
+        outcomes = self.runner.run_many(items)
+        return {name: outcomes[i * n:(i + 1) * n] for i, name in enumerate(runs)}
 
     def memo(self, key, compute: Callable):
         """Compute once per key."""
         if key not in self.cache:
             self.cache[key] = compute()
         return self.cache[key]
+
+
+def median(values) -> float:
+    """The middle value of an odd number of values (``nan`` sorts above ``inf``, as a run with no value)."""
+    ordered = sorted((float(v) for v in values), key=lambda x: (math.isnan(x), x))
+    return ordered[len(ordered) // 2]
+
+
+@dataclass(frozen=True)
+class Spread:
+    """A measure over an ensemble: its value (the median, or computed from the medians) and the value per start."""
+
+    value: float
+    per_start: tuple[float, ...]
+
+    @property
+    def lo(self) -> float:
+        """Smallest value of a start (``nan`` if none has one)."""
+        finite = [v for v in self.per_start if not math.isnan(v)]
+        return min(finite) if finite else math.nan
+
+    @property
+    def hi(self) -> float:
+        """Largest value of a start (``nan`` if none has one)."""
+        finite = [v for v in self.per_start if not math.isnan(v)]
+        return max(finite) if finite else math.nan
+
+    @property
+    def count(self) -> int:
+        """Starts where a yes/no measure (1.0 / 0.0) is yes."""
+        return sum(v > 0.5 for v in self.per_start)
+
+    def __format__(self, spec: str) -> str:
+        """``value [min, max]`` over the starts (the value alone when every start gives it)."""
+        if len(self.per_start) < 2 or all(fmt(v) == fmt(self.value) for v in self.per_start):
+            return fmt(self.value)
+        return f"{fmt(self.value)} [{fmt(self.lo)}, {fmt(self.hi)}]"
+
+    def as_json(self) -> dict:
+        """``{"value", "min", "max", "starts"}`` (``null`` for a lost run's infinite value)."""
+        return {"value": self.value, "min": self.lo, "max": self.hi, "starts": list(self.per_start)}
+
+
+Measure = Callable[[dict[str, Outcome]], dict[str, float]]
+Rule = Callable[[dict[str, float]], tuple[str, dict[str, float]]]
+
+
+def judged(ctx: Context, variant: str, runs: dict[str, tuple[str, dict | None]], measure: Measure, rule: Rule,
+           text: Callable[[dict[str, Spread], dict[str, list[Outcome]]], str], detail: str = "") -> Evaluation:
+    """A claim judged over the ensemble of perturbed starts of its ``runs`` (:meth:`Context.ensemble`).
+
+    Parameters
+    ----------
+    ctx : Context
+    variant : str
+        The modelling assumption.
+    runs : dict of str to (str, dict or None)
+        The claim's runs by name: shipped scenario and extra overrides.
+    measure : callable
+        ``measure({name: Outcome of one start})`` -> ``{measure: float}`` (a yes/no measure as 1.0 / 0.0,
+        a lost run's amplitude ``inf``).
+    rule : callable
+        The metric's thresholds: ``rule({measure: float})`` -> ``(verdict, {derived quantity: float})``.
+    text : callable
+        ``text({measure or derived quantity: Spread}, {name: outcomes})`` -> the value in words.
+    detail : str
+        Passed to the :class:`Evaluation`.
+
+    Returns
+    -------
+    Evaluation
+        The rule applied to the medians of the measures (its derived quantities, ratios say,
+        computed from the medians too), the verdict of each start, and per quantity its
+        :meth:`Spread.as_json` in ``numbers``.
+    """
+    ens = ctx.ensemble(variant, runs)
+    n = len(next(iter(ens.values())))
+    per_start = [measure({name: outs[k] for name, outs in ens.items()}) for k in range(n)]
+    medians = {key: median(p[key] for p in per_start) for key in per_start[0]}
+    verdict, derived = rule(medians)
+    judged_starts = [rule(p) for p in per_start]
+    spreads = {key: Spread(medians[key], tuple(p[key] for p in per_start)) for key in medians}
+    spreads.update({key: Spread(value, tuple(d[key] for _, d in judged_starts)) for key, value in derived.items()})
+    return Evaluation(text(spreads, ens), {k: s.as_json() for k, s in spreads.items()}, verdict, detail,
+                      tuple(v for v, _ in judged_starts))
+
+
+def ratio(a: float, b: float) -> float:
+    """``a / b``; ``inf`` when ``b`` is 0 or not finite (the denominator's run lost control)."""
+    return a / b if b > 0 and math.isfinite(b) else math.inf
+
+
+def yes(x: float) -> bool:
+    """A yes/no measure's median (1.0 / 0.0) as a bool."""
+    return x > 0.5
+
+
+def balanced_text(outcomes: list[Outcome], duration: float) -> str:
+    """``balanced 60 s`` (every start), or ``balanced 60 s in 3/9 starts, lost control at 8.15-9.20 s``."""
+    lost = [o.t_end for o in outcomes if not m.balanced(o, duration)]
+    if len(outcomes) == 1:
+        return m.describe(outcomes[0], duration)
+    if not lost:
+        return f"balanced {duration:g} s in {len(outcomes)}/{len(outcomes)} starts"
+    at = f"{min(lost):.2f} s" if min(lost) == max(lost) else f"{min(lost):.2f}-{max(lost):.2f} s"
+    return f"balanced {duration:g} s in {len(outcomes) - len(lost)}/{len(outcomes)} starts, lost control at {at}"
 
 
 @dataclass(frozen=True)
@@ -115,79 +285,124 @@ def cand(c: int) -> dict:
 
 
 def c61_equal(ctx: Context, variant: str) -> Evaluation:
-    nlc, mpc = ctx.run("fig6_01_nlc_c5_5ms", variant), ctx.run("fig6_02_mpc1_c5_5ms", variant)
-    en, em = m.touch_excursion(nlc), m.touch_excursion(mpc)
-    ratio = en / em if em > 0 and math.isfinite(em) else math.inf
-    both = m.balanced(nlc, ctx.duration) and m.balanced(mpc, ctx.duration)
-    verdict = REPRODUCED if both and 2 / 3 <= ratio <= 1.5 else (PARTLY if both else NOT)
-    return Evaluation(f"touch excursion of psi: NLC {fmt(en)} rad, MPC-1 {fmt(em)} rad (ratio {fmt(ratio)}); "
-                      f"NLC {m.describe(nlc, ctx.duration)}, MPC-1 {m.describe(mpc, ctx.duration)}",
-                      {"nlc_excursion": en, "mpc1_excursion": em, "ratio": ratio}, verdict)
+    d = ctx.duration
+
+    def measure(o):
+        return {"nlc_excursion": m.touch_excursion(o["nlc"]), "mpc1_excursion": m.touch_excursion(o["mpc"]),
+                "nlc_balanced": float(m.balanced(o["nlc"], d)), "mpc1_balanced": float(m.balanced(o["mpc"], d))}
+
+    def rule(x):
+        r = ratio(x["nlc_excursion"], x["mpc1_excursion"])
+        both = yes(x["nlc_balanced"]) and yes(x["mpc1_balanced"])
+        return (REPRODUCED if both and 2 / 3 <= r <= 1.5 else (PARTLY if both else NOT)), {"ratio": r}
+
+    return judged(ctx, variant, {"nlc": ("fig6_01_nlc_c5_5ms", None), "mpc": ("fig6_02_mpc1_c5_5ms", None)},
+                  measure, rule, lambda s, e: (
+                      f"touch excursion of psi: NLC {s['nlc_excursion']} rad, MPC-1 {s['mpc1_excursion']} rad (ratio "
+                      f"{s['ratio']}); NLC {balanced_text(e['nlc'], d)}, MPC-1 {balanced_text(e['mpc'], d)}"))
+
+
+CONTROLLERS_25MS = {"NLC": "fig6_03_nlc_c5_25ms", "MPC-1": "fig6_04_mpc1_c5_25ms", "MPC-2": "fig6_05_mpc2_c5_25ms"}
 
 
 def c62_similar(ctx: Context, variant: str) -> Evaluation:
-    runs = {"NLC": ctx.run("fig6_03_nlc_c5_25ms", variant), "MPC-1": ctx.run("fig6_04_mpc1_c5_25ms", variant),
-            "MPC-2": ctx.run("fig6_05_mpc2_c5_25ms", variant)}
-    r = {k: m.rms_after_touch(o, ctx.duration) for k, o in runs.items()}
-    finite = [v for v in r.values() if math.isfinite(v)]
-    spread = max(finite) / min(finite) if len(finite) == 3 and min(finite) > 0 else math.inf
-    two = math.isfinite(r["NLC"]) and math.isfinite(r["MPC-1"]) and max(r["NLC"], r["MPC-1"]) <= 1.5 * min(
-        r["NLC"], r["MPC-1"])
-    verdict = REPRODUCED if spread <= 1.5 else (PARTLY if two else NOT)
-    return Evaluation("psi RMS after the touch: " + ", ".join(f"{k} {fmt(v)} rad" for k, v in r.items())
-                      + "; " + ", ".join(f"{k} {m.describe(o, ctx.duration)}" for k, o in runs.items()),
-                      {f"rms_{k}": v for k, v in r.items()} | {"spread": spread}, verdict)
+    d = ctx.duration
+
+    def measure(o):
+        return {f"rms_{k}": m.rms_after_touch(o[k], d) for k in CONTROLLERS_25MS}
+
+    def rule(x):
+        r = [x[f"rms_{k}"] for k in CONTROLLERS_25MS]
+        spread = max(r) / min(r) if all(math.isfinite(v) for v in r) and min(r) > 0 else math.inf
+        a, b = x["rms_NLC"], x["rms_MPC-1"]
+        two = math.isfinite(a) and math.isfinite(b) and max(a, b) <= 1.5 * min(a, b)
+        return (REPRODUCED if spread <= 1.5 else (PARTLY if two else NOT)), {"spread": spread}
+
+    return judged(ctx, variant, {k: (s, None) for k, s in CONTROLLERS_25MS.items()}, measure, rule, lambda s, e: (
+        "psi RMS after the touch: " + ", ".join(f"{k} {s[f'rms_{k}']} rad" for k in CONTROLLERS_25MS) + "; "
+        + ", ".join(f"{k} {balanced_text(e[k], d)}" for k in CONTROLLERS_25MS)))
 
 
 def c63_nlc_oscillates(ctx: Context, variant: str) -> Evaluation:
-    nlc, mpc = ctx.run("fig6_06_nlc_c5_200ms", variant), ctx.run("fig6_07_mpc1_c5_200ms", variant)
-    an, am = m.p2p(nlc, ctx.duration), m.p2p(mpc, ctx.duration)
-    fn, fm = m.dominant_frequency(nlc, ctx.duration), m.dominant_frequency(mpc, ctx.duration)
-    amp = an > 1.2 * am
-    freq = (math.isnan(fn) and not math.isnan(fm)) or (not math.isnan(fn) and not math.isnan(fm) and fn >= fm)
-    verdict = REPRODUCED if amp and freq else (PARTLY if amp or freq else NOT)
-    return Evaluation(f"psi peak-to-peak over the last 10 s: NLC {fmt(an)} rad at {fmt(fn)} Hz, MPC-1 {fmt(am)} rad "
-                      f"at {fmt(fm)} Hz", {"nlc_p2p": an, "mpc1_p2p": am, "nlc_hz": fn, "mpc1_hz": fm}, verdict)
+    d = ctx.duration
+
+    def measure(o):
+        return {"nlc_p2p": m.p2p(o["nlc"], d), "mpc1_p2p": m.p2p(o["mpc"], d),
+                "nlc_hz": m.dominant_frequency(o["nlc"], d), "mpc1_hz": m.dominant_frequency(o["mpc"], d)}
+
+    def rule(x):
+        fn, fm = x["nlc_hz"], x["mpc1_hz"]
+        amp = x["nlc_p2p"] > 1.2 * x["mpc1_p2p"]
+        freq = (math.isnan(fn) and not math.isnan(fm)) or (not math.isnan(fn) and not math.isnan(fm) and fn >= fm)
+        return (REPRODUCED if amp and freq else (PARTLY if amp or freq else NOT)), {}
+
+    return judged(ctx, variant, {"nlc": ("fig6_06_nlc_c5_200ms", None), "mpc": ("fig6_07_mpc1_c5_200ms", None)},
+                  measure, rule, lambda s, e: (
+                      f"psi peak-to-peak over the last 10 s: NLC {s['nlc_p2p']} rad at {s['nlc_hz']} Hz, MPC-1 "
+                      f"{s['mpc1_p2p']} rad at {s['mpc1_hz']} Hz"))
 
 
 def c63_mpc2_c5(ctx: Context, variant: str) -> Evaluation:
-    o = ctx.run("fig6_08_mpc2_c8_200ms", variant, cand(5))
-    peak = float(np.abs(o.column("plant.psi")).max())
-    lost = not m.balanced(o, ctx.duration)
-    verdict = REPRODUCED if lost else (PARTLY if peak > 1.0 else NOT)
-    return Evaluation(f"MPC-2 controller 5 at 0.2 s: {m.describe(o, ctx.duration)}, max |psi| {fmt(peak)} rad",
-                      {"lost": lost, "max_abs_psi": peak}, verdict)
+    d = ctx.duration
+
+    def measure(o):
+        return {"lost": float(not m.balanced(o["mpc2"], d)),
+                "max_abs_psi": float(np.abs(o["mpc2"].column("plant.psi")).max())}
+
+    def rule(x):
+        return (REPRODUCED if yes(x["lost"]) else (PARTLY if x["max_abs_psi"] > 1.0 else NOT)), {}
+
+    return judged(ctx, variant, {"mpc2": ("fig6_08_mpc2_c8_200ms", cand(5))}, measure, rule, lambda s, e: (
+        f"MPC-2 controller 5 at 0.2 s: {balanced_text(e['mpc2'], d)}, max |psi| {s['max_abs_psi']} rad"))
+
+
+CONTROLLERS_200MS = {"NLC c5": ("fig6_06_nlc_c5_200ms", None), "MPC-1 c5": ("fig6_07_mpc1_c5_200ms", None),
+                     "MPC-2 c8": ("fig6_08_mpc2_c8_200ms", None)}
 
 
 def c63_disturbance(ctx: Context, variant: str) -> Evaluation:
-    runs = {"NLC c5": ctx.run("fig6_06_nlc_c5_200ms", variant), "MPC-1 c5": ctx.run("fig6_07_mpc1_c5_200ms", variant),
-            "MPC-2 c8": ctx.run("fig6_08_mpc2_c8_200ms", variant)}
-    e = {k: m.touch_excursion(o) for k, o in runs.items()}
-    worse = [k for k in ("MPC-1 c5", "MPC-2 c8") if e["NLC c5"] > e[k]]
-    verdict = REPRODUCED if len(worse) == 2 else (PARTLY if worse else NOT)
-    return Evaluation("touch excursion of psi at 0.2 s: " + ", ".join(f"{k} {fmt(v)} rad" for k, v in e.items()),
-                      {f"excursion_{k}": v for k, v in e.items()}, verdict)
+    def measure(o):
+        return {f"excursion_{k}": m.touch_excursion(o[k]) for k in CONTROLLERS_200MS}
+
+    def rule(x):
+        worse = [k for k in ("MPC-1 c5", "MPC-2 c8") if x["excursion_NLC c5"] > x[f"excursion_{k}"]]
+        return (REPRODUCED if len(worse) == 2 else (PARTLY if worse else NOT)), {}
+
+    return judged(ctx, variant, CONTROLLERS_200MS, measure, rule, lambda s, e: (
+        "touch excursion of psi at 0.2 s: " + ", ".join(f"{k} {s[f'excursion_{k}']} rad" for k in CONTROLLERS_200MS)))
 
 
 def c64_nlc_heavy(ctx: Context, variant: str) -> Evaluation:
-    slow, fast = ctx.run("fig6_09_nlc_c3_400ms", variant), ctx.run("fig6_01_nlc_c5_5ms", variant)
-    a_slow, a_fast = m.p2p(slow, ctx.duration), m.p2p(fast, ctx.duration)
-    ratio = a_slow / a_fast if a_fast > 0 else math.inf
-    verdict = REPRODUCED if ratio >= 3.0 else (PARTLY if ratio >= 1.5 else NOT)
-    return Evaluation(f"psi peak-to-peak over the last 10 s: NLC c3 at 0.4 s {fmt(a_slow)} rad, NLC c5 at 5 ms "
-                      f"{fmt(a_fast)} rad (ratio {fmt(ratio)})", {"p2p_400ms": a_slow, "p2p_5ms": a_fast,
-                                                                  "ratio": ratio}, verdict)
+    d = ctx.duration
+
+    def measure(o):
+        return {"p2p_400ms": m.p2p(o["slow"], d), "p2p_5ms": m.p2p(o["fast"], d)}
+
+    def rule(x):
+        r = ratio(x["p2p_400ms"], x["p2p_5ms"])
+        return (REPRODUCED if r >= 3.0 else (PARTLY if r >= 1.5 else NOT)), {"ratio": r}
+
+    return judged(ctx, variant, {"slow": ("fig6_09_nlc_c3_400ms", None), "fast": ("fig6_01_nlc_c5_5ms", None)},
+                  measure, rule, lambda s, e: (
+                      f"psi peak-to-peak over the last 10 s: NLC c3 at 0.4 s {s['p2p_400ms']} rad, NLC c5 at 5 ms "
+                      f"{s['p2p_5ms']} rad (ratio {s['ratio']})"))
 
 
 def c64_mpc1_better(ctx: Context, variant: str) -> Evaluation:
-    nlc, mpc = ctx.run("fig6_09_nlc_c3_400ms", variant), ctx.run("fig6_10_mpc1_c3_400ms", variant)
-    en, em = m.touch_excursion(nlc), m.touch_excursion(mpc)
-    rn, rm = m.rms_after_touch(nlc, ctx.duration), m.rms_after_touch(mpc, ctx.duration)
-    better = (em < en) + (rm < rn)
-    verdict = REPRODUCED if better == 2 else (PARTLY if better == 1 else NOT)
-    return Evaluation(f"at 0.4 s, controller 3: touch excursion NLC {fmt(en)} / MPC-1 {fmt(em)} rad; psi RMS after "
-                      f"the touch NLC {fmt(rn)} / MPC-1 {fmt(rm)} rad",
-                      {"nlc_excursion": en, "mpc1_excursion": em, "nlc_rms": rn, "mpc1_rms": rm}, verdict)
+    d = ctx.duration
+
+    def measure(o):
+        return {"nlc_excursion": m.touch_excursion(o["nlc"]), "mpc1_excursion": m.touch_excursion(o["mpc"]),
+                "nlc_rms": m.rms_after_touch(o["nlc"], d), "mpc1_rms": m.rms_after_touch(o["mpc"], d)}
+
+    def rule(x):
+        better = (x["mpc1_excursion"] < x["nlc_excursion"]) + (x["mpc1_rms"] < x["nlc_rms"])
+        return (REPRODUCED if better == 2 else (PARTLY if better == 1 else NOT)), {}
+
+    return judged(ctx, variant, {"nlc": ("fig6_09_nlc_c3_400ms", None), "mpc": ("fig6_10_mpc1_c3_400ms", None)},
+                  measure, rule, lambda s, e: (
+                      f"at 0.4 s, controller 3: touch excursion NLC {s['nlc_excursion']} / MPC-1 {s['mpc1_excursion']} "
+                      f"rad; psi RMS after the touch NLC {s['nlc_rms']} / MPC-1 {s['mpc1_rms']} rad"))
 
 
 def sweep_candidates(ctx: Context) -> tuple[int, ...]:
@@ -195,59 +410,99 @@ def sweep_candidates(ctx: Context) -> tuple[int, ...]:
     return (1, 3, 5, 7, 9) if ctx.quick else tuple(range(1, 10))
 
 
-def _sweep(ctx: Context, scenario: str, variant: str) -> dict[int, Outcome]:
-    return {c: ctx.run(scenario, variant, cand(c)) for c in sweep_candidates(ctx)}
+#: The 0.6 s sweeps: family -> (scenario, extra overrides besides the candidate).
+SWEEPS_600MS: dict[str, tuple[str, dict]] = {
+    "NLC": ("nlc_c3_600ms", {}), "MPC-1": ("fig6_10_mpc1_c3_400ms", {"nodes": {"outer": {"period": 0.6}}}),
+    "MPC-2": ("fig6_13_mpc2_c9_600ms", {})}
 
 
-def _mpc1_600ms(ctx: Context, variant: str) -> dict[int, Outcome]:
-    return {c: ctx.run("fig6_10_mpc1_c3_400ms", variant, merge(cand(c), {"nodes": {"outer": {"period": 0.6}}}))
-            for c in sweep_candidates(ctx)}
+def _sweep_runs(ctx: Context, *families: str) -> dict[str, tuple[str, dict | None]]:
+    """The 0.6 s runs of ``families`` for every swept candidate, named ``"<family> c<n>"``."""
+    return {f"{f} c{c}": (SWEEPS_600MS[f][0], merge(cand(c), SWEEPS_600MS[f][1]))
+            for f in families for c in sweep_candidates(ctx)}
+
+
+def _sweep_measure(ctx: Context) -> Measure:
+    """Per run of a 0.6 s sweep: ``balanced <name>`` (1.0 / 0.0) and ``p2p <name>`` (inf when lost)."""
+    def measure(o):
+        out = {}
+        for name, run in o.items():
+            out[f"balanced {name}"] = float(m.balanced(run, ctx.duration))
+            out[f"p2p {name}"] = m.p2p(run, ctx.duration)
+        return out
+    return measure
+
+
+def _balanced(x: dict[str, float], family: str, candidates: tuple[int, ...]) -> list[int]:
+    return [c for c in candidates if yes(x[f"balanced {family} c{c}"])]
+
+
+def _per_candidate(s: dict[str, Spread], family: str, candidates: tuple[int, ...]) -> str:
+    return ", ".join(f"c{c} {s[f'balanced {family} c{c}'].count}/{len(s[f'balanced {family} c{c}'].per_start)}"
+                     for c in candidates)
 
 
 def c65_no_nlc(ctx: Context, variant: str) -> Evaluation:
-    runs = _sweep(ctx, "nlc_c3_600ms", variant)
-    stable = [c for c, o in runs.items() if m.balanced(o, ctx.duration)]
-    verdict = REPRODUCED if not stable else NOT
-    return Evaluation(f"NLC at 0.6 s, controllers {sweep_candidates(ctx)}: balanced {ctx.duration:g} s with {stable or 'none'}",
-                      {"balanced_candidates": stable}, verdict)
+    cs = sweep_candidates(ctx)
+
+    def rule(x):
+        return (NOT if _balanced(x, "NLC", cs) else REPRODUCED), {}
+
+    return judged(ctx, variant, _sweep_runs(ctx, "NLC"), _sweep_measure(ctx), rule, lambda s, e: (
+        f"NLC at 0.6 s, controllers {cs}: balanced {ctx.duration:g} s (median start) with "
+        f"{_balanced({k: v.value for k, v in s.items()}, 'NLC', cs) or 'none'}; starts balanced: "
+        + _per_candidate(s, "NLC", cs)))
 
 
 def c65_mpc1_sometimes(ctx: Context, variant: str) -> Evaluation:
-    runs = _mpc1_600ms(ctx, variant)
-    stable = {c: m.p2p(o, ctx.duration) for c, o in runs.items() if m.balanced(o, ctx.duration)}
-    large = [c for c, a in stable.items() if a >= 0.5]
-    verdict = REPRODUCED if stable and len(large) == len(stable) else (PARTLY if stable else NOT)
-    return Evaluation(f"MPC-1 at 0.6 s, controllers {sweep_candidates(ctx)}: balanced with "
-                      + (", ".join(f"c{c} (psi p2p {fmt(a)} rad)" for c, a in stable.items()) or "none"),
-                      {"balanced_p2p": stable}, verdict)
+    cs = sweep_candidates(ctx)
+
+    def rule(x):
+        stable = _balanced(x, "MPC-1", cs)
+        large = [c for c in stable if x[f"p2p MPC-1 c{c}"] >= 0.5]
+        return (REPRODUCED if stable and len(large) == len(stable) else (PARTLY if stable else NOT)), {}
+
+    def text(s, e):
+        stable = _balanced({k: v.value for k, v in s.items()}, "MPC-1", cs)
+        return (f"MPC-1 at 0.6 s, controllers {cs}: balanced (median start) with "
+                + (", ".join(f"c{c} (psi p2p {s[f'p2p MPC-1 c{c}']} rad)" for c in stable) or "none")
+                + "; starts balanced: " + _per_candidate(s, "MPC-1", cs))
+
+    return judged(ctx, variant, _sweep_runs(ctx, "MPC-1"), _sweep_measure(ctx), rule, text)
 
 
 def c65_weights(ctx: Context, variant: str) -> Evaluation:
-    mpc1 = _mpc1_600ms(ctx, variant)
-    mpc2 = _sweep(ctx, "fig6_13_mpc2_c9_600ms", variant)
-    s1 = [c for c, o in mpc1.items() if m.balanced(o, ctx.duration)]
-    s2 = [c for c, o in mpc2.items() if m.balanced(o, ctx.duration)]
-    low1 = bool(s1) and max(s1) <= 4
-    high2 = bool(s2) and max(s2) >= 8 and (not s1 or np.mean(s2) > np.mean(s1))
-    verdict = REPRODUCED if low1 and high2 else (PARTLY if low1 or high2 else NOT)
-    return Evaluation(f"at 0.6 s balanced {ctx.duration:g} s: MPC-1 with {s1 or 'none'}, MPC-2 with {s2 or 'none'}",
-                      {"mpc1_balanced": s1, "mpc2_balanced": s2}, verdict)
+    cs = sweep_candidates(ctx)
+
+    def rule(x):
+        s1, s2 = _balanced(x, "MPC-1", cs), _balanced(x, "MPC-2", cs)
+        low1 = bool(s1) and max(s1) <= 4
+        high2 = bool(s2) and max(s2) >= 8 and (not s1 or np.mean(s2) > np.mean(s1))
+        return (REPRODUCED if low1 and high2 else (PARTLY if low1 or high2 else NOT)), {}
+
+    def text(s, e):
+        x = {k: v.value for k, v in s.items()}
+        return (f"at 0.6 s balanced {ctx.duration:g} s (median start): MPC-1 with {_balanced(x, 'MPC-1', cs) or 'none'}, "
+                f"MPC-2 with {_balanced(x, 'MPC-2', cs) or 'none'}; starts balanced: MPC-1 "
+                f"{_per_candidate(s, 'MPC-1', cs)}; MPC-2 {_per_candidate(s, 'MPC-2', cs)}")
+
+    return judged(ctx, variant, _sweep_runs(ctx, "MPC-1", "MPC-2"), _sweep_measure(ctx), rule, text)
 
 
 def c65_mpc2_stable(ctx: Context, variant: str) -> Evaluation:
-    runs = {"c8": ctx.starts("fig6_12_mpc2_c8_600ms", variant), "c9": ctx.starts("fig6_13_mpc2_c9_600ms", variant)}
-    counts = {k: sum(m.balanced(o, ctx.duration) for o in os) for k, os in runs.items()}
-    n = len(runs["c8"])
-    verdict = REPRODUCED if all(c == n for c in counts.values()) else (
-        PARTLY if any(2 * c >= n for c in counts.values()) else NOT)
-    parts = []
-    for k, os in runs.items():
-        lost = [o.t_end for o in os if not m.balanced(o, ctx.duration)]
-        amp = float(np.median([m.p2p(o, ctx.duration) for o in os]))
-        parts.append(f"{k} in {counts[k]}/{n}" + (f" (earliest loss at {min(lost):.1f} s)" if lost else "")
-                     + f", median psi p2p over the last 10 s {fmt(amp)} rad")
-    return Evaluation(f"MPC-2 at 0.6 s, balanced {ctx.duration:g} s from {n} perturbed starts: " + "; ".join(parts),
-                      {"balanced": counts, "starts": n}, verdict)
+    d = ctx.duration
+    runs = {"c8": ("fig6_12_mpc2_c8_600ms", None), "c9": ("fig6_13_mpc2_c9_600ms", None)}
+
+    def measure(o):
+        return {f"balanced_{k}": float(m.balanced(o[k], d)) for k in runs} | {f"p2p_{k}": m.p2p(o[k], d) for k in runs}
+
+    def rule(x):
+        ok = [k for k in runs if yes(x[f"balanced_{k}"])]
+        return (REPRODUCED if len(ok) == 2 else (PARTLY if ok else NOT)), {}
+
+    return judged(ctx, variant, runs, measure, rule, lambda s, e: (
+        "MPC-2 at 0.6 s: " + "; ".join(f"{k} {balanced_text(e[k], d)}, psi p2p over the last 10 s {s[f'p2p_{k}']} rad"
+                                       for k in runs)))
 
 
 #: Table 6.1: (h_sub, controller number, family, scenario, the report's K-hat).
@@ -282,6 +537,9 @@ def khat(o: Outcome) -> tuple[np.ndarray, float, int]:
 
 def table_6_1(ctx: Context, variant: str) -> list[dict]:
     """Every entry of Table 6.1 recomputed (and, for MPC-2, also with the gradient of J)."""
+    full = {"nodes": {"outer": {"parameters": {"gradient": "full"}}}}
+    ctx.run_all([(row[3], variant, None) for row in TABLE_6_1]
+                + [(row[3], "mpc2_full" if variant == "model" else variant, full) for row in TABLE_6_1 if row[2] == "MPC-2"])
     rows = []
     for h_sub, c, family, scenario, report in TABLE_6_1:
         o = ctx.run(scenario, variant)
@@ -292,9 +550,7 @@ def table_6_1(ctx: Context, variant: str) -> list[dict]:
                "design": np.asarray(design).ravel().tolist(),
                "rel_error": float(np.max(np.abs(K - np.array(report)) / np.abs(report)))}
         if family == "MPC-2":
-            full = ctx.run(scenario, "mpc2_full" if variant == "model" else variant,
-                           {"nodes": {"outer": {"parameters": {"gradient": "full"}}}})
-            Kf, _, _ = khat(full)
+            Kf, _, _ = khat(ctx.run(scenario, "mpc2_full" if variant == "model" else variant, full))
             row["project_full_gradient"] = Kf.tolist()
             row["rel_error_full_gradient"] = float(np.max(np.abs(Kf - np.array(report)) / np.abs(report)))
         rows.append(row)
@@ -351,79 +607,110 @@ def c66_endpoint(ctx: Context, variant: str) -> Evaluation:
 
 
 def c66_ffgain(ctx: Context, variant: str) -> Evaluation:
-    with_ff = ctx.run("fig6_08_mpc2_c8_200ms", variant)
-    without = ctx.run("fig6_08_mpc2_c8_200ms", variant, {"nodes": {"outer": {"parameters": {"ffgain": 1.0}}}})
-    a, b = m.rms_after_touch(with_ff, ctx.duration), m.rms_after_touch(without, ctx.duration)
-    ka, kb = khat(with_ff)[0], khat(without)[0]
-    verdict = REPRODUCED if a < b else (PARTLY if math.isfinite(a) and a <= 1.1 * b else NOT)
-    return Evaluation(f"MPC-2 c8 at 0.2 s: psi RMS after the touch {fmt(a)} rad with ffgain (eq. 5.16), {fmt(b)} rad "
-                      f"without; K-hat [{ka[0]:.2f} {ka[1]:.2f}] with, [{kb[0]:.2f} {kb[1]:.2f}] without",
-                      {"rms_with": a, "rms_without": b}, verdict)
+    d = ctx.duration
+    runs = {"with": ("fig6_08_mpc2_c8_200ms", None),
+            "without": ("fig6_08_mpc2_c8_200ms", {"nodes": {"outer": {"parameters": {"ffgain": 1.0}}}})}
+
+    def measure(o):
+        return {"rms_with": m.rms_after_touch(o["with"], d), "rms_without": m.rms_after_touch(o["without"], d)}
+
+    def rule(x):
+        a, b = x["rms_with"], x["rms_without"]
+        return (REPRODUCED if a < b else (PARTLY if math.isfinite(a) and a <= 1.1 * b else NOT)), {}
+
+    def text(s, e):
+        ka, kb = khat(e["with"][0])[0], khat(e["without"][0])[0]
+        return (f"MPC-2 c8 at 0.2 s: psi RMS after the touch {s['rms_with']} rad with ffgain (eq. 5.16), "
+                f"{s['rms_without']} rad without; with {balanced_text(e['with'], d)}, without "
+                f"{balanced_text(e['without'], d)}; K-hat of the unperturbed start [{ka[0]:.2f} {ka[1]:.2f}] with, "
+                f"[{kb[0]:.2f} {kb[1]:.2f}] without")
+
+    return judged(ctx, variant, runs, measure, rule, text)
 
 
 def c67_nlc_smoother(ctx: Context, variant: str) -> Evaluation:
-    nlc, mpc = ctx.run("fig6_01_nlc_c5_5ms", variant), ctx.run("fig6_02_mpc1_c5_5ms", variant)
-    rn, rm = m.voltage_roughness(nlc, ctx.duration), m.voltage_roughness(mpc, ctx.duration)
-    verdict = REPRODUCED if rn <= rm <= 1.2 * rn else (PARTLY if math.isfinite(rn) and abs(rn - rm) <= 0.2 * rm else NOT)
-    return Evaluation(f"RMS of the 5 ms voltage increments: NLC {fmt(rn)} V, MPC-1 {fmt(rm)} V",
-                      {"nlc": rn, "mpc1": rm}, verdict)
+    d = ctx.duration
+
+    def measure(o):
+        return {"nlc": m.voltage_roughness(o["nlc"], d), "mpc1": m.voltage_roughness(o["mpc"], d)}
+
+    def rule(x):
+        rn, rm = x["nlc"], x["mpc1"]
+        return (REPRODUCED if rn <= rm <= 1.2 * rn else (PARTLY if math.isfinite(rn) and abs(rn - rm) <= 0.2 * rm
+                                                         else NOT)), {}
+
+    return judged(ctx, variant, {"nlc": ("fig6_01_nlc_c5_5ms", None), "mpc": ("fig6_02_mpc1_c5_5ms", None)},
+                  measure, rule, lambda s, e: (
+                      f"RMS of the 5 ms voltage increments: NLC {s['nlc']} V, MPC-1 {s['mpc1']} V"))
 
 
 def c67_delay(ctx: Context, variant: str) -> Evaluation:
-    nlc = ctx.run("fig6_06_nlc_c5_200ms", variant)
-    nlc0 = ctx.run("fig6_06_nlc_c5_200ms", variant, {"nodes": {"outer": {"delay": 0}}})
-    mpc = ctx.run("fig6_07_mpc1_c5_200ms", variant)
-    a, a0, am = m.p2p(nlc, ctx.duration), m.p2p(nlc0, ctx.duration), m.p2p(mpc, ctx.duration)
-    destab = a > 1.5 * a0
-    verdict = REPRODUCED if destab and am < a else (PARTLY if destab or am < a else NOT)
-    return Evaluation(f"psi peak-to-peak at 0.2 s: NLC with the one-period delay {fmt(a)} rad, without {fmt(a0)} rad; "
-                      f"MPC-1 (step-0 prediction) {fmt(am)} rad", {"nlc_delay": a, "nlc_no_delay": a0, "mpc1": am},
-                      verdict)
+    d = ctx.duration
+    runs = {"nlc": ("fig6_06_nlc_c5_200ms", None), "nlc0": ("fig6_06_nlc_c5_200ms", {"nodes": {"outer": {"delay": 0}}}),
+            "mpc": ("fig6_07_mpc1_c5_200ms", None)}
+
+    def measure(o):
+        return {"nlc_delay": m.p2p(o["nlc"], d), "nlc_no_delay": m.p2p(o["nlc0"], d), "mpc1": m.p2p(o["mpc"], d)}
+
+    def rule(x):
+        a, a0, am = x["nlc_delay"], x["nlc_no_delay"], x["mpc1"]
+        destab = a > 1.5 * a0
+        return (REPRODUCED if destab and am < a else (PARTLY if destab or am < a else NOT)), {}
+
+    return judged(ctx, variant, runs, measure, rule, lambda s, e: (
+        f"psi peak-to-peak at 0.2 s: NLC with the one-period delay {s['nlc_delay']} rad, without {s['nlc_no_delay']} "
+        f"rad; MPC-1 (step-0 prediction) {s['mpc1']} rad"))
 
 
 def c67_mpc2_5ms(ctx: Context, variant: str) -> Evaluation:
-    mpc2 = ctx.starts("fig6_08_mpc2_c8_200ms", variant, merge(cand(5), {"nodes": {"outer": {
-        "period": BASE_STEP, "delay": 0, "parameters": {"ffgain": 1.0}}}}))
-    mpc1 = ctx.starts("fig6_02_mpc1_c5_5ms", variant)
-    r2 = [m.rms(o, ctx.duration) for o in mpc2]
-    r1 = [m.rms(o, ctx.duration) for o in mpc1]
-    worse = sum(a > 1.5 * b for a, b in zip(r2, r1))
-    lost = sum(not m.balanced(o, ctx.duration) for o in mpc2)
-    n = len(r1)
-    verdict = REPRODUCED if worse == n else (PARTLY if 2 * worse >= n else NOT)
-    when = [o.t_end for o in mpc2 if not m.balanced(o, ctx.duration)]
-    at = f" (at {min(when):.2f}-{max(when):.2f} s)" if when else ""
-    return Evaluation(f"at 5 ms, controller 5, {n} perturbed starts: MPC-2 loses control in {lost}/{n}{at}, psi "
-                      f"RMS > 1.5 x MPC-1's in {worse}/{n}; MPC-1 balanced in "
-                      f"{sum(m.balanced(o, ctx.duration) for o in mpc1)}/{n}, median psi RMS {fmt(float(np.median(r1)))} rad",
-                      {"mpc2_lost": lost, "worse": worse, "starts": n}, verdict)
+    d = ctx.duration
+    runs = {"mpc2": ("fig6_08_mpc2_c8_200ms", merge(cand(5), {"nodes": {"outer": {
+        "period": BASE_STEP, "delay": 0, "parameters": {"ffgain": 1.0}}}})), "mpc1": ("fig6_02_mpc1_c5_5ms", None)}
+
+    def measure(o):
+        return {"mpc2_rms": m.rms(o["mpc2"], d), "mpc1_rms": m.rms(o["mpc1"], d)}
+
+    def rule(x):
+        r = x["mpc2_rms"] / x["mpc1_rms"] if x["mpc1_rms"] > 0 else math.inf
+        return (REPRODUCED if r > 1.5 else (PARTLY if r > 1.2 else NOT)), {"ratio": r}
+
+    return judged(ctx, variant, runs, measure, rule, lambda s, e: (
+        f"at 5 ms, controller 5: MPC-2 {balanced_text(e['mpc2'], d)}, psi RMS {s['mpc2_rms']} rad; MPC-1 "
+        f"{balanced_text(e['mpc1'], d)}, psi RMS {s['mpc1_rms']} rad (ratio {s['ratio']})"))
 
 
 def c67_mpc2_long(ctx: Context, variant: str) -> Evaluation:
-    nlc = _sweep(ctx, "nlc_c3_600ms", variant)
-    mpc1 = _mpc1_600ms(ctx, variant)
-    mpc2 = _sweep(ctx, "fig6_13_mpc2_c9_600ms", variant)
+    cs = sweep_candidates(ctx)
+    families = tuple(SWEEPS_600MS)
 
-    def best(runs):
-        amps = [m.p2p(o, ctx.duration) for o in runs.values()]
-        return min(amps)
+    def rule(x):
+        best = {f: min(x[f"p2p {f} c{c}"] for c in cs) for f in families}
+        winner = min(best, key=lambda f: best[f])
+        verdict = REPRODUCED if winner == "MPC-2" and math.isfinite(best["MPC-2"]) else NOT
+        return verdict, {f"best_{f}": v for f, v in best.items()}
 
-    b = {"NLC": best(nlc), "MPC-1": best(mpc1), "MPC-2": best(mpc2)}
-    winner = min(b, key=b.get)
-    verdict = REPRODUCED if winner == "MPC-2" and math.isfinite(b["MPC-2"]) else NOT
-    return Evaluation(f"at 0.6 s, smallest psi peak-to-peak over the last 10 s among controllers {sweep_candidates(ctx)}: "
-                      + ", ".join(f"{k} {fmt(v)} rad" for k, v in b.items()), {f"best_{k}": v for k, v in b.items()},
-                      verdict)
+    return judged(ctx, variant, _sweep_runs(ctx, *families), _sweep_measure(ctx), rule, lambda s, e: (
+        f"at 0.6 s, smallest psi peak-to-peak over the last 10 s among controllers {cs} (median start): "
+        + ", ".join(f"{f} {s[f'best_{f}']} rad" for f in families)))
 
 
 def c67_mpc1_equal_nlc(ctx: Context, variant: str) -> Evaluation:
-    nlc, mpc = ctx.run("fig6_01_nlc_c5_5ms", variant), ctx.run("fig6_02_mpc1_c5_5ms", variant)
-    rn, rm = m.rms(nlc, ctx.duration), m.rms(mpc, ctx.duration)
-    kn, km = khat(nlc)[0], khat(mpc)[0]
-    ratio = rm / rn if rn > 0 else math.inf
-    verdict = REPRODUCED if 0.8 <= ratio <= 1.25 else (PARTLY if 2 / 3 <= ratio <= 1.5 else NOT)
-    return Evaluation(f"psi RMS over the run: NLC {fmt(rn)} rad, MPC-1 {fmt(rm)} rad (ratio {fmt(ratio)}); K-hat NLC "
-                      f"[{kn[0]:.2f} {kn[1]:.2f}], MPC-1 [{km[0]:.2f} {km[1]:.2f}]", {"ratio": ratio}, verdict)
+    d = ctx.duration
+
+    def measure(o):
+        return {"nlc_rms": m.rms(o["nlc"], d), "mpc1_rms": m.rms(o["mpc"], d)}
+
+    def rule(x):
+        r = x["mpc1_rms"] / x["nlc_rms"] if x["nlc_rms"] > 0 else math.inf
+        return (REPRODUCED if 0.8 <= r <= 1.25 else (PARTLY if 2 / 3 <= r <= 1.5 else NOT)), {"ratio": r}
+
+    def text(s, e):
+        kn, km = khat(e["nlc"][0])[0], khat(e["mpc"][0])[0]
+        return (f"psi RMS over the run: NLC {s['nlc_rms']} rad, MPC-1 {s['mpc1_rms']} rad (ratio {s['ratio']}); "
+                f"K-hat of the unperturbed start NLC [{kn[0]:.2f} {kn[1]:.2f}], MPC-1 [{km[0]:.2f} {km[1]:.2f}]")
+
+    return judged(ctx, variant, {"nlc": ("fig6_01_nlc_c5_5ms", None), "mpc": ("fig6_02_mpc1_c5_5ms", None)},
+                  measure, rule, text)
 
 
 def compute_times(ctx: Context) -> list[dict]:
@@ -483,28 +770,46 @@ def c53_drop_phid(ctx: Context, variant: str) -> Evaluation:
     row = next(r for r in table if r["eps"] == 0.05 and r["candidate"] == 5)
     unstable = [f"c{r['candidate']}" for r in table if r["eps"] == 0.05 and r["max_re_drop"] > 0]
     unstable_01 = [f"c{r['candidate']}" for r in table if r["eps"] == 0.1 and r["max_re_drop"] > 0]
-    o = ctx.run("fig6_01_nlc_c5_5ms", variant, {"nodes": {"outer": {"parameters": {"drop_phid": True}}}})
-    verdict = NOT if row["max_re_drop"] > 0 or not m.balanced(o, ctx.duration) else REPRODUCED
-    return Evaluation(f"linearised cascade, eps = 0.05, controller 5: largest real part {fmt(row['max_re_full'])} 1/s "
-                      f"with J2 phid, {fmt(row['max_re_drop'])} 1/s without ({fmt(row['drop_oscillation_hz'])} Hz); "
-                      f"unstable without it at eps = 0.05 for {', '.join(unstable) or 'none'}, at eps = 0.1 for "
-                      f"{', '.join(unstable_01) or 'none'}; Fig. 6.1's run without it {m.describe(o, ctx.duration)}",
-                      {"max_re_full": row["max_re_full"], "max_re_drop": row["max_re_drop"], "unstable_eps005": unstable,
-                       "unstable_eps01": unstable_01}, verdict)
+
+    def measure(o):
+        return {"balanced": float(m.balanced(o["drop"], ctx.duration))}
+
+    def rule(x):
+        return (NOT if row["max_re_drop"] > 0 or not yes(x["balanced"]) else REPRODUCED), {}
+
+    evaluation = judged(ctx, variant, {"drop": ("fig6_01_nlc_c5_5ms", {"nodes": {"outer": {"parameters": {
+        "drop_phid": True}}}})}, measure, rule, lambda s, e: (
+        f"linearised cascade, eps = 0.05, controller 5: largest real part {fmt(row['max_re_full'])} 1/s with J2 phid, "
+        f"{fmt(row['max_re_drop'])} 1/s without ({fmt(row['drop_oscillation_hz'])} Hz); unstable without it at "
+        f"eps = 0.05 for {', '.join(unstable) or 'none'}, at eps = 0.1 for {', '.join(unstable_01) or 'none'}; "
+        f"Fig. 6.1's run without it {balanced_text(e['drop'], ctx.duration)}"))
+    evaluation.numbers.update({"max_re_full": row["max_re_full"], "max_re_drop": row["max_re_drop"],
+                               "unstable_eps005": unstable, "unstable_eps01": unstable_01})
+    return evaluation
 
 
 def ca2_nlmpc(ctx: Context, variant: str) -> Evaluation:
-    pairs = {"0.4 s": (ctx.run("figA_1_nlmpc_c8_400ms", variant), ctx.run("fig6_11_mpc2_c8_400ms", variant)),
-             "0.6 s": (ctx.run("figA_2_nlmpc_c8_600ms", variant), ctx.run("fig6_12_mpc2_c8_600ms", variant))}
-    ratios = {}
-    for k, (nl, lin) in pairs.items():
-        a, b = m.rms_after_touch(nl, ctx.duration), m.rms_after_touch(lin, ctx.duration)
-        ratios[k] = a / b if math.isfinite(a) and math.isfinite(b) and b > 0 else (1.0 if a == b else math.inf)
-    good = [k for k, r in ratios.items() if 2 / 3 <= r <= 1.5]
-    verdict = REPRODUCED if len(good) == 2 else (PARTLY if good else NOT)
-    return Evaluation("psi RMS after the touch, nonlinear MPC / MPC-2 (controller 8): "
-                      + ", ".join(f"{k} {fmt(r)} ({m.describe(p[0], ctx.duration)} / {m.describe(p[1], ctx.duration)})"
-                                  for (k, r), p in zip(ratios.items(), pairs.values())), {"ratios": ratios}, verdict)
+    d = ctx.duration
+    pairs = {"0.4 s": ("figA_1_nlmpc_c8_400ms", "fig6_11_mpc2_c8_400ms"),
+             "0.6 s": ("figA_2_nlmpc_c8_600ms", "fig6_12_mpc2_c8_600ms")}
+    runs = {f"{kind} {k}": (s, None) for k, p in pairs.items() for kind, s in zip(("nl", "lin"), p)}
+
+    def measure(o):
+        return {f"rms {name}": m.rms_after_touch(run, d) for name, run in o.items()}
+
+    def rule(x):
+        ratios = {}
+        for k in pairs:
+            a, b = x[f"rms nl {k}"], x[f"rms lin {k}"]
+            ratios[f"ratio {k}"] = a / b if math.isfinite(a) and math.isfinite(b) and b > 0 else (
+                1.0 if a == b else math.inf)
+        good = [k for k, r in ratios.items() if 2 / 3 <= r <= 1.5]
+        return (REPRODUCED if len(good) == 2 else (PARTLY if good else NOT)), ratios
+
+    return judged(ctx, variant, runs, measure, rule, lambda s, e: (
+        "psi RMS after the touch, nonlinear MPC / MPC-2 (controller 8): " + ", ".join(
+            f"{k} {s[f'ratio {k}']} ({s[f'rms nl {k}']} / {s[f'rms lin {k}']} rad; {balanced_text(e[f'nl {k}'], d)} / "
+            f"{balanced_text(e[f'lin {k}'], d)})" for k in pairs)))
 
 
 CLAIMS: tuple[Claim, ...] = (
@@ -554,9 +859,8 @@ CLAIMS: tuple[Claim, ...] = (
           ("fig6_10_mpc1_c3_400ms", "fig6_13_mpc2_c9_600ms")),
     Claim("c6.5-mpc2-stable", "6.5", "using MPC-2 which has a two dimensional lambda seems still be stable for long "
           "sampling periods as 0.6 seconds.",
-          "MPC-2 (report's gradient) c8 and c9 at 0.6 s from 8 perturbed starts phi0 + k 1e-7 rad (4 with --quick): "
-          "balanced the whole run (60 s; 30 s with --quick). Reproduced: every start of both; partly: half the starts of "
-          "one.", "Figs. 6.12, 6.13: stable", c65_mpc2_stable, ("fig6_12_mpc2_c8_600ms", "fig6_13_mpc2_c9_600ms"),
+          "MPC-2 (report's gradient) c8 and c9 at 0.6 s: balanced the whole run (60 s; 30 s with --quick). Reproduced: "
+          "both; partly: one.", "Figs. 6.12, 6.13: stable", c65_mpc2_stable, ("fig6_12_mpc2_c8_600ms", "fig6_13_mpc2_c9_600ms"),
           contrast=("mpc2_full",)),
     Claim("c6.6-table", "6.6", "Estimate feedback gains when not sub-sampling, Table 6.1",
           "Eq. 6.2 on the first 25 s (5000 samples, filtered states) of each figure's run, every entry of Table 6.1. "
@@ -587,8 +891,8 @@ CLAIMS: tuple[Claim, ...] = (
           "Reproduced: the delay raises the NLC's by > 1.5x and MPC-1's is below the delayed NLC's; partly: one.",
           "delay destabilises the NLC", c67_delay, ("fig6_06_nlc_c5_200ms", "fig6_07_mpc1_c5_200ms")),
     Claim("c6.7-mpc2-5ms", "6.7", "MPC-2 is not able to work good with no sub-sampling",
-          "c5 at 5 ms, T = 2 h_sub, no ffgain, 8 perturbed starts (4 with --quick): psi RMS of MPC-2 (report's gradient; "
-          "a lost run counts as infinite) over MPC-1's. Reproduced: > 1.5 in every start; partly: in half of them.",
+          "c5 at 5 ms, T = 2 h_sub, no ffgain: psi RMS of MPC-2 (report's gradient; a lost run counts as infinite) over "
+          "MPC-1's. Reproduced: > 1.5; partly: > 1.2.",
           "MPC-2 poor at 5 ms", c67_mpc2_5ms, ("fig6_08_mpc2_c8_200ms", "fig6_02_mpc1_c5_5ms"), contrast=("mpc2_full",)),
     Claim("c6.7-mpc2-long", "6.7", "but shows the best performance for long sub-sampling periods.",
           "0.6 s, controllers 1-9 each: the smallest psi peak-to-peak over the last 10 s of NLC, MPC-1, MPC-2. "
@@ -646,14 +950,25 @@ class Assessment:
     def reason(self) -> str:
         """Why the verdict is what it is: the measured detail, the assumptions that change it, notes."""
         parts = [self.base.detail] if self.base.detail else []
-        if self.base.verdict == REPRODUCED:
+        base = self.base
+        if base.starts:
+            others = {e.starts for _, e in self.flips} - {base.starts}
+            parts.append(f"Judged on the medians of the measures over {base.starts} perturbed starts (phi0 + k "
+                         f"{PERTURBATION:g} rad, k = 0 .. {base.starts - 1}"
+                         + (f"; {', '.join(map(str, sorted(others)))} under the other assumptions" if others else "")
+                         + "); a value is shown as median [min, max] over the starts.")
+        if base.borderline:
+            tally = {v: base.start_verdicts.count(v) for v in (REPRODUCED, PARTLY, NOT) if v in base.start_verdicts}
+            parts.append("Borderline: a threshold of the metric lies inside the ensemble's spread; on their own the "
+                         "starts give " + ", ".join(f"{v} in {k}" for v, k in tally.items()) + ".")
+        if base.verdict == REPRODUCED:
             parts.insert(0, "The value measured under the shipped model meets the metric's rule for 'reproduced'.")
-            parts.extend(f"With {VARIANTS[v]}: {e.verdict} ({e.value})." for v, e in self.flips)
+            parts.extend(f"With {VARIANTS[v]}: {e.verdict_text} ({e.value})." for v, e in self.flips)
         else:
             changed = [(v, e) for v, e in self.flips if e.verdict != self.base.verdict]
             if changed:
                 parts.append("Assumptions that change the verdict: " + "; ".join(
-                    f"{VARIANTS[v]} -> {e.verdict} ({e.value})" for v, e in changed) + ".")
+                    f"{VARIANTS[v]} -> {e.verdict_text} ({e.value})" for v, e in changed) + ".")
                 parts.append("Shown by the runs of " + ", ".join(f"cosim/scenarios/{s}.toml" for s in self.claim.scenarios)
                              + " with the overrides of pendubot.studies.assumptions.overrides(" + ", ".join(
                                  repr(v) for v, _ in changed) + ", scenario).")
@@ -669,8 +984,14 @@ class Assessment:
         c = self.claim
         return {"id": c.id, "section": c.section, "quote": c.quote, "metric": c.metric, "report_value": c.report_value,
                 "project_value": self.base.value, "verdict": self.base.verdict, "reason": self.reason,
-                "numbers": jsonable(self.base.numbers),
-                "variants": {v: {"verdict": e.verdict, "value": e.value} for v, e in self.flips}}
+                **_ensemble_json(self.base), "numbers": jsonable(self.base.numbers),
+                "variants": {v: {"verdict": e.verdict, "value": e.value, **_ensemble_json(e)} for v, e in self.flips}}
+
+
+def _ensemble_json(e: Evaluation) -> dict:
+    """The ensemble's part of a claims.json object: starts, their verdicts, borderline."""
+    return {"verdict_text": e.verdict_text, "starts": e.starts, "start_verdicts": list(e.start_verdicts),
+            "agreeing_starts": e.agreeing, "borderline": e.borderline}
 
 
 def jsonable(x):

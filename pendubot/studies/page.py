@@ -67,14 +67,19 @@ def render(assessments: list[Assessment], figures: list[dict], table61: list[dic
     stability : list of dict
         Rows of :func:`pendubot.studies.stability.stability_table`.
     meta : dict
-        ``title, started, wall_s, quick, mode, runs, duration, counts``.
+        ``title, started, wall_s, quick, mode, runs, duration, counts, borderline`` (claim ids),
+        ``starts, other_starts`` (ensemble sizes).
     """
     out = ["<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
            f"<title>{_e(meta['title'])}</title><style>{_STYLE}</style></head><body>",
            f"<h1>{_e(meta['title'])}</h1>",
            f"<p class='small'>Generated {_e(meta['started'])} by <code>pendubot reproduce{' --quick' if meta['quick'] else ''}"
            f"</code> in {meta['wall_s']:.0f} s: {meta['runs']} co-simulation runs ({_e(meta['mode'])}), "
-           f"{meta['duration']:g} s per figure run. Verdicts: {_e(meta['counts'])}. The report's figures exist only as "
+           f"{meta['duration']:g} s per figure run. Verdicts: {_e(meta['counts'])}"
+           + (f" (borderline: {_e(', '.join(meta['borderline']))})" if meta['borderline'] else "")
+           + f". A claim about an amplitude, an RMS, an excursion or whether a run keeps the arm is judged on the "
+           f"medians over {meta['starts']} perturbed starts ({meta['other_starts']} under the other assumptions); its "
+           f"values read median [min, max] over the starts. The report's figures exist only as "
            f"captions in its text, so each is shown by its caption beside this project's run of the same controller.</p>",
            "<h2>Claims</h2><table><tr><th>id</th><th>section</th><th>claim (quoted)</th><th>report</th>"
            "<th>this project</th><th>verdict</th></tr>"]
@@ -82,12 +87,12 @@ def render(assessments: list[Assessment], figures: list[dict], table61: list[dic
         c = a.claim
         out.append(f"<tr class='{_cls(a.base.verdict)}'><td><a href='#{_e(c.id)}'>{_e(c.id)}</a></td>"
                    f"<td>{_e(c.section)}</td><td>{_e(c.quote)}</td><td>{_e(c.report_value)}</td>"
-                   f"<td>{_e(a.base.value)}</td><td>{_e(a.base.verdict)}</td></tr>")
+                   f"<td>{_e(a.base.value)}</td><td>{_e(a.base.verdict_text)}</td></tr>")
     out.append("</table>")
     fig_of = {f["scenario"]: f["number"] for f in figures}
     for a in assessments:
         c = a.claim
-        out.append(f"<h3 id='{_e(c.id)}'>{_e(c.id)} (section {_e(c.section)}): {_e(a.base.verdict)}</h3>"
+        out.append(f"<h3 id='{_e(c.id)}'>{_e(c.id)} (section {_e(c.section)}): {_e(a.base.verdict_text)}</h3>"
                    f"<blockquote>&ldquo;{_e(c.quote)}&rdquo;</blockquote>"
                    f"<p><b>Metric.</b> {_e(c.metric)}</p><p><b>Report.</b> {_e(c.report_value)} &nbsp; "
                    f"<b>Project.</b> {_e(a.base.value)}</p><p><b>Reason.</b> {_e(a.reason)}</p>")
@@ -97,7 +102,7 @@ def render(assessments: list[Assessment], figures: list[dict], table61: list[dic
                 f"<a href='#fig-{_e(n)}'>Fig. {_e(n)}</a>" for n in dict.fromkeys(numbers)) + "</p>")
         if a.flips:
             out.append("<table><tr><th>assumption</th><th>verdict</th><th>value</th></tr>")
-            out.extend(f"<tr class='{_cls(e.verdict)}'><td>{_e(v)}</td><td>{_e(e.verdict)}</td><td>{_e(e.value)}</td></tr>"
+            out.extend(f"<tr class='{_cls(e.verdict)}'><td>{_e(v)}</td><td>{_e(e.verdict_text)}</td><td>{_e(e.value)}</td></tr>"
                        for v, e in a.flips)
             out.append("</table>")
     out.append("<h2>Figures</h2>")

@@ -3,7 +3,9 @@
 A derived scenario is a TOML file that ``extends`` a shipped one and overrides some of
 its fields (the merge rules of :func:`cosim.scenario.load_scenario`: tables key by key,
 other values replace). It is written into the study's work folder, loaded with
-:func:`cosim.scenario.load_scenario` and run with :func:`cosim.master.run`.
+:func:`cosim.scenario.load_scenario` and run with :func:`cosim.master.run`: one run at a time
+in this process (:meth:`Runner.run`), or many at once on the Dask cluster of the sweep engine
+(:meth:`Runner.run_many`, :func:`pendubot.studies.sweep.run_sweep` with the runs' logs kept).
 """
 from __future__ import annotations
 
@@ -23,6 +25,7 @@ from cosim.results import read_csv
 from cosim.scenario import load_scenario
 
 from ..scenarios import shipped
+from .sweep import Job, Point, read_results, run_sweep
 
 log = logging.getLogger(__name__)
 
@@ -114,29 +117,42 @@ class Runner:
         Passed to :func:`cosim.master.run`.
     fmu_dir : Path
         Built FMUs (``fmu`` mode).
+    scheduler : str, optional
+        Address of the Dask scheduler :meth:`run_many` submits to; without one it runs them here, one by one.
     """
 
-    def __init__(self, work_dir: Path, mode: str = "inprocess", fmu_dir: Path | str = "fmus"):
+    def __init__(self, work_dir: Path, mode: str = "inprocess", fmu_dir: Path | str = "fmus",
+                 scheduler: str | None = None):
         self.work_dir = Path(work_dir)
         self.work_dir.mkdir(parents=True, exist_ok=True)
         self.mode = mode
         self.fmu_dir = Path(fmu_dir)
+        self.scheduler = scheduler
+        self.batches = 0
         self.cache: dict[str, Outcome] = {}
         self.runs = 0
         self.sim_seconds = 0.0
         self.wall_seconds = 0.0
 
-    def run(self, base: str | Path, overrides: dict | None = None, label: str = "") -> Outcome:
-        """Run ``base`` (a path, or the stem of a shipped scenario) with ``overrides``."""
+    @staticmethod
+    def _key(base: str | Path, overrides: dict | None) -> tuple[Path, dict, str]:
         base_path = Path(base) if Path(base).suffix else SCENARIO_DIR / f"{base}.toml"
         overrides = overrides or {}
-        key = json.dumps([base_path.as_posix(), overrides], sort_keys=True)
-        if key in self.cache:
-            return self.cache[key]
-        digest = hashlib.sha1(key.encode()).hexdigest()[:10]
-        name = f"{label or base_path.stem}_{digest}"
+        return base_path, overrides, json.dumps([base_path.as_posix(), overrides], sort_keys=True)
+
+    def _derived(self, base_path: Path, overrides: dict, key: str, label: str) -> tuple[str, Path]:
+        """The derived scenario's name and file (written into the work folder)."""
+        name = f"{label or base_path.stem}_{hashlib.sha1(key.encode()).hexdigest()[:10]}"
         path = self.work_dir / f"{name}.toml"
         path.write_text(derived_toml(base_path, name, overrides), encoding="utf-8")
+        return name, path
+
+    def run(self, base: str | Path, overrides: dict | None = None, label: str = "") -> Outcome:
+        """Run ``base`` (a path, or the stem of a shipped scenario) with ``overrides``."""
+        base_path, overrides, key = self._key(base, overrides)
+        if key in self.cache:
+            return self.cache[key]
+        name, path = self._derived(base_path, overrides, key, label)
         scenario = load_scenario(path)
         start = time.perf_counter()
         result = run(scenario, self.mode, self.work_dir, self.fmu_dir, plot=False, progress=False)
@@ -150,3 +166,68 @@ class Runner:
         self.wall_seconds += wall
         log.info("%s: %s (%.1f s simulated in %.2f s)", name, result.message, t_end, wall)
         return outcome
+
+    def run_many(self, items: list[tuple[str | Path, dict | None, str, tuple[str, ...] | None]]) -> list[Outcome]:
+        """Run every ``(base, overrides, label, columns)`` of ``items`` (cached like :meth:`run`), in parallel on Dask.
+
+        The runs not in the cache go to the scheduler as one sweep of the project's engine
+        (:func:`pendubot.studies.sweep.run_sweep`, each run in a worker's supervised runner process,
+        its CSV log returned); without a scheduler they run here one by one.
+
+        Parameters
+        ----------
+        items : list of (str or Path, dict or None, str, tuple of str or None)
+            Base scenario, overrides, label of each run, and the recorded columns (besides ``time``) to keep
+            of it in memory when it is new (None: all; a run run here keeps all).
+
+        Returns
+        -------
+        list of Outcome
+            In the order of ``items``.
+
+        Raises
+        ------
+        RuntimeError
+            When a run fails other than by a loss of control (an error or a timeout of its runner).
+        """
+        keyed = [(*self._key(base, overrides), label, columns) for base, overrides, label, columns in items]
+        todo: dict[str, tuple[Path, dict, str, tuple[str, ...] | None]] = {}
+        for base_path, overrides, key, label, columns in keyed:
+            if key in todo and columns is None:           # another item wants every column of this run
+                todo[key] = (base_path, overrides, label, None)
+            elif key not in self.cache:
+                todo.setdefault(key, (base_path, overrides, label, columns))
+        if todo and self.scheduler is None:
+            for base_path, overrides, label, _ in todo.values():
+                self.run(base_path, overrides, label)
+        elif todo:
+            self._sweep(todo)
+        return [self.cache[key] for _, _, key, _, _ in keyed]
+
+    def _sweep(self, todo: dict[str, tuple[Path, dict, str, tuple[str, ...] | None]]) -> None:
+        bases = {p.as_posix(): f"b{i}" for i, p in enumerate(dict.fromkeys(p for p, _, _, _ in todo.values()))}
+        points = {key: Point({}, overrides, bases[p.as_posix()]) for key, (p, overrides, _, _) in todo.items()}
+        job = Job(scenarios={b: Path(p) for p, b in bases.items()}, mode=self.mode, metrics=["lost"], param_types={},
+                  spec_hash=hashlib.sha1("\n".join(sorted(todo)).encode()).hexdigest()[:16], logs=True)
+        out = self.work_dir / f"batch-{self.batches:05d}"
+        self.batches += 1
+        run_sweep(job, lambda: iter(points.values()), out, scheduler=self.scheduler, fmu_dir=self.fmu_dir,
+                  progress=False)
+        rows = {r["run_id"]: r for r in read_results(out).to_pylist()}
+        for key, (base_path, overrides, label, columns) in todo.items():
+            row = rows[points[key].run_id]
+            name, path = self._derived(base_path, overrides, key, label)
+            if row["status"] != "ok":
+                raise RuntimeError(f"{name}: {row['status']}: {row['message']}")
+            csv_path = out / row["log"]
+            data = read_csv(csv_path)
+            if columns is not None:
+                data = {k: v for k, v in data.items() if k == "time" or k in columns}
+                csv_path.unlink()
+            t_end = float(data["time"][-1]) if len(data["time"]) else 0.0
+            self.cache[key] = Outcome(name, not row["lost"], row["message"], t_end, data, csv_path, path,
+                                      row["wall_time"])
+            self.runs += 1
+            self.sim_seconds += t_end
+            self.wall_seconds += row["wall_time"]
+            log.info("%s: %s (%.1f s simulated in %.2f s)", name, row["message"], t_end, row["wall_time"])
