@@ -72,10 +72,22 @@ def catch_overrides(v: float, duration: float) -> dict:
             "nodes": {"plant": {"parameters": {"phi0": ENTRY_PHI, "phid0": float(v), "psi0": 0.0, "psid0": 0.0}}}}
 
 
+def _run(base: str, extra: dict, variant: str, v: float, duration: float) -> tuple[str, dict, str, None]:
+    """The :meth:`Runner.run_many` item of one catch run."""
+    return base, merge(variant_overrides(variant, base), extra, catch_overrides(v, duration)), f"catch_{base}", None
+
+
+def scan_all(runner: Runner, members: list[tuple[str, dict]], variant: str, scan: tuple[float, ...],
+             duration: float = 6.0) -> None:
+    """Run the coarse scans of every controller in ``members`` at once (in parallel on the runner's
+    scheduler) into the runner's cache, before :func:`largest_caught` bisects one after the other."""
+    runner.run_many([_run(base, extra, variant, v, duration) for base, extra in members for v in scan])
+
+
 def caught(runner: Runner, base: str, extra: dict, variant: str, v: float, duration: float) -> bool:
     """Whether the controller of ``base`` (with ``extra``) catches a pendulum entering at ``v``."""
-    over = merge(variant_overrides(variant, base), extra, catch_overrides(v, duration))
-    o = runner.run(base, over, label=f"catch_{base}")
+    path, over, label, _ = _run(base, extra, variant, v, duration)
+    o = runner.run(path, over, label=label)
     if not o.ok:
         return False
     phi = o.window("plant.phi", duration - 2.0)

@@ -38,7 +38,7 @@ from pendubot_fmu.model import TABLE_2_1
 from . import metrics as m
 from .assumptions import FLIP_CANDIDATES, VARIANTS, applies
 from .assumptions import overrides as variant_overrides
-from .catch import families, largest_caught
+from .catch import families, largest_caught, scan_all
 from .gains import estimate_from_columns
 from .runs import SCENARIO_DIR, Outcome, Runner, merge
 from .stability import stability_table
@@ -747,6 +747,8 @@ def catch_table(ctx: Context, variant: str) -> dict:
     scan = tuple(float(v) for v in np.arange(0.0, 12.01, 1.5 if ctx.quick else 0.5))
     tol = 0.1 if ctx.quick else 0.02
     out = {}
+    scan_all(ctx.runner, [member for members in families(ctx.quick).values() for member in members.values()], variant,
+             scan)
     for family, members in families(ctx.quick).items():
         out[family] = {label: largest_caught(ctx.runner, label, member, variant, scan, tol).v_max
                        for label, member in members.items()}

@@ -185,10 +185,8 @@ class Runner:
         list of Outcome
             In the order of ``items``.
 
-        Raises
-        ------
-        RuntimeError
-            When a run fails other than by a loss of control (an error or a timeout of its runner).
+        A run that the cluster reports as an error or a timeout (a node's error, not a loss of control)
+        is run again here, so that its outcome is :meth:`run`'s (``ok`` False with the rows before the stop).
         """
         keyed = [(*self._key(base, overrides), label, columns) for base, overrides, label, columns in items]
         todo: dict[str, tuple[Path, dict, str, tuple[str, ...] | None]] = {}
@@ -216,9 +214,11 @@ class Runner:
         rows = {r["run_id"]: r for r in read_results(out).to_pylist()}
         for key, (base_path, overrides, label, columns) in todo.items():
             row = rows[points[key].run_id]
+            if row["status"] != "ok":            # a node's error, not a loss of control: its rows come from a run here
+                log.warning("%s: %s on the cluster (%s); run again in this process", label, row["status"], row["message"])
+                self.run(base_path, overrides, label)
+                continue
             name, path = self._derived(base_path, overrides, key, label)
-            if row["status"] != "ok":
-                raise RuntimeError(f"{name}: {row['status']}: {row['message']}")
             csv_path = out / row["log"]
             data = read_csv(csv_path)
             if columns is not None:
