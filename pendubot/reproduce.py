@@ -6,8 +6,8 @@ the compute-time benchmark, the linearised cascade) through the public API
 writes ``DIR/index.html`` (self-contained) and ``DIR/claims.json``. The ensembles of perturbed
 starts that the amplitude claims are judged over run in parallel on a Dask LocalCluster (the
 sweep engine, :meth:`pendubot.studies.runs.Runner.run_many`); the rest runs in this process.
-``--quick`` runs 30 s per figure run, fewer starts per ensemble, every other controller in the
-0.6 s sweeps, fewer assumptions in the flip search and a coarser catch study; the full study
+``--quick`` runs 30 s per figure run, every other controller in the 0.6 s sweeps, fewer
+assumptions in the flip search and a coarser catch study (the same ensembles); the full study
 runs 60 s and prints its wall time. See docs/reproduction.md.
 """
 from __future__ import annotations
@@ -34,7 +34,7 @@ def register(subparsers) -> None:
                                           "write DIR/index.html (self-contained) and DIR/claims.json.")
     p.add_argument("--out", default="reproduction", help="output folder (default: reproduction)")
     p.add_argument("--quick", action="store_true",
-                   help="30 s runs, 5 starts per ensemble instead of 9, fewer tunings and assumptions, a coarse catch study")
+                   help="30 s runs, fewer tunings and assumptions, a coarse catch study (the same ensembles of starts)")
     p.add_argument("--mode", choices=("inprocess", "fmu"), default="inprocess",
                    help="blocks in this process (default) or the built FMUs through fmpy")
     p.add_argument("--fmu-dir", default="fmus", help="folder of the FMUs for --mode fmu (default: fmus)")
@@ -81,8 +81,8 @@ def reproduce(out: Path, quick: bool = False, mode: str = "inprocess", fmu_dir: 
     out : Path
         Output folder (created).
     quick : bool
-        30 s figure runs, fewer starts per ensemble, fewer tunings and assumptions and the coarse
-        catch study instead of 60 s and the fine one.
+        30 s figure runs, fewer tunings and assumptions and the coarse catch study instead of 60 s
+        and the fine one (the same ensembles of perturbed starts).
     mode : {"inprocess", "fmu"}
         How :func:`cosim.master.run` steps the blocks.
     fmu_dir : Path

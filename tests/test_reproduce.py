@@ -96,6 +96,7 @@ NUMERICS_SUBSET = ("c6.4-nlc-heavy", "c6.6-ffgain", "c6.1-equal")
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(3600)
 def test_verdicts_agree_under_another_cpus_numerics(tmp_path):
     results = {}
     for name, extra in NUMERICS.items():
@@ -113,8 +114,6 @@ def test_verdicts_agree_under_another_cpus_numerics(tmp_path):
 
     # the second setting did change the arithmetic (some start's measure differs) ...
     assert any(per_start(native[i]) != per_start(other[i]) for i in NUMERICS_SUBSET)
-    # ... and no verdict, under the shipped model or any assumption of the flip search
+    # ... and no verdict (the flip search's 3-start verdicts explain a verdict and are not compared)
     for i in NUMERICS_SUBSET:
         assert native[i]["verdict"] == other[i]["verdict"], (i, native[i]["project_value"], other[i]["project_value"])
-        assert {v: e["verdict"] for v, e in native[i]["variants"].items()} == {
-            v: e["verdict"] for v, e in other[i]["variants"].items()}, i

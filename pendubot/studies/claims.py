@@ -48,7 +48,7 @@ REPRODUCED, PARTLY, NOT = "reproduced", "partly", "not reproduced"
 
 #: Perturbed starts of an ensemble, ``(under the shipped model, under any other assumption)``, by ``quick``.
 #: Odd, so that a median is one start's value.
-STARTS: dict[bool, tuple[int, int]] = {False: (9, 3), True: (5, 3)}
+STARTS: dict[bool, tuple[int, int]] = {False: (9, 3), True: (9, 3)}
 #: Start ``k`` of an ensemble begins at ``phi0 + k PERTURBATION`` (rad); start 0 is the scenario's own run.
 PERTURBATION = 1e-6
 #: The recorded columns kept of a perturbed start (k >= 1): all that the ensemble measures read.
