@@ -365,7 +365,7 @@ def c63_disturbance(ctx: Context, variant: str) -> Evaluation:
         return {f"excursion_{k}": m.touch_excursion(o[k]) for k in CONTROLLERS_200MS}
 
     def rule(x):
-        worse = [k for k in ("MPC-1 c5", "MPC-2 c8") if x["excursion_NLC c5"] > x[f"excursion_{k}"]]
+        worse = [k for k in ("MPC-1 c5", "MPC-2 c8") if x["excursion_NLC c5"] > 1.2 * x[f"excursion_{k}"]]
         return (REPRODUCED if len(worse) == 2 else (PARTLY if worse else NOT)), {}
 
     return judged(ctx, variant, CONTROLLERS_200MS, measure, rule, lambda s, e: (
@@ -836,8 +836,8 @@ CLAIMS: tuple[Claim, ...] = (
           "loses control", c63_mpc2_c5, ("fig6_08_mpc2_c8_200ms",)),
     Claim("c6.3-disturbance", "6.3", "The disturbance rejection and recovery was bad for the NLC which was already "
           "suffering from heavy oscillations. However the MPCs could still deal with some disturbance quite good.",
-          "0.2 s: touch excursion of |psi| of NLC c5, MPC-1 c5, MPC-2 c8. Reproduced: the NLC's is larger than both MPCs'; "
-          "partly: than one.", "NLC worst", c63_disturbance,
+          "0.2 s: touch excursion of |psi| of NLC c5, MPC-1 c5, MPC-2 c8. Reproduced: the NLC's is larger than both MPCs' "
+          "(by more than 1.2 x, as for 6.3's amplitudes); partly: than one.", "NLC worst", c63_disturbance,
           ("fig6_06_nlc_c5_200ms", "fig6_07_mpc1_c5_200ms", "fig6_08_mpc2_c8_200ms")),
     Claim("c6.4-nlc-heavy", "6.4", "As perhaps expected from the previous results using h_sub = 0.2 the NLC-controlled "
           "system oscillated heavily.",
