@@ -5,12 +5,11 @@ factor (simulated time / wall time) of the loop and of the whole run (loading th
 the FMU / in-process wall-time ratio, and the FMI cost per FMU per tick:
 ``(loop_fmu - loop_inprocess) / (ticks * number of FMUs)``.
 
-Targets (issue 2): real-time factor >= 100 in FMU mode, ratio <= 2, FMI cost <= 5 us per FMU per tick.
+Targets: real-time factor >= 100 in FMU mode, ratio <= 2, FMI cost <= 5 us per FMU per tick.
 
 Then the same cascade without the finger touch (an SSP cannot carry it) runs in the fmpy
 master with libcosim's ordering (``jacobi``) and in libcosim itself on the exported SSP, the
-same FMUs: the fmpy-master / libcosim wall-time ratio (issue 5 target: libcosim at least
-1.5x slower). libcosim's time includes its time-series observer of the recorded variables.
+same FMUs: the fmpy-master / libcosim wall-time ratio. libcosim's time includes its time-series observer of the recorded variables.
 
 Finally the C twins (``pendubot build --kind c``) in the same run: the C-FMU cascade in the fmpy
 master against the in-process Python blocks (target: ratio <= 1.0), and libcosim on the SSP of
