@@ -78,7 +78,7 @@ def test_every_command_has_a_synopsis_with_exactly_its_options(command):
 
 
 #: Pages that state a count the product no longer has (strict: the test fails once they are right).
-STALE_COUNTS = {"interop.md": "states 14 FMUs and 27 shipped scenarios"}
+STALE_COUNTS: dict[str, str] = {}
 
 
 @pytest.mark.parametrize("path", [pytest.param(p, id=p.name, marks=pytest.mark.xfail(
