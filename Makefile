@@ -46,9 +46,10 @@ test-numerics: venv
 test-fast: venv
 	$(BIN)/python -m pytest -q -m "not slow and not realtime and not network"
 
-# ruff on the whole tree, mypy on the three Python layers (configuration in pyproject.toml).
+# ruff (lint, import order, format) on the whole tree, mypy on the three Python layers (pyproject.toml).
 lint: venv
 	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 	$(BIN)/mypy
 
 # Re-resolve the lock from pyproject.toml's ranges (every supported Python version, with hashes).

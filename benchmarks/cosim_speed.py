@@ -18,6 +18,7 @@ the C FMUs against the fmpy master with the pythonfmu FMUs (target: libcosim wit
 
 Usage: ``python benchmarks/cosim_speed.py [--duration 60] [--repeat 3]``
 """
+
 from __future__ import annotations
 
 import argparse
@@ -28,9 +29,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from cosim.libcosim import run_libcosim  # noqa: E402
 from cosim.master import run  # noqa: E402
 from cosim.scenario import load_scenario  # noqa: E402
-from cosim.libcosim import run_libcosim  # noqa: E402
 from pendubot_fmu.blocks import BASE_STEP  # noqa: E402
 from pendubot_fmu.fmi import cbuild  # noqa: E402
 from pendubot_fmu.fmi.build import build  # noqa: E402
@@ -56,8 +57,7 @@ def main() -> int:
         build(args.fmu_dir, types=sorted({n.fmu for n in scenario.nodes.values()}))
         best = {}
         for mode in ("inprocess", "fmu"):
-            results = [run(scenario, mode, tmp / mode, args.fmu_dir, plot=False, progress=False)
-                       for _ in range(args.repeat)]
+            results = [run(scenario, mode, tmp / mode, args.fmu_dir, plot=False, progress=False) for _ in range(args.repeat)]
             if not all(r.ok for r in results):
                 print(f"{mode}: run failed: {[r.message for r in results if not r.ok][0]}")
                 return 1
@@ -67,8 +67,10 @@ def main() -> int:
     print(f"NLC cascade, {args.duration:g} s simulated = {ticks} ticks of 5 ms, {n_fmus} nodes, best of {args.repeat}")
     print(f"{'mode':<10} {'loop s':>8} {'RTF loop':>9} {'whole s':>8} {'RTF whole':>10} {'us/tick':>8}")
     for mode, r in best.items():
-        print(f"{mode:<10} {r.loop_time:8.3f} {ticks * BASE_STEP / r.loop_time:9.1f} {r.wall_time:8.3f} "
-              f"{r.real_time_factor:10.1f} {r.loop_time / ticks * 1e6:8.1f}")
+        print(
+            f"{mode:<10} {r.loop_time:8.3f} {ticks * BASE_STEP / r.loop_time:9.1f} {r.wall_time:8.3f} "
+            f"{r.real_time_factor:10.1f} {r.loop_time / ticks * 1e6:8.1f}"
+        )
     fmu, inproc = best["fmu"], best["inprocess"]
     ratio = fmu.loop_time / inproc.loop_time
     cost = (fmu.loop_time - inproc.loop_time) / (ticks * n_fmus) * 1e6
@@ -80,10 +82,11 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="pendubot_bench_") as tmp:
         tmp = Path(tmp)
         exportable = derived(tmp, "bench_ssp", f"duration = {args.duration}\ndisturbances = []\n")
-        jacobi = min((run(exportable, "fmu", tmp / "j", args.fmu_dir, plot=False, progress=False, ordering="jacobi")
-                      for _ in range(args.repeat)), key=lambda r: r.loop_time)
-        lib = min((run_libcosim(exportable, tmp / "l", args.fmu_dir, plot=False) for _ in range(args.repeat)),
-                  key=lambda r: r.loop_time)
+        jacobi = min(
+            (run(exportable, "fmu", tmp / "j", args.fmu_dir, plot=False, progress=False, ordering="jacobi") for _ in range(args.repeat)),
+            key=lambda r: r.loop_time,
+        )
+        lib = min((run_libcosim(exportable, tmp / "l", args.fmu_dir, plot=False) for _ in range(args.repeat)), key=lambda r: r.loop_time)
     print(f"fmpy master (jacobi, FMUs): {jacobi.loop_time:.3f} s   libcosim (same FMUs, SSP): {lib.loop_time:.3f} s")
     print(f"libcosim / fmpy-master wall-time ratio: {lib.loop_time / jacobi.loop_time:.2f}   (target >= 1.5)")
 
@@ -92,16 +95,22 @@ def main() -> int:
         c_dir = tmp / "cfmus"
         cbuild.build(c_dir, types=sorted({n.fmu for n in scenario.nodes.values()}), windows=False, versions=("2.0",))
         c_scenario = derived(tmp, "bench_nlc_c", f"duration = {args.duration}\n")
-        c_fmu = min((run(c_scenario, "fmu", tmp / "c", c_dir, plot=False, progress=False) for _ in range(args.repeat)),
-                    key=lambda r: r.loop_time)
+        c_fmu = min(
+            (run(c_scenario, "fmu", tmp / "c", c_dir, plot=False, progress=False) for _ in range(args.repeat)), key=lambda r: r.loop_time
+        )
         exportable = derived(tmp, "bench_ssp_c", f"duration = {args.duration}\ndisturbances = []\n")
-        lib_c = min((run_libcosim(exportable, tmp / "lc", c_dir, plot=False, fmu_kind="c") for _ in range(args.repeat)),
-                    key=lambda r: r.loop_time)
-    print(f"C FMUs, fmpy master: {c_fmu.loop_time:.3f} s   in-process Python: {inproc.loop_time:.3f} s   "
-          f"ratio {c_fmu.loop_time / inproc.loop_time:.2f}   (target <= 1.0)")
-    print(f"libcosim, C FMUs: {lib_c.loop_time:.3f} s   fmpy master, pythonfmu FMUs: {fmu.loop_time:.3f} s "
-          f"(jacobi {jacobi.loop_time:.3f} s)   speed-up {fmu.loop_time / lib_c.loop_time:.2f}x "
-          f"(jacobi {jacobi.loop_time / lib_c.loop_time:.2f}x)   (target >= 3)")
+        lib_c = min(
+            (run_libcosim(exportable, tmp / "lc", c_dir, plot=False, fmu_kind="c") for _ in range(args.repeat)), key=lambda r: r.loop_time
+        )
+    print(
+        f"C FMUs, fmpy master: {c_fmu.loop_time:.3f} s   in-process Python: {inproc.loop_time:.3f} s   "
+        f"ratio {c_fmu.loop_time / inproc.loop_time:.2f}   (target <= 1.0)"
+    )
+    print(
+        f"libcosim, C FMUs: {lib_c.loop_time:.3f} s   fmpy master, pythonfmu FMUs: {fmu.loop_time:.3f} s "
+        f"(jacobi {jacobi.loop_time:.3f} s)   speed-up {fmu.loop_time / lib_c.loop_time:.2f}x "
+        f"(jacobi {jacobi.loop_time / lib_c.loop_time:.2f}x)   (target >= 3)"
+    )
     print(f"libcosim, C FMUs / libcosim, pythonfmu FMUs: {lib_c.loop_time / lib.loop_time:.2f}")
     return 0
 

@@ -19,6 +19,7 @@ docs/benchmarks.md). The report's C code took 150 us (NLC), 500 us (MPC-1), up t
 Usage: ``python benchmarks/mpc_solve.py [--stride 10] [--json FILE]`` (CasADi: ``pip install '.[bench]'``);
 ``--json`` also writes the rows as JSON (``pendubot reproduce`` reads them for its compute-time table).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -49,14 +50,18 @@ CONTROLLERS = {
     "NLC (5 ms)": lambda: NLCOuter(gain_design="lqr", candidate=5),
     "MPC-1 (5 ms, T = 5 ms, 20 it)": lambda: MPC1(candidate=5),
     "MPC-2 (25 ms, T = 0.5 s, 175 it)": lambda: MPC2(period=0.025, horizon=0.5, max_iter=175, candidate=5),
-    "MPC-2 as in the report (25 ms, gradient = report)": lambda: MPC2(period=0.025, horizon=0.5, max_iter=175,
-                                                                      candidate=5, gradient="report"),
-    "nonlinear MPC (0.4 s, T = 0.8 s, rti, 2 steps)": lambda: NonlinearMPC(period=0.4, horizon=0.8, h_pred=0.02,
-                                                                            candidate=8, newton_steps=2),
+    "MPC-2 as in the report (25 ms, gradient = report)": lambda: MPC2(
+        period=0.025, horizon=0.5, max_iter=175, candidate=5, gradient="report"
+    ),
+    "nonlinear MPC (0.4 s, T = 0.8 s, rti, 2 steps)": lambda: NonlinearMPC(
+        period=0.4, horizon=0.8, h_pred=0.02, candidate=8, newton_steps=2
+    ),
     "nonlinear MPC (0.4 s, T = 0.8 s, report's quasi-Newton)": lambda: NonlinearMPC(
-        period=0.4, horizon=0.8, h_pred=0.02, candidate=8, solver="quasi-newton", max_iter=200),
-    "nonlinear MPC (5 ms, T = 0.5 s, rti, 2 steps)": lambda: NonlinearMPC(period=0.005, horizon=0.5, h_pred=0.025,
-                                                                          candidate=8, newton_steps=2),
+        period=0.4, horizon=0.8, h_pred=0.02, candidate=8, solver="quasi-newton", max_iter=200
+    ),
+    "nonlinear MPC (5 ms, T = 0.5 s, rti, 2 steps)": lambda: NonlinearMPC(
+        period=0.005, horizon=0.5, h_pred=0.025, candidate=8, newton_steps=2
+    ),
     "constrained MPC (5 ms, 10 moves, T = 1 s)": lambda: ConstrainedMPC(candidate=5),
 }
 
@@ -65,8 +70,10 @@ def record_states() -> np.ndarray:
     """Filtered states [phi, phid, psi, psid] of the NLC cascade, one row per 5 ms."""
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "rec.toml"
-        path.write_text(f'extends = "{(ROOT / "cosim" / "scenarios" / "nlc_5ms.toml").as_posix()}"\nname = "rec"\n'
-                        'record = ["filter.phi", "filter.phid", "filter.psi", "filter.psid"]\n')
+        path.write_text(
+            f'extends = "{(ROOT / "cosim" / "scenarios" / "nlc_5ms.toml").as_posix()}"\nname = "rec"\n'
+            'record = ["filter.phi", "filter.phid", "filter.psi", "filter.psid"]\n'
+        )
         result = run(load_scenario(path), "inprocess", tmp, plot=False, progress=False)
         data = read_csv(result.csv_path)
     return np.column_stack([data[f"filter.{v}"] for v in ("phi", "phid", "psi", "psid")])
@@ -117,7 +124,7 @@ def casadi_solver(block):
 
     n = block.n_lambda
     lam = ca.MX.sym("lam", n)
-    par = ca.MX.sym("p", 4)                 # eta0 (2), phi0, psi0
+    par = ca.MX.sym("p", 4)  # eta0 (2), phi0, psi0
     h = block.p["h_pred"]
     if isinstance(block, NonlinearMPC):
         J, g2 = block.model.J, block.model.g2
@@ -135,7 +142,7 @@ def casadi_solver(block):
             k3 = f(x + h / 2 * k2, lp)
             k4 = f(x + h * k3, lp)
             x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            cost += 0.5 * h * (ca.mtimes([x.T, Q, x]) + block.R * lp ** 2)
+            cost += 0.5 * h * (ca.mtimes([x.T, Q, x]) + block.R * lp**2)
         cost += 0.5 * ca.mtimes([x.T, ca.DM(block.P), x])
     else:
         pred = block.predictor
@@ -147,12 +154,17 @@ def casadi_solver(block):
         m = block.model
         c0 = ca.cos(par[3] - par[2])
         jump = c0 + m.J2 / m.J
-        arm = ca.mtimes(ca.DM(block._eta1_rows), lam) + ca.mtimes(ca.DM(block._eta1_free), par[:2]) \
-            + (math.cos(block.p["psi_max"]) - jump) * ca.mtimes(ca.DM(block.onehot), lam) + jump * par[2]
+        arm = (
+            ca.mtimes(ca.DM(block._eta1_rows), lam)
+            + ca.mtimes(ca.DM(block._eta1_free), par[:2])
+            + (math.cos(block.p["psi_max"]) - jump) * ca.mtimes(ca.DM(block.onehot), lam)
+            + jump * par[2]
+        )
         g = arm
     nlp = {"x": lam, "p": par, "f": cost, "g": g}
-    solver = ca.nlpsol("s", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes",
-                                            "ipopt.warm_start_init_point": "yes"})
+    solver = ca.nlpsol(
+        "s", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.warm_start_init_point": "yes"}
+    )
     bound = math.sin(block.p["psi_max"]) if isinstance(block, ConstrainedMPC) else 0.0
     warm = [np.zeros(n)]
 
@@ -181,23 +193,29 @@ def main() -> int:
     states = record_states()
     try:
         import casadi  # noqa: F401
+
         have_casadi = True
     except ImportError:
         have_casadi = False
         print("CasADi is not installed (pip install '.[bench]'): the comparison is skipped")
-    print(f"{len(states)} recorded states of nlc_5ms; times per call in microseconds (wall; CPU: the calling "
-          f"thread's CPU time, without the time the machine ran other jobs); cost gap: the largest relative excess of "
-          f"our cost over IPOPT's optimum (the block's cost function at both solutions)")
-    print(f"{'controller':<58} {'calls':>6} {'p50':>8} {'p99':>8} {'CPU p50':>8} {'CPU p99':>8} {'IPOPT p50':>10} "
-          f"{'IPOPT p99':>10} {'ratio p50':>10} {'cost gap':>9}")
+    print(
+        f"{len(states)} recorded states of nlc_5ms; times per call in microseconds (wall; CPU: the calling "
+        f"thread's CPU time, without the time the machine ran other jobs); cost gap: the largest relative excess of "
+        f"our cost over IPOPT's optimum (the block's cost function at both solutions)"
+    )
+    print(
+        f"{'controller':<58} {'calls':>6} {'p50':>8} {'p99':>8} {'CPU p50':>8} {'CPU p99':>8} {'IPOPT p50':>10} "
+        f"{'IPOPT p99':>10} {'ratio p50':>10} {'cost gap':>9}"
+    )
     rows = []
     for name, make in CONTROLLERS.items():
         ours = time_ours(make, states)
         wall = ours["wall"]
-        rows.append({"name": name, "calls": len(wall), "p50_us": float(np.percentile(wall, 50)),
-                     "p99_us": float(np.percentile(wall, 99))})
-        line = (f"{name:<58} {len(wall):6d} {np.percentile(wall, 50):8.1f} {np.percentile(wall, 99):8.1f} "
-                f"{np.percentile(ours['cpu'], 50):8.1f} {np.percentile(ours['cpu'], 99):8.1f}")
+        rows.append({"name": name, "calls": len(wall), "p50_us": float(np.percentile(wall, 50)), "p99_us": float(np.percentile(wall, 99))})
+        line = (
+            f"{name:<58} {len(wall):6d} {np.percentile(wall, 50):8.1f} {np.percentile(wall, 99):8.1f} "
+            f"{np.percentile(ours['cpu'], 50):8.1f} {np.percentile(ours['cpu'], 99):8.1f}"
+        )
         if have_casadi and name != "NLC (5 ms)":
             block = make()
             solve = casadi_solver(block)
@@ -205,18 +223,24 @@ def main() -> int:
             every = max(1, args.stride // stride) if stride < args.stride else 1
             solved = [solve(s) for s in states[::stride][::every]]
             ipopt = np.array([t for t, _ in solved]) * 1e6
-            line += (f" {np.percentile(ipopt, 50):10.0f} {np.percentile(ipopt, 99):10.0f}"
-                     f" {np.percentile(ipopt, 50) / np.percentile(wall, 50):9.1f}x")
+            line += (
+                f" {np.percentile(ipopt, 50):10.0f} {np.percentile(ipopt, 99):10.0f}"
+                f" {np.percentile(ipopt, 50) / np.percentile(wall, 50):9.1f}x"
+            )
             if isinstance(block, NonlinearMPC):
                 # the same cost function (the block's) at our solution and at IPOPT's, on the same states
-                gaps = [(block.cost(lam, eta) - block.cost(x, eta)) / block.cost(x, eta)
-                        for lam, eta, (_, x) in zip(ours["lam"][::every], ours["eta"][::every], solved)]
+                gaps = [
+                    (block.cost(lam, eta) - block.cost(x, eta)) / block.cost(x, eta)
+                    for lam, eta, (_, x) in zip(ours["lam"][::every], ours["eta"][::every], solved)
+                ]
                 line += f" {max(gaps):9.1e}"
         print(line)
         if name.endswith("steps)"):
             latency = ours["latency"]
-            print(f"{'  state in -> lambda out (without the preparation)':<58} {len(latency):6d} "
-                  f"{np.percentile(latency, 50):8.1f} {np.percentile(latency, 99):8.1f}")
+            print(
+                f"{'  state in -> lambda out (without the preparation)':<58} {len(latency):6d} "
+                f"{np.percentile(latency, 50):8.1f} {np.percentile(latency, 99):8.1f}"
+            )
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2) + "\n", encoding="utf-8")
     return 0

@@ -17,6 +17,7 @@ times (default 3) with the order rotated each round, and report the median of th
 
 Usage: ``python benchmarks/sweep_scaling.py [--runs 64] [--duration 10] [--rounds 3] [--queued 10000]``
 """
+
 from __future__ import annotations
 
 import argparse
@@ -39,8 +40,8 @@ import psutil  # noqa: E402  (a dependency of distributed)
 from cosim.master import run  # noqa: E402
 from cosim.results import read_csv  # noqa: E402
 from cosim.scenario import load_scenario  # noqa: E402
-from pendubot.studies.sweep_metrics import Criteria, compute  # noqa: E402
 from pendubot.studies.sweep import connect, run_sweep  # noqa: E402
+from pendubot.studies.sweep_metrics import Criteria, compute  # noqa: E402
 from pendubot.studies.sweep_spec import load_spec, spec_points  # noqa: E402
 from pendubot_fmu.fmi.build import build  # noqa: E402
 
@@ -88,8 +89,10 @@ def machine() -> str:
     except OSError:
         pass
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
-    return (f"{model}, {os.cpu_count()} cores, {psutil.virtual_memory().total / 2**30:.0f} GiB, Python "
-            f"{platform.python_version()}, load average at start {load}")
+    return (
+        f"{model}, {os.cpu_count()} cores, {psutil.virtual_memory().total / 2**30:.0f} GiB, Python "
+        f"{platform.python_version()}, load average at start {load}"
+    )
 
 
 def plain_loop(spec, fmu_dir: Path) -> float:
@@ -107,8 +110,9 @@ def plain_loop_apart(spec_path: Path, fmu_dir: Path) -> float:
     """:func:`plain_loop` in a fresh process, as each Dask block runs in fresh runner processes (this
     one has run the Dask blocks' clients and schedulers); the loop's own wall time (s), imports
     excluded."""
-    out = subprocess.run([sys.executable, __file__, "--plain-loop", str(spec_path), str(fmu_dir)], check=True,
-                         capture_output=True, text=True).stdout
+    out = subprocess.run(
+        [sys.executable, __file__, "--plain-loop", str(spec_path), str(fmu_dir)], check=True, capture_output=True, text=True
+    ).stdout
     return float(out.split()[-1])
 
 
@@ -159,10 +163,10 @@ def scaling(spec, fmu_dir: Path, tmp: Path, args) -> list[str]:
     configs = ["dask1", "dask2", "loop"]
     wall: dict[str, list[float]] = {c: [] for c in configs}
     steady: dict[str, list[float]] = {c: [] for c in configs}
-    inside: dict[str, list[float]] = {"dask1": [], "dask2": []}    # the runner's own time per run (rows' wall_time)
+    inside: dict[str, list[float]] = {"dask1": [], "dask2": []}  # the runner's own time per run (rows' wall_time)
     startups: dict[str, list[float]] = {"dask1": [], "dask2": []}
     for r in range(args.rounds):
-        for config in configs[r % 3:] + configs[:r % 3]:
+        for config in configs[r % 3 :] + configs[: r % 3]:
             if config == "loop":
                 seconds = plain_loop_apart(spec.path, fmu_dir)
                 wall[config].append(seconds)
@@ -175,8 +179,14 @@ def scaling(spec, fmu_dir: Path, tmp: Path, args) -> list[str]:
                 client.wait_for_workers(n)
                 startups[config].append(time.perf_counter() - t0)
                 address = cluster.scheduler_address
-                run_sweep(spec.job, lambda n=n: itertools.islice(spec_points(spec), 2 * n), tmp / f"warm-{config}-{r}",
-                          scheduler=address, fmu_dir=fmu_dir, progress=False)
+                run_sweep(
+                    spec.job,
+                    lambda n=n: itertools.islice(spec_points(spec), 2 * n),
+                    tmp / f"warm-{config}-{r}",
+                    scheduler=address,
+                    fmu_dir=fmu_dir,
+                    progress=False,
+                )
                 stamps: list[float] = []
                 times: list[float] = []
 
@@ -184,14 +194,21 @@ def scaling(spec, fmu_dir: Path, tmp: Path, args) -> list[str]:
                     stamps.append(time.perf_counter())
                     times.append(row["wall_time"])
 
-                summary = run_sweep(spec.job, lambda: spec_points(spec), tmp / f"out-{config}-{r}", scheduler=address,
-                                    fmu_dir=fmu_dir, progress=False, on_row=on_row)
+                summary = run_sweep(
+                    spec.job,
+                    lambda: spec_points(spec),
+                    tmp / f"out-{config}-{r}",
+                    scheduler=address,
+                    fmu_dir=fmu_dir,
+                    progress=False,
+                    on_row=on_row,
+                )
             finally:
                 client.close()
                 cluster.close()
             assert summary.new == args.runs and summary.counts["ok"] == args.runs, summary
             wall[config].append(summary.wall_time)
-            steady[config].append((stamps[-1] - stamps[0]) / (len(stamps) - 1))   # s per run once started
+            steady[config].append((stamps[-1] - stamps[0]) / (len(stamps) - 1))  # s per run once started
             inside[config].append(statistics.median(times))
 
     def ratio(figures, a, b):
@@ -218,8 +235,8 @@ def scaling(spec, fmu_dir: Path, tmp: Path, args) -> list[str]:
         f"  Dask, 1 worker   {med['dask1']:8.1f} s   ({simulated / med['dask1']:6.1f} s simulated per s)",
         f"  Dask, 2 workers  {med['dask2']:8.1f} s   ({simulated / med['dask2']:6.1f} s simulated per s)",
         f"  plain loop       {med['loop']:8.1f} s   ({simulated / med['loop']:6.1f} s simulated per s)",
-        "  per round, s (dask1 / dask2 / loop): " + "; ".join(
-            f"{a:.1f} / {b:.1f} / {c:.1f}" for a, b, c in zip(wall["dask1"], wall["dask2"], wall["loop"])),
+        "  per round, s (dask1 / dask2 / loop): "
+        + "; ".join(f"{a:.1f} / {b:.1f} / {c:.1f}" for a, b, c in zip(wall["dask1"], wall["dask2"], wall["loop"])),
     ]
 
 
@@ -233,7 +250,7 @@ def main() -> int:
     parser.add_argument("--skip-memory", action="store_true")
     parser.add_argument("--plain-loop", nargs=2, metavar=("SPEC", "FMU_DIR"), help=argparse.SUPPRESS)
     args = parser.parse_args()
-    if args.plain_loop:                          # the child of plain_loop_apart
+    if args.plain_loop:  # the child of plain_loop_apart
         print(f"{plain_loop(load_spec(Path(args.plain_loop[0])), Path(args.plain_loop[1])):.6f}")
         return 0
     print(f"machine: {machine()}")
@@ -266,13 +283,11 @@ def main() -> int:
                     peaks["runner"] = max(peaks["runner"], r)
 
             with MemorySampler() as sampler:
-                summary = run_sweep(spec.job, lambda: spec_points(spec), tmp / "trivial_out", workers=2,
-                                    progress=False, on_row=on_row)
+                summary = run_sweep(spec.job, lambda: spec_points(spec), tmp / "trivial_out", workers=2, progress=False, on_row=on_row)
             mb = sampler.client_mb
             tenth = max(1, len(mb) // 10)
             memory = [
-                f"{args.queued} queued runs of a trivial scenario (plant alone, 5 ms, in-process), 2 workers, "
-                f"{summary.wall_time:.0f} s:",
+                f"{args.queued} queued runs of a trivial scenario (plant alone, 5 ms, in-process), 2 workers, {summary.wall_time:.0f} s:",
                 f"  client RSS: first 10 % of the run {max(mb[:tenth]):.0f} MB, last 10 % {max(mb[-tenth:]):.0f} MB, "
                 f"peak {max(mb):.0f} MB  (target < 300 MB, flat)",
                 f"  worker RSS peak {peaks['worker']:.0f} MB, runner process RSS peak {peaks['runner']:.0f} MB",

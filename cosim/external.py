@@ -8,6 +8,7 @@ file that names it) is described by :func:`interface_of`, which reads the FMU's
 master and the SSP export treat it like one of ours. It cannot run in-process: an external
 node always runs as an FMU (in either ``--mode``). See docs/byo_controller.md.
 """
+
 from __future__ import annotations
 
 import math
@@ -21,9 +22,23 @@ from typing import Any
 from pendubot_fmu.blocks import BASE_STEP, ParameterError, Var
 
 #: FMI 2.0 and 3.0 variable types and the Python type that holds their values.
-_TYPES = {"Real": float, "Integer": int, "Enumeration": int, "Boolean": bool, "String": str,
-          "Float64": float, "Float32": float, "Int8": int, "UInt8": int, "Int16": int, "UInt16": int,
-          "Int32": int, "UInt32": int, "Int64": int, "UInt64": int}
+_TYPES = {
+    "Real": float,
+    "Integer": int,
+    "Enumeration": int,
+    "Boolean": bool,
+    "String": str,
+    "Float64": float,
+    "Float32": float,
+    "Int8": int,
+    "UInt8": int,
+    "Int16": int,
+    "UInt16": int,
+    "Int32": int,
+    "UInt32": int,
+    "Int64": int,
+    "UInt64": int,
+}
 #: The FMI versions an external node may have.
 FMI_VERSIONS = ("2.0", "3.0")
 #: Largest external FMU file (bytes): a compiled controller FMU is a few hundred KB, one that
@@ -89,8 +104,7 @@ class ExternalInterface:
         spec = {v.name: v for v in cls.parameters}
         for name, value in params.items():
             if name not in spec:
-                raise ParameterError(name, f"not a parameter of {cls.info.path.name} "
-                                           f"(parameters: {', '.join(spec) or 'none'})")
+                raise ParameterError(name, f"not a parameter of {cls.info.path.name} (parameters: {', '.join(spec) or 'none'})")
             value = spec[name].coerce(value)
             if isinstance(value, float) and not math.isfinite(value):
                 raise ParameterError(name, f"must be finite (got {value})")
@@ -124,7 +138,7 @@ def interface_of(path: Path) -> type[ExternalInterface]:
     path = Path(path)
     try:
         file_stat = os.stat(path)
-    except ValueError:                             # an embedded NUL byte
+    except ValueError:  # an embedded NUL byte
         raise ExternalFMUError("the path contains a NUL byte") from None
     except OSError as exc:
         raise ExternalFMUError(f"no such FMU {path} ({exc.strerror})") from None
@@ -134,7 +148,7 @@ def interface_of(path: Path) -> type[ExternalInterface]:
         raise ExternalFMUError(f"{path} has {file_stat.st_size} bytes, at most {MAX_FMU_BYTES} allowed")
     try:
         md = read_model_description(str(path))
-    except Exception as exc:                       # fmpy raises plain Exceptions for bad archives and XML
+    except Exception as exc:  # fmpy raises plain Exceptions for bad archives and XML
         raise ExternalFMUError(f"{path.name}: not a readable FMU ({_first_line(exc)})") from None
     if md.fmiVersion not in FMI_VERSIONS:
         raise ExternalFMUError(f"{path.name}: FMI {md.fmiVersion} is not supported (FMI 2.0 and 3.0 co-simulation)")
@@ -149,23 +163,29 @@ def interface_of(path: Path) -> type[ExternalInterface]:
         if getattr(v, "dimensions", None):
             raise ExternalFMUError(f"{path.name}: variable '{v.name}' is an array (scalar variables only)")
         if "." in v.name or "[" in v.name:
-            raise ExternalFMUError(f"{path.name}: variable '{v.name}': names with '.' or '[' cannot be "
-                                   f"addressed as 'node.variable'")
+            raise ExternalFMUError(f"{path.name}: variable '{v.name}': names with '.' or '[' cannot be addressed as 'node.variable'")
         if v.causality == "input" and _TYPES[v.type] not in (float, int):
-            raise ExternalFMUError(f"{path.name}: input '{v.name}' is {v.type}: the master exchanges Real and "
-                                   f"Integer inputs only")
+            raise ExternalFMUError(f"{path.name}: input '{v.name}' is {v.type}: the master exchanges Real and Integer inputs only")
         groups[v.causality].append(_var(v))
     inputs = {v.name for v in groups["input"]}
-    feedthrough = any(u.dependencies is None or any(d.name in inputs for d in u.dependencies)
-                      for u in md.outputs) if inputs else False
+    feedthrough = any(u.dependencies is None or any(d.name in inputs for d in u.dependencies) for u in md.outputs) if inputs else False
     experiment = md.defaultExperiment
     step = float(experiment.stepSize) if experiment is not None and experiment.stepSize else None
-    info = FMUInfo(path, md.fmiVersion, md.coSimulation.modelIdentifier, step,
-                   bool(md.coSimulation.canHandleVariableCommunicationStepSize))
-    return type(f"External_{md.coSimulation.modelIdentifier}", (ExternalInterface,), {
-        "type_name": path.name, "model_name": md.modelName, "description": md.description or "",
-        "parameters": tuple(groups["parameter"]), "inputs": tuple(groups["input"]),
-        "outputs": tuple(groups["output"]), "feedthrough": feedthrough, "info": info})
+    info = FMUInfo(path, md.fmiVersion, md.coSimulation.modelIdentifier, step, bool(md.coSimulation.canHandleVariableCommunicationStepSize))
+    return type(
+        f"External_{md.coSimulation.modelIdentifier}",
+        (ExternalInterface,),
+        {
+            "type_name": path.name,
+            "model_name": md.modelName,
+            "description": md.description or "",
+            "parameters": tuple(groups["parameter"]),
+            "inputs": tuple(groups["input"]),
+            "outputs": tuple(groups["output"]),
+            "feedthrough": feedthrough,
+            "info": info,
+        },
+    )
 
 
 def node_ticks(cls: type[ExternalInterface], period: float | None) -> int:
@@ -186,8 +206,7 @@ def node_ticks(cls: type[ExternalInterface], period: float | None) -> int:
     if info.step_size is not None:
         k = period / info.step_size
         if abs(k - round(k)) > 1e-9 or round(k) < 1:
-            raise ParameterError("period", f"{period!r} s is not a whole number of {info.path.name}'s step size "
-                                           f"{info.step_size!r} s")
+            raise ParameterError("period", f"{period!r} s is not a whole number of {info.path.name}'s step size {info.step_size!r} s")
     return n
 
 

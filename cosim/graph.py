@@ -16,6 +16,7 @@ Time is an integer tick count of the base step (``t = tick / TICKS_PER_SECOND``)
 :class:`Node` publishes its outputs in ``pub``; a node that is not due holds them
 (zero-order hold). See ``docs/master.md`` for the semantics of each algorithm.
 """
+
 from __future__ import annotations
 
 import enum
@@ -261,8 +262,7 @@ class Jacobi(StepAlgorithm):
     def start(self, nodes, observers) -> None:
         self.nodes = list(nodes)
         self.observers = list(observers)
-        self.exchanges = [(node.u, j, src, pos, math.lcm(src.n, node.n))
-                          for node in self.nodes for j, src, pos in node.links]
+        self.exchanges = [(node.u, j, src, pos, math.lcm(src.n, node.n)) for node in self.nodes for j, src, pos in node.links]
         self.exchange(0)
 
     def exchange(self, counter: int) -> None:
@@ -284,7 +284,7 @@ class Jacobi(StepAlgorithm):
                     u[j] = manipulator.value_at(tick)
                 node.pending = node.runtime.step(tick, node.n, u)
         self.current = None
-        for node in self.nodes:                   # a step's outputs belong to its end
+        for node in self.nodes:  # a step's outputs belong to its end
             if (tick + 1) % node.n == 0:
                 node.pub = node.pending
         self.exchange(tick + 1)
@@ -318,8 +318,7 @@ class RealTime(StepAlgorithm):
     __slots__ = ("inner", "period_ns", "t0", "lateness", "keep")
     name = "real-time"
 
-    def __init__(self, inner: StepAlgorithm | None = None, period_ns: int = round(BASE_STEP * 1e9),
-                 keep: bool = True):
+    def __init__(self, inner: StepAlgorithm | None = None, period_ns: int = round(BASE_STEP * 1e9), keep: bool = True):
         super().__init__()
         self.inner = inner if inner is not None else GaussSeidel()
         self.period_ns = period_ns
@@ -407,15 +406,13 @@ class LimitCheck:
         for source, pos, bound, name in self.limits:
             value = source.pub[pos]
             if not abs(value) <= bound:
-                raise LossOfControl(f"loss of control at t = {tick_time(tick):.3f} s: |{name}| = {abs(value):.4g} "
-                                    f"> {bound:.4g}")
+                raise LossOfControl(f"loss of control at t = {tick_time(tick):.3f} s: |{name}| = {abs(value):.4g} > {bound:.4g}")
         row = self.rows.row
         total = sum(row)
-        if total - total != 0.0:                   # NaN or +-inf somewhere (or an overflow of the sum)
+        if total - total != 0.0:  # NaN or +-inf somewhere (or an overflow of the sum)
             bad = next((value for value in row if not math.isfinite(value)), None)
             if bad is not None:
-                raise LossOfControl(f"loss of control at t = {tick_time(tick):.3f} s: a recorded value is NaN or "
-                                    f"infinite ({bad})")
+                raise LossOfControl(f"loss of control at t = {tick_time(tick):.3f} s: a recorded value is NaN or infinite ({bad})")
 
 
 class Stop(enum.Enum):
@@ -455,8 +452,13 @@ class Outcome:
         return tick_time(self.ticks)
 
 
-def execute(nodes: Sequence[Node], algorithm: StepAlgorithm, observers: Sequence[Observer], n_ticks: int,
-            progress: Callable[[int], Any] | None = None) -> Outcome:
+def execute(
+    nodes: Sequence[Node],
+    algorithm: StepAlgorithm,
+    observers: Sequence[Observer],
+    n_ticks: int,
+    progress: Callable[[int], Any] | None = None,
+) -> Outcome:
     """Run ticks ``0 .. n_ticks`` of ``nodes`` (in execution order) with ``algorithm``.
 
     Parameters

@@ -5,6 +5,7 @@ exchange: the fmpy master's ``ordering = "jacobi"`` (:class:`cosim.graph.Jacobi`
 the same, and the two give the same CSV. The loss-of-control limits are checked on every
 row by the kernel's :class:`cosim.graph.LimitCheck`.
 """
+
 from __future__ import annotations
 
 import re
@@ -14,11 +15,11 @@ from pathlib import Path
 
 from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND, tick_time
 
+from .external import fmu_info
 from .graph import LimitCheck, LossOfControl, Outcome, Stop
 from .master import RunResult
 from .results import CsvRecorder, plot_run
 from .scenario import Scenario
-from .external import fmu_info
 from .ssp import SspError, check_ssp, export_ssp
 
 
@@ -32,8 +33,14 @@ class _Row:
         self.row: list = []
 
 
-def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: Path | str = "fmus",
-                 plot: bool = True, chunk: int = 200, fmu_kind: str = "python") -> RunResult:
+def run_libcosim(
+    scenario: Scenario,
+    out_dir: Path | str = "results",
+    fmu_dir: Path | str = "fmus",
+    plot: bool = True,
+    chunk: int = 200,
+    fmu_kind: str = "python",
+) -> RunResult:
     """Run ``scenario`` in libcosim (exported as an SSP) and write the same result files as the fmpy master.
 
     libcosim's fixed-step algorithm steps every component on the values of the previous
@@ -49,16 +56,18 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
         When the scenario cannot be exported, or has an external FMI 3.0 node (libcosim runs
         FMI 2.0 FMUs only).
     """
+    from libcosimpy._internal import get_last_error_message
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy._internal import get_last_error_message
 
     for node in scenario.nodes.values():
         if node.source is not None and fmu_info(node.block_class).fmi_version != "2.0":
-            raise SspError(f"{scenario.path}: nodes.{node.name}.fmu: {node.source.name} is FMI "
-                           f"{fmu_info(node.block_class).fmi_version}; libcosim runs FMI 2.0 FMUs only (export-ssp carries it)")
+            raise SspError(
+                f"{scenario.path}: nodes.{node.name}.fmu: {node.source.name} is FMI "
+                f"{fmu_info(node.block_class).fmi_version}; libcosim runs FMI 2.0 FMUs only (export-ssp carries it)"
+            )
     log_output_level(CosimLogLevel.ERROR)
     out_dir = Path(out_dir)
     n_total = scenario.n_ticks
@@ -70,8 +79,7 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
         observer = CosimObserver.create_time_series(buffer_size=n_total + 2)
         execution.add_observer(observer=observer)
         index = {info.name.decode(): info.index for info in execution.slave_infos()}
-        refs = {name: {v.name.decode(): v.reference for v in execution.slave_variables(slave_index=i)}
-                for name, i in index.items()}
+        refs = {name: {v.name.decode(): v.reference for v in execution.slave_variables(slave_index=i)} for name, i in index.items()}
         columns = [str(p) for p in scenario.record]
         ports = list(scenario.record) + [p for p in scenario.limits if p not in scenario.record]
         series = []
@@ -83,8 +91,7 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
             fetch = observer.time_series_real_samples if var.type is float else observer.time_series_integer_samples
             series.append((fetch, slave, ref, scenario.nodes[port.node].n_ticks))
         current = _Row()
-        check = LimitCheck([(current, 1 + ports.index(p), bound, str(p)) for p, bound in scenario.limits.items()],
-                           current)
+        check = LimitCheck([(current, 1 + ports.index(p), bound, str(p)) for p, bound in scenario.limits.items()], current)
         out_dir.mkdir(parents=True, exist_ok=True)
         csv_path = out_dir / f"{scenario.name}.csv"
         png_path = out_dir / f"{scenario.name}.png"
@@ -92,10 +99,10 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
         outcome = Outcome(n_total, Stop.COMPLETED, "completed")
         with CsvRecorder(csv_path, columns) as recorder:
             loop_start = time.perf_counter()
-            got: list[dict[int, float]] = [{} for _ in series]   # per variable: step number -> value
-            cursor = 0                                # next row to write
-            stepped = 0                               # steps taken
-            ended = None                              # (reason, message) when a component ended the run
+            got: list[dict[int, float]] = [{} for _ in series]  # per variable: step number -> value
+            cursor = 0  # next row to write
+            stepped = 0  # steps taken
+            ended = None  # (reason, message) when a component ended the run
             while cursor <= n_total and outcome.ok and ended is None:
                 # the observer delivers a call's last step with the next call: allow one step past the end
                 target = min(stepped + chunk, n_total + 1)
@@ -108,8 +115,7 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
                     ended = _ended(get_last_error_message(), stepped)
                 for known, (fetch, slave, ref, _) in zip(got, series):
                     first = max(known) + 1 if known else 0
-                    _, steps, values = fetch(slave_index=slave, value_reference=ref, from_step=first,
-                                             sample_count=stepped - first + 1)
+                    _, steps, values = fetch(slave_index=slave, value_reference=ref, from_step=first, sample_count=stepped - first + 1)
                     known.update(zip(steps, values))
                 while cursor <= n_total and outcome.ok:
                     # a component sub-sampled by n holds its value between its samples at multiples of n
@@ -117,7 +123,7 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
                     if not all(k in known for k, known in zip(keys, got)):
                         break
                     row = [cursor / TICKS_PER_SECOND] + [known[k] for k, known in zip(keys, got)]
-                    recorder.write(row[:1 + len(columns)])
+                    recorder.write(row[: 1 + len(columns)])
                     current.pub = current.row = row
                     try:
                         check.observe(cursor)
@@ -131,10 +137,18 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
         wall = time.perf_counter() - start
     plotted = bool(plot and rows)
     if plotted:
-        plot_run(csv_path, png_path, _first(columns, ".phi"), _first(columns, ".psi"), _first(columns, ".yref"),
-                 _first(columns, "inner.u") or _first(columns, ".u"), f"{scenario.name} (libcosim)")
-    return RunResult(outcome.ticks, outcome.reason, outcome.message, rows, csv_path, png_path if plotted else None,
-                     wall, "libcosim", loop_time)
+        plot_run(
+            csv_path,
+            png_path,
+            _first(columns, ".phi"),
+            _first(columns, ".psi"),
+            _first(columns, ".yref"),
+            _first(columns, "inner.u") or _first(columns, ".u"),
+            f"{scenario.name} (libcosim)",
+        )
+    return RunResult(
+        outcome.ticks, outcome.reason, outcome.message, rows, csv_path, png_path if plotted else None, wall, "libcosim", loop_time
+    )
 
 
 #: libcosim's error when a component's fmi2DoStep returned fmi2Discard (it does not ask fmi2Terminated).
@@ -157,5 +171,3 @@ def _ended(error: str, stepped: int) -> tuple[Stop, str]:
 
 def _first(columns, suffix):
     return next((c for c in columns if c.endswith(suffix)), None)
-
-

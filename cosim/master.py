@@ -17,6 +17,7 @@ After the last tick, step 1 and 2 run once more so the result ends at the
 scenario's duration. The same loop drives in-process blocks and FMUs; see
 ``docs/master.md``.
 """
+
 from __future__ import annotations
 
 import logging
@@ -29,8 +30,7 @@ from pathlib import Path
 from pendubot_fmu.blocks import BASE_STEP
 
 from . import MODES
-from .graph import (ALGORITHMS, LimitCheck, LossOfControl, Node, Observer, Outcome, Recorder, Stop, execute,
-                    execution_order, wire)
+from .graph import ALGORITHMS, LimitCheck, LossOfControl, Node, Observer, Outcome, Recorder, Stop, execute, execution_order, wire
 from .results import CsvRecorder, plot_run
 from .runtime import open_runtime
 from .scenario import NAME_PATTERN, Scenario, ScenarioError
@@ -59,8 +59,15 @@ class RunResult(Outcome):
         return self.ticks * BASE_STEP / self.wall_time if self.wall_time > 0 else math.inf
 
 
-def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", fmu_dir: Path | str = "fmus",
-        plot: bool = True, progress: bool = True, ordering: str = "gauss-seidel") -> RunResult:
+def run(
+    scenario: Scenario,
+    mode: str = "fmu",
+    out_dir: Path | str = "results",
+    fmu_dir: Path | str = "fmus",
+    plot: bool = True,
+    progress: bool = True,
+    ordering: str = "gauss-seidel",
+) -> RunResult:
     """Co-simulate a scenario and write ``<out_dir>/<name>.csv`` (and ``.png``).
 
     Parameters
@@ -112,7 +119,7 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
             spec = scenario.nodes[name]
             nodes[name] = Node(name, open_runtime(spec, mode, fmu_dir, scenario.duration, needed[name]), spec)
         out_dir.mkdir(parents=True, exist_ok=True)
-        png_path.unlink(missing_ok=True)      # never leave the plot of an earlier run beside new results
+        png_path.unlink(missing_ok=True)  # never leave the plot of an earlier run beside new results
         with CsvRecorder(csv_path, [str(p) for p in scenario.record]) as sink:
             wiring = wire(scenario, nodes)
             recorder = Recorder(sink, wiring.record)
@@ -120,8 +127,9 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
             bar = _progress_bar(scenario.n_ticks, progress, scenario.name)
             loop_start = time.perf_counter()
             try:
-                outcome = execute(list(nodes.values()), ALGORITHMS[ordering](), observers, scenario.n_ticks,
-                                  bar.update if bar is not None else None)
+                outcome = execute(
+                    list(nodes.values()), ALGORITHMS[ordering](), observers, scenario.n_ticks, bar.update if bar is not None else None
+                )
             finally:
                 if bar is not None:
                     bar.close()
@@ -132,12 +140,11 @@ def run(scenario: Scenario, mode: str = "fmu", out_dir: Path | str = "results", 
             node.runtime.close()
     wall = time.perf_counter() - start
     if not outcome.ok:
-        log.info("%s: %s", scenario.name, outcome.message)     # the result carries it; the caller reports it
+        log.info("%s: %s", scenario.name, outcome.message)  # the result carries it; the caller reports it
     plotted = bool(plot and rows)
     if plotted:
         _plot(scenario, csv_path, png_path, outcome.ok, outcome.message)
-    return RunResult(outcome.ticks, outcome.reason, outcome.message, rows, csv_path, png_path if plotted else None, wall,
-                     mode, loop_time)
+    return RunResult(outcome.ticks, outcome.reason, outcome.message, rows, csv_path, png_path if plotted else None, wall, mode, loop_time)
 
 
 def check_run_options(scenario: Scenario, mode: str, ordering: str) -> None:
@@ -168,7 +175,7 @@ def result_path(out_dir: Path | str, scenario: Scenario, suffix: str) -> Path:
 
 
 def _progress_bar(n_total: int, enabled: bool, name: str):
-    if not enabled or not sys.stderr.isatty():          # no bar in logs and pipes
+    if not enabled or not sys.stderr.isatty():  # no bar in logs and pipes
         return None
     from tqdm import tqdm
 
@@ -185,8 +192,8 @@ def _plot(scenario: Scenario, csv_path: Path, png_path: Path, ok: bool, message:
         return None
 
     yref = next((c for c in columns if c.endswith(".yref")), None)
-    motor = [str(src) for src, dst in scenario.connections
-             if dst.node == scenario.plant and dst.variable == "u" and str(src) in columns]
+    motor = [str(src) for src, dst in scenario.connections if dst.node == scenario.plant and dst.variable == "u" and str(src) in columns]
     title = f"{scenario.name}" + ("" if ok else f" - FAILED: {message}")
-    plot_run(csv_path, png_path, first(("plant",), "phi"), first(("plant",), "psi"), yref,
-             motor[0] if motor else first(("inner",), "u"), title)
+    plot_run(
+        csv_path, png_path, first(("plant",), "phi"), first(("plant",), "psi"), yref, motor[0] if motor else first(("inner",), "u"), title
+    )

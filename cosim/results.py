@@ -4,6 +4,7 @@ The CSV has a ``time`` column (s) and one column per recorded variable named
 ``<node>.<variable>``. Floats are written with Python's shortest round-trip
 representation, so a CSV read back gives the simulated doubles exactly.
 """
+
 from __future__ import annotations
 
 import csv
@@ -30,8 +31,8 @@ class CsvRecorder:
         self._file = open(self.path, "w", newline="", encoding="utf-8")
         csv.writer(self._file).writerow(["time", *columns])
         self._flush_every = flush_every
-        self._format = ",".join(["%r"] * (1 + len(columns)))   # repr of every value, as ",".join(map(repr, row))
-        self._lines: list[str] = []           # rows formatted since the last flush
+        self._format = ",".join(["%r"] * (1 + len(columns)))  # repr of every value, as ",".join(map(repr, row))
+        self._lines: list[str] = []  # rows formatted since the last flush
         self._flushed = 0
 
     @property
@@ -90,8 +91,9 @@ def read_csv(path: Path) -> dict[str, np.ndarray]:
     return {name: data[:, i] for i, name in enumerate(header)}
 
 
-def plot_run(csv_path: Path, png_path: Path, phi: str | None, psi: str | None, yref: str | None,
-             voltage: str | None, title: str = "") -> Path:
+def plot_run(
+    csv_path: Path, png_path: Path, phi: str | None, psi: str | None, yref: str | None, voltage: str | None, title: str = ""
+) -> Path:
     """Plot phi, yref and psi against time (report Fig. 6.1) and the voltage below.
 
     Parameters

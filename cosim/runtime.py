@@ -5,6 +5,7 @@ Both kinds expose the same small protocol used by the master's tick loop:
 current published output values), ``step(tick, n_ticks, u)`` returning the new
 output values, and ``close()``.
 """
+
 from __future__ import annotations
 
 import atexit
@@ -19,8 +20,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from fmpy import calloc, extract, free, read_model_description
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.logging import addLoggerProxy
 
 from pendubot_fmu.blocks import TICKS_PER_SECOND, variable_layout
@@ -65,7 +65,7 @@ def _route(environment, instance, status, category, message) -> None:
     sink = _SINKS.get(environment or 0)
     if sink is not None:
         sink(status, text)
-    else:                                       # an instance of this process that is not ours
+    else:  # an instance of this process that is not ours
         log.log(_LEVELS.get(status, logging.INFO), "[%s] %s", (instance or b"?").decode("utf-8", "replace"), text)
 
 
@@ -146,17 +146,17 @@ class FMURuntime:
         node = self.node
         md = read_model_description(str(self.path))
         by_name = {v.name: v for v in md.modelVariables}
-        layout = variable_layout(node.block_class) if node.source is None else []   # an external FMU: as read
+        layout = variable_layout(node.block_class) if node.source is None else []  # an external FMU: as read
         for var, causality in layout:
             fv = by_name.get(var.name)
             if fv is None or fv.causality != causality or fv.type != var.fmi_type:
-                raise NodeError(f"{self.path.name}: variable '{var.name}' does not match block '{node.fmu}'; "
-                                f"rebuild the FMUs (pendubot build --force)")
+                raise NodeError(
+                    f"{self.path.name}: variable '{var.name}' does not match block '{node.fmu}'; rebuild the FMUs (pendubot build --force)"
+                )
         folder = unpacked(self.path)
-        if "pythonfmu" in (md.generationTool or "").lower():     # C FMUs (C twins, external ones) need no slave module
+        if "pythonfmu" in (md.generationTool or "").lower():  # C FMUs (C twins, external ones) need no slave module
             check_unpacked(self.path, Path(folder))
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder,
-                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName=node.name)
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=node.name)
         self._callbacks = fmi2_callbacks(self._log)
         try:
             fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
@@ -167,8 +167,7 @@ class FMURuntime:
         params = node.all_parameters()
         for var in node.block_class.all_parameters():
             if var.name in params:
-                setter = {"Real": fmu.setReal, "Integer": fmu.setInteger,
-                          "Boolean": fmu.setBoolean, "String": fmu.setString}[var.fmi_type]
+                setter = {"Real": fmu.setReal, "Integer": fmu.setInteger, "Boolean": fmu.setBoolean, "String": fmu.setString}[var.fmi_type]
                 self._guard(setter, [by_name[var.name].valueReference], [params[var.name]])
         self._guard(fmu.setupExperiment, startTime=0.0, stopTime=stop_time)
         self._guard(fmu.enterInitializationMode)
@@ -204,7 +203,7 @@ class FMURuntime:
         dll = ctypes.PyDLL(None, handle=fmu.dll._handle)
         for name in ("fmi2SetReal", "fmi2SetInteger", "fmi2DoStep", "fmi2GetReal", "fmi2GetInteger"):
             getattr(dll, name).restype = ctypes.c_int
-        self._c_get_boolean_status = getattr(dll, "fmi2GetBooleanStatus", None)     # an FMU may lack it
+        self._c_get_boolean_status = getattr(dll, "fmi2GetBooleanStatus", None)  # an FMU may lack it
         self._c_set_real, self._c_set_int = dll.fmi2SetReal, dll.fmi2SetInteger
         self._c_do_step, self._c_get_real, self._c_get_int = dll.fmi2DoStep, dll.fmi2GetReal, dll.fmi2GetInteger
         self._component = ctypes.c_void_p(fmu.component)
@@ -325,8 +324,7 @@ class FMU3Runtime:
         self._vr = {v.name: v.valueReference for v in md.modelVariables}
         folder = unpacked(self.path)
         try:
-            fmu = FMU3Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
-                            instanceName=node.name)
+            fmu = FMU3Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=node.name)
             self._call(fmu.instantiate, loggingOn=True, logMessage=self._log)
             self._fmu = fmu
             for name, value in node.all_parameters().items():
@@ -348,7 +346,7 @@ class FMU3Runtime:
     def _call(self, call, *args, **kwargs):
         try:
             return call(*args, **kwargs)
-        except Exception as exc:                      # fmpy raises FMICallException, or Exception at instantiate
+        except Exception as exc:  # fmpy raises FMICallException, or Exception at instantiate
             self._failed = True
             detail = _last_line(self.messages)
             raise NodeError(f"{self.path.name}: {exc}" + (f": {detail}" if detail else "")) from None
@@ -377,7 +375,7 @@ class FMU3Runtime:
             if not self._failed:
                 try:
                     fmu.terminate()
-                except Exception as exc:              # fmpy's FMICallException
+                except Exception as exc:  # fmpy's FMICallException
                     log.warning("%s: fmi3Terminate failed: %s", self.path.name, exc)
             fmu.freeInstance()
 
@@ -440,12 +438,15 @@ def check_unpacked(path: Path, directory: Path) -> None:
     resources = directory / "resources"
     module_file = resources / "slavemodule.txt"
     if not module_file.is_file():
-        raise NodeError(f"{path.name}: resources/slavemodule.txt is missing: not a complete pythonfmu FMU "
-                        f"(rebuild it: pendubot build --force)")
+        raise NodeError(
+            f"{path.name}: resources/slavemodule.txt is missing: not a complete pythonfmu FMU (rebuild it: pendubot build --force)"
+        )
     module = module_file.read_text(encoding="utf-8", errors="replace").strip()
     if not module.isidentifier() or not (resources / f"{module}.py").is_file():
-        raise NodeError(f"{path.name}: resources/{module or '<empty>'}.py named by resources/slavemodule.txt is "
-                        f"missing (rebuild it: pendubot build --force)")
+        raise NodeError(
+            f"{path.name}: resources/{module or '<empty>'}.py named by resources/slavemodule.txt is "
+            f"missing (rebuild it: pendubot build --force)"
+        )
 
 
 def _last_line(messages) -> str:

@@ -7,6 +7,7 @@ duration, what to record and the loss-of-control limits. See docs/scenarios.md f
 format. :func:`load_scenario` raises :class:`ScenarioError` with a one-line
 message ``<file>: <field>: <problem>`` on any fault.
 """
+
 from __future__ import annotations
 
 import math
@@ -14,9 +15,9 @@ import os
 import re
 import stat
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from collections.abc import Mapping
 from typing import Any, NoReturn, cast
 
 import numpy as np
@@ -43,8 +44,20 @@ NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]{1,100}")
 #: A node name: it forms the CSV column names ``<node>.<variable>``.
 NODE_PATTERN = re.compile(r"[A-Za-z0-9_-]{1,64}")
 
-_TOP_KEYS = {"extends", "name", "description", "duration", "nodes", "connections", "disturbances", "record", "limits",
-             "unstable_under", "hil", "fmu_kind"}
+_TOP_KEYS = {
+    "extends",
+    "name",
+    "description",
+    "duration",
+    "nodes",
+    "connections",
+    "disturbances",
+    "record",
+    "limits",
+    "unstable_under",
+    "hil",
+    "fmu_kind",
+}
 #: ``fmu_kind``: the FMUs a scenario runs in FMU mode: the pythonfmu blocks or their C twins (docs/fmus.md).
 FMU_KINDS = ("python", "c")
 #: Keys of the ``[hil]`` table: the fastest the links physically move in the experiment (rad/s).
@@ -228,7 +241,7 @@ def _read_text(path: Path, where: str) -> str:
     """
     try:
         info = os.stat(path)
-    except ValueError:                       # an embedded NUL byte
+    except ValueError:  # an embedded NUL byte
         raise ScenarioError(f"{where}: the path contains a NUL byte") from None
     except OSError as exc:
         raise ScenarioError(f"{where}: cannot read {path}: {exc.strerror}") from None
@@ -268,8 +281,9 @@ def _read_toml(path: Path, chain: tuple[Path, ...]) -> dict:
     data.pop(_REPLACED, None)
     if isinstance(data.get("nodes"), dict):
         for node in data["nodes"].values():
-            if isinstance(node, dict) and isinstance(node.get("fmu"), str) and node["fmu"].endswith(".fmu") \
-                    and "\0" not in node["fmu"]:                 # a NUL byte is refused with the field's name
+            if (
+                isinstance(node, dict) and isinstance(node.get("fmu"), str) and node["fmu"].endswith(".fmu") and "\0" not in node["fmu"]
+            ):  # a NUL byte is refused with the field's name
                 node["fmu"] = str((path.parent / node["fmu"]).resolve())
     base = data.pop("extends", None)
     if base is None:
@@ -347,8 +361,7 @@ class _Parser:
             return False
         node_name, var = item.split(".")
         node = nodes.get(node_name)
-        return (node is not None and node_name in self.replaced.get(key, ())
-                and var not in _names(node.block_class, "output"))
+        return node is not None and node_name in self.replaced.get(key, ()) and var not in _names(node.block_class, "output")
 
     def fail(self, field_name: str, message: str) -> NoReturn:
         raise ScenarioError(f"{self.path}: {field_name}: {message}")
@@ -376,8 +389,7 @@ class _Parser:
         self.unknown_keys(data, _TOP_KEYS, "")
         name = data["name"]
         if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name) or not name.strip("."):
-            self.fail("name", f"must be a plain file name of 1 to 100 letters, digits, '_', '-' or '.' (not only dots), "
-                              f"got {name!r}")
+            self.fail("name", f"must be a plain file name of 1 to 100 letters, digits, '_', '-' or '.' (not only dots), got {name!r}")
         description = data.get("description", "")
         if not isinstance(description, str):
             self.fail("description", f"expected a string, got {description!r}")
@@ -400,8 +412,20 @@ class _Parser:
         fmu_kind = data.get("fmu_kind", "python")
         if fmu_kind not in FMU_KINDS:
             self.fail("fmu_kind", f"must be one of {', '.join(FMU_KINDS)}, got {fmu_kind!r}")
-        scenario = Scenario(self.path, name, description, n_ticks, nodes, connections, disturbances, record, limits,
-                            unstable_under=tuple(unstable), hil=hil, fmu_kind=fmu_kind)
+        scenario = Scenario(
+            self.path,
+            name,
+            description,
+            n_ticks,
+            nodes,
+            connections,
+            disturbances,
+            record,
+            limits,
+            unstable_under=tuple(unstable),
+            hil=hil,
+            fmu_kind=fmu_kind,
+        )
         if fmu_kind == "c":
             try:
                 check_c_twins(scenario)
@@ -441,13 +465,11 @@ class _Parser:
             elif isinstance(fmu, str) and fmu in BLOCKS:
                 cls = BLOCKS[fmu]
                 if not cls.scenario_node:
-                    self.fail(f"{where}.fmu", f"'{fmu}' is not a scenario node ({cls.description}); drive the "
-                                              f"input with [[disturbances]]")
+                    self.fail(f"{where}.fmu", f"'{fmu}' is not a scenario node ({cls.description}); drive the input with [[disturbances]]")
                 n = self.ticks(spec.get("period", BASE_STEP), f"{where}.period")
             else:
                 known = ", ".join(sorted(t for t, c in BLOCKS.items() if c.scenario_node))
-                self.fail(f"{where}.fmu", f"unknown FMU {fmu!r} (known: {known}; or the path of an FMU file ending "
-                                          f"in .fmu)")
+                self.fail(f"{where}.fmu", f"unknown FMU {fmu!r} (known: {known}; or the path of an FMU file ending in .fmu)")
             delay = spec.get("delay", 0)
             if delay not in (0, 1) or isinstance(delay, bool):
                 self.fail(f"{where}.delay", f"must be 0 or 1 (got {delay!r})")
@@ -479,8 +501,11 @@ class _Parser:
         cls = nodes[node_name].block_class
         found = [kind for kind in ("output", "input") if var in _names(cls, kind)]
         if not found:
-            self.fail(field_name, f"'{value}': {cls.type_name} has no input or output {var!r} "
-                                  f"(inputs: {', '.join(_names(cls, 'input'))}; outputs: {', '.join(_names(cls, 'output'))})")
+            self.fail(
+                field_name,
+                f"'{value}': {cls.type_name} has no input or output {var!r} "
+                f"(inputs: {', '.join(_names(cls, 'input'))}; outputs: {', '.join(_names(cls, 'output'))})",
+            )
         if found[0] not in kinds:
             wanted = " or ".join(kinds)
             self.fail(field_name, f"mismatched causality: '{value}' is an {found[0]}, expected an {wanted}")
@@ -488,13 +513,13 @@ class _Parser:
 
     def parse_connections(self, raw: Any, nodes: dict[str, Node]) -> list[tuple[Port, Port]]:
         if not isinstance(raw, list):
-            self.fail("connections", f"expected a list of [\"node.output\", \"node.input\"] pairs, got {raw!r}")
+            self.fail("connections", f'expected a list of ["node.output", "node.input"] pairs, got {raw!r}')
         connections = []
         targets: dict[Port, int] = {}
         for i, pair in enumerate(raw):
             where = f"connections[{i}]"
             if not isinstance(pair, list) or len(pair) != 2:
-                self.fail(where, f"expected [\"node.output\", \"node.input\"], got {pair!r}")
+                self.fail(where, f'expected ["node.output", "node.input"], got {pair!r}')
             src = self.port(pair[0], nodes, f"{where}[0]", ("output",))
             dst = self.port(pair[1], nodes, f"{where}[1]", ("input",))
             if dst in targets:
@@ -546,9 +571,13 @@ class _Parser:
             if key in spec:
                 self.fail(f"{where}.{key}", f"a table has no {key} (its entries are [time, value] pairs)")
         raw = spec.get("table")
-        if not isinstance(raw, list) or not raw or not all(
-                isinstance(p, list) and len(p) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                                            for x in p) for p in raw):
+        if (
+            not isinstance(raw, list)
+            or not raw
+            or not all(
+                isinstance(p, list) and len(p) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in p) for p in raw
+            )
+        ):
             self.fail(f"{where}.table", f"expected a non-empty list of [time, value] pairs, got {raw!r}")
         try:
             return checked_table([(float(t), float(v)) for t, v in raw], "table")
@@ -592,7 +621,6 @@ class _Parser:
                 self.fail(f"limits.{key}", f"expected a positive bound on the absolute value, got {value!r}")
             limits[port] = float(value)
         return limits
-
 
     def parse_hil(self, raw: Any) -> dict[str, float]:
         raw = self.table(raw, "hil")

@@ -13,6 +13,7 @@ node's ``delay = 1`` needs no expression (it is the jacobi ordering's behaviour,
 that declare a ``delay`` parameter receive it); loss-of-control limits are the master's and
 are kept by :func:`cosim.libcosim.run_libcosim`. See docs/interop.md.
 """
+
 from __future__ import annotations
 
 import tempfile
@@ -55,11 +56,11 @@ class Component:
     """One component of the SSP: a scenario node, or the signal source of a disturbance."""
 
     name: str
-    source: str                     # the FMU's path inside the archive
-    block_class: Any                # a Block class or an external FMU's interface
+    source: str  # the FMU's path inside the archive
+    block_class: Any  # a Block class or an external FMU's interface
     parameters: dict[str, Any]
     period: float
-    external: Path | None = None    # an external FMU's file
+    external: Path | None = None  # an external FMU's file
 
 
 def components(scenario: Scenario) -> tuple[list[Component], list[tuple[Port, Port]]]:
@@ -95,13 +96,13 @@ def system_structure(scenario: Scenario) -> bytes:
     """The ``SystemStructure.ssd`` document of ``scenario`` (see :func:`components`)."""
     comps, links = components(scenario)
     root = ET.Element(_q(SSD, "SystemStructureDescription"), {"version": "1.0", "name": scenario.name})
-    system = ET.SubElement(root, _q(SSD, "System"), {"name": scenario.name,
-                                                      "description": scenario.description or scenario.name})
+    system = ET.SubElement(root, _q(SSD, "System"), {"name": scenario.name, "description": scenario.description or scenario.name})
     elements = ET.SubElement(system, _q(SSD, "Elements"))
     for component in comps:
         cls = component.block_class
-        comp = ET.SubElement(elements, _q(SSD, "Component"), {
-            "name": component.name, "source": component.source, "type": "application/x-fmu-sharedlibrary"})
+        comp = ET.SubElement(
+            elements, _q(SSD, "Component"), {"name": component.name, "source": component.source, "type": "application/x-fmu-sharedlibrary"}
+        )
         connectors = ET.SubElement(comp, _q(SSD, "Connectors"))
         for kind, group in (("input", cls.inputs), ("output", cls.outputs)):
             for var in group:
@@ -118,19 +119,19 @@ def system_structure(scenario: Scenario) -> bytes:
             for name, value in params.items():
                 p = ET.SubElement(plist, _q(SSV, "Parameter"), {"name": name})
                 kind = _TYPE[spec[name].type]
-                text = ("true" if value else "false") if kind == "Boolean" else (repr(float(value)) if kind == "Real"
-                                                                                  else str(value))
+                text = ("true" if value else "false") if kind == "Boolean" else (repr(float(value)) if kind == "Real" else str(value))
                 ET.SubElement(p, _q(SSV, kind), {"value": text})
         annotations = ET.SubElement(comp, _q(SSD, "Annotations"))
         annotation = ET.SubElement(annotations, _q(SSC, "Annotation"), {"type": "com.opensimulationplatform"})
         ET.SubElement(annotation, _q(OSP, "StepSizeHint"), {"value": repr(component.period)})
     connections = ET.SubElement(system, _q(SSD, "Connections"))
     for src, dst in links:
-        ET.SubElement(connections, _q(SSD, "Connection"), {
-            "startElement": src.node, "startConnector": src.variable,
-            "endElement": dst.node, "endConnector": dst.variable})
-    experiment = ET.SubElement(root, _q(SSD, "DefaultExperiment"), {"startTime": "0.0",
-                                                                    "stopTime": repr(scenario.duration)})
+        ET.SubElement(
+            connections,
+            _q(SSD, "Connection"),
+            {"startElement": src.node, "startConnector": src.variable, "endElement": dst.node, "endConnector": dst.variable},
+        )
+    experiment = ET.SubElement(root, _q(SSD, "DefaultExperiment"), {"startTime": "0.0", "stopTime": repr(scenario.duration)})
     annotations = ET.SubElement(experiment, _q(SSD, "Annotations"))
     annotation = ET.SubElement(annotations, _q(SSC, "Annotation"), {"type": "com.opensimulationplatform"})
     algorithm = ET.SubElement(annotation, _q(OSP, "Algorithm"))
@@ -146,7 +147,7 @@ def schema_problems(ssd: bytes) -> list[str]:
 
     try:
         validate_tree(etree.fromstring(ssd), "SystemStructureDescription.xsd")
-    except Exception as exc:                  # fmpy raises a bare Exception, one line per problem after the first
+    except Exception as exc:  # fmpy raises a bare Exception, one line per problem after the first
         return [line.strip() for line in str(exc).splitlines()[1:]] or [str(exc)]
     return []
 
@@ -229,7 +230,7 @@ def check_ssp(path: Path | str) -> None:
             raise SspError(f"{path}: no SystemStructure.ssd in the archive")
         try:
             ssd = read_ssd(str(path), validate=True)
-        except Exception as exc:              # lxml's XMLSyntaxError or fmpy's bare Exception on a schema problem
+        except Exception as exc:  # lxml's XMLSyntaxError or fmpy's bare Exception on a schema problem
             raise SspError(f"{path}: SystemStructure.ssd: {' '.join(str(exc).split())}") from None
         names = set(archive.namelist())
         variables = {}

@@ -15,6 +15,7 @@ The CSV stays a plain file with one header line; everything about it that is not
   balancing state 6, or without a supervisor the pendulum ends within ``CATCH_BAND`` of upright).
   A metric whose column was not recorded is ``null``.
 """
+
 from __future__ import annotations
 
 import importlib.metadata
@@ -78,17 +79,29 @@ def scenario_record(scenario: Scenario) -> dict[str, Any]:
     """The scenario as data: every node with all its parameters, the graph, the signals and limits."""
     nodes = {}
     for name, node in scenario.nodes.items():
-        nodes[name] = {"fmu": node.fmu, "period_s": node.period, "delay": node.delay,
-                       "parameters": dict(node.parameters) if node.source is not None     # an external FMU
-                       else node.block_class.resolve_parameters(node.all_parameters())}
-    disturbances = [{"to": str(d.to), "kind": d.kind,
-                     "breakpoints": [[tick_time(tick), value] for tick, value in d.breakpoints]}
-                    for d in scenario.disturbances]
-    return {"path": str(scenario.path), "name": scenario.name, "description": scenario.description,
-            "duration_s": scenario.duration, "nodes": nodes,
-            "connections": [[str(a), str(b)] for a, b in scenario.connections],
-            "disturbances": disturbances, "record": [str(p) for p in scenario.record],
-            "limits": {str(p): bound for p, bound in scenario.limits.items()}}
+        nodes[name] = {
+            "fmu": node.fmu,
+            "period_s": node.period,
+            "delay": node.delay,
+            "parameters": dict(node.parameters)
+            if node.source is not None  # an external FMU
+            else node.block_class.resolve_parameters(node.all_parameters()),
+        }
+    disturbances = [
+        {"to": str(d.to), "kind": d.kind, "breakpoints": [[tick_time(tick), value] for tick, value in d.breakpoints]}
+        for d in scenario.disturbances
+    ]
+    return {
+        "path": str(scenario.path),
+        "name": scenario.name,
+        "description": scenario.description,
+        "duration_s": scenario.duration,
+        "nodes": nodes,
+        "connections": [[str(a), str(b)] for a, b in scenario.connections],
+        "disturbances": disturbances,
+        "record": [str(p) for p in scenario.record],
+        "limits": {str(p): bound for p, bound in scenario.limits.items()},
+    }
 
 
 def settling_time(t: np.ndarray, phi: np.ndarray, band: float) -> float | None:
@@ -139,7 +152,7 @@ def metrics(scenario: Scenario, csv_path: Path, completed: bool) -> dict[str, An
         "max_abs_phi": float(np.max(np.abs(wrap(phi)))) if phi is not None else None,
         "max_abs_psi": float(np.max(np.abs(wrap(psi)))) if psi is not None else None,
         "settling_time_s": None,
-        "rms_voltage": float(np.sqrt(np.mean(voltage ** 2))) if voltage is not None else None,
+        "rms_voltage": float(np.sqrt(np.mean(voltage**2))) if voltage is not None else None,
         "caught": None,
     }
     if phi is not None and completed:
@@ -158,9 +171,14 @@ def build_summary(scenario: Scenario, result) -> dict[str, Any]:
     """The content of ``<name>.summary.json`` for the :class:`~cosim.master.RunResult` ``result``."""
     return {
         "scenario": scenario_record(scenario),
-        "mode": result.mode, "ok": result.ok, "message": result.message,
-        "simulated_s": tick_time(result.ticks), "rows": result.rows, "wall_time_s": round(result.wall_time, 4),
-        "csv": str(result.csv_path), "png": str(result.png_path) if result.png_path else None,
+        "mode": result.mode,
+        "ok": result.ok,
+        "message": result.message,
+        "simulated_s": tick_time(result.ticks),
+        "rows": result.rows,
+        "wall_time_s": round(result.wall_time, 4),
+        "csv": str(result.csv_path),
+        "png": str(result.png_path) if result.png_path else None,
         "columns": column_units(scenario),
         "metrics": metrics(scenario, result.csv_path, result.ok),
         "versions": versions(),

@@ -1,4 +1,5 @@
 """``pendubot animate LOG.csv``: the arm and the pendulum of a simulation or HIL log as MP4 or GIF."""
+
 from __future__ import annotations
 
 import sys

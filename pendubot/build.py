@@ -1,13 +1,18 @@
 """``pendubot build``: every block as a self-contained FMU."""
+
 from __future__ import annotations
 
 
 def register(subparsers) -> None:
     """Add the ``build`` command."""
     p = subparsers.add_parser("build", help="build every block as an FMU")
-    p.add_argument("--kind", choices=("python", "c"), default="python",
-                   help="pythonfmu FMUs of every block (default), or the portable C twins (FMI 2.0, linux64 and, "
-                        "with mingw-w64, win64 binaries, sources/)")
+    p.add_argument(
+        "--kind",
+        choices=("python", "c"),
+        default="python",
+        help="pythonfmu FMUs of every block (default), or the portable C twins (FMI 2.0, linux64 and, "
+        "with mingw-w64, win64 binaries, sources/)",
+    )
     p.add_argument("--out", help="destination folder (default: fmus, with --kind c fmus/c)")
     p.add_argument("--force", action="store_true", help="rebuild even if the FMUs are current")
     p.set_defaults(func=run)
@@ -18,7 +23,8 @@ def run(args) -> int:
     import sys
 
     if args.kind == "c":
-        from pendubot_fmu.fmi.cbuild import CTwinError, build as build_c
+        from pendubot_fmu.fmi.cbuild import CTwinError
+        from pendubot_fmu.fmi.cbuild import build as build_c
 
         try:
             paths = build_c(args.out or "fmus/c", force=args.force)

@@ -1,17 +1,54 @@
 """Command line ``pendubot``: one module per command, each with ``register(subparsers)``."""
+
 from __future__ import annotations
 
 import argparse
 import logging
 import sys
 
-from . import (animate, build, design, estimate_gains, export_ssp, hil, hil_report, identify, list_blocks, monitor,
-               reproduce, rig_check, rig_emulator, roa, robustness, simulate, sweep, validate)
+from . import (
+    animate,
+    build,
+    design,
+    estimate_gains,
+    export_ssp,
+    hil,
+    hil_report,
+    identify,
+    list_blocks,
+    monitor,
+    reproduce,
+    rig_check,
+    rig_emulator,
+    roa,
+    robustness,
+    simulate,
+    sweep,
+    validate,
+)
 from .options import version
 
 #: The command modules, in the order of ``pendubot --help``.
-COMMANDS = (build, validate, simulate, export_ssp, hil, hil_report, monitor, rig_check, rig_emulator, design,
-            list_blocks, estimate_gains, reproduce, sweep, robustness, roa, animate, identify)
+COMMANDS = (
+    build,
+    validate,
+    simulate,
+    export_ssp,
+    hil,
+    hil_report,
+    monitor,
+    rig_check,
+    rig_emulator,
+    design,
+    list_blocks,
+    estimate_gains,
+    reproduce,
+    sweep,
+    robustness,
+    roa,
+    animate,
+    identify,
+)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -28,8 +65,7 @@ def parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     """Entry point of the ``pendubot`` console script."""
     args = parser().parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     return args.func(args)
 
 

@@ -1,4 +1,5 @@
 """``pendubot design``: the outer-loop design tables (Tables 5.3, 5.4, 5.6) and time-scale checks."""
+
 from __future__ import annotations
 
 import math
@@ -12,14 +13,18 @@ from .options import OptionError
 def register(subparsers) -> None:
     """Add the ``design`` command."""
     p = subparsers.add_parser("design", help="outer-loop design tables (Tables 5.3, 5.4, 5.6) and time-scale checks")
-    p.add_argument("--q", type=float, nargs="+", default=[0.5, 1, 2, 5, 10, 25, 50, 75, 100],
-                   help="Q = q I weights for Table 5.6 (default: the report's nine candidates)")
+    p.add_argument(
+        "--q",
+        type=float,
+        nargs="+",
+        default=[0.5, 1, 2, 5, 10, 25, 50, 75, 100],
+        help="Q = q I weights for Table 5.6 (default: the report's nine candidates)",
+    )
     p.add_argument("--h-sub", type=float, nargs="+", default=[0.2, 0.3, 0.4], help="sub-sampling periods in s")
     p.add_argument("--eps", type=float, nargs="+", default=[0.05, 0.1], help="inner-loop eps values in s")
     p.add_argument("--poles", type=float, nargs=2, default=[-1.0, -1.5], help="continuous outer poles for place")
     p.add_argument("--candidate", type=int, default=5, help="Table 5.6 candidate for dlqr and the checks")
-    p.add_argument("--g2", type=float, default=TABLE_2_1["g2"],
-                   help="pendulum gravity torque g2 in N m (default: Table 2.1)")
+    p.add_argument("--g2", type=float, default=TABLE_2_1["g2"], help="pendulum gravity torque g2 in N m (default: Table 2.1)")
     p.set_defaults(func=run)
 
 
@@ -61,5 +66,4 @@ def check_options(args) -> None:
         if not (math.isfinite(pole) and pole < 0):
             raise OptionError(f"--poles: must be finite and < 0 (stable continuous poles in rad/s, got {pole!r})")
     if args.candidate not in CANDIDATES:
-        raise OptionError(f"--candidate: must be one of {', '.join(map(str, sorted(CANDIDATES)))} "
-                          f"(Table 5.6, got {args.candidate})")
+        raise OptionError(f"--candidate: must be one of {', '.join(map(str, sorted(CANDIDATES)))} (Table 5.6, got {args.candidate})")

@@ -4,6 +4,7 @@ Each page is hand-written prose with generated sections between ``<!-- X:start -
 ``<!-- X:end -->``; ``python -m pendubot.docs [DOCS_DIR]`` regenerates them (``make docs``)
 and a test keeps them current.
 """
+
 from __future__ import annotations
 
 import sys
@@ -43,8 +44,9 @@ def interface_markdown() -> str:
             for var in group:
                 default = _default(var) if causality != "output" else ""
                 note = "" if causality != "input" or var.required else " (optional)"
-                lines.append(f"| `{var.name}` | {causality}{note} | {var.fmi_type} | {var.unit} | {default} "
-                             f"| {var.range_text} | {var.description} |")
+                lines.append(
+                    f"| `{var.name}` | {causality}{note} | {var.fmi_type} | {var.unit} | {default} | {var.range_text} | {var.description} |"
+                )
         lines.append("")
     return "\n".join(lines)
 
@@ -54,7 +56,7 @@ def scenario_markdown(paths=None) -> str:
     from cosim.scenario import load_scenario
 
     lines = ["| scenario | outer loop | h_sub | description |", "|---|---|---|---|"]
-    for path in (paths if paths is not None else scenarios.shipped_paths()):
+    for path in paths if paths is not None else scenarios.shipped_paths():
         s = load_scenario(path)
         outer = next((n for n in s.nodes.values() if any(v.name == "yref" for v in n.block_class.outputs)), None)
         kind = outer.fmu if outer else "-"
@@ -64,8 +66,10 @@ def scenario_markdown(paths=None) -> str:
 
 
 #: The generated sections of each page.
-PAGES: dict[str, dict[str, Callable[[], str]]] = {"blocks.md": {"blocks": lambda: interface_markdown().rstrip()},
-         "scenarios.md": {"scenarios": scenario_markdown}}
+PAGES: dict[str, dict[str, Callable[[], str]]] = {
+    "blocks.md": {"blocks": lambda: interface_markdown().rstrip()},
+    "scenarios.md": {"scenarios": scenario_markdown},
+}
 
 
 def render(text: str, sections: dict) -> str:

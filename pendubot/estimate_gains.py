@@ -1,4 +1,5 @@
 """``pendubot estimate-gains LOG.csv``: the least-squares gains of eq. 6.2 from a simulation CSV or a HIL log."""
+
 from __future__ import annotations
 
 import argparse
@@ -8,12 +9,14 @@ import sys
 
 def register(subparsers) -> None:
     """Add the ``estimate-gains`` command to ``subparsers``."""
-    p = subparsers.add_parser("estimate-gains", help="least-squares outer-loop gains K-hat of eq. 6.2 from a log",
-                              description="Fit yref = -K [eta1, eta2] (eqs. 6.1-6.2, eta of eq. 3.3) to a "
-                                          "simulation result CSV or a HIL log and print K-hat and the residual.")
+    p = subparsers.add_parser(
+        "estimate-gains",
+        help="least-squares outer-loop gains K-hat of eq. 6.2 from a log",
+        description="Fit yref = -K [eta1, eta2] (eqs. 6.1-6.2, eta of eq. 3.3) to a "
+        "simulation result CSV or a HIL log and print K-hat and the residual.",
+    )
     p.add_argument("log", help="result CSV (pendubot simulate) or HIL log (pendubot hil)")
-    p.add_argument("--states", metavar="NODE", help="node whose phi, phid, psi, psid columns are used "
-                                                    "(default: filter, else plant)")
+    p.add_argument("--states", metavar="NODE", help="node whose phi, phid, psi, psid columns are used (default: filter, else plant)")
     p.add_argument("--start", type=float, default=0.0, help="ignore the rows before this time in s (default 0)")
     p.set_defaults(func=run)
 

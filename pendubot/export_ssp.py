@@ -1,4 +1,5 @@
 """``pendubot export-ssp``: a scenario graph as an SSP archive."""
+
 from __future__ import annotations
 
 import sys
@@ -12,8 +13,7 @@ def register(subparsers) -> None:
     p.add_argument("scenario", help="scenario TOML file or shipped scenario name")
     p.add_argument("--out", required=True, help="the .ssp file to write")
     p.add_argument("--fmu-dir", help="folder of the FMUs (default: fmus, with --fmu-kind c fmus/c)")
-    p.add_argument("--fmu-kind", choices=("python", "c"),
-                   help="pack the pythonfmu FMUs or the C twins (default: the scenario's fmu_kind)")
+    p.add_argument("--fmu-kind", choices=("python", "c"), help="pack the pythonfmu FMUs or the C twins (default: the scenario's fmu_kind)")
     p.set_defaults(func=run)
 
 

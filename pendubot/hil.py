@@ -1,4 +1,5 @@
 """``pendubot hil``: the scenario's controller FMUs against the rig (hardware in the loop, rig protocol v2)."""
+
 from __future__ import annotations
 
 import logging
@@ -23,19 +24,25 @@ def register(subparsers) -> None:
     p.add_argument("--out", default="results", help="log folder (default: results)")
     p.add_argument("--fmu-dir", default="fmus", help="folder of the FMUs (default: fmus)")
     p.add_argument("--duration", type=float, help="run time in s (default: the scenario's duration)")
-    p.add_argument("--timeout-ms", type=float, default=10.0,
-                   help="sensor timeout per sample in ms, 1 .. 500, below the rig's watchdog minus 5 ms (default 10)")
+    p.add_argument(
+        "--timeout-ms",
+        type=float,
+        default=10.0,
+        help="sensor timeout per sample in ms, 1 .. 500, below the rig's watchdog minus 5 ms (default 10)",
+    )
     p.add_argument("--max-overruns", type=int, default=5, help="consecutive overruns that stop the run (default 5)")
-    p.add_argument("--clear-faults", action="store_true",
-                   help="clear a rig or encoder fault latched in an earlier session (after checking the rig)")
+    p.add_argument(
+        "--clear-faults", action="store_true", help="clear a rig or encoder fault latched in an earlier session (after checking the rig)"
+    )
     p.add_argument("--no-rt", action="store_true", help="do not ask for real-time scheduling and CPU affinity")
     live = p.add_mutually_exclusive_group()
-    live.add_argument("--live", action="store_true", help="start pendubot monitor (a window, or text without a "
-                      "display) and send it the run's telemetry")
-    live.add_argument("--telemetry", metavar="HOST:PORT", help="send each tick's telemetry datagram there "
-                      "(a pendubot monitor started separately)")
-    p.add_argument("--no-plot", action="store_true", help="write the outcome (<name>.hil.json) but not the figure "
-                   "(<name>.hil.png)")
+    live.add_argument(
+        "--live", action="store_true", help="start pendubot monitor (a window, or text without a display) and send it the run's telemetry"
+    )
+    live.add_argument(
+        "--telemetry", metavar="HOST:PORT", help="send each tick's telemetry datagram there (a pendubot monitor started separately)"
+    )
+    p.add_argument("--no-plot", action="store_true", help="write the outcome (<name>.hil.json) but not the figure (<name>.hil.png)")
     p.set_defaults(func=run)
 
 
@@ -56,9 +63,8 @@ def run(args) -> int:
             raise ValueError(f"--max-overruns: must be >= 0, got {args.max_overruns}")
         scenario = load_scenario(scenarios.resolve(args.scenario))
         if args.duration is not None:
-            if not 0 < args.duration <= HIL_MAX_DURATION:          # also refuses nan
-                raise ValueError(f"--duration: must be a number of seconds in (0, {HIL_MAX_DURATION:g}], "
-                                 f"got {args.duration!r}")
+            if not 0 < args.duration <= HIL_MAX_DURATION:  # also refuses nan
+                raise ValueError(f"--duration: must be a number of seconds in (0, {HIL_MAX_DURATION:g}], got {args.duration!r}")
             scenario.n_ticks = ticks_of(args.duration, "--duration")
         telemetry = None
         if args.telemetry:
@@ -81,8 +87,17 @@ def run(args) -> int:
             from pendubot_fmu.fmi.build import build
 
             build(args.fmu_dir, types=[t for t in scenario.block_types if t != "plant"])
-        result = run_hil(scenario, rig, out, args.fmu_dir, args.mode, HilLimits(max_overruns=args.max_overruns),
-                         realtime=not args.no_rt, clear_faults=args.clear_faults, telemetry=sender)
+        result = run_hil(
+            scenario,
+            rig,
+            out,
+            args.fmu_dir,
+            args.mode,
+            HilLimits(max_overruns=args.max_overruns),
+            realtime=not args.no_rt,
+            clear_faults=args.clear_faults,
+            telemetry=sender,
+        )
     except (ValueError, OSError, RigSetupError) as exc:
         print(f"pendubot hil: {exc}", file=sys.stderr)
         return 2
@@ -93,12 +108,16 @@ def run(args) -> int:
     report = write_report(result, args.no_plot)
     note = f"; {len(result.warnings)} warning(s) in {run_log.path}" if result.warnings else ""
     if result.ok:
-        print(f"{scenario.name}: HIL completed, {tick_time(result.ticks):g} s, {result.overruns} overruns, "
-              f"{result.blind_ticks} blind ticks, {result.late_responses} rig answers past 1 ms ({result.realtime}); "
-              f"log: {result.csv_path}{report}{note}")
+        print(
+            f"{scenario.name}: HIL completed, {tick_time(result.ticks):g} s, {result.overruns} overruns, "
+            f"{result.blind_ticks} blind ticks, {result.late_responses} rig answers past 1 ms ({result.realtime}); "
+            f"log: {result.csv_path}{report}{note}"
+        )
         return 0
-    print(f"pendubot hil: {scenario.name}: STOPPED at {result.message} (0 V, motor disabled; log: {result.csv_path}"
-          f"{report}{note})", file=sys.stderr)
+    print(
+        f"pendubot hil: {scenario.name}: STOPPED at {result.message} (0 V, motor disabled; log: {result.csv_path}{report}{note})",
+        file=sys.stderr,
+    )
     return 1
 
 
@@ -114,9 +133,21 @@ def start_monitor() -> tuple[str, int]:
     port = probe.getsockname()[1]
     probe.close()
     display = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
-    subprocess.Popen([sys.executable, "-m", "pendubot.cli", "monitor", "--listen", f"127.0.0.1:{port}",
-                      *(() if display else ("--text",)), "--idle", "3"], stdout=None if display else sys.stderr,
-                     start_new_session=True)
+    subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "pendubot.cli",
+            "monitor",
+            "--listen",
+            f"127.0.0.1:{port}",
+            *(() if display else ("--text",)),
+            "--idle",
+            "3",
+        ],
+        stdout=None if display else sys.stderr,
+        start_new_session=True,
+    )
     return "127.0.0.1", port
 
 

@@ -1,4 +1,5 @@
 """``pendubot hil-report``: draw the report of a HIL run again from its log (:mod:`cosim.hil.report`)."""
+
 from __future__ import annotations
 
 import sys
@@ -7,8 +8,9 @@ from pathlib import Path
 
 def register(subparsers) -> None:
     """Add the ``hil-report`` command."""
-    p = subparsers.add_parser("hil-report", help="draw the report of a HIL run (angles, voltage, jitter, times, "
-                              "events, the stop) from its log")
+    p = subparsers.add_parser(
+        "hil-report", help="draw the report of a HIL run (angles, voltage, jitter, times, events, the stop) from its log"
+    )
     p.add_argument("log", help="a <name>.hil.csv of pendubot hil (its <name>.hil.json beside it gives the outcome)")
     p.add_argument("--out", help="the image (default: <name>.hil.png beside the log)")
     p.set_defaults(func=run)

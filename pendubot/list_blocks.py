@@ -2,6 +2,7 @@
 
 The blocks themselves are :mod:`pendubot_fmu.blocks` (the core) and :mod:`pendubot_fmu.registry`.
 """
+
 from __future__ import annotations
 
 

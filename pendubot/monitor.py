@@ -1,5 +1,6 @@
 """``pendubot monitor``: the live view of a HIL run (phi, psi, yref and u), fed by the master's telemetry
 datagrams (:mod:`cosim.hil.telemetry`) in a process of its own."""
+
 from __future__ import annotations
 
 import math
@@ -16,13 +17,20 @@ FRAME_S = 0.05
 
 def register(subparsers) -> None:
     """Add the ``monitor`` command."""
-    p = subparsers.add_parser("monitor", help="live view of a HIL run: phi, psi, yref and u from the master's "
-                              "telemetry (pendubot hil --telemetry HOST:PORT, or --live)")
-    p.add_argument("--listen", default="127.0.0.1:0", metavar="HOST:PORT",
-                   help="where the datagrams arrive (default 127.0.0.1:0, a free port; printed first)")
+    p = subparsers.add_parser(
+        "monitor",
+        help="live view of a HIL run: phi, psi, yref and u from the master's telemetry (pendubot hil --telemetry HOST:PORT, or --live)",
+    )
+    p.add_argument(
+        "--listen",
+        default="127.0.0.1:0",
+        metavar="HOST:PORT",
+        help="where the datagrams arrive (default 127.0.0.1:0, a free port; printed first)",
+    )
     view = p.add_mutually_exclusive_group()
-    view.add_argument("--text", action="store_true", help="instead of a window, one line per frame with new data on "
-                      "stdout: time phi psi yref u status")
+    view.add_argument(
+        "--text", action="store_true", help="instead of a window, one line per frame with new data on stdout: time phi psi yref u status"
+    )
     view.add_argument("--offscreen", action="store_true", help="draw every frame without showing it (benchmarks)")
     p.add_argument("--window", type=float, default=10.0, help="seconds of history shown (default 10)")
     p.add_argument("--idle", type=float, help="exit this many s after the last datagram (default: never)")
@@ -42,10 +50,8 @@ class View:
 
         self.plt = plt
         self.samples: deque = deque(maxlen=int(window / 0.005) + 1)
-        self.fig, (self.ax1, self.ax2) = plt.subplots(2, 1, sharex=True, figsize=(9, 5),
-                                                      gridspec_kw={"height_ratios": [2, 1]})
-        self.lines = [self.ax1.plot([], [], style, label=label)[0]
-                      for style, label in (("-", "y = phi"), ("--", "yref"), ("-", "psi"))]
+        self.fig, (self.ax1, self.ax2) = plt.subplots(2, 1, sharex=True, figsize=(9, 5), gridspec_kw={"height_ratios": [2, 1]})
+        self.lines = [self.ax1.plot([], [], style, label=label)[0] for style, label in (("-", "y = phi"), ("--", "yref"), ("-", "psi"))]
         self.u_line = self.ax2.plot([], [], color="tab:red", lw=0.8, label="u")[0]
         self.ax1.set_ylabel("angle [rad]")
         self.ax2.set(ylabel="voltage [V]", xlabel="time [s]", ylim=(-5.5, 5.5))
@@ -61,8 +67,9 @@ class View:
         """One frame; False once the window was closed."""
         if self.samples:
             t = [s.tick * 0.005 for s in self.samples]
-            for line, values in zip(self.lines, ([s.phi for s in self.samples], [s.yref for s in self.samples],
-                                                 [s.psi for s in self.samples])):
+            for line, values in zip(
+                self.lines, ([s.phi for s in self.samples], [s.yref for s in self.samples], [s.psi for s in self.samples])
+            ):
                 line.set_data(t, values)
             self.u_line.set_data(t, [s.u for s in self.samples])
             self.ax1.set_xlim(t[0], max(t[-1], t[0] + 1.0))
@@ -110,9 +117,9 @@ def run(args) -> int:
                 break
             if args.idle is not None and received and now - last_data >= args.idle:
                 break
-            frame_end = start + (frames + 1) * FRAME_S               # absolute: 20 frames a second
+            frame_end = start + (frames + 1) * FRAME_S  # absolute: 20 frames a second
             if frame_end < now:
-                frames = int((now - start) / FRAME_S)                 # behind (a slow frame): skip, do not burst
+                frames = int((now - start) / FRAME_S)  # behind (a slow frame): skip, do not burst
                 frame_end = now
             while True:
                 while True:
@@ -132,14 +139,18 @@ def run(args) -> int:
             frames += 1
             if latest is None:
                 continue
-            title = (f"t = {latest.tick * 0.005:.3f} s   phi {latest.phi:+.4f}   psi {latest.psi:+.4f}   "
-                     f"u {latest.u:+.3f} V" + ("   STOPPED" if latest.stopped else ""))
+            title = f"t = {latest.tick * 0.005:.3f} s   phi {latest.phi:+.4f}   psi {latest.psi:+.4f}   u {latest.u:+.3f} V" + (
+                "   STOPPED" if latest.stopped else ""
+            )
             if view is None:
                 if not fresh:
                     continue
                 fresh = False
-                print(f"{latest.tick * 0.005:.3f} {latest.phi:+.5f} {latest.psi:+.5f} {latest.yref:+.5f} "
-                      f"{latest.u:+.4f} 0x{latest.status:04x}{' stopped' if latest.stopped else ''}", flush=True)
+                print(
+                    f"{latest.tick * 0.005:.3f} {latest.phi:+.5f} {latest.psi:+.5f} {latest.yref:+.5f} "
+                    f"{latest.u:+.4f} 0x{latest.status:04x}{' stopped' if latest.stopped else ''}",
+                    flush=True,
+                )
             elif not view.draw(title):
                 break
             drawn += 1

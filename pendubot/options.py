@@ -2,6 +2,7 @@
 
 Every check runs before a command writes anything (docs/errors.md lists them with their messages).
 """
+
 from __future__ import annotations
 
 import importlib.metadata
@@ -79,9 +80,13 @@ def check_csv_rows(scenario: Scenario, max_rows: int | None, command: str) -> No
     if max_rows is not None and max_rows < 1:
         raise OptionError(f"--max-rows: must be a positive number of rows (got {max_rows})")
     if max_rows is not None and rows > max_rows:
-        raise OptionError(f"--max-rows: {scenario.path} writes {rows} rows ({tick_time(scenario.n_ticks):g} s), "
-                          f"more than --max-rows {max_rows}")
+        raise OptionError(
+            f"--max-rows: {scenario.path} writes {rows} rows ({tick_time(scenario.n_ticks):g} s), more than --max-rows {max_rows}"
+        )
     size = rows * CSV_BYTES_PER_VALUE * (len(scenario.record) + 1)
     if size > CSV_WARNING_BYTES:
-        print(f"pendubot {command}: warning: {scenario.name}.csv will have {rows} rows, about {size / 1e6:.0f} MB "
-              f"(--max-rows N refuses longer runs)", file=sys.stderr)
+        print(
+            f"pendubot {command}: warning: {scenario.name}.csv will have {rows} rows, about {size / 1e6:.0f} MB "
+            f"(--max-rows N refuses longer runs)",
+            file=sys.stderr,
+        )

@@ -10,6 +10,7 @@ sweep engine, :meth:`pendubot.studies.runs.Runner.run_many`); the rest runs in t
 assumptions in the flip search and a coarser catch study (the same ensembles); the full study
 runs 60 s and prints its wall time. See docs/reproduction.md.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -29,17 +30,23 @@ log = logging.getLogger(__name__)
 
 def register(subparsers) -> None:
     """Add the ``reproduce`` command to ``subparsers``."""
-    p = subparsers.add_parser("reproduce", help="reproduce the report's chapter 6: index.html and claims.json",
-                              description="Evaluate every claim of the report's chapter 6 against this project and "
-                                          "write DIR/index.html (self-contained) and DIR/claims.json.")
+    p = subparsers.add_parser(
+        "reproduce",
+        help="reproduce the report's chapter 6: index.html and claims.json",
+        description="Evaluate every claim of the report's chapter 6 against this project and "
+        "write DIR/index.html (self-contained) and DIR/claims.json.",
+    )
     p.add_argument("--out", default="reproduction", help="output folder (default: reproduction)")
-    p.add_argument("--quick", action="store_true",
-                   help="30 s runs, fewer tunings and assumptions, a coarse catch study (the same ensembles of starts)")
-    p.add_argument("--mode", choices=("inprocess", "fmu"), default="inprocess",
-                   help="blocks in this process (default) or the built FMUs through fmpy")
+    p.add_argument(
+        "--quick", action="store_true", help="30 s runs, fewer tunings and assumptions, a coarse catch study (the same ensembles of starts)"
+    )
+    p.add_argument(
+        "--mode", choices=("inprocess", "fmu"), default="inprocess", help="blocks in this process (default) or the built FMUs through fmpy"
+    )
     p.add_argument("--fmu-dir", default="fmus", help="folder of the FMUs for --mode fmu (default: fmus)")
-    p.add_argument("--only", metavar="ID", action="append", default=[],
-                   help="evaluate only this claim (repeatable; for tests and debugging)")
+    p.add_argument(
+        "--only", metavar="ID", action="append", default=[], help="evaluate only this claim (repeatable; for tests and debugging)"
+    )
     p.set_defaults(func=run)
 
 
@@ -50,8 +57,7 @@ def run(args: argparse.Namespace) -> int:
     known = {c.id for c in CLAIMS}
     unknown = [i for i in args.only if i not in known]
     if unknown:
-        print(f"pendubot reproduce: --only: unknown claim {unknown[0]!r} (known: {', '.join(sorted(known))})",
-              file=sys.stderr)
+        print(f"pendubot reproduce: --only: unknown claim {unknown[0]!r} (known: {', '.join(sorted(known))})", file=sys.stderr)
         return 2
     out = Path(args.out)
     try:
@@ -67,13 +73,21 @@ def run(args: argparse.Namespace) -> int:
         build(args.fmu_dir)
     summary = reproduce(out, quick=args.quick, mode=args.mode, fmu_dir=Path(args.fmu_dir), only=tuple(args.only))
     borderline = f"; borderline: {', '.join(summary['borderline'])}" if summary["borderline"] else ""
-    print(f"pendubot reproduce: {summary['claims']} claims ({summary['counts']}{borderline}) in "
-          f"{summary['wall_s']:.0f} s, {summary['runs']} runs; {out / 'index.html'}, {out / 'claims.json'}")
+    print(
+        f"pendubot reproduce: {summary['claims']} claims ({summary['counts']}{borderline}) in "
+        f"{summary['wall_s']:.0f} s, {summary['runs']} runs; {out / 'index.html'}, {out / 'claims.json'}"
+    )
     return 0
 
 
-def reproduce(out: Path, quick: bool = False, mode: str = "inprocess", fmu_dir: Path = Path("fmus"),
-              only: tuple[str, ...] = (), workers: int | None = None) -> dict:
+def reproduce(
+    out: Path,
+    quick: bool = False,
+    mode: str = "inprocess",
+    fmu_dir: Path = Path("fmus"),
+    only: tuple[str, ...] = (),
+    workers: int | None = None,
+) -> dict:
     """Evaluate the claims and write ``out/index.html`` and ``out/claims.json``.
 
     Parameters
@@ -106,8 +120,7 @@ def reproduce(out: Path, quick: bool = False, mode: str = "inprocess", fmu_dir: 
     client, cluster = connect(None, workers)
     try:
         with tempfile.TemporaryDirectory(prefix="pendubot-reproduce-") as work:
-            claims_json, html_text, summary = _study(Path(work), cluster.scheduler_address, started, stamp, quick,
-                                                     mode, fmu_dir, only)
+            claims_json, html_text, summary = _study(Path(work), cluster.scheduler_address, started, stamp, quick, mode, fmu_dir, only)
     finally:
         client.close()
         cluster.close()
@@ -116,8 +129,9 @@ def reproduce(out: Path, quick: bool = False, mode: str = "inprocess", fmu_dir: 
     return summary
 
 
-def _study(work: Path, scheduler: str, started: float, stamp: str, quick: bool, mode: str, fmu_dir: Path,
-           only: tuple[str, ...]) -> tuple[dict, str, dict]:
+def _study(
+    work: Path, scheduler: str, started: float, stamp: str, quick: bool, mode: str, fmu_dir: Path, only: tuple[str, ...]
+) -> tuple[dict, str, dict]:
     """The claims and sections of :func:`reproduce` (its runs in ``work`` and on ``scheduler``):
     ``(claims.json object, page, summary)``."""
     from .studies import claims as cl
@@ -138,18 +152,31 @@ def _study(work: Path, scheduler: str, started: float, stamp: str, quick: bool, 
     used = {s for c in selected for s in c.scenarios}
     for f in (f for f in FIGURES if not only or f.scenario in used):
         o = ctx.run(f.scenario)
-        images = [("as the report implemented it" if f.project_variant else "this project",
-                   plot_figure(o, f"Fig. {f.number}: {f.scenario}"), describe(o, ctx.duration))]
+        images = [
+            (
+                "as the report implemented it" if f.project_variant else "this project",
+                plot_figure(o, f"Fig. {f.number}: {f.scenario}"),
+                describe(o, ctx.duration),
+            )
+        ]
         if f.project_variant:
             p = ctx.run(f.scenario, f.project_variant)
-            images.append(("with the gradient of J (the project's MPC-2)",
-                           plot_figure(p, f"Fig. {f.number}: {f.scenario}, gradient of J"),
-                           describe(p, ctx.duration)))
+            images.append(
+                (
+                    "with the gradient of J (the project's MPC-2)",
+                    plot_figure(p, f"Fig. {f.number}: {f.scenario}, gradient of J"),
+                    describe(p, ctx.duration),
+                )
+            )
         if f.number == "6.1":
             d = ctx.run(f.scenario, "model", {"nodes": {"outer": {"parameters": {"drop_phid": True}}}})
-            images.append(("eq. 5.3 as implemented (no J2 phid)",
-                           plot_figure(d, "Fig. 6.1 without J2 phid (eq. 5.3 as implemented)"),
-                           describe(d, ctx.duration)))
+            images.append(
+                (
+                    "eq. 5.3 as implemented (no J2 phid)",
+                    plot_figure(d, "Fig. 6.1 without J2 phid (eq. 5.3 as implemented)"),
+                    describe(d, ctx.duration),
+                )
+            )
         figures.append({"number": f.number, "caption": f.caption, "scenario": f.scenario, "images": images})
     full = not only
     table61 = ctx.memo(("table", "model"), lambda: cl.table_6_1(ctx, "model")) if full else []
@@ -161,18 +188,43 @@ def _study(work: Path, scheduler: str, started: float, stamp: str, quick: bool, 
     borderline = [a.claim.id for a in assessments if a.base.borderline]
     wall = time.perf_counter() - started
     starts, other_starts = cl.STARTS[quick]
-    meta = {"title": "Pendubot cascade report, chapter 6, reproduced", "started": stamp, "wall_s": wall,
-            "quick": quick, "mode": mode, "runs": runner.runs, "duration": ctx.duration, "counts": count_text,
-            "borderline": borderline, "starts": starts, "other_starts": other_starts}
-    claims_json = {"generated": stamp, "quick": quick, "mode": mode, "wall_time_s": round(wall, 1),
-                   "runs": runner.runs, "run_duration_s": ctx.duration, "counts": dict(counts),
-                   "starts": starts, "other_starts": other_starts, "perturbation_rad": cl.PERTURBATION,
-                   "borderline": borderline, "claims": [a.as_json() for a in assessments],
-                   "table_6_1": cl.jsonable(table61), "catch": cl.jsonable(catch),
-                   "compute_times": compute, "stability_eq_5_3": stability}
+    meta = {
+        "title": "Pendubot cascade report, chapter 6, reproduced",
+        "started": stamp,
+        "wall_s": wall,
+        "quick": quick,
+        "mode": mode,
+        "runs": runner.runs,
+        "duration": ctx.duration,
+        "counts": count_text,
+        "borderline": borderline,
+        "starts": starts,
+        "other_starts": other_starts,
+    }
+    claims_json = {
+        "generated": stamp,
+        "quick": quick,
+        "mode": mode,
+        "wall_time_s": round(wall, 1),
+        "runs": runner.runs,
+        "run_duration_s": ctx.duration,
+        "counts": dict(counts),
+        "starts": starts,
+        "other_starts": other_starts,
+        "perturbation_rad": cl.PERTURBATION,
+        "borderline": borderline,
+        "claims": [a.as_json() for a in assessments],
+        "table_6_1": cl.jsonable(table61),
+        "catch": cl.jsonable(catch),
+        "compute_times": compute,
+        "stability_eq_5_3": stability,
+    }
     html_text = render(assessments, figures, table61, catch, compute, stability, meta)
-    return claims_json, html_text, {"claims": len(assessments), "counts": count_text, "borderline": borderline,
-                                    "runs": runner.runs, "wall_s": wall}
+    return (
+        claims_json,
+        html_text,
+        {"claims": len(assessments), "counts": count_text, "borderline": borderline, "runs": runner.runs, "wall_s": wall},
+    )
 
 
 def _write(path: Path, text: str) -> None:

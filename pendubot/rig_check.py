@@ -1,4 +1,5 @@
 """``pendubot rig-check``: the bring-up check of a new or rewired rig (:mod:`cosim.hil.bringup`, docs/lab.md)."""
+
 from __future__ import annotations
 
 import csv
@@ -15,21 +16,24 @@ from . import scenarios
 
 def register(subparsers) -> None:
     """Add the ``rig-check`` command."""
-    p = subparsers.add_parser("rig-check", help="check a new or rewired rig before the controller drives it: link, "
-                              "sensors, motor, watchdog")
+    p = subparsers.add_parser(
+        "rig-check", help="check a new or rewired rig before the controller drives it: link, sensors, motor, watchdog"
+    )
     p.add_argument("--rig", required=True, help="serial:PATH[@BAUD] or udp:HOST:PORT")
-    p.add_argument("--out", default="results/rig-check", help="folder of rig_check.json, .csv, .png "
-                   "(default: results/rig-check)")
-    p.add_argument("--scenario", default="nlc_5ms", help="the scenario whose plant the rig is checked against "
-                   "(default: nlc_5ms)")
-    p.add_argument("--yes", action="store_true", help="confirm every stage without asking and move no link by hand "
-                   "(scripted runs against the emulator, rig-sim, QEMU)")
-    p.add_argument("--fix-latency", action="store_true", help="write 1 to the USB-serial adapter's latency_timer "
-                   "when it is above 1 ms (needs the permission)")
-    p.add_argument("--timeout-ms", type=float, default=10.0, help="sensor timeout per sample in ms, as pendubot hil "
-                   "(default 10)")
-    p.add_argument("--max-overruns", type=int, default=5, help="consecutive overruns that stop a stage, as pendubot "
-                   "hil (default 5)")
+    p.add_argument("--out", default="results/rig-check", help="folder of rig_check.json, .csv, .png (default: results/rig-check)")
+    p.add_argument("--scenario", default="nlc_5ms", help="the scenario whose plant the rig is checked against (default: nlc_5ms)")
+    p.add_argument(
+        "--yes",
+        action="store_true",
+        help="confirm every stage without asking and move no link by hand (scripted runs against the emulator, rig-sim, QEMU)",
+    )
+    p.add_argument(
+        "--fix-latency",
+        action="store_true",
+        help="write 1 to the USB-serial adapter's latency_timer when it is above 1 ms (needs the permission)",
+    )
+    p.add_argument("--timeout-ms", type=float, default=10.0, help="sensor timeout per sample in ms, as pendubot hil (default 10)")
+    p.add_argument("--max-overruns", type=int, default=5, help="consecutive overruns that stop a stage, as pendubot hil (default 5)")
     p.add_argument("--no-rt", action="store_true", help="do not ask for real-time scheduling and CPU affinity")
     p.add_argument("--no-plot", action="store_true", help="do not write rig_check.png")
     p.set_defaults(func=run)
@@ -61,11 +65,17 @@ def run(args) -> int:
         return 2
     from cosim.hil.master import setup_realtime
 
-    check = BringUp(rig, plants[0].parameters, (scenario.hil["max_phid"], scenario.hil["max_psid"]),
-                    Operator(args.yes), args.fix_latency, args.max_overruns)
+    check = BringUp(
+        rig,
+        plants[0].parameters,
+        (scenario.hil["max_phid"], scenario.hil["max_psid"]),
+        Operator(args.yes),
+        args.fix_latency,
+        args.max_overruns,
+    )
     granted = setup_realtime(not args.no_rt)
     gc.collect()
-    gc.disable()                        # no collection pauses while the rig may be enabled
+    gc.disable()  # no collection pauses while the rig may be enabled
     try:
         verdicts = check.run()
     finally:
@@ -84,8 +94,10 @@ def run(args) -> int:
         print(f"pendubot rig-check: --out {out}: {exc.strerror}", file=sys.stderr)
         return 1
     failed = [v for v in verdicts if v.verdict == "fail"]
-    print(f"rig-check {args.rig}: {'FAIL' if failed else 'PASS'}, {len(failed)} check(s) failed, "
-          f"{sum(v.verdict == 'warn' for v in verdicts)} warning(s); report: {out / 'rig_check.json'}")
+    print(
+        f"rig-check {args.rig}: {'FAIL' if failed else 'PASS'}, {len(failed)} check(s) failed, "
+        f"{sum(v.verdict == 'warn' for v in verdicts)} warning(s); report: {out / 'rig_check.json'}"
+    )
     for v in failed:
         print(f"  {v.stage}.{v.name}: {v.fix}")
     return 1 if failed else 0
@@ -109,11 +121,12 @@ def plot(check, path: Path) -> None:
         ax.axvline(protocol.DEADLINE_US / 1000, color="tab:orange", ls="--", label="rig deadline 1 ms")
         ax.axvline(5.0, color="tab:red", ls="--", label="period 5 ms")
         ax.legend()
-    ax.set(title=f"link: response time ({check.link_timeouts} timeouts)", xlabel="SAMPLE -> TELEMETRY (ms)",
-           ylabel="samples")
-    for ax, stages, title in ((axes[0, 1], ("sensors",), "sensors (motor disabled)"),
-                              (axes[1, 0], ("motor",), "motor: ramps and pulses"),
-                              (axes[1, 1], ("watchdog",), "watchdog")):
+    ax.set(title=f"link: response time ({check.link_timeouts} timeouts)", xlabel="SAMPLE -> TELEMETRY (ms)", ylabel="samples")
+    for ax, stages, title in (
+        (axes[0, 1], ("sensors",), "sensors (motor disabled)"),
+        (axes[1, 0], ("motor",), "motor: ramps and pulses"),
+        (axes[1, 1], ("watchdog",), "watchdog"),
+    ):
         rows = [r for r in check.trace if r[0] in stages]
         ax.set(title=title, xlabel="rig time (s)")
         if not rows:
@@ -132,8 +145,10 @@ def plot(check, path: Path) -> None:
             right.set_ylabel("V")
         ax.legend(loc="upper left", fontsize=8)
     verdicts = ", ".join(f"{v.stage}.{v.name} {v.verdict}" for v in check.verdicts if v.verdict in ("warn", "fail"))
-    fig.suptitle(f"rig-check: {'FAIL' if any(v.verdict == 'fail' for v in check.verdicts) else 'PASS'}"
-                 f"{': ' + verdicts if verdicts else ''}", fontsize=10)
+    fig.suptitle(
+        f"rig-check: {'FAIL' if any(v.verdict == 'fail' for v in check.verdicts) else 'PASS'}{': ' + verdicts if verdicts else ''}",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)

@@ -1,4 +1,5 @@
 """``pendubot roa [CONTROLLERS...]``: region-of-attraction heat maps and catch boundaries on the sweep engine."""
+
 from __future__ import annotations
 
 import sys
@@ -39,10 +40,18 @@ def run(args) -> int:
     grid = roa.Grid(args.phi_max, args.phid_max, args.grid, args.grid, tuple(args.psi), tuple(args.psid))
     out = Path(args.out)
     try:
-        summary = run_sweep(roa.job(configs, grid, args.mode, args.timeout), lambda: iter(roa.points(configs, grid)),
-                            out / "runs", scheduler=args.scheduler, workers=args.workers, fmu_dir=args.fmu_dir,
-                            progress=False if args.no_progress else None, window=args.window,
-                            connect_timeout=args.connect_timeout, description={"study": "roa"})
+        summary = run_sweep(
+            roa.job(configs, grid, args.mode, args.timeout),
+            lambda: iter(roa.points(configs, grid)),
+            out / "runs",
+            scheduler=args.scheduler,
+            workers=args.workers,
+            fmu_dir=args.fmu_dir,
+            progress=False if args.no_progress else None,
+            window=args.window,
+            connect_timeout=args.connect_timeout,
+            description={"study": "roa"},
+        )
     except (SpecError, SchedulerError) as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2
@@ -51,15 +60,13 @@ def run(args) -> int:
     text = roa.summary_markdown(maps, configs)
     (out / "roa.md").write_text(text + "\n", encoding="utf-8")
     print(text)
-    print(f"\n{summary.total} runs ({summary.new} new) in {time.perf_counter() - start:.1f} s; heat maps and "
-          f"boundaries: {out}/*.png")
+    print(f"\n{summary.total} runs ({summary.new} new) in {time.perf_counter() - start:.1f} s; heat maps and boundaries: {out}/*.png")
     return 0
 
 
 def register(subparsers) -> None:
     """Add ``pendubot roa``."""
-    p = subparsers.add_parser("roa", help="region of attraction over initial (phi, phid) per controller "
-                                          "(docs/robustness.md)")
+    p = subparsers.add_parser("roa", help="region of attraction over initial (phi, phid) per controller (docs/robustness.md)")
     p.add_argument("controllers", nargs="*", help="controller names of controllers.toml (default: nlc lqr)")
     p.add_argument("--h-sub", type=float, nargs="+", metavar="S", help="sub-sampling periods in s (default 0.005)")
     p.add_argument("--phi-max", type=float, default=0.6, help="grid half-width of phi0 in rad (default 0.6)")
@@ -68,8 +75,7 @@ def register(subparsers) -> None:
     p.add_argument("--psi", type=float, nargs="+", default=[0.0], help="psi0 slices in rad (default 0)")
     p.add_argument("--psid", type=float, nargs="+", default=[0.0], help="psid0 slices in rad/s (default 0)")
     p.add_argument("--out", default="roa", help="output folder (default: roa)")
-    p.add_argument("--mode", choices=MODES, default="inprocess",
-                   help="plain blocks (default) or FMUs through fmpy")
+    p.add_argument("--mode", choices=MODES, default="inprocess", help="plain blocks (default) or FMUs through fmpy")
     p.add_argument("--timeout", type=float, default=300.0, metavar="S", help="per-run timeout in s (default 300)")
     p.add_argument("--controllers-file", help="the controllers table (default: the shipped controllers.toml)")
     add_cluster_options(p)

@@ -1,4 +1,5 @@
 """``pendubot robustness [CONTROLLERS...]``: the six-criteria robustness benchmark on the sweep engine."""
+
 from __future__ import annotations
 
 import sys
@@ -32,8 +33,7 @@ def run(args) -> int:
     start = time.perf_counter()
     try:
         protocol = rb.PROTOCOLS[args.protocol]
-        controllers = rb.load_controllers(Path(args.controllers_file) if args.controllers_file
-                                          else protocol.controllers_file)
+        controllers = rb.load_controllers(Path(args.controllers_file) if args.controllers_file else protocol.controllers_file)
         names = args.controllers or (list(protocol.quick_controllers) if args.quick else None)
         h_subs = args.h_sub or list(protocol.quick_h_sub if args.quick else protocol.h_sub)
         configs = rb.select(controllers, names, h_subs)
@@ -46,10 +46,18 @@ def run(args) -> int:
     prefix = "" if args.protocol == "project" else f"{args.protocol}_"
     out = Path(args.out or f"robustness/{prefix}{'quick' if args.quick else 'full'}")
     try:
-        summary = run_sweep(job, lambda: iter(points), out / "runs", scheduler=args.scheduler, workers=args.workers,
-                            fmu_dir=args.fmu_dir, progress=False if args.no_progress else None, window=args.window,
-                            connect_timeout=args.connect_timeout,
-                            description={"study": "robustness", "protocol": args.protocol, "quick": args.quick})
+        summary = run_sweep(
+            job,
+            lambda: iter(points),
+            out / "runs",
+            scheduler=args.scheduler,
+            workers=args.workers,
+            fmu_dir=args.fmu_dir,
+            progress=False if args.no_progress else None,
+            window=args.window,
+            connect_timeout=args.connect_timeout,
+            description={"study": "robustness", "protocol": args.protocol, "quick": args.quick},
+        )
     except (SpecError, SchedulerError) as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2
@@ -57,32 +65,47 @@ def run(args) -> int:
     csv_path, md_path = rb.write_tables(results, out)
     rb.plot(results, out)
     print(rb.markdown(results))
-    print(f"\n{summary.total} runs ({summary.new} new, {summary.skipped} already done) in "
-          f"{time.perf_counter() - start:.1f} s; tables: {md_path}, {csv_path}; bar charts: {out}/*.png")
+    print(
+        f"\n{summary.total} runs ({summary.new} new, {summary.skipped} already done) in "
+        f"{time.perf_counter() - start:.1f} s; tables: {md_path}, {csv_path}; bar charts: {out}/*.png"
+    )
     return 0
 
 
 def register(subparsers) -> None:
     """Add ``pendubot robustness``."""
-    p = subparsers.add_parser("robustness", help="score the outer loops on six robustness criteria "
-                                                 "(docs/robustness.md)")
-    p.add_argument("controllers", nargs="*", help="controller names of the controllers file (default: all; "
-                                                  "with --quick: nlc lqr mpc1 mpc2, or su_nlc for the leaderboard)")
-    p.add_argument("--protocol", choices=PROTOCOL_NAMES,
-                   default="project", help="project: this project's plant, balancing from near upright (default); "
-                                           "leaderboard: the double_pendulum leaderboard's pendubot, grids and "
-                                           "goal, swing-up and balance from hanging down")
-    p.add_argument("--h-sub", type=float, nargs="+", metavar="S",
-                   help="sub-sampling periods in s (default 0.005 0.2 0.4 0.6, with --quick 0.005 0.2; "
-                        "leaderboard protocol: 0.005)")
-    p.add_argument("--quick", action="store_true", help="5 values per criterion, 1 run per noise level, "
-                                                        "5 perturbations")
-    p.add_argument("--out", help="output folder (default: robustness/quick or robustness/full; leaderboard "
-                                 "protocol: robustness/leaderboard_quick or robustness/leaderboard_full)")
-    p.add_argument("--mode", choices=MODES, default="inprocess",
-                   help="plain blocks (default) or FMUs through fmpy")
+    p = subparsers.add_parser("robustness", help="score the outer loops on six robustness criteria (docs/robustness.md)")
+    p.add_argument(
+        "controllers",
+        nargs="*",
+        help="controller names of the controllers file (default: all; with --quick: nlc lqr mpc1 mpc2, or su_nlc for the leaderboard)",
+    )
+    p.add_argument(
+        "--protocol",
+        choices=PROTOCOL_NAMES,
+        default="project",
+        help="project: this project's plant, balancing from near upright (default); "
+        "leaderboard: the double_pendulum leaderboard's pendubot, grids and "
+        "goal, swing-up and balance from hanging down",
+    )
+    p.add_argument(
+        "--h-sub",
+        type=float,
+        nargs="+",
+        metavar="S",
+        help="sub-sampling periods in s (default 0.005 0.2 0.4 0.6, with --quick 0.005 0.2; leaderboard protocol: 0.005)",
+    )
+    p.add_argument("--quick", action="store_true", help="5 values per criterion, 1 run per noise level, 5 perturbations")
+    p.add_argument(
+        "--out",
+        help="output folder (default: robustness/quick or robustness/full; leaderboard "
+        "protocol: robustness/leaderboard_quick or robustness/leaderboard_full)",
+    )
+    p.add_argument("--mode", choices=MODES, default="inprocess", help="plain blocks (default) or FMUs through fmpy")
     p.add_argument("--timeout", type=float, default=300.0, metavar="S", help="per-run timeout in s (default 300)")
-    p.add_argument("--controllers-file", help="the controllers table (default: the shipped controllers.toml; "
-                                              "leaderboard protocol: leaderboard_controllers.toml)")
+    p.add_argument(
+        "--controllers-file",
+        help="the controllers table (default: the shipped controllers.toml; leaderboard protocol: leaderboard_controllers.toml)",
+    )
     add_cluster_options(p)
     p.set_defaults(func=run)

@@ -1,4 +1,5 @@
 """The shipped scenarios (``cosim/scenarios/*.toml``), found through :mod:`importlib.resources`."""
+
 from __future__ import annotations
 
 import logging
@@ -35,4 +36,7 @@ def warn_if_unstable_under_jacobi(command: str, scenario) -> None:
     if "jacobi" in scenario.unstable_under:
         logging.getLogger("pendubot").warning(
             "%s: %s is known to lose control under the jacobi ordering (libcosim's): a jacobi step adds a "
-            "communication delay to every connection of the 5 ms loop; see docs/interop.md", command, scenario.name)
+            "communication delay to every connection of the 5 ms loop; see docs/interop.md",
+            command,
+            scenario.name,
+        )

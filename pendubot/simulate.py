@@ -1,4 +1,5 @@
 """``pendubot simulate``: co-simulate a scenario (fmpy master or libcosim) and write the results."""
+
 from __future__ import annotations
 
 import json
@@ -21,16 +22,24 @@ def register(subparsers) -> None:
     p.add_argument("--mode", choices=MODES, help="FMUs through fmpy (default), or plain blocks")
     p.add_argument("--out", default="results", help="output folder (default: results)")
     p.add_argument("--fmu-dir", help="folder of the FMUs (default: fmus, with the C twins fmus/c)")
-    p.add_argument("--fmu-kind", choices=FMU_KINDS,
-                   help="FMU mode's FMUs: pythonfmu (python) or the C twins (c); default: the scenario's fmu_kind")
+    p.add_argument(
+        "--fmu-kind", choices=FMU_KINDS, help="FMU mode's FMUs: pythonfmu (python) or the C twins (c); default: the scenario's fmu_kind"
+    )
     p.add_argument("--no-plot", action="store_true", help="do not write the PNG")
     p.add_argument("--max-rows", type=int, help="refuse a run that would write more CSV rows than this")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--engine", choices=("fmpy", "libcosim"), default="fmpy",
-                   help="the fmpy master (default) or libcosim on the exported SSP (FMUs, jacobi ordering)")
-    p.add_argument("--ordering", choices=("gauss-seidel", "jacobi"),
-                   help="fmpy master: sample-compute-actuate in one tick (gauss-seidel, the default) or libcosim's "
-                        "jacobi exchange (the only ordering of --engine libcosim)")
+    p.add_argument(
+        "--engine",
+        choices=("fmpy", "libcosim"),
+        default="fmpy",
+        help="the fmpy master (default) or libcosim on the exported SSP (FMUs, jacobi ordering)",
+    )
+    p.add_argument(
+        "--ordering",
+        choices=("gauss-seidel", "jacobi"),
+        help="fmpy master: sample-compute-actuate in one tick (gauss-seidel, the default) or libcosim's "
+        "jacobi exchange (the only ordering of --engine libcosim)",
+    )
     p.set_defaults(func=run)
 
 
@@ -74,8 +83,7 @@ def run(args) -> int:
 
             build(args.fmu_dir, types=scenario.block_types)
     except OSError as exc:
-        print(f"pendubot simulate: --fmu-dir: cannot build the FMUs in {args.fmu_dir}: {exc.strerror or exc}",
-              file=sys.stderr)
+        print(f"pendubot simulate: --fmu-dir: cannot build the FMUs in {args.fmu_dir}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     if args.engine == "libcosim" or ordering == "jacobi":
         scenarios.warn_if_unstable_under_jacobi("simulate", scenario)
@@ -90,9 +98,8 @@ def run(args) -> int:
             return 2
         return report(scenario, result, args.out)
     try:
-        result = run_master(scenario, mode, args.out, args.fmu_dir, plot=not args.no_plot,
-                            progress=not args.quiet, ordering=ordering)
-    except NodeError as exc:                       # a node that cannot even be loaded: nothing ran
+        result = run_master(scenario, mode, args.out, args.fmu_dir, plot=not args.no_plot, progress=not args.quiet, ordering=ordering)
+    except NodeError as exc:  # a node that cannot even be loaded: nothing ran
         print(f"pendubot simulate: {exc}", file=sys.stderr)
         return 2
     except Exception as exc:
@@ -109,8 +116,7 @@ def options_of(args) -> tuple[str, str]:
         if args.mode not in (None, "fmu"):
             raise OptionError(f"--mode: the libcosim engine runs FMUs only ('fmu'), got {args.mode!r}")
         if args.ordering not in (None, "jacobi"):
-            raise OptionError(f"--ordering: the libcosim engine has its own 'jacobi' ordering only, "
-                              f"got {args.ordering!r}")
+            raise OptionError(f"--ordering: the libcosim engine has its own 'jacobi' ordering only, got {args.ordering!r}")
         return "fmu", "jacobi"
     return args.mode or "fmu", args.ordering or "gauss-seidel"
 
@@ -122,8 +128,10 @@ def report(scenario, result, out) -> int:
     summary = build_summary(scenario, result)
     (Path(out) / f"{scenario.name}.summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if result.ok:
-        print(f"{scenario.name}: {result.message}, {tick_time(result.ticks):g} s simulated in {result.wall_time:.2f} s "
-              f"({result.mode}); results: {result.csv_path}" + (f", plot: {result.png_path}" if result.png_path else ""))
+        print(
+            f"{scenario.name}: {result.message}, {tick_time(result.ticks):g} s simulated in {result.wall_time:.2f} s "
+            f"({result.mode}); results: {result.csv_path}" + (f", plot: {result.png_path}" if result.png_path else "")
+        )
         return 0
     print(f"pendubot simulate: {scenario.name}: FAILED: {result.message} (rows kept in {result.csv_path})", file=sys.stderr)
     return 1

@@ -1,4 +1,5 @@
 """``pendubot sweep SPEC.toml``: a parameter sweep on Dask (docs/sweeps.md)."""
+
 from __future__ import annotations
 
 import argparse
@@ -9,16 +10,14 @@ from cosim import MODES
 
 def add_cluster_options(p: argparse.ArgumentParser) -> None:
     """The options shared by every command that runs on Dask."""
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="existing Dask scheduler (tcp://HOST:8786); default: a LocalCluster on this machine")
-    p.add_argument("--workers", type=int, metavar="N",
-                   help="LocalCluster worker processes (default: one per core)")
-    p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
-                   help="seconds to wait for --scheduler (default 10)")
+    p.add_argument(
+        "--scheduler", metavar="ADDRESS", help="existing Dask scheduler (tcp://HOST:8786); default: a LocalCluster on this machine"
+    )
+    p.add_argument("--workers", type=int, metavar="N", help="LocalCluster worker processes (default: one per core)")
+    p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S", help="seconds to wait for --scheduler (default 10)")
     p.add_argument("--window", type=int, metavar="N", help="tasks in flight at most (default: 4 per worker thread)")
     p.add_argument("--fmu-dir", help="where the FMUs are built before they are shipped (default: a temporary folder)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway when stderr is "
-                                                                "not a terminal)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway when stderr is not a terminal)")
 
 
 def check_cluster_options(args, prog: str) -> str | None:
@@ -46,16 +45,27 @@ def run(args) -> int:
     try:
         spec = load_spec(args.spec, mode=args.mode, timeout=args.timeout, logs=True if args.logs else None)
         out = args.out or f"sweeps/{spec.path.stem}"
-        summary = run_sweep(spec.job, lambda: spec_points(spec), out, scheduler=args.scheduler, workers=args.workers,
-                            fmu_dir=args.fmu_dir, progress=False if args.no_progress else None, window=args.window,
-                            connect_timeout=args.connect_timeout, description={"spec": str(spec.path)})
+        summary = run_sweep(
+            spec.job,
+            lambda: spec_points(spec),
+            out,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            fmu_dir=args.fmu_dir,
+            progress=False if args.no_progress else None,
+            window=args.window,
+            connect_timeout=args.connect_timeout,
+            description={"spec": str(spec.path)},
+        )
     except (SpecError, SchedulerError) as exc:
         print(f"pendubot sweep: {exc}", file=sys.stderr)
         return 2
     counts = ", ".join(f"{v} {k}" for k, v in summary.counts.items() if v)
-    print(f"{spec.path.name}: {summary.total} points, {summary.new} new runs ({counts or 'none'}), "
-          f"{summary.skipped} already done, {summary.wall_time:.1f} s in {summary.tasks} Dask tasks; results: "
-          f"{summary.parquet}, {summary.csv}")
+    print(
+        f"{spec.path.name}: {summary.total} points, {summary.new} new runs ({counts or 'none'}), "
+        f"{summary.skipped} already done, {summary.wall_time:.1f} s in {summary.tasks} Dask tasks; results: "
+        f"{summary.parquet}, {summary.csv}"
+    )
     return 0
 
 
@@ -64,8 +74,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("sweep", help="run a parameter sweep on Dask (docs/sweeps.md)")
     p.add_argument("spec", help="sweep spec (TOML)")
     p.add_argument("--out", help="results folder (default: sweeps/<spec name>)")
-    p.add_argument("--mode", choices=MODES, help="FMUs through fmpy or plain blocks (default: the "
-                                                                  "spec's mode, else fmu)")
+    p.add_argument("--mode", choices=MODES, help="FMUs through fmpy or plain blocks (default: the spec's mode, else fmu)")
     p.add_argument("--timeout", type=float, metavar="S", help="per-run timeout in s (default: the spec's, else 600)")
     p.add_argument("--logs", action="store_true", help="keep every run's CSV under <out>/logs/")
     add_cluster_options(p)

@@ -1,4 +1,5 @@
 """``pendubot validate``: fmpy validation of every FMU (zero problems required)."""
+
 from __future__ import annotations
 
 import sys
@@ -23,8 +24,10 @@ def run(args) -> int:
         return 2
     unreadable = [path for path in paths if not is_fmu_archive(path)]
     if unreadable:
-        print(f"pendubot validate: --dir: {unreadable[0]} is not an FMU (not a readable zip archive); "
-              f"rebuild with 'pendubot build --force'", file=sys.stderr)
+        print(
+            f"pendubot validate: --dir: {unreadable[0]} is not an FMU (not a readable zip archive); rebuild with 'pendubot build --force'",
+            file=sys.stderr,
+        )
         return 2
     failed = 0
     for path in paths:

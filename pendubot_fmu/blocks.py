@@ -7,6 +7,7 @@ interface (parameters, inputs, outputs, all SI) and one method,
 The same declaration drives the in-process master, the generic FMU adapter
 (:mod:`pendubot_fmu.fmi.slave`) and the generated ``modelDescription.xml``.
 """
+
 from __future__ import annotations
 
 import math
@@ -28,6 +29,7 @@ MAX_PERIOD = 10.0
 def tick_time(tick: int) -> float:
     """Time (s) of base tick ``tick``, correctly rounded (no accumulated floats)."""
     return tick / TICKS_PER_SECOND
+
 
 _TYPES = {float: "Real", int: "Integer", bool: "Boolean", str: "String"}
 
@@ -154,8 +156,7 @@ class Var:
         raise ParameterError(self.name, f"expected {self.fmi_type}, got {value!r}")
 
 
-def real(name: str, default: float = 0.0, unit: str = "", description: str = "", required: bool = True,
-         **bounds) -> Var:
+def real(name: str, default: float = 0.0, unit: str = "", description: str = "", required: bool = True, **bounds) -> Var:
     """Shorthand for a Real :class:`Var`; ``bounds`` are ``low``, ``high``, ``low_open``, ``high_open``."""
     return Var(name, float, unit, description, float(default), required, **bounds)
 
@@ -191,15 +192,16 @@ class Block(ABC):
     scenario_node: ClassVar[bool] = True
 
     #: Every block is told its own sample period by the master.
-    PERIOD = real("period", BASE_STEP, "s", "sample period of this block (integer multiple of 5 ms)",
-                  low=0.0, high=MAX_PERIOD, low_open=True)
+    PERIOD = real(
+        "period", BASE_STEP, "s", "sample period of this block (integer multiple of 5 ms)", low=0.0, high=MAX_PERIOD, low_open=True
+    )
 
     def __init__(self, **params: Any):
         self.p = self.resolve_parameters(params)
         period = self.p["period"]
         self.n_ticks = ticks_of(period, "period")
         self.u = [v.default for v in self.inputs]
-        self.y: tuple = tuple(v.type() for v in self.outputs)      # zeros of each output's type
+        self.y: tuple = tuple(v.type() for v in self.outputs)  # zeros of each output's type
         self.setup()
 
     @classmethod
@@ -270,8 +272,9 @@ class Block(ABC):
             When an input is NaN or infinite (:meth:`check_inputs`).
         """
         if n_ticks != self.n_ticks:
-            raise ValueError(f"{self.type_name}: step of {n_ticks * BASE_STEP:g} s does not match its period "
-                             f"{self.n_ticks * BASE_STEP:g} s")
+            raise ValueError(
+                f"{self.type_name}: step of {n_ticks * BASE_STEP:g} s does not match its period {self.n_ticks * BASE_STEP:g} s"
+            )
         self.check_inputs(u)
         return self.advance(tick, u)
 
@@ -317,9 +320,11 @@ def variable_layout(block_class: type[Block]) -> list[tuple[Var, str]]:
     The parameters (with ``period``), then the inputs, then the outputs, in declaration
     order: the FMU adapter, the modelDescription and the masters all index by it.
     """
-    return ([(v, "parameter") for v in block_class.all_parameters()]
-            + [(v, "input") for v in block_class.inputs]
-            + [(v, "output") for v in block_class.outputs])
+    return (
+        [(v, "parameter") for v in block_class.all_parameters()]
+        + [(v, "input") for v in block_class.inputs]
+        + [(v, "output") for v in block_class.outputs]
+    )
 
 
 def ticks_of(period: float, field: str, allow_zero: bool = False) -> int:
@@ -347,11 +352,10 @@ def ticks_of(period: float, field: str, allow_zero: bool = False) -> int:
     if isinstance(period, bool) or not isinstance(period, (int, float)) or not math.isfinite(period):
         raise ParameterError(field, f"must be a finite number of seconds (got {period!r})")
     ticks = period / BASE_STEP
-    if not math.isfinite(ticks):                 # a finite period near the float limit (fuzzed: 9e305 s)
+    if not math.isfinite(ticks):  # a finite period near the float limit (fuzzed: 9e305 s)
         raise ParameterError(field, f"is too large to count in {BASE_STEP * 1000:g} ms ticks (got {period!r} s)")
     n = round(ticks)
     if n < (0 if allow_zero else 1) or abs(n * BASE_STEP - period) > 1e-9:
         qualifier = "non-negative" if allow_zero else "positive"
-        raise ParameterError(field, f"must be a {qualifier} integer multiple of {BASE_STEP * 1000:g} ms "
-                                    f"(got {period!r} s)")
+        raise ParameterError(field, f"must be a {qualifier} integer multiple of {BASE_STEP * 1000:g} ms (got {period!r} s)")
     return n

@@ -17,6 +17,7 @@ taken as constant before the start), and ``r`` starts at the first ``d``. The
 response law is the torque-responsiveness model of the double_pendulum project's
 robustness benchmark (``tau = tau_prev + k_resp (tau_des - tau_prev)``).
 """
+
 from __future__ import annotations
 
 import collections
@@ -37,10 +38,17 @@ class Channel(Block):
     feedthrough = True
     parameters = (
         real("transport_delay", 0.0, "s", "delay of the signal, a whole number of periods", **NON_NEGATIVE),
-        real("k_resp", 1.0, "", "response factor: r = r_prev + k_resp (u_delayed - r_prev); 1 passes the signal",
-             low=0.0, high=2.0, low_open=True, high_open=True),
-        real("noise_std", 0.0, "", "standard deviation of the Gaussian noise added to the output, in the signal's unit",
-             **NON_NEGATIVE),
+        real(
+            "k_resp",
+            1.0,
+            "",
+            "response factor: r = r_prev + k_resp (u_delayed - r_prev); 1 passes the signal",
+            low=0.0,
+            high=2.0,
+            low_open=True,
+            high_open=True,
+        ),
+        real("noise_std", 0.0, "", "standard deviation of the Gaussian noise added to the output, in the signal's unit", **NON_NEGATIVE),
         Var("seed", int, "", "seed of the noise generator", 0),
     )
     inputs = (real("u", 0.0, "", "signal in"),)
@@ -51,8 +59,9 @@ class Channel(Block):
         delay_ticks = ticks_of(p["transport_delay"], "transport_delay", allow_zero=True)
         n, rest = divmod(delay_ticks, self.n_ticks)
         if rest:
-            raise ParameterError("transport_delay", f"must be a whole number of periods of "
-                                                    f"{self.n_ticks * BASE_STEP:g} s (got {p['transport_delay']!r} s)")
+            raise ParameterError(
+                "transport_delay", f"must be a whole number of periods of {self.n_ticks * BASE_STEP:g} s (got {p['transport_delay']!r} s)"
+            )
         self.n_delay = n
         self._buffer: collections.deque[float] = collections.deque(maxlen=n + 1)
         self._r: float | None = None

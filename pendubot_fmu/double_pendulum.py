@@ -23,6 +23,7 @@ coupling inertia ``-gr (gr + 1) Ir``, not a ``cos(psi - phi)`` one) and elbow fr
 (eq. 2.1's ``c2`` has no reaction on the arm). The leaderboard's robustness simulations set all
 three to zero (:data:`LEADERBOARD_PENDUBOT`).
 """
+
 from __future__ import annotations
 
 import math
@@ -33,15 +34,27 @@ from .plant.encoder import RIG_U_MAX
 #: ``data/system_identification/identified_parameters/design_C.1/model_1.0/model_parameters.yml``
 #: of the double_pendulum project (vendored in docs/double_pendulum.md).
 DESIGN_C1_MODEL_1_0 = {
-    "m1": 0.5234602302310271, "m2": 0.6255677234174437, "l1": 0.2, "l2": 0.3,
-    "r1": 0.2, "r2": 0.25569305436052964, "I1": 0.031887199591513114, "I2": 0.05086984812807257,
-    "Ir": 6.287203962819607e-05, "gr": 6.0, "b1": 0.001, "b2": 0.001, "cf1": 0.16, "cf2": 0.12, "g": 9.81,
+    "m1": 0.5234602302310271,
+    "m2": 0.6255677234174437,
+    "l1": 0.2,
+    "l2": 0.3,
+    "r1": 0.2,
+    "r2": 0.25569305436052964,
+    "I1": 0.031887199591513114,
+    "I2": 0.05086984812807257,
+    "Ir": 6.287203962819607e-05,
+    "gr": 6.0,
+    "b1": 0.001,
+    "b2": 0.001,
+    "cf1": 0.16,
+    "cf2": 0.12,
+    "g": 9.81,
 }
 
 #: The pendubot of the leaderboard's robustness scripts (``leaderboard/pendubot/robustness_v2/sim_parameters.py``):
 #: design C.1, model 1.0, torque limit 6 N m on the shoulder, no motor inertia, no friction.
-LEADERBOARD_PENDUBOT = {**DESIGN_C1_MODEL_1_0, "Ir": 0.0, "b1": 0.0, "b2": 0.0, "cf1": 0.0, "cf2": 0.0,
-                        "torque_limit": 6.0}
+LEADERBOARD_PENDUBOT = {**DESIGN_C1_MODEL_1_0, "Ir": 0.0, "b1": 0.0, "b2": 0.0, "cf1": 0.0, "cf2": 0.0, "torque_limit": 6.0}
+
 
 def eq21_parameters(dp: dict, u_max: float = RIG_U_MAX) -> dict[str, float]:
     """The eq. 2.1 parameters (``J1, J2, J, g1, g2, b``, friction ``b1, c1, c2`` and ``u_max``) of a
@@ -76,16 +89,26 @@ def eq21_parameters(dp: dict, u_max: float = RIG_U_MAX) -> dict[str, float]:
         value = dp.get(name)
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0 or not math.isfinite(value):
             raise ParameterError(name, f"expected a positive number, got {value!r}")
-    for name, why in (("Ir", "its gear coupling is a constant coupling inertia, not J cos(psi - phi)"),
-                      ("b2", "eq. 2.1 has no elbow viscous friction"),
-                      ("cf2", "eq. 2.1's pendulum friction c2 has no reaction on the arm")):
+    for name, why in (
+        ("Ir", "its gear coupling is a constant coupling inertia, not J cos(psi - phi)"),
+        ("b2", "eq. 2.1 has no elbow viscous friction"),
+        ("cf2", "eq. 2.1's pendulum friction c2 has no reaction on the arm"),
+    ):
         if dp.get(name, 0.0) != 0.0:
             raise ParameterError(name, f"must be 0 to map onto eq. 2.1 ({why}); got {dp[name]!r}")
     m2, l1, r2, g = dp["m2"], dp["l1"], dp["r2"], dp["g"]
-    return {"J1": dp["I1"] + m2 * l1 * l1, "J2": dp["I2"], "J": m2 * l1 * r2,
-            "g1": g * (dp["m1"] * dp["r1"] + m2 * l1), "g2": g * m2 * r2, "b": dp["torque_limit"] / u_max,
-            "b1": float(dp.get("b1", 0.0)), "c1": 0.5 * math.pi * float(dp.get("cf1", 0.0)), "c2": 0.0,
-            "u_max": u_max}
+    return {
+        "J1": dp["I1"] + m2 * l1 * l1,
+        "J2": dp["I2"],
+        "J": m2 * l1 * r2,
+        "g1": g * (dp["m1"] * dp["r1"] + m2 * l1),
+        "g2": g * m2 * r2,
+        "b": dp["torque_limit"] / u_max,
+        "b1": float(dp.get("b1", 0.0)),
+        "c1": 0.5 * math.pi * float(dp.get("cf1", 0.0)),
+        "c2": 0.0,
+        "u_max": u_max,
+    }
 
 
 def joint_torques_on_eq21(tau1: float, tau2: float) -> tuple[float, float]:

@@ -12,6 +12,7 @@ quotient of the raw angles). The angles are unwrapped before filtering, so a
 pendulum turning full circles gives no velocity spike, and wrapped to [-pi, pi)
 after it, as the controllers expect.
 """
+
 from __future__ import annotations
 
 import math
@@ -84,8 +85,7 @@ class ButterworthFilter(Block):
     feedthrough = True
     parameters = (
         Var("order", int, "", "Butterworth order (report: 3)", 3, low=1, high=8),
-        real("f_cut", 0.0, "Hz", "cut-off frequency, below the Nyquist frequency; 0 selects eq. 5.2, 5/(2 pi eps)",
-             **NON_NEGATIVE),
+        real("f_cut", 0.0, "Hz", "cut-off frequency, below the Nyquist frequency; 0 selects eq. 5.2, 5/(2 pi eps)", **NON_NEGATIVE),
         real("eps", 0.05, "s", "inner-loop parameter eps used by eq. 5.2", **POSITIVE),
         Var("bypass", bool, "", "pass the angles through unfiltered (velocities by backward difference)", False),
     )
@@ -108,8 +108,8 @@ class ButterworthFilter(Block):
         if self.f_cut >= nyquist:
             raise ParameterError("f_cut", f"must be in (0, {nyquist:g}) Hz for a {self.period:g} s period (got {self.f_cut:g})")
         self.sos = design_sos(p["order"], self.f_cut, self.period)
-        self.zi_unit = signal.sosfilt_zi(self.sos)     # here, not at the first sample: no work in the loop
-        self._channels: list[SosState] = []          # started at the first sample
+        self.zi_unit = signal.sosfilt_zi(self.sos)  # here, not at the first sample: no work in the loop
+        self._channels: list[SosState] = []  # started at the first sample
 
     def _start(self, phi: float, psi: float) -> None:
         self._raw = [phi, psi]

@@ -21,6 +21,7 @@ velocity reversal) is left out of the fit: there the filtered ``sign`` is not th
 The fit is weighted least squares, each row kind (arm, pendulum) weighted by the inverse RMS
 of its residual after a first unweighted pass.
 """
+
 from __future__ import annotations
 
 import math
@@ -62,15 +63,12 @@ def regressor(phi, phid, phidd, psi, psid, psidd, ubar) -> tuple[np.ndarray, np.
         ``arm @ theta`` is the arm row of eq. 2.1 minus its right-hand side (N m), ``pendulum @ theta``
         the pendulum row (N m); both are 0 for the true ``theta`` without disturbance torques.
     """
-    phi, phid, phidd, psi, psid, psidd, ubar = (np.asarray(v, dtype=float) for v in
-                                                (phi, phid, phidd, psi, psid, psidd, ubar))
+    phi, phid, phidd, psi, psid, psidd, ubar = (np.asarray(v, dtype=float) for v in (phi, phid, phidd, psi, psid, psidd, ubar))
     d = psi - phi
     c, s = np.cos(d), np.sin(d)
     zero = np.zeros_like(phi)
-    arm = np.column_stack([psidd, zero, c * phidd + s * phid * phid, -np.sin(psi), zero, -ubar, psid, np.sign(psid),
-                           zero])
-    pendulum = np.column_stack([zero, phidd, c * psidd - s * psid * psid, zero, -np.sin(phi), zero, zero, zero,
-                                np.sign(phid - psid)])
+    arm = np.column_stack([psidd, zero, c * phidd + s * phid * phid, -np.sin(psi), zero, -ubar, psid, np.sign(psid), zero])
+    pendulum = np.column_stack([zero, phidd, c * psidd - s * psid * psid, zero, -np.sin(phi), zero, zero, zero, np.sign(phid - psid)])
     return arm, pendulum
 
 
@@ -135,8 +133,9 @@ def differentiate(t, phi, psi, u_before, window: int = 21, polyorder: int = 4) -
         return signal.savgol_filter(x, window, polyorder, deriv=deriv, delta=BASE_STEP, mode="interp")
 
     n = len(t) - 1
-    return Samples(t[:n], sg(phi_u, 0)[:n], sg(phi_u, 1)[:n], sg(phi_u, 2)[:n], sg(psi_u, 0)[:n], sg(psi_u, 1)[:n],
-                   sg(psi_u, 2)[:n], sg(u_mid, 0))
+    return Samples(
+        t[:n], sg(phi_u, 0)[:n], sg(phi_u, 1)[:n], sg(phi_u, 2)[:n], sg(psi_u, 0)[:n], sg(psi_u, 1)[:n], sg(psi_u, 2)[:n], sg(u_mid, 0)
+    )
 
 
 def away_from_reversals(velocity: np.ndarray, v_min: float, margin: int) -> np.ndarray:
@@ -212,14 +211,12 @@ class Fit:
 def check_fixed(fixed: dict) -> None:
     """Raise :class:`IdentificationError` unless ``fixed`` names known parameters with usable values."""
     if not fixed:
-        raise IdentificationError("--fix: eq. 2.1 is homogeneous in its parameters: fix at least one "
-                                  "(b, or an inertia) to set the scale")
+        raise IdentificationError("--fix: eq. 2.1 is homogeneous in its parameters: fix at least one (b, or an inertia) to set the scale")
     for name, value in fixed.items():
         if name not in NAMES:
             raise IdentificationError(f"--fix {name}: unknown parameter (known: {', '.join(NAMES)})")
         if not math.isfinite(value) or value < 0.0 or (name in POSITIVE_NAMES and value == 0.0):
-            raise IdentificationError(f"--fix {name}: must be {'> 0' if name in POSITIVE_NAMES else '>= 0'} "
-                                      f"(got {value!r})")
+            raise IdentificationError(f"--fix {name}: must be {'> 0' if name in POSITIVE_NAMES else '>= 0'} (got {value!r})")
 
 
 def fit(logs: list[Samples], fixed: dict, v_min: float = 0.05, margin: int = 10) -> Fit:
@@ -254,12 +251,18 @@ def fit(logs: list[Samples], fixed: dict, v_min: float = 0.05, margin: int = 10)
     for s in logs:
         arm, pend = regressor(s.phi, s.phid, s.phidd, s.psi, s.psid, s.psidd, s.ubar)
         blocks_arm.append(arm[away_from_reversals(s.psid, v_min, margin)])
-        blocks_pend.append(pend[away_from_reversals(s.phid - s.psid, v_min, margin)
-                                & (away_from_reversals(s.psid, v_min, margin) | at_rest(s.psid, v_min, margin))])
+        blocks_pend.append(
+            pend[
+                away_from_reversals(s.phid - s.psid, v_min, margin)
+                & (away_from_reversals(s.psid, v_min, margin) | at_rest(s.psid, v_min, margin))
+            ]
+        )
     arm, pend = np.vstack(blocks_arm), np.vstack(blocks_pend)
     if len(arm) + len(pend) <= 2 * len(free):
-        raise IdentificationError(f"only {len(arm)} arm and {len(pend)} pendulum rows away from velocity reversals "
-                                  f"for {len(free)} free parameters: the logs are too short or the links hardly move")
+        raise IdentificationError(
+            f"only {len(arm)} arm and {len(pend)} pendulum rows away from velocity reversals "
+            f"for {len(free)} free parameters: the logs are too short or the links hardly move"
+        )
     # first pass unweighted, then each row kind weighted by 1 / its residual RMS
     weights = (1.0, 1.0)
     for _ in range(2):
@@ -269,16 +272,19 @@ def fit(logs: list[Samples], fixed: dict, v_min: float = 0.05, margin: int = 10)
         scale = np.linalg.norm(Af, axis=0)
         if np.any(scale == 0.0):
             missing = [NAMES[free[i]] for i in np.flatnonzero(scale == 0.0)]
-            raise IdentificationError(f"the logs do not excite {', '.join(missing)}: fix it with --fix NAME=VALUE "
-                                      f"or add an experiment that moves it")
+            raise IdentificationError(
+                f"the logs do not excite {', '.join(missing)}: fix it with --fix NAME=VALUE or add an experiment that moves it"
+            )
         As = Af / scale
         _, sv, vt = np.linalg.svd(As, full_matrices=False)
         rank = int(np.sum(sv > sv[0] * max(As.shape) * np.finfo(float).eps * 1e3))
         if rank < len(free):
             null = vt[-1]
             worst = [NAMES[free[i]] for i in np.argsort(-np.abs(null))[:2]]
-            raise IdentificationError(f"the regressor has rank {rank} < {len(free)} free parameters: the logs do not "
-                                      f"separate {' and '.join(worst)} (fix one with --fix, or add an experiment)")
+            raise IdentificationError(
+                f"the regressor has rank {rank} < {len(free)} free parameters: the logs do not "
+                f"separate {' and '.join(worst)} (fix one with --fix, or add an experiment)"
+            )
         coef, *_ = np.linalg.lstsq(As, y, rcond=None)
         theta_free = coef / scale
         theta = np.empty(len(NAMES))
@@ -327,8 +333,16 @@ def resimulate(values: dict, u_before, x0) -> tuple[np.ndarray, np.ndarray]:
     from .plant import Plant
 
     params = {name: max(float(values[name]), 0.0) for name in NAMES}
-    plant = Plant(**params, phi0=float(x0[0]), phid0=float(x0[1]), psi0=float(x0[2]), psid0=float(x0[3]),
-                  saturation=False, dac_bits=0, encoder_bits=30)
+    plant = Plant(
+        **params,
+        phi0=float(x0[0]),
+        phid0=float(x0[1]),
+        psi0=float(x0[2]),
+        psid0=float(x0[3]),
+        saturation=False,
+        dac_bits=0,
+        encoder_bits=30,
+    )
     u = np.asarray(u_before, dtype=float)
     phi, psi = np.empty(len(u)), np.empty(len(u))
     phi[0], psi[0] = x0[0], x0[2]

@@ -16,6 +16,7 @@ inner loop of the co-simulation. This module holds the one implementation of eac
 model equation (eq. 2.1 forwards in :func:`dynamics`, inverted for the arm in
 :func:`arm_torque`, the internal states of eq. 3.3) and of the angle wrap.
 """
+
 from __future__ import annotations
 
 import math
@@ -39,8 +40,7 @@ MODEL_PARAMETERS: tuple[Var, ...] = (
     real("J1", TABLE_2_1["J1"], "kg.m2", "arm inertia J1 (Table 2.1)", **POSITIVE),
     real("J2", TABLE_2_1["J2"], "kg.m2", "pendulum inertia J2 (Table 2.1)", **POSITIVE),
     real("J", TABLE_2_1["J"], "kg.m2", "coupling inertia J (Table 2.1)", **POSITIVE),
-    real("g1", TABLE_2_1["g1"], "N.m", "arm gravity torque g1 = (m_arm l_arm/2 + m_pend l_arm) g (Table 2.1)",
-         **POSITIVE),
+    real("g1", TABLE_2_1["g1"], "N.m", "arm gravity torque g1 = (m_arm l_arm/2 + m_pend l_arm) g (Table 2.1)", **POSITIVE),
     real("g2", TABLE_2_1["g2"], "N.m", "pendulum gravity torque g2 = m_pend l_pend/2 g (Table 2.1)", **POSITIVE),
     real("b", TABLE_2_1["b"], "N.m/V", "motor gain b (Table 2.1)", **POSITIVE),
 )
@@ -77,8 +77,9 @@ class PendubotParameters:
             raise ParameterError("J", f"mass matrix not positive definite: J1*J2 - J^2 = {self.J1 * self.J2 - self.J**2:g} <= 0")
 
 
-def dynamics(p: PendubotParameters, b1: float = 0.0,
-             c2: float = 0.0) -> Callable[[float, float, float, float, float, float], tuple[float, float]]:
+def dynamics(
+    p: PendubotParameters, b1: float = 0.0, c2: float = 0.0
+) -> Callable[[float, float, float, float, float, float], tuple[float, float]]:
     """Eq. 2.1 solved for the accelerations, as a function of the state and the torques
     (built once per plant; its RK4 calls it four times a sub-step).
 
@@ -104,8 +105,7 @@ def dynamics(p: PendubotParameters, b1: float = 0.0,
     j1j2 = J1 * J2
     sin, cos = math.sin, math.cos
 
-    def acc(phi: float, phid: float, psi: float, psid: float, arm_torque: float,
-            pend_torque: float) -> tuple[float, float]:
+    def acc(phi: float, phid: float, psi: float, psid: float, arm_torque: float, pend_torque: float) -> tuple[float, float]:
         d = psi - phi
         jc = J * cos(d)
         js = J * sin(d)
@@ -119,8 +119,9 @@ def dynamics(p: PendubotParameters, b1: float = 0.0,
     return acc
 
 
-def accelerations(p: PendubotParameters, phi: float, phid: float, psi: float, psid: float,
-                  arm_torque: float, pend_torque: float = 0.0) -> tuple[float, float]:
+def accelerations(
+    p: PendubotParameters, phi: float, phid: float, psi: float, psid: float, arm_torque: float, pend_torque: float = 0.0
+) -> tuple[float, float]:
     """Eq. 2.1 solved for the accelerations at one state (:func:`dynamics` without friction terms).
 
     Parameters
@@ -183,8 +184,7 @@ def energy(p: PendubotParameters, phi: float, phid: float, psi: float, psid: flo
     return kinetic + p.g1 * math.cos(psi) + p.g2 * math.cos(phi)
 
 
-def internal_states(p: PendubotParameters, phi: float, phid: float, psi: float, psid: float,
-                    momentum: bool = True) -> tuple[float, float]:
+def internal_states(p: PendubotParameters, phi: float, phid: float, psi: float, psid: float, momentum: bool = True) -> tuple[float, float]:
     """Reduced internal states of eq. 3.3 (docs/report_notes.md item 4).
 
     Parameters
@@ -241,7 +241,7 @@ def wrap(angle: float, from_down: bool = False) -> float: ...
 
 
 @overload
-def wrap(angle: Any, from_down: bool = False) -> Any: ...   # a numpy array (this module imports no numpy)
+def wrap(angle: Any, from_down: bool = False) -> Any: ...  # a numpy array (this module imports no numpy)
 
 
 def wrap(angle, from_down=False):

@@ -1,4 +1,5 @@
 """Registry of the block types: scenario ``fmu = "<type>"`` names one of these."""
+
 from __future__ import annotations
 
 from .blocks import Block
@@ -15,8 +16,25 @@ from .signals import SignalSource
 
 BLOCKS: dict[str, type[Block]] = {
     cls.type_name: cls
-    for cls in (Plant, ButterworthFilter, InnerLoop, PDOuter, NLCOuter, LQROuter, MPC1, MPC2, NonlinearMPC, ConstrainedMPC,
-                FullStateLQR, IOFLSwingUp, SimpleSwingUp, Supervisor, SignalSource, Channel, Excitation)
+    for cls in (
+        Plant,
+        ButterworthFilter,
+        InnerLoop,
+        PDOuter,
+        NLCOuter,
+        LQROuter,
+        MPC1,
+        MPC2,
+        NonlinearMPC,
+        ConstrainedMPC,
+        FullStateLQR,
+        IOFLSwingUp,
+        SimpleSwingUp,
+        Supervisor,
+        SignalSource,
+        Channel,
+        Excitation,
+    )
 }
 
 

@@ -7,6 +7,7 @@ writes for each disturbance (``PendubotSignal.fmu``, docs/interop.md). A signal 
 tuple of breakpoints ``(tick, value)`` with increasing ticks: its value at tick ``k`` is
 the value of the last breakpoint at or before ``k``, 0 before the first.
 """
+
 from __future__ import annotations
 
 import bisect
@@ -25,8 +26,7 @@ def value_at(breakpoints: Breakpoints, tick: int) -> float:
     return breakpoints[i - 1][1] if i else 0.0
 
 
-def breakpoints_of(kind: str, start_tick: int = 0, duration_ticks: int = 0, value: float = 0.0,
-                   table: Breakpoints = ()) -> Breakpoints:
+def breakpoints_of(kind: str, start_tick: int = 0, duration_ticks: int = 0, value: float = 0.0, table: Breakpoints = ()) -> Breakpoints:
     """The breakpoints of a ``pulse`` (``value`` from ``start_tick`` for ``duration_ticks``), a
     ``step`` (``value`` from ``start_tick`` on) or a ``table`` (the given breakpoints)."""
     if kind == "pulse":
@@ -72,13 +72,11 @@ def checked_table(points, field: str) -> Breakpoints:
     for i, (t, v) in enumerate(points):
         n = round(t / BASE_STEP)
         if not math.isfinite(t) or n < 0 or abs(n * BASE_STEP - t) > 1e-9:
-            raise ParameterError(field, f"entry {i}: time must be a non-negative multiple of "
-                                        f"{BASE_STEP * 1000:g} ms (got {t!r} s)")
+            raise ParameterError(field, f"entry {i}: time must be a non-negative multiple of {BASE_STEP * 1000:g} ms (got {t!r} s)")
         if not math.isfinite(v):
             raise ParameterError(field, f"entry {i}: value must be finite (got {v!r})")
         if result and n <= result[-1][0]:
-            raise ParameterError(field, f"entry {i}: times must increase (got {t!r} s after "
-                                        f"{result[-1][0] * BASE_STEP!r} s)")
+            raise ParameterError(field, f"entry {i}: times must increase (got {t!r} s after {result[-1][0] * BASE_STEP!r} s)")
         result.append((n, float(v)))
     return tuple(result)
 
@@ -133,13 +131,18 @@ class SignalSource(Block):
     feedthrough = False
     scenario_node = False
     parameters = (
-        Var("kind", str, "", "'pulse' (value from start for duration), 'step' (value from start on) or 'table'",
-            "step", choices=KINDS),
+        Var("kind", str, "", "'pulse' (value from start for duration), 'step' (value from start on) or 'table'", "step", choices=KINDS),
         real("start", 0.0, "s", "start time of a pulse or step (multiple of 5 ms)", low=0.0),
         real("duration", 0.0, "s", "duration of a pulse (multiple of 5 ms)", low=0.0),
         real("value", 0.0, "", "value of a pulse or step (the unit of the driven input)"),
-        Var("table", str, "", "for 'table': 'time value; time value; ...', times multiples of 5 ms, increasing; "
-                              "the value holds until the next time, 0 before the first", ""),
+        Var(
+            "table",
+            str,
+            "",
+            "for 'table': 'time value; time value; ...', times multiples of 5 ms, increasing; "
+            "the value holds until the next time, 0 before the first",
+            "",
+        ),
     )
     inputs = ()
     outputs = (real("y", 0.0, "", "the signal's value at the communication point"),)

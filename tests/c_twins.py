@@ -7,6 +7,7 @@ reads the struct from the C header, so a test can check that the two cannot drif
 :func:`twin_class` makes a :class:`~pendubot_fmu.blocks.Block` subclass that runs the C twin
 behind the Python block's interface, for whole-scenario runs in the in-process master.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -48,10 +49,27 @@ def compile_twins(out_dir: Path) -> dict[str, ctypes.CDLL]:
         raise RuntimeError("gcc not found")
     libs = {}
     for type_name in TWINS:
-        lib = out_dir / f"c_twin_{type_name}.so"      # not <type>.so: never an importable module name
-        done = subprocess.run([gcc, "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", "-pedantic",
-                               "-shared", "-fPIC", "-o", str(lib), str(c_source(type_name)), "-lm"],
-                              capture_output=True, text=True)
+        lib = out_dir / f"c_twin_{type_name}.so"  # not <type>.so: never an importable module name
+        done = subprocess.run(
+            [
+                gcc,
+                "-std=c99",
+                "-O2",
+                "-ffp-contract=off",
+                "-Wall",
+                "-Wextra",
+                "-Werror",
+                "-pedantic",
+                "-shared",
+                "-fPIC",
+                "-o",
+                str(lib),
+                str(c_source(type_name)),
+                "-lm",
+            ],
+            capture_output=True,
+            text=True,
+        )
         if done.returncode != 0:
             raise RuntimeError(f"gcc failed on {c_source(type_name).name}:\n{done.stderr}")
         libs[type_name] = ctypes.CDLL(str(lib))
@@ -71,8 +89,7 @@ def c_field(type_name: str, var: Var) -> tuple[str, Any]:
 def params_struct(type_name: str) -> type[ctypes.Structure]:
     """The ctypes mirror of ``<type_name>_params``, generated from the block's declarations."""
     cls = block_class(type_name)
-    return type(f"{type_name}_params", (ctypes.Structure,),
-                {"_fields_": [c_field(type_name, v) for v in cls.all_parameters()]})
+    return type(f"{type_name}_params", (ctypes.Structure,), {"_fields_": [c_field(type_name, v) for v in cls.all_parameters()]})
 
 
 def header_fields(type_name: str) -> list[tuple[str, str]]:
@@ -197,8 +214,9 @@ def recording_class(type_name: str, log: list) -> type[Block]:
     return type(f"Recording{base.__name__}", (base,), {"advance": advance})
 
 
-def run_scenario(path: Path, out_dir: Path, replace: dict[str, type[Block]] | None = None,
-                 overrides: dict | None = None) -> tuple[list[str], list[list[float]], bool]:
+def run_scenario(
+    path: Path, out_dir: Path, replace: dict[str, type[Block]] | None = None, overrides: dict | None = None
+) -> tuple[list[str], list[list[float]], bool]:
     """Run a scenario in-process with some nodes' block classes replaced; ``(header, rows, ok)`` of its CSV."""
     import csv
     import dataclasses

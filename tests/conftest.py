@@ -1,4 +1,5 @@
 """Shared fixtures: FMUs built once per session into a temporary folder, scenario helpers."""
+
 from __future__ import annotations
 
 import csv
@@ -64,8 +65,13 @@ def longest_silence(data: dict[str, np.ndarray]) -> tuple[float, float]:
         return 0.0, 0.0
     from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND
 
-    ends = (np.round(data["time"] * TICKS_PER_SECOND) * BASE_STEP * 1e6 + data["hil.jitter_us"] + data["hil.read_us"]
-            + data["hil.compute_us"] + data["hil.write_us"])
+    ends = (
+        np.round(data["time"] * TICKS_PER_SECOND) * BASE_STEP * 1e6
+        + data["hil.jitter_us"]
+        + data["hil.read_us"]
+        + data["hil.compute_us"]
+        + data["hil.write_us"]
+    )
     gaps = np.diff(ends)
     i = int(np.argmax(gaps))
     return float(gaps[i]), float(data["time"][i + 1])
@@ -131,19 +137,33 @@ def pytest_terminal_summary(terminalreporter):
     total = len(outcomes)
     terminalreporter.write_line(
         f"real-time cases: {count['passed'] + count['failed']} run ({count['passed']} passed, {count['failed']} "
-        f"failed), {count['skipped']} skipped ({stalls} for a stall of the machine) of {total}")
+        f"failed), {count['skipped']} skipped ({stalls} for a stall of the machine) of {total}"
+    )
     if count["skipped"] > STALL_WARNING_FRACTION * total:
-        cause = ("the machine was too loaded to judge the HIL path" if stalls * 2 >= count["skipped"]
-                 else "the HIL path was not judged (see the skip reasons above)")
+        cause = (
+            "the machine was too loaded to judge the HIL path"
+            if stalls * 2 >= count["skipped"]
+            else "the HIL path was not judged (see the skip reasons above)"
+        )
         terminalreporter.write_line(
             f"WARNING: {count['skipped']} of {total} real-time cases skipped "
-            f"({100 * count['skipped'] / total:.0f} %, more than {STALL_WARNING_FRACTION:.0%}): {cause}")
+            f"({100 * count['skipped'] / total:.0f} %, more than {STALL_WARNING_FRACTION:.0%}): {cause}"
+        )
 
 
 #: The modules whose verdicts rest on closed-loop runs, so on the last bits of the arithmetic: the
 #: ``numerics`` tier, which ``make test`` runs again as on other CPUs (tests/numerics_variants.py).
-NUMERICS_MODULES = frozenset({"test_closed_loop.py", "test_orderings.py", "test_mpc.py", "test_mpc_report.py",
-                              "test_swingup.py", "test_fullstate.py", "test_reference_csv.py"})
+NUMERICS_MODULES = frozenset(
+    {
+        "test_closed_loop.py",
+        "test_orderings.py",
+        "test_mpc.py",
+        "test_mpc_report.py",
+        "test_swingup.py",
+        "test_fullstate.py",
+        "test_reference_csv.py",
+    }
+)
 
 
 def pytest_collection_modifyitems(items):

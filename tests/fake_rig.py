@@ -5,6 +5,7 @@ pendulum upright, so a balancing controller commands about 0 V), and can misbeha
 named way (``Behaviour``) so the judged cases of ``tests/test_fake_rig.py`` can check what
 the master does. It records every frame it receives (``received``).
 """
+
 from __future__ import annotations
 
 import binascii
@@ -16,10 +17,14 @@ import time
 from dataclasses import dataclass, field
 
 SYNC = b"\xa5\x5a"
-HEADER = struct.Struct("<2sBBIH")                      # sync, version, type, session, seq (section 2.1)
-PAYLOADS = {                                           # section 2.2
-    0x10: struct.Struct("<"), 0x90: struct.Struct("<BHHHBB"), 0x01: struct.Struct("<I"),
-    0x81: struct.Struct("<IHhhhHIHH"), 0x02: struct.Struct("<Bh"), 0x03: struct.Struct("<"),
+HEADER = struct.Struct("<2sBBIH")  # sync, version, type, session, seq (section 2.1)
+PAYLOADS = {  # section 2.2
+    0x10: struct.Struct("<"),
+    0x90: struct.Struct("<BHHHBB"),
+    0x01: struct.Struct("<I"),
+    0x81: struct.Struct("<IHhhhHIHH"),
+    0x02: struct.Struct("<Bh"),
+    0x03: struct.Struct("<"),
 }
 OPEN, OPEN_ACK, SAMPLE, TELEMETRY, COMMAND, CLOSE = 0x10, 0x90, 0x01, 0x81, 0x02, 0x03
 ENABLED, WATCHDOG, RIG_FAULT, ENCODER_FAULT, DAC_CLAMPED = 0x1, 0x2, 0x4, 0x8, 0x10
@@ -50,31 +55,31 @@ def parse(data: bytes):
 class Behaviour:
     """How the fake rig departs from the document (all default: it follows it)."""
 
-    silent: bool = False                 # never answers anything
-    v1: bool = False                     # a v1 rig: ignores v2, answers a v1 SAMPLE with a v1 TELEMETRY
-    version: int = 2                     # another version: OPEN_ACK with this version byte and result 1
-    busy: bool = False                   # refuses OPEN (result 2)
-    prior_status: int = 0                # status reported at OPEN (a latch from an earlier session)
-    fault_cause_present: bool = False    # CLEAR_FAULTS does not clear RIG_FAULT
-    watchdog_ms: int = 1000              # long: the test process that runs this thread stalls now and then
+    silent: bool = False  # never answers anything
+    v1: bool = False  # a v1 rig: ignores v2, answers a v1 SAMPLE with a v1 TELEMETRY
+    version: int = 2  # another version: OPEN_ACK with this version byte and result 1
+    busy: bool = False  # refuses OPEN (result 2)
+    prior_status: int = 0  # status reported at OPEN (a latch from an earlier session)
+    fault_cause_present: bool = False  # CLEAR_FAULTS does not clear RIG_FAULT
+    watchdog_ms: int = 1000  # long: the test process that runs this thread stalls now and then
     encoder_bits: int = 14
-    dead_driver: bool = False            # never sets ENABLED
-    dac_offset: int = 0                  # applies (and echoes) the commanded code plus this
-    ignore_commands: bool = False        # never accepts a COMMAND (cmd_seq stays at the OPEN's)
-    frozen_clock: bool = False           # rig_time_us never advances
-    early_from: int = -1                 # before this SAMPLE: sends its TELEMETRY (guessed), then answers nothing
-    wrong_seq: bool = False              # answers with seq + 1
-    echo: bool = False                   # sends the master's SAMPLE back instead of answering
-    foreign_address: bool = False        # answers everything from another socket
-    foreign_from: int = -1               # answers SAMPLEs from another socket from this one on
-    other_session: bool = False          # answers with another session id
-    count_b: int = 0                     # GetB (counts)
-    count_b_at: tuple = ()               # (tick, value, ticks): GetB = value for ticks SAMPLEs from that one
-    count_b_ramp: tuple = ()             # (tick, counts): GetB grows by counts per SAMPLE from that one on
-    extra_status: int = 0                # bits ORed into every status word
-    corrupt_every: int = 0               # flip the CRC of every n-th TELEMETRY
-    drop_from: int = -1                  # no answer from this SAMPLE on
-    delay_us: int = 0                    # answer this late
+    dead_driver: bool = False  # never sets ENABLED
+    dac_offset: int = 0  # applies (and echoes) the commanded code plus this
+    ignore_commands: bool = False  # never accepts a COMMAND (cmd_seq stays at the OPEN's)
+    frozen_clock: bool = False  # rig_time_us never advances
+    early_from: int = -1  # before this SAMPLE: sends its TELEMETRY (guessed), then answers nothing
+    wrong_seq: bool = False  # answers with seq + 1
+    echo: bool = False  # sends the master's SAMPLE back instead of answering
+    foreign_address: bool = False  # answers everything from another socket
+    foreign_from: int = -1  # answers SAMPLEs from another socket from this one on
+    other_session: bool = False  # answers with another session id
+    count_b: int = 0  # GetB (counts)
+    count_b_at: tuple = ()  # (tick, value, ticks): GetB = value for ticks SAMPLEs from that one
+    count_b_ramp: tuple = ()  # (tick, counts): GetB grows by counts per SAMPLE from that one on
+    extra_status: int = 0  # bits ORed into every status word
+    corrupt_every: int = 0  # flip the CRC of every n-th TELEMETRY
+    drop_from: int = -1  # no answer from this SAMPLE on
+    delay_us: int = 0  # answer this late
 
 
 @dataclass
@@ -89,7 +94,7 @@ class FakeRig:
         self.other = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.other.bind(("127.0.0.1", 0))
         self.spec = f"udp:127.0.0.1:{self.sock.getsockname()[1]}"
-        self.received: list[tuple[float, int, int, tuple]] = []     # (time, type, seq, fields)
+        self.received: list[tuple[float, int, int, tuple]] = []  # (time, type, seq, fields)
         self.owner = None
         self.cmd_seq = 0
         self.status = self.behaviour.prior_status
@@ -141,8 +146,7 @@ class FakeRig:
             result = 1 if b.version != 2 else 2 if b.busy else 0
             if result == 0:
                 self.owner, self.cmd_seq = (session, peer), seq
-            self._send(frame(OPEN_ACK, session, seq, result, self.status, b.watchdog_ms, 1000, b.encoder_bits, 12,
-                             version=b.version), peer)
+            self._send(frame(OPEN_ACK, session, seq, result, self.status, b.watchdog_ms, 1000, b.encoder_bits, 12, version=b.version), peer)
             self.status &= ~WATCHDOG
             return
         if self.owner != (session, peer):
@@ -178,13 +182,12 @@ class FakeRig:
         fields = (token, status, -(1 << (b.encoder_bits - 1)), count_b, self.dac, self.cmd_seq, rig_time, 0, 0)
         if 0 <= b.early_from <= n:
             return
-        out = frame(TELEMETRY, session ^ 0x5A5A if b.other_session else session, seq + 1 if b.wrong_seq else seq,
-                    *fields)
+        out = frame(TELEMETRY, session ^ 0x5A5A if b.other_session else session, seq + 1 if b.wrong_seq else seq, *fields)
         self.telemetry_sent += 1
         if b.corrupt_every and self.telemetry_sent % b.corrupt_every == 0:
             out = out[:-1] + bytes([out[-1] ^ 0xFF])
         if b.delay_us:
             time.sleep(b.delay_us / 1e6)
         self._send(out, peer, 0 <= b.foreign_from <= n)
-        if n == b.early_from - 1:           # the next SAMPLE's seq (a COMMAND comes between), a guessed token
+        if n == b.early_from - 1:  # the next SAMPLE's seq (a COMMAND comes between), a guessed token
             self._send(frame(TELEMETRY, session, seq + 2, 0, *fields[1:]), peer)

@@ -20,6 +20,7 @@ numpy refuses to be told to disable a feature the CPU lacks, so each setting dis
 requested features this CPU has. Extra arguments go to pytest (e.g. ``-x``, ``-k nlc``).
 Exit status: 0 when every setting passed, else the first failing setting's.
 """
+
 from __future__ import annotations
 
 import os
@@ -35,8 +36,10 @@ from pinned_numerics import NUMERIC_ENV, cpu_dispatch_features  # noqa: E402
 #: name -> (numpy features to disable where present, other variables)
 SETTINGS: dict[str, tuple[tuple[str, ...], dict[str, str]]] = {
     "avx2": (("X86_V4", "AVX512_ICL", "AVX512_SPR", "AVX512F", "AVX512_SKX"), {"OPENBLAS_CORETYPE": "Zen"}),
-    "sse4": (("X86_V3", "X86_V4", "AVX512_ICL", "AVX512_SPR", "AVX2", "FMA3", "AVX512F", "AVX512_SKX"),
-             {"OPENBLAS_CORETYPE": "Nehalem", "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-FMA4,-AVX512F"}),
+    "sse4": (
+        ("X86_V3", "X86_V4", "AVX512_ICL", "AVX512_SPR", "AVX2", "FMA3", "AVX512F", "AVX512_SKX"),
+        {"OPENBLAS_CORETYPE": "Nehalem", "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-FMA4,-AVX512F"},
+    ),
 }
 
 
@@ -58,8 +61,9 @@ def main(argv: list[str]) -> int:
         env = variant_env(name)
         shown = " ".join(f"{k}={env[k]!r}" for k in NUMERIC_ENV if k in env)
         print(f"numerics setting '{name}': {shown}", flush=True)
-        rc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-m", "numerics", "-p", "no:cacheprovider", *argv],
-                            cwd=ROOT, env=env).returncode
+        rc = subprocess.run(
+            [sys.executable, "-m", "pytest", "-q", "-m", "numerics", "-p", "no:cacheprovider", *argv], cwd=ROOT, env=env
+        ).returncode
         print(f"numerics setting '{name}': pytest exit {rc}", flush=True)
         status = status or rc
     return status

@@ -19,6 +19,7 @@ so. The fingerprint of what the pin does not cover (:func:`fingerprint`: the num
 Python's minor version, the C library, the machine architecture) is recorded beside the references;
 where it differs, the guard skips naming the difference.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -44,8 +45,16 @@ PINNED = {
 }
 
 #: Every variable of the environment that changes the numerics: cleared before the pinned values are set.
-NUMERIC_ENV = ("OPENBLAS_CORETYPE", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "GLIBC_TUNABLES",
-               "NPY_DISABLE_CPU_FEATURES", "NPY_ENABLE_CPU_FEATURES", "OPENBLAS_L2_SIZE", "OPENBLAS_VERBOSE")
+NUMERIC_ENV = (
+    "OPENBLAS_CORETYPE",
+    "OPENBLAS_NUM_THREADS",
+    "OMP_NUM_THREADS",
+    "GLIBC_TUNABLES",
+    "NPY_DISABLE_CPU_FEATURES",
+    "NPY_ENABLE_CPU_FEATURES",
+    "OPENBLAS_L2_SIZE",
+    "OPENBLAS_VERBOSE",
+)
 
 
 def fingerprint() -> dict:
@@ -77,8 +86,9 @@ def fingerprint_difference(recorded: dict, current: dict) -> str:
 
 def cpu_dispatch_features(env: dict[str, str]) -> list[str]:
     """numpy's dispatched CPU features that this CPU has, asked of a child with numpy's choice untouched."""
-    probe = ("import json, numpy._core._multiarray_umath as m; "
-             "print(json.dumps([f for f in m.__cpu_dispatch__ if m.__cpu_features__.get(f)]))")
+    probe = (
+        "import json, numpy._core._multiarray_umath as m; print(json.dumps([f for f in m.__cpu_dispatch__ if m.__cpu_features__.get(f)]))"
+    )
     out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True)
     return json.loads(out.stdout)
 
@@ -113,12 +123,16 @@ class PinnedWorker:
     def case(self, name: str, mode: str, ordering: str = "gauss-seidel") -> dict:
         """``{"sha256": ..., "kept": [...]}`` of the capped scenario ``name`` (see tests/test_reference_csv.py)."""
         if self.proc is None:
-            self.proc = subprocess.Popen([sys.executable, str(ROOT / "tests" / "test_reference_csv.py"), "serve"],
-                                         cwd=ROOT, env=pinned_env(), stdin=subprocess.PIPE,
-                                         stdout=subprocess.PIPE, text=True)
+            self.proc = subprocess.Popen(
+                [sys.executable, str(ROOT / "tests" / "test_reference_csv.py"), "serve"],
+                cwd=ROOT,
+                env=pinned_env(),
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                text=True,
+            )
         assert self.proc.stdin is not None and self.proc.stdout is not None
-        request = {"name": name, "mode": mode, "ordering": ordering,
-                   "fmu_dir": str(self.fmu_dir) if self.fmu_dir else None}
+        request = {"name": name, "mode": mode, "ordering": ordering, "fmu_dir": str(self.fmu_dir) if self.fmu_dir else None}
         self.proc.stdin.write(json.dumps(request) + "\n")
         self.proc.stdin.flush()
         line = self.proc.stdout.readline()

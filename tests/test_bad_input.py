@@ -3,6 +3,7 @@
 Every kind of bad input has a test here: scenario files, unbounded work, CLI options, FMU calls,
 NaN and inf. docs/errors.md is the contract these tests check.
 """
+
 import json
 import math
 import os
@@ -12,15 +13,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import SCENARIOS, derived_scenario, read_columns
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
-from conftest import SCENARIOS, derived_scenario, read_columns
 from cosim.master import run
 from cosim.runtime import FMURuntime, InProcessRuntime, NodeError
 from cosim.scenario import MAX_EXTENDS_DEPTH, MAX_FILE_BYTES, ScenarioError, load_scenario
-from pendubot_fmu.blocks import InputError
 from pendubot.cli import main
+from pendubot_fmu.blocks import InputError
 from pendubot_fmu.controllers.inner import InnerLoop
 from pendubot_fmu.controllers.swingup import Supervisor
 from pendubot_fmu.fmi.build import fmu_path
@@ -62,13 +63,14 @@ def cli_refuses(args: list[str], expected: str, capsys, root: Path) -> str:
 
 # ---------------------------------------------------------------- scenario files: names and outputs
 
-@pytest.mark.parametrize("name", ["../escape_name", "/abs/path", "a/b", "nul\u0000byte", "x" * 300, "..", ".",
-                                  "with space", "semi;colon"])
+
+@pytest.mark.parametrize("name", ["../escape_name", "/abs/path", "a/b", "nul\u0000byte", "x" * 300, "..", ".", "with space", "semi;colon"])
 def test_scenario_name_must_be_a_plain_file_name(tmp_path, capsys, name):
     path = write(tmp_path, f"name = {json.dumps(name)}\n")
     refused(path, f"{path}: name: must be a plain file name")
-    cli_refuses(["simulate", str(path), "--mode", "inprocess", "--out", str(tmp_path / "out")],
-                "name: must be a plain file name", capsys, tmp_path)
+    cli_refuses(
+        ["simulate", str(path), "--mode", "inprocess", "--out", str(tmp_path / "out")], "name: must be a plain file name", capsys, tmp_path
+    )
 
 
 def test_outputs_stay_in_out(tmp_path, capsys):
@@ -92,17 +94,18 @@ def test_node_names_are_plain_csv_column_prefixes(tmp_path, node):
 
 # ---------------------------------------------------------------- scenario files: extends
 
+
 def test_extends_must_name_a_toml_file(tmp_path):
     refused(write(tmp_path, 'extends = ""\nduration = 1.0\n', extends=False), "extends: expected the path of a .toml")
-    refused(write(tmp_path, 'extends = "/etc/passwd"\nduration = 1.0\n', extends=False),
-            "extends: expected the path of a .toml scenario, got '/etc/passwd'")
-    refused(write(tmp_path, 'extends = "/dev/zero"\nduration = 1.0\n', extends=False),
-            "extends: expected the path of a .toml")
+    refused(
+        write(tmp_path, 'extends = "/etc/passwd"\nduration = 1.0\n', extends=False),
+        "extends: expected the path of a .toml scenario, got '/etc/passwd'",
+    )
+    refused(write(tmp_path, 'extends = "/dev/zero"\nduration = 1.0\n', extends=False), "extends: expected the path of a .toml")
 
 
 def test_extends_with_a_nul_byte(tmp_path):
-    refused(write(tmp_path, 'extends = "a\\u0000b.toml"\nduration = 1.0\n', extends=False),
-            "extends: the path contains a NUL byte")
+    refused(write(tmp_path, 'extends = "a\\u0000b.toml"\nduration = 1.0\n', extends=False), "extends: the path contains a NUL byte")
 
 
 @pytest.mark.timeout(30)
@@ -144,12 +147,13 @@ def test_deep_nesting_is_refused(tmp_path):
 
 # ---------------------------------------------------------------- scenario files: types and values
 
+
 @pytest.mark.parametrize("value", ["5", "[1, 2]", "{ a = 1 }", "true"])
 def test_description_must_be_a_string(tmp_path, value):
     refused(write(tmp_path, f"description = {value}\n"), "description: expected a string")
 
 
-@pytest.mark.parametrize("value", ['["nlc"]', '{ x = 1 }', "5"])
+@pytest.mark.parametrize("value", ['["nlc"]', "{ x = 1 }", "5"])
 def test_fmu_must_be_a_known_name(tmp_path, value):
     refused(write(tmp_path, f"[nodes.outer]\nfmu = {value}\n"), "nodes.outer.fmu: unknown FMU")
 
@@ -158,41 +162,49 @@ def test_a_huge_period_is_refused_with_the_node_field(tmp_path, capsys):
     refused(write(tmp_path, "[nodes.outer]\nperiod = 20.0\n"), "nodes.outer.period: must be in (0, 10] (got 20.0)")
     path = write(tmp_path, "[nodes.outer]\nperiod = 1e300\n")
     refused(path, f"{path}: nodes.outer.period: must be")
-    cli_refuses(["simulate", str(path), "--mode", "inprocess", "--out", str(tmp_path / "o")], "nodes.outer.period",
-                capsys, tmp_path)
+    cli_refuses(["simulate", str(path), "--mode", "inprocess", "--out", str(tmp_path / "o")], "nodes.outer.period", capsys, tmp_path)
 
 
 UNBOUNDED = {
     "duration": ("duration = 1e9\n", "duration: must be at most 86400 s"),
     # Finite, but 9e305 s / 5 ms overflows to inf (found by tests/test_fuzz.py): still one line.
-    "duration near the float limit": ("duration = 8.98846567431158e+305\n",
-                                      "duration: is too large to count in 5 ms ticks"),
+    "duration near the float limit": ("duration = 8.98846567431158e+305\n", "duration: is too large to count in 5 ms ticks"),
     "period near the float limit": ("[nodes.outer]\nperiod = 1.7e308\n", "nodes.outer.period: "),
-    "substeps": ("[nodes.plant.parameters]\nsubsteps = 1000000000\n",
-                 "nodes.plant.parameters.substeps: must be in [1, 1000]"),
-    "cmpc horizon": ('[nodes.outer]\nfmu = "cmpc"\nparameters = { horizon = 1e5 }\n',
-                     "nodes.outer.parameters.h_pred: horizon / h_pred = 100000 s / 0.01 s = 1e+07 prediction steps, "
-                     "at most 2000 allowed"),
-    "mpc1 h_pred": ('[nodes.outer]\nfmu = "mpc1"\nparameters = { h_pred = 1e-9 }\n',
-                    "nodes.outer.parameters.h_pred: horizon / h_pred"),
-    "mpc2 iterations": ('[nodes.outer]\nfmu = "mpc2"\nperiod = 0.025\nparameters = { max_iter = 1000000000, tol = 1e-300 }\n',
-                        "nodes.outer.parameters.max_iter: must be in [1, 1e+06]"),
-    "mpc2 tol": ('[nodes.outer]\nfmu = "mpc2"\nperiod = 0.025\nparameters = { tol = 1e-300 }\n',
-                 "nodes.outer.parameters.tol: must be >= 1e-15"),
-    "mpc1 budget per period": ('[nodes.outer]\nfmu = "mpc1"\nparameters = { max_iter = 501 }\n',
-                               "nodes.outer.parameters.max_iter: must be <= 500 for a 0.005 s period"),
-    "nlmpc budget per period": ('[nodes.outer]\nfmu = "nlmpc"\nperiod = 0.4\n'
-                                'parameters = { horizon = 0.8, h_pred = 0.02, max_iter = 251, solver = "quasi-newton" }\n',
-                                "nodes.outer.parameters.max_iter: max_iter * horizon / h_pred = 251 * 40 = 10040 "
-                                "must be <= 10000"),
-    "nlmpc rti budget per period": ('[nodes.outer]\nfmu = "nlmpc"\n'
-                                    'parameters = { horizon = 0.5, h_pred = 0.005, newton_steps = 5 }\n',
-                                    "nodes.outer.parameters.newton_steps: newton_steps * (horizon / h_pred + 5) = "
-                                    "5 * 105 = 525 must be <= 200"),
-    "cmpc budget per period": ('[nodes.outer]\nfmu = "cmpc"\nparameters = { max_iter = 4000 }\n',
-                               "nodes.outer.parameters.max_iter: max_iter x constraint nonzeros = 4000 x 1311"),
-    "cmpc moves": ('[nodes.outer]\nfmu = "cmpc"\nparameters = { n_moves = 100000 }\n',
-                   "nodes.outer.parameters.n_moves: must be in [1, 200]"),
+    "substeps": ("[nodes.plant.parameters]\nsubsteps = 1000000000\n", "nodes.plant.parameters.substeps: must be in [1, 1000]"),
+    "cmpc horizon": (
+        '[nodes.outer]\nfmu = "cmpc"\nparameters = { horizon = 1e5 }\n',
+        "nodes.outer.parameters.h_pred: horizon / h_pred = 100000 s / 0.01 s = 1e+07 prediction steps, at most 2000 allowed",
+    ),
+    "mpc1 h_pred": ('[nodes.outer]\nfmu = "mpc1"\nparameters = { h_pred = 1e-9 }\n', "nodes.outer.parameters.h_pred: horizon / h_pred"),
+    "mpc2 iterations": (
+        '[nodes.outer]\nfmu = "mpc2"\nperiod = 0.025\nparameters = { max_iter = 1000000000, tol = 1e-300 }\n',
+        "nodes.outer.parameters.max_iter: must be in [1, 1e+06]",
+    ),
+    "mpc2 tol": (
+        '[nodes.outer]\nfmu = "mpc2"\nperiod = 0.025\nparameters = { tol = 1e-300 }\n',
+        "nodes.outer.parameters.tol: must be >= 1e-15",
+    ),
+    "mpc1 budget per period": (
+        '[nodes.outer]\nfmu = "mpc1"\nparameters = { max_iter = 501 }\n',
+        "nodes.outer.parameters.max_iter: must be <= 500 for a 0.005 s period",
+    ),
+    "nlmpc budget per period": (
+        '[nodes.outer]\nfmu = "nlmpc"\nperiod = 0.4\n'
+        'parameters = { horizon = 0.8, h_pred = 0.02, max_iter = 251, solver = "quasi-newton" }\n',
+        "nodes.outer.parameters.max_iter: max_iter * horizon / h_pred = 251 * 40 = 10040 must be <= 10000",
+    ),
+    "nlmpc rti budget per period": (
+        '[nodes.outer]\nfmu = "nlmpc"\nparameters = { horizon = 0.5, h_pred = 0.005, newton_steps = 5 }\n',
+        "nodes.outer.parameters.newton_steps: newton_steps * (horizon / h_pred + 5) = 5 * 105 = 525 must be <= 200",
+    ),
+    "cmpc budget per period": (
+        '[nodes.outer]\nfmu = "cmpc"\nparameters = { max_iter = 4000 }\n',
+        "nodes.outer.parameters.max_iter: max_iter x constraint nonzeros = 4000 x 1311",
+    ),
+    "cmpc moves": (
+        '[nodes.outer]\nfmu = "cmpc"\nparameters = { n_moves = 100000 }\n',
+        "nodes.outer.parameters.n_moves: must be in [1, 200]",
+    ),
 }
 
 
@@ -209,17 +221,24 @@ def test_every_bound_is_declared_on_the_variables():
     from pendubot.docs import interface_markdown
 
     text = interface_markdown()
-    for needle in ("| `substeps` | parameter | Integer |  | 2 | [1, 1000] |", "| `n_moves` | parameter | Integer |  | 10 | [1, 200] |",
-                   "| `period` | parameter | Real | s | 0.005 | (0, 10] |", "horizon / h_pred at most 2000 steps",
-                   "at most 500 per 5 ms of the period", "at most 25000 per second of the period",
-                   "at most 2.5e+08 per second of the period", "| >= 1e-15 |"):
+    for needle in (
+        "| `substeps` | parameter | Integer |  | 2 | [1, 1000] |",
+        "| `n_moves` | parameter | Integer |  | 10 | [1, 200] |",
+        "| `period` | parameter | Real | s | 0.005 | (0, 10] |",
+        "horizon / h_pred at most 2000 steps",
+        "at most 500 per 5 ms of the period",
+        "at most 25000 per second of the period",
+        "at most 2.5e+08 per second of the period",
+        "| >= 1e-15 |",
+    ):
         assert needle in text, needle
 
 
 def test_long_runs_warn_with_the_csv_size_and_max_rows_refuses(tmp_path, capsys):
     path = write(tmp_path, 'name = "long"\nduration = 86400.0\n')
-    err = cli_refuses(["simulate", str(path), "--mode", "inprocess", "--out", str(tmp_path / "o"), "--max-rows", "1000"],
-                      "--max-rows: ", capsys, tmp_path)
+    err = cli_refuses(
+        ["simulate", str(path), "--mode", "inprocess", "--out", str(tmp_path / "o"), "--max-rows", "1000"], "--max-rows: ", capsys, tmp_path
+    )
     assert "writes 17280001 rows (86400 s), more than --max-rows 1000" in err
     from pendubot.options import check_csv_rows
 
@@ -229,6 +248,7 @@ def test_long_runs_warn_with_the_csv_size_and_max_rows_refuses(tmp_path, capsys)
 
 
 # ---------------------------------------------------------------- NaN and inf in a run
+
 
 def test_plus_and_minus_infinity_stop_a_run_like_nan(tmp_path):
     """The inner loop's requested acceleration v overflows to +inf (or -inf) from finite inputs: the run stops."""
@@ -259,8 +279,12 @@ def test_an_early_stop_prints_one_stderr_line(tmp_path):
 
     extra = "[nodes.inner.parameters]\neps = 0.05\n[nodes.outer.parameters]\ndrop_phid = true\n"
     path = derived_scenario(tmp_path, "nlc_5ms", "lost_one_line", extra)
-    proc = subprocess.run([sys.executable, "-m", "pendubot.cli", "simulate", str(path), "--mode", "inprocess",
-                           "--out", str(tmp_path / "out"), "--no-plot"], capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "pendubot.cli", "simulate", str(path), "--mode", "inprocess", "--out", str(tmp_path / "out"), "--no-plot"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 1 and proc.stderr.count("\n") == 1, proc.stderr
     assert "FAILED: loss of control" in proc.stderr
 
@@ -300,10 +324,18 @@ def test_simulate_with_an_unwritable_fmu_dir_or_out(tmp_path, capsys, monkeypatc
     monkeypatch.chdir(tmp_path)
     blocker = tmp_path / "a_file"
     blocker.write_text("")
-    cli_refuses(["simulate", "nlc_5ms", "--fmu-dir", str(blocker / "fmus"), "--out", str(tmp_path / "o")],
-                f"--fmu-dir: cannot create {blocker / 'fmus'}: {blocker} is not a folder", capsys, tmp_path)
-    cli_refuses(["simulate", "nlc_5ms", "--mode", "inprocess", "--out", str(blocker)],
-                f"--out: {blocker} exists and is not a folder", capsys, tmp_path)
+    cli_refuses(
+        ["simulate", "nlc_5ms", "--fmu-dir", str(blocker / "fmus"), "--out", str(tmp_path / "o")],
+        f"--fmu-dir: cannot create {blocker / 'fmus'}: {blocker} is not a folder",
+        capsys,
+        tmp_path,
+    )
+    cli_refuses(
+        ["simulate", "nlc_5ms", "--mode", "inprocess", "--out", str(blocker)],
+        f"--out: {blocker} exists and is not a folder",
+        capsys,
+        tmp_path,
+    )
 
 
 def test_simulate_with_a_read_only_fmu_dir(tmp_path, capsys, monkeypatch):
@@ -313,9 +345,14 @@ def test_simulate_with_a_read_only_fmu_dir(tmp_path, capsys, monkeypatch):
 
     def refuse(*args, **kwargs):
         raise PermissionError(13, "Permission denied")
+
     monkeypatch.setattr(build_module, "build", refuse)
-    cli_refuses(["simulate", "nlc_5ms", "--fmu-dir", str(tmp_path / "f"), "--out", str(tmp_path / "o")],
-                f"--fmu-dir: cannot build the FMUs in {tmp_path / 'f'}: Permission denied", capsys, tmp_path)
+    cli_refuses(
+        ["simulate", "nlc_5ms", "--fmu-dir", str(tmp_path / "f"), "--out", str(tmp_path / "o")],
+        f"--fmu-dir: cannot build the FMUs in {tmp_path / 'f'}: Permission denied",
+        capsys,
+        tmp_path,
+    )
 
 
 @pytest.mark.parametrize("value", ["nan", "inf", "-1", "0.007", "1e300"])
@@ -327,7 +364,7 @@ def test_hil_duration(tmp_path, capsys, monkeypatch, value):
 @pytest.mark.parametrize("mode", ["inprocess", "fmu"])
 @pytest.mark.parametrize("spec", ["udp:127.0.0.1:99999", "udp:127.0.0.1:0", "udp::5000", "udp:127.0.0.1:x"])
 def test_hil_rig_port(tmp_path, capsys, monkeypatch, spec, mode):
-    monkeypatch.chdir(tmp_path)                       # fmu mode would build into ./fmus before opening the rig
+    monkeypatch.chdir(tmp_path)  # fmu mode would build into ./fmus before opening the rig
     expected = "--rig: port 0 is not a rig's port" if spec.endswith(":0") else "--rig: expected HOST:PORT"
     cli_refuses(["hil", "nlc_5ms", "--mode", mode, "--rig", spec], expected, capsys, tmp_path)
 
@@ -335,18 +372,19 @@ def test_hil_rig_port(tmp_path, capsys, monkeypatch, spec, mode):
 @pytest.mark.parametrize("udp", ["99999", "127.0.0.1:70000", "127.0.0.1:-1", "host:"])
 def test_rig_emulator_port(tmp_path, capsys, monkeypatch, udp):
     monkeypatch.chdir(tmp_path)
-    cli_refuses(["rig-emulator", "--udp", udp], "--udp: expected HOST:PORT with an IPv4 host and a port 0..65535",
-                capsys, tmp_path)
+    cli_refuses(["rig-emulator", "--udp", udp], "--udp: expected HOST:PORT with an IPv4 host and a port 0..65535", capsys, tmp_path)
 
 
-@pytest.mark.parametrize("args, expected", [
-    (["--mode", "inprocess"], "--mode: the libcosim engine runs FMUs only ('fmu'), got 'inprocess'"),
-    (["--ordering", "gauss-seidel"], "--ordering: the libcosim engine has its own 'jacobi' ordering only"),
-])
+@pytest.mark.parametrize(
+    "args, expected",
+    [
+        (["--mode", "inprocess"], "--mode: the libcosim engine runs FMUs only ('fmu'), got 'inprocess'"),
+        (["--ordering", "gauss-seidel"], "--ordering: the libcosim engine has its own 'jacobi' ordering only"),
+    ],
+)
 def test_libcosim_refuses_what_it_does_not_honour(tmp_path, capsys, monkeypatch, args, expected):
     monkeypatch.chdir(tmp_path)
-    cli_refuses(["simulate", "nlc_5ms", "--engine", "libcosim", "--out", str(tmp_path / "o"), *args], expected,
-                capsys, tmp_path)
+    cli_refuses(["simulate", "nlc_5ms", "--engine", "libcosim", "--out", str(tmp_path / "o"), *args], expected, capsys, tmp_path)
 
 
 def test_version(capsys):
@@ -359,30 +397,45 @@ def test_version(capsys):
 
 
 def test_max_rows_must_be_positive(tmp_path, capsys):
-    cli_refuses(["simulate", "nlc_5ms", "--mode", "inprocess", "--out", str(tmp_path / "o"), "--max-rows", "0"],
-                "--max-rows: must be a positive number of rows", capsys, tmp_path)
+    cli_refuses(
+        ["simulate", "nlc_5ms", "--mode", "inprocess", "--out", str(tmp_path / "o"), "--max-rows", "0"],
+        "--max-rows: must be a positive number of rows",
+        capsys,
+        tmp_path,
+    )
 
 
 def test_reproduce_refuses_an_output_folder_it_cannot_write(tmp_path, capsys):
     (tmp_path / "file").write_text("")
     cli_refuses(["reproduce", "--quick", "--out", str(tmp_path / "file")], "--out: ", capsys, tmp_path)
-    cli_refuses(["reproduce", "--quick", "--out", str(tmp_path / "file" / "sub")],
-                f"--out: cannot create {tmp_path / 'file' / 'sub'}: {tmp_path / 'file'} is not a folder", capsys, tmp_path)
-    cli_refuses(["reproduce", "--quick", "--mode", "fmu", "--out", str(tmp_path / "o"), "--fmu-dir",
-                 str(tmp_path / "file")], "--fmu-dir: ", capsys, tmp_path)
+    cli_refuses(
+        ["reproduce", "--quick", "--out", str(tmp_path / "file" / "sub")],
+        f"--out: cannot create {tmp_path / 'file' / 'sub'}: {tmp_path / 'file'} is not a folder",
+        capsys,
+        tmp_path,
+    )
+    cli_refuses(
+        ["reproduce", "--quick", "--mode", "fmu", "--out", str(tmp_path / "o"), "--fmu-dir", str(tmp_path / "file")],
+        "--fmu-dir: ",
+        capsys,
+        tmp_path,
+    )
 
 
-@pytest.mark.parametrize("fmu, expected", [
-    ('["outer.fmu"]', "unknown FMU ['outer.fmu']"),                  # a list (unhashable) is no path
-    ('"a\\u0000b.fmu"', "the path contains a NUL byte"),
-    ('"folder.fmu"', "folder.fmu is not a regular file"),
-    ('"big.fmu"', "bytes, at most 268435456 allowed"),
-])
+@pytest.mark.parametrize(
+    "fmu, expected",
+    [
+        ('["outer.fmu"]', "unknown FMU ['outer.fmu']"),  # a list (unhashable) is no path
+        ('"a\\u0000b.fmu"', "the path contains a NUL byte"),
+        ('"folder.fmu"', "folder.fmu is not a regular file"),
+        ('"big.fmu"', "bytes, at most 268435456 allowed"),
+    ],
+)
 def test_external_fmu_paths_get_the_scenario_guards(tmp_path, fmu, expected):
     from cosim.external import MAX_FMU_BYTES
 
     (tmp_path / "folder.fmu").mkdir()
-    with open(tmp_path / "big.fmu", "wb") as f:                      # sparse: no disk used
+    with open(tmp_path / "big.fmu", "wb") as f:  # sparse: no disk used
         f.truncate(MAX_FMU_BYTES + 1)
     path = derived_scenario(tmp_path, "nlc_5ms", "ext", f"[nodes.outer]\nfmu = {fmu}\n")
     with pytest.raises(ScenarioError, match="nodes.outer.fmu: ") as exc:
@@ -392,21 +445,23 @@ def test_external_fmu_paths_get_the_scenario_guards(tmp_path, fmu, expected):
 
 # ---------------------------------------------------------------- summary.json
 
+
 def test_summary_has_parameters_versions_metrics_and_units(tmp_path, capsys):
     path = derived_scenario(tmp_path, "nlc_5ms", "summ", "duration = 3.0\n")
     out = tmp_path / "out"
     assert main(["simulate", str(path), "--mode", "inprocess", "--out", str(out), "-q", "--no-plot"]) == 0
     summary = json.loads((out / "summ.summary.json").read_text())
     nodes = summary["scenario"]["nodes"]
-    assert nodes["inner"]["parameters"]["eps"] == 0.05 and nodes["inner"]["fmu"] == "inner"   # defaults resolved
+    assert nodes["inner"]["parameters"]["eps"] == 0.05 and nodes["inner"]["fmu"] == "inner"  # defaults resolved
     assert nodes["plant"]["parameters"]["encoder_bits"] == 14 and nodes["outer"]["period_s"] == 0.005
-    assert summary["scenario"]["disturbances"] == [                # nlc_5ms's pulse as breakpoints
-        {"to": "plant.tau_d", "kind": "pulse", "breakpoints": [[8.0, 0.1], [8.1, 0.0]]}]
+    assert summary["scenario"]["disturbances"] == [  # nlc_5ms's pulse as breakpoints
+        {"to": "plant.tau_d", "kind": "pulse", "breakpoints": [[8.0, 0.1], [8.1, 0.0]]}
+    ]
     versions = summary["versions"]
     for package in ("pendubot-fmu", "numpy", "scipy", "control", "fmpy", "pythonfmu", "python"):
         assert versions[package], package
     header = (out / "summ.csv").read_text().splitlines()[0].split(",")
-    assert list(summary["columns"]) == header                     # the CSV keeps its single header line
+    assert list(summary["columns"]) == header  # the CSV keeps its single header line
     assert summary["columns"]["time"] == "s" and summary["columns"]["plant.phi"] == "rad"
     assert summary["columns"]["inner.u"] == "V" and summary["columns"]["plant.phid"] == "rad/s"
     metrics = summary["metrics"]
@@ -452,7 +507,7 @@ def test_the_voltage_blocks_never_output_a_non_finite_voltage(cls):
     for i in range(len(cls.inputs)):
         for value in BAD_VALUES:
             block = cls(calibrate=False) if cls is Supervisor else cls()
-            u = [0.1, 0.0, 0.2, 0.0, 0.0, 0.0][:len(cls.inputs)]
+            u = [0.1, 0.0, 0.2, 0.0, 0.0, 0.0][: len(cls.inputs)]
             u[i] = value
             for tick in range(0, 5):
                 try:
@@ -472,6 +527,7 @@ def _node(type_name: str, **params):
 
 # ---------------------------------------------------------------- FMU calls
 
+
 class Host:
     """A bare FMI host on fmpy for one FMU, keeping every log message."""
 
@@ -482,8 +538,9 @@ class Host:
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
         self.messages = []
         self.callbacks = fmi2_callbacks(lambda status, text: self.messages.append(text))
-        self.fmu = FMU2Slave(guid=guid or md.guid, unzipDirectory=directory,
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName="host")
+        self.fmu = FMU2Slave(
+            guid=guid or md.guid, unzipDirectory=directory, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="host"
+        )
         self.fmu.instantiate(callbacks=self.callbacks, loggingOn=True)
 
     def init(self):
@@ -522,7 +579,7 @@ def test_fmu_refuses_non_finite_inputs_at_the_step_where_they_arrive(unpacked_fm
         host.fmu.setReal([host.vr[var.name]], [value])
         message = host.fails("doStep", h, h)
         assert f"input '{var.name}' is {value}" in message, message
-        later = host.fails("getReal", [host.vr[cls.outputs[0].name]])          # latched
+        later = host.fails("getReal", [host.vr[cls.outputs[0].name]])  # latched
         assert "refused after an earlier fatal error (fmi2DoStep failed" in later
         host.close()
 
@@ -536,7 +593,7 @@ def test_fmu_calling_sequence(unpacked_fmus):
     host = Host(md, directory).init()
     host.fmu.doStep(0.0, 0.005)
     host.fmu.terminate()
-    assert len(host.fmu.getReal([host.vr["u"]])) == 1                     # reading the final values is allowed
+    assert len(host.fmu.getReal([host.vr["u"]])) == 1  # reading the final values is allowed
     assert "fmi2DoStep after fmi2Terminate" in host.fails("doStep", 0.005, 0.005)
     host.close()
 
@@ -556,20 +613,22 @@ def test_fmu_calling_sequence(unpacked_fmus):
 
     host = Host(md, directory)
     host.fmu.setupExperiment(startTime=0.0)
-    assert "fmi2ExitInitializationMode is not allowed before fmi2EnterInitializationMode" in \
-        host.fails("exitInitializationMode")
+    assert "fmi2ExitInitializationMode is not allowed before fmi2EnterInitializationMode" in host.fails("exitInitializationMode")
     host.close()
 
 
-@pytest.mark.parametrize("step, expected", [
-    (math.nan, "communication step: must be a finite number of seconds (got nan)"),
-    (math.inf, "communication step: must be a finite number of seconds (got inf)"),
-    (-0.005, "communication step: must be a positive integer multiple of 5 ms (got -0.005 s)"),
-    (0.0, "communication step: must be a positive integer multiple of 5 ms (got 0.0 s)"),
-    (0.0075, "communication step 0.0075 s is not a whole number of its period 0.005 s"),
-    (10.005, "communication step 10.005 s exceeds the bound of 10 s (MAX_PERIOD"),       # k periods, bounded
-    (1e300, "communication step 1e+300 s exceeds the bound of 10 s (MAX_PERIOD"),
-])
+@pytest.mark.parametrize(
+    "step, expected",
+    [
+        (math.nan, "communication step: must be a finite number of seconds (got nan)"),
+        (math.inf, "communication step: must be a finite number of seconds (got inf)"),
+        (-0.005, "communication step: must be a positive integer multiple of 5 ms (got -0.005 s)"),
+        (0.0, "communication step: must be a positive integer multiple of 5 ms (got 0.0 s)"),
+        (0.0075, "communication step 0.0075 s is not a whole number of its period 0.005 s"),
+        (10.005, "communication step 10.005 s exceeds the bound of 10 s (MAX_PERIOD"),  # k periods, bounded
+        (1e300, "communication step 1e+300 s exceeds the bound of 10 s (MAX_PERIOD"),
+    ],
+)
 def test_fmu_step_sizes(unpacked_fmus, step, expected):
     md, directory = unpacked_fmus["inner"]
     host = Host(md, directory).init()
@@ -580,7 +639,7 @@ def test_fmu_step_sizes(unpacked_fmus, step, expected):
 def test_fmu_step_of_max_period_runs_k_periods(unpacked_fmus):
     md, directory = unpacked_fmus["inner"]
     host = Host(md, directory).init()
-    host.fmu.doStep(0.0, 10.0)                                    # 2000 periods of 5 ms, inputs held
+    host.fmu.doStep(0.0, 10.0)  # 2000 periods of 5 ms, inputs held
     host.fmu.doStep(10.0, 0.005)
     host.close()
 
@@ -609,10 +668,13 @@ def test_fmu_state_functions_fail_as_declared(unpacked_fmus, type_name):
 
 
 @pytest.mark.timeout(60)
-@pytest.mark.parametrize("type_name, params, expected", [
-    ("plant", {"substeps": 100_000_000}, "substeps: must be in [1, 1000]"),
-    ("cmpc", {"horizon": 1000.0}, "h_pred: horizon / h_pred = 1000 s / 0.01 s = 100000 prediction steps"),
-])
+@pytest.mark.parametrize(
+    "type_name, params, expected",
+    [
+        ("plant", {"substeps": 100_000_000}, "substeps: must be in [1, 1000]"),
+        ("cmpc", {"horizon": 1000.0}, "h_pred: horizon / h_pred = 1000 s / 0.01 s = 100000 prediction steps"),
+    ],
+)
 def test_fmu_bounds_work_at_initialisation(fmu_dir, type_name, params, expected):
     node = _node(type_name, **params)
     with pytest.raises(NodeError) as err:

@@ -6,6 +6,7 @@ signal source, channel) must give the Python block's outputs bit for bit; the LQ
 solve their Riccati equations with their own algorithm, so their designs and outputs are held to
 the tolerances that docs/c_blocks.md states and justifies.
 """
+
 from __future__ import annotations
 
 import math
@@ -14,11 +15,11 @@ import shutil
 import struct
 from pathlib import Path
 
+import c_twins
 import numpy as np
 import pytest
+from c_twins import TWINS, CTwin, recording_class, run_scenario, twin_class
 
-import c_twins
-from c_twins import CTwin, TWINS, recording_class, run_scenario, twin_class
 from pendubot_fmu.blocks import ParameterError
 from pendubot_fmu.registry import block_class
 
@@ -78,15 +79,26 @@ BIT_IDENTICAL_RUNS = [
     ("swingup_simple_nlc", "swingup", {}),
     ("swingup_simple_nlc", "supervisor", {}),
     ("supervised_nlc", "supervisor", {"nodes": {"supervisor": {"parameters": {"recover": True}}}}),
-    ("swingup_nlc", "supervisor", {"nodes": {"supervisor": {"parameters": {"calibrate": False, "wait_s": 0.5}},
-                                             "plant": {"parameters": {"phi0": 0.05, "psi0": 2.0}}}}),
+    (
+        "swingup_nlc",
+        "supervisor",
+        {
+            "nodes": {
+                "supervisor": {"parameters": {"calibrate": False, "wait_s": 0.5}},
+                "plant": {"parameters": {"phi0": 0.05, "psi0": 2.0}},
+            }
+        },
+    ),
 ]
 DESIGN_RUNS = [
     ("lqr_5ms", "outer", {}),
     ("lqr_200ms", "outer", {}),
     ("lqr_25ms", "outer", {"nodes": {"outer": {"parameters": {"gain_design": "place"}}}}),
-    ("lqr_5ms", "outer", {"nodes": {"outer": {"parameters": {"candidate": 0, "q11": 4.0, "q12": 1.0, "q22": 2.0,
-                                                             "r": 0.5, "discretization": "discrete"}}}}),
+    (
+        "lqr_5ms",
+        "outer",
+        {"nodes": {"outer": {"parameters": {"candidate": 0, "q11": 4.0, "q12": 1.0, "q22": 2.0, "r": 0.5, "discretization": "discrete"}}}},
+    ),
     ("lqr4_5ms", "lqr", {}),
     ("lqr4_5ms", "lqr", {"nodes": {"lqr": {"period": 0.01, "parameters": {"friction_compensation": False}}}}),
     ("mpc1_5ms", "outer", {}),
@@ -95,8 +107,11 @@ DESIGN_RUNS = [
     ("mpc1_25ms", "outer", {"nodes": {"outer": {"parameters": {"integrator": "rk4", "solver": "exact"}}}}),
     ("mpc2_25ms", "outer", {}),
     ("fig6_05_mpc2_c5_25ms", "outer", {}),
-    ("mpc2_200ms", "outer", {"nodes": {"outer": {"parameters": {"terminal": "explicit", "p11": 30.0, "p12": 5.0,
-                                                                "p22": 9.0, "integrator": "rk4"}}}}),
+    (
+        "mpc2_200ms",
+        "outer",
+        {"nodes": {"outer": {"parameters": {"terminal": "explicit", "p11": 30.0, "p12": 5.0, "p22": 9.0, "integrator": "rk4"}}}},
+    ),
     ("mpc2_25ms", "outer", {"nodes": {"outer": {"parameters": {"solver": "exact", "gradient": "report"}}}}),
 ]
 
@@ -114,8 +129,9 @@ def record(tmp_path, scenario: str, node: str, overrides: dict, duration: float 
     return spec.fmu, values, log
 
 
-@pytest.mark.parametrize("scenario, node, overrides", BIT_IDENTICAL_RUNS,
-                         ids=[f"{s}-{n}-{i}" for i, (s, n, _) in enumerate(BIT_IDENTICAL_RUNS)])
+@pytest.mark.parametrize(
+    "scenario, node, overrides", BIT_IDENTICAL_RUNS, ids=[f"{s}-{n}-{i}" for i, (s, n, _) in enumerate(BIT_IDENTICAL_RUNS)]
+)
 def test_recorded_steps_bit_identical(lib, tmp_path, scenario, node, overrides):
     type_name, values, log = record(tmp_path, scenario, node, overrides, duration=40.0)
     twin = CTwin(lib, type_name, values)
@@ -124,8 +140,7 @@ def test_recorded_steps_bit_identical(lib, tmp_path, scenario, node, overrides):
         assert bits(twin.step(tick, u)) == bits(y), f"tick {tick}"
 
 
-@pytest.mark.parametrize("scenario, node, overrides", DESIGN_RUNS,
-                         ids=[f"{s}-{n}-{i}" for i, (s, n, _) in enumerate(DESIGN_RUNS)])
+@pytest.mark.parametrize("scenario, node, overrides", DESIGN_RUNS, ids=[f"{s}-{n}-{i}" for i, (s, n, _) in enumerate(DESIGN_RUNS)])
 def test_recorded_steps_within_design_tolerance(lib, tmp_path, scenario, node, overrides):
     """The LQR twins to OUTPUT_ATOL. An MPC's quasi-Newton iterate ends where the gradient norm falls
     below tol or where the halving line search can no longer decrease the cost within its rounding;
@@ -161,21 +176,37 @@ def relative(a, b) -> float:
     return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
 
 
-@pytest.mark.parametrize("params", [
-    {}, {"period": 0.025}, {"period": 0.2}, {"period": 0.6, "candidate": 9}, {"candidate": 1},
-    {"candidate": 0, "q11": 4.0, "q12": 1.5, "q22": 1.0, "r": 0.2, "period": 0.1},
-    {"gain_design": "place"}, {"gain_design": "place", "period": 0.4, "pole1": -0.8, "pole2": -0.8},
-    {"gain_design": "place", "period": 0.025, "discretization": "continuous"},
-])
+@pytest.mark.parametrize(
+    "params",
+    [
+        {},
+        {"period": 0.025},
+        {"period": 0.2},
+        {"period": 0.6, "candidate": 9},
+        {"candidate": 1},
+        {"candidate": 0, "q11": 4.0, "q12": 1.5, "q22": 1.0, "r": 0.2, "period": 0.1},
+        {"gain_design": "place"},
+        {"gain_design": "place", "period": 0.4, "pole1": -0.8, "pole2": -0.8},
+        {"gain_design": "place", "period": 0.025, "discretization": "continuous"},
+    ],
+)
 def test_lqr_gains_agree(lib, params):
     block = block_class("lqr")(**params)
     twin = CTwin(lib, "lqr", block.p)
     assert relative(twin.state_doubles(2), [block.K1, block.K2]) <= DESIGN_RTOL
 
 
-@pytest.mark.parametrize("params", [{}, {"period": 0.01}, {"period": 0.05, "q_phi": 10.0, "r": 0.1},
-                                    {"q_phi": 0.0, "q_phid": 0.0, "q_psi": 0.0, "q_psid": 0.0},
-                                    {"discretization": "discrete"}, {"period": 0.2, "discretization": "continuous"}])
+@pytest.mark.parametrize(
+    "params",
+    [
+        {},
+        {"period": 0.01},
+        {"period": 0.05, "q_phi": 10.0, "r": 0.1},
+        {"q_phi": 0.0, "q_phid": 0.0, "q_psi": 0.0, "q_psid": 0.0},
+        {"discretization": "discrete"},
+        {"period": 0.2, "discretization": "continuous"},
+    ],
+)
 def test_lqr4_design_agrees(lib, params):
     block = block_class("lqr4")(**params)
     twin = CTwin(lib, "lqr4", block.p)
@@ -194,9 +225,12 @@ def test_lqr4_linearisation_bit_identical(lib):
 
 
 MPC_CASES = [
-    ("mpc1", {}), ("mpc1", {"period": 0.025, "horizon": 0.5, "max_iter": 175}), ("mpc1", {"integrator": "rk4"}),
+    ("mpc1", {}),
+    ("mpc1", {"period": 0.025, "horizon": 0.5, "max_iter": 175}),
+    ("mpc1", {"integrator": "rk4"}),
     ("mpc1", {"period": 0.2, "candidate": 8, "delay": 1}),
-    ("mpc2", {}), ("mpc2", {"period": 0.025, "horizon": 0.5, "gradient": "report"}),
+    ("mpc2", {}),
+    ("mpc2", {"period": 0.025, "horizon": 0.5, "gradient": "report"}),
     ("mpc2", {"period": 0.6, "candidate": 9, "integrator": "rk4", "h_pred": 0.01}),
 ]
 
@@ -219,19 +253,24 @@ def test_mpc_design_agrees(lib, type_name, params, terminal):
     assert bits(d[18:19]) == bits([block.ff])
     assert relative(d[0:4], block.P) <= (0.0 if terminal == "explicit" else DESIGN_RTOL)
     exact = terminal == "explicit"
-    assert relative(d[4:4 + n * n], pred.Hg.ravel()) <= (0.0 if exact else DESIGN_RTOL)
-    assert relative(d[8:8 + 2 * n], pred.Fg.ravel()) <= (0.0 if exact else DESIGN_RTOL)
+    assert relative(d[4 : 4 + n * n], pred.Hg.ravel()) <= (0.0 if exact else DESIGN_RTOL)
+    assert relative(d[8 : 8 + 2 * n], pred.Fg.ravel()) <= (0.0 if exact else DESIGN_RTOL)
 
 
-@pytest.mark.parametrize("type_name, params", [
-    ("mpc1", {}), ("mpc1", {"period": 0.025, "ffgain": 0.0, "eps": 0.04, "delay": 1, "max_iter": 175}),
-    ("mpc1", {"integrator": "rk4", "horizon": 0.2}),
-    ("mpc2", {}), ("mpc2", {"period": 0.025, "horizon": 0.5, "delay": 1, "max_iter": 175}),
-    ("mpc2", {"period": 0.2, "gradient": "report", "integrator": "rk4", "delay": 1}),
-    ("mpc1", {"solver": "exact", "period": 0.2, "integrator": "rk4", "delay": 1}),
-    ("mpc2", {"solver": "exact", "period": 0.025, "horizon": 0.5, "delay": 1}),
-    ("mpc2", {"solver": "exact", "gradient": "report"}),
-])
+@pytest.mark.parametrize(
+    "type_name, params",
+    [
+        ("mpc1", {}),
+        ("mpc1", {"period": 0.025, "ffgain": 0.0, "eps": 0.04, "delay": 1, "max_iter": 175}),
+        ("mpc1", {"integrator": "rk4", "horizon": 0.2}),
+        ("mpc2", {}),
+        ("mpc2", {"period": 0.025, "horizon": 0.5, "delay": 1, "max_iter": 175}),
+        ("mpc2", {"period": 0.2, "gradient": "report", "integrator": "rk4", "delay": 1}),
+        ("mpc1", {"solver": "exact", "period": 0.2, "integrator": "rk4", "delay": 1}),
+        ("mpc2", {"solver": "exact", "period": 0.025, "horizon": 0.5, "delay": 1}),
+        ("mpc2", {"solver": "exact", "gradient": "report"}),
+    ],
+)
 def test_mpc_explicit_terminal_steps_bit_identical(lib, type_name, params):
     """With the design bit-identical (explicit terminal weight), the quasi-Newton steps are too (here on
     a plausible trajectory of the pendulum near upright)."""
@@ -246,15 +285,28 @@ def test_mpc_explicit_terminal_steps_bit_identical(lib, type_name, params):
 def supervisor_inputs(rng) -> list[tuple[float, ...]]:
     """Inputs that walk the supervisor through every event of Fig. 4.2 (0-7), with noise."""
     pi = math.pi
-    phases = ([(0.0, 0.0, 2.5, -3.0)] * 12 + [(0.0, 0.0, pi - 0.2, -0.5)] * 5 + [(0.0, 0.0, pi - 0.1, -0.3)] * 5
-              + [(0.0, (-1.0) ** k * 0.1, pi - 0.05, 0.01) for k in range(6)] + [(0.3, 2.0, pi, 0.0)] * 30
-              + [(0.1, 1.0, 0.1, 0.5)] * 10 + [(0.05, 0.0, 2.0, 1.0)] * 10 + [(0.1, 1.0, 0.1, 0.5)] * 10)
+    phases = (
+        [(0.0, 0.0, 2.5, -3.0)] * 12
+        + [(0.0, 0.0, pi - 0.2, -0.5)] * 5
+        + [(0.0, 0.0, pi - 0.1, -0.3)] * 5
+        + [(0.0, (-1.0) ** k * 0.1, pi - 0.05, 0.01) for k in range(6)]
+        + [(0.3, 2.0, pi, 0.0)] * 30
+        + [(0.1, 1.0, 0.1, 0.5)] * 10
+        + [(0.05, 0.0, 2.0, 1.0)] * 10
+        + [(0.1, 1.0, 0.1, 0.5)] * 10
+    )
     return [(phi, phid, psi, psid, float(rng.normal()), float(rng.normal())) for phi, phid, psi, psid in phases]
 
 
-@pytest.mark.parametrize("params", [{"wait_s": 0.1}, {"wait_s": 0.1, "recover": True, "swingup": "simple",
-                                                      "catch_phid": 1.5}, {"calibrate": False, "wait_s": 0.0},
-                                    {"period": 0.01, "wait_s": 0.05, "speed_ki": 0.0}])
+@pytest.mark.parametrize(
+    "params",
+    [
+        {"wait_s": 0.1},
+        {"wait_s": 0.1, "recover": True, "swingup": "simple", "catch_phid": 1.5},
+        {"calibrate": False, "wait_s": 0.0},
+        {"period": 0.01, "wait_s": 0.05, "speed_ki": 0.0},
+    ],
+)
 def test_supervisor_every_event_bit_identical(lib, params):
     block = block_class("supervisor")(**params)
     twin = CTwin(lib, "supervisor", block.p)
@@ -269,10 +321,13 @@ def test_supervisor_every_event_bit_identical(lib, params):
 
 
 def test_signal_bit_identical(lib):
-    cases = [{"kind": "step", "start": 0.5, "value": -2.5}, {"kind": "pulse", "start": 0.1, "duration": 0.05, "value": 0.1},
-             {"kind": "table", "table": " 0 1e-3 ; 0.25 -7;;0.3 1_000.5; 1.0 0"},
-             {"kind": "table", "table": ""}, {"kind": "pulse", "period": 0.025, "start": 0.05, "duration": 0.1,
-                                              "value": 3.0}]
+    cases = [
+        {"kind": "step", "start": 0.5, "value": -2.5},
+        {"kind": "pulse", "start": 0.1, "duration": 0.05, "value": 0.1},
+        {"kind": "table", "table": " 0 1e-3 ; 0.25 -7;;0.3 1_000.5; 1.0 0"},
+        {"kind": "table", "table": ""},
+        {"kind": "pulse", "period": 0.025, "start": 0.05, "duration": 0.1, "value": 3.0},
+    ]
     for params in cases:
         block = block_class("signal")(**params)
         twin = CTwin(lib, "signal", block.p)
@@ -281,11 +336,16 @@ def test_signal_bit_identical(lib):
             assert bits(twin.step(k, ())) == bits(block.step(k, block.n_ticks, ())), (params, k)
 
 
-@pytest.mark.parametrize("params", [
-    {}, {"noise_std": 0.01, "seed": 7}, {"noise_std": 0.3, "seed": -123456789, "k_resp": 0.4},
-    {"transport_delay": 0.02, "k_resp": 1.6, "noise_std": 0.05, "seed": 2**31 - 1},
-    {"period": 0.025, "transport_delay": 0.1, "noise_std": 1.0, "seed": 0},
-])
+@pytest.mark.parametrize(
+    "params",
+    [
+        {},
+        {"noise_std": 0.01, "seed": 7},
+        {"noise_std": 0.3, "seed": -123456789, "k_resp": 0.4},
+        {"transport_delay": 0.02, "k_resp": 1.6, "noise_std": 0.05, "seed": 2**31 - 1},
+        {"period": 0.025, "transport_delay": 0.1, "noise_std": 1.0, "seed": 0},
+    ],
+)
 def test_channel_bit_identical(lib, params):
     block = block_class("channel")(**params)
     twin = CTwin(lib, "channel", block.p)
@@ -330,8 +390,7 @@ SETUP_ERRORS = [
 ]
 
 
-@pytest.mark.parametrize("type_name, params, field", SETUP_ERRORS,
-                         ids=[f"{t}-{f}-{i}" for i, (t, _, f) in enumerate(SETUP_ERRORS)])
+@pytest.mark.parametrize("type_name, params, field", SETUP_ERRORS, ids=[f"{t}-{f}-{i}" for i, (t, _, f) in enumerate(SETUP_ERRORS)])
 def test_setup_error_names_the_parameter(lib, type_name, params, field):
     """Both refuse the parameters; the C twin's one line starts with the parameter the Python block names."""
     with pytest.raises(ParameterError) as python:
@@ -366,9 +425,14 @@ def test_channel_delay_beyond_the_twin_limit_is_refused(lib):
 EXPLICIT_TERMINAL = {"nodes": {"outer": {"parameters": {"terminal": "explicit", "p11": 20.0, "p12": 5.0, "p22": 9.0}}}}
 
 
-@pytest.mark.parametrize("scenario, nodes, overrides", [("supervised_nlc", ("supervisor", "swingup"), None),
-                                                        ("swingup_simple_nlc", ("supervisor", "swingup"), None),
-                                                        ("mpc2_5ms", ("outer",), EXPLICIT_TERMINAL)])
+@pytest.mark.parametrize(
+    "scenario, nodes, overrides",
+    [
+        ("supervised_nlc", ("supervisor", "swingup"), None),
+        ("swingup_simple_nlc", ("supervisor", "swingup"), None),
+        ("mpc2_5ms", ("outer",), EXPLICIT_TERMINAL),
+    ],
+)
 def test_scenario_rows_bit_identical_with_twins(lib, tmp_path, scenario, nodes, overrides):
     """A shipped scenario with its nodes of these blocks replaced by their C twins gives the same rows
     (an MPC scenario with an explicit terminal weight, its design being route (a) throughout)."""
@@ -377,8 +441,7 @@ def test_scenario_rows_bit_identical_with_twins(lib, tmp_path, scenario, nodes, 
     path = SCENARIOS / f"{scenario}.toml"
     spec = load_scenario(path, overrides)
     header, python_rows, ok = run_scenario(path, tmp_path / "py", overrides=overrides)
-    _, c_rows, c_ok = run_scenario(path, tmp_path / "c", {n: twin_class(lib, spec.nodes[n].fmu) for n in nodes},
-                                   overrides)
+    _, c_rows, c_ok = run_scenario(path, tmp_path / "c", {n: twin_class(lib, spec.nodes[n].fmu) for n in nodes}, overrides)
     assert ok and c_ok
     assert len(python_rows) == round(spec.duration / 0.005) + 1
     assert [bits(r) for r in c_rows] == [bits(r) for r in python_rows]
@@ -388,8 +451,7 @@ def twinned_scenarios() -> list[str]:
     """The shipped scenarios with at least one node of a block of TWINS."""
     from cosim.scenario import load_scenario
 
-    return [p.stem for p in sorted(SCENARIOS.glob("*.toml"))
-            if any(n.fmu in TWINS for n in load_scenario(p).nodes.values())]
+    return [p.stem for p in sorted(SCENARIOS.glob("*.toml")) if any(n.fmu in TWINS for n in load_scenario(p).nodes.values())]
 
 
 @pytest.mark.slow
@@ -419,8 +481,7 @@ def test_every_twinned_scenario(lib, tmp_path, scenario):
 def test_states_are_plain_data():
     """Every state struct of these twins (and the structs they embed) holds no pointer, so that a copy of
     it is a copy of the block (the FMU state and its serialisation)."""
-    headers = {c_twins.c_header(t) for t in TWINS} | {c_twins.C_BLOCKS / h for h in ("mpc_common.h", "swingup.h",
-                                                                                      "pb_random.h")}
+    headers = {c_twins.c_header(t) for t in TWINS} | {c_twins.C_BLOCKS / h for h in ("mpc_common.h", "swingup.h", "pb_random.h")}
     bodies = 0
     for header in headers:
         text = re.sub(r"/\*.*?\*/", "", header.read_text(), flags=re.S)

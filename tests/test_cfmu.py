@@ -1,6 +1,7 @@
 """The C twins (pendubot_fmu/c, docs/fmus.md "C twins"): one declaration with the Python blocks, rows
 against the in-process Python blocks, fmpy validation, the rebuild from sources/, a host without Python,
 the win64 binaries under Wine, and the CLI's refusals."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -12,6 +13,7 @@ from xml.etree import ElementTree
 
 import numpy as np
 import pytest
+from conftest import read_columns
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
@@ -23,8 +25,6 @@ from pendubot.cli import main
 from pendubot_fmu.blocks import Var, variable_layout
 from pendubot_fmu.fmi import cbuild
 from pendubot_fmu.registry import BLOCKS
-
-from conftest import read_columns
 
 ROOT = Path(__file__).resolve().parents[1]
 HOST_SOURCE = ROOT / "tests" / "hosts" / "fmi2_host.c"
@@ -89,17 +89,26 @@ def test_blocks_bit_identical_through_fmi(c_fmu_dir):
 
     rng = np.random.default_rng(3)
     cases = [
-        ("plant", {"phi0": 0.3, "psi0": -0.2, "noise_std": 0.01, "seed": 7, "substeps": 3, "c2": 0.01},
-         lambda k: [4.0 * np.sin(k / 30.0) + rng.normal(0, 0.5), 0.05 * (k % 50 < 5), rng.normal(0, 0.1)]),
-        ("filter", {"f_cut": 20.0, "order": 5},
-         lambda k: [np.pi * np.sin(k / 9.0) + rng.normal(0, 0.01), 2.5 * np.cos(k / 13.0)]),
-        ("inner", {"eps": 0.07, "cos_min": 0.1},
-         lambda k: list(rng.normal(0, [0.5, 2.0, 1.5, 3.0, 0.2]))),
+        (
+            "plant",
+            {"phi0": 0.3, "psi0": -0.2, "noise_std": 0.01, "seed": 7, "substeps": 3, "c2": 0.01},
+            lambda k: [4.0 * np.sin(k / 30.0) + rng.normal(0, 0.5), 0.05 * (k % 50 < 5), rng.normal(0, 0.1)],
+        ),
+        ("filter", {"f_cut": 20.0, "order": 5}, lambda k: [np.pi * np.sin(k / 9.0) + rng.normal(0, 0.01), 2.5 * np.cos(k / 13.0)]),
+        ("inner", {"eps": 0.07, "cos_min": 0.1}, lambda k: list(rng.normal(0, [0.5, 2.0, 1.5, 3.0, 0.2]))),
         # the friction estimate: the arm keeps turning one way for stretches of 0.5-1 s, reversing between
         # them, so rows enter, wait adapt_hold ticks and update the estimate, and the dead band resets it
-        ("inner", {"adapt_friction": True, "adapt_hold": 5, "adapt_delay": 3, "adapt_forgetting": 0.99},
-         lambda k: [0.05 * np.sin(k / 7.0), 0.3 * np.cos(k / 7.0), 0.4 * np.sin(k / 25.0),
-                    1.5 * np.cos(k / 25.0) + rng.normal(0, 0.05), 0.0]),
+        (
+            "inner",
+            {"adapt_friction": True, "adapt_hold": 5, "adapt_delay": 3, "adapt_forgetting": 0.99},
+            lambda k: [
+                0.05 * np.sin(k / 7.0),
+                0.3 * np.cos(k / 7.0),
+                0.4 * np.sin(k / 25.0),
+                1.5 * np.cos(k / 25.0) + rng.normal(0, 0.05),
+                0.0,
+            ],
+        ),
     ]
     for type_name, params, inputs in cases:
         cls = BLOCKS[type_name]
@@ -110,8 +119,7 @@ def test_blocks_bit_identical_through_fmi(c_fmu_dir):
         fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=cls.model_name)
         fmu.instantiate()
         for name, value in params.items():
-            setter = (fmu.setBoolean if isinstance(value, bool) else
-                      fmu.setInteger if isinstance(value, int) else fmu.setReal)
+            setter = fmu.setBoolean if isinstance(value, bool) else fmu.setInteger if isinstance(value, int) else fmu.setReal
             setter([vr[name]], [value])
         fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()
@@ -123,8 +131,7 @@ def test_blocks_bit_identical_through_fmi(c_fmu_dir):
             fmu.setReal([vr[v.name] for v in cls.inputs], u)
             fmu.doStep(k * 0.005, 0.005)
             y = block.step(k, 1, u)
-            got = fmu.getReal([vr[v.name] for v in real_out]) + (
-                fmu.getInteger([vr[v.name] for v in int_out]) if int_out else [])
+            got = fmu.getReal([vr[v.name] for v in real_out]) + (fmu.getInteger([vr[v.name] for v in int_out]) if int_out else [])
             want = [y[cls.outputs.index(v)] for v in real_out + int_out]
             assert got == want, (type_name, k)
         fmu.terminate()
@@ -200,8 +207,7 @@ def test_wrong_guid_and_missing_resources(c_fmu_dir):
     path = cbuild.fmu_path(c_fmu_dir, "nlc")
     folder = extract(str(path))
     messages = []
-    wrong = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=folder,
-                      modelIdentifier="PendubotNLC")
+    wrong = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=folder, modelIdentifier="PendubotNLC")
     with pytest.raises(Exception, match="instantiate"):
         wrong.instantiate(logger=lambda *args: messages.append(args[-1]))
     md = read_model_description(str(path))
@@ -227,10 +233,13 @@ def test_c_and_python_descriptions_agree_variable_by_variable():
         assert len(scalars) == len(layout)
         for vr, ((var, causality), element) in enumerate(zip(layout, scalars)):
             typed = element[0]
-            assert (element.get("name"), int(element.get("valueReference")), element.get("causality"),
-                    typed.tag) == (var.name, vr, causality, var.fmi_type)
-            assert element.get("variability") == ("fixed" if causality == "parameter" else
-                                                  None if var.type is float else "discrete")
+            assert (element.get("name"), int(element.get("valueReference")), element.get("causality"), typed.tag) == (
+                var.name,
+                vr,
+                causality,
+                var.fmi_type,
+            )
+            assert element.get("variability") == ("fixed" if causality == "parameter" else None if var.type is float else "discrete")
             assert typed.get("unit") == (var.unit if var.type is float and var.unit else None)
             if causality != "output":
                 start = typed.get("start")
@@ -252,8 +261,12 @@ def test_python_fmu_description_matches_the_c_one(fmu_dir):
         for pv, element in zip(python.modelVariables, c.findall("ScalarVariable"), strict=True):
             typed = element[0]
             assert (pv.name, pv.valueReference, pv.causality, pv.variability, pv.type) == (
-                element.get("name"), int(element.get("valueReference")), element.get("causality"),
-                element.get("variability") or "continuous", typed.tag)
+                element.get("name"),
+                int(element.get("valueReference")),
+                element.get("causality"),
+                element.get("variability") or "continuous",
+                typed.tag,
+            )
             assert (pv.unit, pv.min, pv.max) == (typed.get("unit"), typed.get("min"), typed.get("max")), pv.name
             if pv.causality != "output" and pv.type in ("Real", "Integer"):
                 assert float(pv.start) == float(typed.get("start")), pv.name
@@ -267,8 +280,7 @@ def test_a_twin_that_lacks_a_parameter_fails_the_build(monkeypatch):
     monkeypatch.setattr(cls, "parameters", cls.parameters + (extra,))
     with pytest.raises(cbuild.CTwinError, match="missing adaptive_gain"):
         cbuild.check_interface("inner")
-    monkeypatch.setattr(cls, "parameters", tuple(dataclasses.replace(v, type=int) if v.name == "eps" else v
-                                                 for v in cls.parameters[:-1]))
+    monkeypatch.setattr(cls, "parameters", tuple(dataclasses.replace(v, type=int) if v.name == "eps" else v for v in cls.parameters[:-1]))
     with pytest.raises(cbuild.CTwinError, match="'eps' is double"):
         cbuild.check_interface("inner")
 
@@ -276,8 +288,14 @@ def test_a_twin_that_lacks_a_parameter_fails_the_build(monkeypatch):
 def test_archive_layout(c_fmu_dir):
     with zipfile.ZipFile(cbuild.fmu_path(c_fmu_dir, "plant")) as z:
         names = set(z.namelist())
-    assert {"modelDescription.xml", "binaries/linux64/PendubotPlant.so", "sources/PendubotPlant.c",
-            "sources/blocks/plant.c", "sources/sim/plant.c", "sources/fmi/pb_fmi2.h"} <= names
+    assert {
+        "modelDescription.xml",
+        "binaries/linux64/PendubotPlant.so",
+        "sources/PendubotPlant.c",
+        "sources/blocks/plant.c",
+        "sources/sim/plant.c",
+        "sources/fmi/pb_fmi2.h",
+    } <= names
     if cbuild.has_mingw():
         assert "binaries/win64/PendubotPlant.dll" in names
     with zipfile.ZipFile(cbuild.fmu_path(c_fmu_dir, "plant", "3.0")) as z:
@@ -327,15 +345,19 @@ def _host_runs(c_fmu_dir, tmp_path, binary_dir, suffix, command):
         with zipfile.ZipFile(path) as z:
             z.extractall(folder)
         md = read_model_description(str(path))
-        real_out = [str(v.valueReference) for v in md.modelVariables
-                    if v.causality == "output" and v.type == "Real"]
+        real_out = [str(v.valueReference) for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
         binary = folder / "binaries" / binary_dir / f"{cls.model_name}{suffix}"
-        out = subprocess.run([*command, str(binary), md.guid, str(folder / "resources"), "200", "0.005", *real_out],
-                             capture_output=True, text=True, timeout=120, env={})
+        out = subprocess.run(
+            [*command, str(binary), md.guid, str(folder / "resources"), "200", "0.005", *real_out],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env={},
+        )
         assert out.returncode == 0, (type_name, out.stdout, out.stderr[-500:])
         line = next(x for x in out.stdout.splitlines() if x.startswith("values"))
         results[type_name] = [float(x) for x in line.split()[1:]]
-        assert "allocations after fmi2Instantiate: 0" in out.stderr, (type_name, out.stderr[-300:])   # no heap after
+        assert "allocations after fmi2Instantiate: 0" in out.stderr, (type_name, out.stderr[-300:])  # no heap after
     return results
 
 
@@ -365,8 +387,7 @@ def test_c_host_without_python_runs_every_c_fmu(c_fmu_dir, tmp_path):
     import fmpy
 
     host = tmp_path / "fmi2_host"
-    subprocess.run(["gcc", "-std=c99", f"-I{Path(fmpy.__file__).parent / 'c-code'}", str(HOST_SOURCE), "-o", str(host),
-                    "-ldl"], check=True)
+    subprocess.run(["gcc", "-std=c99", f"-I{Path(fmpy.__file__).parent / 'c-code'}", str(HOST_SOURCE), "-o", str(host), "-ldl"], check=True)
     results = _host_runs(c_fmu_dir, tmp_path, "linux64", ".so", ["/usr/bin/env", "-i", str(host)])
     assert set(results) == set(cbuild.twins())
     for type_name, values in results.items():
@@ -374,8 +395,9 @@ def test_c_host_without_python_runs_every_c_fmu(c_fmu_dir, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not cbuild.has_mingw() or shutil.which("wine") is None,
-                    reason="mingw-w64 or wine is not installed (scripts/ci-apt-cfmu.sh)")
+@pytest.mark.skipif(
+    not cbuild.has_mingw() or shutil.which("wine") is None, reason="mingw-w64 or wine is not installed (scripts/ci-apt-cfmu.sh)"
+)
 def test_win64_binaries_under_wine_give_the_linux_rows(c_fmu_dir, tmp_path):
     """The C host cross-compiled for Windows loads every win64 binary under Wine: the Linux host's values, to 0.0."""
     import fmpy
@@ -386,8 +408,7 @@ def test_win64_binaries_under_wine_give_the_linux_rows(c_fmu_dir, tmp_path):
     linux_host = tmp_path / "fmi2_host"
     subprocess.run(["gcc", "-std=c99", f"-I{headers}", str(HOST_SOURCE), "-o", str(linux_host), "-ldl"], check=True)
     prefix = tmp_path / "wineprefix"
-    wine = ["/usr/bin/env", f"WINEPREFIX={prefix}", "WINEDEBUG=-all", f"HOME={tmp_path}", shutil.which("wine"),
-            str(host)]
+    wine = ["/usr/bin/env", f"WINEPREFIX={prefix}", "WINEDEBUG=-all", f"HOME={tmp_path}", shutil.which("wine"), str(host)]
     windows = _host_runs(c_fmu_dir, tmp_path / "win", "win64", ".dll", wine)
     linux = _host_runs(c_fmu_dir, tmp_path / "linux", "linux64", ".so", [str(linux_host)])
     assert windows == linux
@@ -409,11 +430,14 @@ def test_scenario_asking_for_a_missing_twin_gets_one_line(tmp_path, capsys):
 def test_simulate_with_c_fmus(c_fmu_dir, tmp_path):
     """`simulate --fmu-kind c` on current C FMUs (not rebuilt) and on an empty folder (built there)."""
     before = cbuild.fmu_path(c_fmu_dir, "nlc").stat().st_mtime_ns
-    assert main(["simulate", "nlc_5ms", "--fmu-kind", "c", "--fmu-dir", str(c_fmu_dir), "--out", str(tmp_path / "a"),
-                 "--no-plot", "-q"]) == 0
+    assert (
+        main(["simulate", "nlc_5ms", "--fmu-kind", "c", "--fmu-dir", str(c_fmu_dir), "--out", str(tmp_path / "a"), "--no-plot", "-q"]) == 0
+    )
     assert cbuild.fmu_path(c_fmu_dir, "nlc").stat().st_mtime_ns == before
-    assert main(["simulate", "pd_5ms", "--fmu-kind", "c", "--fmu-dir", str(tmp_path / "cf"), "--out", str(tmp_path / "b"),
-                 "--no-plot", "-q"]) == 0
+    assert (
+        main(["simulate", "pd_5ms", "--fmu-kind", "c", "--fmu-dir", str(tmp_path / "cf"), "--out", str(tmp_path / "b"), "--no-plot", "-q"])
+        == 0
+    )
     assert (tmp_path / "cf" / "PendubotPD.fmu").is_file() and (tmp_path / "b" / "pd_5ms.csv").is_file()
 
 
@@ -427,8 +451,21 @@ def _stop_at_fmu(folder: Path, fmi3: bool = False) -> Path:
     binaries = root / "binaries" / ("x86_64-linux" if fmi3 else "linux64")
     binaries.mkdir(parents=True)
     shutil.copy(ROOT / "tests" / "fmus" / f"{model}.xml", root / "modelDescription.xml")
-    subprocess.run(["gcc", "-std=c99", "-shared", "-fPIC", "-Wall", "-Werror", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
-                    str(ROOT / "tests" / "fmus" / source), "-o", str(binaries / f"{model}.so")], check=True)
+    subprocess.run(
+        [
+            "gcc",
+            "-std=c99",
+            "-shared",
+            "-fPIC",
+            "-Wall",
+            "-Werror",
+            f"-I{Path(fmpy.__file__).parent / 'c-code'}",
+            str(ROOT / "tests" / "fmus" / source),
+            "-o",
+            str(binaries / f"{model}.so"),
+        ],
+        check=True,
+    )
     path = folder / f"{model}.fmu"
     with zipfile.ZipFile(path, "w") as z:
         for item in sorted(root.rglob("*")):
@@ -446,14 +483,23 @@ def test_a_node_that_asks_to_terminate_ends_the_run_in_order(c_fmu_dir, tmp_path
     assert validate_fmu(str(fmu)) == []
     base = load_scenario(scenarios.resolve("nlc_5ms"))
     path = tmp_path / "stop.toml"
-    path.write_text(f'extends = "{base.path}"\nname = "stop"\nrecord = ["plant.phi", "stop.count"]\n'
-                    f'[nodes.stop]\nfmu = "{fmu}"\nparameters = {{ stop_time = 2.0 }}\n')
+    path.write_text(
+        f'extends = "{base.path}"\nname = "stop"\nrecord = ["plant.phi", "stop.count"]\n'
+        f'[nodes.stop]\nfmu = "{fmu}"\nparameters = {{ stop_time = 2.0 }}\n'
+    )
     scenario = load_scenario(path)
     if ordering == "libcosim":
         result = run_libcosim(scenario, tmp_path / "out", c_fmu_dir, plot=False, fmu_kind="c")
     else:
-        result = run(scenario, "fmu", tmp_path / "out", c_fmu_dir, plot=False, progress=False,
-                     ordering="gauss-seidel" if ordering == "fmi3" else ordering)
+        result = run(
+            scenario,
+            "fmu",
+            tmp_path / "out",
+            c_fmu_dir,
+            plot=False,
+            progress=False,
+            ordering="gauss-seidel" if ordering == "fmi3" else ordering,
+        )
     assert result.ok and result.message == "terminated by node 'stop' at t = 2.000 s"
     data = read_columns(result.csv_path)
     assert result.rows == len(data["time"]) == 401 and data["time"][-1] == 2.0
@@ -472,7 +518,7 @@ def test_libcosim_runs_the_ssp_of_c_fmus_as_the_fmpy_master(c_fmu_dir, tmp_path)
         assert len(fmus) == 5
         for name in fmus:
             with zipfile.ZipFile(z.open(name)) as fmu:
-                assert "generationTool=\"pendubot-fmu (C twin)\"" in fmu.read("modelDescription.xml").decode()
+                assert 'generationTool="pendubot-fmu (C twin)"' in fmu.read("modelDescription.xml").decode()
     theirs = run_libcosim(scenario, tmp_path / "libcosim", c_fmu_dir, plot=False, fmu_kind="c")
     ours = run(scenario, "fmu", tmp_path / "fmpy", c_fmu_dir, plot=False, progress=False, ordering="jacobi")
     assert theirs.ok and ours.ok and theirs.rows == ours.rows == scenario.n_ticks + 1
@@ -501,8 +547,7 @@ def test_the_twins_defaults_are_the_declared_ones(c_fmu_dir):
         fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=cls.model_name)
         fmu.instantiate()
         for var in cls.all_parameters():
-            getter = {"Real": fmu.getReal, "Integer": fmu.getInteger, "Boolean": fmu.getBoolean,
-                      "String": fmu.getString}[var.fmi_type]
+            getter = {"Real": fmu.getReal, "Integer": fmu.getInteger, "Boolean": fmu.getBoolean, "String": fmu.getString}[var.fmi_type]
             value = getter([vr[var.name]])[0]
             assert (value.decode() if isinstance(value, bytes) else value) == var.default, (type_name, var.name)
         fmu.freeInstance()

@@ -7,23 +7,27 @@ of phi0 by 1e-7 rad moves it by a factor 2). Each bound below is about twice the
 measured over phi0 = 0.1 + k 1e-7 rad, k = 0..7, for the three controllers (the measured worst case
 is written beside it), so a different BLAS, CPU or library release does not flip the verdict.
 """
+
 import numpy as np
 import pytest
-
 from conftest import derived_scenario, read_columns
+
 from cosim.master import run
 from cosim.scenario import load_scenario
 
 CONTROLLERS = ["pd", "nlc", "lqr"]
-ENCODER_COUNT = 2 * np.pi / 2**14        # rad, the plant's default 14-bit encoders
+ENCODER_COUNT = 2 * np.pi / 2**14  # rad, the plant's default 14-bit encoders
 NO_TOUCH = "disturbances = []\n"
-NO_FRICTION = NO_TOUCH + """
+NO_FRICTION = (
+    NO_TOUCH
+    + """
 [nodes.plant.parameters]
 b1 = 0.0
 c1 = 0.0
 [nodes.inner.parameters]
 friction_compensation = false
 """
+)
 
 
 def simulate(tmp_path, fmu_dir, base, extra):
@@ -58,7 +62,7 @@ def test_small_limit_cycle_with_friction(tmp_path, fmu_dir, outer):
 
 @pytest.mark.parametrize("outer", CONTROLLERS)
 def test_recovers_from_finger_touch(tmp_path, fmu_dir, outer):
-    data = simulate(tmp_path, fmu_dir, f"{outer}_5ms", "")   # the shipped scenario: 0.1 N m for 0.1 s at 8 s
+    data = simulate(tmp_path, fmu_dir, f"{outer}_5ms", "")  # the shipped scenario: 0.1 N m for 0.1 s at 8 s
     t = data["time"]
     before = (t > 7.0) & (t < 8.0)
     after = (t > 8.0) & (t < 10.0)

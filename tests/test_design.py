@@ -1,4 +1,5 @@
 """Designs reproduce the report's printed numbers (PD gains, Tables 5.3, 5.4, 5.6)."""
+
 import numpy as np
 import pytest
 
@@ -13,7 +14,7 @@ def printed(value, text: str, units: float = 0.52) -> bool:
     """``value`` equals ``text`` to its printed digits: within half a unit of the last digit (plus 2 % of
     it for the report's own rounding of already rounded figures), or ``units`` of it where stated."""
     decimals = len(text.split(".")[1]) if "." in text else 0
-    return abs(value - float(text)) <= units * 10.0 ** -decimals
+    return abs(value - float(text)) <= units * 10.0**-decimals
 
 
 def test_pd_gains_of_section_5_2():
@@ -68,7 +69,7 @@ def test_table_5_6(candidate):
     units = P12_UNITS.get(candidate, 0.52)
     assert printed(d.P[0, 0], p11) and printed(d.P[1, 1], p22)
     assert printed(d.P[0, 1], p12, units) and printed(d.P[1, 0], p12, units)
-    if candidate <= 6:   # complex pair re +- im
+    if candidate <= 6:  # complex pair re +- im
         pole = d.poles[np.argmax(d.poles.imag)]
         assert printed(pole.real, poles[0]) and printed(pole.imag, poles[1])
     else:
@@ -86,8 +87,14 @@ def test_discrete_lqr_uses_dlqr_on_the_zoh_model():
     assert np.sort_complex(cl) == pytest.approx(d.poles)
 
 
-TABLE_5_3 = [(0.1, 0.2, "1.6835"), (0.1, 0.3, "1.2487"), (0.1, 0.4, "1.1008"),
-             (0.05, 0.2, "1.1008"), (0.05, 0.3, "1.0177"), (0.05, 0.4, "1.0030")]
+TABLE_5_3 = [
+    (0.1, 0.2, "1.6835"),
+    (0.1, 0.3, "1.2487"),
+    (0.1, 0.4, "1.1008"),
+    (0.05, 0.2, "1.1008"),
+    (0.05, 0.3, "1.0177"),
+    (0.05, 0.4, "1.0030"),
+]
 
 
 @pytest.mark.parametrize("eps, h_sub, gain", TABLE_5_3)
@@ -99,8 +106,9 @@ def test_settling_time_eq_5_15():
     assert printed(design.settling_time(1.0), "5.8339")
 
 
-@pytest.mark.parametrize("Q, R, field", [([[1, 0], [0, -1]], 1.0, "Q"), ([[1, 2], [0, 1]], 1.0, "Q"),
-                                         ([[1, 0], [0, 1]], 0.0, "R"), ([[1, 0, 0]], 1.0, "Q")])
+@pytest.mark.parametrize(
+    "Q, R, field", [([[1, 0], [0, -1]], 1.0, "Q"), ([[1, 2], [0, 1]], 1.0, "Q"), ([[1, 0], [0, 1]], 0.0, "R"), ([[1, 0, 0]], 1.0, "Q")]
+)
 def test_bad_weights(Q, R, field):
     with pytest.raises(ParameterError) as err:
         design.lqr_design(Q, R, G2)
@@ -116,11 +124,11 @@ def test_unknown_candidate_and_unstable_poles():
 
 def test_timescale_checks_of_eqs_5_17_and_5_18():
     assert design.timescale_warnings([-1.0, -1.5], 0.05, 0.2) == []
-    fast = design.timescale_warnings([-5.0, -1.0], 0.05, 0.005)          # |p| = 5 > 1/(5 eps) = 4
+    fast = design.timescale_warnings([-5.0, -1.0], 0.05, 0.005)  # |p| = 5 > 1/(5 eps) = 4
     assert len(fast) == 1 and "eq. 5.17" in fast[0]
-    slow_sampling = design.timescale_warnings([-1.0, -1.5], 0.05, 0.6)    # omega_n h_sub = 0.9
+    slow_sampling = design.timescale_warnings([-1.0, -1.5], 0.05, 0.6)  # omega_n h_sub = 0.9
     assert len(slow_sampling) == 1 and "eq. 5.18" in slow_sampling[0]
-    assert design.timescale_warnings([-1.0, -1.5], 0.05, 0.005) == []    # not sub-sampled: 5.18 does not apply
+    assert design.timescale_warnings([-1.0, -1.5], 0.05, 0.005) == []  # not sub-sampled: 5.18 does not apply
 
 
 def test_design_command_prints_the_tables(capsys):
@@ -128,8 +136,8 @@ def test_design_command_prints_the_tables(capsys):
 
     assert main(["design", "--h-sub", "0.2", "0.6", "--eps", "0.05"]) == 0
     out = capsys.readouterr().out
-    assert "16.604     8.784    14.585" in out                     # Table 5.6, candidate 5
-    assert "[ 3.263,  5.791]" in out                               # Table 5.4, h_sub = 0.2
-    assert "1.1008" in out and "0.2917" in out                     # Table 5.3, eq. 5.15
-    assert "WARNING: eq. 5.18 violated" in out                     # h_sub = 0.6
+    assert "16.604     8.784    14.585" in out  # Table 5.6, candidate 5
+    assert "[ 3.263,  5.791]" in out  # Table 5.4, h_sub = 0.2
+    assert "1.1008" in out and "0.2917" in out  # Table 5.3, eq. 5.15
+    assert "WARNING: eq. 5.18 violated" in out  # h_sub = 0.6
     assert main(["design", "--candidate", "12"]) == 2

@@ -1,6 +1,7 @@
 """The reference pages match the product: generated sections current, counts and lists true, every
 command's synopsis equal to its parser, links that resolve, the README a front door, the tutorial's
 Python example runs."""
+
 import argparse
 import re
 from pathlib import Path
@@ -17,9 +18,28 @@ from pendubot_fmu.signals import KINDS
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 PAGES_MD = sorted((ROOT / "docs").glob("*.md"))
-NUMBER_WORDS = {"one": 1, "two": 2, "three": 3, "four": 4, "five": 5, "six": 6, "seven": 7, "eight": 8, "nine": 9,
-                "ten": 10, "eleven": 11, "twelve": 12, "thirteen": 13, "fourteen": 14, "fifteen": 15, "sixteen": 16,
-                "seventeen": 17, "eighteen": 18, "nineteen": 19, "twenty": 20}
+NUMBER_WORDS = {
+    "one": 1,
+    "two": 2,
+    "three": 3,
+    "four": 4,
+    "five": 5,
+    "six": 6,
+    "seven": 7,
+    "eight": 8,
+    "nine": 9,
+    "ten": 10,
+    "eleven": 11,
+    "twelve": 12,
+    "thirteen": 13,
+    "fourteen": 14,
+    "fifteen": 15,
+    "sixteen": 16,
+    "seventeen": 17,
+    "eighteen": 18,
+    "nineteen": 19,
+    "twenty": 20,
+}
 
 
 def _commands() -> dict[str, argparse.ArgumentParser]:
@@ -68,8 +88,10 @@ def test_every_command_has_a_synopsis_with_exactly_its_options(command):
     sub = _commands()[command]
     options = [a.option_strings for a in sub._actions if a.option_strings and "--help" not in a.option_strings]
     synopses = _synopses(command)
-    assert synopses, (f"`pendubot {command}` has no synopsis: add `pendubot {command} [OPTIONS...]` with every "
-                      f"option of its --help to README.md's command table or to its page in docs/")
+    assert synopses, (
+        f"`pendubot {command}` has no synopsis: add `pendubot {command} [OPTIONS...]` with every "
+        f"option of its --help to README.md's command table or to its page in docs/"
+    )
     written = set().union(*(_flags(s) for s in synopses))
     known = {flag for names in options for flag in names}
     assert not written - known, f"pendubot {command}: the docs name options its parser lacks: {sorted(written - known)}"
@@ -81,9 +103,15 @@ def test_every_command_has_a_synopsis_with_exactly_its_options(command):
 STALE_COUNTS: dict[str, str] = {}
 
 
-@pytest.mark.parametrize("path", [pytest.param(p, id=p.name, marks=pytest.mark.xfail(
-    reason=STALE_COUNTS[p.name], strict=True)) if p.name in STALE_COUNTS else pytest.param(p, id=p.name)
-    for p in [README, *PAGES_MD]])
+@pytest.mark.parametrize(
+    "path",
+    [
+        pytest.param(p, id=p.name, marks=pytest.mark.xfail(reason=STALE_COUNTS[p.name], strict=True))
+        if p.name in STALE_COUNTS
+        else pytest.param(p, id=p.name)
+        for p in [README, *PAGES_MD]
+    ],
+)
 def test_counts_of_fmus_and_scenarios_are_current(path):
     counts = {"FMUs": len(BLOCKS), "shipped scenarios": len(shipped_paths()), "scenarios ship": len(shipped_paths())}
     number = "|".join(NUMBER_WORDS)
@@ -97,7 +125,7 @@ def test_counts_of_fmus_and_scenarios_are_current(path):
 
 def test_the_scenario_format_lists_every_block_type():
     text = (ROOT / "docs" / "scenarios.md").read_text(encoding="utf-8")
-    listing = text.split('fmu = "plant"', 1)[1].split("or \"path/Any.fmu\"", 1)[0]
+    listing = text.split('fmu = "plant"', 1)[1].split('or "path/Any.fmu"', 1)[0]
     named = re.findall(r"\b([a-z][a-z0-9_]*)\b", listing.replace("#", " "))
     assert [n for n in named if n in BLOCKS] == list(BLOCKS)
 
@@ -139,7 +167,7 @@ def test_the_tutorials_python_example_runs(tmp_path, monkeypatch):
     text = (ROOT / "docs" / "tutorial.md").read_text(encoding="utf-8")
     code = re.search(r"```python\n(.*?)```", text, flags=re.S).group(1)
     (tmp_path / "my_nlc.toml").write_text(re.search(r"```toml\n(.*?)```", text, flags=re.S).group(1))
-    (tmp_path / "cosim").symlink_to(ROOT / "cosim")          # the tutorial works in the repository's root
+    (tmp_path / "cosim").symlink_to(ROOT / "cosim")  # the tutorial works in the repository's root
     monkeypatch.chdir(tmp_path)
     namespace: dict = {}
     exec(compile(code, "docs/tutorial.md", "exec"), namespace)

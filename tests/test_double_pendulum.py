@@ -1,4 +1,5 @@
 """The double_pendulum project's pendubot on eq. 2.1: the mapping of docs/double_pendulum.md."""
+
 import math
 
 import pytest
@@ -11,9 +12,9 @@ from pendubot_fmu.model import PendubotParameters, energy
 def double_pendulum_energy(dp, q1, q2, q1d, q2d):
     """Its kinetic energy from its mass matrix (UnderactuatedLecture formulas, Ir = 0) plus its potential."""
     m1, m2, l1, r1, r2, I1, I2, g = (dp[k] for k in ("m1", "m2", "l1", "r1", "r2", "I1", "I2", "g"))
-    m00 = I1 + I2 + m2 * l1 ** 2 + 2 * m2 * l1 * r2 * math.cos(q2)
+    m00 = I1 + I2 + m2 * l1**2 + 2 * m2 * l1 * r2 * math.cos(q2)
     m01 = I2 + m2 * l1 * r2 * math.cos(q2)
-    kinetic = 0.5 * (m00 * q1d ** 2 + 2 * m01 * q1d * q2d + I2 * q2d ** 2)
+    kinetic = 0.5 * (m00 * q1d**2 + 2 * m01 * q1d * q2d + I2 * q2d**2)
     potential = -m1 * g * r1 * math.cos(q1) - m2 * g * (l1 * math.cos(q1) + r2 * math.cos(q1 + q2))
     return kinetic + potential
 

@@ -1,4 +1,5 @@
 """External FMUs as scenario nodes: a C controller FMU (not pythonfmu) in the NLC cascade (docs/byo_controller.md)."""
+
 from __future__ import annotations
 
 import importlib.util
@@ -38,25 +39,23 @@ def example(tmp_path: Path, c_fmu: Path, name: str, extra: str = "") -> Path:
     if c_fmu != tmp_path / "NlcOuterC.fmu":
         shutil.copy(c_fmu, tmp_path / "NlcOuterC.fmu")
     path = tmp_path / f"{name}.toml"
-    path.write_text(f'extends = "{(EXAMPLE / "nlc_c.toml").as_posix()}"\nname = "{name}"\n'
-                    f'[nodes.outer]\nfmu = "NlcOuterC.fmu"\n{extra}')
+    path.write_text(f'extends = "{(EXAMPLE / "nlc_c.toml").as_posix()}"\nname = "{name}"\n[nodes.outer]\nfmu = "NlcOuterC.fmu"\n{extra}')
     return path
 
 
 def test_the_c_fmu_validates_with_zero_problems(c_fmu):
     assert validate_fmu(str(c_fmu)) == []
     with zipfile.ZipFile(c_fmu) as z:
-        assert "resources/pendubot_build.json" not in z.namelist()      # not one of ours
+        assert "resources/pendubot_build.json" not in z.namelist()  # not one of ours
 
 
 def test_c_outer_loop_balances_the_cascade_like_our_nlc(tmp_path, c_fmu, fmu_dir):
     scenario = load_scenario(example(tmp_path, c_fmu, "c_nlc"))
     outer = scenario.nodes["outer"]
-    assert outer.source == tmp_path / "NlcOuterC.fmu" and outer.n_ticks == 1      # its DefaultExperiment step
+    assert outer.source == tmp_path / "NlcOuterC.fmu" and outer.n_ticks == 1  # its DefaultExperiment step
     assert [v.name for v in outer.block_class.inputs] == ["phi", "phid", "psi", "psid"] and outer.block_class.feedthrough
     theirs = run(scenario, "fmu", tmp_path / "c", fmu_dir, plot=False, progress=False)
-    ours = run(load_scenario(derived_scenario(tmp_path, "nlc_5ms", "py_nlc")), "fmu", tmp_path / "py", fmu_dir,
-               plot=False, progress=False)
+    ours = run(load_scenario(derived_scenario(tmp_path, "nlc_5ms", "py_nlc")), "fmu", tmp_path / "py", fmu_dir, plot=False, progress=False)
     assert theirs.ok and ours.ok, (theirs.message, ours.message)
     a, b = read_columns(theirs.csv_path), read_columns(ours.csv_path)
     assert list(a) == list(b) and len(a["time"]) == 3001
@@ -71,19 +70,24 @@ def test_c_outer_loop_balances_the_cascade_like_our_nlc(tmp_path, c_fmu, fmu_dir
 
 
 def test_an_external_node_runs_as_an_fmu_in_inprocess_mode(tmp_path, c_fmu):
-    scenario = load_scenario(example(tmp_path, c_fmu, "c_inproc", 'period = 0.025\n'))
+    scenario = load_scenario(example(tmp_path, c_fmu, "c_inproc", "period = 0.025\n"))
     assert scenario.nodes["outer"].n_ticks == 5
     result = run(scenario, "inprocess", tmp_path / "o", plot=False, progress=False)
     assert result.ok
 
 
-@pytest.mark.parametrize("extra, message", [
-    ("parameters = { gain = 1.0 }\n",
-     r"nodes.outer.parameters.gain: not a parameter of NlcOuterC.fmu \(parameters: K1, K2, J, J2, lambda_max\)"),
-    ('parameters = { K1 = "big" }\n', r"nodes.outer.parameters.K1: expected Real, got 'big'"),
-    ("parameters = { J = -1.0 }\n", r"nodes.outer.parameters.J: must be >= 0 \(got -1.0\)"),
-    ("period = 0.0075\n", r"nodes.outer.period: must be a positive integer multiple of 5 ms"),
-])
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (
+            "parameters = { gain = 1.0 }\n",
+            r"nodes.outer.parameters.gain: not a parameter of NlcOuterC.fmu \(parameters: K1, K2, J, J2, lambda_max\)",
+        ),
+        ('parameters = { K1 = "big" }\n', r"nodes.outer.parameters.K1: expected Real, got 'big'"),
+        ("parameters = { J = -1.0 }\n", r"nodes.outer.parameters.J: must be >= 0 \(got -1.0\)"),
+        ("period = 0.0075\n", r"nodes.outer.period: must be a positive integer multiple of 5 ms"),
+    ],
+)
 def test_bad_parameters_and_periods_are_one_line_errors(tmp_path, c_fmu, extra, message):
     with pytest.raises(ScenarioError, match=message):
         load_scenario(example(tmp_path, c_fmu, "bad", extra))
@@ -91,7 +95,7 @@ def test_bad_parameters_and_periods_are_one_line_errors(tmp_path, c_fmu, extra, 
 
 def test_connections_are_checked_against_the_fmus_causalities(tmp_path, c_fmu):
     path = example(tmp_path, c_fmu, "causality")
-    path.write_text(path.read_text().replace('[nodes.outer]', 'connections = [["outer.phi", "inner.yref"]]\n[nodes.outer]'))
+    path.write_text(path.read_text().replace("[nodes.outer]", 'connections = [["outer.phi", "inner.yref"]]\n[nodes.outer]'))
     with pytest.raises(ScenarioError, match=r"connections\[0\]\[0\]: mismatched causality: 'outer.phi' is an input"):
         load_scenario(path)
     path.write_text(path.read_text().replace('"outer.phi"', '"outer.eta1"'))
@@ -110,8 +114,11 @@ def test_the_fmus_step_size_is_the_nodes_period(tmp_path, c_fmu):
             zout.writestr(item, data)
     assert load_scenario(example(slow.parent, slow, "slow")).nodes["outer"].n_ticks == 5
     assert load_scenario(example(slow.parent, slow, "slower", "period = 0.05\n")).nodes["outer"].n_ticks == 10
-    with pytest.raises(ScenarioError, match=r"nodes.outer.period: 0.03 s is not a whole number of NlcOuterC.fmu's "
-                                            r"step size 0.025 s"):
+    with pytest.raises(
+        ScenarioError,
+        match=r"nodes.outer.period: 0.03 s is not a whole number of NlcOuterC.fmu's "
+        r"step size 0.025 s",
+    ):
         load_scenario(example(slow.parent, slow, "odd", "period = 0.03\n"))
 
 
@@ -133,8 +140,12 @@ def test_missing_and_unreadable_fmus(tmp_path, c_fmu):
 
 
 def test_inherited_record_entries_the_new_node_lacks_are_dropped(tmp_path, c_fmu):
-    derived_scenario(tmp_path, "nlc_5ms", "base", 'record = ["plant.phi", "outer.yref", "outer.eta1"]\n'
-                                                        'limits = { "plant.psi" = 1.5, "outer.eta2" = 1.0 }\n')
+    derived_scenario(
+        tmp_path,
+        "nlc_5ms",
+        "base",
+        'record = ["plant.phi", "outer.yref", "outer.eta1"]\nlimits = { "plant.psi" = 1.5, "outer.eta2" = 1.0 }\n',
+    )
     shutil.copy(c_fmu, tmp_path / "NlcOuterC.fmu")
     derived = tmp_path / "derived.toml"
     derived.write_text('extends = "base.toml"\n[nodes.outer]\nfmu = "NlcOuterC.fmu"\n')
@@ -157,7 +168,7 @@ def test_an_external_fmu_is_carried_into_the_ssp_and_runs_in_libcosim(tmp_path, 
     check_ssp(path)
     with zipfile.ZipFile(path) as z:
         assert z.read("resources/outer/NlcOuterC.fmu") == c_fmu.read_bytes()
-    scenario.n_ticks = 2000                                    # 10 s: through the touch at 8 s
+    scenario.n_ticks = 2000  # 10 s: through the touch at 8 s
     ours = run(scenario, "fmu", tmp_path / "fmpy", fmu_dir, plot=False, progress=False, ordering="jacobi")
     theirs = run_libcosim(scenario, tmp_path / "libcosim", fmu_dir, plot=False)
     assert ours.ok and theirs.ok
@@ -184,7 +195,7 @@ def test_an_fmi3_controller_balances_the_cascade_like_the_fmi2_one(tmp_path, c_f
     b = run(fmi2, "fmu", tmp_path / "b", fmu_dir, plot=False, progress=False)
     assert a.ok and b.ok
     x, y = read_columns(a.csv_path), read_columns(b.csv_path)
-    assert max(np.max(np.abs(x[k] - y[k])) for k in x) == 0.0        # the same C law (nlc_law.h) behind both APIs
+    assert max(np.max(np.abs(x[k] - y[k])) for k in x) == 0.0  # the same C law (nlc_law.h) behind both APIs
     fmi3.nodes["outer"].parameters["lambda_max"] = 1.5
     with pytest.raises(NodeError, match=r"NlcOuterC3.fmu: .*NlcOuterC3: lambda_max must be in \(0, 1\) \(got 1.5\)"):
         run(fmi3, "fmu", tmp_path / "c", fmu_dir, plot=False, progress=False)

@@ -5,12 +5,12 @@ the stopping tick commanded 0 V, that the rig then received 0 V without ENABLE a
 and that the log holds exactly one row per tick; for every refusal that the motor was
 never enabled and nothing was logged.
 """
+
 import subprocess
 import sys
 
 import numpy as np
 import pytest
-
 from conftest import read_columns, skip_if_a_timing_check_stopped_it
 from fake_rig import CLOSE, COMMAND, DAC_CLAMPED, RIG_FAULT, WATCHDOG, Behaviour, FakeRig
 
@@ -46,8 +46,7 @@ CASES = [
     ("watchdog-latch-found", dict(prior_status=WATCHDOG), [], 0, ""),
     ("rig-fault-latched", dict(prior_status=RIG_FAULT), [], 2, "rig fault latched since an earlier session"),
     ("rig-fault-cleared", dict(prior_status=RIG_FAULT), ["--clear-faults"], 0, ""),
-    ("rig-fault-cause-present", dict(prior_status=RIG_FAULT, fault_cause_present=True), ["--clear-faults"], 2,
-     "the cause is present"),
+    ("rig-fault-cause-present", dict(prior_status=RIG_FAULT, fault_cause_present=True), ["--clear-faults"], 2, "the cause is present"),
     ("timeout-above-watchdog", dict(watchdog_ms=200), [], 2, "--timeout-ms: 200 ms + the 5 ms period"),
     ("encoder-bits-mismatch", dict(encoder_bits=16), [], 2, "encoder_bits = 16"),
     # three times the limit: the limit scales with the rig-clock time between two readings, which a stall
@@ -58,7 +57,7 @@ CASES = [
     ("velocity-ramp", dict(count_b_ramp=(40, 250)), [], 1, "implausible velocity: filter.phid"),
     ("crc-loss-2-percent", dict(corrupt_every=50), [], 0, ""),
     ("silent-mid-run", dict(drop_from=60), [], 1, "sensor timeout"),
-    ("late-answers", dict(delay_us=1200), [], 0, "201 rig answers past 1 ms"),   # a sleep never ends early
+    ("late-answers", dict(delay_us=1200), [], 0, "201 rig answers past 1 ms"),  # a sleep never ends early
 ]
 
 
@@ -67,9 +66,28 @@ def test_judged_case(tmp_path, case):
     name, behaviour, extra, code, text = case
     rig = FakeRig(Behaviour(**behaviour))
     try:
-        result = subprocess.run([sys.executable, "-m", "pendubot.cli", "hil", "nlc_5ms", "--rig", rig.spec,
-                                 "--duration", "1", "--mode", "inprocess", "--out", str(tmp_path), *TIMEOUT, *extra],
-                                capture_output=True, text=True, timeout=120)
+        result = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "pendubot.cli",
+                "hil",
+                "nlc_5ms",
+                "--rig",
+                rig.spec,
+                "--duration",
+                "1",
+                "--mode",
+                "inprocess",
+                "--out",
+                str(tmp_path),
+                *TIMEOUT,
+                *extra,
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
     finally:
         rig.close()
     assert result.returncode == code, result.stderr
@@ -79,21 +97,21 @@ def test_judged_case(tmp_path, case):
         assert result.stderr == "" and result.stdout.count("\n") == 1 and "HIL completed" in result.stdout
         assert text in result.stdout
         data = read_columns(csv_path)
-        assert np.array_equal(np.round(data["time"] * 200), np.arange(201))    # one row per tick, none twice
+        assert np.array_equal(np.round(data["time"] * 200), np.arange(201))  # one row per tick, none twice
         return
     assert result.stderr.count("\n") == 1 and text in result.stderr, result.stderr
-    if code == 2:                                                       # refused: never enabled, nothing logged
+    if code == 2:  # refused: never enabled, nothing logged
         assert not enables and not csv_path.exists() and not (tmp_path / "nlc_5ms.hil.log").exists()
         return
     assert "STOPPED at t = " in result.stderr and "0 V, motor disabled" in result.stderr
     data = read_columns(csv_path)
     n = len(data["time"])
-    assert np.array_equal(np.round(data["time"] * 200), np.arange(n))            # one row per tick up to the stopping one
+    assert np.array_equal(np.round(data["time"] * 200), np.arange(n))  # one row per tick up to the stopping one
     assert data["hil.command_v"][-1] == 0.0
     kinds = [kind for _, kind, _, _ in rig.received]
     last_enable = max(i for i, k in enumerate(rig.received) if k[1] == COMMAND and k[3][0] & 1)
-    after = rig.received[last_enable + 1:]
-    assert [f[3] for f in after if f[1] == COMMAND][:1] == [(0, 0)]    # then 0 V without ENABLE
+    after = rig.received[last_enable + 1 :]
+    assert [f[3] for f in after if f[1] == COMMAND][:1] == [(0, 0)]  # then 0 V without ENABLE
     assert kinds[-1] == CLOSE
 
 
@@ -101,9 +119,27 @@ def test_crc_loss_is_logged_as_blind_ticks(tmp_path):
     """A tolerated CRC loss keeps its row, marked blind (2 % corruption: 1 in 50)."""
     rig = FakeRig(Behaviour(corrupt_every=50))
     try:
-        result = subprocess.run([sys.executable, "-m", "pendubot.cli", "hil", "nlc_5ms", "--rig", rig.spec,
-                                 "--duration", "3", "--mode", "inprocess", "--out", str(tmp_path), *TIMEOUT],
-                                capture_output=True, text=True, timeout=120)
+        result = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "pendubot.cli",
+                "hil",
+                "nlc_5ms",
+                "--rig",
+                rig.spec,
+                "--duration",
+                "3",
+                "--mode",
+                "inprocess",
+                "--out",
+                str(tmp_path),
+                *TIMEOUT,
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
     finally:
         rig.close()
     skip_if_a_timing_check_stopped_it(result)
@@ -118,9 +154,27 @@ def test_a_watchdog_latch_from_an_earlier_session_is_said_in_words(tmp_path):
     """The latch is found at OPEN, cleared by it, and said in the run log (not on stderr)."""
     rig = FakeRig(Behaviour(prior_status=WATCHDOG))
     try:
-        result = subprocess.run([sys.executable, "-m", "pendubot.cli", "hil", "nlc_5ms", "--rig", rig.spec,
-                                 "--duration", "0.5", "--mode", "inprocess", "--out", str(tmp_path), *TIMEOUT],
-                                capture_output=True, text=True, timeout=120)
+        result = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "pendubot.cli",
+                "hil",
+                "nlc_5ms",
+                "--rig",
+                rig.spec,
+                "--duration",
+                "0.5",
+                "--mode",
+                "inprocess",
+                "--out",
+                str(tmp_path),
+                *TIMEOUT,
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
     finally:
         rig.close()
     assert result.returncode == 0 and result.stderr == ""

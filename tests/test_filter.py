@@ -1,4 +1,5 @@
 """Butterworth filter: agreement with scipy's sosfilt, eq. 5.2 cut-off, velocities, unwrapping."""
+
 import math
 
 import numpy as np
@@ -44,10 +45,10 @@ def test_constant_input_starts_in_steady_state():
 
 def test_angles_are_unwrapped():
     filt = ButterworthFilter(bypass=True)
-    angles = [3.1, -3.1, -3.0]   # crossing +-pi going forward
+    angles = [3.1, -3.1, -3.0]  # crossing +-pi going forward
     out = [filt.step(k, 1, [a, 0.0]) for k, a in enumerate(angles)]
-    assert out[1][0] == pytest.approx(-3.1)                         # wrapped output ...
-    assert out[1][1] == pytest.approx((2 * math.pi - 6.2) / BASE_STEP)   # ... velocity of the unwrapped angle
+    assert out[1][0] == pytest.approx(-3.1)  # wrapped output ...
+    assert out[1][1] == pytest.approx((2 * math.pi - 6.2) / BASE_STEP)  # ... velocity of the unwrapped angle
 
 
 def test_attenuates_above_cutoff():
@@ -58,8 +59,9 @@ def test_attenuates_above_cutoff():
     assert np.max(np.abs(y[500:])) < 0.01
 
 
-@pytest.mark.parametrize("params, field", [(dict(eps=0.0), "eps"), (dict(f_cut=150.0), "f_cut"),
-                                           (dict(order=0), "order"), (dict(f_cut=-1.0), "f_cut")])
+@pytest.mark.parametrize(
+    "params, field", [(dict(eps=0.0), "eps"), (dict(f_cut=150.0), "f_cut"), (dict(order=0), "order"), (dict(f_cut=-1.0), "f_cut")]
+)
 def test_bad_parameters(params, field):
     with pytest.raises(ParameterError) as err:
         ButterworthFilter(**params)

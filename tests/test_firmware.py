@@ -4,6 +4,7 @@ plant, the cross build, and the firmware in the loop as rig-sim (host process) a
 The tools come from Debian (scripts/ci-apt-firmware.sh). Without them a test skips and says so,
 except in CI (CI=true), where a missing tool is a failure.
 """
+
 from __future__ import annotations
 
 import os
@@ -21,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import longest_silence, skip_for_stall
 
 from cosim.hil import protocol
 from cosim.hil.rig import STOP_REPEATS
-from conftest import longest_silence, skip_for_stall
 from pendubot_fmu.plant import Plant
 from pendubot_fmu.plant.encoder import dac_code, encoder_counts
 
@@ -85,8 +86,11 @@ def test_host_unit_tests_pass():
     assert failed == 0 and passed >= 32, out
 
 
-@pytest.mark.parametrize("params", [dict(phi0=0.05, psi0=0.1), dict(phi0=2.0, psid0=-1.0, c2=0.01, substeps=3),
-                                    dict(c1=0.0, b1=0.1)], ids=["lab", "pendulum-friction", "no-stiction"])
+@pytest.mark.parametrize(
+    "params",
+    [dict(phi0=0.05, psi0=0.1), dict(phi0=2.0, psid0=-1.0, c2=0.01, substeps=3), dict(c1=0.0, b1=0.1)],
+    ids=["lab", "pendulum-friction", "no-stiction"],
+)
 def test_c_plant_matches_the_python_plant(host_build, params):
     """5 s of a 3 V chirp (0.2 .. 4.2 Hz) through the DAC: the C plant (sim/plant.c) stays within
     1e-9 of pendubot_fmu.plant (the same operations in the same order: it is bit-identical on x86-64)."""
@@ -96,28 +100,35 @@ def test_c_plant_matches_the_python_plant(host_build, params):
     plant = Plant(**params)
     ref = np.array([plant.step(k, 1, [c * 5.0 / 2048, 0.0, 0.0]) for k, c in enumerate(codes)], dtype=object)
     ref = np.array([[r[0], r[1], r[2], r[3], r[7], r[8]] for r in ref], dtype=float)
-    out = subprocess.run([str(BUILD / "host" / "plant-trace"), *(f"{k}={v}" for k, v in params.items())],
-                         input="\n".join(map(str, codes)), capture_output=True, text=True, check=True, timeout=60).stdout
+    out = subprocess.run(
+        [str(BUILD / "host" / "plant-trace"), *(f"{k}={v}" for k, v in params.items())],
+        input="\n".join(map(str, codes)),
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=60,
+    ).stdout
     c = np.array([line.split() for line in out.splitlines()], dtype=float)
     assert c.shape == ref.shape
     assert np.max(np.abs(c[:, :4] - ref[:, :4])) <= 1e-9
-    assert np.array_equal(c[:, 4:], ref[:, 4:])                  # the encoder counts
-    assert np.max(np.abs(ref[:, 2])) > 0.5                         # the chirp did move the arm
+    assert np.array_equal(c[:, 4:], ref[:, 4:])  # the encoder counts
+    assert np.max(np.abs(ref[:, 2])) > 0.5  # the chirp did move the arm
 
 
 def test_cross_build_links_without_warnings_and_prints_its_size():
     require("arm-none-eabi-gcc", "make")
-    result = make("-B", "cross", "qemu")                         # -B: compile again, so warnings would show
+    result = make("-B", "cross", "qemu")  # -B: compile again, so warnings would show
     out = result.stdout
-    assert "warning:" not in out + result.stderr                 # (and -Werror makes any warning an error)
+    assert "warning:" not in out + result.stderr  # (and -Werror makes any warning an error)
     size = re.search(r"STM32F407 Discovery: flash (\d+) bytes .* RAM (\d+) bytes", out)
     assert size, out
     flash, ram = map(int, size.groups())
-    assert 0 < flash <= 1024 * 1024 and 0 < ram <= 128 * 1024       # the STM32F407VG's flash and SRAM
+    assert 0 < flash <= 1024 * 1024 and 0 < ram <= 128 * 1024  # the STM32F407VG's flash and SRAM
     assert (BUILD / "stm32f407" / "rig-firmware.bin").stat().st_size == flash
 
 
 # ---------------------------------------------------------------- the firmware in the loop
+
 
 def realtime() -> None:
     """SCHED_FIFO 60 for QEMU where permitted, above the master's 50 (rig-sim asks for the same itself):
@@ -145,14 +156,36 @@ class RigProcess:
         self.log = tmp_path / f"{kind}-events.csv"
         self.keeper = None
         if kind == "rig-sim":
-            args = [str(RIG_SIM), "--pty" if transport == "pty" else "--udp",
-                    *(() if transport == "pty" else ("127.0.0.1:0",)),
-                    "--set", "phi0=0.05", "--set", "psi0=0.1", "--log", str(self.log), *extra]
+            args = [
+                str(RIG_SIM),
+                "--pty" if transport == "pty" else "--udp",
+                *(() if transport == "pty" else ("127.0.0.1:0",)),
+                "--set",
+                "phi0=0.05",
+                "--set",
+                "psi0=0.1",
+                "--log",
+                str(self.log),
+                *extra,
+            ]
         else:
-            args = ["qemu-system-arm", "-M", "netduinoplus2", "-nographic", "-monitor", "none",
-                    "-serial", "pty", "-serial", f"file:{self.log}", "-kernel", str(PIL_ELF)]
-        self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     preexec_fn=realtime if kind == "qemu" else None)
+            args = [
+                "qemu-system-arm",
+                "-M",
+                "netduinoplus2",
+                "-nographic",
+                "-monitor",
+                "none",
+                "-serial",
+                "pty",
+                "-serial",
+                f"file:{self.log}",
+                "-kernel",
+                str(PIL_ELF),
+            ]
+        self.proc = subprocess.Popen(
+            args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, preexec_fn=realtime if kind == "qemu" else None
+        )
         line = self.proc.stdout.readline()
         found = re.search(r"(/dev/pts/\d+|udp:[\d.]+:\d+)", line)
         assert found, line
@@ -193,7 +226,7 @@ def fast_path(tmp_path):
         return
     path = Path(tempfile.mkdtemp(prefix="test-firmware-", dir="/dev/shm"))
     yield path
-    shutil.copytree(path, tmp_path / "logs", dirs_exist_ok=True)     # kept with pytest's tmp_path
+    shutil.copytree(path, tmp_path / "logs", dirs_exist_ok=True)  # kept with pytest's tmp_path
     shutil.rmtree(path, ignore_errors=True)
 
 
@@ -258,9 +291,9 @@ class Client:
             if ack is not None:
                 assert ack.kind == protocol.OPEN_ACK and ack.seq in sent and ack.session == self.session
                 self.first_prior_status = ack.prior_status
-                while self.receive(0.02) is not None:    # the answers to the other queued OPENs
+                while self.receive(0.02) is not None:  # the answers to the other queued OPENs
                     pass
-                seq = self.send(protocol.OPEN)           # a fresh session: its watchdog timer starts now
+                seq = self.send(protocol.OPEN)  # a fresh session: its watchdog timer starts now
                 ack = self.receive(0.1)
                 assert ack.kind == protocol.OPEN_ACK and ack.seq == seq and ack.session == self.session
                 return ack
@@ -277,8 +310,9 @@ class Client:
 
 
 @pytest.mark.realtime
-@pytest.mark.parametrize("kind, transport", [("rig-sim", "pty"), ("rig-sim", "udp"), ("qemu", "pty")],
-                         ids=["rig-sim-pty", "rig-sim-udp", "qemu-pty"])
+@pytest.mark.parametrize(
+    "kind, transport", [("rig-sim", "pty"), ("rig-sim", "udp"), ("qemu", "pty")], ids=["rig-sim-pty", "rig-sim-udp", "qemu-pty"]
+)
 def test_the_firmware_speaks_protocol_v2(request, rig_factory, kind, transport):
     """Handshake, SAMPLE/TELEMETRY, COMMAND with clamping, foreign frames, the watchdog, CLOSE."""
     request.getfixturevalue("host_build" if kind == "rig-sim" else "pil_build")
@@ -288,14 +322,14 @@ def test_the_firmware_speaks_protocol_v2(request, rig_factory, kind, transport):
     assert (ack.result, ack.watchdog_ms, ack.deadline_us, ack.encoder_bits, ack.dac_bits) == (0, 50, 1000, 14, 12)
     tel, _ = client.sample()
     assert tel.status == 0 and tel.cmd_seq == ack.seq
-    assert (tel.count_a, tel.count_b) == encoder_counts(0.05, 0.1, 14)   # held at the initial state
+    assert (tel.count_a, tel.count_b) == encoder_counts(0.05, 0.1, 14)  # held at the initial state
     client.send(protocol.COMMAND, flags=protocol.FLAG_ENABLE, dac=4000)
     tel, _ = client.sample()
     assert tel.status == protocol.STATUS_ENABLED | protocol.STATUS_DAC_CLAMPED and tel.dac == 2047
     stale = client.seq - 1
-    client.send_raw(protocol.encode(protocol.COMMAND, client.session, stale, flags=1, dac=5))      # an old seq
+    client.send_raw(protocol.encode(protocol.COMMAND, client.session, stale, flags=1, dac=5))  # an old seq
     client.send_raw(protocol.encode(protocol.COMMAND, client.session ^ 0xFFFF, client.seq + 9, flags=1, dac=5))
-    client.send_raw(b"\xa5\x5a\x02\x02" + bytes(11))                                           # a damaged frame
+    client.send_raw(b"\xa5\x5a\x02\x02" + bytes(11))  # a damaged frame
     client.send(protocol.COMMAND, flags=protocol.FLAG_ENABLE, dac=-300)
     times = []
     for _ in range(20):
@@ -318,9 +352,11 @@ def test_the_firmware_speaks_protocol_v2(request, rig_factory, kind, transport):
 
 
 @pytest.mark.realtime
-@pytest.mark.parametrize("inject, latched, event", [("fault@0.1", protocol.STATUS_RIG_FAULT, "rig fault"),
-                                                    ("encoder@0.1", protocol.STATUS_ENCODER_FAULT, "encoder fault")],
-                         ids=["rig-fault", "encoder-fault"])
+@pytest.mark.parametrize(
+    "inject, latched, event",
+    [("fault@0.1", protocol.STATUS_RIG_FAULT, "rig fault"), ("encoder@0.1", protocol.STATUS_ENCODER_FAULT, "encoder fault")],
+    ids=["rig-fault", "encoder-fault"],
+)
 def test_rig_sim_faults_latch_and_cut_the_motor(host_build, rig_factory, inject, latched, event):
     """A fault injected behind the HAL (0.1 s after the first enable) latches, drives 0 V and
     refuses enabling until CLEAR_FAULTS; with the cause still present, the latch stays."""
@@ -328,7 +364,7 @@ def test_rig_sim_faults_latch_and_cut_the_motor(host_build, rig_factory, inject,
     client = Client(rig)
     client.open()
     end = time.monotonic() + 0.3
-    while time.monotonic() < end:                  # the watchdog fed every 5 ms
+    while time.monotonic() < end:  # the watchdog fed every 5 ms
         client.send(protocol.COMMAND, flags=protocol.FLAG_ENABLE, dac=500)
         time.sleep(0.005)
     tel, _ = client.sample()
@@ -355,20 +391,34 @@ QEMU_TOLERANT = ["--timeout-ms", "40", "--max-overruns", "100000"]
 
 
 def hil_master(out: Path, fmu_dir, spec, duration, options=TOLERANT):
-    args = [sys.executable, "-m", "pendubot.cli", "hil", "nlc_5ms", "--rig", spec, "--duration", str(duration),
-            "--out", str(out / "out"), "--fmu-dir", str(fmu_dir), *options]
+    args = [
+        sys.executable,
+        "-m",
+        "pendubot.cli",
+        "hil",
+        "nlc_5ms",
+        "--rig",
+        spec,
+        "--duration",
+        str(duration),
+        "--out",
+        str(out / "out"),
+        "--fmu-dir",
+        str(fmu_dir),
+        *options,
+    ]
     return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def read_log(path: Path) -> dict[str, np.ndarray]:
     """The columns of a HIL log; empty while the master has not written its header line yet."""
     text = path.read_text()
-    if "\n" not in text:                          # created, header not flushed yet (the master is polled)
+    if "\n" not in text:  # created, header not flushed yet (the master is polled)
         return {}
     lines = text.splitlines()
     names = lines[0].split(",")
     rows = [line.split(",") for line in lines[1:] if line.count(",") == len(names) - 1]
-    data = np.array(rows, dtype=float).reshape(len(rows), len(names))     # the file may hold the header only
+    data = np.array(rows, dtype=float).reshape(len(rows), len(names))  # the file may hold the header only
     return {name: data[:, i] for i, name in enumerate(names)}
 
 
@@ -386,18 +436,20 @@ def late_command(events: list[tuple]) -> str:
     once the master learns of the watchdog it sends :data:`~cosim.hil.rig.STOP_REPEATS` of them, so
     a rejected one more was sent before (the master's SAMPLEs take sequence numbers too)."""
     cut = [i for i, e in enumerate(events) if e[1] == "watchdog"]
-    accepted = [e for e in events[:cut[0]] if e[1] == "command"] if cut else []
-    rejected = [e for e in events[cut[0] + 1:] if e[1] == "rejected"] if cut else []
+    accepted = [e for e in events[: cut[0]] if e[1] == "command"] if cut else []
+    rejected = [e for e in events[cut[0] + 1 :] if e[1] == "rejected"] if cut else []
     if not accepted or len(rejected) <= STOP_REPEATS:
         return ""
-    return (f"COMMAND seq {rejected[0][2]} reached the rig {(rejected[0][0] - accepted[-1][0]) * 1000:.0f} ms "
-            f"after seq {accepted[-1][2]}, after its watchdog")
+    return (
+        f"COMMAND seq {rejected[0][2]} reached the rig {(rejected[0][0] - accepted[-1][0]) * 1000:.0f} ms "
+        f"after seq {accepted[-1][2]}, after its watchdog"
+    )
 
 
 def balance(rig: RigProcess, out: Path, fmu_dir) -> tuple[subprocess.Popen, dict | None]:
     """Start the master on ``rig`` and wait until it logged 10 s (or stopped); the master and its log."""
     if rig.kind == "qemu":
-        client = Client(rig)                     # until QEMU has noticed the pty reader
+        client = Client(rig)  # until QEMU has noticed the pty reader
         client.open()
         client.send(protocol.CLOSE)
     master = hil_master(out, fmu_dir, rig.spec, 30, QEMU_TOLERANT if rig.kind == "qemu" else TOLERANT)
@@ -416,8 +468,7 @@ def balance(rig: RigProcess, out: Path, fmu_dir) -> tuple[subprocess.Popen, dict
 @pytest.mark.realtime
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", ["rig-sim", "qemu"])
-def test_hil_master_balances_the_firmware_then_its_watchdog_cuts_the_motor(request, fast_path, fmu_dir, rig_factory,
-                                                                          kind):
+def test_hil_master_balances_the_firmware_then_its_watchdog_cuts_the_motor(request, fast_path, fmu_dir, rig_factory, kind):
     """The HIL master balances the pendulum on the firmware for 10 s; killed (SIGKILL, no goodbye),
     the firmware's watchdog drives 0 V and disables the driver within 50 ms of its last COMMAND.
 
@@ -443,24 +494,30 @@ def test_hil_master_balances_the_firmware_then_its_watchdog_cuts_the_motor(reque
             master.kill()
             err = master.communicate()[1].strip()
             if "STOPPED at " not in err:
-                break                            # killed while it ran: the case under test
+                break  # killed while it ran: the case under test
             # it stopped by itself between the last look at its log and the kill (seen once under QEMU:
             # a 40 ms sensor timeout at t = 10.010 s): judged like any other stop
         else:
             err = master.communicate()[1].strip()
         log_path = out / "out" / "nlc_5ms.hil.csv"
-        data = read_log(log_path) if log_path.exists() else {}           # with the stopping tick's row
-        rig.stop()                                                        # its log complete
+        data = read_log(log_path) if log_path.exists() else {}  # with the stopping tick's row
+        rig.stop()  # its log complete
         silence, at = longest_silence(data)
         events = rig.events()
         why = ""
         if "(watchdog)" in err:
             late = late_command(events)
-            why = (f" after the master went {silence / 1000:.0f} ms without a COMMAND (at t = {at:.3f} s)"
-                   if silence > STALL_US else f" ({late})" if late else "")
+            why = (
+                f" after the master went {silence / 1000:.0f} ms without a COMMAND (at t = {at:.3f} s)"
+                if silence > STALL_US
+                else f" ({late})"
+                if late
+                else ""
+            )
         if not (why or any(stop in err for stop in ("sensor timeout", "Write timeout", "overruns"))):
-            pytest.fail(f"{err} (the master's longest silence: {silence / 1000:.1f} ms at t = {at:.3f} s; the "
-                        f"rig's last events: {events[-6:]})")
+            pytest.fail(
+                f"{err} (the master's longest silence: {silence / 1000:.1f} ms at t = {at:.3f} s; the rig's last events: {events[-6:]})"
+            )
         stalls.append(err.split("STOPPED at ")[-1].split(" (0 V")[0] + why)
     else:
         skip_for_stall(f"each of {ATTEMPTS} runs ended on a deadline the loaded machine missed: {'; '.join(stalls)}")
@@ -538,7 +595,7 @@ def test_each_hil_fault_stops_the_master_on_rig_sim(fast_path, fmu_dir, host_bui
     rig.stop()
     commands = [e for e in rig.events() if e[1] == "command"]
     live = [i for i, c in enumerate(commands) if c[4] != 0]
-    assert live and all(c[4] == 0 for c in commands[live[-1] + 1:])
+    assert live and all(c[4] == 0 for c in commands[live[-1] + 1 :])
     # the first 0 V came in the stopping tick: one period plus the sensor timeout (+2 ms slack, as test_hil.py)
     assert commands[live[-1] + 1][0] - commands[live[-1]][0] <= 0.005 + FAULT_TIMEOUT_MS / 1000 + 0.002
     assert commands[-1][3] == 0

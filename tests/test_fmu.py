@@ -1,4 +1,5 @@
 """The FMUs: zero validation problems, complete model structure, self-contained, same results as in-process."""
+
 import json
 import subprocess
 import sys
@@ -8,9 +9,9 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
+from conftest import derived_scenario, read_columns
 from fmpy.validation import validate_fmu
 
-from conftest import derived_scenario, read_columns
 from cosim.master import Stop, run
 from cosim.runtime import FMURuntime, InProcessRuntime, NodeError
 from cosim.scenario import load_scenario
@@ -39,17 +40,17 @@ def test_model_structure_and_bundle(fmu_dir, type_name):
     for unknown in outputs:
         deps = set(unknown.get("dependencies").split())
         assert deps == (inputs if cls.feedthrough else set())
-    assert f"resources/pendubot_{type_name}_fmu.py" in names           # unique entry-script name
+    assert f"resources/pendubot_{type_name}_fmu.py" in names  # unique entry-script name
     bundled = {n for n in names if n.startswith("resources/pendubot_fmu/")}
-    assert f"resources/{cls.__module__.replace('.', '/')}.py" in bundled      # the block's own module
+    assert f"resources/{cls.__module__.replace('.', '/')}.py" in bundled  # the block's own module
     for tool in ("cli.py", "docs.py", "registry.py", "fmi/build.py", "fmi/host_shim.c"):
-        assert f"resources/pendubot_fmu/{tool}" not in bundled               # lean: only what the block imports
+        assert f"resources/pendubot_fmu/{tool}" not in bundled  # lean: only what the block imports
     no_design = ("filter", "plant", "inner", "signal", "channel", "excitation")
     assert ("resources/pendubot_fmu/controllers/design.py" in bundled) == (type_name not in no_design)
     assert requirements == info["requirements"]
-    assert requirements == {"filter": ["numpy", "scipy"], "plant": [], "inner": [], "signal": [], "channel": [],
-                            "excitation": []}.get(
-        type_name, ["control", "numpy", "osqp", "scipy"] if type_name == "cmpc" else ["control", "numpy", "scipy"])
+    assert requirements == {"filter": ["numpy", "scipy"], "plant": [], "inner": [], "signal": [], "channel": [], "excitation": []}.get(
+        type_name, ["control", "numpy", "osqp", "scipy"] if type_name == "cmpc" else ["control", "numpy", "scipy"]
+    )
     assert info["block"] == type_name and info["source_hash"] == source_hash()
     units = {u.get("name") for u in root.find("UnitDefinitions")}
     assert {"rad", "rad/s"} <= units or type_name != "filter"
@@ -86,7 +87,7 @@ seed = 11
 def test_invalid_parameter_at_fmu_initialisation_is_a_clear_error(tmp_path, fmu_dir):
     scenario = load_scenario(derived_scenario(tmp_path, "nlc_5ms", "ok"))
     node = scenario.nodes["inner"]
-    node.parameters["eps"] = -0.5          # bypass the scenario check: the FMU itself must refuse it
+    node.parameters["eps"] = -0.5  # bypass the scenario check: the FMU itself must refuse it
     with pytest.raises(NodeError) as err:
         FMURuntime(node, fmu_path(fmu_dir, "inner"), 1.0)
     assert "PendubotInnerLoop.fmu" in str(err.value) and "eps: must be > 0" in str(err.value)
@@ -166,8 +167,9 @@ def test_many_instances_keep_the_entry_module_alive_through_collection_and_teard
     dict, and the process exits 0. With a releasable guard instead this aborted 8 of 20 runs with
     'free(): corrupted unsorted chunks' (docs/fmus.md)."""
     for _ in range(2):
-        child = subprocess.run([sys.executable, "-c", MANY_INSTANCES, str(fmu_path(fmu_dir, "nlc"))],
-                               capture_output=True, text=True, timeout=300)
+        child = subprocess.run(
+            [sys.executable, "-c", MANY_INSTANCES, str(fmu_path(fmu_dir, "nlc"))], capture_output=True, text=True, timeout=300
+        )
         assert child.returncode == 0, child.stderr[-2000:]
         counts = json.loads(child.stdout.splitlines()[-1])
         assert len(set(counts)) == 1, counts
@@ -188,15 +190,14 @@ def test_each_instance_gets_its_own_messages_and_freed_ones_get_none(tmp_path, f
     for name in ("first", "second", "third"):
         messages: list[str] = []
         callbacks = fmi2_callbacks(lambda status, text, messages=messages: messages.append(text))
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=directory, modelIdentifier=md.coSimulation.modelIdentifier,
-                        instanceName=name)
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=directory, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         fmu.instantiate(callbacks=callbacks, loggingOn=True)
         hosts.append((fmu, callbacks, messages))
     first, second, third = hosts
     third[0].freeInstance()
     release_callbacks(third[1])
     with pytest.raises(FMICallException):
-        first[0].doStep(0.0, 0.005)                  # before initialisation: an error with a message
+        first[0].doStep(0.0, 0.005)  # before initialisation: an error with a message
     assert any("fmi2DoStep before initialisation" in m for m in first[2])
     assert not second[2] and not third[2]
     for fmu, callbacks, _ in (first, second):

@@ -1,9 +1,10 @@
 """Linear full-state LQR (no IOFL, no cascade): linearisation of eq. 2.1, gains, closed loop."""
+
 import control
 import numpy as np
 import pytest
-
 from conftest import derived_scenario, read_columns
+
 from cosim.master import run
 from cosim.scenario import load_scenario
 from pendubot_fmu.controllers.fullstate import FullStateLQR, linearize_upright
@@ -50,8 +51,7 @@ def test_law_with_friction_compensation_and_clamp():
 
 def test_balances_the_rig_model(tmp_path):
     """lqr4_5ms as shipped: friction, 12-bit DAC, 14-bit encoders, filter, touch at 8 s."""
-    result = run(load_scenario("cosim/scenarios/lqr4_5ms.toml"), "inprocess", tmp_path, plot=False,
-                 progress=False)
+    result = run(load_scenario("cosim/scenarios/lqr4_5ms.toml"), "inprocess", tmp_path, plot=False, progress=False)
     assert result.ok, result.message
     data = read_columns(result.csv_path)
     last = data["time"] >= 10.0
@@ -62,8 +62,10 @@ def test_balances_the_rig_model(tmp_path):
 
 
 def test_converges_without_friction_and_quantisation(tmp_path):
-    extra = ('disturbances = []\n[nodes.plant.parameters]\nb1 = 0.0\nc1 = 0.0\ndac_bits = 0\nencoder_bits = 30\n'
-             '[nodes.lqr.parameters]\nfriction_compensation = false\n')
+    extra = (
+        "disturbances = []\n[nodes.plant.parameters]\nb1 = 0.0\nc1 = 0.0\ndac_bits = 0\nencoder_bits = 30\n"
+        "[nodes.lqr.parameters]\nfriction_compensation = false\n"
+    )
     scenario = load_scenario(derived_scenario(tmp_path, "lqr4_5ms", "lqr4_ideal", extra))
     result = run(scenario, "inprocess", tmp_path, plot=False, progress=False)
     assert result.ok, result.message

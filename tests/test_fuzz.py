@@ -10,6 +10,7 @@
 
 Both are derandomised (a fixed seed) and keep no example database, so a run is reproducible.
 """
+
 import contextlib
 import io
 import json
@@ -20,16 +21,19 @@ import tempfile
 from pathlib import Path
 
 import pytest
+from conftest import SCENARIOS
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import SCENARIOS
 from pendubot.cli import main
 from pendubot_fmu.registry import BLOCKS
 
-FUZZ = settings(database=None, derandomize=True, deadline=None,
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
-                                       HealthCheck.function_scoped_fixture])
+FUZZ = settings(
+    database=None,
+    derandomize=True,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.function_scoped_fixture],
+)
 
 # ---------------------------------------------------------------- scenario files
 
@@ -65,20 +69,68 @@ def toml_document(data: dict) -> str:
 
 
 numbers = st.one_of(
-    st.sampled_from([0, 1, -1, 0.0, 0.005, 0.01, 0.025, 0.1, 0.2, 1e-9, 1e9, 1e300, -1e300, math.nan, math.inf,
-                     -math.inf, 0.007, 2**63, -(2**63), 1000000000]),
+    st.sampled_from(
+        [
+            0,
+            1,
+            -1,
+            0.0,
+            0.005,
+            0.01,
+            0.025,
+            0.1,
+            0.2,
+            1e-9,
+            1e9,
+            1e300,
+            -1e300,
+            math.nan,
+            math.inf,
+            -math.inf,
+            0.007,
+            2**63,
+            -(2**63),
+            1000000000,
+        ]
+    ),
     st.floats(allow_nan=True, allow_infinity=True),
     st.integers(min_value=-(2**64), max_value=2**64),
 )
-hostile_strings = st.sampled_from(["", "../escape_name", "/abs/path", "a/b", "nul\x00byte", "x" * 300, "..", ".",
-                                   "nlc", "plant", "plant.u", "inner.u", "outer.yref", "fast", "é", "a,b", "\n",
-                                   "nlc_5ms.toml", "/dev/zero", "/etc/passwd"])
+hostile_strings = st.sampled_from(
+    [
+        "",
+        "../escape_name",
+        "/abs/path",
+        "a/b",
+        "nul\x00byte",
+        "x" * 300,
+        "..",
+        ".",
+        "nlc",
+        "plant",
+        "plant.u",
+        "inner.u",
+        "outer.yref",
+        "fast",
+        "é",
+        "a,b",
+        "\n",
+        "nlc_5ms.toml",
+        "/dev/zero",
+        "/etc/passwd",
+    ]
+)
 leaf = st.one_of(numbers, st.booleans(), hostile_strings, st.text(max_size=12))
-values = st.recursive(leaf, lambda inner: st.one_of(st.lists(inner, max_size=3),
-                                                    st.dictionaries(st.text(max_size=6), inner, max_size=3)),
-                      max_leaves=6)
-PORTS = sorted({f"{n}.{v}" for n, fmu in (("plant", "plant"), ("filter", "filter"), ("outer", "nlc"), ("inner", "inner"))
-                for v in [x.name for x in BLOCKS[fmu].inputs + BLOCKS[fmu].outputs]})
+values = st.recursive(
+    leaf, lambda inner: st.one_of(st.lists(inner, max_size=3), st.dictionaries(st.text(max_size=6), inner, max_size=3)), max_leaves=6
+)
+PORTS = sorted(
+    {
+        f"{n}.{v}"
+        for n, fmu in (("plant", "plant"), ("filter", "filter"), ("outer", "nlc"), ("inner", "inner"))
+        for v in [x.name for x in BLOCKS[fmu].inputs + BLOCKS[fmu].outputs]
+    }
+)
 ports = st.one_of(st.sampled_from(PORTS), hostile_strings)
 
 
@@ -106,24 +158,45 @@ def scenarios(draw, workdir: Path):
     data: dict = {"extends": (SCENARIOS / f"{base}.toml").as_posix(), "name": "fuzz", "duration": 0.05}
     for field in draw(st.lists(st.sampled_from(MUTATIONS), max_size=3)):
         if field == "extends":
-            data["extends"] = draw(st.one_of(st.sampled_from(["", "/dev/zero", "../fifo.toml", "missing.toml",
-                                                             "../self.toml", "a\x00b.toml", "../../etc/passwd",
-                                                             "../big.toml", "../zero.toml"]), values))
+            data["extends"] = draw(
+                st.one_of(
+                    st.sampled_from(
+                        [
+                            "",
+                            "/dev/zero",
+                            "../fifo.toml",
+                            "missing.toml",
+                            "../self.toml",
+                            "a\x00b.toml",
+                            "../../etc/passwd",
+                            "../big.toml",
+                            "../zero.toml",
+                        ]
+                    ),
+                    values,
+                )
+            )
         elif field == "no extends":
             data.pop("extends", None)
         elif field == "name":
-            data["name"] = draw(st.one_of(hostile_strings, st.just(str(workdir / "abs_escape")), values,
-                                          st.text(alphabet="abcXYZ019_.-", min_size=1, max_size=8)))
+            data["name"] = draw(
+                st.one_of(
+                    hostile_strings, st.just(str(workdir / "abs_escape")), values, st.text(alphabet="abcXYZ019_.-", min_size=1, max_size=8)
+                )
+            )
         elif field == "duration":
             data["duration"] = draw(st.one_of(numbers, values))
         elif field == "description":
             data["description"] = draw(st.one_of(st.text(max_size=20), values))
         elif field == "nodes":
-            data["nodes"] = draw(st.one_of(st.dictionaries(st.sampled_from(["plant", "filter", "outer", "inner",
-                                                                            "x.y", "a,b", ""]),
-                                                           node_specs(), max_size=4), values))
+            data["nodes"] = draw(
+                st.one_of(
+                    st.dictionaries(st.sampled_from(["plant", "filter", "outer", "inner", "x.y", "a,b", ""]), node_specs(), max_size=4),
+                    values,
+                )
+            )
         elif field == "node":
-            if not isinstance(data.get("nodes"), dict):              # an earlier mutation set a hostile value
+            if not isinstance(data.get("nodes"), dict):  # an earlier mutation set a hostile value
                 data["nodes"] = {}
             data["nodes"][draw(st.sampled_from(["plant", "filter", "outer", "inner"]))] = draw(node_specs())
         elif field == "connections":
@@ -131,10 +204,23 @@ def scenarios(draw, workdir: Path):
         elif field == "record":
             data["record"] = draw(st.one_of(st.lists(ports, max_size=4), values))
         elif field == "disturbances":
-            data["disturbances"] = draw(st.one_of(
-                st.lists(st.fixed_dictionaries({"to": ports}, optional={"kind": st.sampled_from(["pulse", "step", "x"]),
-                                                                        "start": numbers, "duration": numbers,
-                                                                        "value": numbers}), max_size=2), values))
+            data["disturbances"] = draw(
+                st.one_of(
+                    st.lists(
+                        st.fixed_dictionaries(
+                            {"to": ports},
+                            optional={
+                                "kind": st.sampled_from(["pulse", "step", "x"]),
+                                "start": numbers,
+                                "duration": numbers,
+                                "value": numbers,
+                            },
+                        ),
+                        max_size=2,
+                    ),
+                    values,
+                )
+            )
         elif field == "limits":
             data["limits"] = draw(st.one_of(st.dictionaries(ports, numbers, max_size=2), values))
         else:
@@ -142,8 +228,22 @@ def scenarios(draw, workdir: Path):
     return data
 
 
-MUTATIONS = ["extends", "no extends", "name", "duration", "description", "nodes", "node", "node", "node",
-             "connections", "record", "disturbances", "limits", "unknown key"]
+MUTATIONS = [
+    "extends",
+    "no extends",
+    "name",
+    "duration",
+    "description",
+    "nodes",
+    "node",
+    "node",
+    "node",
+    "connections",
+    "record",
+    "disturbances",
+    "limits",
+    "unknown key",
+]
 
 
 def tree(root: Path) -> set[str]:
@@ -206,28 +306,38 @@ def calls(n_vars: int):
     real = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([0.0, 0.1, 0.005, 1e308]))
     good_step = st.tuples(st.just("doStep"), st.just("next"), st.just(0.005))
     prefix = st.sampled_from([[], [("init",)], [("init",)], [("init",), ("doStep", "next", 0.005)]])
-    body = st.lists(st.one_of(
-        good_step, good_step, good_step,
-        st.tuples(st.just("setupExperiment")),
-        st.tuples(st.just("enterInitializationMode")),
-        st.tuples(st.just("exitInitializationMode")),
-        st.tuples(st.just("init")),
-        st.tuples(st.just("terminate")),
-        st.tuples(st.just("reset")),
-        st.tuples(st.just("getFMUstate")),
-        st.tuples(st.just("setReal"), st.lists(vr, min_size=1, max_size=3), real),
-        st.tuples(st.just("setInteger"), st.lists(vr, min_size=1, max_size=2), st.integers(-(2**31), 2**31 - 1)),
-        st.tuples(st.just("setBoolean"), st.lists(vr, min_size=1, max_size=2), st.booleans()),
-        st.tuples(st.just("setString"), st.lists(vr, min_size=1, max_size=2),
-                  st.text(alphabet=st.characters(blacklist_characters="\x00"), max_size=10)),
-        st.tuples(st.just("doStep"), st.one_of(st.just("next"), st.floats(allow_nan=True, allow_infinity=True)),
-                  st.sampled_from(STEPS)),
-        st.tuples(st.just("doStep"), st.just("next"), st.just(0.005)),
-        st.tuples(st.just("getReal"), st.lists(vr, max_size=3)),
-        st.tuples(st.just("getInteger"), st.lists(vr, max_size=3)),
-        st.tuples(st.just("getBoolean"), st.lists(vr, max_size=2)),
-        st.tuples(st.just("getString"), st.lists(vr, max_size=2)),
-    ), min_size=1, max_size=15)
+    body = st.lists(
+        st.one_of(
+            good_step,
+            good_step,
+            good_step,
+            st.tuples(st.just("setupExperiment")),
+            st.tuples(st.just("enterInitializationMode")),
+            st.tuples(st.just("exitInitializationMode")),
+            st.tuples(st.just("init")),
+            st.tuples(st.just("terminate")),
+            st.tuples(st.just("reset")),
+            st.tuples(st.just("getFMUstate")),
+            st.tuples(st.just("setReal"), st.lists(vr, min_size=1, max_size=3), real),
+            st.tuples(st.just("setInteger"), st.lists(vr, min_size=1, max_size=2), st.integers(-(2**31), 2**31 - 1)),
+            st.tuples(st.just("setBoolean"), st.lists(vr, min_size=1, max_size=2), st.booleans()),
+            st.tuples(
+                st.just("setString"),
+                st.lists(vr, min_size=1, max_size=2),
+                st.text(alphabet=st.characters(blacklist_characters="\x00"), max_size=10),
+            ),
+            st.tuples(
+                st.just("doStep"), st.one_of(st.just("next"), st.floats(allow_nan=True, allow_infinity=True)), st.sampled_from(STEPS)
+            ),
+            st.tuples(st.just("doStep"), st.just("next"), st.just(0.005)),
+            st.tuples(st.just("getReal"), st.lists(vr, max_size=3)),
+            st.tuples(st.just("getInteger"), st.lists(vr, max_size=3)),
+            st.tuples(st.just("getBoolean"), st.lists(vr, max_size=2)),
+            st.tuples(st.just("getString"), st.lists(vr, max_size=2)),
+        ),
+        min_size=1,
+        max_size=15,
+    )
     return st.builds(lambda a, b: a + b, prefix, body)
 
 
@@ -246,11 +356,9 @@ def test_fuzz_fmi_call_sequences(unpacked_fmus):
         md, directory = unpacked_fmus[type_name]
         variables = md.modelVariables
         sequence = data.draw(calls(len(variables)))
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=directory, modelIdentifier=md.coSimulation.modelIdentifier,
-                        instanceName="fuzz")
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=directory, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="fuzz")
         fmu.instantiate(loggingOn=False)
-        voltages = [v.valueReference for v in variables if v.name == "u" and v.causality == "output"] \
-            if type_name in VOLTAGE_BLOCKS else []
+        voltages = [v.valueReference for v in variables if v.name == "u" and v.causality == "output"] if type_name in VOLTAGE_BLOCKS else []
         failed = False
         next_time = 0.0
         try:

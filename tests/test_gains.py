@@ -1,14 +1,15 @@
 """Least-squares gain estimate of eq. 6.2 and `pendubot estimate-gains` on a simulation CSV and a HIL log."""
+
 import csv
 
 import numpy as np
 import pytest
-
 from conftest import derived_scenario
+
 from cosim.master import run
 from cosim.scenario import load_scenario
-from pendubot.studies.gains import estimate_from_log, estimate_gains
 from pendubot.cli import main
+from pendubot.studies.gains import estimate_from_log, estimate_gains
 from pendubot_fmu.controllers.design import candidate_weights, lqr_design
 from pendubot_fmu.model import TABLE_2_1
 
@@ -68,12 +69,15 @@ def test_command_on_a_hil_log(nlc_log, tmp_path, capsys):
     assert "states = plant.phi" in out and "K_hat = [" in out
 
 
-@pytest.mark.parametrize("content, message", [
-    (None, "cannot read"),
-    ("time,outer.lam\n0.0,1.0\n", "no column '*.yref'"),
-    ("time,outer.yref,plant.phi\n0.0,1.0,2.0\n", "no node with all four columns"),
-    ("not,a\ncsv,file,at all\n", "not a result CSV"),
-])
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        (None, "cannot read"),
+        ("time,outer.lam\n0.0,1.0\n", "no column '*.yref'"),
+        ("time,outer.yref,plant.phi\n0.0,1.0,2.0\n", "no node with all four columns"),
+        ("not,a\ncsv,file,at all\n", "not a result CSV"),
+    ],
+)
 def test_bad_logs_exit_2_with_one_line(tmp_path, capsys, content, message):
     path = tmp_path / "bad.csv"
     if content is not None:

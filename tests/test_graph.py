@@ -1,15 +1,15 @@
 """The kernel (cosim.graph): execution order, algorithms, observers, manipulators, errors."""
+
 from __future__ import annotations
 
 import time
 
 import pytest
+from conftest import derived_scenario
 
 from cosim.graph import GaussSeidel, Jacobi, LimitCheck, Node, RealTime, Recorder, execute, execution_order, wire
 from cosim.runtime import open_runtime
 from cosim.scenario import load_scenario
-
-from conftest import derived_scenario
 
 
 class Rows:
@@ -35,8 +35,7 @@ def run_rows(scenario, algorithm):
     wiring = wire(scenario, nodes)
     sink = Rows()
     recorder = Recorder(sink, wiring.record)
-    outcome = execute(list(nodes.values()), algorithm, [recorder, LimitCheck(wiring.limits, recorder)],
-                      scenario.n_ticks)
+    outcome = execute(list(nodes.values()), algorithm, [recorder, LimitCheck(wiring.limits, recorder)], scenario.n_ticks)
     return outcome, sink.rows
 
 
@@ -53,7 +52,7 @@ def test_real_time_gives_the_same_rows_as_gauss_seidel_paced_on_the_base_step(tm
     start = time.monotonic()
     outcome, rows = run_rows(scenario, algorithm)
     assert outcome.ok and rows == expected
-    assert time.monotonic() - start >= 0.2        # 41 ticks, the first one deadline period after the start
+    assert time.monotonic() - start >= 0.2  # 41 ticks, the first one deadline period after the start
     assert len(algorithm.lateness) == 41 and min(algorithm.lateness) >= 0
 
 
@@ -91,11 +90,10 @@ def test_gauss_seidel_samples_a_sampler_first_and_steps_it_last(tmp_path):
             events.append(("observe", tick))
 
     sink = Rows()
-    outcome = execute(list(nodes.values()), RealTime(GaussSeidel(), keep=False),
-                      [Recorder(sink, wiring.record), Seen()], scenario.n_ticks)
+    outcome = execute(list(nodes.values()), RealTime(GaussSeidel(), keep=False), [Recorder(sink, wiring.record), Seen()], scenario.n_ticks)
     assert outcome.ok and sink.rows == expected
     assert events[:6] == [("sample", 0), ("observe", 0), ("step", 0), ("sample", 1), ("observe", 1), ("step", 1)]
-    assert events[-2:] == [("sample", 10), ("observe", 10)]          # the final tick steps nothing
+    assert events[-2:] == [("sample", 10), ("observe", 10)]  # the final tick steps nothing
 
 
 def test_jacobi_publishes_a_step_at_its_end_so_delay_changes_nothing(tmp_path):
@@ -137,7 +135,9 @@ def test_the_in_process_master_needs_no_pythonfmu(tmp_path):
     import sys
 
     scenario = derived_scenario(tmp_path, "nlc_5ms", "lean", "duration = 0.1\n")
-    code = ("import sys; from cosim.master import run; from cosim.scenario import load_scenario; "
-            f"r = run(load_scenario({str(scenario)!r}), 'inprocess', {str(tmp_path / 'out')!r}, plot=False, progress=False); "
-            "assert r.ok, r.message; assert 'pythonfmu' not in sys.modules, 'pythonfmu imported'")
+    code = (
+        "import sys; from cosim.master import run; from cosim.scenario import load_scenario; "
+        f"r = run(load_scenario({str(scenario)!r}), 'inprocess', {str(tmp_path / 'out')!r}, plot=False, progress=False); "
+        "assert r.ok, r.message; assert 'pythonfmu' not in sys.modules, 'pythonfmu imported'"
+    )
     subprocess.run([sys.executable, "-c", code], check=True, cwd=tmp_path)

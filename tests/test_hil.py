@@ -1,4 +1,5 @@
 """Hardware in the loop against the rig emulator, each in its own process (as on the lab machine)."""
+
 import csv
 import os
 import signal
@@ -9,10 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import longest_silence, read_columns, skip_for_stall
 
-pytestmark = pytest.mark.realtime      # every test here starts the real-time rig emulator
+pytestmark = pytest.mark.realtime  # every test here starts the real-time rig emulator
 
 START = ["--set", "phi0=0.05", "--set", "psi0=0.1"]
 #: The shared test machines stall a process for tens of milliseconds now and then; where a test is
@@ -36,9 +36,19 @@ STALL_US = 50_000
 #: The stops a stall of the machine can cause: the timing checks, and what a broken 5 ms time base does
 #: to the loop (a jump of the encoders, a fall of the pendulum). Any other stop (an FMU error, a DAC or
 #: status fault) is a defect however late the tick was.
-STALL_CONSEQUENCES = ("sensor timeout", "overruns", "(watchdog)", "Write timeout", "commands lost", "rig clock",
-                      "too many CRC errors", "encoder glitch", "frozen sensor", "implausible velocity",
-                      "loss of control")
+STALL_CONSEQUENCES = (
+    "sensor timeout",
+    "overruns",
+    "(watchdog)",
+    "Write timeout",
+    "commands lost",
+    "rig clock",
+    "too many CRC errors",
+    "encoder glitch",
+    "frozen sensor",
+    "implausible velocity",
+    "loss of control",
+)
 
 
 def skip_if_a_stall_ended_it(tmp_path, result, scenario="nlc_5ms"):
@@ -49,8 +59,10 @@ def skip_if_a_stall_ended_it(tmp_path, result, scenario="nlc_5ms"):
         return
     silence, at = longest_silence(read_columns(path))
     if silence > STALL_US:
-        skip_for_stall(f"the master went {silence / 1000:.0f} ms without a COMMAND at t = {at:.3f} s (a stall of the "
-                    f"machine), then: {result.stderr.strip().split('STOPPED at ')[-1][:100]}")
+        skip_for_stall(
+            f"the master went {silence / 1000:.0f} ms without a COMMAND at t = {at:.3f} s (a stall of the "
+            f"machine), then: {result.stderr.strip().split('STOPPED at ')[-1][:100]}"
+        )
 
 
 class Emulator:
@@ -61,9 +73,23 @@ class Emulator:
         self.stderr = tmp_path / "emulator.err"
         with open(self.stderr, "w") as err:
             self.proc = subprocess.Popen(
-                [sys.executable, "-m", "pendubot.cli", "rig-emulator", *transport, *START, *extra,
-                 "--log", str(self.log), "--duration", "60"],
-                stdout=subprocess.PIPE, stderr=err, text=True)
+                [
+                    sys.executable,
+                    "-m",
+                    "pendubot.cli",
+                    "rig-emulator",
+                    *transport,
+                    *START,
+                    *extra,
+                    "--log",
+                    str(self.log),
+                    "--duration",
+                    "60",
+                ],
+                stdout=subprocess.PIPE,
+                stderr=err,
+                text=True,
+            )
         line = self.proc.stdout.readline()
         assert line.startswith("rig-emulator: listening on "), line + self.stderr.read_text()
         self.spec = line.split("listening on ", 1)[1].split()[0]
@@ -99,8 +125,22 @@ def emulator_factory(tmp_path):
 
 
 def hil(tmp_path, fmu_dir, spec, duration, *extra, wait=True, scenario="nlc_5ms"):
-    args = [sys.executable, "-m", "pendubot.cli", "hil", scenario, "--rig", spec, "--duration", str(duration),
-            "--out", str(tmp_path / "out"), "--fmu-dir", str(fmu_dir), *extra]
+    args = [
+        sys.executable,
+        "-m",
+        "pendubot.cli",
+        "hil",
+        scenario,
+        "--rig",
+        spec,
+        "--duration",
+        str(duration),
+        "--out",
+        str(tmp_path / "out"),
+        "--fmu-dir",
+        str(fmu_dir),
+        *extra,
+    ]
     if not wait:
         return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     return subprocess.run(args, capture_output=True, text=True, timeout=120)
@@ -122,7 +162,7 @@ def test_hil_balances_the_emulated_pendubot(tmp_path, fmu_dir, emulator_factory,
     last = data["time"] >= 4.0
     assert np.max(np.abs(data["plant.phi"][last])) < 0.05
     assert np.max(np.abs(data["plant.psi"][last])) < 0.2
-    assert np.max(np.abs(data["inner.u"])) > 0.1                  # the controllers did act
+    assert np.max(np.abs(data["inner.u"])) > 0.1  # the controllers did act
     assert data["hil.overruns"][-1] <= TOLERATED_OVERRUNS
     # the same columns as a simulation result, plus the HIL timing columns
     assert {"plant.phi", "plant.psi", "outer.yref", "inner.u", "hil.read_us", "hil.jitter_us"} <= set(data)
@@ -147,16 +187,16 @@ def test_each_fault_stops_in_a_safe_state(tmp_path, fmu_dir, emulator_factory, i
     if reason not in result.stderr:
         skip_if_a_stall_ended_it(tmp_path, result)
         stop = hil_log(tmp_path)["time"][-1]
-        if stop < 0.9:                # nothing is injected before 1.0 s: the emulator process stalled
+        if stop < 0.9:  # nothing is injected before 1.0 s: the emulator process stalled
             skip_for_stall(f"stopped at {stop:.3f} s, before the injected fault: {result.stderr.strip()[-120:]}")
     assert result.returncode == 1
-    assert result.stderr.count("\n") == 1                     # the one line the README promises, no WARNING
+    assert result.stderr.count("\n") == 1  # the one line the README promises, no WARNING
     message = result.stderr.strip()
     assert "STOPPED at t = " in message and reason in message and "0 V, motor disabled" in message
     data = hil_log(tmp_path)
     stop = data["time"][-1]
     assert 0.9 <= stop <= 1.7
-    assert data["hil.command_v"][-1] == 0.0                      # the stopping tick commanded 0 V
+    assert data["hil.command_v"][-1] == 0.0  # the stopping tick commanded 0 V
     assert np.all(np.diff(data["time"]) > 0) and len(data["time"]) >= round(stop * 200) - 3
     assert_zero_volts_in_the_stopping_tick(emu.commands(), FAULT_TIMEOUT_MS / 1000)
 
@@ -166,7 +206,7 @@ def assert_zero_volts_in_the_stopping_tick(commands, timeout: float):
     within one period plus the sensor timeout that tick may wait; the motor ends disabled."""
     live = [i for i, c in enumerate(commands) if c["dac"] != "0"]
     assert live, "the controllers never commanded a voltage"
-    assert all(c["dac"] == "0" for c in commands[live[-1] + 1:])
+    assert all(c["dac"] == "0" for c in commands[live[-1] + 1 :])
     gap = float(commands[live[-1] + 1]["time"]) - float(commands[live[-1]]["time"])
     assert gap <= 0.005 + timeout + 0.002
     assert commands[-1]["enabled"] == "0"
@@ -222,17 +262,28 @@ def test_nobody_listening_is_refused_at_open(tmp_path, fmu_dir):
 
 def test_emulator_refuses_bad_options(tmp_path):
     """Every option checked, one line naming it, exit 2 (no traceback)."""
-    for args, expected in ((["--inject", "meteor@1"], "--inject"), (["--set", "eps=1"], "eps: unknown parameter"),
-                           (["--drop-rate", "2"], "--drop-rate"), (["--drop-rate", "nan"], "--drop-rate"),
-                           (["--watchdog-ms", "nan"], "--watchdog-ms"), (["--watchdog-ms", "0"], "--watchdog-ms"),
-                           (["--watchdog-ms", "5"], "--watchdog-ms"), (["--watchdog-ms", "1e9"], "--watchdog-ms"),
-                           (["--udp", "::1:0"], "--udp"), (["--udp", "127.0.0.1:70000"], "--udp"),
-                           (["--udp", "192.0.2.1:0"], "--udp 192.0.2.1:0: cannot listen there"),
-                           (["--duration", "nan"], "--duration"), (["--duration", "-1"], "--duration"),
-                           (["--inject", "fault@nan"], "--inject"), (["--set", "phi0=inf"], "--set"),
-                           (["--set", "dac_bits=0"], "--set"), (["--set", "encoder_bits=20"], "--set")):
-        result = subprocess.run([sys.executable, "-m", "pendubot.cli", "rig-emulator", *args],
-                                capture_output=True, text=True, timeout=30, env={**os.environ})
+    for args, expected in (
+        (["--inject", "meteor@1"], "--inject"),
+        (["--set", "eps=1"], "eps: unknown parameter"),
+        (["--drop-rate", "2"], "--drop-rate"),
+        (["--drop-rate", "nan"], "--drop-rate"),
+        (["--watchdog-ms", "nan"], "--watchdog-ms"),
+        (["--watchdog-ms", "0"], "--watchdog-ms"),
+        (["--watchdog-ms", "5"], "--watchdog-ms"),
+        (["--watchdog-ms", "1e9"], "--watchdog-ms"),
+        (["--udp", "::1:0"], "--udp"),
+        (["--udp", "127.0.0.1:70000"], "--udp"),
+        (["--udp", "192.0.2.1:0"], "--udp 192.0.2.1:0: cannot listen there"),
+        (["--duration", "nan"], "--duration"),
+        (["--duration", "-1"], "--duration"),
+        (["--inject", "fault@nan"], "--inject"),
+        (["--set", "phi0=inf"], "--set"),
+        (["--set", "dac_bits=0"], "--set"),
+        (["--set", "encoder_bits=20"], "--set"),
+    ):
+        result = subprocess.run(
+            [sys.executable, "-m", "pendubot.cli", "rig-emulator", *args], capture_output=True, text=True, timeout=30, env={**os.environ}
+        )
         assert result.returncode == 2 and expected in result.stderr, (args, result.stderr)
         assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr, result.stderr
 
@@ -247,7 +298,7 @@ def test_a_tolerated_crc_loss_keeps_its_row_marked_blind(tmp_path, fmu_dir, emul
     data = hil_log(tmp_path)
     assert np.array_equal(np.round(data["time"] * 200), np.arange(601))
     blind = int(data["hil.blind"].sum())
-    assert blind >= 3 and f"{blind} blind ticks" in result.stdout      # seeded: 2 % of 601
+    assert blind >= 3 and f"{blind} blind ticks" in result.stdout  # seeded: 2 % of 601
     assert np.all(np.isnan(data["hil.response_us"][data["hil.blind"] == 1]))
 
 
@@ -263,7 +314,7 @@ def test_the_run_after_a_master_crash_starts(tmp_path, fmu_dir, emulator_factory
         time.sleep(0.05)
     first.kill()
     first.communicate(timeout=30)
-    time.sleep(1.5)                                   # the rig's watchdog (1 s) fires
+    time.sleep(1.5)  # the rig's watchdog (1 s) fires
     result = hil(tmp_path, fmu_dir, emu.spec, 1, "--timeout-ms", "60", "--max-overruns", "200")
     skip_if_a_stall_ended_it(tmp_path, result)
     assert result.returncode == 0 and result.stderr == "", result.stderr
@@ -271,12 +322,21 @@ def test_the_run_after_a_master_crash_starts(tmp_path, fmu_dir, emulator_factory
     assert "the rig's watchdog had fired in an earlier session" in run_log
 
 
-@pytest.mark.parametrize("args, option", [
-    (["--timeout-ms", "nan"], "--timeout-ms"), (["--timeout-ms", "0"], "--timeout-ms"),
-    (["--timeout-ms", "-1"], "--timeout-ms"), (["--timeout-ms", "1000"], "--timeout-ms"),
-    (["--timeout-ms", "inf"], "--timeout-ms"), (["--duration", "nan"], "--duration"),
-    (["--duration", "0"], "--duration"), (["--duration", "-1"], "--duration"), (["--duration", "1e300"], "--duration"),
-    (["--max-overruns", "-1"], "--max-overruns")])
+@pytest.mark.parametrize(
+    "args, option",
+    [
+        (["--timeout-ms", "nan"], "--timeout-ms"),
+        (["--timeout-ms", "0"], "--timeout-ms"),
+        (["--timeout-ms", "-1"], "--timeout-ms"),
+        (["--timeout-ms", "1000"], "--timeout-ms"),
+        (["--timeout-ms", "inf"], "--timeout-ms"),
+        (["--duration", "nan"], "--duration"),
+        (["--duration", "0"], "--duration"),
+        (["--duration", "-1"], "--duration"),
+        (["--duration", "1e300"], "--duration"),
+        (["--max-overruns", "-1"], "--max-overruns"),
+    ],
+)
 def test_hil_options_are_checked_before_anything_is_sent(tmp_path, args, option):
     """A bad option is one line naming it, exit 2, and the rig received nothing."""
     import socket
@@ -284,9 +344,23 @@ def test_hil_options_are_checked_before_anything_is_sent(tmp_path, args, option)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as rig:
         rig.bind(("127.0.0.1", 0))
         rig.setblocking(False)
-        result = subprocess.run([sys.executable, "-m", "pendubot.cli", "hil", "nlc_5ms", "--rig",
-                                 f"udp:127.0.0.1:{rig.getsockname()[1]}", "--out", str(tmp_path / "out"), *args],
-                                capture_output=True, text=True, timeout=60)
+        result = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "pendubot.cli",
+                "hil",
+                "nlc_5ms",
+                "--rig",
+                f"udp:127.0.0.1:{rig.getsockname()[1]}",
+                "--out",
+                str(tmp_path / "out"),
+                *args,
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         with pytest.raises(BlockingIOError):
             rig.recv(100)
     assert result.returncode == 2 and result.stderr.startswith(f"pendubot hil: {option}"), result.stderr
@@ -326,9 +400,9 @@ def test_emulator_firmware_watchdog(tmp_path, emulator_factory):
         tel = rig.read().frame
         assert tel.status & protocol.STATUS_ENABLED and tel.dac == 819 and tel.cmd_seq == rig.cmd_seq
         time.sleep(0.15)
-        tel = rig.read().frame                          # an expired session still answers its owner
+        tel = rig.read().frame  # an expired session still answers its owner
         assert tel.status & protocol.STATUS_WATCHDOG and tel.dac == 0 and not tel.status & protocol.STATUS_ENABLED
-        rig.command(True, 819)                          # ignored: the session expired
+        rig.command(True, 819)  # ignored: the session expired
         tel = rig.read().frame
         assert tel.dac == 0 and tel.rejected == 1
         info = rig.open()
@@ -354,7 +428,7 @@ def test_emulator_holds_zero_volts_while_a_rig_fault_is_latched(tmp_path, emulat
         rig.command(True, 1000)
         tel = rig.read().frame
         assert tel.status & protocol.STATUS_RIG_FAULT and not tel.status & protocol.STATUS_ENABLED and tel.dac == 0
-        rig.command(True, 1000)                          # refused while latched
+        rig.command(True, 1000)  # refused while latched
         assert rig.read().frame.dac == 0
         rig.command(False, 0, clear_faults=True)
         rig.command(True, 1000)
@@ -401,15 +475,14 @@ def test_emulator_session_ownership_and_sequence_numbers(tmp_path, emulator_fact
         with pytest.raises(RigSetupError, match="rig busy"):
             open_client(emu.spec)
         host, port = emu.spec[4:].rsplit(":", 1)
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as other:      # same session id, other address
-            other.sendto(protocol.encode(protocol.COMMAND, rig.session, rig.cmd_seq + 100, flags=1, dac=2000),
-                         (host, int(port)))
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as other:  # same session id, other address
+            other.sendto(protocol.encode(protocol.COMMAND, rig.session, rig.cmd_seq + 100, flags=1, dac=2000), (host, int(port)))
         rig.transport.send(protocol.encode(protocol.COMMAND, rig.session ^ 1, rig.cmd_seq + 100, flags=1, dac=2000))
         rig.transport.send(protocol.encode(protocol.COMMAND, rig.session, rig.cmd_seq, flags=1, dac=2000))  # repeated
         rig.transport.send(protocol.encode(protocol.COMMAND, rig.session, rig.cmd_seq - 5, flags=1, dac=2000))  # older
         time.sleep(0.02)
         tel = rig.read().frame
-        assert tel.dac == 500 and tel.foreign == 3 and tel.rejected == 2      # busy OPEN + 2 foreign COMMANDs
+        assert tel.dac == 500 and tel.foreign == 3 and tel.rejected == 2  # busy OPEN + 2 foreign COMMANDs
     finally:
         rig.stop()
         rig.close()
@@ -469,8 +542,9 @@ def test_an_exception_in_a_controller_stops_in_a_safe_state(tmp_path, emulator_f
     emu = emulator_factory(extra=PATIENT_WATCHDOG)
     scenario = load_scenario(Path(__file__).resolve().parents[1] / "cosim" / "scenarios" / "nlc_5ms.toml")
     scenario.n_ticks = 600
-    result = run_hil(scenario, open_rig(emu.spec, timeout=0.06), tmp_path / "out", mode="inprocess",
-                     limits=HilLimits(max_overruns=40), realtime=False)
+    result = run_hil(
+        scenario, open_rig(emu.spec, timeout=0.06), tmp_path / "out", mode="inprocess", limits=HilLimits(max_overruns=40), realtime=False
+    )
     assert not result.ok and result.reason == "FMU error"
     assert "node 'outer': injected failure" in result.message and result.message.startswith("t = 1.000 s")
     data = read_columns(result.csv_path)
@@ -482,7 +556,7 @@ def test_glitch_limits_come_from_the_scenarios_speeds_and_encoder_bits():
     """No hard-coded 400 counts; the limit is the scenario's maximum speed over one tick."""
     from cosim.hil.master import glitch_limits
 
-    assert glitch_limits(10.0, 10.0, 14) == (132, 262)          # nlc_5ms: 10 rad/s * 5 ms = 0.05 rad = 130.4 counts
+    assert glitch_limits(10.0, 10.0, 14) == (132, 262)  # nlc_5ms: 10 rad/s * 5 ms = 0.05 rad = 130.4 counts
     assert glitch_limits(30.0, 30.0, 14) == (393, 784)
     assert glitch_limits(10.0, 10.0, 16) == (523, 1045)
 
@@ -517,8 +591,9 @@ def _checker():
     from cosim.hil.master import HilLoop
     from cosim.scenario import load_scenario
 
-    loop = HilLoop(load_scenario(Path(__file__).resolve().parents[1] / "cosim" / "scenarios" / "nlc_5ms.toml"),
-                   _StubRig(), mode="inprocess")
+    loop = HilLoop(
+        load_scenario(Path(__file__).resolve().parents[1] / "cosim" / "scenarios" / "nlc_5ms.toml"), _StubRig(), mode="inprocess"
+    )
     loop.open_nodes()
     loop.reset()
     return loop
@@ -529,22 +604,43 @@ def _reading(tick, **fields):
     from cosim.hil import protocol
     from cosim.hil.rig import Reading
 
-    values = dict(token=0, status=protocol.STATUS_ENABLED, count_a=-8192, count_b=0, dac=100, cmd_seq=10,
-                  rig_time_us=1000 + 5000 * tick, foreign=0, rejected=0) | fields
+    values = (
+        dict(
+            token=0,
+            status=protocol.STATUS_ENABLED,
+            count_a=-8192,
+            count_b=0,
+            dac=100,
+            cmd_seq=10,
+            rig_time_us=1000 + 5000 * tick,
+            foreign=0,
+            rejected=0,
+        )
+        | fields
+    )
     return Reading(protocol.Frame(protocol.TELEMETRY, 1, tick, values), 200_000, 5_000_000 * tick)
 
 
-@pytest.mark.parametrize("fields, reason", [
-    (dict(count_b=262), None), (dict(count_b=263), "encoder glitch"),          # GetB limit 262 (10 + 10 rad/s)
-    (dict(count_a=-8192 + 132), None), (dict(count_a=-8192 + 133), "encoder glitch"),
-    (dict(count_b=8192), "encoder fault"), (dict(count_a=-8193), "encoder fault"),
-    (dict(status=0), "motor driver not enabled"), (dict(dac=0), "DAC echo"),
-    (dict(status=0x0021), "unknown status bits"), (dict(status=0x0011), "DAC clamped"),
-    (dict(status=0x0005), "rig fault flag"), (dict(status=0x0009), "rig fault flag"),
-    (dict(rig_time_us=6000 - 5000), "rig clock"),                               # not advanced
-    (dict(rig_time_us=1000 + 16_001), "rig clock"),                    # 5 ms apart + 10 ms timeout + 1 ms: the bound
-    (dict(rig_time_us=1000 + 16_000), None),
-])
+@pytest.mark.parametrize(
+    "fields, reason",
+    [
+        (dict(count_b=262), None),
+        (dict(count_b=263), "encoder glitch"),  # GetB limit 262 (10 + 10 rad/s)
+        (dict(count_a=-8192 + 132), None),
+        (dict(count_a=-8192 + 133), "encoder glitch"),
+        (dict(count_b=8192), "encoder fault"),
+        (dict(count_a=-8193), "encoder fault"),
+        (dict(status=0), "motor driver not enabled"),
+        (dict(dac=0), "DAC echo"),
+        (dict(status=0x0021), "unknown status bits"),
+        (dict(status=0x0011), "DAC clamped"),
+        (dict(status=0x0005), "rig fault flag"),
+        (dict(status=0x0009), "rig fault flag"),
+        (dict(rig_time_us=6000 - 5000), "rig clock"),  # not advanced
+        (dict(rig_time_us=1000 + 16_001), "rig clock"),  # 5 ms apart + 10 ms timeout + 1 ms: the bound
+        (dict(rig_time_us=1000 + 16_000), None),
+    ],
+)
 def test_each_telemetry_check(fields, reason):
     """Deterministically (no real time): the second TELEMETRY after a good first one."""
     from cosim.hil.rig import RigError
@@ -564,6 +660,6 @@ def test_three_ticks_behind_in_cmd_seq_are_lost_commands():
 
     loop = _checker()
     for tick in range(2):
-        loop.check(_reading(tick, cmd_seq=9), tick)          # behind: the effect shows a tick later, tolerated
+        loop.check(_reading(tick, cmd_seq=9), tick)  # behind: the effect shows a tick later, tolerated
     with pytest.raises(RigError, match="commands lost"):
         loop.check(_reading(2, cmd_seq=9), 2)

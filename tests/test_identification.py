@@ -1,5 +1,6 @@
 """Plant identification (docs/identification.md): the regressor against eq. 2.1, the excitation block,
 the accuracy on an altered plant, the cascade designed on the result, and ``pendubot identify``'s bad input."""
+
 from __future__ import annotations
 
 import math
@@ -24,8 +25,17 @@ SCENARIOS = Path(__file__).resolve().parents[1] / "cosim" / "scenarios"
 EXPERIMENTS = ("ident_arm_multisine", "ident_free_swing")
 #: The altered plant of the verification: J1 +15 %, b1 -30 %, c1 -20 %, g2 +10 % from Tables 2.1 and 5.1.
 ALTERED = {"J1": 0.22 * 1.15, "b1": 0.5 * 0.7, "c1": 2.41 * 0.8, "g2": 0.36 * 1.1}
-TRUTH = {"J1": ALTERED["J1"], "J2": 0.019, "J": 0.0185, "g1": 1.7, "g2": ALTERED["g2"], "b": 3.2,
-         "b1": ALTERED["b1"], "c1": ALTERED["c1"], "c2": 0.0}
+TRUTH = {
+    "J1": ALTERED["J1"],
+    "J2": 0.019,
+    "J": 0.0185,
+    "g1": 1.7,
+    "g2": ALTERED["g2"],
+    "b": 3.2,
+    "b1": ALTERED["b1"],
+    "c1": ALTERED["c1"],
+    "c2": 0.0,
+}
 #: Measurement noise of the rig-like logs (rad): about half a 14-bit encoder count (3.8e-4 rad).
 NOISE = 2e-4
 
@@ -52,14 +62,14 @@ def test_regressor_times_true_parameters_is_eq_2_1():
 def test_excitation_signals_and_guard():
     t = np.arange(0, 5.0, 0.005)
     ms = np.array([multisine(x, 1.2, 0.6, 3.0, 0.2) for x in t])
-    assert np.sqrt(np.mean(ms**2)) == pytest.approx(1.2, rel=1e-9)      # 5 s is one common period (1 / 0.2 Hz)
+    assert np.sqrt(np.mean(ms**2)) == pytest.approx(1.2, rel=1e-9)  # 5 s is one common period (1 / 0.2 Hz)
     assert chirp(0.0, 2.0, 1.0, 3.0, 10.0) == 0.0 and chirp(10.5, 2.0, 1.0, 3.0, 10.0) == 0.0
     # instantaneous frequency f_low + (f_high - f_low) t / sweep: a quarter period after t = 0 at 1 Hz
     assert chirp(0.25, 2.0, 1.0, 1.0, 10.0) == pytest.approx(2.0)
     exc = Excitation(kind="pulse", amplitude=1.5, length=0.3, psi_bound=1.0)
     assert exc.step(0, 1, [math.pi])[0] == 1.5
-    assert exc.step(1, 1, [math.pi - 1.1]) == (0.0, pytest.approx(1.1))   # out of bounds: 0 V
-    assert exc.step(60, 1, [math.pi])[0] == 0.0                             # after the pulse
+    assert exc.step(1, 1, [math.pi - 1.1]) == (0.0, pytest.approx(1.1))  # out of bounds: 0 V
+    assert exc.step(60, 1, [math.pi])[0] == 0.0  # after the pulse
     with pytest.raises(ParameterError, match="f_low"):
         Excitation(f_low=4.0, f_high=3.0)
 
@@ -86,7 +96,7 @@ def test_identified_within_one_percent_without_quantisation(tmp_path):
     fit, checks = identify(experiment_logs(tmp_path, False), {"b": 3.2})
     errors = relative_errors(fit.values)
     assert max(errors.values()) < 0.01, errors
-    assert abs(fit.values["c2"]) < 1e-3                                # the plant has no pendulum friction
+    assert abs(fit.values["c2"]) < 1e-3  # the plant has no pendulum friction
     # re-simulated in 5 s pieces: measured NRMSE 0.023 / 0.073 (multisine phi / psi), 0.013 / 0.068 (free swing);
     # psi's is the larger because the arm rests most of the time, so psi's spread, the denominator, is small
     assert all(c.nrmse_phi < 0.05 and c.nrmse_psi < 0.15 for c in checks)
@@ -109,10 +119,17 @@ def test_identified_within_five_percent_with_quantisation_and_noise(tmp_path):
 def psi_cycle(tmp: Path, inner: dict, outer: dict, seed: int, k: int) -> float:
     """Peak-to-peak of psi over 20-60 s of nlc_5ms on the altered plant (noise seed ``seed``, start
     phi0 = 0.1 + k 1e-7 rad) with the given designs of the inner and the outer loop."""
-    sc = load_scenario(SCENARIOS / "nlc_5ms.toml", {
-        "duration": 60.0,
-        "nodes": {"plant": {"parameters": dict(ALTERED, noise_std=NOISE, seed=seed, phi0=0.1 + k * 1e-7)},
-                  "inner": {"parameters": inner}, "outer": {"parameters": outer}}})
+    sc = load_scenario(
+        SCENARIOS / "nlc_5ms.toml",
+        {
+            "duration": 60.0,
+            "nodes": {
+                "plant": {"parameters": dict(ALTERED, noise_std=NOISE, seed=seed, phi0=0.1 + k * 1e-7)},
+                "inner": {"parameters": inner},
+                "outer": {"parameters": outer},
+            },
+        },
+    )
     result = run(sc, "inprocess", tmp, plot=False, progress=False)
     assert result.ok, result.message
     d = read_csv(result.csv_path)
@@ -144,14 +161,19 @@ def test_a_hil_log_without_phi_meas_is_read_from_the_rig_nodes_angles(tmp_path):
     hil_paths = []
     for path in paths:
         d = read_csv(path)
-        columns = {"time": d["time"], "plant.phi": d["plant.phi_meas"], "plant.psi": d["plant.psi_meas"],
-                   "plant.u_applied": d["plant.u_applied"], "hil.command_v": d["exc.u"]}
+        columns = {
+            "time": d["time"],
+            "plant.phi": d["plant.phi_meas"],
+            "plant.psi": d["plant.psi_meas"],
+            "plant.u_applied": d["plant.u_applied"],
+            "hil.command_v": d["exc.u"],
+        }
         out = tmp_path / f"{path.stem}.hil.csv"
         rows = zip(*columns.values())
         out.write_text(",".join(columns) + "\n" + "".join(",".join(repr(float(v)) for v in r) + "\n" for r in rows))
         hil_paths.append(out)
     assert identify(hil_paths, {"b": 3.2})[0].values == identify(paths, {"b": 3.2})[0].values
-    sim_like = tmp_path / "sim_like.csv"                      # without hil.* the true-state columns are not used
+    sim_like = tmp_path / "sim_like.csv"  # without hil.* the true-state columns are not used
     sim_like.write_text("\n".join(",".join(line.split(",")[:4]) for line in hil_paths[0].read_text().splitlines()))
     with pytest.raises(ValueError, match="no column plant.phi_meas"):
         identify([sim_like], {"b": 3.2})
@@ -173,17 +195,20 @@ def short_log(tmp_path) -> Path:
     return path
 
 
-@pytest.mark.parametrize("args, message", [
-    (["{missing}"], "cannot read"),
-    (["{nocol}"], "no column plant.u_applied"),
-    (["{short}"], "only 50 rows"),
-    (["{short}", "--fix", "Q=1"], "--fix Q: unknown parameter"),
-    (["{short}", "--fix", "b"], "--fix b: expected NAME=VALUE"),
-    (["{short}", "--fix", "J1=-1"], "--fix J1: must be > 0"),
-    (["{short}", "--window", "20"], "--window: must be an odd number"),
-    (["{short}", "--horizon", "-1"], "--horizon: must be a time >= 0"),
-    (["{short}", "--out", "{out}", "--extends", "no_such_scenario"], "--extends: no such scenario"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["{missing}"], "cannot read"),
+        (["{nocol}"], "no column plant.u_applied"),
+        (["{short}"], "only 50 rows"),
+        (["{short}", "--fix", "Q=1"], "--fix Q: unknown parameter"),
+        (["{short}", "--fix", "b"], "--fix b: expected NAME=VALUE"),
+        (["{short}", "--fix", "J1=-1"], "--fix J1: must be > 0"),
+        (["{short}", "--window", "20"], "--window: must be an odd number"),
+        (["{short}", "--horizon", "-1"], "--horizon: must be a time >= 0"),
+        (["{short}", "--out", "{out}", "--extends", "no_such_scenario"], "--extends: no such scenario"),
+    ],
+)
 def test_bad_input_one_line_exit_2_nothing_written(tmp_path, short_log, capsys, args, message):
     nocol = tmp_path / "nocol.csv"
     nocol.write_text("time,plant.phi_meas,plant.psi_meas\n0.0,1.0,2.0\n")

@@ -1,4 +1,5 @@
 """Inner loop: exact linearisation, settling time of eq. 5.15, singularity guard, clamping."""
+
 import math
 
 import numpy as np
@@ -18,7 +19,7 @@ def test_iofl_makes_phi_dd_equal_v(state, yref):
     y = inner.step_named(0, phi=state[0], phid=state[1], psi=state[2], psid=state[3], yref=yref)
     m = inner.model
     psid = state[3]
-    arm = m.b * y["u"] - (0.5 * psid + 2.41 * math.copysign(1.0, psid))   # plant friction of Table 5.1
+    arm = m.b * y["u"] - (0.5 * psid + 2.41 * math.copysign(1.0, psid))  # plant friction of Table 5.1
     phi_dd, _ = accelerations(m, *state, arm)
     assert phi_dd == pytest.approx(y["v"], rel=1e-12, abs=1e-12)
     assert y["v"] == pytest.approx(-(state[0] - yref) / 0.05**2 - 2 * state[1] / 0.05)
@@ -65,8 +66,9 @@ def test_friction_compensation_switch():
     assert on["u"] - off["u"] == pytest.approx((0.5 * 0.2 + 2.41) / 3.2)
 
 
-@pytest.mark.parametrize("params, field", [(dict(eps=0.0), "eps"), (dict(eps=-0.1), "eps"),
-                                           (dict(cos_min=0.0), "cos_min"), (dict(u_max=0.0), "u_max")])
+@pytest.mark.parametrize(
+    "params, field", [(dict(eps=0.0), "eps"), (dict(eps=-0.1), "eps"), (dict(cos_min=0.0), "cos_min"), (dict(u_max=0.0), "u_max")]
+)
 def test_bad_parameters(params, field):
     with pytest.raises(ParameterError) as err:
         InnerLoop(**params)
@@ -86,8 +88,7 @@ def test_rls_friction_update_is_least_squares():
         b1, c1, p11, p12, p22 = rls_friction_update(b1, c1, p11, p12, p22, float(a), float(b), float(c), 1.0)
     batch = np.linalg.lstsq(np.column_stack([x1, x2]), y, rcond=None)[0]
     assert (b1, c1) == (pytest.approx(batch[0], rel=1e-6), pytest.approx(batch[1], rel=1e-6))
-    assert p12 == pytest.approx(np.linalg.inv(np.column_stack([x1, x2]).T @ np.column_stack([x1, x2]))[0, 1],
-                                rel=1e-4)
+    assert p12 == pytest.approx(np.linalg.inv(np.column_stack([x1, x2]).T @ np.column_stack([x1, x2]))[0, 1], rel=1e-4)
 
 
 def test_adaptation_off_reports_the_compensated_constants_and_on_is_frozen_at_rest():
@@ -96,7 +97,7 @@ def test_adaptation_off_reports_the_compensated_constants_and_on_is_frozen_at_re
     assert (y["b1_hat"], y["c1_hat"]) == (0.45, 2.2)
     assert InnerLoop(friction_compensation=False).step_named(0, psid=0.3)["c1_hat"] == 0.0
     on = InnerLoop(adapt_friction=True)
-    for k in range(200):                              # the arm rests: the update stays frozen
+    for k in range(200):  # the arm rests: the update stays frozen
         y = on.step(k, 1, [0.02, 0.0, 0.05, 0.0, 0.0])
     assert (y[4], y[5]) == (0.5, 2.41)
 

@@ -1,4 +1,5 @@
 """Our FMUs in other hosts: fmpy with default settings (DefaultExperiment, whole-period communication steps)."""
+
 from __future__ import annotations
 
 import shutil
@@ -27,8 +28,9 @@ class Instance:
         self.md = read_model_description(str(path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.messages = []
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(str(path)),
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="x")
+        self.fmu = FMU2Slave(
+            guid=self.md.guid, unzipDirectory=extract(str(path)), modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="x"
+        )
         self.callbacks = fmi2_callbacks(lambda status, text: self.messages.append(text))
         self.fmu.instantiate(callbacks=self.callbacks, loggingOn=True)
         for name, value in params.items():
@@ -80,8 +82,7 @@ def test_other_communication_steps_are_refused_naming_both(fmu_dir, period, step
     try:
         with pytest.raises(Exception, match="fmi2DoStep"):
             f.fmu.doStep(0.0, step)
-        assert any(f"communication step {step!r} s is not a whole number of its period {period:g} s" in m
-                   for m in f.messages), f.messages
+        assert any(f"communication step {step!r} s is not a whole number of its period {period:g} s" in m for m in f.messages), f.messages
     finally:
         f.close()
 
@@ -92,8 +93,20 @@ def c_host(tmp_path_factory) -> Path:
     if shutil.which("gcc") is None:
         pytest.skip("needs gcc")
     out = tmp_path_factory.mktemp("host") / "fmi2_host"
-    subprocess.run(["gcc", "-O2", "-Wall", "-Werror", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
-                    str(HOSTS / "fmi2_host.c"), "-o", str(out), "-ldl"], check=True)
+    subprocess.run(
+        [
+            "gcc",
+            "-O2",
+            "-Wall",
+            "-Werror",
+            f"-I{Path(fmpy.__file__).parent / 'c-code'}",
+            str(HOSTS / "fmi2_host.c"),
+            "-o",
+            str(out),
+            "-ldl",
+        ],
+        check=True,
+    )
     linked = subprocess.run(["ldd", str(out)], check=True, capture_output=True, text=True).stdout
     assert "libpython" not in linked
     return out
@@ -101,9 +114,14 @@ def c_host(tmp_path_factory) -> Path:
 
 def _run_host(host: Path, unzipped: Path, md, steps: int, step: float, vrs, env=None):
     binary = unzipped / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
-    return subprocess.run([str(host), str(binary), md.guid, str(unzipped / "resources"), str(steps), repr(step),
-                           *map(str, vrs)], check=False, capture_output=True, text=True, timeout=300,
-                          env=env or {"PATH": "/usr/bin:/bin"})
+    return subprocess.run(
+        [str(host), str(binary), md.guid, str(unzipped / "resources"), str(steps), repr(step), *map(str, vrs)],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env or {"PATH": "/usr/bin:/bin"},
+    )
 
 
 @pytest.mark.slow
@@ -139,9 +157,23 @@ def test_a_c_host_with_an_fmu_loaded_makes_no_memory_error_under_valgrind(fmu_di
     md = read_model_description(str(path))
     unzipped = Path(extract(str(path), unzipdir=str(tmp_path / "fmu")))
     binary = unzipped / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
-    result = subprocess.run(["valgrind", "--error-exitcode=99", "--num-callers=20", str(c_host), str(binary), md.guid,
-                             str(unzipped / "resources"), "5", "0.005"], capture_output=True, text=True, timeout=600,
-                            env={"PATH": "/usr/bin:/bin"})
+    result = subprocess.run(
+        [
+            "valgrind",
+            "--error-exitcode=99",
+            "--num-callers=20",
+            str(c_host),
+            str(binary),
+            md.guid,
+            str(unzipped / "resources"),
+            "5",
+            "0.005",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={"PATH": "/usr/bin:/bin"},
+    )
     assert result.returncode == 0 and result.stdout.startswith("values"), result.stderr[-3000:]
     assert "ERROR SUMMARY: 0 errors" in result.stderr, result.stderr[-3000:]
 
@@ -171,10 +203,16 @@ except Exception as exc:
 def test_a_missing_package_is_reported_through_the_fmi_logger_with_default_logging(fmu_dir, tmp_path):
     """fmpy.simulate_fmu with defaults (loggingOn = false) still shows the error: the package and the
     requirements file."""
-    result = subprocess.run([sys.executable, "-c", MISSING_SCIPY, str(fmu_path(fmu_dir, "filter"))], check=False, cwd=tmp_path,
-                            capture_output=True, text=True, timeout=300)
+    result = subprocess.run(
+        [sys.executable, "-c", MISSING_SCIPY, str(fmu_path(fmu_dir, "filter"))],
+        check=False,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     out = result.stdout + result.stderr
     assert "host: Failed to instantiate model" in out
     line = next(line for line in out.splitlines() if "is missing from" in line)
     assert "PendubotFilter: the Python package 'scipy' is missing from" in line
-    assert line.endswith("/resources/requirements.txt\")")
+    assert line.endswith('/resources/requirements.txt")')

@@ -1,4 +1,5 @@
 """The live view: the master's telemetry datagrams (cosim/hil/telemetry.py) and ``pendubot monitor``."""
+
 from __future__ import annotations
 
 import os
@@ -8,7 +9,6 @@ import sys
 
 import numpy as np
 import pytest
-
 from conftest import read_columns
 from test_hil import Emulator, hil
 
@@ -19,8 +19,7 @@ def test_a_datagram_round_trips_and_foreign_bytes_are_ignored():
     data = encode(1234, 0.5, -3.0, float("nan"), 4.25, 0x0011, stopped=True)
     assert len(data) == DATAGRAM.size == 28
     sample = decode(data)
-    assert (sample.tick, sample.phi, sample.psi, sample.u, sample.status, sample.stopped) == (1234, 0.5, -3.0, 4.25,
-                                                                                              0x0011, True)
+    assert (sample.tick, sample.phi, sample.psi, sample.u, sample.status, sample.stopped) == (1234, 0.5, -3.0, 4.25, 0x0011, True)
     assert np.isnan(sample.yref)
     assert decode(b"x" + data[1:]) is None and decode(data[:-1]) is None
 
@@ -29,7 +28,7 @@ def test_the_sender_never_raises_without_a_viewer():
     probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     probe.bind(("127.0.0.1", 0))
     port = probe.getsockname()[1]
-    probe.close()                                  # nobody listens there: ICMP errors come back
+    probe.close()  # nobody listens there: ICMP errors come back
     sender = TelemetrySender("127.0.0.1", port)
     for tick in range(50):
         sender.send(tick, 0.0, 0.0, 0.0, 0.0, 0)
@@ -37,30 +36,34 @@ def test_the_sender_never_raises_without_a_viewer():
     sender.close()
 
 
-@pytest.mark.parametrize("args, expected", [(["--listen", "::1:0", "--text"], "--listen"),
-                                            (["--text", "--idle", "nan"], "--idle"),
-                                            ([], "no display")])
+@pytest.mark.parametrize(
+    "args, expected", [(["--listen", "::1:0", "--text"], "--listen"), (["--text", "--idle", "nan"], "--idle"), ([], "no display")]
+)
 def test_monitor_refuses_bad_options(args, expected):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    result = subprocess.run([sys.executable, "-m", "pendubot.cli", "monitor", *args], capture_output=True, text=True,
-                            timeout=60, env=env)
+    result = subprocess.run([sys.executable, "-m", "pendubot.cli", "monitor", *args], capture_output=True, text=True, timeout=60, env=env)
     assert result.returncode == 2 and result.stderr.count("\n") == 1 and expected in result.stderr, result.stderr
 
 
 @pytest.mark.realtime
 def test_the_monitor_shows_what_the_master_logs(tmp_path):
     """Every line the text view prints is a row of the log: its time, angles, reference and voltage."""
-    monitor = subprocess.Popen([sys.executable, "-m", "pendubot.cli", "monitor", "--text", "--idle", "2",
-                                "--duration", "60"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    monitor = subprocess.Popen(
+        [sys.executable, "-m", "pendubot.cli", "monitor", "--text", "--idle", "2", "--duration", "60"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     address = monitor.stdout.readline().split("listening on udp:")[1].strip()
     emu = Emulator(tmp_path, ["--udp", "127.0.0.1:0"], ["--watchdog-ms", "1000"])
     try:
-        result = hil(tmp_path, tmp_path, emu.spec, 2, "--mode", "inprocess", "--timeout-ms", "60", "--max-overruns",
-                     "400", "--telemetry", address)
+        result = hil(
+            tmp_path, tmp_path, emu.spec, 2, "--mode", "inprocess", "--timeout-ms", "60", "--max-overruns", "400", "--telemetry", address
+        )
     finally:
         emu.stop()
     out, err = monitor.communicate(timeout=60)
-    assert result.returncode in (0, 1), result.stderr          # 1: a stall of the machine stopped it; still logged
+    assert result.returncode in (0, 1), result.stderr  # 1: a stall of the machine stopped it; still logged
     log = read_columns(tmp_path / "out" / "nlc_5ms.hil.csv")
     rows = {round(t * 200): i for i, t in enumerate(log["time"])}
     lines = [line.split() for line in out.splitlines()]
@@ -76,8 +79,23 @@ def test_the_monitor_shows_what_the_master_logs(tmp_path):
 
 
 def test_hil_refuses_a_bad_telemetry_address_before_anything_is_sent(tmp_path):
-    result = subprocess.run([sys.executable, "-m", "pendubot.cli", "hil", "nlc_5ms", "--rig", "udp:127.0.0.1:9",
-                             "--telemetry", "localhost", "--out", str(tmp_path / "o")], capture_output=True, text=True,
-                            timeout=60)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pendubot.cli",
+            "hil",
+            "nlc_5ms",
+            "--rig",
+            "udp:127.0.0.1:9",
+            "--telemetry",
+            "localhost",
+            "--out",
+            str(tmp_path / "o"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert result.returncode == 2 and result.stderr.count("\n") == 1 and "--telemetry" in result.stderr, result.stderr
     assert not (tmp_path / "o").exists()

@@ -1,11 +1,12 @@
 """Master semantics: same-tick propagation, zero-order hold of sub-sampled blocks, delay, loss of control, CLI."""
+
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import derived_scenario, read_columns
+
 from cosim.master import Stop, run
 from cosim.scenario import load_scenario
 from pendubot.cli import main
@@ -43,18 +44,21 @@ def test_sub_sampled_block_holds_and_delays(tmp_path, fmu_dir, mode, start, dela
     yref = read_columns(result.csv_path)["outer.yref"]
     assert first_change(yref) == expected_tick
     changes = np.nonzero(np.diff(yref))[0] + 1
-    assert np.all(changes % 5 == 0)          # outputs change only at activations (zero-order hold)
+    assert np.all(changes % 5 == 0)  # outputs change only at activations (zero-order hold)
 
 
 def test_controllers_act_on_the_samples_of_the_same_tick(tmp_path):
-    extra = 'record = ["plant.phi_meas", "plant.psi_meas", "filter.phi", "filter.phid", "filter.psi", "filter.psid",' \
-            ' "outer.yref", "inner.u", "plant.u_applied"]\n'
+    extra = (
+        'record = ["plant.phi_meas", "plant.psi_meas", "filter.phi", "filter.phid", "filter.psi", "filter.psid",'
+        ' "outer.yref", "inner.u", "plant.u_applied"]\n'
+    )
     scenario = load_scenario(derived_scenario(tmp_path, "nlc_5ms", "order", extra + "duration = 1.0\n"))
     data = read_columns(run(scenario, "inprocess", tmp_path / "out", plot=False, progress=False).csv_path)
     inner = InnerLoop(eps=0.05)
     for k in (0, 1, 57, 150):
-        u = inner.step(k, 1, [data["filter.phi"][k], data["filter.phid"][k], data["filter.psi"][k],
-                              data["filter.psid"][k], data["outer.yref"][k]])[0]
+        u = inner.step(
+            k, 1, [data["filter.phi"][k], data["filter.phid"][k], data["filter.psi"][k], data["filter.psid"][k], data["outer.yref"][k]]
+        )[0]
         assert u == data["inner.u"][k]
     # the voltage the plant reports at tick k+1 is what the inner loop computed at tick k (after the DAC)
     assert np.allclose(data["plant.u_applied"][1:], np.round(data["inner.u"][:-1] / 5 * 2048) * 5 / 2048)

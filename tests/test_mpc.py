@@ -1,10 +1,11 @@
 """Predictive outer loops: gradients, quasi-Newton vs exact, step 0, closed loop, bad input."""
+
 import math
 
 import numpy as np
 import pytest
-
 from conftest import derived_scenario, read_columns
+
 from cosim.master import run
 from cosim.runtime import FMURuntime, NodeError
 from cosim.scenario import ScenarioError, load_scenario
@@ -17,8 +18,7 @@ from pendubot_fmu.fmi.build import fmu_path
 STATES = [(0.003, -0.01), (-0.004, 0.02), (0.0005, 0.0)]
 
 
-@pytest.mark.parametrize("cls, params", [(MPC1, {}), (MPC2, dict(period=0.025, horizon=0.5)),
-                                         (MPC2, dict(period=0.2, integrator="rk4"))])
+@pytest.mark.parametrize("cls, params", [(MPC1, {}), (MPC2, dict(period=0.025, horizon=0.5)), (MPC2, dict(period=0.2, integrator="rk4"))])
 def test_gradient_from_integrated_sensitivities(cls, params):
     pred = cls(**params).predictor
     rng = np.random.default_rng(1)
@@ -30,8 +30,15 @@ def test_gradient_from_integrated_sensitivities(cls, params):
         assert pred.gradient(lam, eta0) == pytest.approx(fd, rel=1e-6, abs=1e-12)
 
 
-@pytest.mark.parametrize("cls, params", [(MPC1, {}), (MPC1, dict(period=0.2, integrator="rk4")),
-                                         (MPC2, dict(period=0.025, horizon=0.5)), (MPC2, dict(period=0.4, candidate=8))])
+@pytest.mark.parametrize(
+    "cls, params",
+    [
+        (MPC1, {}),
+        (MPC1, dict(period=0.2, integrator="rk4")),
+        (MPC2, dict(period=0.025, horizon=0.5)),
+        (MPC2, dict(period=0.4, candidate=8)),
+    ],
+)
 def test_quasi_newton_converges_to_the_exact_optimum(cls, params):
     qn = cls(max_iter=200, **params)
     exact = cls(solver="exact", **params)
@@ -56,8 +63,7 @@ def test_iteration_budget_bounds_the_work_and_warm_start_helps():
     block.lam = lam
     more = MPC1(max_iter=3)
     more.lam = [0.0]
-    assert abs(block.solve(STATES[0])[0][0] - more.predictor.exact(STATES[0])[0]) < \
-        abs(lam[0] - more.predictor.exact(STATES[0])[0])
+    assert abs(block.solve(STATES[0])[0][0] - more.predictor.exact(STATES[0])[0]) < abs(lam[0] - more.predictor.exact(STATES[0])[0])
 
 
 def test_mpc1_at_5ms_is_close_to_lqr():
@@ -93,8 +99,10 @@ def test_nonlinear_mpc_gradient_and_small_signal_agreement():
     lam = [0.05, -0.02]
     g = block.gradient(lam, eta0)
     eps = 1e-7
-    fd = [(block.cost([lam[0] + eps, lam[1]], eta0) - block.cost([lam[0] - eps, lam[1]], eta0)) / (2 * eps),
-          (block.cost([lam[0], lam[1] + eps], eta0) - block.cost([lam[0], lam[1] - eps], eta0)) / (2 * eps)]
+    fd = [
+        (block.cost([lam[0] + eps, lam[1]], eta0) - block.cost([lam[0] - eps, lam[1]], eta0)) / (2 * eps),
+        (block.cost([lam[0], lam[1] + eps], eta0) - block.cost([lam[0], lam[1] - eps], eta0)) / (2 * eps),
+    ]
     assert g == pytest.approx(fd, rel=1e-5)
     # near the origin A.10 is its linearisation A.11: the optimum approaches the linear one
     small = (0.002, 0.0005)
@@ -119,8 +127,16 @@ def _tail(data, seconds=3.0):
 # loops settle into limit cycles whose amplitude differs between floating-point environments, so these
 # tests assert what the report states (balanced, |psi| < pi/2, oscillation bounded) over 60 s, not an
 # amplitude read off one run. Figures quoted are the worst over phi0 = 0.1 + k 1e-7 rad, k = 0..7.
-BALANCED_60S = [("mpc1", "5ms"), ("mpc1", "25ms"), ("mpc1", "200ms"), ("mpc1", "400ms"),
-                ("mpc2", "25ms"), ("mpc2", "200ms"), ("mpc2", "400ms"), ("nlmpc", "400ms")]
+BALANCED_60S = [
+    ("mpc1", "5ms"),
+    ("mpc1", "25ms"),
+    ("mpc1", "200ms"),
+    ("mpc1", "400ms"),
+    ("mpc2", "25ms"),
+    ("mpc2", "200ms"),
+    ("mpc2", "400ms"),
+    ("nlmpc", "400ms"),
+]
 
 
 def _balance(tmp_path, fmu, h_sub, duration):
@@ -159,17 +175,22 @@ def test_at_600ms_balanced_for_20_s_only(tmp_path, fmu):
 
 def test_mpc1_and_nlc_behave_alike_at_5ms(tmp_path):
     """Report 6.1: at h_sub = 5 ms MPC-1 and the NLC (same weights) give close trajectories."""
-    extra = "disturbances = []\n[nodes.plant.parameters]\nb1 = 0.0\nc1 = 0.0\n" \
-            "[nodes.inner.parameters]\nfriction_compensation = false\n"
-    mpc = read_columns(run(load_scenario(derived_scenario(tmp_path, "mpc1_5ms", "m", extra)), "inprocess",
-                           tmp_path / "m", plot=False, progress=False).csv_path)
+    extra = "disturbances = []\n[nodes.plant.parameters]\nb1 = 0.0\nc1 = 0.0\n[nodes.inner.parameters]\nfriction_compensation = false\n"
+    mpc = read_columns(
+        run(
+            load_scenario(derived_scenario(tmp_path, "mpc1_5ms", "m", extra)), "inprocess", tmp_path / "m", plot=False, progress=False
+        ).csv_path
+    )
     nlc_extra = extra + '[nodes.outer.parameters]\ngain_design = "lqr"\ncandidate = 5\n'
-    nlc = read_columns(run(load_scenario(derived_scenario(tmp_path, "nlc_5ms", "n", nlc_extra)), "inprocess",
-                           tmp_path / "n", plot=False, progress=False).csv_path)
+    nlc = read_columns(
+        run(
+            load_scenario(derived_scenario(tmp_path, "nlc_5ms", "n", nlc_extra)), "inprocess", tmp_path / "n", plot=False, progress=False
+        ).csv_path
+    )
     # worst measured over phi0 = 0.1 + k 1e-7 rad, k = 0..7: 0.0024 rad in psi, 0.0018 rad in phi
     assert np.max(np.abs(mpc["plant.psi"] - nlc["plant.psi"])) < 0.01
     assert np.max(np.abs(mpc["plant.phi"] - nlc["plant.phi"])) < 0.005
-    assert np.max(np.abs(mpc["plant.psi"])) > 0.2      # a real transient, not two trajectories at rest
+    assert np.max(np.abs(mpc["plant.psi"])) > 0.2  # a real transient, not two trajectories at rest
 
 
 def test_fmu_mode_equals_inprocess_for_mpc2(tmp_path, fmu_dir):
@@ -187,8 +208,12 @@ BAD = {
     "lambda_max": ("mpc2", "", "lambda_max = 1.0", "parameters.lambda_max: must be in (0, 1)"),
     "budget": ("mpc1", "", "max_iter = 0", "parameters.max_iter: must be in [1, 1e+06]"),
     "candidate": ("mpc1", "", "candidate = 10", "parameters.candidate: must be one of 1..9"),
-    "exact nonlinear": ("nlmpc", "period = 0.4\n", 'solver = "exact", horizon = 0.8',
-                        "parameters.solver: must be one of 'rti', 'quasi-newton' (got 'exact')"),
+    "exact nonlinear": (
+        "nlmpc",
+        "period = 0.4\n",
+        'solver = "exact", horizon = 0.8',
+        "parameters.solver: must be one of 'rti', 'quasi-newton' (got 'exact')",
+    ),
 }
 
 
@@ -202,9 +227,14 @@ def test_bad_input_at_scenario_load(tmp_path, case):
     assert f"{path}: nodes.outer.{expected}" in str(err.value)
 
 
-@pytest.mark.parametrize("fmu, params, expected", [("mpc1", dict(max_iter=0), "max_iter: must be in [1, 1e+06]"),
-                                                   ("mpc2", dict(period=0.2, horizon=0.3), "horizon: must be >="),
-                                                   ("mpc1", dict(candidate=0, r=-1.0), "R: must be > 0")])
+@pytest.mark.parametrize(
+    "fmu, params, expected",
+    [
+        ("mpc1", dict(max_iter=0), "max_iter: must be in [1, 1e+06]"),
+        ("mpc2", dict(period=0.2, horizon=0.3), "horizon: must be >="),
+        ("mpc1", dict(candidate=0, r=-1.0), "R: must be > 0"),
+    ],
+)
 def test_bad_input_at_fmu_initialisation(tmp_path, fmu_dir, fmu, params, expected):
     scenario = load_scenario(derived_scenario(tmp_path, "mpc1_5ms", "ok", ""))
     node = scenario.nodes["outer"]
@@ -240,7 +270,7 @@ def test_constrained_mpc_respects_its_bounds_in_the_prediction():
     # a cold solve to status 1 needs more OSQP iterations than a 5 ms period's budget allows (800):
     # at 25 ms the budget admits 4000
     block = ConstrainedMPC(psi_max=0.5, lambda_max=0.2, candidate=9, period=0.025, max_iter=4000)
-    eta0 = (0.0185 * math.sin(0.35), 0.02)             # arm at 0.35 rad, moving outwards
+    eta0 = (0.0185 * math.sin(0.35), 0.02)  # arm at 0.35 rad, moving outwards
     lam, _, slack, status = block.solve(eta0, 0.0, 0.35)
     assert status == 1 and max(abs(v) for v in lam) <= 0.2 + 1e-6
     assert max(abs(block.predictor.exact(eta0))) > 0.2  # the lambda bounds are active here
@@ -253,11 +283,9 @@ def test_constrained_mpc_keeps_the_arm_where_nlc_and_mpc1_lose_it(tmp_path):
     """Same weights (candidate 1), same start (psi0 = 0.5 rad, psid0 = 1 rad/s): the NLC and the
     unconstrained MPC-1 let the arm pass pi/2; the constrained MPC keeps |psi| <= psi_max = 1.2 rad."""
     for name in ("arm_bound_nlc", "arm_bound_mpc1"):
-        result = run(load_scenario(derived_scenario(tmp_path, name, name)), "inprocess", tmp_path / name,
-                     plot=False, progress=False)
+        result = run(load_scenario(derived_scenario(tmp_path, name, name)), "inprocess", tmp_path / name, plot=False, progress=False)
         assert not result.ok and "|plant.psi|" in result.message
-    result = run(load_scenario(derived_scenario(tmp_path, "arm_bound_cmpc", "c")), "inprocess", tmp_path / "c",
-                 plot=False, progress=False)
+    result = run(load_scenario(derived_scenario(tmp_path, "arm_bound_cmpc", "c")), "inprocess", tmp_path / "c", plot=False, progress=False)
     assert result.ok, result.message
     data = read_columns(result.csv_path)
     # the bound psi_max = 1.2 rad holds up to the linearisation of the arm bound and the moves held

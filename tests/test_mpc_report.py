@@ -1,8 +1,9 @@
 """MPC-2 as the report implemented it (gradient = "report", sections 6.6-6.7) beside the gradient of J."""
+
 import numpy as np
 import pytest
-
 from conftest import derived_scenario
+
 from cosim.master import run
 from cosim.scenario import load_scenario
 from pendubot_fmu.controllers.mpc import MPC1, MPC2
@@ -17,14 +18,13 @@ def test_report_gradient_loop_equals_its_linear_map(params):
     for _ in range(3):
         lam = rng.normal(0.0, 0.2, 2)
         assert pred.gradient(lam, ETA) == pytest.approx(pred.gradient_by_integration(lam, ETA), rel=1e-12, abs=1e-15)
-    assert not np.allclose(pred.Hg, pred.Hg.T)       # not the gradient of a cost
+    assert not np.allclose(pred.Hg, pred.Hg.T)  # not the gradient of a cost
 
 
 def _lambda1(gradient, scale):
     base = MPC2(period=0.2, candidate=8, gradient=gradient, solver="exact")
     P = scale * base.P
-    block = MPC2(period=0.2, candidate=8, gradient=gradient, solver="exact", terminal="explicit",
-                 p11=P[0, 0], p12=P[0, 1], p22=P[1, 1])
+    block = MPC2(period=0.2, candidate=8, gradient=gradient, solver="exact", terminal="explicit", p11=P[0, 0], p12=P[0, 1], p22=P[1, 1])
     return block.solve(ETA)[0][0]
 
 
@@ -34,8 +34,7 @@ def test_applied_lambda_sees_only_q_with_the_report_structure():
 
 
 def test_fixed_step_quasi_newton_finds_the_root_and_mpc1_is_unchanged():
-    qn, exact = MPC2(period=0.6, candidate=9, gradient="report"), MPC2(period=0.6, candidate=9, gradient="report",
-                                                                        solver="exact")
+    qn, exact = MPC2(period=0.6, candidate=9, gradient="report"), MPC2(period=0.6, candidate=9, gradient="report", solver="exact")
     lam, iterations, gnorm = qn.solve(ETA)
     assert lam == pytest.approx(exact.solve(ETA)[0], rel=1e-9) and gnorm < 1e-12 and iterations <= 20
     one = MPC1()

@@ -8,6 +8,7 @@ Each stated outcome was measured over 11 starts, the scenario's phi0 + k 1e-6 ra
 locked numerics (numpy 2.4.6, scipy 1.17.1) and the newest (numpy 2.5.5, scipy 1.18.1):
 True or False where all 22 runs agree, :class:`Marginal` where they do not (docs/testing.md).
 """
+
 from __future__ import annotations
 
 import logging
@@ -41,39 +42,54 @@ class Marginal:
 #: fractions of the 11 starts (lock; newest).
 OUTCOMES = {
     "arm_bound_cmpc": (True, True),
-    "arm_bound_mpc1": (False, False),      # lose the arm by design (their description)
+    "arm_bound_mpc1": (False, False),  # lose the arm by design (their description)
     "arm_bound_nlc": (False, False),
-    "lqr_5ms": (True, True), "lqr_25ms": (True, True), "lqr_200ms": (True, True),
-    "mpc1_5ms": (True, True), "mpc1_25ms": (True, True), "mpc1_200ms": (True, True),
+    "lqr_5ms": (True, True),
+    "lqr_25ms": (True, True),
+    "lqr_200ms": (True, True),
+    "mpc1_5ms": (True, True),
+    "mpc1_25ms": (True, True),
+    "mpc1_200ms": (True, True),
     "mpc1_400ms": (True, True),
-    "mpc1_600ms": (True, Marginal()),            # jacobi 11/11; 10/11 (the report: "only sometimes stable", 6.5)
-    "mpc2_5ms": (True, True), "mpc2_25ms": (True, True), "mpc2_200ms": (True, True),
+    "mpc1_600ms": (True, Marginal()),  # jacobi 11/11; 10/11 (the report: "only sometimes stable", 6.5)
+    "mpc2_5ms": (True, True),
+    "mpc2_25ms": (True, True),
+    "mpc2_200ms": (True, True),
     "mpc2_400ms": (True, True),
-    "mpc2_600ms": (True, Marginal()),            # jacobi 10/11; 11/11
-    "nlc_5ms": (True, True), "nlc_25ms": (True, True), "nlc_200ms": (True, True),
-    "nlmpc_400ms": (True, Marginal()),            # jacobi 10/11; 11/11
-    "nlmpc_600ms": (Marginal(), Marginal(3.5)),   # gauss-seidel 8/11; 6/11. jacobi 5/11 (lost from 3.930 s); 11/11
-    "pd_5ms": (True, False),               # jacobi: loses the arm at 1.865 s
-    "pd_25ms": (True, False),              # jacobi: loses the arm at 2.705 s
+    "mpc2_600ms": (True, Marginal()),  # jacobi 10/11; 11/11
+    "nlc_5ms": (True, True),
+    "nlc_25ms": (True, True),
+    "nlc_200ms": (True, True),
+    "nlmpc_400ms": (True, Marginal()),  # jacobi 10/11; 11/11
+    "nlmpc_600ms": (Marginal(), Marginal(3.5)),  # gauss-seidel 8/11; 6/11. jacobi 5/11 (lost from 3.930 s); 11/11
+    "pd_5ms": (True, False),  # jacobi: loses the arm at 1.865 s
+    "pd_25ms": (True, False),  # jacobi: loses the arm at 2.705 s
     "pd_200ms": (True, True),
-    "supervised_nlc": (True, True), "swingup_nlc": (True, True), "swingup_simple_nlc": (True, True),
+    "supervised_nlc": (True, True),
+    "swingup_nlc": (True, True),
+    "swingup_simple_nlc": (True, True),
     # the report's figures (docs/reproduction.md)
-    "fig6_01_nlc_c5_5ms": (True, True), "fig6_02_mpc1_c5_5ms": (True, True), "fig6_03_nlc_c5_25ms": (True, True),
+    "fig6_01_nlc_c5_5ms": (True, True),
+    "fig6_02_mpc1_c5_5ms": (True, True),
+    "fig6_03_nlc_c5_25ms": (True, True),
     "fig6_04_mpc1_c5_25ms": (True, True),
-    "fig6_05_mpc2_c5_25ms": (False, False),   # the report's MPC-2 falls at the touch (8.365 s; jacobi 4.350 s)
-    "fig6_06_nlc_c5_200ms": (True, True), "fig6_07_mpc1_c5_200ms": (True, True),
+    "fig6_05_mpc2_c5_25ms": (False, False),  # the report's MPC-2 falls at the touch (8.365 s; jacobi 4.350 s)
+    "fig6_06_nlc_c5_200ms": (True, True),
+    "fig6_07_mpc1_c5_200ms": (True, True),
     "fig6_08_mpc2_c8_200ms": (Marginal(), False),  # gauss-seidel 8/11; 9/11. jacobi: loses the arm at 8.225 s
-    "fig6_09_nlc_c3_400ms": (True, True), "fig6_10_mpc1_c3_400ms": (True, True),
-    "fig6_11_mpc2_c8_400ms": (True, Marginal()),   # jacobi 10/11; 6/11
-    "fig6_12_mpc2_c8_600ms": (True, Marginal()),   # jacobi 11/11; 8/11
-    "fig6_13_mpc2_c9_600ms": (Marginal(), True),   # gauss-seidel 11/11; 9/11
+    "fig6_09_nlc_c3_400ms": (True, True),
+    "fig6_10_mpc1_c3_400ms": (True, True),
+    "fig6_11_mpc2_c8_400ms": (True, Marginal()),  # jacobi 10/11; 6/11
+    "fig6_12_mpc2_c8_600ms": (True, Marginal()),  # jacobi 11/11; 8/11
+    "fig6_13_mpc2_c9_600ms": (Marginal(), True),  # gauss-seidel 11/11; 9/11
     "figA_1_nlmpc_c8_400ms": (True, Marginal()),  # jacobi 10/11; 11/11
     "figA_2_nlmpc_c8_600ms": (Marginal(), Marginal(20.0)),  # gauss-seidel 8/11; 6/11. jacobi 2/11; 7/11 (lost from 20.97 s)
-    "nlc_c3_600ms": (True, Marginal()),         # jacobi 3/11; 5/11 (loses the arm at 9.630 s from phi0 = 0.1)
+    "nlc_c3_600ms": (True, Marginal()),  # jacobi 3/11; 5/11 (loses the arm at 9.630 s from phi0 = 0.1)
     "lqr4_5ms": (True, True),
-    "nlmpc_5ms": (True, True),            # measured with the locked numerics only
+    "nlmpc_5ms": (True, True),  # measured with the locked numerics only
     # the identification experiments (open loop on the hanging arm, docs/identification.md)
-    "ident_arm_multisine": (True, True), "ident_free_swing": (True, True),
+    "ident_arm_multisine": (True, True),
+    "ident_free_swing": (True, True),
 }
 SLOW = {"arm_bound_cmpc", "nlmpc_5ms", "nlmpc_400ms", "nlmpc_600ms", "mpc2_5ms", "figA_1_nlmpc_c8_400ms", "figA_2_nlmpc_c8_600ms"}
 
@@ -89,8 +105,7 @@ def test_outcome_under_each_ordering_is_as_stated(tmp_path, name):
         result = run(scenario, "inprocess", tmp_path / ordering, plot=False, progress=False, ordering=ordering)
         if isinstance(stated, Marginal):
             data = read_columns(result.csv_path)
-            assert result.ok or (result.reason is Stop.LOSS_OF_CONTROL and data["time"][-1] > stated.until), \
-                (ordering, result.message)
+            assert result.ok or (result.reason is Stop.LOSS_OF_CONTROL and data["time"][-1] > stated.until), (ordering, result.message)
             if stated.until >= TOUCH_S:
                 before = (data["time"] >= TOUCH_S - 3.0) & (data["time"] < TOUCH_S)
                 assert np.max(np.abs(data["plant.phi"][before])) < 0.15, ordering

@@ -1,4 +1,5 @@
 """Outer loops: control laws of eqs. 3.7, 3.8/5.3 and A.1, saturation, discrete designs."""
+
 import math
 
 import pytest
@@ -66,11 +67,19 @@ def test_step_length_must_match_period():
         block.step(0, 1, [0.0] * 4)
 
 
-@pytest.mark.parametrize("cls, params, field", [
-    (NLCOuter, dict(lambda_max=1.0), "lambda_max"), (NLCOuter, dict(gain_design="magic"), "gain_design"),
-    (LQROuter, dict(candidate=12), "candidate"), (LQROuter, dict(candidate=0, q11=-1.0), "Q"),
-    (LQROuter, dict(candidate=0, r=0.0), "R"), (PDOuter, dict(pole1=0.5), "poles"),
-    (NLCOuter, dict(discretization="tustin"), "discretization"), (PDOuter, dict(period=0.0), "period")])
+@pytest.mark.parametrize(
+    "cls, params, field",
+    [
+        (NLCOuter, dict(lambda_max=1.0), "lambda_max"),
+        (NLCOuter, dict(gain_design="magic"), "gain_design"),
+        (LQROuter, dict(candidate=12), "candidate"),
+        (LQROuter, dict(candidate=0, q11=-1.0), "Q"),
+        (LQROuter, dict(candidate=0, r=0.0), "R"),
+        (PDOuter, dict(pole1=0.5), "poles"),
+        (NLCOuter, dict(discretization="tustin"), "discretization"),
+        (PDOuter, dict(period=0.0), "period"),
+    ],
+)
 def test_bad_parameters(cls, params, field):
     with pytest.raises(ParameterError) as err:
         cls(**params)

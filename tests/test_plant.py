@@ -1,4 +1,5 @@
 """Plant: equilibria, energy, agreement with an independent integration, stiction, sensors, actuator."""
+
 import math
 
 import numpy as np
@@ -20,8 +21,7 @@ def run(plant, ticks, volts=0.0, tau_d=0.0, tau_arm=0.0):
     return plant.state
 
 
-@pytest.mark.parametrize("x0", [(0.0, 0.0, 0.0, 0.0), (math.pi, 0.0, math.pi, 0.0), (math.pi, 0.0, 0.0, 0.0),
-                                (0.0, 0.0, math.pi, 0.0)])
+@pytest.mark.parametrize("x0", [(0.0, 0.0, 0.0, 0.0), (math.pi, 0.0, math.pi, 0.0), (math.pi, 0.0, 0.0, 0.0), (0.0, 0.0, math.pi, 0.0)])
 def test_equilibria_have_zero_acceleration(x0):
     plant = Plant(phi0=x0[0], phid0=x0[1], psi0=x0[2], psid0=x0[3], **NO_FRICTION)
     assert np.allclose(accelerations(plant.model, *x0, 0.0), 0.0, atol=1e-14)
@@ -62,14 +62,17 @@ def test_friction_dissipates_energy():
 
 def _reference_rhs(p: PendubotParameters, volts_of_t, b1):
     """Eq. 2.1 written independently: mass matrix and right-hand side, solved with numpy."""
+
     def rhs(t, x):
         phi, phid, psi, psid = x
         c, s = math.cos(psi - phi), math.sin(psi - phi)
         mass = np.array([[p.J1, p.J * c], [p.J * c, p.J2]])
-        forcing = np.array([p.b * volts_of_t(t) - b1 * psid + p.g1 * math.sin(psi) - p.J * s * phid**2,
-                            p.g2 * math.sin(phi) + p.J * s * psid**2])
+        forcing = np.array(
+            [p.b * volts_of_t(t) - b1 * psid + p.g1 * math.sin(psi) - p.J * s * phid**2, p.g2 * math.sin(phi) + p.J * s * psid**2]
+        )
         psi_dd, phi_dd = np.linalg.solve(mass, forcing)
         return [phid, phi_dd, psid, psi_dd]
+
     return rhs
 
 
@@ -115,8 +118,8 @@ def test_sliding_arm_comes_to_rest_without_chattering():
 
 
 def test_encoder_conventions():
-    assert encoder_counts(math.pi, math.pi, 14) == (0, 0)      # arm down, links aligned
-    a, b = encoder_counts(0.0, 0.0, 14)                          # upright: the arm counter wraps here
+    assert encoder_counts(math.pi, math.pi, 14) == (0, 0)  # arm down, links aligned
+    a, b = encoder_counts(0.0, 0.0, 14)  # upright: the arm counter wraps here
     assert (a, b) == (-8192, 0)
     assert encoder_counts(math.pi / 2 + 0.1, math.pi / 2, 14)[1] == round(0.1 * 16384 / (2 * math.pi))
     for phi, psi in [(0.1, -0.2), (-3.0, 3.1), (2.0, 0.5)]:
@@ -164,10 +167,19 @@ def test_arm_disturbance_torque_acts_as_the_same_torque_from_the_motor():
     assert by_motor.state[3] != 0.0
 
 
-@pytest.mark.parametrize("params, field", [(dict(J1=-1.0), "J1"), (dict(J=0.1), "J"), (dict(substeps=0), "substeps"),
-                                           (dict(c1=-1.0), "c1"), (dict(encoder_bits=2), "encoder_bits"),
-                                           (dict(bogus=1.0), "bogus"), (dict(phi0="x"), "phi0"),
-                                           (dict(period=0.007), "period")])
+@pytest.mark.parametrize(
+    "params, field",
+    [
+        (dict(J1=-1.0), "J1"),
+        (dict(J=0.1), "J"),
+        (dict(substeps=0), "substeps"),
+        (dict(c1=-1.0), "c1"),
+        (dict(encoder_bits=2), "encoder_bits"),
+        (dict(bogus=1.0), "bogus"),
+        (dict(phi0="x"), "phi0"),
+        (dict(period=0.007), "period"),
+    ],
+)
 def test_bad_parameters(params, field):
     with pytest.raises(ParameterError) as err:
         Plant(**params)

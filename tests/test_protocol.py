@@ -1,4 +1,5 @@
 """Rig protocol v2 codec: the shared test vectors, round trips, damaged frames, arbitrary bytes."""
+
 import binascii
 import json
 from pathlib import Path
@@ -40,8 +41,7 @@ def test_vector_frames_decode_and_encode():
     for case in vectors["stream_cases"]:
         decoder = StreamDecoder()
         frames = decoder.feed(bytes.fromhex(case["hex"]))
-        assert [encode(f.kind, f.session, f.seq, **f.fields).hex() for f in frames] == \
-            [named[n] for n in case["frames"]]
+        assert [encode(f.kind, f.session, f.seq, **f.fields).hex() for f in frames] == [named[n] for n in case["frames"]]
         assert decoder.crc_errors == case["crc_errors"]
 
 
@@ -49,12 +49,19 @@ def test_crc_is_ccitt_false():
     assert protocol.crc16(b"123456789") == 0x29B1
 
 
-@given(session=st.integers(1, 0xFFFFFFFF), seq=st.integers(0, 0xFFFF), token=st.integers(0, 0xFFFFFFFF),
-       status=st.integers(0, 0xFFFF), a=st.integers(-8192, 8191), b=st.integers(-8192, 8191),
-       dac=st.integers(-2048, 2047), cmd_seq=st.integers(0, 0xFFFF), t=st.integers(0, 0xFFFFFFFF))
+@given(
+    session=st.integers(1, 0xFFFFFFFF),
+    seq=st.integers(0, 0xFFFF),
+    token=st.integers(0, 0xFFFFFFFF),
+    status=st.integers(0, 0xFFFF),
+    a=st.integers(-8192, 8191),
+    b=st.integers(-8192, 8191),
+    dac=st.integers(-2048, 2047),
+    cmd_seq=st.integers(0, 0xFFFF),
+    t=st.integers(0, 0xFFFFFFFF),
+)
 def test_telemetry_round_trip(session, seq, token, status, a, b, dac, cmd_seq, t):
-    fields = dict(token=token, status=status, count_a=a, count_b=b, dac=dac, cmd_seq=cmd_seq, rig_time_us=t,
-                  foreign=0, rejected=7)
+    fields = dict(token=token, status=status, count_a=a, count_b=b, dac=dac, cmd_seq=cmd_seq, rig_time_us=t, foreign=0, rejected=7)
     raw = encode(protocol.TELEMETRY, session, seq, **fields)
     assert decode_datagram(raw) == protocol.Frame(protocol.TELEMETRY, session, seq, fields)
     assert StreamDecoder().feed(raw) == [decode_datagram(raw)]
@@ -63,9 +70,9 @@ def test_telemetry_round_trip(session, seq, token, status, a, b, dac, cmd_seq, t
 def test_frames_split_across_reads_are_reassembled_on_a_stream_only():
     data = encode(protocol.COMMAND, 5, 1, flags=1, dac=100) + encode(protocol.SAMPLE, 5, 2, token=9)
     decoder = StreamDecoder()
-    frames = [f for i in range(len(data)) for f in decoder.feed(data[i:i + 1])]
+    frames = [f for i in range(len(data)) for f in decoder.feed(data[i : i + 1])]
     assert [f.seq for f in frames] == [1, 2]
-    with pytest.raises(FrameError, match="bad_length"):         # UDP: one frame per datagram, never two
+    with pytest.raises(FrameError, match="bad_length"):  # UDP: one frame per datagram, never two
         decode_datagram(data)
 
 
@@ -97,7 +104,7 @@ def test_v1_telemetry_is_recognised():
 def test_survives_random_bytes(noise, seq):
     """Random bytes never crash either decoder, and a valid frame after them is recovered on a stream."""
     decoder = StreamDecoder()
-    for frame in decoder.feed(noise):           # anything decoded from noise passed the CRC and has a known type
+    for frame in decoder.feed(noise):  # anything decoded from noise passed the CRC and has a known type
         assert frame.kind in protocol.PAYLOAD
     try:
         decode_datagram(noise)

@@ -19,6 +19,7 @@ behaviour tests judge that environment.
 Record (after a change that is meant to alter results): ``python tests/test_reference_csv.py record
 [SCENARIO ...]`` (it pins the numerics itself).
 """
+
 from __future__ import annotations
 
 import gzip
@@ -27,7 +28,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from pinned_numerics import PinnedWorker, digest, fingerprint, fingerprint_difference, pinned_env
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -51,8 +51,10 @@ def _recorded_fingerprint() -> dict:
 
 _DIFFERENCE = fingerprint_difference(_recorded_fingerprint(), fingerprint())
 
-pytestmark = pytest.mark.skipif(bool(_DIFFERENCE), reason=f"the references are bit for bit for the environment of "
-                                                        f"tests/data/reference/numerics.json; here: {_DIFFERENCE}")
+pytestmark = pytest.mark.skipif(
+    bool(_DIFFERENCE),
+    reason=f"the references are bit for bit for the environment of tests/data/reference/numerics.json; here: {_DIFFERENCE}",
+)
 
 
 def capped_scenario(tmp: Path, name: str):
@@ -61,8 +63,7 @@ def capped_scenario(tmp: Path, name: str):
 
     duration = load_scenario(SCENARIOS / f"{name}.toml").duration
     path = Path(tmp) / f"{name}.toml"
-    path.write_text(f'extends = "{(SCENARIOS / name).as_posix()}.toml"\nname = "{name}"\n'
-                    f"duration = {min(duration, CAP)!r}\n")
+    path.write_text(f'extends = "{(SCENARIOS / name).as_posix()}.toml"\nname = "{name}"\nduration = {min(duration, CAP)!r}\n')
     return load_scenario(path)
 
 
@@ -106,8 +107,7 @@ def check_case(pinned: PinnedWorker, name: str, mode: str, ordering: str = "gaus
         reference = f.read().splitlines()
     for i, (a, b) in enumerate(zip(reference, got["kept"])):
         assert a == b, f"{key}: kept row {i} differs:\n reference {a}\n now       {b}"
-    pytest.fail(f"{key}: the CSV differs from the reference ({len(got['kept'])} kept rows now, "
-                f"{len(reference)} in the reference)")
+    pytest.fail(f"{key}: the CSV differs from the reference ({len(got['kept'])} kept rows now, {len(reference)} in the reference)")
 
 
 @pytest.mark.slow

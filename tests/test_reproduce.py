@@ -1,4 +1,5 @@
 """`pendubot reproduce` on a test-only subset of claims; the page rendered in headless Chromium."""
+
 import json
 import os
 import re
@@ -8,12 +9,27 @@ import sys
 
 import pytest
 
+from pendubot.cli import main
 from pendubot.reproduce import reproduce
 from pendubot.studies.claims import CLAIMS, STARTS
-from pendubot.cli import main
 
-KEYS = {"id", "section", "quote", "metric", "report_value", "project_value", "verdict", "reason", "verdict_text",
-        "starts", "start_verdicts", "agreeing_starts", "borderline", "numbers", "variants"}
+KEYS = {
+    "id",
+    "section",
+    "quote",
+    "metric",
+    "report_value",
+    "project_value",
+    "verdict",
+    "reason",
+    "verdict_text",
+    "starts",
+    "start_verdicts",
+    "agreeing_starts",
+    "borderline",
+    "numbers",
+    "variants",
+}
 SUBSET = ("c6.1-equal", "c6.7-mpc2-5ms", "c5.3-drop-phid")
 
 
@@ -35,11 +51,11 @@ def test_claims_json_and_page(page):
         assert c["starts"] == STARTS[True][0] == len(c["start_verdicts"]) and data["starts"] == STARTS[True][0]
         assert c["agreeing_starts"] == c["start_verdicts"].count(c["verdict"])
         assert c["borderline"] == (c["agreeing_starts"] < c["starts"])
-        assert c["verdict_text"] == (f"{c['verdict']} (borderline: {c['agreeing_starts']} of {c['starts']} starts)"
-                                     if c["borderline"] else c["verdict"])
+        assert c["verdict_text"] == (
+            f"{c['verdict']} (borderline: {c['agreeing_starts']} of {c['starts']} starts)" if c["borderline"] else c["verdict"]
+        )
         spreads = [v for v in c["numbers"].values() if isinstance(v, dict)]
-        assert spreads and all(set(v) == {"value", "min", "max", "starts"} and len(v["starts"]) == c["starts"]
-                               for v in spreads)
+        assert spreads and all(set(v) == {"value", "min", "max", "starts"} and len(v["starts"]) == c["starts"] for v in spreads)
     # the report's MPC-2 at 5 ms is measurably worse than MPC-1
     verdicts = {c["id"]: c["verdict"] for c in data["claims"]}
     assert verdicts["c6.7-mpc2-5ms"] == "reproduced"
@@ -62,8 +78,15 @@ def test_unknown_claim_is_a_one_line_error(capsys, tmp_path):
     assert not (tmp_path / "x").exists()
 
 
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                  "--disable-component-update", "--no-first-run", "--disable-sync"]
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--no-first-run",
+    "--disable-sync",
+]
 
 
 @pytest.mark.slow
@@ -76,9 +99,20 @@ def test_page_renders_in_headless_chromium_with_every_image_loaded(page, tmp_pat
     n_images = len(re.findall(r"<img ", html))
     assert n_images >= 2
     profile = tmp_path / "profile"
-    dom = subprocess.run([chromium, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--virtual-time-budget=10000",
-                          "--dump-dom", (out / "index.html").as_uri()],
-                         capture_output=True, text=True, timeout=120, check=True).stdout
+    dom = subprocess.run(
+        [
+            chromium,
+            *CHROMIUM_FLAGS,
+            f"--user-data-dir={profile}",
+            "--virtual-time-budget=10000",
+            "--dump-dom",
+            (out / "index.html").as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    ).stdout
     # the page's own script marks the body once every img is complete with naturalWidth > 0
     assert 'data-images-loaded="yes"' in dom, dom[:300]
     assert f'data-image-count="{n_images}"' in dom
@@ -87,9 +121,14 @@ def test_page_renders_in_headless_chromium_with_every_image_loaded(page, tmp_pat
 #: Two numerics settings: this CPU's own kernels, and those of a CPU without AVX-512 (OpenBLAS's Haswell kernels,
 #: numpy's AVX2 loops) whose libm takes no FMA variants. These change the last bits of every run on any x86-64
 #: CPU with FMA; they must be set before the process starts (the Dask workers inherit them).
-NUMERICS = {"native": {}, "haswell-no-fma": {"OPENBLAS_CORETYPE": "Haswell",
-                                             "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",
-                                             "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX512F"}}
+NUMERICS = {
+    "native": {},
+    "haswell-no-fma": {
+        "OPENBLAS_CORETYPE": "Haswell",
+        "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",
+        "GLIBC_TUNABLES": "glibc.cpu.hwcaps=-AVX2,-FMA,-AVX512F",
+    },
+}
 #: An amplitude ratio and a balanced/lost outcome whose single-start verdicts differed between an AVX-512 machine
 #: and an AVX2 one, and an excursion ratio.
 NUMERICS_SUBSET = ("c6.4-nlc-heavy", "c6.6-ffgain", "c6.1-equal")
@@ -103,8 +142,9 @@ def test_verdicts_agree_under_another_cpus_numerics(tmp_path):
         env = {k: v for k, v in os.environ.items() if k not in NUMERICS["haswell-no-fma"]} | extra
         out = tmp_path / name
         args = [sys.executable, "-m", "pendubot.cli", "reproduce", "--quick", "--out", str(out)]
-        subprocess.run(args + [a for c in NUMERICS_SUBSET for a in ("--only", c)], env=env, check=True,
-                       capture_output=True, text=True, timeout=1200)
+        subprocess.run(
+            args + [a for c in NUMERICS_SUBSET for a in ("--only", c)], env=env, check=True, capture_output=True, text=True, timeout=1200
+        )
         results[name] = {c["id"]: c for c in json.loads((out / "claims.json").read_text())["claims"]}
     native, other = results["native"], results["haswell-no-fma"]
     assert set(native) == set(other) == set(NUMERICS_SUBSET)

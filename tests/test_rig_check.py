@@ -1,5 +1,6 @@
 """``pendubot rig-check`` (cosim/hil/bringup.py) against the emulator, rig-sim and QEMU, and against
 emulated wiring faults; the emulator's link latency and the master's stop that names it."""
+
 from __future__ import annotations
 
 import json
@@ -12,9 +13,8 @@ import tty
 from pathlib import Path
 
 import pytest
-
-from test_hil import Emulator, hil
 from test_firmware import BUILD, make, realtime, require, require_cmocka
+from test_hil import Emulator, hil
 
 from cosim.hil.emulator import FTDI_PACKET_BYTES, LinkLatency
 
@@ -32,8 +32,12 @@ ATTEMPTS = 3
 
 
 def rig_check(out: Path, spec: str, *extra) -> tuple[subprocess.CompletedProcess, dict]:
-    result = subprocess.run([sys.executable, "-m", "pendubot.cli", "rig-check", "--rig", spec, "--yes", "--out",
-                             str(out), *extra], capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [sys.executable, "-m", "pendubot.cli", "rig-check", "--rig", spec, "--yes", "--out", str(out), *extra],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     path = out / "rig_check.json"
     return result, json.loads(path.read_text()) if path.exists() else {}
 
@@ -77,39 +81,51 @@ def conclusive(tmp_path: Path, start, *extra) -> tuple[subprocess.CompletedProce
 
 def emulator(*extra):
     """A ``start`` for :func:`conclusive`: the emulator on UDP, both links hanging."""
+
     def start(folder: Path):
         emu = Emulator(folder, ["--udp", "127.0.0.1:0"], [*HANGING, *PATIENT_WATCHDOG, *extra])
         return emu.spec, emu.stop
+
     return start
 
 
 def test_the_link_latency_holds_answers_until_the_timer_expires():
     link = LinkLatency(16.0, t0_ns=0)
     assert link.hold(b"x" * 34, "peer", now_ns=3_000_000) == []
-    assert link.due_ns == 16_000_000                                  # the next expiry of the free-running timer
+    assert link.due_ns == 16_000_000  # the next expiry of the free-running timer
     assert link.release() == [(b"x" * 34, "peer")] and link.due_ns is None
     assert link.hold(b"a" * 34, 1, now_ns=17_000_000) == [] and link.due_ns == 32_000_000
-    out = link.hold(b"b" * (FTDI_PACKET_BYTES - 34), 1, now_ns=18_000_000)   # a full USB packet leaves at once
+    out = link.hold(b"b" * (FTDI_PACKET_BYTES - 34), 1, now_ns=18_000_000)  # a full USB packet leaves at once
     assert out == [(b"a" * 34, 1), (b"b" * (FTDI_PACKET_BYTES - 34), 1)] and link.due_ns is None
 
 
-@pytest.mark.parametrize("args, expected", [
-    (["--link-latency-ms", "-1"], "--link-latency-ms"), (["--link-latency-ms", "nan"], "--link-latency-ms"),
-    (["--link-latency-ms", "usb"], "--link-latency-ms"), (["--reverse", "arm"], "--reverse"),
-])
+@pytest.mark.parametrize(
+    "args, expected",
+    [
+        (["--link-latency-ms", "-1"], "--link-latency-ms"),
+        (["--link-latency-ms", "nan"], "--link-latency-ms"),
+        (["--link-latency-ms", "usb"], "--link-latency-ms"),
+        (["--reverse", "arm"], "--reverse"),
+    ],
+)
 def test_emulator_refuses_bad_wiring_options(args, expected):
-    result = subprocess.run([sys.executable, "-m", "pendubot.cli", "rig-emulator", *args], capture_output=True,
-                            text=True, timeout=60)
+    result = subprocess.run([sys.executable, "-m", "pendubot.cli", "rig-emulator", *args], capture_output=True, text=True, timeout=60)
     assert result.returncode == 2 and result.stderr.count("\n") == 1 and expected in result.stderr, result.stderr
 
 
-@pytest.mark.parametrize("args, option", [(["--rig", "tcp:1"], "--rig"), (["--rig", "udp:127.0.0.1:9", "--scenario",
-                                                                           "no_such"], "no_such"),
-                                          (["--rig", "udp:127.0.0.1:9", "--timeout-ms", "0"], "--timeout-ms"),
-                                          (["--rig", "udp:127.0.0.1:9", "--max-overruns", "-1"], "--max-overruns")])
+@pytest.mark.parametrize(
+    "args, option",
+    [
+        (["--rig", "tcp:1"], "--rig"),
+        (["--rig", "udp:127.0.0.1:9", "--scenario", "no_such"], "no_such"),
+        (["--rig", "udp:127.0.0.1:9", "--timeout-ms", "0"], "--timeout-ms"),
+        (["--rig", "udp:127.0.0.1:9", "--max-overruns", "-1"], "--max-overruns"),
+    ],
+)
 def test_rig_check_refuses_bad_options_before_anything_is_sent(tmp_path, args, option):
-    result = subprocess.run([sys.executable, "-m", "pendubot.cli", "rig-check", *args, "--out", str(tmp_path / "o")],
-                            capture_output=True, text=True, timeout=60)
+    result = subprocess.run(
+        [sys.executable, "-m", "pendubot.cli", "rig-check", *args, "--out", str(tmp_path / "o")], capture_output=True, text=True, timeout=60
+    )
     assert result.returncode == 2 and result.stderr.count("\n") == 1 and option in result.stderr, result.stderr
     assert not (tmp_path / "o").exists()
 
@@ -118,7 +134,7 @@ def test_rig_check_without_a_rig_fails_the_link_and_writes_its_report(tmp_path):
     result, report = rig_check(tmp_path / "o", "udp:127.0.0.1:9", "--no-rt")
     assert result.returncode == 1, result.stderr
     assert list(failures(report)) == ["link.session"] and "no OPEN_ACK" in report["checks"][0]["detail"]
-    assert [c["verdict"] for c in report["checks"][1:]] == ["skip", "skip"]          # sensors, motor not run
+    assert [c["verdict"] for c in report["checks"][1:]] == ["skip", "skip"]  # sensors, motor not run
     assert "link.session: check the cable" in result.stdout
 
 
@@ -128,7 +144,7 @@ def test_the_master_stops_naming_the_latency_timer(tmp_path, transport):
     """A 16 ms latency timer (the FTDI default) makes the 10 ms sensor timeout or the 5 ms period fail."""
     emu = Emulator(tmp_path, list(transport), ["--link-latency-ms", "ftdi", *PATIENT_WATCHDOG])
     try:
-        result = hil(tmp_path, tmp_path, emu.spec, 3, "--mode", "inprocess")       # no FMUs in-process
+        result = hil(tmp_path, tmp_path, emu.spec, 3, "--mode", "inprocess")  # no FMUs in-process
     finally:
         emu.stop()
     assert result.returncode == 1, result.stderr
@@ -141,10 +157,19 @@ def test_rig_check_passes_against_the_emulator(tmp_path):
     result, report, out = conclusive(tmp_path, emulator(), *TOLERANT)
     assert result.returncode == 0, result.stdout + result.stderr
     verdicts = {f"{c['stage']}.{c['name']}": c["verdict"] for c in report["checks"]}
-    for name in ("link.session", "link.configuration", "sensors.noise", "sensors.hanging_zero", "motor.dead_band",
-                 "motor.sign", "motor.direction_a", "motor.direction_b", "motor.acceleration"):
+    for name in (
+        "link.session",
+        "link.configuration",
+        "sensors.noise",
+        "sensors.hanging_zero",
+        "motor.dead_band",
+        "motor.sign",
+        "motor.direction_a",
+        "motor.direction_b",
+        "motor.acceleration",
+    ):
         assert verdicts[name] == "pass", (name, report["checks"])
-    assert verdicts["watchdog.watchdog"] in ("pass", "warn")          # warn: fired late on a loaded machine
+    assert verdicts["watchdog.watchdog"] in ("pass", "warn")  # warn: fired late on a loaded machine
     assert report["verdict"] == "pass" and (out / "rig_check.png").stat().st_size > 10_000
     rows = (out / "rig_check.csv").read_text().splitlines()
     assert {r.split(",")[0] for r in rows[1:]} == {"link", "sensors", "motor", "watchdog"}
@@ -165,7 +190,7 @@ def test_rig_check_finds_each_wiring_fault_and_prints_its_fix(tmp_path, wiring, 
     assert result.returncode == 1, result.stdout + result.stderr
     assert list(failures(report)) == [check], report["checks"]
     assert f"  {check}: " in result.stdout and fix in result.stdout, result.stdout
-    if check == "link.response_time":                     # the later stages are not run on a failed link
+    if check == "link.response_time":  # the later stages are not run on a failed link
         assert [c["verdict"] for c in report["checks"] if c["stage"] != "link"] == ["skip", "skip"]
 
 
@@ -175,9 +200,20 @@ def _firmware_rig(tmp_path: Path, kind: str):
         args = [str(BUILD / "host" / "rig-sim"), "--udp", "127.0.0.1:0", *HANGING]
         preexec = None
     else:
-        args = ["qemu-system-arm", "-M", "netduinoplus2", "-nographic", "-monitor", "none", "-serial", "pty",
-                "-serial", f"file:{tmp_path / 'events.csv'}", "-kernel",
-                str(BUILD / "netduinoplus2-hanging" / "rig-pil.elf")]
+        args = [
+            "qemu-system-arm",
+            "-M",
+            "netduinoplus2",
+            "-nographic",
+            "-monitor",
+            "none",
+            "-serial",
+            "pty",
+            "-serial",
+            f"file:{tmp_path / 'events.csv'}",
+            "-kernel",
+            str(BUILD / "netduinoplus2-hanging" / "rig-pil.elf"),
+        ]
         preexec = realtime
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, preexec_fn=preexec)
     found = re.search(r"(/dev/pts/\d+|udp:[\d.]+:\d+)", proc.stdout.readline())
@@ -185,11 +221,11 @@ def _firmware_rig(tmp_path: Path, kind: str):
     spec = found.group(1) if found.group(1).startswith("udp") else f"serial:{found.group(1)}"
     keeper = None
     if spec.startswith("serial:"):
-        keeper = os.open(spec[7:], os.O_RDWR | os.O_NOCTTY)     # QEMU stops reading the pty on a hang-up
+        keeper = os.open(spec[7:], os.O_RDWR | os.O_NOCTTY)  # QEMU stops reading the pty on a hang-up
         tty.setraw(keeper)
         from cosim.hil.rig import RigSetupError, open_rig
 
-        rig = open_rig(spec)                # until QEMU has noticed the pty reader (within about a second)
+        rig = open_rig(spec)  # until QEMU has noticed the pty reader (within about a second)
         for _ in range(20):
             try:
                 rig.open()
@@ -210,6 +246,7 @@ def test_rig_check_passes_against_the_firmware(tmp_path, kind):
     else:
         require("arm-none-eabi-gcc", "qemu-system-arm", "make")
         make("qemu-hanging")
+
     def start(folder: Path):
         proc, spec, keeper = _firmware_rig(folder, kind)
 
@@ -218,13 +255,15 @@ def test_rig_check_passes_against_the_firmware(tmp_path, kind):
             proc.wait(10)
             if keeper is not None:
                 os.close(keeper)
+
         return spec, stop
 
     result, report, _ = conclusive(tmp_path, start, *TOLERANT)
     assert result.returncode == 0, result.stdout + result.stderr
     assert report["open"]["watchdog_ms"] == 50 and not failures(report)
     assert {c["name"]: c["verdict"] for c in report["checks"] if c["stage"] == "motor"} == dict.fromkeys(
-        ("dead_band", "sign", "direction_a", "direction_b", "acceleration"), "pass")
+        ("dead_band", "sign", "direction_a", "direction_b", "acceleration"), "pass"
+    )
 
 
 class HandRig:
@@ -250,17 +289,37 @@ class HandRig:
             self.counts[i] += max(-100, min(100, self.target[i] - self.counts[i]))
         a, b = (wrap_counts(c * (-1 if self.reverse == i else 1), 14) for i, c in enumerate(self.counts))
         now = time.monotonic_ns()
-        return Reading(protocol.Frame(protocol.TELEMETRY, 1, 0, dict(
-            token=0, status=protocol.STATUS_ENABLED if self.enabled else 0, count_a=a, count_b=b, dac=self.dac,
-            cmd_seq=self.cmd_seq, rig_time_us=(now // 1000) & 0xFFFFFFFF, foreign=0, rejected=0)), 100_000, now)
+        return Reading(
+            protocol.Frame(
+                protocol.TELEMETRY,
+                1,
+                0,
+                dict(
+                    token=0,
+                    status=protocol.STATUS_ENABLED if self.enabled else 0,
+                    count_a=a,
+                    count_b=b,
+                    dac=self.dac,
+                    cmd_seq=self.cmd_seq,
+                    rig_time_us=(now // 1000) & 0xFFFFFFFF,
+                    foreign=0,
+                    rejected=0,
+                ),
+            ),
+            100_000,
+            now,
+        )
 
     def settled(self):
         return self.counts == self.target
 
 
-@pytest.mark.realtime                 # the stage paces itself at 5 ms (about 5 s each), no process is started
-@pytest.mark.parametrize("reverse, failed", [(None, []), (0, ["direction_a"]), (1, ["direction_b", "counts_per_turn"])],
-                         ids=["as-wired", "encoder-a-reversed", "encoder-b-reversed"])
+@pytest.mark.realtime  # the stage paces itself at 5 ms (about 5 s each), no process is started
+@pytest.mark.parametrize(
+    "reverse, failed",
+    [(None, []), (0, ["direction_a"]), (1, ["direction_b", "counts_per_turn"])],
+    ids=["as-wired", "encoder-a-reversed", "encoder-b-reversed"],
+)
 def test_the_operator_turns_each_link_by_hand(reverse, failed):
     """The sensors stage with an operator: each prompt moves the links (a quarter turn of the arm, of the
     pendulum, back, a full turn of the pendulum); Enter once they are there."""
@@ -289,13 +348,13 @@ def test_the_operator_turns_each_link_by_hand(reverse, failed):
     assert check.sensors() == (not failed)
     verdicts = {v.name: v.verdict for v in check.verdicts}
     assert verdicts == {"noise": "pass", "hanging_zero": "pass"} | {
-        name: "fail" if name in failed else "pass" for name in ("direction_a", "direction_b", "counts_per_turn")}
+        name: "fail" if name in failed else "pass" for name in ("direction_a", "direction_b", "counts_per_turn")
+    }
     if failed:
-        assert "counts backwards: swap its A and B channels" in next(v.fix for v in check.verdicts
-                                                                       if v.name == failed[0])
+        assert "counts backwards: swap its A and B channels" in next(v.fix for v in check.verdicts if v.name == failed[0])
 
 
-@pytest.mark.realtime                 # the link stage paces 400 SAMPLEs at 5 ms, no process is started
+@pytest.mark.realtime  # the link stage paces 400 SAMPLEs at 5 ms, no process is started
 @pytest.mark.parametrize("fix", [False, True], ids=["reported", "fixed"])
 def test_the_adapters_latency_timer_is_read_named_and_fixed(tmp_path, monkeypatch, fix):
     """A USB-serial adapter's sysfs latency_timer (here a file in tmp_path, the port a symlink to its tty):

@@ -1,9 +1,10 @@
 """Region of attraction: grid points, success maps, heat maps and the catch boundary (slow: 18 runs)."""
+
 import pytest
 
+from pendubot.cli import main
 from pendubot.studies import roa
 from pendubot.studies import robustness as rb
-from pendubot.cli import main
 
 
 def test_points_span_the_grid_and_slices():

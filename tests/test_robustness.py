@@ -1,14 +1,14 @@
 """Robustness benchmark: controllers table, channel wiring, grids, scores; the --quick table (slow)."""
+
 import math
 
 import numpy as np
-
 import pyarrow as pa
 import pytest
 
 from cosim.scenario import load_scenario
-from pendubot.studies import robustness as rb
 from pendubot.cli import main
+from pendubot.studies import robustness as rb
 
 
 def test_every_controller_of_the_table_loads_at_every_h_sub():
@@ -32,10 +32,14 @@ def test_points_cover_the_grids_and_every_point_is_a_valid_scenario():
     g = rb.QUICK_GRIDS
     points = rb.points(configs, g)
     per_criterion = {c: sum(p.params["criterion"] == c for p in points) for c in rb.CRITERIA}
-    assert per_criterion == {"model": sum(len(values) for _, values in g.model), "vel_noise": len(g.vel_noise) * g.noise_repeats,
-                             "volt_noise": len(g.volt_noise) * g.noise_repeats,
-                             "volt_response": len(g.volt_response), "delay": len(g.delay),
-                             "perturbation": g.perturbations}
+    assert per_criterion == {
+        "model": sum(len(values) for _, values in g.model),
+        "vel_noise": len(g.vel_noise) * g.noise_repeats,
+        "volt_noise": len(g.volt_noise) * g.noise_repeats,
+        "volt_response": len(g.volt_response),
+        "delay": len(g.delay),
+        "perturbation": g.perturbations,
+    }
     assert len({p.run_id for p in points}) == len(points)
     for p in points:
         scenario = load_scenario(configs[0].scenario, overrides=p.overrides)
@@ -44,20 +48,28 @@ def test_points_cover_the_grids_and_every_point_is_a_valid_scenario():
 
 def test_errors_apply_to_the_plant_only_and_channels_sit_on_the_right_signals():
     configs = rb.select(rb.load_controllers(), ["nlc"], [0.005])
-    points = {(p.params["criterion"], p.params["parameter"], p.params["value"]): p
-              for p in rb.points(configs, rb.QUICK_GRIDS)}
+    points = {(p.params["criterion"], p.params["parameter"], p.params["value"]): p for p in rb.points(configs, rb.QUICK_GRIDS)}
     s = load_scenario(configs[0].scenario, overrides=points[("model", "J1", 1.5)].overrides)
     assert s.nodes["plant"].parameters["J1"] == pytest.approx(0.33)
     assert all("J1" not in n.parameters for name, n in s.nodes.items() if name != "plant")
     s = load_scenario(configs[0].scenario, overrides=points[("delay", "", 0.02)].overrides)
     edges = {(str(a), str(b)) for a, b in s.connections}
-    assert {("plant.phi_meas", "meas_phi.u"), ("meas_phi.y", "filter.phi_meas"),
-            ("plant.psi_meas", "meas_psi.u"), ("meas_psi.y", "filter.psi_meas")} <= edges
+    assert {
+        ("plant.phi_meas", "meas_phi.u"),
+        ("meas_phi.y", "filter.phi_meas"),
+        ("plant.psi_meas", "meas_psi.u"),
+        ("meas_psi.y", "filter.psi_meas"),
+    } <= edges
     assert s.nodes["meas_phi"].parameters["transport_delay"] == 0.02
     s = load_scenario(configs[0].scenario, overrides=points[("vel_noise", "", 0.5)].overrides)
     edges = {(str(a), str(b)) for a, b in s.connections}
-    assert {("filter.phid", "vel_phi.u"), ("vel_phi.y", "outer.phid"), ("vel_phi.y", "inner.phid"),
-            ("vel_psi.y", "outer.psid"), ("filter.phi", "outer.phi")} <= edges
+    assert {
+        ("filter.phid", "vel_phi.u"),
+        ("vel_phi.y", "outer.phid"),
+        ("vel_phi.y", "inner.phid"),
+        ("vel_psi.y", "outer.psid"),
+        ("filter.phi", "outer.phi"),
+    } <= edges
     assert s.nodes["vel_phi"].parameters["seed"] != s.nodes["vel_psi"].parameters["seed"]
     s = load_scenario(configs[0].scenario, overrides=points[("volt_response", "", 0.1)].overrides)
     edges = {(str(a), str(b)) for a, b in s.connections}
@@ -69,13 +81,12 @@ def test_noise_levels_pass_on_a_majority_and_the_score_is_the_mean():
     rows = []
 
     def row(criterion, value, success, status="ok"):
-        rows.append({"controller": "nlc", "h_sub": 0.2, "criterion": criterion, "value": value, "success": success,
-                     "status": status})
+        rows.append({"controller": "nlc", "h_sub": 0.2, "criterion": criterion, "value": value, "success": success, "status": status})
 
     for s in (True, True, False):
-        row("vel_noise", 0.1, s)             # 2 of 3: the level passes
+        row("vel_noise", 0.1, s)  # 2 of 3: the level passes
     for s in (True, False, False):
-        row("vel_noise", 0.2, s)             # 1 of 3: fails
+        row("vel_noise", 0.2, s)  # 1 of 3: fails
     row("model", 1.0, True)
     row("model", 1.5, None, status="timeout")  # a timeout counts as a failure
     for c in ("volt_noise", "volt_response", "delay", "perturbation"):
@@ -105,7 +116,7 @@ def test_quick_prints_the_score_table_of_four_controllers_at_two_h_sub(tmp_path,
     for line in lines[1:]:
         fractions = [float(x) for x in line.split(",")[2:9]]
         assert all(0.0 <= f <= 1.0 for f in fractions) and not any(math.isnan(f) for f in fractions)
-        assert line.split(",")[-1] == "0"                  # no error or timeout rows
+        assert line.split(",")[-1] == "0"  # no error or timeout rows
         # Factor 1.0 is the nominal plant for each of the 8 parameters, and every nominal run of these
         # eight configurations balances (measured, docs/robustness.md): at least 8 of the 40 model runs pass.
         assert fractions[0] >= 8 / 40
@@ -118,8 +129,11 @@ def test_channel_points_run_in_fmu_mode_like_in_process(tmp_path):
     from pendubot.studies.sweep_results import read_results
 
     configs = rb.select(rb.load_controllers(), ["nlc"], [0.005])
-    chosen = [p for p in rb.points(configs, rb.QUICK_GRIDS)
-              if (p.params["criterion"], p.params["value"]) in (("delay", 0.02), ("volt_response", 0.55))]
+    chosen = [
+        p
+        for p in rb.points(configs, rb.QUICK_GRIDS)
+        if (p.params["criterion"], p.params["value"]) in (("delay", 0.02), ("volt_response", 0.55))
+    ]
     assert len(chosen) == 2
     tables = {}
     for mode in ("fmu", "inprocess"):
@@ -157,7 +171,7 @@ def test_pulse_tables_map_the_joint_torques_onto_the_arm_and_pendulum_coordinate
     tables = rb.pulse_tables(pulses, rb.DURATION)
 
     def gauss(p, t):
-        return p.amplitude * np.exp(-((t - p.centre) ** 2) / (2 * p.sigma ** 2))
+        return p.amplitude * np.exp(-((t - p.centre) ** 2) / (2 * p.sigma**2))
 
     for name, signs in (("tau_arm", (1, -1, -1)), ("tau_d", (0, 1, 1))):
         table = dict((round(t / 0.005), v) for t, v in tables[name])
@@ -185,15 +199,16 @@ def test_leaderboard_protocol_runs_the_double_pendulum_pendubot_everywhere_and_l
     assert model["b1"] == pytest.approx(np.linspace(0.0, 0.1, 11)) and len(model["cf1"]) == 11
     assert all(len(model[k]) == 21 for k in ("m1r1", "I1", "m2r2", "m2", "I2"))
     delays = [p.params["value"] for p in points if p.params["criterion"] == "delay"]
-    assert delays == pytest.approx([0.0, 0.01, 0.02, 0.03, 0.04])            # whole 5 ms ticks of 0-40 ms
+    assert delays == pytest.approx([0.0, 0.01, 0.02, 0.03, 0.04])  # whole 5 ms ticks of 0-40 ms
     assert max(p.params["value"] for p in points if p.params["criterion"] == "volt_response") < 2.0
     assert sum(p.params["criterion"] == "vel_noise" for p in points) == 21 * 10
-    s = load_scenario(configs[0].scenario, overrides=next(p for p in points if p.params["parameter"] == "m2r2"
-                                                           and p.params["value"] < 0.15).overrides)
+    s = load_scenario(
+        configs[0].scenario, overrides=next(p for p in points if p.params["parameter"] == "m2r2" and p.params["value"] < 0.15).overrides
+    )
     dp = rb.eq21_parameters(rb.LEADERBOARD_PENDUBOT)
     for name, node in s.nodes.items():
         if name != "plant" and "J1" in node.parameters:
-            assert node.parameters["J"] == pytest.approx(dp["J"])            # controllers keep the nominal model
+            assert node.parameters["J"] == pytest.approx(dp["J"])  # controllers keep the nominal model
     assert s.nodes["plant"].parameters["J"] == pytest.approx(0.2 * 0.119964991432)
     assert s.nodes["plant"].parameters["g2"] == pytest.approx(9.81 * 0.119964991432)
     assert s.nodes["plant"].parameters["b"] == pytest.approx(6.0 / 5.0)
@@ -208,11 +223,10 @@ def test_protocol_names_of_the_cli_are_the_protocols():
 @pytest.mark.slow
 def test_leaderboard_quick_scores_the_swing_up_cascade(tmp_path, capsys):
     out = tmp_path / "lb"
-    assert main(["robustness", "--protocol", "leaderboard", "--quick", "--out", str(out), "--workers", "1",
-                 "--no-progress"]) == 0
+    assert main(["robustness", "--protocol", "leaderboard", "--quick", "--out", str(out), "--workers", "1", "--no-progress"]) == 0
     assert "| Swing-up + NLC | 0.005 |" in capsys.readouterr().out
     row = (out / "scores.csv").read_text().splitlines()[1].split(",")
-    assert row[-1] == "0"                                                  # no error or timeout rows
+    assert row[-1] == "0"  # no error or timeout rows
     # The nominal swing-up and balance reaches the goal (from 11 starts phi0 = pi + k 1e-6, k = -5..5,
     # for su_nlc and su_lqr alike: caught at 0.72 s); the model runs at Ir = b2 = cf2 = 0 are nominal.
     from pendubot.studies.sweep_results import read_results
@@ -223,13 +237,16 @@ def test_leaderboard_quick_scores_the_swing_up_cascade(tmp_path, capsys):
     assert float(row[2]) >= 3 / 34
 
 
-@pytest.mark.parametrize("final, expected", [
-    ((2 * math.pi + 0.1, 0.5, 2 * math.pi, 0.2), True),     # a turn more of both links is upright
-    ((0.3, 0.0, -0.1, 0.0), False),                         # elbow angle phi - psi = 0.4 > 0.35
-    ((0.0, 1.5, 0.0, 0.6), True),                           # elbow velocity 0.9 < 1
-    ((0.0, 1.7, 0.0, 0.6), False),                          # elbow velocity 1.1
-    ((0.0, 0.0, 0.0, -1.05), False),                        # shoulder velocity
-])
+@pytest.mark.parametrize(
+    "final, expected",
+    [
+        ((2 * math.pi + 0.1, 0.5, 2 * math.pi, 0.2), True),  # a turn more of both links is upright
+        ((0.3, 0.0, -0.1, 0.0), False),  # elbow angle phi - psi = 0.4 > 0.35
+        ((0.0, 1.5, 0.0, 0.6), True),  # elbow velocity 0.9 < 1
+        ((0.0, 1.7, 0.0, 0.6), False),  # elbow velocity 1.1
+        ((0.0, 0.0, 0.0, -1.05), False),  # shoulder velocity
+    ],
+)
 def test_goal_success_is_the_leaderboards_final_state_check_in_its_joint_coordinates(final, expected):
     from cosim.graph import Outcome, Stop
     from pendubot.studies.sweep_metrics import Criteria, compute
@@ -238,7 +255,8 @@ def test_goal_success_is_the_leaderboards_final_state_check_in_its_joint_coordin
     columns = {"time": np.array([0.0, 0.005])}
     for name, value in zip(("phi", "phid", "psi", "psid"), final):
         columns[f"plant.{name}"] = np.array([3.0, value])
-    assert compute(["goal_success"], columns, scenario, Outcome(1, Stop.COMPLETED, "completed"), Criteria()) \
-        == {"goal_success": expected}
-    assert compute(["goal_success"], columns, scenario, Outcome(1, Stop.LOSS_OF_CONTROL, "loss of control"), Criteria()) \
-        ["goal_success"] is False
+    assert compute(["goal_success"], columns, scenario, Outcome(1, Stop.COMPLETED, "completed"), Criteria()) == {"goal_success": expected}
+    assert (
+        compute(["goal_success"], columns, scenario, Outcome(1, Stop.LOSS_OF_CONTROL, "loss of control"), Criteria())["goal_success"]
+        is False
+    )

@@ -1,10 +1,11 @@
 """Scenario files: every shipped scenario loads; every bad input gets a one-line error naming file and field."""
+
 import math
 from pathlib import Path
 
 import pytest
-
 from conftest import SCENARIOS
+
 from cosim.scenario import ScenarioError, execution_order, load_scenario
 from pendubot.cli import main
 
@@ -17,11 +18,11 @@ def test_shipped_scenarios_load(path):
     assert s.name == path.stem and s.duration >= 10.0 and s.description
     order = execution_order(s.nodes, s.connections)
     assert order[0] == "filter" and order[-1] == "plant"
-    if "inner" in s.nodes:                  # the cascades; the full-state LQR (lqr4_5ms) has no inner loop
+    if "inner" in s.nodes:  # the cascades; the full-state LQR (lqr4_5ms) has no inner loop
         assert order.index("outer") < order.index("inner")
-    if "supervisor" in s.nodes:             # the supervisor guards the arm; the scenario sets no limit
+    if "supervisor" in s.nodes:  # the supervisor guards the arm; the scenario sets no limit
         assert s.limits == {}
-    elif "exc" in s.nodes:                  # an identification experiment: the arm's distance from hanging
+    elif "exc" in s.nodes:  # an identification experiment: the arm's distance from hanging
         assert [(str(p), v) for p, v in s.limits.items()] == [("exc.excursion", 1.5)]
     else:
         assert s.limits == {next(p for p in s.limits): math.pi / 2}
@@ -37,31 +38,43 @@ BAD = {
     "unknown FMU": ('[nodes.outer]\nfmu = "mpc9"\n', "nodes.outer.fmu: unknown FMU 'mpc9'"),
     "unknown node": ('connections = [["plant.phi_meas", "flter.phi_meas"]]\n', "connections[0][1]: unknown node 'flter'"),
     "unknown variable": ('record = ["plant.theta"]\n', "record[0]: 'plant.theta': plant has no input or output 'theta'"),
-    "input to input": ('connections = [["filter.phi_meas", "plant.u"]]\n',
-                       "connections[0][0]: mismatched causality: 'filter.phi_meas' is an input, expected an output"),
-    "output to output": ('connections = [["plant.phi", "filter.phi"]]\n',
-                         "connections[0][1]: mismatched causality: 'filter.phi' is an output, expected an input"),
-    "unconnected input": ('connections = [["plant.phi_meas", "filter.phi_meas"]]\n',
-                          "nodes.plant: unconnected input 'plant.u' (motor voltage command ubar)"),
-    "rate not a multiple": ('[nodes.outer]\nperiod = 0.007\n', "nodes.outer.period: must be a positive integer multiple of 5 ms"),
-    "rate zero": ('[nodes.outer]\nperiod = 0.0\n', "nodes.outer.period: must be a positive integer multiple of 5 ms"),
-    "rate negative": ('[nodes.outer]\nperiod = -0.005\n', "nodes.outer.period: must be a positive"),
-    "eps zero": ('[nodes.inner.parameters]\neps = 0.0\n', "nodes.inner.parameters.eps: must be > 0"),
-    "eps negative": ('[nodes.inner.parameters]\neps = -0.05\n', "nodes.inner.parameters.eps: must be > 0"),
-    "non-PSD Q": ('[nodes.outer]\nfmu = "lqr"\nparameters = { candidate = 0, q11 = 1.0, q12 = 2.0, q22 = 1.0 }\n',
-                  "nodes.outer.parameters.Q: must be positive semi-definite"),
-    "unknown parameter": ('[nodes.inner.parameters]\nepsilon = 0.05\n', "nodes.inner.parameters.epsilon: unknown parameter"),
+    "input to input": (
+        'connections = [["filter.phi_meas", "plant.u"]]\n',
+        "connections[0][0]: mismatched causality: 'filter.phi_meas' is an input, expected an output",
+    ),
+    "output to output": (
+        'connections = [["plant.phi", "filter.phi"]]\n',
+        "connections[0][1]: mismatched causality: 'filter.phi' is an output, expected an input",
+    ),
+    "unconnected input": (
+        'connections = [["plant.phi_meas", "filter.phi_meas"]]\n',
+        "nodes.plant: unconnected input 'plant.u' (motor voltage command ubar)",
+    ),
+    "rate not a multiple": ("[nodes.outer]\nperiod = 0.007\n", "nodes.outer.period: must be a positive integer multiple of 5 ms"),
+    "rate zero": ("[nodes.outer]\nperiod = 0.0\n", "nodes.outer.period: must be a positive integer multiple of 5 ms"),
+    "rate negative": ("[nodes.outer]\nperiod = -0.005\n", "nodes.outer.period: must be a positive"),
+    "eps zero": ("[nodes.inner.parameters]\neps = 0.0\n", "nodes.inner.parameters.eps: must be > 0"),
+    "eps negative": ("[nodes.inner.parameters]\neps = -0.05\n", "nodes.inner.parameters.eps: must be > 0"),
+    "non-PSD Q": (
+        '[nodes.outer]\nfmu = "lqr"\nparameters = { candidate = 0, q11 = 1.0, q12 = 2.0, q22 = 1.0 }\n',
+        "nodes.outer.parameters.Q: must be positive semi-definite",
+    ),
+    "unknown parameter": ("[nodes.inner.parameters]\nepsilon = 0.05\n", "nodes.inner.parameters.epsilon: unknown parameter"),
     "wrong type": ('[nodes.inner.parameters]\neps = "fast"\n', "nodes.inner.parameters.eps: expected Real"),
     "malformed TOML": ('[nodes.outer\nfmu = "nlc"\n', "malformed TOML"),
-    "delay": ('[nodes.outer]\ndelay = 2\n', "nodes.outer.delay: must be 0 or 1"),
-    "double drive": ('connections = [["plant.phi_meas", "filter.phi_meas"], ["plant.psi_meas", "filter.phi_meas"]]\n',
-                     "connections[1][1]: input 'filter.phi_meas' is already driven by connections[0]"),
-    "duration": ('duration = 1.0001\n', "duration: must be a positive integer multiple of 5 ms"),
-    "unknown key": ('stop_time = 3.0\n', "stop_time: unknown key"),
-    "disturbance on driven input": ('disturbances = [{ to = "plant.u", start = 1.0, duration = 0.1, value = 1.0 }]\n',
-                                    "disturbances[0].to: input 'plant.u' is already driven"),
+    "delay": ("[nodes.outer]\ndelay = 2\n", "nodes.outer.delay: must be 0 or 1"),
+    "double drive": (
+        'connections = [["plant.phi_meas", "filter.phi_meas"], ["plant.psi_meas", "filter.phi_meas"]]\n',
+        "connections[1][1]: input 'filter.phi_meas' is already driven by connections[0]",
+    ),
+    "duration": ("duration = 1.0001\n", "duration: must be a positive integer multiple of 5 ms"),
+    "unknown key": ("stop_time = 3.0\n", "stop_time: unknown key"),
+    "disturbance on driven input": (
+        'disturbances = [{ to = "plant.u", start = 1.0, duration = 0.1, value = 1.0 }]\n',
+        "disturbances[0].to: input 'plant.u' is already driven",
+    ),
     "limit": ('limits = { "plant.psi" = -1.0 }\n', "limits.plant.psi: expected a positive bound"),
-    "period parameter": ('[nodes.inner.parameters]\nperiod = 0.01\n', "nodes.inner.parameters.period: set the node's period"),
+    "period parameter": ("[nodes.inner.parameters]\nperiod = 0.01\n", "nodes.inner.parameters.period: set the node's period"),
 }
 
 
@@ -116,8 +129,7 @@ def test_circular_extends(tmp_path):
 
 def test_overrides_merge_after_extends_and_before_validation():
     path = SCENARIOS / "lqr_200ms.toml"
-    scenario = load_scenario(path, overrides={"duration": 2.0, "nodes": {"plant": {"parameters": {"J1": 0.3}},
-                                                                        "outer": {"period": 0.4}}})
+    scenario = load_scenario(path, overrides={"duration": 2.0, "nodes": {"plant": {"parameters": {"J1": 0.3}}, "outer": {"period": 0.4}}})
     assert scenario.n_ticks == 400
     assert scenario.nodes["plant"].parameters == {"phi0": 0.1, "psi0": 0.2, "J1": 0.3}
     assert scenario.nodes["outer"].n_ticks == 80 and scenario.nodes["outer"].delay == 1
@@ -129,12 +141,15 @@ def test_override_changing_a_node_fmu_drops_its_parameters():
     assert scenario.nodes["outer"].fmu == "lqr" and scenario.nodes["outer"].parameters == {}
 
 
-@pytest.mark.parametrize("overrides, expected", [
-    ({"nodes": {"plant": {"parameters": {"J1": -1.0}}}}, "nodes.plant.parameters.J1: must be > 0"),
-    ({"nodes": {"plant": {"parameters": {"mass": 1.0}}}}, "nodes.plant.parameters.mass: unknown parameter"),
-    ({"duration": 0.003}, "duration: must be a positive integer multiple of 5 ms"),
-    ({"bogus": 1}, "bogus: unknown key"),
-])
+@pytest.mark.parametrize(
+    "overrides, expected",
+    [
+        ({"nodes": {"plant": {"parameters": {"J1": -1.0}}}}, "nodes.plant.parameters.J1: must be > 0"),
+        ({"nodes": {"plant": {"parameters": {"mass": 1.0}}}}, "nodes.plant.parameters.mass: unknown parameter"),
+        ({"duration": 0.003}, "duration: must be a positive integer multiple of 5 ms"),
+        ({"bogus": 1}, "bogus: unknown key"),
+    ],
+)
 def test_bad_overrides_name_the_file_and_field(overrides, expected):
     path = SCENARIOS / "nlc_5ms.toml"
     with pytest.raises(ScenarioError) as err:

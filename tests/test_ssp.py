@@ -1,4 +1,5 @@
 """SSP export, the libcosim engine against the fmpy master, and FMUs in an interpreter without the project."""
+
 import subprocess
 import sys
 import textwrap
@@ -8,11 +9,11 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
-
 from conftest import SCENARIOS, derived_scenario, lock_constraints, read_columns
+
+from cosim.libcosim import run_libcosim
 from cosim.master import run
 from cosim.scenario import load_scenario
-from cosim.libcosim import run_libcosim
 from cosim.ssp import SSD, SspError, check_ssp, export_ssp, schema_problems, system_structure
 from pendubot.cli import main
 
@@ -32,11 +33,17 @@ def test_exported_ssp_validates_and_holds_the_fmus(tmp_path, fmu_dir, exportable
         names = set(z.namelist())
         root = ET.fromstring(z.read("SystemStructure.ssd"))
     assert {"SystemStructure.ssd", "resources/PendubotPlant.fmu", "resources/PendubotNLC.fmu"} <= names
-    hints = {c.get("name"): c.find(".//{http://opensimulationplatform.com/SSP/OSPAnnotations}StepSizeHint").get("value")
-             for c in root.iter(f"{{{SSD}}}Component")}
+    hints = {
+        c.get("name"): c.find(".//{http://opensimulationplatform.com/SSP/OSPAnnotations}StepSizeHint").get("value")
+        for c in root.iter(f"{{{SSD}}}Component")
+    }
     assert hints == {"plant": "0.005", "filter": "0.005", "outer": "0.025", "inner": "0.005"}
-    params = {p.get("name"): p[0].get("value") for c in root.iter(f"{{{SSD}}}Component") if c.get("name") == "plant"
-              for p in c.iter("{http://ssp-standard.org/SSP1/SystemStructureParameterValues}Parameter")}
+    params = {
+        p.get("name"): p[0].get("value")
+        for c in root.iter(f"{{{SSD}}}Component")
+        if c.get("name") == "plant"
+        for p in c.iter("{http://ssp-standard.org/SSP1/SystemStructureParameterValues}Parameter")
+    }
     assert params["phi0"] == "0.1" and params["psi0"] == "0.2"
     check_ssp(path)
 
@@ -44,23 +51,34 @@ def test_exported_ssp_validates_and_holds_the_fmus(tmp_path, fmu_dir, exportable
 def test_disturbances_become_signal_source_components(tmp_path, fmu_dir):
     table = 'disturbances = [{ to = "plant.tau_d", kind = "table", table = [[1.0, 0.05], [1.5, -0.05], [2.0, 0]] }]\n'
     step = 'disturbances = [{ to = "plant.tau_d", kind = "step", start = 0.5, value = 0.01 }]\n'
-    scenarios = [load_scenario(SCENARIOS / "nlc_5ms.toml"), load_scenario(derived_scenario(tmp_path, "nlc_5ms", "t", table)),
-                 load_scenario(derived_scenario(tmp_path, "nlc_5ms", "s", step))]
-    expected = [{"signal_plant_tau_d": {"kind": "pulse", "start": "8.0", "value": "0.1", "duration": "0.1", "period": "0.005"}},
-                {"signal_plant_tau_d": {"kind": "table", "table": "1.0 0.05; 1.5 -0.05; 2.0 0.0", "period": "0.005"}},
-                {"signal_plant_tau_d": {"kind": "step", "start": "0.5", "value": "0.01", "period": "0.005"}}]
+    scenarios = [
+        load_scenario(SCENARIOS / "nlc_5ms.toml"),
+        load_scenario(derived_scenario(tmp_path, "nlc_5ms", "t", table)),
+        load_scenario(derived_scenario(tmp_path, "nlc_5ms", "s", step)),
+    ]
+    expected = [
+        {"signal_plant_tau_d": {"kind": "pulse", "start": "8.0", "value": "0.1", "duration": "0.1", "period": "0.005"}},
+        {"signal_plant_tau_d": {"kind": "table", "table": "1.0 0.05; 1.5 -0.05; 2.0 0.0", "period": "0.005"}},
+        {"signal_plant_tau_d": {"kind": "step", "start": "0.5", "value": "0.01", "period": "0.005"}},
+    ]
     for scenario, signals in zip(scenarios, expected):
         path = export_ssp(scenario, tmp_path / f"{scenario.name}.ssp", fmu_dir)
         check_ssp(path)
         with zipfile.ZipFile(path) as z:
             assert "resources/PendubotSignal.fmu" in z.namelist()
             root = ET.fromstring(z.read("SystemStructure.ssd"))
-        params = {c.get("name"): {p.get("name"): p[0].get("value")
-                                  for p in c.iter("{http://ssp-standard.org/SSP1/SystemStructureParameterValues}Parameter")}
-                  for c in root.iter(f"{{{SSD}}}Component") if c.get("name").startswith("signal_")}
+        params = {
+            c.get("name"): {
+                p.get("name"): p[0].get("value") for p in c.iter("{http://ssp-standard.org/SSP1/SystemStructureParameterValues}Parameter")
+            }
+            for c in root.iter(f"{{{SSD}}}Component")
+            if c.get("name").startswith("signal_")
+        }
         assert params == signals
-        links = {(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
-                 for c in root.iter(f"{{{SSD}}}Connection")}
+        links = {
+            (c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
+            for c in root.iter(f"{{{SSD}}}Connection")
+        }
         assert {(name, "y", "plant", name.split("_", 2)[2]) for name in signals} <= links
     assert main(["export-ssp", "nlc_5ms", "--out", str(tmp_path / "x.ssp"), "--fmu-dir", str(fmu_dir)]) == 0
 
@@ -124,25 +142,33 @@ def test_libcosim_agrees_with_the_fmpy_master_in_jacobi_ordering(tmp_path, fmu_d
 
 def test_simulate_with_the_libcosim_engine(tmp_path, fmu_dir):
     path = derived_scenario(tmp_path, "nlc_25ms", "cli25", EXPORTABLE.replace("10.0", "2.0"))
-    assert main(["simulate", str(path), "--engine", "libcosim", "--out", str(tmp_path / "o"),
-                 "--fmu-dir", str(fmu_dir), "--no-plot", "-q"]) == 0
+    assert (
+        main(["simulate", str(path), "--engine", "libcosim", "--out", str(tmp_path / "o"), "--fmu-dir", str(fmu_dir), "--no-plot", "-q"])
+        == 0
+    )
     data = read_columns(tmp_path / "o" / "cli25.csv")
     assert data["time"][-1] == 2.0 and "plant.phi" in data
-    assert main(["simulate", "nowhere.toml", "--engine", "libcosim", "--out", str(tmp_path / "p"),
-                 "--fmu-dir", str(fmu_dir), "-q"]) == 2
+    assert main(["simulate", "nowhere.toml", "--engine", "libcosim", "--out", str(tmp_path / "p"), "--fmu-dir", str(fmu_dir), "-q"]) == 2
 
 
 def test_jacobi_ordering_already_delays_a_sub_sampled_node_by_one_period(tmp_path):
-    delayed = run(load_scenario(derived_scenario(tmp_path, "nlc_25ms", "j1")), "inprocess", tmp_path, plot=False,
-                  progress=False, ordering="jacobi")
-    prompt = run(load_scenario(derived_scenario(tmp_path, "nlc_25ms", "j0", "[nodes.outer]\ndelay = 0\n")),
-                 "inprocess", tmp_path, plot=False, progress=False, ordering="jacobi")
+    delayed = run(
+        load_scenario(derived_scenario(tmp_path, "nlc_25ms", "j1")), "inprocess", tmp_path, plot=False, progress=False, ordering="jacobi"
+    )
+    prompt = run(
+        load_scenario(derived_scenario(tmp_path, "nlc_25ms", "j0", "[nodes.outer]\ndelay = 0\n")),
+        "inprocess",
+        tmp_path,
+        plot=False,
+        progress=False,
+        ordering="jacobi",
+    )
     assert delayed.ok and prompt.ok
     a, b = read_columns(delayed.csv_path), read_columns(prompt.csv_path)
     assert all(np.array_equal(a[k], b[k]) for k in a)
 
 
-ISOLATED_SCRIPT = textwrap.dedent('''
+ISOLATED_SCRIPT = textwrap.dedent("""
     import importlib.util, json, sys
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
@@ -179,7 +205,7 @@ ISOLATED_SCRIPT = textwrap.dedent('''
     for f, _ in fmus.values():
         f.terminate()
         f.freeInstance()
-''')
+""")
 
 
 @pytest.fixture(scope="session")
@@ -193,8 +219,10 @@ def isolated_python(tmp_path_factory):
     base = getattr(sys, "_base_executable", sys.executable)
     subprocess.run([base, "-m", "venv", str(venv)], check=True)
     python = venv / "bin" / "python"
-    subprocess.run([str(python), "-m", "pip", "install", "--quiet", "-c", str(lock_constraints(root)),
-                    "numpy", "scipy", "control", "osqp", "fmpy"], check=True)
+    subprocess.run(
+        [str(python), "-m", "pip", "install", "--quiet", "-c", str(lock_constraints(root)), "numpy", "scipy", "control", "osqp", "fmpy"],
+        check=True,
+    )
     return python
 
 
@@ -203,14 +231,22 @@ def isolated_python(tmp_path_factory):
 def test_fmus_run_in_an_interpreter_without_the_project(tmp_path, fmu_dir, isolated_python):
     import json
 
-    paths = {name: str(fmu_dir / f"Pendubot{kind}.fmu")
-             for name, kind in (("plant", "Plant"), ("filter", "Filter"), ("outer", "NLC"), ("inner", "InnerLoop"))}
+    paths = {
+        name: str(fmu_dir / f"Pendubot{kind}.fmu")
+        for name, kind in (("plant", "Plant"), ("filter", "Filter"), ("outer", "NLC"), ("inner", "InnerLoop"))
+    }
     workdir = tmp_path / "elsewhere"
     workdir.mkdir()
-    result = subprocess.run([str(isolated_python), "-c", ISOLATED_SCRIPT, json.dumps(paths)], cwd=workdir,
-                            capture_output=True, text=True, timeout=300, env={"PATH": "/usr/bin:/bin"})
+    result = subprocess.run(
+        [str(isolated_python), "-c", ISOLATED_SCRIPT, json.dumps(paths)],
+        cwd=workdir,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={"PATH": "/usr/bin:/bin"},
+    )
     assert result.returncode == 0, result.stderr[-2000:]
     report = json.loads(result.stdout.strip().splitlines()[-1])
-    assert abs(report["phi"]) < 0.05 and abs(report["psi"]) < 0.3          # 3 s of the cascade: balanced
+    assert abs(report["phi"]) < 0.05 and abs(report["psi"]) < 0.3  # 3 s of the cascade: balanced
     for module, file in report["modules"].items():
-        assert "/resources/" in file, (module, file)                      # loaded from the FMU's own resources
+        assert "/resources/" in file, (module, file)  # loaded from the FMU's own resources

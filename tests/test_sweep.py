@@ -1,4 +1,5 @@
 """Sweeps: spec checks, deterministic points and seeds, Dask runs, resumption, error and timeout rows."""
+
 import csv
 import os
 import shutil
@@ -11,11 +12,11 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
+from pendubot.cli import main
 from pendubot.studies.sweep import batch_size
 from pendubot.studies.sweep_spec import Point, load_spec, spec_points
-from pendubot.cli import main
 
-METRICS = '''
+METRICS = """
 import time
 
 def final_psi(columns, scenario):
@@ -35,9 +36,9 @@ def moody(columns, scenario):
     if abs(columns["plant.phi"][0] - 0.25) < 1e-9:
         time.sleep(120)
     return picky(columns, scenario)
-'''
+"""
 
-SPEC = '''{extra}base = "nlc_5ms"
+SPEC = """{extra}base = "nlc_5ms"
 mode = "inprocess"
 timeout = {timeout}
 metrics = ["lost", "max_abs_phi", "success", "{user}"]
@@ -51,7 +52,7 @@ values = {phi0}
 field = "nodes.outer.period"
 name = "h_sub"
 values = [0.005, 0.2]
-'''
+"""
 
 
 def _spec(tmp_path: Path, user="mymetrics:final_psi", phi0="[0.05, 0.1, 0.2, 0.3]", timeout=120, extra="") -> Path:
@@ -81,7 +82,7 @@ def test_points_seeds_and_ids_are_deterministic(tmp_path):
 
 def test_latin_hypercube_is_stratified_and_seeded(tmp_path):
     path = tmp_path / "lhs.toml"
-    path.write_text('''base = "nlc_5ms"
+    path.write_text("""base = "nlc_5ms"
 seed = 3
 [sampling]
 method = "lhs"
@@ -94,13 +95,13 @@ high = 0.3
 field = "nodes.plant.parameters.phi0"
 low = -0.2
 high = 0.2
-''')
+""")
     spec = load_spec(path)
     points = list(spec_points(spec))
     assert len(points) == 20
     j1 = sorted(p.params["nodes.plant.parameters.J1"] for p in points)
     bins = [int((x - 0.2) / 0.1 * 20) for x in j1]
-    assert bins == list(range(20))                  # one sample per stratum
+    assert bins == list(range(20))  # one sample per stratum
     assert [p.params for p in points] == [p.params for p in spec_points(load_spec(path))]
 
 
@@ -108,17 +109,22 @@ BAD_SPECS = {
     "no base": ('mode = "fmu"\n', "base: missing"),
     "unknown key": ('base = "nlc_5ms"\nbogus = 1\n', "bogus: unknown key"),
     "unknown scenario": ('base = "nope"\n', "base: no such scenario"),
-    "bad field": ('base = "nlc_5ms"\n[[axes]]\nfield = "nodes.plant.parameters.mass"\nvalues = [1.0]\n',
-                  "axes[0] (nodes.plant.parameters.mass = 1.0): "),
-    "bad value": ('base = "nlc_5ms"\n[[axes]]\nfield = "nodes.plant.parameters.J1"\nvalues = [0.2, -1.0]\n',
-                  "nodes.plant.parameters.J1: must be > 0"),
-    "two kinds": ('base = "nlc_5ms"\n[[axes]]\nfield = "duration"\nvalues = [1.0]\nlow = 1.0\nhigh = 2.0\n',
-                  "axes[0]: give exactly one of"),
-    "sampled without sampling": ('base = "nlc_5ms"\n[[axes]]\nfield = "duration"\nlow = 1.0\nhigh = 2.0\n',
-                                 "sampling: missing"),
+    "bad field": (
+        'base = "nlc_5ms"\n[[axes]]\nfield = "nodes.plant.parameters.mass"\nvalues = [1.0]\n',
+        "axes[0] (nodes.plant.parameters.mass = 1.0): ",
+    ),
+    "bad value": (
+        'base = "nlc_5ms"\n[[axes]]\nfield = "nodes.plant.parameters.J1"\nvalues = [0.2, -1.0]\n',
+        "nodes.plant.parameters.J1: must be > 0",
+    ),
+    "two kinds": (
+        'base = "nlc_5ms"\n[[axes]]\nfield = "duration"\nvalues = [1.0]\nlow = 1.0\nhigh = 2.0\n',
+        "axes[0]: give exactly one of",
+    ),
+    "sampled without sampling": ('base = "nlc_5ms"\n[[axes]]\nfield = "duration"\nlow = 1.0\nhigh = 2.0\n', "sampling: missing"),
     "unknown metric": ('base = "nlc_5ms"\nmetrics = ["speed"]\n', "metrics[0]: unknown metric 'speed'"),
     "missing user metric": ('base = "nlc_5ms"\nmetrics = ["nomodule_xyz:f"]\n', "metrics[0]: cannot import"),
-    "malformed": ('base = \n', "malformed TOML"),
+    "malformed": ("base = \n", "malformed TOML"),
     "bad mode": ('base = "nlc_5ms"\nmode = "gpu"\n', "mode: must be one of"),
     "bad band": ('base = "nlc_5ms"\n[success]\nphi = -0.1\n', "success.phi: expected a positive number"),
     "bad goal": ('base = "nlc_5ms"\n[success]\ngoal = [0.35, 0.35, 1.0]\n', "success.goal: expected 4 positive numbers"),
@@ -139,16 +145,15 @@ def test_bad_spec_is_one_line_exit_2_and_nothing_written(tmp_path, capsys, case)
 
 @pytest.mark.slow
 def test_unreachable_scheduler_is_one_line_exit_2_and_nothing_written(tmp_path, capsys):
-    with socket.socket() as s:                       # a port nobody listens on
+    with socket.socket() as s:  # a port nobody listens on
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     out = tmp_path / "out"
     start = time.monotonic()
-    code = main(["sweep", str(_spec(tmp_path)), "--out", str(out), "--scheduler", f"tcp://127.0.0.1:{port}",
-                 "--connect-timeout", "2"])
+    code = main(["sweep", str(_spec(tmp_path)), "--out", str(out), "--scheduler", f"tcp://127.0.0.1:{port}", "--connect-timeout", "2"])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "--scheduler" in err
-    assert time.monotonic() - start < 30                    # bounded by --connect-timeout (2 s) plus start-up
+    assert time.monotonic() - start < 30  # bounded by --connect-timeout (2 s) plus start-up
     assert not out.exists()
 
 
@@ -174,7 +179,7 @@ def test_a_raising_run_becomes_an_error_row_beside_the_7_others(tmp_path):
     rows = _rows(out)
     assert len(rows) == 8
     errors = [r for r in rows if r["status"] == "error"]
-    assert len(errors) == 2 and all("phi0 = 0.3 is refused" in r["message"] for r in errors)   # both h_sub
+    assert len(errors) == 2 and all("phi0 = 0.3 is refused" in r["message"] for r in errors)  # both h_sub
     assert all(r["status"] == "ok" and r["picky"] == "1.0" for r in rows if r not in errors)
 
 
@@ -185,9 +190,8 @@ def test_a_hanging_run_becomes_a_timeout_row(tmp_path):
     assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "--logs"]) == 0
     rows = _rows(out)
     status = sorted((r["nodes.plant.parameters.phi0"], r["h_sub"], r["status"]) for r in rows)
-    assert status == [("0.1", "0.005", "ok"), ("0.1", "0.2", "ok"), ("0.3", "0.005", "timeout"),
-                      ("0.3", "0.2", "timeout")]
-    for r in rows:                         # --logs: each completed run's CSV comes back from the worker
+    assert status == [("0.1", "0.005", "ok"), ("0.1", "0.2", "ok"), ("0.3", "0.005", "timeout"), ("0.3", "0.2", "timeout")]
+    for r in rows:  # --logs: each completed run's CSV comes back from the worker
         assert (r["log"] != "") == (r["status"] == "ok")
         if r["log"]:
             assert (out / r["log"]).read_text().startswith("time,plant.phi,")
@@ -228,16 +232,26 @@ def test_sweep_on_a_dask_scheduler_and_two_dask_worker_processes(tmp_path):
     assert dask, "the dask command comes with dask[distributed]"
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
-    workdir = tmp_path / "cluster"          # the workers run elsewhere: the spec's folder is not on their path
+    workdir = tmp_path / "cluster"  # the workers run elsewhere: the spec's folder is not on their path
     workdir.mkdir()
-    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--dashboard-address", "127.0.0.1:0", "--no-show"], cwd=workdir,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    procs = [
+        subprocess.Popen(
+            [dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--dashboard-address", "127.0.0.1:0", "--no-show"],
+            cwd=workdir,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    ]
     try:
         for _ in range(2):
-            procs.append(subprocess.Popen([dask, "worker", address, "--nthreads", "1", "--nworkers", "1",
-                                           "--host", "127.0.0.1", "--no-dashboard"], cwd=workdir,
-                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+            procs.append(
+                subprocess.Popen(
+                    [dask, "worker", address, "--nthreads", "1", "--nworkers", "1", "--host", "127.0.0.1", "--no-dashboard"],
+                    cwd=workdir,
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                )
+            )
         from distributed import Client
 
         with Client(address, timeout=60) as client:

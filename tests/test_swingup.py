@@ -1,8 +1,10 @@
 """Swing-up controllers and the Fig. 4.2 supervisor: from hanging down to balanced, and the safe stop."""
+
 import math
 
 import numpy as np
 import pytest
+from conftest import derived_scenario, read_columns
 
 from cosim.master import run
 from cosim.scenario import load_scenario
@@ -10,8 +12,6 @@ from pendubot_fmu.blocks import BASE_STEP
 from pendubot_fmu.controllers.swingup import IOFLSwingUp, Supervisor, pendulum_energy
 from pendubot_fmu.controllers.swingup import SupervisorState as S
 from pendubot_fmu.model import accelerations, wrap
-
-from conftest import derived_scenario, read_columns
 
 
 def wrapped(x):
@@ -48,7 +48,7 @@ def _states_in_order(states):
 def _program(data, swing_state):
     """The Fig. 4.2 program up to the catch: states in order, started hanging down, caught in event 6's zone."""
     states = data["supervisor.state"].astype(int).tolist()
-    assert abs(wrapped(data["plant.phi"][0])) > 3.0 and abs(wrapped(data["plant.psi"][0])) > 3.0   # hanging down
+    assert abs(wrapped(data["plant.phi"][0])) > 3.0 and abs(wrapped(data["plant.psi"][0])) > 3.0  # hanging down
     assert _states_in_order(states)[:6] == [S.WAIT_SAMPLE, S.FAST_MOVE, S.SLOW_MOVE, S.WAIT, swing_state, S.BALANCE]
     catch = states.index(S.BALANCE)
     assert abs(data["filter.psi"][catch]) < math.pi / 2 and abs(data["filter.phi"][catch]) < math.pi / 4
@@ -58,8 +58,7 @@ def _program(data, swing_state):
 @pytest.mark.slow
 def test_iofl_swingup_from_hanging_down_to_balanced(tmp_path, fmu_dir):
     """Measured over phi0 = 3.1 + k 1e-7 rad, k = 0..7: caught at 16.9-17.0 s and balanced in 8 of 8."""
-    result = run(load_scenario(derived_scenario(tmp_path, "swingup_nlc", "s")), "fmu", tmp_path / "o", fmu_dir,
-                 plot=False, progress=False)
+    result = run(load_scenario(derived_scenario(tmp_path, "swingup_nlc", "s")), "fmu", tmp_path / "o", fmu_dir, plot=False, progress=False)
     assert result.ok, result.message
     data = read_columns(result.csv_path)
     states = _program(data, S.IOFL_SWINGUP)
@@ -79,8 +78,13 @@ def test_simple_swingup_catches_and_then_balances_or_stops_safely(tmp_path):
     0 V from the stop on)."""
     for k in range(8):
         extra = f"[nodes.plant.parameters]\nphi0 = {3.1 + k * 1e-7!r}\n"
-        result = run(load_scenario(derived_scenario(tmp_path, "swingup_simple_nlc", f"s{k}", extra)), "inprocess",
-                     tmp_path / "o", plot=False, progress=False)
+        result = run(
+            load_scenario(derived_scenario(tmp_path, "swingup_simple_nlc", f"s{k}", extra)),
+            "inprocess",
+            tmp_path / "o",
+            plot=False,
+            progress=False,
+        )
         assert result.ok, result.message
         data = read_columns(result.csv_path)
         states = _program(data, S.SIMPLE_SWINGUP)
@@ -96,8 +100,9 @@ def test_simple_swingup_catches_and_then_balances_or_stops_safely(tmp_path):
 def test_losing_the_pendulum_ends_in_the_safe_stop(tmp_path):
     """An unstable balancing controller (NLC without the J2 phid term at eps = 0.05): event 7, then 0 V."""
     extra = "[nodes.outer.parameters]\ndrop_phid = true\n"
-    result = run(load_scenario(derived_scenario(tmp_path, "supervised_nlc", "lose", extra)), "inprocess",
-                 tmp_path / "o", plot=False, progress=False)
+    result = run(
+        load_scenario(derived_scenario(tmp_path, "supervised_nlc", "lose", extra)), "inprocess", tmp_path / "o", plot=False, progress=False
+    )
     data = read_columns(result.csv_path)
     states = data["supervisor.state"].astype(int)
     assert S.BALANCE in states and states[-1] == S.STOPPED
@@ -107,8 +112,7 @@ def test_losing_the_pendulum_ends_in_the_safe_stop(tmp_path):
 
 
 def test_supervisor_catches_at_once_when_started_upright(tmp_path):
-    result = run(load_scenario(derived_scenario(tmp_path, "supervised_nlc", "up")), "inprocess", tmp_path / "o",
-                 plot=False, progress=False)
+    result = run(load_scenario(derived_scenario(tmp_path, "supervised_nlc", "up")), "inprocess", tmp_path / "o", plot=False, progress=False)
     data = read_columns(result.csv_path)
     states = data["supervisor.state"].astype(int).tolist()
     assert _states_in_order(states) == [S.WAIT, S.IOFL_SWINGUP, S.BALANCE]
@@ -119,11 +123,11 @@ def test_supervisor_catches_at_once_when_started_upright(tmp_path):
 def test_supervisor_selects_the_voltage():
     sup = Supervisor(calibrate=False, wait_s=0.0)
     upright = [0.0, 0.0, 0.1, 0.0]
-    assert sup.step(0, 1, upright + [1.5, -2.0])[1] == S.IOFL_SWINGUP       # event 5 at once
+    assert sup.step(0, 1, upright + [1.5, -2.0])[1] == S.IOFL_SWINGUP  # event 5 at once
     y = sup.step(1, 1, upright + [1.5, -2.0])
-    assert y[1] == S.BALANCE and y[0] == 1.5                               # event 6: the balancing voltage
+    assert y[1] == S.BALANCE and y[0] == 1.5  # event 6: the balancing voltage
     y = sup.step(2, 1, [0.0, 0.0, 2.0, 0.0, 1.5, -2.0])
-    assert y[1] == S.STOPPED and y[0] == 0.0                               # event 7: 0 V, latched
+    assert y[1] == S.STOPPED and y[0] == 0.0  # event 7: 0 V, latched
     assert sup.step(3, 1, upright + [1.5, -2.0])[0] == 0.0
 
 
@@ -134,6 +138,6 @@ def test_recover_goes_back_to_the_swing_up_after_event_7_and_catches_again(swing
     sup.step(0, 1, upright + [1.5, -2.0])
     assert sup.step(1, 1, upright + [1.5, -2.0])[1] == S.BALANCE
     y = sup.step(2, 1, [0.0, 0.0, 2.0, 0.0, 1.5, -2.0])
-    assert y[1] == state and y[2] == 7 and y[0] == -2.0                   # event 7: the swing-up's voltage
+    assert y[1] == state and y[2] == 7 and y[0] == -2.0  # event 7: the swing-up's voltage
     y = sup.step(3, 1, upright + [1.5, -2.0])
-    assert y[1] == S.BALANCE and y[2] == 6 and y[0] == 1.5                 # caught again
+    assert y[1] == S.BALANCE and y[2] == 6 and y[0] == 1.5  # caught again

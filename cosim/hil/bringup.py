@@ -20,6 +20,7 @@ the stage at once with the master's stop (0 V without ENABLE, CLOSE). A failed s
 ends the check: the later stages are not run (``skip``). Each :class:`Verdict` is
 ``pass``, ``warn``, ``fail`` (with a one-line fix) or ``skip``.
 """
+
 from __future__ import annotations
 
 import math
@@ -179,8 +180,15 @@ class BringUp:
         Consecutive ticks whose COMMAND left after the next deadline that stop a stage (as ``pendubot hil``).
     """
 
-    def __init__(self, rig: Rig, plant_parameters: dict, max_speeds: tuple[float, float], operator: Operator,
-                 fix_latency: bool = False, max_overruns: int = 5):
+    def __init__(
+        self,
+        rig: Rig,
+        plant_parameters: dict,
+        max_speeds: tuple[float, float],
+        operator: Operator,
+        fix_latency: bool = False,
+        max_overruns: int = 5,
+    ):
         from .checks import glitch_limits
 
         self.rig, self.operator, self.fix_latency = rig, operator, fix_latency
@@ -211,14 +219,15 @@ class BringUp:
         self._t0 = time.monotonic_ns() + PERIOD_NS
         self._tick = 0
         # the ramp holds volts on a stuck arm by design; it reports an arm that never moves itself
-        self.checks = TelemetryChecks(self.bits, self.dac_bits, self.u_max, self.glitch,
-                                      freeze_ticks=round(RAMP_MAX / RAMP_RATE / BASE_STEP) + 1)
+        self.checks = TelemetryChecks(
+            self.bits, self.dac_bits, self.u_max, self.glitch, freeze_ticks=round(RAMP_MAX / RAMP_RATE / BASE_STEP) + 1
+        )
 
     def _step(self, stage: str, volts: float, enable: bool, checked: bool = True):
         """One 5 ms tick: SAMPLE, check, COMMAND ``volts`` (ENABLE when ``enable``); returns the TELEMETRY."""
         target = self._t0 + self._tick * PERIOD_NS
         if time.monotonic_ns() > target + PERIOD_NS:
-            self._t0 = time.monotonic_ns() - self._tick * PERIOD_NS       # behind (an operator's pause): go on from now
+            self._t0 = time.monotonic_ns() - self._tick * PERIOD_NS  # behind (an operator's pause): go on from now
             target = self._t0 + self._tick * PERIOD_NS
         sleep_until(target)
         if self._signalled:
@@ -240,8 +249,18 @@ class BringUp:
                 raise Stop("overruns", f"{self.overruns} consecutive ticks past their deadline")
         else:
             self.overruns = 0
-        self.trace.append((stage, (target - self._t0) / 1e9, tel.rig_time_us, tel.count_a, tel.count_b,
-                           dac_volts(code, self.dac_bits, self.u_max), reading.response_ns / 1000, tel.status))
+        self.trace.append(
+            (
+                stage,
+                (target - self._t0) / 1e9,
+                tel.rig_time_us,
+                tel.count_a,
+                tel.count_b,
+                dac_volts(code, self.dac_bits, self.u_max),
+                reading.response_ns / 1000,
+                tel.status,
+            )
+        )
         self._tick += 1
         return tel
 
@@ -254,8 +273,12 @@ class BringUp:
             now = time.monotonic()
             if live and now - shown >= 0.1:
                 res = 360.0 / (1 << self.bits)
-                print(f"\r  GetA {tel.count_a:6d} ({tel.count_a * res:7.1f} deg)   GetB {tel.count_b:6d} "
-                      f"({tel.count_b * res:7.1f} deg)", end="", file=self.operator.out, flush=True)
+                print(
+                    f"\r  GetA {tel.count_a:6d} ({tel.count_a * res:7.1f} deg)   GetB {tel.count_b:6d} ({tel.count_b * res:7.1f} deg)",
+                    end="",
+                    file=self.operator.out,
+                    flush=True,
+                )
                 shown = now
         if live and not self.operator.yes:
             print(file=self.operator.out)
@@ -275,32 +298,52 @@ class BringUp:
         try:
             info = self.info = rig.open()
         except RigSetupError as exc:
-            self._add("link", "session", "fail", str(exc), "check the cable, the port (--rig), the baud rate and the "
-                      "rig's power; flash the current firmware (docs/firmware.md)")
+            self._add(
+                "link",
+                "session",
+                "fail",
+                str(exc),
+                "check the cable, the port (--rig), the baud rate and the rig's power; flash the current firmware (docs/firmware.md)",
+            )
             return False
         self._add("link", "session", "pass", f"opened, session id 0x{info.session:08x}, rig protocol v{protocol.VERSION}")
         ok = True
         problems = []
-        for what, theirs, ours in (("encoder_bits", info.encoder_bits, self.bits), ("dac_bits", info.dac_bits,
-                                                                                       self.dac_bits)):
+        for what, theirs, ours in (("encoder_bits", info.encoder_bits, self.bits), ("dac_bits", info.dac_bits, self.dac_bits)):
             if theirs != ours:
                 problems.append(f"{what} = {theirs}, the scenario's plant has {ours}")
         if info.deadline_us > protocol.DEADLINE_US:
             problems.append(f"deadline_us = {info.deadline_us} above the protocol's {protocol.DEADLINE_US}")
         if not HIL_TIMEOUT_MS + BASE_STEP * 1000 < info.watchdog_ms:
-            problems.append(f"watchdog_ms = {info.watchdog_ms} is not above the master's {HIL_TIMEOUT_MS:g} ms "
-                            f"timeout + the 5 ms period")
-        config = dict(watchdog_ms=info.watchdog_ms, deadline_us=info.deadline_us, encoder_bits=info.encoder_bits,
-                      dac_bits=info.dac_bits, prior_status=info.prior_status)
+            problems.append(f"watchdog_ms = {info.watchdog_ms} is not above the master's {HIL_TIMEOUT_MS:g} ms timeout + the 5 ms period")
+        config = dict(
+            watchdog_ms=info.watchdog_ms,
+            deadline_us=info.deadline_us,
+            encoder_bits=info.encoder_bits,
+            dac_bits=info.dac_bits,
+            prior_status=info.prior_status,
+        )
         detail = ", ".join(f"{k} {v}" for k, v in config.items())
         if problems:
             ok = False
-            self._add("link", "configuration", "fail", "; ".join(problems), "build the firmware for this rig or use "
-                      "the scenario matching it (nodes.plant encoder_bits / dac_bits)", **config)
+            self._add(
+                "link",
+                "configuration",
+                "fail",
+                "; ".join(problems),
+                "build the firmware for this rig or use the scenario matching it (nodes.plant encoder_bits / dac_bits)",
+                **config,
+            )
         elif info.prior_status & (protocol.STATUS_RIG_FAULT | protocol.STATUS_ENCODER_FAULT):
             ok = False
-            self._add("link", "configuration", "fail", f"{protocol.status_names(info.prior_status)} latched since an "
-                      f"earlier session", STOP_FIXES["rig fault flag"], **config)
+            self._add(
+                "link",
+                "configuration",
+                "fail",
+                f"{protocol.status_names(info.prior_status)} latched since an earlier session",
+                STOP_FIXES["rig fault flag"],
+                **config,
+            )
         else:
             self._add("link", "configuration", "pass", detail, **config)
         path = getattr(rig.transport, "path", None)
@@ -315,10 +358,14 @@ class BringUp:
                     self.operator.say(f"--fix-latency: cannot write {where}: {exc.strerror}")
             if timer is not None and timer > 1:
                 ok = False
-                self._add("link", "latency_timer", "fail", f"{where} is {timer} ms: the adapter holds each answer up "
-                          f"to {timer} ms, the 5 ms loop overruns on every tick",
-                          f"echo 1 | sudo tee {where} (or pendubot rig-check --fix-latency as root; a udev rule "
-                          f"makes it permanent, docs/lab.md)", latency_timer_ms=timer)
+                self._add(
+                    "link",
+                    "latency_timer",
+                    "fail",
+                    f"{where} is {timer} ms: the adapter holds each answer up to {timer} ms, the 5 ms loop overruns on every tick",
+                    f"echo 1 | sudo tee {where} (or pendubot rig-check --fix-latency as root; a udev rule makes it permanent, docs/lab.md)",
+                    latency_timer_ms=timer,
+                )
             else:
                 self._add("link", "latency_timer", "pass", f"{where} is {timer} ms", latency_timer_ms=timer)
         else:
@@ -346,20 +393,37 @@ class BringUp:
         median, p99 = float(np.median(r)), float(np.percentile(r, 99))
         n = len(self.response_us) + self.link_timeouts
         values = dict(samples=n, timeouts=self.link_timeouts, median_us=median, p99_us=p99, max_us=float(np.max(r)))
-        detail = (f"{n} SAMPLEs: median {median / 1000:.2f} ms, p99 {p99 / 1000:.2f} ms, max {np.max(r) / 1000:.2f} ms"
-                  f", {self.link_timeouts} without an answer within {LINK_WAIT_S * 1000:g} ms (deadline 1 ms, "
-                  f"period 5 ms)")
-        latency_fix = ("the link holds the answers: on a USB-serial adapter set its latency_timer to 1 ms (echo 1 | "
-                       "sudo tee /sys/bus/usb-serial/devices/ttyUSB0/latency_timer), docs/lab.md")
+        detail = (
+            f"{n} SAMPLEs: median {median / 1000:.2f} ms, p99 {p99 / 1000:.2f} ms, max {np.max(r) / 1000:.2f} ms"
+            f", {self.link_timeouts} without an answer within {LINK_WAIT_S * 1000:g} ms (deadline 1 ms, "
+            f"period 5 ms)"
+        )
+        latency_fix = (
+            "the link holds the answers: on a USB-serial adapter set its latency_timer to 1 ms (echo 1 | "
+            "sudo tee /sys/bus/usb-serial/devices/ttyUSB0/latency_timer), docs/lab.md"
+        )
         if median > LINK_FAIL_US or self.link_timeouts > LINK_FAIL_TIMEOUTS * n:
             self._add("link", "response_time", "fail", detail, latency_fix, **values)
             return False
         if median > protocol.DEADLINE_US:
-            self._add("link", "response_time", "warn", detail, "most answers come past the 1 ms deadline, expect "
-                      "overruns: a slow link (an emulated UART, a latency timer above 1 ms) or a loaded PC", **values)
+            self._add(
+                "link",
+                "response_time",
+                "warn",
+                detail,
+                "most answers come past the 1 ms deadline, expect "
+                "overruns: a slow link (an emulated UART, a latency timer above 1 ms) or a loaded PC",
+                **values,
+            )
         elif p99 > protocol.DEADLINE_US or self.link_timeouts:
-            self._add("link", "response_time", "warn", detail, "some answers come past the 1 ms deadline: a loaded PC "
-                      "(run with real-time priority, docs/lab.md) or a noisy link", **values)
+            self._add(
+                "link",
+                "response_time",
+                "warn",
+                detail,
+                "some answers come past the 1 ms deadline: a loaded PC (run with real-time priority, docs/lab.md) or a noisy link",
+                **values,
+            )
         else:
             self._add("link", "response_time", "pass", detail, **values)
         return True
@@ -378,13 +442,17 @@ class BringUp:
         if worst <= NOISE_PASS:
             self._add("sensors", "noise", "pass", detail, std_counts=noise.tolist())
         elif worst <= NOISE_WARN:
-            self._add("sensors", "noise", "warn", detail, "check the encoder cables' shielding and ground",
-                      std_counts=noise.tolist())
+            self._add("sensors", "noise", "warn", detail, "check the encoder cables' shielding and ground", std_counts=noise.tolist())
         else:
             ok = False
-            self._add("sensors", "noise", "fail", detail + f" (a range of {spread.max():.0f}: moving or noisy)",
-                      "let the links come to rest; if they are still, check the encoder cables and ground",
-                      std_counts=noise.tolist())
+            self._add(
+                "sensors",
+                "noise",
+                "fail",
+                detail + f" (a range of {spread.max():.0f}: moving or noisy)",
+                "let the links come to rest; if they are still, check the encoder cables and ground",
+                std_counts=noise.tolist(),
+            )
         zero = rest.mean(axis=0)
         tol = ZERO_TOLERANCE * (1 << self.bits) / TWO_PI
         detail = f"at rest GetA {zero[0]:.1f}, GetB {zero[1]:.1f} counts (0 with both links hanging, +-{tol:.0f})"
@@ -392,18 +460,27 @@ class BringUp:
             self._add("sensors", "hanging_zero", "pass", detail, mean_counts=zero.tolist())
         else:
             ok = False
-            self._add("sensors", "hanging_zero", "fail", detail, "the counts are zeroed where the links were at "
-                      "power-on: let both hang still, reset or power-cycle the rig, run rig-check again",
-                      mean_counts=zero.tolist())
+            self._add(
+                "sensors",
+                "hanging_zero",
+                "fail",
+                detail,
+                "the counts are zeroed where the links were at "
+                "power-on: let both hang still, reset or power-cycle the rig, run rig-check again",
+                mean_counts=zero.tolist(),
+            )
         if self.operator.yes:
             for name in ("direction_a", "direction_b", "counts_per_turn"):
-                self._add("sensors", name, "skip", "--yes: nobody turns the links (the motor stage checks the "
-                          "directions)")
+                self._add("sensors", name, "skip", "--yes: nobody turns the links (the motor stage checks the directions)")
             return ok
         for name, index, link in (("direction_a", 0, "the ARM"), ("direction_b", 1, "the PENDULUM (the arm held still)")):
             before = self._counts("sensors", 0.1).mean(axis=0)
-            self._wait_operator("sensors", f"sensors: turn {link} by hand about a quarter turn counterclockwise "
-                                "(seen from the front; clockwise is negative), hold it, then press Enter", live=True)
+            self._wait_operator(
+                "sensors",
+                f"sensors: turn {link} by hand about a quarter turn counterclockwise "
+                "(seen from the front; clockwise is negative), hold it, then press Enter",
+                live=True,
+            )
             moved = self._counts("sensors", 0.1).mean(axis=0) - before
             quarter = (1 << self.bits) / 4
             detail = f"{'GetA' if index == 0 else 'GetB'} moved {moved[index]:+.0f} counts (a quarter turn: {quarter:+.0f})"
@@ -411,13 +488,20 @@ class BringUp:
                 self._add("sensors", name, "pass", detail, delta_counts=float(moved[index]))
             else:
                 ok = False
-                self._add("sensors", name, "fail", detail, _direction_fix(index) if moved[index] < -quarter / 4 else
-                          "the count hardly moved: check the encoder's cable and supply", delta_counts=float(moved[index]))
+                self._add(
+                    "sensors",
+                    name,
+                    "fail",
+                    detail,
+                    _direction_fix(index)
+                    if moved[index] < -quarter / 4
+                    else "the count hardly moved: check the encoder's cable and supply",
+                    delta_counts=float(moved[index]),
+                )
             self._wait_operator("sensors", "sensors: let the links hang still again, then press Enter", live=True)
         total = 0.0
         last = self._step("sensors", 0.0, False).count_b
-        self.operator.say("sensors: turn the PENDULUM one full turn counterclockwise and let it hang again, then "
-                          "press Enter")
+        self.operator.say("sensors: turn the PENDULUM one full turn counterclockwise and let it hang again, then press Enter")
         while (answer := self.operator.ready()) is None:
             b = self._step("sensors", 0.0, False).count_b
             total += wrap_counts(b - last, self.bits)
@@ -431,9 +515,16 @@ class BringUp:
         else:
             ok = False
             backwards = abs(total + turn) <= 0.05 * turn
-            self._add("sensors", "counts_per_turn", "fail", detail, _direction_fix(1) if backwards else
-                      "the encoder's counts per turn differ from encoder_bits: check the encoder's resolution and "
-                      "the firmware's wrap", counts=total)
+            self._add(
+                "sensors",
+                "counts_per_turn",
+                "fail",
+                detail,
+                _direction_fix(1)
+                if backwards
+                else "the encoder's counts per turn differ from encoder_bits: check the encoder's resolution and the firmware's wrap",
+                counts=total,
+            )
         return ok
 
     def _pulse_train(self, u_db: float) -> list[float]:
@@ -457,15 +548,17 @@ class BringUp:
         plant = Plant(**(self.params | dict(phi0=math.pi, psi0=math.pi, phid0=0.0, psid0=0.0)))
         y0 = plant.outputs_named()
         rows = [(y0["enc_a"], y0["enc_b"])] + [tuple(plant.step(k, 1, [u, 0.0, 0.0])[7:9]) for k, u in enumerate(volts)]
-        return np.array([[wrap_counts(a - rows[0][0], self.bits), wrap_counts(b - rows[0][1], self.bits)]
-                         for a, b in rows], dtype=float)
+        return np.array([[wrap_counts(a - rows[0][0], self.bits), wrap_counts(b - rows[0][1], self.bits)] for a, b in rows], dtype=float)
 
     def motor(self) -> bool:
         """Stage 3 (the motor, bounded; the watchdog); False when it failed."""
         self._start_clock()
-        self._wait_operator("motor", f"motor: the pendulum hangs still, hands and tools clear of the arm; the stage "
-                            f"drives at most {RAMP_MAX:g} V and stops at {math.degrees(ARM_LIMIT):.0f} deg of arm "
-                            f"motion; Ctrl-C stops it at once")
+        self._wait_operator(
+            "motor",
+            f"motor: the pendulum hangs still, hands and tools clear of the arm; the stage "
+            f"drives at most {RAMP_MAX:g} V and stops at {math.degrees(ARM_LIMIT):.0f} deg of arm "
+            f"motion; Ctrl-C stops it at once",
+        )
         start = self._step("motor", 0.0, False)
         a0 = start.count_a
         limit = ARM_LIMIT * (1 << self.bits) / TWO_PI
@@ -473,8 +566,11 @@ class BringUp:
         def drive(volts: float):
             tel = self._step("motor", volts, True)
             if abs(wrap_counts(tel.count_a - a0, self.bits)) > limit:
-                raise Stop("arm limit", f"GetA moved {wrap_counts(tel.count_a - a0, self.bits)} counts from its start "
-                           f"(limit {limit:.0f}, {math.degrees(ARM_LIMIT):.0f} deg)")
+                raise Stop(
+                    "arm limit",
+                    f"GetA moved {wrap_counts(tel.count_a - a0, self.bits)} counts from its start "
+                    f"(limit {limit:.0f}, {math.degrees(ARM_LIMIT):.0f} deg)",
+                )
             return tel
 
         breakaway = []
@@ -493,67 +589,110 @@ class BringUp:
         model_db = self._model_ramp(1.0)
         measured_db = float(np.mean(breakaway))
         if not math.isfinite(measured_db):
-            self._add("motor", "dead_band", "fail", f"the arm did not move up to +-{RAMP_MAX:g} V",
-                      "check the driver's supply and enable line, the motor cable and the emergency stop",
-                      breakaway_v=breakaway)
+            self._add(
+                "motor",
+                "dead_band",
+                "fail",
+                f"the arm did not move up to +-{RAMP_MAX:g} V",
+                "check the driver's supply and enable line, the motor cable and the emergency stop",
+                breakaway_v=breakaway,
+            )
             return False
         verdict = _ratio_verdict(measured_db / model_db)
-        self._add("motor", "dead_band", verdict, f"the arm breaks away at +{breakaway[0]:.3f} / -{breakaway[1]:.3f} V "
-                  f"(model: {model_db:.3f} V from c1 / b at a {RAMP_RATE:g} V/s ramp)",
-                  "" if verdict == "pass" else "the arm's Coulomb friction c1 differs from the scenario's: check the "
-                  "bearings and the coupling, re-identify c1 (docs/lab.md)", breakaway_v=breakaway, model_v=model_db)
+        self._add(
+            "motor",
+            "dead_band",
+            verdict,
+            f"the arm breaks away at +{breakaway[0]:.3f} / -{breakaway[1]:.3f} V "
+            f"(model: {model_db:.3f} V from c1 / b at a {RAMP_RATE:g} V/s ramp)",
+            ""
+            if verdict == "pass"
+            else "the arm's Coulomb friction c1 differs from the scenario's: check the "
+            "bearings and the coupling, re-identify c1 (docs/lab.md)",
+            breakaway_v=breakaway,
+            model_v=model_db,
+        )
         volts = self._pulse_train(measured_db)
         first = len(self.trace)
         for u in volts:
             drive(u)
         rows = np.array([r[3:5] for r in self.trace[first:]], dtype=float)
-        rows = np.array([[wrap_counts(int(a - rows[0, 0]), self.bits), wrap_counts(int(b - rows[0, 1]), self.bits)]
-                         for a, b in rows], dtype=float)
+        rows = np.array(
+            [[wrap_counts(int(a - rows[0, 0]), self.bits), wrap_counts(int(b - rows[0, 1]), self.bits)] for a, b in rows], dtype=float
+        )
         model = self._model_pulses(volts)
         on = round(PULSE_S / BASE_STEP)
         # row j of the rig was read before COMMAND j: it shows the commands before it, as row j of the model
         d_rig, d_model = rows[on], model[on]
         flip_a, flip_b = np.sign(d_rig) != np.sign(d_model)
         values = dict(delta_counts=d_rig.tolist(), model_delta_counts=d_model.tolist())
-        detail = (f"+{volts[0]:.2f} V for {PULSE_S * 1000:g} ms moved GetA {d_rig[0]:+.0f}, GetB {d_rig[1]:+.0f} counts "
-                  f"(model {d_model[0]:+.0f}, {d_model[1]:+.0f})")
+        detail = (
+            f"+{volts[0]:.2f} V for {PULSE_S * 1000:g} ms moved GetA {d_rig[0]:+.0f}, GetB {d_rig[1]:+.0f} counts "
+            f"(model {d_model[0]:+.0f}, {d_model[1]:+.0f})"
+        )
         ok = True
         if flip_a and flip_b:
             ok = False
-            self._add("motor", "sign", "fail", detail + ": the motor turns backwards", "swap the two motor leads at "
-                      "the driver's output (or invert the driver's input), then run rig-check again", **values)
+            self._add(
+                "motor",
+                "sign",
+                "fail",
+                detail + ": the motor turns backwards",
+                "swap the two motor leads at the driver's output (or invert the driver's input), then run rig-check again",
+                **values,
+            )
         else:
             self._add("motor", "sign", "pass", detail, **values)
         for index, flipped in ((0, flip_a and not flip_b), (1, flip_b and not flip_a)):
             name = "direction_a" if index == 0 else "direction_b"
             if flipped:
                 ok = False
-                self._add("motor", name, "fail", f"{'GetA' if index == 0 else 'GetB'} moved against the model "
-                          f"({d_rig[index]:+.0f}, model {d_model[index]:+.0f})", _direction_fix(index), **values)
+                self._add(
+                    "motor",
+                    name,
+                    "fail",
+                    f"{'GetA' if index == 0 else 'GetB'} moved against the model ({d_rig[index]:+.0f}, model {d_model[index]:+.0f})",
+                    _direction_fix(index),
+                    **values,
+                )
             else:
-                self._add("motor", name, "pass", f"{'GetA' if index == 0 else 'GetB'} moves as the model "
-                          f"({d_rig[index]:+.0f}, model {d_model[index]:+.0f})")
+                self._add(
+                    "motor",
+                    name,
+                    "pass",
+                    f"{'GetA' if index == 0 else 'GetB'} moves as the model ({d_rig[index]:+.0f}, model {d_model[index]:+.0f})",
+                )
         # the arm's angle over the first pulse, whatever its sign: 0.5 a t^2 fitted by least squares
         t = np.arange(on + 1) * BASE_STEP
         per_count = TWO_PI / (1 << self.bits)
-        acc_rig = 2 * np.polyfit(t, np.abs(rows[:on + 1, 0]) * per_count, 2)[0]
-        acc_model = 2 * np.polyfit(t, np.abs(model[:on + 1, 0]) * per_count, 2)[0]
+        acc_rig = 2 * np.polyfit(t, np.abs(rows[: on + 1, 0]) * per_count, 2)[0]
+        acc_model = 2 * np.polyfit(t, np.abs(model[: on + 1, 0]) * per_count, 2)[0]
         b_over_j1 = self.params["b"] / self.params["J1"]
         ratio = acc_rig / acc_model if acc_model else math.nan
         verdict = _ratio_verdict(ratio)
-        self._add("motor", "acceleration", verdict, f"the arm's initial acceleration {acc_rig:.2f} rad/s^2 at "
-                  f"{volts[0] - measured_db:.2f} V above the dead band, model {acc_model:.2f} (b / J1 = "
-                  f"{b_over_j1:.2f} rad/s^2/V)", "" if verdict == "pass" else "the torque per volt differs from the "
-                  "scenario's b / J1: check the driver's gain (V/V), its current limit and supply, then re-identify b",
-                  measured=float(acc_rig), model=float(acc_model), ratio=float(ratio))
+        self._add(
+            "motor",
+            "acceleration",
+            verdict,
+            f"the arm's initial acceleration {acc_rig:.2f} rad/s^2 at "
+            f"{volts[0] - measured_db:.2f} V above the dead band, model {acc_model:.2f} (b / J1 = "
+            f"{b_over_j1:.2f} rad/s^2/V)",
+            ""
+            if verdict == "pass"
+            else "the torque per volt differs from the "
+            "scenario's b / J1: check the driver's gain (V/V), its current limit and supply, then re-identify b",
+            measured=float(acc_rig),
+            model=float(acc_model),
+            ratio=float(ratio),
+        )
         return self.watchdog() and ok
 
     def watchdog(self) -> bool:
         """Enable at 0 V, stop commanding, and see the rig disable within ``watchdog_ms`` on its clock."""
         rig, info = self.rig, self.info
-        assert info is not None                # the link stage opened the session
+        assert info is not None  # the link stage opened the session
         tel = self._step("watchdog", 0.0, True)
-        tel = self._step("watchdog", 0.0, True)                 # its ENABLED shows the COMMAND before
+        tel = self._step("watchdog", 0.0, True)  # its ENABLED shows the COMMAND before
         r0 = tel.rig_time_us
         last_on = r0
         fired = None
@@ -565,8 +704,18 @@ class BringUp:
             except RigError as exc:
                 raise Stop.of(exc) from None
             tel = reading.frame
-            self.trace.append(("watchdog", (time.monotonic_ns() - self._t0) / 1e9, tel.rig_time_us, tel.count_a,
-                               tel.count_b, 0.0, reading.response_ns / 1000, tel.status))
+            self.trace.append(
+                (
+                    "watchdog",
+                    (time.monotonic_ns() - self._t0) / 1e9,
+                    tel.rig_time_us,
+                    tel.count_a,
+                    tel.count_b,
+                    0.0,
+                    reading.response_ns / 1000,
+                    tel.status,
+                )
+            )
             if tel.status & protocol.STATUS_WATCHDOG:
                 fired = tel
                 break
@@ -574,30 +723,54 @@ class BringUp:
                 last_on = tel.rig_time_us
         wd_us = info.watchdog_ms * 1000
         try:
-            rig.open()                         # a new session clears the WATCHDOG latch for the next master
+            rig.open()  # a new session clears the WATCHDOG latch for the next master
         except RigSetupError as exc:
             raise Stop.of(exc) from None
         if fired is None:
-            self._add("watchdog", "watchdog", "fail", f"the rig stayed enabled {3 * info.watchdog_ms} ms after the "
-                      f"last COMMAND (watchdog_ms {info.watchdog_ms})", "the firmware's watchdog does not fire: "
-                      "flash the current firmware (docs/firmware.md); do not run pendubot hil on this rig")
+            self._add(
+                "watchdog",
+                "watchdog",
+                "fail",
+                f"the rig stayed enabled {3 * info.watchdog_ms} ms after the last COMMAND (watchdog_ms {info.watchdog_ms})",
+                "the firmware's watchdog does not fire: flash the current firmware (docs/firmware.md); do not run pendubot hil on this rig",
+            )
             return False
         seen = (fired.rig_time_us - r0) & 0xFFFFFFFF
         on = (last_on - r0) & 0xFFFFFFFF
         values = dict(watchdog_ms=info.watchdog_ms, enabled_until_us=on, disabled_by_us=seen)
-        detail = (f"ENABLED until {on / 1000:.1f} ms, WATCHDOG and 0 V by {seen / 1000:.1f} ms after the last COMMAND "
-                  f"(watchdog_ms {info.watchdog_ms}, rig clock)")
+        detail = (
+            f"ENABLED until {on / 1000:.1f} ms, WATCHDOG and 0 V by {seen / 1000:.1f} ms after the last COMMAND "
+            f"(watchdog_ms {info.watchdog_ms}, rig clock)"
+        )
         if fired.dac != 0 or fired.status & protocol.STATUS_ENABLED:
-            self._add("watchdog", "watchdog", "fail", detail + f", but dac {fired.dac}, status 0x{fired.status:04x}",
-                      "the watchdog latches but does not cut the driver: flash the current firmware", **values)
+            self._add(
+                "watchdog",
+                "watchdog",
+                "fail",
+                detail + f", but dac {fired.dac}, status 0x{fired.status:04x}",
+                "the watchdog latches but does not cut the driver: flash the current firmware",
+                **values,
+            )
             return False
         if seen < wd_us - 1000 - PERIOD_NS / 1000 and on < wd_us - 1000:
-            self._add("watchdog", "watchdog", "fail", detail + ": too early", "the firmware's watchdog fires before "
-                      "watchdog_ms: flash the current firmware", **values)
+            self._add(
+                "watchdog",
+                "watchdog",
+                "fail",
+                detail + ": too early",
+                "the firmware's watchdog fires before watchdog_ms: flash the current firmware",
+                **values,
+            )
             return False
         if on > wd_us + WATCHDOG_SLACK_US:
-            self._add("watchdog", "watchdog", "warn", detail + ": late", "a loaded host (rig-sim, QEMU) or a slow "
-                      "firmware main loop: check the firmware's watchdog period", **values)
+            self._add(
+                "watchdog",
+                "watchdog",
+                "warn",
+                detail + ": late",
+                "a loaded host (rig-sim, QEMU) or a slow firmware main loop: check the firmware's watchdog period",
+                **values,
+            )
             return True
         self._add("watchdog", "watchdog", "pass", detail, **values)
         return True
@@ -606,8 +779,10 @@ class BringUp:
 
     def run(self) -> list[Verdict]:
         """The three stages in order; every exit path leaves the rig at 0 V, disabled and closed."""
-        handlers = {sig: signal.signal(sig, lambda signum, frame: self._signalled.append(signal.Signals(signum).name))
-                    for sig in (signal.SIGINT, signal.SIGTERM)}
+        handlers = {
+            sig: signal.signal(sig, lambda signum, frame: self._signalled.append(signal.Signals(signum).name))
+            for sig in (signal.SIGINT, signal.SIGTERM)
+        }
         stages = (("link", self.link), ("sensors", self.sensors), ("motor", self.motor))
         failed = None
         try:
@@ -632,9 +807,13 @@ class BringUp:
     def report(self) -> dict:
         """What ``rig_check.json`` holds."""
         failed = any(v.verdict == "fail" for v in self.verdicts)
-        return dict(verdict="fail" if failed else "pass", checks=[asdict(v) for v in self.verdicts],
-                    open=None if self.info is None else asdict(self.info),
-                    response_us=self.response_us, link_timeouts=self.link_timeouts)
+        return dict(
+            verdict="fail" if failed else "pass",
+            checks=[asdict(v) for v in self.verdicts],
+            open=None if self.info is None else asdict(self.info),
+            response_us=self.response_us,
+            link_timeouts=self.link_timeouts,
+        )
 
 
 def _direction_fix(index: int) -> str:

@@ -5,6 +5,7 @@ the rig's clock, the streaks of lost commands and of a frozen sensor); the HIL m
 (:mod:`cosim.hil.master`) and the bring-up check (:mod:`cosim.hil.bringup`) run the same
 checks, so they stop on the same faults with the same messages.
 """
+
 from __future__ import annotations
 
 import math
@@ -27,8 +28,7 @@ def glitch_limits(max_phid: float, max_psid: float, bits: int) -> tuple[int, int
     speed for GetA and the sum of both speeds for GetB.
     """
     per_rad = (1 << bits) / TWO_PI
-    return (math.ceil(max_psid * BASE_STEP * per_rad) + 1,
-            math.ceil((max_phid + max_psid) * BASE_STEP * per_rad) + 1)
+    return (math.ceil(max_psid * BASE_STEP * per_rad) + 1, math.ceil((max_phid + max_psid) * BASE_STEP * per_rad) + 1)
 
 
 class TelemetryChecks:
@@ -49,8 +49,7 @@ class TelemetryChecks:
         (V).
     """
 
-    def __init__(self, bits: int, dac_bits: int, u_max: float, glitch: tuple[int, int], freeze_ticks: int = 100,
-                 freeze_volts: float = 0.1):
+    def __init__(self, bits: int, dac_bits: int, u_max: float, glitch: tuple[int, int], freeze_ticks: int = 100, freeze_volts: float = 0.1):
         self.bits, self.dac_bits, self.u_max, self.glitch = bits, dac_bits, u_max, glitch
         self.freeze_ticks, self.freeze_volts = freeze_ticks, freeze_volts
         self.late_responses = 0
@@ -78,41 +77,46 @@ class TelemetryChecks:
             self.late_responses += 1
         status = tel.status
         if status & ~protocol.STATUS_KNOWN:
-            raise RigError("unknown status bits", f"status 0x{status:04x} ({protocol.status_names(status)}): "
-                           f"protocol v2 defines 0x{protocol.STATUS_KNOWN:04x} only")
+            raise RigError(
+                "unknown status bits",
+                f"status 0x{status:04x} ({protocol.status_names(status)}): protocol v2 defines 0x{protocol.STATUS_KNOWN:04x} only",
+            )
         if status & protocol.STATUS_LATCHED:
-            raise RigError("rig fault flag", f"status 0x{status:04x} "
-                           f"({protocol.status_names(status & protocol.STATUS_LATCHED)})")
+            raise RigError("rig fault flag", f"status 0x{status:04x} ({protocol.status_names(status & protocol.STATUS_LATCHED)})")
         if status & protocol.STATUS_DAC_CLAMPED:
             raise RigError("DAC clamped", f"the rig clamped a code the master sent as {rig.dac}")
         if tel.cmd_seq == rig.cmd_seq:
             self.lost_commands = 0
             if rig.enabled and not status & protocol.STATUS_ENABLED:
-                raise RigError("motor driver not enabled", f"ENABLED bit clear after an enabling COMMAND "
-                               f"(status 0x{status:04x})")
+                raise RigError("motor driver not enabled", f"ENABLED bit clear after an enabling COMMAND (status 0x{status:04x})")
             if tel.dac != rig.dac:
                 raise RigError("DAC echo", f"the rig applies code {tel.dac}, the last COMMAND sent {rig.dac}")
         else:
             self.lost_commands += 1
             if self.lost_commands >= MAX_LOST_COMMANDS:
-                raise RigError("commands lost", f"the rig's last accepted COMMAND is seq {tel.cmd_seq}, "
-                               f"the master sent {rig.cmd_seq} ({self.lost_commands} ticks behind in a row; the rig "
-                               f"counts {tel.rejected} rejected and {tel.foreign} foreign frames)")
+                raise RigError(
+                    "commands lost",
+                    f"the rig's last accepted COMMAND is seq {tel.cmd_seq}, "
+                    f"the master sent {rig.cmd_seq} ({self.lost_commands} ticks behind in a row; the rig "
+                    f"counts {tel.rejected} rejected and {tel.foreign} foreign frames)",
+                )
         rig_dt = 0
         if self.last_clock is not None:
             rig_dt = (tel.rig_time_us - self.last_clock[0]) & 0xFFFFFFFF
             bound = (reading.sent_ns - self.last_clock[1]) / 1000 + rig.timeout * 1e6 + 1000
             if rig_dt == 0 or rig_dt > bound:
-                raise RigError("rig clock", f"rig time advanced {rig_dt} us between two SAMPLEs "
-                               f"{(reading.sent_ns - self.last_clock[1]) / 1000:.0f} us apart (frozen, replayed or "
-                               f"foreign telemetry)")
+                raise RigError(
+                    "rig clock",
+                    f"rig time advanced {rig_dt} us between two SAMPLEs "
+                    f"{(reading.sent_ns - self.last_clock[1]) / 1000:.0f} us apart (frozen, replayed or "
+                    f"foreign telemetry)",
+                )
         self.last_clock = (tel.rig_time_us, reading.sent_ns)
         half = 1 << (self.bits - 1)
         counts = (tel.count_a, tel.count_b)
         for name, c in zip(("GetA", "GetB"), counts):
             if not -half <= c < half:
-                raise RigError("encoder fault", f"{name} = {c} outside {-half} .. {half - 1} "
-                               f"({self.bits}-bit encoder)")
+                raise RigError("encoder fault", f"{name} = {c} outside {-half} .. {half - 1} ({self.bits}-bit encoder)")
         ticks_since = tick - self.last_tick if self.last_counts is not None else 1
         if self.last_counts is not None:
             # the links move at most at their maximum speed for the time between the two readings (the rig's
@@ -122,8 +126,10 @@ class TelemetryChecks:
                 jump = abs(wrap_counts(counts[i] - self.last_counts[i], self.bits))
                 if jump > self.glitch[i] * periods:
                     speeds = "hil.max_psid" if i == 0 else "hil.max_phid + hil.max_psid"
-                    raise RigError("encoder glitch", f"{name} changed by {jump} counts in {rig_dt / 1000:.1f} ms "
-                                   f"(limit {self.glitch[i]} per 5 ms from {speeds})")
+                    raise RigError(
+                        "encoder glitch",
+                        f"{name} changed by {jump} counts in {rig_dt / 1000:.1f} ms (limit {self.glitch[i]} per 5 ms from {speeds})",
+                    )
             if counts == self.last_counts and abs(dac_volts(rig.dac, self.dac_bits, self.u_max)) >= self.freeze_volts:
                 self.frozen_for += 1
                 if self.frozen_for >= self.freeze_ticks:

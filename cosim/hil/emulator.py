@@ -20,6 +20,7 @@ motor backwards, ``--link-latency-ms`` holds the rig's answers as a USB-serial a
 ``rig-emulator: listening on udp:127.0.0.1:PORT`` (or ``serial:/dev/pts/N``) and runs
 until SIGINT/SIGTERM or ``--duration``.
 """
+
 from __future__ import annotations
 
 import csv
@@ -82,7 +83,7 @@ class LinkLatency:
         self.period_ns = max(int(latency_ms * 1e6), 1)
         self.t0_ns = t0_ns
         self.held: list[tuple[bytes, object]] = []
-        self.due_ns: int | None = None           # the timer's next expiry while bytes are held
+        self.due_ns: int | None = None  # the timer's next expiry while bytes are held
 
     def hold(self, data: bytes, peer, now_ns: int) -> list[tuple[bytes, object]]:
         """Buffer one answer received at ``now_ns``; returns what leaves at once (all, when a packet is full)."""
@@ -103,7 +104,7 @@ class LinkLatency:
 class Faults:
     """Fault injection: ``at[kind] = (time_s, value)`` from then on, plus random rates."""
 
-    at: dict[str, tuple[float, float]] = field(default_factory=dict)   # glitch: lasts GLITCH_S
+    at: dict[str, tuple[float, float]] = field(default_factory=dict)  # glitch: lasts GLITCH_S
     drop_rate: float = 0.0
     corrupt_rate: float = 0.0
     seed: int = 0
@@ -116,8 +117,7 @@ class Faults:
             kind, sep, rest = spec.partition("@")
             when, _, value = rest.partition("=")
             if kind not in FAULT_KINDS or not sep:
-                raise ValueError(f"--inject: expected KIND@TIME[=VALUE] with KIND one of {', '.join(FAULT_KINDS)}, "
-                                 f"got {spec!r}")
+                raise ValueError(f"--inject: expected KIND@TIME[=VALUE] with KIND one of {', '.join(FAULT_KINDS)}, got {spec!r}")
             try:
                 at[kind] = (float(when), float(value) if value else 0.0)
             except ValueError:
@@ -125,7 +125,7 @@ class Faults:
             if not (math.isfinite(at[kind][0]) and at[kind][0] >= 0 and math.isfinite(at[kind][1])):
                 raise ValueError(f"--inject {spec!r}: TIME must be a finite number >= 0 and VALUE finite")
         for name, rate in (("--drop-rate", drop_rate), ("--corrupt-rate", corrupt_rate)):
-            if not 0.0 <= rate <= 1.0:              # also refuses nan
+            if not 0.0 <= rate <= 1.0:  # also refuses nan
                 raise ValueError(f"{name}: must be in [0, 1], got {rate}")
         return cls(at, drop_rate, corrupt_rate, seed)
 
@@ -165,7 +165,7 @@ class UdpServer:
         try:
             self.sock.sendto(data, peer)
         except OSError:
-            pass                              # the master is gone: its next read times out
+            pass  # the master is gone: its next read times out
 
     def close(self) -> None:
         self.sock.close()
@@ -224,8 +224,16 @@ class RigEmulator:
         Latency timer of the emulated USB-serial adapter (:class:`LinkLatency`); 0: none.
     """
 
-    def __init__(self, server, plant_parameters: dict, faults: Faults, log_path: str | None = None,
-                 watchdog_ms: float = WATCHDOG_MS, reverse=(), link_latency_ms: float = 0.0):
+    def __init__(
+        self,
+        server,
+        plant_parameters: dict,
+        faults: Faults,
+        log_path: str | None = None,
+        watchdog_ms: float = WATCHDOG_MS,
+        reverse=(),
+        link_latency_ms: float = 0.0,
+    ):
         self.watchdog_ms = int(watchdog_ms)
         self.watchdog_ns = self.watchdog_ms * 1_000_000
         self.server = server
@@ -250,8 +258,8 @@ class RigEmulator:
         self.started = False
         self.fault_raised = False
         # the session (document section 4)
-        self.owner: tuple[int, object] | None = None   # (session id, address)
-        self.session_state = "none"          # none, active, expired
+        self.owner: tuple[int, object] | None = None  # (session id, address)
+        self.session_state = "none"  # none, active, expired
         self.cmd_seq = 0
         self.foreign = 0
         self.rejected = 0
@@ -317,7 +325,7 @@ class RigEmulator:
             self.open(frame, peer)
             return
         if frame.kind not in (protocol.SAMPLE, protocol.COMMAND, protocol.CLOSE):
-            return                                                   # a rig frame: not for the rig
+            return  # a rig frame: not for the rig
         if self.owner != (frame.session, peer):
             if self.owner is not None:
                 self._count("foreign")
@@ -333,16 +341,19 @@ class RigEmulator:
             self.command(frame)
 
     def open(self, frame: protocol.Frame, peer) -> None:
-        ack = dict(prior_status=self.status | (protocol.STATUS_ENABLED if self.enabled else 0),
-                   watchdog_ms=self.watchdog_ms, deadline_us=protocol.DEADLINE_US, encoder_bits=self.encoder_bits,
-                   dac_bits=self.dac_bits)
+        ack = dict(
+            prior_status=self.status | (protocol.STATUS_ENABLED if self.enabled else 0),
+            watchdog_ms=self.watchdog_ms,
+            deadline_us=protocol.DEADLINE_US,
+            encoder_bits=self.encoder_bits,
+            dac_bits=self.dac_bits,
+        )
         if frame.session == 0:
             return
         if self.session_state == "active" and self.owner is not None and self.owner[1] != peer:
             self._count("foreign")
             self.record("open refused", frame.seq)
-            self.send(protocol.encode(protocol.OPEN_ACK, frame.session, frame.seq, result=protocol.OPEN_BUSY, **ack),
-                      peer)
+            self.send(protocol.encode(protocol.OPEN_ACK, frame.session, frame.seq, result=protocol.OPEN_BUSY, **ack), peer)
             return
         self._output_off()
         if self.owner is None or self.owner[0] != frame.session:
@@ -353,8 +364,7 @@ class RigEmulator:
         self.foreign = self.rejected = 0
         self.last_command = time.monotonic_ns()
         self.record("open", frame.seq)
-        self.send(protocol.encode(protocol.OPEN_ACK, frame.session, frame.seq, result=protocol.OPEN_ACCEPTED, **ack),
-                  peer)
+        self.send(protocol.encode(protocol.OPEN_ACK, frame.session, frame.seq, result=protocol.OPEN_ACCEPTED, **ack), peer)
 
     def _restart_plant(self) -> None:
         """A new session is a new experiment: the plant back at its initial state, held until enabled."""
@@ -368,22 +378,25 @@ class RigEmulator:
 
     def command(self, frame: protocol.Frame) -> None:
         flags, dac = frame.flags, frame.dac
-        if self.session_state != "active" or not protocol.newer(frame.seq, self.cmd_seq) or \
-                flags & ~protocol.FLAGS_KNOWN or (flags & protocol.FLAG_CLEAR_FAULTS and flags & protocol.FLAG_ENABLE):
+        if (
+            self.session_state != "active"
+            or not protocol.newer(frame.seq, self.cmd_seq)
+            or flags & ~protocol.FLAGS_KNOWN
+            or (flags & protocol.FLAG_CLEAR_FAULTS and flags & protocol.FLAG_ENABLE)
+        ):
             self._count("rejected")
             self.record("rejected", frame.seq)
             return
         self.cmd_seq = frame.seq
         self.last_command = time.monotonic_ns()
         if flags & protocol.FLAG_CLEAR_FAULTS:
-            self.status &= ~(protocol.STATUS_RIG_FAULT | protocol.STATUS_ENCODER_FAULT)   # injected causes are momentary
+            self.status &= ~(protocol.STATUS_RIG_FAULT | protocol.STATUS_ENCODER_FAULT)  # injected causes are momentary
             self.record("clear faults", frame.seq)
         clamped = min(max(dac, -self.dac_half), self.dac_half - 1)
-        self.status = (self.status | protocol.STATUS_DAC_CLAMPED) if clamped != dac else \
-            (self.status & ~protocol.STATUS_DAC_CLAMPED)
+        self.status = (self.status | protocol.STATUS_DAC_CLAMPED) if clamped != dac else (self.status & ~protocol.STATUS_DAC_CLAMPED)
         if flags & protocol.FLAG_ENABLE and not self.status & protocol.STATUS_LATCHED:
             if not self.started:
-                self.started = True                                  # time 0: the controller takes over
+                self.started = True  # time 0: the controller takes over
                 self.t0 = self.last_command
                 self.tick = 0
             self.enabled = True
@@ -397,11 +410,22 @@ class RigEmulator:
         if self.faults.active("drop", t) or self.rng.random() < self.faults.drop_rate:
             return
         status = self.status | (protocol.STATUS_ENABLED if self.enabled else 0)
-        reply = bytearray(protocol.encode(
-            protocol.TELEMETRY, frame.session, frame.seq, token=frame.token, status=status, count_a=self.counts[0],
-            count_b=self.counts[1], dac=self.dac, cmd_seq=self.cmd_seq,
-            rig_time_us=((time.monotonic_ns() - self.clock0) // 1000) & 0xFFFFFFFF, foreign=self.foreign,
-            rejected=self.rejected))
+        reply = bytearray(
+            protocol.encode(
+                protocol.TELEMETRY,
+                frame.session,
+                frame.seq,
+                token=frame.token,
+                status=status,
+                count_a=self.counts[0],
+                count_b=self.counts[1],
+                dac=self.dac,
+                cmd_seq=self.cmd_seq,
+                rig_time_us=((time.monotonic_ns() - self.clock0) // 1000) & 0xFFFFFFFF,
+                foreign=self.foreign,
+                rejected=self.rejected,
+            )
+        )
         if self.faults.active("corrupt", t) or self.rng.random() < self.faults.corrupt_rate:
             reply[-1] ^= 0xFF
         if self.faults.active("delay", t):
@@ -435,7 +459,7 @@ class RigEmulator:
             counts = self.frozen
         glitch_start = self.faults.at.get("glitch", (math.inf, 0))[0]
         if glitch_start <= t < glitch_start + GLITCH_S:
-            jump = int(self.faults.at["glitch"][1] or 1 << (self.encoder_bits - 3))     # 2048 counts at 14 bits
+            jump = int(self.faults.at["glitch"][1] or 1 << (self.encoder_bits - 3))  # 2048 counts at 14 bits
             counts = (counts[0], wrap_counts(counts[1] + jump, self.encoder_bits))
         self.counts = counts
 
@@ -451,7 +475,7 @@ class RigEmulator:
                     _, data, peer = heapq.heappop(self.delayed)
                     self.send(data, peer)
                 if self.link and self.link.due_ns is not None and self.link.due_ns <= now:
-                    for data, peer in self.link.release():          # the adapter's latency timer expired
+                    for data, peer in self.link.release():  # the adapter's latency timer expired
                         self.server.send(data, peer)
                 wake = min(deadline, self.delayed[0][0]) if self.delayed else deadline
                 if self.link and self.link.due_ns is not None:
@@ -463,11 +487,11 @@ class RigEmulator:
                     was_started = self.started
                     self.receive(self.server.read())
                     if self.started and not was_started:
-                        break                                        # time 0 was just set
+                        break  # time 0 was just set
             if self.started:
                 self.advance()
             elif self.session_state == "active" and time.monotonic_ns() - self.last_command > self.watchdog_ns:
-                self.session_state = "expired"                       # an idle session before the start
+                self.session_state = "expired"  # an idle session before the start
                 self.record("watchdog")
 
     def close(self) -> None:
@@ -485,9 +509,10 @@ def parse_link_latency(text: str) -> float:
     except ValueError:
         value = math.nan
     low, high = LINK_LATENCY_RANGE_MS
-    if not low <= value <= high:                                           # also refuses nan
-        raise ValueError(f"--link-latency-ms: expected a number of ms in [{low:g}, {high:g}] or 'ftdi' "
-                         f"({FTDI_LATENCY_MS:g} ms), got {text!r}")
+    if not low <= value <= high:  # also refuses nan
+        raise ValueError(
+            f"--link-latency-ms: expected a number of ms in [{low:g}, {high:g}] or 'ftdi' ({FTDI_LATENCY_MS:g} ms), got {text!r}"
+        )
     return value
 
 
@@ -522,11 +547,16 @@ def main(args) -> int:
         Plant.check_parameters(params)
         bits = Plant(**params).p
         if not 2 <= bits["dac_bits"] <= 16 or bits["encoder_bits"] > 16:
-            raise ValueError("--set: the rig has a DAC of 2 .. 16 bits and encoders of at most 16 bits "
-                             f"(the frames carry i16), got dac_bits={bits['dac_bits']}, "
-                             f"encoder_bits={bits['encoder_bits']}")
-        server = PtyServer() if args.pty else UdpServer(*parse_udp_address(
-            args.udp if args.udp and ":" in args.udp else f"127.0.0.1:{args.udp or 0}", "--udp"))
+            raise ValueError(
+                "--set: the rig has a DAC of 2 .. 16 bits and encoders of at most 16 bits "
+                f"(the frames carry i16), got dac_bits={bits['dac_bits']}, "
+                f"encoder_bits={bits['encoder_bits']}"
+            )
+        server = (
+            PtyServer()
+            if args.pty
+            else UdpServer(*parse_udp_address(args.udp if args.udp and ":" in args.udp else f"127.0.0.1:{args.udp or 0}", "--udp"))
+        )
     except (ValueError, ParameterError) as exc:
         print(f"pendubot rig-emulator: {exc}", file=sys.stderr)
         return 2
@@ -542,7 +572,7 @@ def main(args) -> int:
     granted = setup_realtime(not args.no_rt, cpu=0, priority=40)
     gc.collect()
     gc.freeze()
-    gc.disable()                        # no collection pauses while serving
+    gc.disable()  # no collection pauses while serving
     print(f"rig-emulator: listening on {server.spec} ({granted})", flush=True)
     try:
         emulator.run(args.duration)

@@ -27,6 +27,7 @@ tick's row with ``hil.command_v = 0``; :meth:`HilLoop.run` does so on every exit
 once the motor may be enabled. In the log the rig node's ``phi``/``psi`` columns hold the
 decoded encoder angles and ``phid``/``psid`` their backward differences.
 """
+
 from __future__ import annotations
 
 import gc
@@ -35,15 +36,15 @@ import math
 import os
 import signal
 import time
-from dataclasses import dataclass, field
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND
-from pendubot_fmu.plant import Plant
 from pendubot_fmu.controllers.swingup import SupervisorState
 from pendubot_fmu.model import wrap
+from pendubot_fmu.plant import Plant
 from pendubot_fmu.plant.encoder import counts_to_angles, dac_code, dac_volts
 
 from ..graph import GaussSeidel, Node, RealTime, wire
@@ -58,8 +59,19 @@ from .telemetry import TelemetrySender
 log = logging.getLogger(__name__)
 
 PERIOD_NS = round(BASE_STEP * 1e9)
-HIL_COLUMNS = ["hil.read_us", "hil.response_us", "hil.compute_us", "hil.write_us", "hil.jitter_us", "hil.overruns",
-               "hil.status", "hil.command_v", "hil.blind", "hil.foreign", "hil.rejected"]
+HIL_COLUMNS = [
+    "hil.read_us",
+    "hil.response_us",
+    "hil.compute_us",
+    "hil.write_us",
+    "hil.jitter_us",
+    "hil.overruns",
+    "hil.status",
+    "hil.command_v",
+    "hil.blind",
+    "hil.foreign",
+    "hil.rejected",
+]
 #: Sensor timeout range accepted by the master (ms): at least the rig's 1 ms deadline, at most half a second.
 TIMEOUT_RANGE_MS = (1.0, 500.0)
 #: The stops a slow link causes: their messages name the USB-serial adapter's latency timer when it is the cause.
@@ -74,9 +86,9 @@ class Interrupted(Exception):
 class HilLimits:
     """Safety limits of the HIL loop (the speeds and the loss-of-control limits come from the scenario)."""
 
-    max_overruns: int = 5                 # consecutive ticks that end after the next deadline
-    max_blind: int = 3                    # consecutive ticks without a valid TELEMETRY (damaged frames only)
-    freeze_ticks: int = 100               # counts unchanged this long under |u| >= freeze_volts: frozen sensor
+    max_overruns: int = 5  # consecutive ticks that end after the next deadline
+    max_blind: int = 3  # consecutive ticks without a valid TELEMETRY (damaged frames only)
+    freeze_ticks: int = 100  # counts unchanged this long under |u| >= freeze_volts: frozen sensor
     freeze_volts: float = 0.1
 
 
@@ -154,8 +166,7 @@ class RigRuntime:
             phid = wrap(phi - self._last[0]) / dt
             psid = wrap(psi - self._last[1]) / dt
         self._last = (phi, psi)
-        self.pub = [phi, phid, psi, psid, phi, psi, dac_volts(tel.dac, self.dac_bits, self.u_max), tel.count_a,
-                    tel.count_b]
+        self.pub = [phi, phid, psi, psid, phi, psi, dac_volts(tel.dac, self.dac_bits, self.u_max), tel.count_a, tel.count_b]
 
     def sample(self, tick: int) -> Sequence[Any]:
         """Step 1 of the tick (:meth:`HilLoop.read_and_check`); the held measurement on a blind tick."""
@@ -182,8 +193,9 @@ class Plausibility:
     def observe(self, tick: int) -> None:
         for node, pos, bound, name, source in self.velocities:
             if not abs(node.pub[pos]) <= bound:
-                raise RigError("implausible velocity", f"{name} = {node.pub[pos]:.4g} rad/s beyond the "
-                               f"{bound:g} rad/s the links can move ({source})")
+                raise RigError(
+                    "implausible velocity", f"{name} = {node.pub[pos]:.4g} rad/s beyond the {bound:g} rad/s the links can move ({source})"
+                )
         for node, pos, bound, name in self.limits:
             if not abs(node.pub[pos]) <= bound:
                 raise RigError("loss of control", f"|{name}| = {abs(node.pub[pos]):.4g} > {bound:.4g}")
@@ -196,7 +208,7 @@ class Plausibility:
 class TickState:
     """What the current tick and the run so far have measured (the log's HIL columns)."""
 
-    start_ns: int | None = None        # the tick's start (after its deadline); None before it started
+    start_ns: int | None = None  # the tick's start (after its deadline); None before it started
     read_ns: int = 0
     computed_ns: int = 0
     written_ns: int = 0
@@ -205,12 +217,12 @@ class TickState:
     status: int = 0
     foreign: int = 0
     rejected: int = 0
-    code: int = 0                      # the DAC code this tick sent
+    code: int = 0  # the DAC code this tick sent
     blind_streak: int = 0
     blind_ticks: int = 0
     overruns: int = 0
     consecutive_overruns: int = 0
-    logged: int = -1                   # the last tick with a row
+    logged: int = -1  # the last tick with a row
 
 
 @dataclass
@@ -237,11 +249,11 @@ class HilTicks(RealTime):
 
     def tick(self, tick: int, final: bool) -> None:
         loop, state = self.loop, self.loop.state
-        state.start_ns, state.jitter_us = None, 0.0          # a stop before the tick started logs no jitter
+        state.start_ns, state.jitter_us = None, 0.0  # a stop before the tick started logs no jitter
         state.start_ns = self.wait(tick)
         state.jitter_us = self.lateness[-1] / 1000
         try:
-            self.inner.tick(tick, False)                       # every tick commands, the last one too
+            self.inner.tick(tick, False)  # every tick commands, the last one too
         finally:
             self.current = self.inner.current
         if self.overran(tick):
@@ -283,16 +295,27 @@ class HilLoop:
         When the scenario cannot run in HIL (no single plant node, no maximum speeds).
     """
 
-    def __init__(self, scenario: Scenario, rig: Rig, out_dir: Path | str = "results", fmu_dir: Path | str = "fmus",
-                 mode: str = "fmu", limits: HilLimits | None = None, realtime: bool = True,
-                 clear_faults: bool = False, telemetry: TelemetrySender | None = None):
+    def __init__(
+        self,
+        scenario: Scenario,
+        rig: Rig,
+        out_dir: Path | str = "results",
+        fmu_dir: Path | str = "fmus",
+        mode: str = "fmu",
+        limits: HilLimits | None = None,
+        realtime: bool = True,
+        clear_faults: bool = False,
+        telemetry: TelemetrySender | None = None,
+    ):
         plants = [n for n in scenario.nodes.values() if n.fmu == "plant"]
         if len(plants) != 1:
             raise ValueError(f"{scenario.path}: a HIL scenario needs exactly one plant node, found {len(plants)}")
         for key in HIL_KEYS:
             if key not in scenario.hil:
-                raise ValueError(f"{scenario.path}: hil.{key}: missing: HIL needs the fastest the links physically "
-                                 f"move in the experiment (rad/s) for its glitch and velocity checks")
+                raise ValueError(
+                    f"{scenario.path}: hil.{key}: missing: HIL needs the fastest the links physically "
+                    f"move in the experiment (rad/s) for its glitch and velocity checks"
+                )
         self.scenario, self.rig, self.mode, self.realtime = scenario, rig, mode, realtime
         self.out_dir, self.fmu_dir = Path(out_dir), Path(fmu_dir)
         self.limits = limits or HilLimits()
@@ -309,7 +332,7 @@ class HilLoop:
         self.nodes: dict[str, Node] = {}
         self.rig_node: Node | None = None
         self.rig_runtime = RigRuntime(self)
-        self.drive_name = ""                   # the node whose output drives the motor
+        self.drive_name = ""  # the node whose output drives the motor
         self.record: list[tuple[Node, int]] = []
         self.rig_limits: list[tuple[int, float, str]] = []
         self.plausibility = Plausibility([], [], [])
@@ -324,12 +347,11 @@ class HilLoop:
 
     def _warn(self, text: str) -> None:
         self.warnings.append(text)
-        if self._started:                   # before, run() logs them once the session is open
+        if self._started:  # before, run() logs them once the session is open
             log.warning("%s: %s", self.scenario.name, text)
 
     def _new_checks(self) -> TelemetryChecks:
-        return TelemetryChecks(self.bits, self.dac_bits, self.u_max, self.glitch, self.limits.freeze_ticks,
-                               self.limits.freeze_volts)
+        return TelemetryChecks(self.bits, self.dac_bits, self.u_max, self.glitch, self.limits.freeze_ticks, self.limits.freeze_volts)
 
     # -- set-up --------------------------------------------------------------------------------------------
 
@@ -346,23 +368,28 @@ class HilLoop:
             else:
                 runtime = open_runtime(node, self.mode, self.fmu_dir, scenario.duration)
             self.nodes[name] = Node(name, runtime, node)
-        self.nodes[self.plant.name].n = 1          # the rig is sampled and commanded every tick
+        self.nodes[self.plant.name].n = 1  # the rig is sampled and commanded every tick
         wiring = wire(scenario, self.nodes)
         positions = {name: {o: i for i, o in enumerate(s.runtime.outputs)} for name, s in self.nodes.items()}
         self.rig_node = self.nodes[self.plant.name]
         self.record = wiring.record
         self.rig_limits = [(pos, bound, name) for node, pos, bound, name in wiring.limits if node is self.rig_node]
         self.plausibility = Plausibility(
-            [(self.nodes[n.name], positions[n.name][v], bound, f"{n.name}.{v}", f"hil.max_{v}")
-             for n in scenario.nodes.values() if n.fmu == "filter"
-             for v, bound in (("phid", self.max_phid), ("psid", self.max_psid))],
+            [
+                (self.nodes[n.name], positions[n.name][v], bound, f"{n.name}.{v}", f"hil.max_{v}")
+                for n in scenario.nodes.values()
+                if n.fmu == "filter"
+                for v, bound in (("phid", self.max_phid), ("psid", self.max_psid))
+            ],
             [limit for limit in wiring.limits if limit[0] is not self.rig_node],
-            [(self.nodes[n.name], positions[n.name]["state"]) for n in scenario.nodes.values()
-             if n.fmu == "supervisor"])
+            [(self.nodes[n.name], positions[n.name]["state"]) for n in scenario.nodes.values() if n.fmu == "supervisor"],
+        )
         rig_pos = positions[self.plant.name]
-        self.view = (rig_pos["phi"], rig_pos["psi"],
-                     next(((node, positions[name]["yref"]) for name, node in self.nodes.items()
-                           if "yref" in positions[name]), None))
+        self.view = (
+            rig_pos["phi"],
+            rig_pos["psi"],
+            next(((node, positions[name]["yref"]) for name, node in self.nodes.items() if "yref" in positions[name]), None),
+        )
         drive = next(src for src, dst in scenario.connections if dst.node == self.plant.name and dst.variable == "u")
         self.drive_name = drive.node
 
@@ -372,33 +399,40 @@ class HilLoop:
         info = rig.open()
         timeout_ms = rig.timeout * 1000
         if timeout_ms < info.deadline_us / 1000:
-            raise RigSetupError("--timeout-ms", f"{timeout_ms:g} ms is shorter than the rig's response deadline "
-                                f"({info.deadline_us} us)")
+            raise RigSetupError("--timeout-ms", f"{timeout_ms:g} ms is shorter than the rig's response deadline ({info.deadline_us} us)")
         if timeout_ms + PERIOD_NS / 1e6 >= info.watchdog_ms:
-            raise RigSetupError("--timeout-ms", f"{timeout_ms:g} ms + the {PERIOD_NS / 1e6:g} ms period must stay "
-                                f"below the rig's {info.watchdog_ms} ms watchdog (docs/rig_protocol.md, section 9)")
-        for what, rig_bits, ours in (("encoder_bits", info.encoder_bits, self.bits),
-                                     ("dac_bits", info.dac_bits, self.dac_bits)):
+            raise RigSetupError(
+                "--timeout-ms",
+                f"{timeout_ms:g} ms + the {PERIOD_NS / 1e6:g} ms period must stay "
+                f"below the rig's {info.watchdog_ms} ms watchdog (docs/rig_protocol.md, section 9)",
+            )
+        for what, rig_bits, ours in (("encoder_bits", info.encoder_bits, self.bits), ("dac_bits", info.dac_bits, self.dac_bits)):
             if rig_bits != ours:
-                raise RigSetupError("rig mismatch", f"the rig reports {what} = {rig_bits}, the scenario's "
-                                    f"nodes.{self.plant.name}.{what} is {ours}")
+                raise RigSetupError(
+                    "rig mismatch", f"the rig reports {what} = {rig_bits}, the scenario's nodes.{self.plant.name}.{what} is {ours}"
+                )
         prior = info.prior_status
         if prior & ~protocol.STATUS_KNOWN:
-            raise RigSetupError("rig status", f"status 0x{prior:04x} at OPEN has bits protocol v2 does not define "
-                                f"({protocol.status_names(prior)})")
+            raise RigSetupError(
+                "rig status", f"status 0x{prior:04x} at OPEN has bits protocol v2 does not define ({protocol.status_names(prior)})"
+            )
         if prior & protocol.STATUS_WATCHDOG:
-            self._warn("the rig's watchdog had fired in an earlier session (its master stopped without CLOSE); "
-                       "OPEN cleared the latch")
+            self._warn("the rig's watchdog had fired in an earlier session (its master stopped without CLOSE); OPEN cleared the latch")
         faults = prior & (protocol.STATUS_RIG_FAULT | protocol.STATUS_ENCODER_FAULT)
         if faults:
             if not self.clear_faults:
-                raise RigSetupError("rig fault latched", f"{protocol.status_names(faults)} latched since an earlier "
-                                    f"session (status 0x{prior:04x}); check the rig, then run with --clear-faults")
+                raise RigSetupError(
+                    "rig fault latched",
+                    f"{protocol.status_names(faults)} latched since an earlier "
+                    f"session (status 0x{prior:04x}); check the rig, then run with --clear-faults",
+                )
             rig.command(False, 0, clear_faults=True)
             status = rig.read().frame.status
             if status & protocol.STATUS_LATCHED:
-                raise RigSetupError("rig fault latched", f"still {protocol.status_names(status & protocol.STATUS_LATCHED)}"
-                                    f" after CLEAR_FAULTS: the cause is present")
+                raise RigSetupError(
+                    "rig fault latched",
+                    f"still {protocol.status_names(status & protocol.STATUS_LATCHED)} after CLEAR_FAULTS: the cause is present",
+                )
             self._warn(f"cleared {protocol.status_names(faults)} latched in an earlier session (--clear-faults)")
 
     # -- the tick's steps ----------------------------------------------------------------------------------
@@ -419,8 +453,7 @@ class HilLoop:
             state.blind_streak += 1
             state.blind_ticks += 1
             if state.blind_streak >= self.limits.max_blind:
-                raise RigError("too many CRC errors", f"{state.blind_streak} consecutive ticks without a valid "
-                               f"TELEMETRY ({exc})") from None
+                raise RigError("too many CRC errors", f"{state.blind_streak} consecutive ticks without a valid TELEMETRY ({exc})") from None
             state.read_ns = time.monotonic_ns()
             return
         state.blind_streak = 0
@@ -469,19 +502,38 @@ class HilLoop:
             # the stopping tick's read_us spans its start to the stop: a master stalled in it shows
             read = comp = write = time.monotonic_ns()
         start = read if start is None else start
-        assert self.recorder is not None             # run() opened it
+        assert self.recorder is not None  # run() opened it
         row = [tick / TICKS_PER_SECOND]
         row.extend([node.pub[pos] for node, pos in self.record])
-        row.extend([(read - start) / 1000, state.response_ns / 1000 if not blind else math.nan, (comp - read) / 1000,
-                    (write - comp) / 1000, state.jitter_us, state.overruns, state.status,
-                    dac_volts(code, self.dac_bits, self.u_max), int(blind), state.foreign, state.rejected])
+        row.extend(
+            [
+                (read - start) / 1000,
+                state.response_ns / 1000 if not blind else math.nan,
+                (comp - read) / 1000,
+                (write - comp) / 1000,
+                state.jitter_us,
+                state.overruns,
+                state.status,
+                dac_volts(code, self.dac_bits, self.u_max),
+                int(blind),
+                state.foreign,
+                state.rejected,
+            ]
+        )
         self.recorder.write(row)
         state.logged = tick
         if self.telemetry is not None:
             phi, psi, yref = self.view
             pub = self.rig_runtime.pub
-            self.telemetry.send(tick, pub[phi], pub[psi], math.nan if yref is None else yref[0].pub[yref[1]],
-                                dac_volts(code, self.dac_bits, self.u_max), state.status, stopped)
+            self.telemetry.send(
+                tick,
+                pub[phi],
+                pub[psi],
+                math.nan if yref is None else yref[0].pub[yref[1]],
+                dac_volts(code, self.dac_bits, self.u_max),
+                state.status,
+                stopped,
+            )
 
     # -- the run -------------------------------------------------------------------------------------------
 
@@ -497,17 +549,18 @@ class HilLoop:
         try:
             self.open_nodes()
             granted = setup_realtime(self.realtime)
-            gc.collect()         # before OPEN: a collection could outlast the watchdog between OPEN and the loop
+            gc.collect()  # before OPEN: a collection could outlast the watchdog between OPEN and the loop
             self._open_session()
             self.out_dir.mkdir(parents=True, exist_ok=True)
             self._started = True
             for text in self.warnings:
                 log.warning("%s: %s", self.scenario.name, text)
-            with CsvRecorder(self.csv_path, [str(p) for p in self.scenario.record] + HIL_COLUMNS,
-                             flush_every=1) as self.recorder:
+            with CsvRecorder(self.csv_path, [str(p) for p in self.scenario.record] + HIL_COLUMNS, flush_every=1) as self.recorder:
                 self.signalled = []
-                handlers = {sig: signal.signal(sig, lambda signum, frame: self.signalled.append(
-                    signal.Signals(signum).name)) for sig in (signal.SIGINT, signal.SIGTERM)}
+                handlers = {
+                    sig: signal.signal(sig, lambda signum, frame: self.signalled.append(signal.Signals(signum).name))
+                    for sig in (signal.SIGINT, signal.SIGTERM)
+                }
                 try:
                     enabled = True
                     self.rig.command(True, 0)
@@ -525,9 +578,22 @@ class HilLoop:
                 node.runtime.close()
             self.rig.close()
         state = self.state
-        return HilResult(outcome.ok, outcome.reason, outcome.message, outcome.ticks, rows, self.csv_path,
-                         state.overruns, state.blind_ticks, self.checks.late_responses, state.foreign, state.rejected,
-                         outcome.loop_time, granted, self.warnings)
+        return HilResult(
+            outcome.ok,
+            outcome.reason,
+            outcome.message,
+            outcome.ticks,
+            rows,
+            self.csv_path,
+            state.overruns,
+            state.blind_ticks,
+            self.checks.late_responses,
+            state.foreign,
+            state.rejected,
+            outcome.loop_time,
+            granted,
+            self.warnings,
+        )
 
     def reset(self) -> None:
         """The per-run state of the checks and counters (before the first tick)."""
@@ -555,7 +621,7 @@ class HilLoop:
                     raise RigError("FMU error", f"node '{node.name}': {exc}") from None
             return LoopOutcome(True, "completed", "completed", n_total, (time.monotonic_ns() - algorithm.t0) / 1e9)
         except (RigError, Interrupted, OSError) as exc:
-            self.rig.stop()                      # 0 V without ENABLE within the same tick, before anything else
+            self.rig.stop()  # 0 V without ENABLE within the same tick, before anything else
             if isinstance(exc, RigError):
                 reason, message = exc.reason, str(exc)
                 if reason in LATENCY_STOPS:
@@ -567,15 +633,24 @@ class HilLoop:
             if self.state.logged != tick:
                 self.log_row(tick, stopped=True)
             log.error("%s: t = %.3f s: %s", self.scenario.name, tick / TICKS_PER_SECOND, message)
-            return LoopOutcome(False, reason, f"t = {tick / TICKS_PER_SECOND:.3f} s: {message}", tick,
-                               (time.monotonic_ns() - algorithm.t0) / 1e9)
+            return LoopOutcome(
+                False, reason, f"t = {tick / TICKS_PER_SECOND:.3f} s: {message}", tick, (time.monotonic_ns() - algorithm.t0) / 1e9
+            )
         finally:
             gc.enable()
 
 
-def run_hil(scenario: Scenario, rig: Rig, out_dir: Path | str = "results", fmu_dir: Path | str = "fmus",
-            mode: str = "fmu", limits: HilLimits | None = None, realtime: bool = True,
-            clear_faults: bool = False, telemetry: TelemetrySender | None = None) -> HilResult:
+def run_hil(
+    scenario: Scenario,
+    rig: Rig,
+    out_dir: Path | str = "results",
+    fmu_dir: Path | str = "fmus",
+    mode: str = "fmu",
+    limits: HilLimits | None = None,
+    realtime: bool = True,
+    clear_faults: bool = False,
+    telemetry: TelemetrySender | None = None,
+) -> HilResult:
     """Run the scenario's controllers against ``rig`` (see :class:`HilLoop`, which takes the same arguments)."""
     try:
         loop = HilLoop(scenario, rig, out_dir, fmu_dir, mode, limits, realtime, clear_faults, telemetry)

@@ -7,6 +7,7 @@ serial line frames follow each other in a byte stream (:class:`StreamDecoder`). 
 document is the specification; this module and ``docs/rig_protocol_vectors.json``
 (written by :func:`test_vectors`) must agree with it.
 """
+
 from __future__ import annotations
 
 import binascii
@@ -23,17 +24,31 @@ TELEMETRY = 0x81
 COMMAND = 0x02
 CLOSE = 0x03
 
-TYPE_NAMES = {OPEN: "OPEN", OPEN_ACK: "OPEN_ACK", SAMPLE: "SAMPLE", TELEMETRY: "TELEMETRY", COMMAND: "COMMAND",
-              CLOSE: "CLOSE"}
+TYPE_NAMES = {OPEN: "OPEN", OPEN_ACK: "OPEN_ACK", SAMPLE: "SAMPLE", TELEMETRY: "TELEMETRY", COMMAND: "COMMAND", CLOSE: "CLOSE"}
 
 #: Payload fields of each frame type, in wire order: (name, struct code).
 PAYLOAD = {
     OPEN: (),
-    OPEN_ACK: (("result", "B"), ("prior_status", "H"), ("watchdog_ms", "H"), ("deadline_us", "H"),
-               ("encoder_bits", "B"), ("dac_bits", "B")),
+    OPEN_ACK: (
+        ("result", "B"),
+        ("prior_status", "H"),
+        ("watchdog_ms", "H"),
+        ("deadline_us", "H"),
+        ("encoder_bits", "B"),
+        ("dac_bits", "B"),
+    ),
     SAMPLE: (("token", "I"),),
-    TELEMETRY: (("token", "I"), ("status", "H"), ("count_a", "h"), ("count_b", "h"), ("dac", "h"),
-                ("cmd_seq", "H"), ("rig_time_us", "I"), ("foreign", "H"), ("rejected", "H")),
+    TELEMETRY: (
+        ("token", "I"),
+        ("status", "H"),
+        ("count_a", "h"),
+        ("count_b", "h"),
+        ("dac", "h"),
+        ("cmd_seq", "H"),
+        ("rig_time_us", "I"),
+        ("foreign", "H"),
+        ("rejected", "H"),
+    ),
     COMMAND: (("flags", "B"), ("dac", "h")),
     CLOSE: (),
 }
@@ -50,15 +65,20 @@ FLAG_CLEAR_FAULTS = 0x02
 FLAGS_KNOWN = FLAG_ENABLE | FLAG_CLEAR_FAULTS
 
 #: TELEMETRY status bits; every other bit is reserved (0) and means "stop" to the master.
-STATUS_ENABLED = 0x0001        # the motor driver is enabled (state, not latched)
-STATUS_WATCHDOG = 0x0002       # latched: the watchdog fired; cleared by the next accepted OPEN
-STATUS_RIG_FAULT = 0x0004      # latched: driver, supply or limit switch; cleared by CLEAR_FAULTS once gone
+STATUS_ENABLED = 0x0001  # the motor driver is enabled (state, not latched)
+STATUS_WATCHDOG = 0x0002  # latched: the watchdog fired; cleared by the next accepted OPEN
+STATUS_RIG_FAULT = 0x0004  # latched: driver, supply or limit switch; cleared by CLEAR_FAULTS once gone
 STATUS_ENCODER_FAULT = 0x0008  # latched: an encoder could not be read; cleared by CLEAR_FAULTS once gone
-STATUS_DAC_CLAMPED = 0x0010    # not latched: the last accepted COMMAND's code was outside the DAC range
+STATUS_DAC_CLAMPED = 0x0010  # not latched: the last accepted COMMAND's code was outside the DAC range
 STATUS_KNOWN = 0x001F
 STATUS_LATCHED = STATUS_WATCHDOG | STATUS_RIG_FAULT | STATUS_ENCODER_FAULT
-STATUS_NAMES = {STATUS_ENABLED: "enabled", STATUS_WATCHDOG: "watchdog", STATUS_RIG_FAULT: "rig fault",
-                STATUS_ENCODER_FAULT: "encoder fault", STATUS_DAC_CLAMPED: "DAC clamped"}
+STATUS_NAMES = {
+    STATUS_ENABLED: "enabled",
+    STATUS_WATCHDOG: "watchdog",
+    STATUS_RIG_FAULT: "rig fault",
+    STATUS_ENCODER_FAULT: "encoder fault",
+    STATUS_DAC_CLAMPED: "DAC clamped",
+}
 
 #: The rig answers a SAMPLE within this time (us), measured from the SAMPLE's last byte.
 DEADLINE_US = 1000
@@ -138,8 +158,7 @@ def encode(kind: int, session: int, seq: int, version: int = VERSION, **fields) 
     names = [name for name, _ in PAYLOAD[kind]]
     if sorted(fields) != sorted(names):
         raise ValueError(f"{TYPE_NAMES[kind]} needs the fields {', '.join(names) or 'none'}, got {', '.join(fields)}")
-    body = _HEADER.pack(SYNC, version, kind, session & 0xFFFFFFFF, seq & 0xFFFF) + \
-        _STRUCTS[kind].pack(*(fields[name] for name in names))
+    body = _HEADER.pack(SYNC, version, kind, session & 0xFFFFFFFF, seq & 0xFFFF) + _STRUCTS[kind].pack(*(fields[name] for name in names))
     return body + struct.pack("<H", crc16(body))
 
 
@@ -197,7 +216,7 @@ class StreamDecoder:
             if start < 0:
                 keep = 1 if buf.endswith(SYNC[:1]) else 0
                 self.skipped_bytes += len(buf) - keep
-                del buf[:len(buf) - keep]
+                del buf[: len(buf) - keep]
                 return frames
             if start:
                 self.skipped_bytes += start
@@ -244,7 +263,7 @@ def is_v1_telemetry(data: bytes) -> bool:
     """Whether ``data`` holds a valid protocol v1 TELEMETRY frame (19 bytes, type 0x81 right after the sync)."""
     start = data.find(SYNC + bytes([V1_TELEMETRY]))
     while 0 <= start <= len(data) - V1_TELEMETRY_SIZE:
-        raw = data[start:start + V1_TELEMETRY_SIZE]
+        raw = data[start : start + V1_TELEMETRY_SIZE]
         if struct.unpack_from("<H", raw, V1_TELEMETRY_SIZE - CRC_SIZE)[0] == crc16(raw[:-CRC_SIZE]):
             return True
         start = data.find(SYNC + bytes([V1_TELEMETRY]), start + 1)
@@ -256,19 +275,54 @@ def test_vectors() -> dict:
     session = 0x1A2B3C4D
     frames = [
         ("open", OPEN, 0, {}),
-        ("open_ack_accepted", OPEN_ACK, 0, dict(result=OPEN_ACCEPTED, prior_status=STATUS_WATCHDOG, watchdog_ms=50,
-                                                deadline_us=DEADLINE_US, encoder_bits=14, dac_bits=12)),
-        ("open_ack_busy", OPEN_ACK, 0, dict(result=OPEN_BUSY, prior_status=STATUS_ENABLED, watchdog_ms=50,
-                                            deadline_us=DEADLINE_US, encoder_bits=14, dac_bits=12)),
+        (
+            "open_ack_accepted",
+            OPEN_ACK,
+            0,
+            dict(result=OPEN_ACCEPTED, prior_status=STATUS_WATCHDOG, watchdog_ms=50, deadline_us=DEADLINE_US, encoder_bits=14, dac_bits=12),
+        ),
+        (
+            "open_ack_busy",
+            OPEN_ACK,
+            0,
+            dict(result=OPEN_BUSY, prior_status=STATUS_ENABLED, watchdog_ms=50, deadline_us=DEADLINE_US, encoder_bits=14, dac_bits=12),
+        ),
         ("command_enable_0V", COMMAND, 1, dict(flags=FLAG_ENABLE, dac=0)),
         ("sample", SAMPLE, 2, dict(token=0xDEADBEEF)),
-        ("telemetry", TELEMETRY, 2, dict(token=0xDEADBEEF, status=STATUS_ENABLED, count_a=-8192, count_b=8191,
-                                         dac=0, cmd_seq=1, rig_time_us=123456, foreign=0, rejected=0)),
+        (
+            "telemetry",
+            TELEMETRY,
+            2,
+            dict(
+                token=0xDEADBEEF,
+                status=STATUS_ENABLED,
+                count_a=-8192,
+                count_b=8191,
+                dac=0,
+                cmd_seq=1,
+                rig_time_us=123456,
+                foreign=0,
+                rejected=0,
+            ),
+        ),
         ("command_minus_5V", COMMAND, 3, dict(flags=FLAG_ENABLE, dac=-2048)),
         ("command_clear_faults", COMMAND, 0xFFFF, dict(flags=FLAG_CLEAR_FAULTS, dac=0)),
-        ("telemetry_faults", TELEMETRY, 0xFFFF, dict(token=1, status=STATUS_RIG_FAULT | STATUS_DAC_CLAMPED,
-                                                     count_a=100, count_b=-100, dac=2047, cmd_seq=0xFFFE,
-                                                     rig_time_us=0xFFFFFFFF, foreign=3, rejected=65535)),
+        (
+            "telemetry_faults",
+            TELEMETRY,
+            0xFFFF,
+            dict(
+                token=1,
+                status=STATUS_RIG_FAULT | STATUS_DAC_CLAMPED,
+                count_a=100,
+                count_b=-100,
+                dac=2047,
+                cmd_seq=0xFFFE,
+                rig_time_us=0xFFFFFFFF,
+                foreign=3,
+                rejected=65535,
+            ),
+        ),
         ("close", CLOSE, 4, {}),
     ]
     encoded = {name: encode(kind, session, seq, **fields) for name, kind, seq, fields in frames}
@@ -318,17 +372,37 @@ def test_vectors() -> dict:
         "protocol": "pendubot rig protocol",
         "version": VERSION,
         "generated_by": "cosim.hil.protocol.test_vectors (python -m cosim.hil.protocol docs/rig_protocol_vectors.json)",
-        "crc": {"name": "CRC-16/CCITT-FALSE", "poly": "0x1021", "init": "0xFFFF", "refin": False, "refout": False,
-                "xorout": "0x0000", "checks": [{"ascii": "123456789", "hex": b"123456789".hex(), "crc": "0x29B1"},
-                                               {"ascii": "", "hex": "", "crc": f"0x{crc16(b''):04X}"},
-                                               {"hex": "a55a", "crc": f"0x{crc16(SYNC):04X}"}]},
+        "crc": {
+            "name": "CRC-16/CCITT-FALSE",
+            "poly": "0x1021",
+            "init": "0xFFFF",
+            "refin": False,
+            "refout": False,
+            "xorout": "0x0000",
+            "checks": [
+                {"ascii": "123456789", "hex": b"123456789".hex(), "crc": "0x29B1"},
+                {"ascii": "", "hex": "", "crc": f"0x{crc16(b''):04X}"},
+                {"hex": "a55a", "crc": f"0x{crc16(SYNC):04X}"},
+            ],
+        },
         "frame_sizes": {TYPE_NAMES[k]: v for k, v in FRAME_SIZE.items()},
-        "frames": [{"name": name, "type": TYPE_NAMES[kind], "session": session, "seq": seq, "fields": fields,
-                    "crc": f"0x{struct.unpack_from('<H', encoded[name], len(encoded[name]) - 2)[0]:04X}",
-                    "hex": encoded[name].hex()} for name, kind, seq, fields in frames],
+        "frames": [
+            {
+                "name": name,
+                "type": TYPE_NAMES[kind],
+                "session": session,
+                "seq": seq,
+                "fields": fields,
+                "crc": f"0x{struct.unpack_from('<H', encoded[name], len(encoded[name]) - 2)[0]:04X}",
+                "hex": encoded[name].hex(),
+            }
+            for name, kind, seq, fields in frames
+        ],
         "malformed_datagrams": [{"name": name, "hex": data.hex(), "verdict": verdict} for name, data, verdict in malformed],
-        "stream_cases": [{"name": name, "hex": data.hex(), "frames": expected, "crc_errors": crc_errors}
-                         for name, data, expected, crc_errors in stream_cases],
+        "stream_cases": [
+            {"name": name, "hex": data.hex(), "frames": expected, "crc_errors": crc_errors}
+            for name, data, expected, crc_errors in stream_cases
+        ],
     }
 
 

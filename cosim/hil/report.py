@@ -8,6 +8,7 @@ foreign and rejected frames, and the events found in the log (:func:`events`).
 :func:`render` draws it from the log and the outcome file alone, so ``pendubot
 hil-report LOG.csv`` draws it again for any run.
 """
+
 from __future__ import annotations
 
 import json
@@ -18,8 +19,12 @@ import numpy as np
 from ..results import read_csv
 
 #: The log's timing columns (us) drawn as time series, with their labels.
-TIMES = (("hil.read_us", "read (SAMPLE to TELEMETRY checked)"), ("hil.response_us", "rig response"),
-         ("hil.compute_us", "compute"), ("hil.write_us", "write"))
+TIMES = (
+    ("hil.read_us", "read (SAMPLE to TELEMETRY checked)"),
+    ("hil.response_us", "rig response"),
+    ("hil.compute_us", "compute"),
+    ("hil.write_us", "write"),
+)
 #: The period (us): the budget of read + compute + write.
 PERIOD_US = 5000.0
 
@@ -36,10 +41,21 @@ def png_path(csv_path: Path) -> Path:
 
 def write_summary(result, path: Path) -> Path:
     """The outcome of a run (:class:`cosim.hil.master.HilResult`) as JSON."""
-    fields = dict(ok=result.ok, reason=result.reason, message=result.message, ticks=result.ticks, rows=result.rows,
-                  overruns=result.overruns, blind_ticks=result.blind_ticks, late_responses=result.late_responses,
-                  foreign=result.foreign, rejected=result.rejected, loop_time_s=result.loop_time,
-                  realtime=result.realtime, warnings=list(result.warnings))
+    fields = dict(
+        ok=result.ok,
+        reason=result.reason,
+        message=result.message,
+        ticks=result.ticks,
+        rows=result.rows,
+        overruns=result.overruns,
+        blind_ticks=result.blind_ticks,
+        late_responses=result.late_responses,
+        foreign=result.foreign,
+        rejected=result.rejected,
+        loop_time_s=result.loop_time,
+        realtime=result.realtime,
+        warnings=list(result.warnings),
+    )
     Path(path).write_text(json.dumps(fields, indent=1) + "\n")
     return Path(path)
 
@@ -146,8 +162,11 @@ def render(csv_path: Path, out: Path | None = None, summary: dict | None = None,
     ax_jitter = fig.add_subplot(grid[0, 1])
     ax_text = fig.add_subplot(grid[1:, 1])
     columns = list(data)
-    for column, label, style in ((_first(columns, ".phi"), "y = phi", "-"), (_first(columns, ".yref"), "yref", "--"),
-                                 (_first(columns, ".psi"), "psi", "-")):
+    for column, label, style in (
+        (_first(columns, ".phi"), "y = phi", "-"),
+        (_first(columns, ".yref"), "yref", "--"),
+        (_first(columns, ".psi"), "psi", "-"),
+    ):
         if column:
             ax_angles.plot(t, data[column], style, label=f"{label} ({column})", linewidth=1.2)
     ax_angles.set_ylabel("angle [rad]")
@@ -167,16 +186,21 @@ def render(csv_path: Path, out: Path | None = None, summary: dict | None = None,
     jitter = data["hil.jitter_us"][np.isfinite(data["hil.jitter_us"])]
     p50, p99 = (np.percentile(jitter, q) for q in (50, 99))
     ax_jitter.hist(jitter, bins=80, color="tab:blue", log=True)
-    ax_jitter.set(title=f"tick start jitter: median {p50:.0f} us, p99 {p99:.0f} us, max {jitter.max():.0f} us",
-                  xlabel="us after the deadline", ylabel="ticks")
+    ax_jitter.set(
+        title=f"tick start jitter: median {p50:.0f} us, p99 {p99:.0f} us, max {jitter.max():.0f} us",
+        xlabel="us after the deadline",
+        ylabel="ticks",
+    )
     ax_text.axis("off")
     lines = [f"{len(t)} rows, {t[-1]:.3f} s"]
     if summary:
         lines.insert(0, "completed" if summary.get("ok") else f"STOPPED: {summary.get('message', '?')}")
-        lines += [f"overruns {summary.get('overruns')}, blind ticks {summary.get('blind_ticks')}, rig answers past "
-                  f"1 ms {summary.get('late_responses')}",
-                  f"foreign frames {summary.get('foreign')}, rejected COMMANDs {summary.get('rejected')}",
-                  f"scheduling: {summary.get('realtime')}"]
+        lines += [
+            f"overruns {summary.get('overruns')}, blind ticks {summary.get('blind_ticks')}, rig answers past "
+            f"1 ms {summary.get('late_responses')}",
+            f"foreign frames {summary.get('foreign')}, rejected COMMANDs {summary.get('rejected')}",
+            f"scheduling: {summary.get('realtime')}",
+        ]
         lines += [f"warning: {w}" for w in summary.get("warnings", [])]
     else:
         lines.insert(0, f"outcome not recorded ({summary_path(csv_path).name} missing)")
@@ -190,8 +214,7 @@ def render(csv_path: Path, out: Path | None = None, summary: dict | None = None,
     lines += [f"  t = {when:.3f} s: {text}" for when, text in found[:12]]
     if data["hil.command_v"][-1] == 0 and summary and not summary.get("ok"):
         lines.append(f"  t = {t[-1]:.3f} s: stop, 0 V, motor disabled")
-    ax_text.text(0, 1, "\n".join(_wrap(line) for line in lines), va="top", family="monospace", fontsize=8,
-                 transform=ax_text.transAxes)
+    ax_text.text(0, 1, "\n".join(_wrap(line) for line in lines), va="top", family="monospace", fontsize=8, transform=ax_text.transAxes)
     outcome = "" if not summary else " - completed" if summary.get("ok") else f" - STOPPED ({summary.get('reason')})"
     ax_angles.set_title(title or f"{Path(csv_path).name}{outcome}")
     fig.tight_layout()
@@ -205,6 +228,5 @@ def render(csv_path: Path, out: Path | None = None, summary: dict | None = None,
 def _wrap(line: str, width: int = 80) -> str:
     if len(line) <= width:
         return line
-    parts = [line[i:i + width] for i in range(0, len(line), width)]
+    parts = [line[i : i + width] for i in range(0, len(line), width)]
     return "\n    ".join(parts)
-

@@ -7,6 +7,7 @@ check, latches from an earlier session), :meth:`Rig.read` samples the rig once
 arrived instead), :meth:`Rig.command` sends one COMMAND, :meth:`Rig.stop` drives 0 V,
 disables the driver and CLOSEs the session.
 """
+
 from __future__ import annotations
 
 import ipaddress
@@ -98,8 +99,7 @@ def parse_udp_address(text: str, option: str) -> tuple[str, int]:
     try:
         return str(socket.getaddrinfo(host, None, socket.AF_INET, socket.SOCK_DGRAM)[0][4][0]), int(port)
     except (socket.gaierror, UnicodeError):
-        raise ValueError(f"{option}: {host!r} is not an IPv4 address or a host name with one "
-                         f"(rig protocol v2 runs on IPv4 UDP)") from None
+        raise ValueError(f"{option}: {host!r} is not an IPv4 address or a host name with one (rig protocol v2 runs on IPv4 UDP)") from None
 
 
 class UdpTransport(Transport):
@@ -118,7 +118,7 @@ class UdpTransport(Transport):
         try:
             self.sock.sendto(data, self.address)
         except ConnectionRefusedError:
-            pass                    # nobody listening (an ICMP error from an earlier datagram): the read says so
+            pass  # nobody listening (an ICMP error from an earlier datagram): the read says so
 
     def recv(self, timeout: float) -> list[tuple[bytes, object]]:
         ready, _, _ = select.select([self.sock], [], [], max(timeout, 0.0))
@@ -184,10 +184,15 @@ class Reading:
 class _Arrivals:
     """What arrived while waiting for one answer, by kind, for the stop message."""
 
-    LABELS = {"early": "arrived before the SAMPLE was sent", "damaged": "damaged (CRC, length, sync)",
-              "version": "of another protocol version", "address": "from another address",
-              "session": "of another session", "kind": "not TELEMETRY (e.g. an echo of a master frame)",
-              "stale": "answering another SAMPLE (sequence number or token)"}
+    LABELS = {
+        "early": "arrived before the SAMPLE was sent",
+        "damaged": "damaged (CRC, length, sync)",
+        "version": "of another protocol version",
+        "address": "from another address",
+        "session": "of another session",
+        "kind": "not TELEMETRY (e.g. an echo of a master frame)",
+        "stale": "answering another SAMPLE (sequence number or token)",
+    }
 
     def __init__(self):
         self.counts = dict.fromkeys(self.LABELS, 0)
@@ -219,9 +224,9 @@ class Rig:
         self._seq = secrets.randbits(16)
         self._source = getattr(transport, "address", None)
         self._raw: list[bytes] = []
-        self._leftover = 0                  # frames received with the last answer, after it
-        self.answers = 0                    # OPEN_ACKs and TELEMETRYs received
-        self.late_answers = 0               # those that came after the rig's deadline
+        self._leftover = 0  # frames received with the last answer, after it
+        self.answers = 0  # OPEN_ACKs and TELEMETRYs received
+        self.late_answers = 0  # those that came after the rig's deadline
 
     def _next_seq(self) -> int:
         self._seq = (self._seq + 1) & 0xFFFF
@@ -260,7 +265,7 @@ class Rig:
         RigSetupError
             No answer, a v1 rig or another version, a busy rig.
         """
-        self.session = secrets.randbits(32) or 1     # unguessable by design: the id guards the motor
+        self.session = secrets.randbits(32) or 1  # unguessable by design: the id guards the motor
         self._raw = []
         arrivals = _Arrivals()
         for _ in range(OPEN_ATTEMPTS):
@@ -275,29 +280,35 @@ class Rig:
                         return self._accepted(frame)
                 other = _other_version_open_ack(self._raw)
                 if other is not None:
-                    raise RigSetupError("protocol version", f"the rig speaks rig protocol v{other}; this master "
-                                        f"speaks v{protocol.VERSION} (docs/rig_protocol.md)")
+                    raise RigSetupError(
+                        "protocol version",
+                        f"the rig speaks rig protocol v{other}; this master speaks v{protocol.VERSION} (docs/rig_protocol.md)",
+                    )
         self._raw = []
         self.transport.send(protocol.v1_sample(self._next_seq()))
         deadline = time.monotonic() + OPEN_WAIT
         while (remaining := deadline - time.monotonic()) > 0:
             self._frames(remaining, arrivals)
             if protocol.is_v1_telemetry(b"".join(self._raw)):
-                raise RigSetupError("protocol version", "the rig speaks rig protocol v1; this master needs v2 "
-                                    "(docs/rig_protocol.md): update the firmware")
-        raise RigSetupError("no answer", f"no OPEN_ACK from {self.transport.peer} to {OPEN_ATTEMPTS} OPENs "
-                            f"{OPEN_WAIT * 1000:g} ms apart{arrivals.describe()}")
+                raise RigSetupError(
+                    "protocol version", "the rig speaks rig protocol v1; this master needs v2 (docs/rig_protocol.md): update the firmware"
+                )
+        raise RigSetupError(
+            "no answer",
+            f"no OPEN_ACK from {self.transport.peer} to {OPEN_ATTEMPTS} OPENs {OPEN_WAIT * 1000:g} ms apart{arrivals.describe()}",
+        )
 
     def _accepted(self, frame: protocol.Frame) -> OpenInfo:
         if frame.result != protocol.OPEN_ACCEPTED:
             if frame.result == protocol.OPEN_BUSY:
-                raise RigSetupError("rig busy", "another master holds the rig's session (OPEN refused); "
-                                    "it ends with that master's CLOSE or its watchdog")
-            raise RigSetupError("protocol version", f"the rig refused OPEN: "
-                                f"{protocol.OPEN_RESULTS.get(frame.result, f'result {frame.result}')}")
+                raise RigSetupError(
+                    "rig busy", "another master holds the rig's session (OPEN refused); it ends with that master's CLOSE or its watchdog"
+                )
+            raise RigSetupError(
+                "protocol version", f"the rig refused OPEN: {protocol.OPEN_RESULTS.get(frame.result, f'result {frame.result}')}"
+            )
         self.cmd_seq = frame.seq
-        return OpenInfo(self.session, frame.prior_status, frame.watchdog_ms, frame.deadline_us, frame.encoder_bits,
-                        frame.dac_bits)
+        return OpenInfo(self.session, frame.prior_status, frame.watchdog_ms, frame.deadline_us, frame.encoder_bits, frame.dac_bits)
 
     def read(self) -> Reading:
         """Sample the rig once (document section 8, steps 1-2).
@@ -312,7 +323,7 @@ class Rig:
         arrivals = _Arrivals()
         self._drain(arrivals)
         seq = self._next_seq()
-        token = secrets.randbits(32)                 # unpredictable: no frame sent before the SAMPLE can carry it
+        token = secrets.randbits(32)  # unpredictable: no frame sent before the SAMPLE can carry it
         sent = time.monotonic_ns()
         self.transport.send(protocol.encode(protocol.SAMPLE, self.session, seq, token=token))
         deadline = sent + int(self.timeout * 1e9)
@@ -349,12 +360,16 @@ class Rig:
         timer = read_latency_timer(path) if path else None
         if timer is not None and timer > 1:
             where = latency_timer_path(str(path))
-            return (f"; the USB-serial adapter's latency_timer ({where}) is {timer} ms: it holds every answer of "
-                    f"the rig up to that long; set it to 1 ms: echo 1 | sudo tee {where} (docs/lab.md)")
+            return (
+                f"; the USB-serial adapter's latency_timer ({where}) is {timer} ms: it holds every answer of "
+                f"the rig up to that long; set it to 1 ms: echo 1 | sudo tee {where} (docs/lab.md)"
+            )
         if self.late_answers and 2 * self.late_answers >= self.answers:
-            return (f"; {self.late_answers} of {self.answers} answers of the rig came after its {protocol.DEADLINE_US} us deadline: "
-                    f"a USB-serial adapter's latency timer (16 ms by default under Linux's ftdi_sio) holds the "
-                    f"answers; set it to 1 ms (docs/lab.md, the latency timer)")
+            return (
+                f"; {self.late_answers} of {self.answers} answers of the rig came after its {protocol.DEADLINE_US} us deadline: "
+                f"a USB-serial adapter's latency timer (16 ms by default under Linux's ftdi_sio) holds the "
+                f"answers; set it to 1 ms (docs/lab.md, the latency timer)"
+            )
         return ""
 
     def command(self, enabled: bool, code: int, clear_faults: bool = False) -> int:
@@ -387,9 +402,8 @@ def _other_version_open_ack(chunks: list[bytes]) -> int | None:
     data = b"".join(chunks)
     start = data.find(protocol.SYNC)
     while 0 <= start <= len(data) - size:
-        raw = data[start:start + size]
-        if raw[2] != protocol.VERSION and raw[3] == protocol.OPEN_ACK and \
-                int.from_bytes(raw[-2:], "little") == protocol.crc16(raw[:-2]):
+        raw = data[start : start + size]
+        if raw[2] != protocol.VERSION and raw[3] == protocol.OPEN_ACK and int.from_bytes(raw[-2:], "little") == protocol.crc16(raw[:-2]):
             return raw[2]
         start = data.find(protocol.SYNC, start + 1)
     return None

@@ -7,6 +7,7 @@ bytes, little-endian): magic ``b"PBT1"``, ``tick`` u32 (5 ms ticks), ``phi``, ``
 ``yref``, ``u`` as f32 (rad, rad, rad, V; ``yref`` NaN when the scenario has none),
 ``status`` u16 (the rig's status word), ``flags`` u16 (bit 0: this tick stopped the run).
 """
+
 from __future__ import annotations
 
 import socket
@@ -61,8 +62,7 @@ class TelemetrySender:
         self.sock.setblocking(False)
         self.sent = self.dropped = 0
 
-    def send(self, tick: int, phi: float, psi: float, yref: float, u: float, status: int,
-             stopped: bool = False) -> None:
+    def send(self, tick: int, phi: float, psi: float, yref: float, u: float, status: int, stopped: bool = False) -> None:
         """One datagram; a full buffer or an absent viewer drops it (counted in ``dropped``)."""
         try:
             self.sock.sendto(encode(tick, phi, psi, yref, u, status, stopped), self.address)

@@ -3,6 +3,7 @@
 Usage: ``python examples/byo_controller/build_fmu.py [OUT.fmu [2.0|3.0]]`` (default: ``NlcOuterC.fmu``, FMI 2.0,
 beside this file). Linux x86-64 only.
 """
+
 from __future__ import annotations
 
 import subprocess
@@ -22,8 +23,10 @@ def fmi_headers() -> Path:
 
 
 #: Per FMI version: model identifier, source file, model description.
-VARIANTS = {"2.0": ("NlcOuterC", "nlc_outer.c", "modelDescription.xml"),
-            "3.0": ("NlcOuterC3", "nlc_outer_fmi3.c", "modelDescription_fmi3.xml")}
+VARIANTS = {
+    "2.0": ("NlcOuterC", "nlc_outer.c", "modelDescription.xml"),
+    "3.0": ("NlcOuterC3", "nlc_outer_fmi3.c", "modelDescription_fmi3.xml"),
+}
 
 
 def build_fmu(out: Path | str | None = None, fmi_version: str = "2.0") -> Path:
@@ -40,8 +43,23 @@ def build_fmu(out: Path | str | None = None, fmi_version: str = "2.0") -> Path:
     platform = "linux64" if fmi_version == "2.0" else "x86_64-linux"
     with tempfile.TemporaryDirectory(prefix="nlc_outer_c_") as tmp:
         binary = Path(tmp) / f"{identifier}.so"
-        subprocess.run(["gcc", "-shared", "-fPIC", "-O2", "-Wall", "-Wextra", "-Werror", f"-I{fmi_headers()}",
-                        str(HERE / source), "-o", str(binary), "-lm"], check=True)
+        subprocess.run(
+            [
+                "gcc",
+                "-shared",
+                "-fPIC",
+                "-O2",
+                "-Wall",
+                "-Wextra",
+                "-Werror",
+                f"-I{fmi_headers()}",
+                str(HERE / source),
+                "-o",
+                str(binary),
+                "-lm",
+            ],
+            check=True,
+        )
         out.parent.mkdir(parents=True, exist_ok=True)
         with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
             z.write(HERE / description, "modelDescription.xml")

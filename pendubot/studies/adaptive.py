@@ -7,6 +7,7 @@ overrides of :func:`pendubot.studies.assumptions.overrides`, each with and witho
 arm's stick-slip limit cycle, because one run's touch excursion depends on where in the cycle
 the touch lands. Run as ``python -m pendubot.studies.adaptive [OUT_DIR]`` to print the table.
 """
+
 from __future__ import annotations
 
 import sys
@@ -51,14 +52,17 @@ def measure(case: str, adapt: bool, touch: float, duration: float, out_dir: Path
     """
     over = overrides(case, SCENARIO) if case != "model" else {}
     inner = {"parameters": {"adapt_friction": True}} if adapt else {}
-    over = {**over, "name": f"{case}_{'adapt' if adapt else 'fixed'}_{touch:g}", "duration": duration,
-            "record": ["plant.psi", "inner.b1_hat", "inner.c1_hat"],
-            "disturbances": [{"to": "plant.tau_d", "kind": "pulse", "start": touch, "duration": 0.1, "value": 0.1}]}
+    over = {
+        **over,
+        "name": f"{case}_{'adapt' if adapt else 'fixed'}_{touch:g}",
+        "duration": duration,
+        "record": ["plant.psi", "inner.b1_hat", "inner.c1_hat"],
+        "disturbances": [{"to": "plant.tau_d", "kind": "pulse", "start": touch, "duration": 0.1, "value": 0.1}],
+    }
     if inner:
         over.setdefault("nodes", {})
         over["nodes"] = {**over["nodes"], "inner": inner}
-    result = run(load_scenario(SCENARIO_DIR / f"{SCENARIO}.toml", over), "inprocess", out_dir, plot=False,
-                 progress=False)
+    result = run(load_scenario(SCENARIO_DIR / f"{SCENARIO}.toml", over), "inprocess", out_dir, plot=False, progress=False)
     d = read_csv(result.csv_path)
     t, psi = d["time"], d["plant.psi"]
     b1, c1 = float(d["inner.b1_hat"][-1]), float(d["inner.c1_hat"][-1])
@@ -71,8 +75,9 @@ def measure(case: str, adapt: bool, touch: float, duration: float, out_dir: Path
 
 def table(out_dir: Path | str, touches=TOUCHES, duration: float = 40.0) -> dict[tuple[str, bool], list[Measure]]:
     """Every case with and without adaptation, one :class:`Measure` per touch time."""
-    return {(case, adapt): [measure(case, adapt, touch, duration, out_dir) for touch in touches]
-            for case in CASES for adapt in (False, True)}
+    return {
+        (case, adapt): [measure(case, adapt, touch, duration, out_dir) for touch in touches] for case in CASES for adapt in (False, True)
+    }
 
 
 def main(argv=None) -> int:
@@ -83,15 +88,19 @@ def main(argv=None) -> int:
     ref = rows[("model", False)]
     p2p0 = np.mean([m.p2p for m in ref])
     exc0 = np.mean([m.excursion for m in ref])
-    print("| plant friction | adaptation | psi p2p, last 10 s (rad) | / matched | touch excursion (rad) | / matched "
-          "| peak after touch (rad) | b1_hat | c1_hat |")
+    print(
+        "| plant friction | adaptation | psi p2p, last 10 s (rad) | / matched | touch excursion (rad) | / matched "
+        "| peak after touch (rad) | b1_hat | c1_hat |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     for (case, adapt), ms in rows.items():
         p2p, exc = np.mean([m.p2p for m in ms]), np.mean([m.excursion for m in ms])
-        print(f"| {case} | {'on' if adapt else 'off'} | {p2p:.4f} ({min(m.p2p for m in ms):.3f}-"
-              f"{max(m.p2p for m in ms):.3f}) | {p2p / p2p0:.2f} | {exc:.4f} ({min(m.excursion for m in ms):.3f}-"
-              f"{max(m.excursion for m in ms):.3f}) | {exc / exc0:.2f} | {np.mean([m.peak for m in ms]):.4f} | "
-              f"{np.mean([m.b1_hat for m in ms]):.3f} | {np.mean([m.c1_hat for m in ms]):.3f} |")
+        print(
+            f"| {case} | {'on' if adapt else 'off'} | {p2p:.4f} ({min(m.p2p for m in ms):.3f}-"
+            f"{max(m.p2p for m in ms):.3f}) | {p2p / p2p0:.2f} | {exc:.4f} ({min(m.excursion for m in ms):.3f}-"
+            f"{max(m.excursion for m in ms):.3f}) | {exc / exc0:.2f} | {np.mean([m.peak for m in ms]):.4f} | "
+            f"{np.mean([m.b1_hat for m in ms]):.3f} | {np.mean([m.c1_hat for m in ms]):.3f} |"
+        )
     return 0
 
 

@@ -7,6 +7,7 @@ from the arm's tip at the absolute angle ``phi``. Frames are sampled from the lo
 with linear interpolation between log rows. MP4 is written with the ffmpeg binary of
 imageio-ffmpeg, GIF with pillow.
 """
+
 from __future__ import annotations
 
 import math
@@ -45,8 +46,7 @@ def angle_columns(columns: dict[str, np.ndarray], phi: str | None = None, psi: s
     return phi, psi
 
 
-def animate(csv_path: Path, out: Path, speed: float = 1.0, fps: int = 25, phi: str | None = None,
-            psi: str | None = None) -> Path:
+def animate(csv_path: Path, out: Path, speed: float = 1.0, fps: int = 25, phi: str | None = None, psi: str | None = None) -> Path:
     """Write the animation of the log ``csv_path`` to ``out`` (.mp4 or .gif).
 
     Parameters
@@ -116,8 +116,8 @@ def _write(out, t, phi_v, psi_v, times, frame_phi, frame_psi, fps, phi_col, psi_
     ax_rig.set_xticks([])
     ax_rig.set_yticks([])
     ax_rig.plot([0], [0], "ks", markersize=8)
-    arm_line, = ax_rig.plot([], [], "-", color="tab:blue", linewidth=5, solid_capstyle="round")
-    pend_line, = ax_rig.plot([], [], "-o", color="tab:red", linewidth=3, markersize=5)
+    (arm_line,) = ax_rig.plot([], [], "-", color="tab:blue", linewidth=5, solid_capstyle="round")
+    (pend_line,) = ax_rig.plot([], [], "-o", color="tab:red", linewidth=3, markersize=5)
     clock = ax_rig.text(0.02, 0.95, "", transform=ax_rig.transAxes)
     ax_trace.plot(t, phi_v, color="tab:red", linewidth=1, label=phi_col)
     ax_trace.plot(t, psi_v, color="tab:blue", linewidth=1, label=psi_col)
@@ -144,8 +144,7 @@ def _write(out, t, phi_v, psi_v, times, frame_phi, frame_psi, fps, phi_col, psi_
         import imageio_ffmpeg
 
         matplotlib.rcParams["animation.ffmpeg_path"] = imageio_ffmpeg.get_ffmpeg_exe()
-        writer: animation.AbstractMovieWriter = animation.FFMpegWriter(fps=fps, codec="libx264",
-                                                                       extra_args=["-pix_fmt", "yuv420p"])
+        writer: animation.AbstractMovieWriter = animation.FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
     else:
         writer = animation.PillowWriter(fps=fps)
     tmp = out.with_name(f".{out.stem}.part{out.suffix}")

@@ -7,6 +7,7 @@ result is applied at the next sub-sample (docs/report_notes.md item 12). Each ot
 one of these; :func:`overrides` turns a variant into the overrides of a given scenario
 (only for the nodes that scenario has).
 """
+
 from __future__ import annotations
 
 from cosim.scenario import load_scenario
@@ -18,17 +19,17 @@ B1, C1 = 0.5, 2.41
 
 VARIANTS: dict[str, str] = {
     "model": "the shipped model: Table 5.1 friction compensated exactly (eq. 2.2), 12-bit DAC, 14-bit encoders, "
-             "15.9 Hz filter (eq. 5.2), sub-sampled result applied at the next sub-sample",
+    "15.9 Hz filter (eq. 5.2), sub-sampled result applied at the next sub-sample",
     "no_friction": "no arm friction in the plant (and none compensated)",
     "no_quantisation": "no DAC quantisation, 30-bit encoders",
     "ideal": "no friction and no quantisation",
     "friction_drift": "plant friction 20 % below Table 5.1 (b1 = 0.4, c1 = 1.93) while eq. 2.2 still compensates "
-                      "Table 5.1: the drift of 5.1.2 ('the friction seemed to decrease')",
+    "Table 5.1: the drift of 5.1.2 ('the friction seemed to decrease')",
     "friction_under": "plant friction 20 % above Table 5.1 (b1 = 0.6, c1 = 2.89): under-compensation",
     "friction_drift_adaptive": "friction_drift with the inner loop's adaptive friction (adapt_friction: b1, c1 "
-                               "estimated online, docs/identification.md)",
+    "estimated online, docs/identification.md)",
     "friction_under_adaptive": "friction_under with the inner loop's adaptive friction (adapt_friction: b1, c1 "
-                               "estimated online, docs/identification.md)",
+    "estimated online, docs/identification.md)",
     "filter_20hz": "filter cut-off 20 Hz (the value the text of 5.1.3 says was used) instead of eq. 5.2's 15.9 Hz",
     "no_delay": "the sub-sampled outer loop's result applied at once (no computation delay of one sub-sample)",
     "mpc2_full": "MPC-2 with the gradient of J (lambda1 sees P) instead of the report's gradient structure",
@@ -37,9 +38,19 @@ VARIANTS: dict[str, str] = {
 }
 
 #: The variants tried when a verdict is not 'reproduced'.
-FLIP_CANDIDATES = ("no_friction", "no_quantisation", "ideal", "friction_drift", "friction_under",
-                   "friction_drift_adaptive", "friction_under_adaptive", "filter_20hz", "no_delay", "mpc2_full",
-                   "light_touch")
+FLIP_CANDIDATES = (
+    "no_friction",
+    "no_quantisation",
+    "ideal",
+    "friction_drift",
+    "friction_under",
+    "friction_drift_adaptive",
+    "friction_under_adaptive",
+    "filter_20hz",
+    "no_delay",
+    "mpc2_full",
+    "light_touch",
+)
 
 _NODES: dict[str, dict[str, tuple[str, int]]] = {}
 

@@ -16,6 +16,7 @@ scenario's loss-of-control limit) and, over its last 2 s, ``|phi| < 0.2`` and
 scan over ``v`` finds the largest caught velocity followed by a failing one, and
 bisection between those two refines it to ``tol``.
 """
+
 from __future__ import annotations
 
 import math
@@ -29,7 +30,6 @@ from .runs import Runner
 ENTRY_PHI = -(math.pi / 4 - 0.01)
 
 
-
 def nlc(candidate: int) -> tuple[str, dict]:
     """The NLC (eq. 3.8 with the J2 phid term) with the LQR gains of Table 5.6 candidate ``candidate``."""
     return "fig6_01_nlc_c5_5ms", {"nodes": {"outer": {"parameters": {"candidate": candidate}}}}
@@ -37,8 +37,7 @@ def nlc(candidate: int) -> tuple[str, dict]:
 
 def cascade_lqr(candidate: int) -> tuple[str, dict]:
     """The linear cascade: PD-structured outer loop on ``eta* = [J psi, J psid]`` (3.6-3.7), LQR gains."""
-    return "fig6_01_nlc_c5_5ms", {"nodes": {"outer": {"fmu": "pd", "parameters": {"gain_design": "lqr",
-                                                                                   "candidate": candidate}}}}
+    return "fig6_01_nlc_c5_5ms", {"nodes": {"outer": {"fmu": "pd", "parameters": {"gain_design": "lqr", "candidate": candidate}}}}
 
 
 def full_state_lqr(q_phi: float, q_psi: float) -> tuple[str, dict]:
@@ -70,8 +69,11 @@ class CatchResult:
 
 def catch_overrides(v: float, duration: float) -> dict:
     """Overrides that start the plant at the entry state with pendulum velocity ``v``, no touch."""
-    return {"duration": duration, "disturbances": [],
-            "nodes": {"plant": {"parameters": {"phi0": ENTRY_PHI, "phid0": float(v), "psi0": 0.0, "psid0": 0.0}}}}
+    return {
+        "duration": duration,
+        "disturbances": [],
+        "nodes": {"plant": {"parameters": {"phi0": ENTRY_PHI, "phid0": float(v), "psi0": 0.0, "psid0": 0.0}}},
+    }
 
 
 def _run(base: str, extra: dict, variant: str, v: float, duration: float) -> tuple[str, dict, str, None]:
@@ -79,8 +81,7 @@ def _run(base: str, extra: dict, variant: str, v: float, duration: float) -> tup
     return base, merge(variant_overrides(variant, base), extra, catch_overrides(v, duration)), f"catch_{base}", None
 
 
-def scan_all(runner: Runner, members: list[tuple[str, dict]], variant: str, scan: tuple[float, ...],
-             duration: float = 6.0) -> None:
+def scan_all(runner: Runner, members: list[tuple[str, dict]], variant: str, scan: tuple[float, ...], duration: float = 6.0) -> None:
     """Run the coarse scans of every controller in ``members`` at once (in parallel on the runner's
     scheduler) into the runner's cache, before :func:`largest_caught` bisects one after the other."""
     runner.run_many([_run(base, extra, variant, v, duration) for base, extra in members for v in scan])
@@ -97,8 +98,9 @@ def caught(runner: Runner, base: str, extra: dict, variant: str, v: float, durat
     return bool(len(phi)) and float(abs(phi).max()) < 0.2 and float(abs(psi).max()) < 0.5
 
 
-def largest_caught(runner: Runner, label: str, member: tuple[str, dict], variant: str, scan: tuple[float, ...],
-                   tol: float, duration: float = 6.0) -> CatchResult:
+def largest_caught(
+    runner: Runner, label: str, member: tuple[str, dict], variant: str, scan: tuple[float, ...], tol: float, duration: float = 6.0
+) -> CatchResult:
     """Coarse scan over ``scan`` (rad/s), then bisection to ``tol`` above the largest caught value.
 
     Parameters

@@ -8,6 +8,7 @@ scenarios (``cosim/scenarios/fig*.toml``) carry the caption's controller number 
 without it, eq. 5.3 as implemented, loses control at eps = 0.05, see
 :mod:`pendubot.studies.stability`).
 """
+
 from __future__ import annotations
 
 import base64
@@ -30,15 +31,17 @@ class Figure:
 
 
 FIGURES: tuple[Figure, ...] = (
-    Figure("6.1", "Plot of y = phi, yref and psi, eps = 0.05 using the NLC controller number 5.", "fig6_01_nlc_c5_5ms",
-           "6.1"),
+    Figure("6.1", "Plot of y = phi, yref and psi, eps = 0.05 using the NLC controller number 5.", "fig6_01_nlc_c5_5ms", "6.1"),
     Figure("6.2", "Plot of y = phi, yref and psi, eps = 0.05 using MPC controller number 5.", "fig6_02_mpc1_c5_5ms", "6.1"),
-    Figure("6.3", "NLC under sub-sampling = 0.025 sec using weighting matrices as in controller 5", "fig6_03_nlc_c5_25ms",
-           "6.1"),
-    Figure("6.4", "MPC-1 under sub-sampling = 0.025 sec using weighting matrices as in controller 5",
-           "fig6_04_mpc1_c5_25ms", "6.2"),
-    Figure("6.5", "MPC-2 under sub-sampling = 0.025 sec using weighting matrices as in controller 5",
-           "fig6_05_mpc2_c5_25ms", "6.2", "mpc2_full"),
+    Figure("6.3", "NLC under sub-sampling = 0.025 sec using weighting matrices as in controller 5", "fig6_03_nlc_c5_25ms", "6.1"),
+    Figure("6.4", "MPC-1 under sub-sampling = 0.025 sec using weighting matrices as in controller 5", "fig6_04_mpc1_c5_25ms", "6.2"),
+    Figure(
+        "6.5",
+        "MPC-2 under sub-sampling = 0.025 sec using weighting matrices as in controller 5",
+        "fig6_05_mpc2_c5_25ms",
+        "6.2",
+        "mpc2_full",
+    ),
     Figure("6.6", "NLC under sub-sampling = 0.2 sec (controller 5)", "fig6_06_nlc_c5_200ms", "6.2"),
     Figure("6.7", "MPC-1 under sub-sampling = 0.2 sec (controller 5)", "fig6_07_mpc1_c5_200ms", "6.3"),
     Figure("6.8", "MPC-2 under sub-sampling = 0.2 sec (controller 8)", "fig6_08_mpc2_c8_200ms", "6.3", "mpc2_full"),

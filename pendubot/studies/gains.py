@@ -11,6 +11,7 @@ number). The internal states are those of eq. 3.3, ``eta1 = J sin(psi - phi)``,
 ``eta2 = J psid cos(psi - phi) + J2 phid``, so ``K_hat`` is in the units of the designed
 gains (Table 5.4, Table 5.6 ``K = R^-1 B^T P``) and compares with them directly.
 """
+
 from __future__ import annotations
 
 import math
@@ -88,8 +89,9 @@ def estimate_gains(yref, eta1, eta2) -> GainEstimate:
         raise ValueError("the internal states do not excite two independent directions (rank < 2)")
     residual = y + X @ coef
     norm_y = float(np.linalg.norm(y))
-    return GainEstimate(coef, float(math.sqrt(np.mean(residual**2))),
-                        float(np.linalg.norm(residual) / norm_y) if norm_y > 0 else math.inf, int(y.shape[0]))
+    return GainEstimate(
+        coef, float(math.sqrt(np.mean(residual**2))), float(np.linalg.norm(residual) / norm_y) if norm_y > 0 else math.inf, int(y.shape[0])
+    )
 
 
 def _find_column(columns, suffix: str, path: Path) -> str:
@@ -116,8 +118,7 @@ def state_node(columns, path: Path, node: str | None = None) -> str:
     complete = [n for n in nodes if all(f"{n}.{s}" in columns for s in STATE_NAMES)]
     if node is not None:
         if node not in complete:
-            raise GainLogError(f"{path}: node '{node}' lacks some of the columns "
-                               f"{', '.join(f'{node}.{s}' for s in STATE_NAMES)}")
+            raise GainLogError(f"{path}: node '{node}' lacks some of the columns {', '.join(f'{node}.{s}' for s in STATE_NAMES)}")
         return node
     for preferred in STATE_NODE_PREFERENCE:
         if preferred in complete:
@@ -127,8 +128,9 @@ def state_node(columns, path: Path, node: str | None = None) -> str:
     return complete[0]
 
 
-def estimate_from_columns(data: dict, path: Path | str = "<data>", node: str | None = None,
-                          start: float = 0.0, params: PendubotParameters | None = None) -> tuple[GainEstimate, str, str]:
+def estimate_from_columns(
+    data: dict, path: Path | str = "<data>", node: str | None = None, start: float = 0.0, params: PendubotParameters | None = None
+) -> tuple[GainEstimate, str, str]:
     """Eq. 6.2 on a result CSV or HIL log read by :func:`cosim.results.read_csv`.
 
     Parameters

@@ -13,6 +13,7 @@ Column mapping (the same for a simulation result CSV and a HIL log, docs/identif
 the scenario did not record ``phi_meas``, ``psi_meas``; in a simulation CSV they are the plant's
 true state and are not used. Rows before ``start`` are dropped.
 """
+
 from __future__ import annotations
 
 import math
@@ -23,8 +24,7 @@ import numpy as np
 
 from cosim.results import read_csv
 from pendubot_fmu.blocks import BASE_STEP
-from pendubot_fmu.identification import (NAMES, Fit, IdentificationError, Samples, check_fixed, differentiate, fit, nrmse,
-                                         resimulate)
+from pendubot_fmu.identification import NAMES, Fit, IdentificationError, Samples, check_fixed, differentiate, fit, nrmse, resimulate
 
 #: The columns read from a log, by suffix.
 COLUMNS = ("phi_meas", "psi_meas", "u_applied")
@@ -77,15 +77,18 @@ def read_log(path: Path | str, start: float = 0.0, min_rows: int = 200) -> Log:
     if not complete:
         near = max(nodes, key=lambda n: sum(f"{n}.{c}" in data for c in COLUMNS), default=None)
         missing = [f"{near}.{c}" if near else f"*.{c}" for c in COLUMNS if not near or f"{near}.{c}" not in data]
-        raise LogError(f"{path}: no column {', '.join(missing)} (identification needs <node>.phi_meas, "
-                       f"<node>.psi_meas and <node>.u_applied of one node)")
+        raise LogError(
+            f"{path}: no column {', '.join(missing)} (identification needs <node>.phi_meas, "
+            f"<node>.psi_meas and <node>.u_applied of one node)"
+        )
     node = complete[0]
     keep = data["time"] >= start - 1e-9
     t = data["time"][keep]
     cols = [data[f"{node}.{c}"][keep] for c in columns]
     if len(t) < min_rows:
-        raise LogError(f"{path}: only {len(t)} rows from t = {start:g} s: identification needs at least {min_rows} "
-                       f"({min_rows * BASE_STEP:g} s)")
+        raise LogError(
+            f"{path}: only {len(t)} rows from t = {start:g} s: identification needs at least {min_rows} ({min_rows * BASE_STEP:g} s)"
+        )
     for name, column in zip(("time",) + tuple(f"{node}.{c}" for c in columns), [t] + cols):
         if not np.all(np.isfinite(column)):
             raise LogError(f"{path}: column '{name}' has non-finite values")
@@ -109,8 +112,9 @@ class Validation:
     psi_sim: np.ndarray
 
 
-def identify(paths, fixed: dict, start: float = 0.0, window: int = 21, v_min: float = 0.05,
-             horizon: float = 5.0) -> tuple[Fit, list[Validation]]:
+def identify(
+    paths, fixed: dict, start: float = 0.0, window: int = 21, v_min: float = 0.05, horizon: float = 5.0
+) -> tuple[Fit, list[Validation]]:
     """Read the logs, fit eq. 2.1 (:func:`pendubot_fmu.identification.fit`), re-simulate each log.
 
     Parameters
@@ -145,11 +149,14 @@ def identify(paths, fixed: dict, start: float = 0.0, window: int = 21, v_min: fl
     result = fit(samples, fixed, v_min, window // 2)
     bad = [n for n in ("J1", "J2", "J", "g1", "g2", "b") if not result.values[n] > 0.0]
     if bad:
-        raise IdentificationError(f"the estimate of {', '.join(bad)} is not positive: the logs do not excite the "
-                                  f"arm and the pendulum enough (docs/identification.md, experiments)")
+        raise IdentificationError(
+            f"the estimate of {', '.join(bad)} is not positive: the logs do not excite the "
+            f"arm and the pendulum enough (docs/identification.md, experiments)"
+        )
     if result.values["J1"] * result.values["J2"] <= result.values["J"] ** 2:
-        raise IdentificationError("the estimated mass matrix is not positive definite (J1 J2 <= J^2): the logs do not "
-                                  "separate the inertias")
+        raise IdentificationError(
+            "the estimated mass matrix is not positive definite (J1 J2 <= J^2): the logs do not separate the inertias"
+        )
     checks = []
     step = round(horizon / BASE_STEP) if horizon > 0 else 0
     for lg, smp in zip(logs, samples):
@@ -176,10 +183,11 @@ def fragment(result: Fit, sources, extends: str | None = None) -> str:
     """
     model = ("J1", "J2", "J", "g1", "g2", "b")
     v = {n: max(result.values[n], 0.0) for n in NAMES}
-    lines = [f"# pendubot identify {' '.join(str(s) for s in sources)}",
-             f"# fixed: {', '.join(f'{k} = {val!r}' for k, val in result.fixed.items())}; "
-             f"condition number {result.condition:.3g}",
-             f"# c2 = {v['c2']!r} N.m (pendulum Coulomb friction, not used by the controllers)"]
+    lines = [
+        f"# pendubot identify {' '.join(str(s) for s in sources)}",
+        f"# fixed: {', '.join(f'{k} = {val!r}' for k, val in result.fixed.items())}; condition number {result.condition:.3g}",
+        f"# c2 = {v['c2']!r} N.m (pendulum Coulomb friction, not used by the controllers)",
+    ]
     if extends is not None:
         lines.append(f"extends = {_toml_string(extends)}")
     lines.append("")
@@ -206,7 +214,7 @@ def plot(checks: list[Validation], png_path: Path) -> None:
 
     fig, axes = plt.subplots(len(checks), 1, figsize=(9, 3.2 * len(checks)), squeeze=False)
     for ax, c in zip(axes[:, 0], checks):
-        t = c.log.t[:len(c.phi_meas)]
+        t = c.log.t[: len(c.phi_meas)]
         ax.plot(t, c.phi_meas, label="phi measured", linewidth=1.0)
         ax.plot(t, c.phi_sim, "--", label=f"phi re-simulated (NRMSE {c.nrmse_phi:.3f})", linewidth=1.0)
         ax.plot(t, c.psi_meas, label="psi measured", linewidth=1.0)

@@ -4,6 +4,7 @@ The shipped scenarios touch the pendulum at ``TOUCH = 8 s`` (0.1 N m for 0.1 s, 
 finger). A run that lost control gives ``inf`` for every amplitude measure, so a comparison
 with a run that did not always goes the right way.
 """
+
 from __future__ import annotations
 
 import math

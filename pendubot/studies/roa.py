@@ -6,6 +6,7 @@ the ``success`` metric of :mod:`pendubot.studies.sweep_metrics` (not lost, balan
 the final second). The heat maps show success per point; the boundary figure
 overlays the 0.5 contour (the catch boundary) of each controller.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -18,13 +19,12 @@ import numpy as np
 
 from cosim.scenario import merge
 
-from .sweep_metrics import Criteria
 from .robustness import Config
+from .sweep_metrics import Criteria
 from .sweep_spec import Job, Point
 
 DURATION = 10.0
-PARAM_TYPES = {"controller": "string", "h_sub": "float64", "phi0": "float64", "phid0": "float64",
-               "psi0": "float64", "psid0": "float64"}
+PARAM_TYPES = {"controller": "string", "h_sub": "float64", "phi0": "float64", "phid0": "float64", "psi0": "float64", "psid0": "float64"}
 
 
 @dataclass(frozen=True)
@@ -57,8 +57,7 @@ def points(configs: list[Config], grid: Grid) -> list[Point]:
             for psid0 in grid.psid:
                 for phi0 in grid.phi_values():
                     for phid0 in grid.phid_values():
-                        state = {"phi0": float(phi0), "phid0": float(phid0), "psi0": float(psi0),
-                                 "psid0": float(psid0)}
+                        state = {"phi0": float(phi0), "phid0": float(phid0), "psi0": float(psi0), "psid0": float(psid0)}
                         overrides = merge(base, {"nodes": {"plant": {"parameters": state}}})
                         params = {"controller": config.controller, "h_sub": config.h_sub, **state}
                         result.append(Point(params, overrides, f"{config.controller}@{config.h_sub:g}"))
@@ -67,13 +66,21 @@ def points(configs: list[Config], grid: Grid) -> list[Point]:
 
 def job(configs: list[Config], grid: Grid, mode: str, timeout: float) -> Job:
     """The sweep job of the study."""
-    digest = hashlib.sha256(json.dumps([grid.__dict__, [c.__dict__ for c in configs], mode, DURATION,
-                                        Criteria().__dict__], sort_keys=True, default=str).encode())
+    digest = hashlib.sha256(
+        json.dumps(
+            [grid.__dict__, [c.__dict__ for c in configs], mode, DURATION, Criteria().__dict__], sort_keys=True, default=str
+        ).encode()
+    )
     for path in sorted({c.scenario for c in configs}):
         digest.update(path.read_bytes())
-    return Job(scenarios={f"{c.controller}@{c.h_sub:g}": c.scenario for c in configs}, mode=mode,
-               metrics=["success", "lost", "max_abs_psi"], param_types=dict(PARAM_TYPES),
-               spec_hash=digest.hexdigest()[:16], timeout=timeout)
+    return Job(
+        scenarios={f"{c.controller}@{c.h_sub:g}": c.scenario for c in configs},
+        mode=mode,
+        metrics=["success", "lost", "max_abs_psi"],
+        param_types=dict(PARAM_TYPES),
+        spec_hash=digest.hexdigest()[:16],
+        timeout=timeout,
+    )
 
 
 def success_maps(table, configs: list[Config], grid: Grid) -> dict[tuple, np.ndarray]:
@@ -105,8 +112,7 @@ def plot(maps: dict, configs: list[Config], grid: Grid, out_dir: Path) -> list[P
     for (controller, h, psi0, psid0), values in maps.items():
         label = next(c.label for c in configs if c.controller == controller)
         fig, ax = plt.subplots(figsize=(5.0, 4.0))
-        image = ax.imshow(values, origin="lower", extent=extent, aspect="auto", cmap="RdYlGn", vmin=0, vmax=1,
-                          interpolation="nearest")
+        image = ax.imshow(values, origin="lower", extent=extent, aspect="auto", cmap="RdYlGn", vmin=0, vmax=1, interpolation="nearest")
         fig.colorbar(image, ax=ax, label="success")
         ax.set_xlabel("initial phi [rad]")
         ax.set_ylabel("initial phid [rad/s]")

@@ -16,6 +16,7 @@ pendubot (:mod:`pendubot_fmu.double_pendulum`) from hanging down on the leaderbo
 and goal check. The imperfections are :class:`pendubot_fmu.channel.Channel` nodes and plant
 parameters; the controllers and their scenario at each h_sub come from the protocol's controllers file.
 """
+
 from __future__ import annotations
 
 import csv
@@ -37,13 +38,18 @@ from pendubot_fmu.plant import Plant
 from .sweep_metrics import Criteria
 from .sweep_spec import Job, Point, resolve_scenario, seed_from
 
-
 CONTROLLERS_FILE = Path(__file__).with_name("controllers.toml")
 LEADERBOARD_CONTROLLERS_FILE = Path(__file__).with_name("leaderboard_controllers.toml")
 MODEL_PARAMETERS = ("J1", "J2", "J", "g1", "g2", "b", "b1", "c1")
 CRITERIA = ("model", "vel_noise", "volt_noise", "volt_response", "delay", "perturbation")
-LABELS = {"model": "Model parameters", "vel_noise": "Velocity noise", "volt_noise": "Voltage noise",
-          "volt_response": "Voltage response", "delay": "Time delay", "perturbation": "Perturbations"}
+LABELS = {
+    "model": "Model parameters",
+    "vel_noise": "Velocity noise",
+    "volt_noise": "Voltage noise",
+    "volt_response": "Voltage response",
+    "delay": "Time delay",
+    "perturbation": "Perturbations",
+}
 #: Simulated time of every run (s), as the leaderboard's T = 10 s.
 DURATION = 10.0
 #: Eq. 2.1 parameters of the leaderboard's pendubot.
@@ -103,6 +109,7 @@ class Grids:
 #: factor 10, from a quarter to five times that impulse.
 PROJECT_AMPLITUDE = (0.02, 0.2)
 
+
 def _lin(a: float, b: float, n: int) -> tuple[float, ...]:
     return tuple(round(float(x), 12) for x in np.linspace(a, b, n))
 
@@ -114,22 +121,44 @@ def _par_list(nominal: float, low: float, high: float, n: int) -> tuple[float, .
 
 
 def _project_grids(n: int, noise_repeats: int, perturbations: int) -> Grids:
-    return Grids(model=tuple((name, _lin(0.5, 1.5, n)) for name in MODEL_PARAMETERS), vel_noise=_lin(0.0, 0.5, n),
-                 volt_noise=_lin(0.0, 0.9, n), volt_response=_lin(0.1, 1.9, n), delay=(0.0, 0.005, 0.01, 0.015, 0.02),
-                 noise_repeats=noise_repeats, perturbations=perturbations, amplitude=PROJECT_AMPLITUDE)
+    return Grids(
+        model=tuple((name, _lin(0.5, 1.5, n)) for name in MODEL_PARAMETERS),
+        vel_noise=_lin(0.0, 0.5, n),
+        volt_noise=_lin(0.0, 0.9, n),
+        volt_response=_lin(0.1, 1.9, n),
+        delay=(0.0, 0.005, 0.01, 0.015, 0.02),
+        noise_repeats=noise_repeats,
+        perturbations=perturbations,
+        amplitude=PROJECT_AMPLITUDE,
+    )
 
 
 def _leaderboard_grids(n: int, noise_repeats: int, perturbations: int) -> Grids:
     """``leaderboard/pendubot/robustness_v2/benchmark_controller.py``'s grids (``n = 21`` there); the
     torque noise ``0-1.1 N m`` as voltage noise through ``b``."""
     dp = LEADERBOARD_PENDUBOT
-    model = (("Ir", _lin(0.0, 1e-4, n)), ("m1r1", _par_list(dp["m1"] * dp["r1"], 0.75, 1.25, n)),
-             ("I1", _par_list(dp["I1"], 0.75, 1.25, n)), ("b1", _lin(-0.1, 0.1, n)), ("cf1", _lin(-0.2, 0.2, n)),
-             ("m2r2", _par_list(dp["m2"] * dp["r2"], 0.75, 1.25, n)), ("m2", _par_list(dp["m2"], 0.75, 1.25, n)),
-             ("I2", _par_list(dp["I2"], 0.75, 1.25, n)), ("b2", _lin(-0.1, 0.1, n)), ("cf2", _lin(-0.2, 0.2, n)))
-    return Grids(model=model, factors=False, vel_noise=_lin(0.0, 0.5, n),
-                 volt_noise=_lin(0.0, 1.1 / LEADERBOARD_EQ21["b"], n), volt_response=_lin(0.1, 2.0, n),
-                 delay=_lin(0.0, 0.04, n), noise_repeats=noise_repeats, perturbations=perturbations)
+    model = (
+        ("Ir", _lin(0.0, 1e-4, n)),
+        ("m1r1", _par_list(dp["m1"] * dp["r1"], 0.75, 1.25, n)),
+        ("I1", _par_list(dp["I1"], 0.75, 1.25, n)),
+        ("b1", _lin(-0.1, 0.1, n)),
+        ("cf1", _lin(-0.2, 0.2, n)),
+        ("m2r2", _par_list(dp["m2"] * dp["r2"], 0.75, 1.25, n)),
+        ("m2", _par_list(dp["m2"], 0.75, 1.25, n)),
+        ("I2", _par_list(dp["I2"], 0.75, 1.25, n)),
+        ("b2", _lin(-0.1, 0.1, n)),
+        ("cf2", _lin(-0.2, 0.2, n)),
+    )
+    return Grids(
+        model=model,
+        factors=False,
+        vel_noise=_lin(0.0, 0.5, n),
+        volt_noise=_lin(0.0, 1.1 / LEADERBOARD_EQ21["b"], n),
+        volt_response=_lin(0.1, 2.0, n),
+        delay=_lin(0.0, 0.04, n),
+        noise_repeats=noise_repeats,
+        perturbations=perturbations,
+    )
 
 
 @dataclass(frozen=True)
@@ -170,11 +199,26 @@ class Protocol:
 
 
 PROTOCOLS = {
-    "project": Protocol("project", _project_grids(21, 3, 50), _project_grids(5, 1, 5), CONTROLLERS_FILE,
-                        ("nlc", "lqr", "mpc1", "mpc2"), (0.005, 0.2, 0.4, 0.6), (0.005, 0.2)),
-    "leaderboard": Protocol("leaderboard", _leaderboard_grids(21, 10, 50), _leaderboard_grids(5, 1, 5),
-                            LEADERBOARD_CONTROLLERS_FILE, ("su_nlc",), (0.005,), (0.005,), plant_set=LEADERBOARD_PENDUBOT,
-                            success="goal_success"),
+    "project": Protocol(
+        "project",
+        _project_grids(21, 3, 50),
+        _project_grids(5, 1, 5),
+        CONTROLLERS_FILE,
+        ("nlc", "lqr", "mpc1", "mpc2"),
+        (0.005, 0.2, 0.4, 0.6),
+        (0.005, 0.2),
+    ),
+    "leaderboard": Protocol(
+        "leaderboard",
+        _leaderboard_grids(21, 10, 50),
+        _leaderboard_grids(5, 1, 5),
+        LEADERBOARD_CONTROLLERS_FILE,
+        ("su_nlc",),
+        (0.005,),
+        (0.005,),
+        plant_set=LEADERBOARD_PENDUBOT,
+        success="goal_success",
+    ),
 }
 #: The project protocol's grids (21 values per criterion as the leaderboard; the delay in its 5 whole ticks
 #: up to 20 ms) and those of ``--quick`` (5 values per criterion, one run per noise level, 5 perturbations).
@@ -184,8 +228,15 @@ QUICK_CONTROLLERS = PROTOCOLS["project"].quick_controllers
 QUICK_H_SUB = PROTOCOLS["project"].quick_h_sub
 H_SUB = PROTOCOLS["project"].h_sub
 
-PARAM_TYPES = {"controller": "string", "h_sub": "float64", "criterion": "string", "parameter": "string",
-               "value": "float64", "t_pert": "float64", "pulses": "string"}
+PARAM_TYPES = {
+    "controller": "string",
+    "h_sub": "float64",
+    "criterion": "string",
+    "parameter": "string",
+    "value": "float64",
+    "t_pert": "float64",
+    "pulses": "string",
+}
 
 
 class RobustnessError(ValueError):
@@ -356,8 +407,7 @@ def pulse_train(rng: np.random.Generator, grids: Grids, duration: float) -> list
     for i, centre in enumerate(centres):
         sigma = float(rng.uniform(*grids.sigma))
         magnitude = float(rng.uniform(*grids.amplitude))
-        pulses.append(Pulse(1 + i // grids.pulses_per_joint, centre, sigma,
-                            magnitude if rng.random() < 0.5 else -magnitude))
+        pulses.append(Pulse(1 + i // grids.pulses_per_joint, centre, sigma, magnitude if rng.random() < 0.5 else -magnitude))
     return pulses
 
 
@@ -366,15 +416,22 @@ def pulse_tables(pulses: list[Pulse], duration: float) -> dict[str, list[list[fl
     sampled at the start of each 5 ms tick within :data:`PULSE_SIGMAS` of a centre, mapped onto
     eq. 2.1's coordinates (:func:`joint_torques_on_eq21`), 0 elsewhere."""
     n_ticks = ticks_of(duration, "duration")
-    ticks = sorted({k for p in pulses
-                    for k in range(max(0, math.ceil((p.centre - PULSE_SIGMAS * p.sigma) / BASE_STEP)),
-                                   min(n_ticks, math.floor((p.centre + PULSE_SIGMAS * p.sigma) / BASE_STEP) + 1))})
+    ticks = sorted(
+        {
+            k
+            for p in pulses
+            for k in range(
+                max(0, math.ceil((p.centre - PULSE_SIGMAS * p.sigma) / BASE_STEP)),
+                min(n_ticks, math.floor((p.centre + PULSE_SIGMAS * p.sigma) / BASE_STEP) + 1),
+            )
+        }
+    )
     tables: dict[str, list[list[float]]] = {"tau_arm": [], "tau_d": []}
     for i, k in enumerate(ticks):
         t = tick_time(k)
         joint = [0.0, 0.0]
         for p in pulses:
-            joint[p.joint - 1] += p.amplitude * math.exp(-((t - p.centre) ** 2) / (2.0 * p.sigma ** 2))
+            joint[p.joint - 1] += p.amplitude * math.exp(-((t - p.centre) ** 2) / (2.0 * p.sigma**2))
         arm, pend = joint_torques_on_eq21(*joint)
         for name, value in (("tau_arm", arm), ("tau_d", pend)):
             tables[name].append([t, value])
@@ -396,17 +453,24 @@ def _config_points(config: Config, grids: Grids, protocol: Protocol) -> list[Poi
     """The runs of one configuration on every criterion's grid."""
     wiring, nominal, parameter_set = _wiring(config, protocol)
     key = f"{config.controller}@{config.h_sub:g}"
-    base = merge(config.overrides, {"duration": DURATION, "disturbances": [],
-                                              "nodes": {n: {"parameters": v} for n, v in parameter_set.items()}})
+    base = merge(
+        config.overrides, {"duration": DURATION, "disturbances": [], "nodes": {n: {"parameters": v} for n, v in parameter_set.items()}}
+    )
 
     def point(criterion, value, extra, parameter="", replicate=0, t_pert=math.nan, seed=None, pulses=""):
-        params = {"controller": config.controller, "h_sub": config.h_sub, "criterion": criterion,
-                  "parameter": parameter, "value": float(value), "t_pert": t_pert, "pulses": pulses}
+        params = {
+            "controller": config.controller,
+            "h_sub": config.h_sub,
+            "criterion": criterion,
+            "parameter": parameter,
+            "value": float(value),
+            "t_pert": t_pert,
+            "pulses": pulses,
+        }
         return Point(params, merge(base, extra), key, replicate, seed)
 
     def channels(kind, names, params):
-        return {"connections": wiring[kind],
-                "nodes": {n: {"fmu": "channel", "parameters": dict(p)} for n, p in zip(names, params)}}
+        return {"connections": wiring[kind], "nodes": {n: {"fmu": "channel", "parameters": dict(p)} for n, p in zip(names, params)}}
 
     result = []
     for name, values in grids.model:
@@ -421,8 +485,9 @@ def _config_points(config: Config, grids: Grids, protocol: Protocol) -> list[Poi
             if _accepted(Plant, {**nominal, **changed}):
                 result.append(point("model", value, {"nodes": {"plant": {"parameters": changed}}}, name))
     for criterion, kind, names, field_name, values in (
-            ("vel_noise", "vel", ("vel_phi", "vel_psi"), "noise_std", grids.vel_noise),
-            ("volt_noise", "volt", ("volt",), "noise_std", grids.volt_noise)):
+        ("vel_noise", "vel", ("vel_phi", "vel_psi"), "noise_std", grids.vel_noise),
+        ("volt_noise", "volt", ("volt",), "noise_std", grids.volt_noise),
+    ):
         for value in values:
             for rep in range(grids.noise_repeats):
                 seed = _seed(criterion, value, rep)
@@ -439,10 +504,17 @@ def _config_points(config: Config, grids: Grids, protocol: Protocol) -> list[Poi
     for rep in range(grids.perturbations):
         pulses = pulse_train(rng, grids, DURATION)
         tables = pulse_tables(pulses, DURATION)
-        extra = {"disturbances": [{"to": f"plant.{name}", "kind": "table", "table": table}
-                                  for name, table in tables.items()]}
-        result.append(point("perturbation", max(abs(p.amplitude) for p in pulses), extra, replicate=rep,
-                            t_pert=min(p.centre for p in pulses), pulses="; ".join(map(str, pulses))))
+        extra = {"disturbances": [{"to": f"plant.{name}", "kind": "table", "table": table} for name, table in tables.items()]}
+        result.append(
+            point(
+                "perturbation",
+                max(abs(p.amplitude) for p in pulses),
+                extra,
+                replicate=rep,
+                t_pert=min(p.centre for p in pulses),
+                pulses="; ".join(map(str, pulses)),
+            )
+        )
     return result
 
 
@@ -450,13 +522,25 @@ def job(configs: list[Config], grids: Grids, mode: str, timeout: float, protocol
     """The sweep job of the benchmark (its hash covers the protocol, the grids, the controllers and their scenarios)."""
     protocol = protocol or PROTOCOLS["project"]
     scenarios = {f"{c.controller}@{c.h_sub:g}": c.scenario for c in configs}
-    digest = hashlib.sha256(json.dumps([protocol.name, protocol.eq21, grids.__dict__, [c.__dict__ for c in configs],
-                                        mode, DURATION, Criteria().__dict__], sort_keys=True, default=str).encode())
+    digest = hashlib.sha256(
+        json.dumps(
+            [protocol.name, protocol.eq21, grids.__dict__, [c.__dict__ for c in configs], mode, DURATION, Criteria().__dict__],
+            sort_keys=True,
+            default=str,
+        ).encode()
+    )
     for path in sorted({c.scenario for c in configs}):
         digest.update(path.read_bytes())
     metrics = ["success", "goal_success", "lost", "max_abs_phi", "max_abs_psi"]
-    return Job(scenarios=scenarios, mode=mode, metrics=metrics, param_types=dict(PARAM_TYPES),
-               spec_hash=digest.hexdigest()[:16], timeout=timeout, fmu_types={"channel"})
+    return Job(
+        scenarios=scenarios,
+        mode=mode,
+        metrics=metrics,
+        param_types=dict(PARAM_TYPES),
+        spec_hash=digest.hexdigest()[:16],
+        timeout=timeout,
+        fmu_types={"channel"},
+    )
 
 
 def scores(table, configs: list[Config], grids: Grids, success: str = "success") -> list[dict]:
@@ -495,8 +579,7 @@ def write_tables(results: list[dict], out_dir: Path) -> tuple[Path, Path]:
         writer = csv.writer(f)
         writer.writerow(columns)
         for r in results:
-            writer.writerow([r["label"], r["h_sub"], *[f"{r[c]:.3f}" for c in CRITERIA], f"{r['score']:.3f}",
-                             r["failed_runs"]])
+            writer.writerow([r["label"], r["h_sub"], *[f"{r[c]:.3f}" for c in CRITERIA], f"{r['score']:.3f}", r["failed_runs"]])
     md_path.write_text(markdown(results) + "\n", encoding="utf-8")
     return csv_path, md_path
 
@@ -525,10 +608,8 @@ def plot(results: list[dict], out_dir: Path) -> list[Path]:
     for criterion in (*CRITERIA, "score"):
         fig, ax = plt.subplots(figsize=(max(6.0, 1.2 * len(labels) + 1.5), 3.5))
         for j, h in enumerate(h_subs):
-            values = [next((r[criterion] for r in results if r["label"] == lab and r["h_sub"] == h), math.nan)
-                      for lab in labels]
-            ax.bar(np.arange(len(labels)) + (j - (len(h_subs) - 1) / 2) * width, values, width,
-                   label=f"h_sub = {h:g} s")
+            values = [next((r[criterion] for r in results if r["label"] == lab and r["h_sub"] == h), math.nan) for lab in labels]
+            ax.bar(np.arange(len(labels)) + (j - (len(h_subs) - 1) / 2) * width, values, width, label=f"h_sub = {h:g} s")
         ax.set_xticks(np.arange(len(labels)), labels)
         ax.set_ylim(0.0, 1.05)
         ax.set_ylabel("success fraction" if criterion != "score" else "overall score")

@@ -18,6 +18,7 @@ task's runs (one, or a batch of short ones) to the thread's child, one after the
 other. This module imports only the standard library, so the Dask worker itself
 never imports the project.
 """
+
 from __future__ import annotations
 
 import gzip
@@ -118,9 +119,15 @@ class ChildProcess:
 
     def _start(self) -> subprocess.Popen | str:
         """A ready child, or the reason why none started (its imports are not part of any run's timeout)."""
-        proc = subprocess.Popen([sys.executable, "-m", "pendubot.studies.runner"], stdin=subprocess.PIPE,
-                                stdout=subprocess.PIPE, stderr=None, close_fds=True, bufsize=0)
-        assert proc.stdout is not None                  # stdout=PIPE
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "pendubot.studies.runner"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=None,
+            close_fds=True,
+            bufsize=0,
+        )
+        assert proc.stdout is not None  # stdout=PIPE
         ready, _, _ = select.select([proc.stdout], [], [], START_TIMEOUT)
         hello = _read_frame(proc.stdout) if ready else None
         if hello != {"ready": True}:
@@ -143,18 +150,21 @@ class ChildProcess:
         except (BrokenPipeError, OSError) as exc:
             self.kill()
             return {"status": "error", "message": f"runner process unavailable: {exc}", "metrics": {}, "log": None}
-        assert proc.stdout is not None                  # stdout=PIPE
+        assert proc.stdout is not None  # stdout=PIPE
         ready, _, _ = select.select([proc.stdout], [], [], timeout)
         if not ready:
             self.kill()
-            return {"status": "timeout", "message": f"no result within the per-run timeout of {timeout:g} s",
-                    "metrics": {}, "log": None}
+            return {"status": "timeout", "message": f"no result within the per-run timeout of {timeout:g} s", "metrics": {}, "log": None}
         result = _read_frame(proc.stdout)
         if result is None:
             code = proc.wait()
             self._proc = None
-            return {"status": "error", "message": f"runner process died (exit code {code}) after "
-                                                  f"{time.monotonic() - start:.1f} s", "metrics": {}, "log": None}
+            return {
+                "status": "error",
+                "message": f"runner process died (exit code {code}) after {time.monotonic() - start:.1f} s",
+                "metrics": {},
+                "log": None,
+            }
         return result
 
     def kill(self) -> None:
@@ -185,7 +195,7 @@ def materialise(bundle: dict) -> Path:
     (tmp / ".complete").touch()
     try:
         tmp.rename(root)
-    except OSError:                      # another worker of this host was first
+    except OSError:  # another worker of this host was first
         shutil.rmtree(tmp, ignore_errors=True)
     return root
 
@@ -210,9 +220,14 @@ def execute(bundle: dict, tasks: list[dict]) -> list[dict]:
     results = []
     for task in tasks:
         child_task = {
-            "scenario": str(root / "scenarios" / bundle["bases"][task["base"]]), "overrides": task["overrides"],
-            "mode": task["mode"], "fmu_dir": str(root / "fmus"), "metrics": task["metrics"],
-            "criteria": task["criteria"], "log": task["log"], "sys_path": [str(root / "modules")],
+            "scenario": str(root / "scenarios" / bundle["bases"][task["base"]]),
+            "overrides": task["overrides"],
+            "mode": task["mode"],
+            "fmu_dir": str(root / "fmus"),
+            "metrics": task["metrics"],
+            "criteria": task["criteria"],
+            "log": task["log"],
+            "sys_path": [str(root / "modules")],
         }
         start = time.perf_counter()
         result = runner.run(child_task, task["timeout"])
@@ -224,7 +239,7 @@ def execute(bundle: dict, tasks: list[dict]) -> list[dict]:
 def main() -> int:
     """Child side: answer task frames on stdin with result frames on stdout until stdin closes."""
     out = os.fdopen(os.dup(1), "wb")
-    os.dup2(2, 1)                      # anything printed by a block goes to stderr, never into the protocol
+    os.dup2(2, 1)  # anything printed by a block goes to stderr, never into the protocol
     # A lost run is an expected outcome of a sweep (its row says so): only critical messages reach the worker's log.
     logging.basicConfig(level=logging.CRITICAL, format="%(levelname)s %(name)s: %(message)s")
     import cosim.master  # noqa: F401  (imported before the first task, outside its timeout)
@@ -237,7 +252,7 @@ def main() -> int:
             return 0
         try:
             result = run_task(task)
-        except Exception as exc:        # the answer must always come back: a failure is an error row
+        except Exception as exc:  # the answer must always come back: a failure is an error row
             result = {"status": "error", "message": f"{type(exc).__name__}: {exc}", "metrics": {}, "log": None}
         _write_frame(out, result)
 

@@ -6,6 +6,7 @@ its fields (:func:`cosim.scenario.merge`: tables key by key, other values replac
 in this process (:meth:`Runner.run`), or many at once on the Dask cluster of the sweep engine
 (:meth:`Runner.run_many`, :func:`pendubot.studies.sweep.run_sweep` with the runs' logs kept).
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -13,18 +14,18 @@ import json
 import logging
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from cosim import graph
-from pendubot_fmu.blocks import TICKS_PER_SECOND
 from cosim.master import run
 from cosim.results import read_csv
 from cosim.scenario import load_scenario, merge
+from pendubot_fmu.blocks import TICKS_PER_SECOND
 
 from ..scenarios import shipped
 from .sweep import Job, Point, run_sweep
@@ -128,8 +129,7 @@ class Runner:
         Address of the Dask scheduler :meth:`run_many` submits to; without one it runs them here, one by one.
     """
 
-    def __init__(self, work_dir: Path, mode: str = "inprocess", fmu_dir: Path | str = "fmus",
-                 scheduler: str | None = None):
+    def __init__(self, work_dir: Path, mode: str = "inprocess", fmu_dir: Path | str = "fmus", scheduler: str | None = None):
         self.work_dir = Path(work_dir)
         self.work_dir.mkdir(parents=True, exist_ok=True)
         self.mode = mode
@@ -198,7 +198,7 @@ class Runner:
         keyed = [(*self._key(base, overrides), label, columns) for base, overrides, label, columns in items]
         todo: dict[str, tuple[Path, dict, str, tuple[str, ...] | None]] = {}
         for base_path, overrides, key, label, columns in keyed:
-            if key in todo and columns is None:           # another item wants every column of this run
+            if key in todo and columns is None:  # another item wants every column of this run
                 todo[key] = (base_path, overrides, label, None)
             elif key not in self.cache:
                 todo.setdefault(key, (base_path, overrides, label, columns))
@@ -212,16 +212,21 @@ class Runner:
     def _sweep(self, todo: dict[str, tuple[Path, dict, str, tuple[str, ...] | None]]) -> None:
         bases = {p.as_posix(): f"b{i}" for i, p in enumerate(dict.fromkeys(p for p, _, _, _ in todo.values()))}
         points = {key: Point({}, overrides, bases[p.as_posix()]) for key, (p, overrides, _, _) in todo.items()}
-        job = Job(scenarios={b: Path(p) for p, b in bases.items()}, mode=self.mode, metrics=["lost"], param_types={},
-                  spec_hash=hashlib.sha1("\n".join(sorted(todo)).encode()).hexdigest()[:16], logs=True)
+        job = Job(
+            scenarios={b: Path(p) for p, b in bases.items()},
+            mode=self.mode,
+            metrics=["lost"],
+            param_types={},
+            spec_hash=hashlib.sha1("\n".join(sorted(todo)).encode()).hexdigest()[:16],
+            logs=True,
+        )
         out = self.work_dir / f"batch-{self.batches:05d}"
         self.batches += 1
-        run_sweep(job, lambda: iter(points.values()), out, scheduler=self.scheduler, fmu_dir=self.fmu_dir,
-                  progress=False)
+        run_sweep(job, lambda: iter(points.values()), out, scheduler=self.scheduler, fmu_dir=self.fmu_dir, progress=False)
         rows = {r["run_id"]: r for r in read_results(out).to_pylist()}
         for key, (base_path, overrides, label, columns) in todo.items():
             row = rows[points[key].run_id]
-            if row["status"] != "ok":            # a node's error, not a loss of control: its rows come from a run here
+            if row["status"] != "ok":  # a node's error, not a loss of control: its rows come from a run here
                 log.warning("%s: %s on the cluster (%s); run again in this process", label, row["status"], row["message"])
                 self.run(base_path, overrides, label)
                 continue

@@ -7,6 +7,7 @@ linear law of eq. 5.1) and the outer loop's ``yref`` from :class:`NLCOuter` at t
 base step (continuous design). The Jacobian at ``x = 0`` by central differences gives the
 eigenvalues; their largest real part says whether the cascade is locally stable.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -66,7 +67,13 @@ def stability_table(candidates=range(1, 10), eps_values=(0.05, 0.1)) -> list[dic
         for c in candidates:
             full = cascade_eigenvalues(c, eps, False)
             drop = cascade_eigenvalues(c, eps, True)
-            rows.append({"eps": eps, "candidate": c, "max_re_full": float(full.real.max()),
-                         "max_re_drop": float(drop.real.max()),
-                         "drop_oscillation_hz": float(abs(drop[np.argmax(drop.real)].imag) / (2 * np.pi))})
+            rows.append(
+                {
+                    "eps": eps,
+                    "candidate": c,
+                    "max_re_full": float(full.real.max()),
+                    "max_re_drop": float(drop.real.max()),
+                    "drop_oscillation_hz": float(abs(drop[np.argmax(drop.real)].imag) / (2 * np.pi)),
+                }
+            )
     return rows

@@ -7,6 +7,7 @@ whose rows are already on disk. The spec is :mod:`pendubot.studies.sweep_spec`, 
 workers receive :mod:`pendubot.studies.sweep_bundle`, one run on a worker
 :mod:`pendubot.studies.runner`.
 """
+
 from __future__ import annotations
 
 import itertools
@@ -49,8 +50,7 @@ class Summary:
     out_dir: Path
     parquet: Path
     csv: Path
-    tasks: int = 0                     # Dask tasks the new runs went in (batches of short runs)
-
+    tasks: int = 0  # Dask tasks the new runs went in (batches of short runs)
 
 
 class SchedulerError(RuntimeError):
@@ -86,21 +86,37 @@ def connect(scheduler: str | None, workers: int | None, connect_timeout: float =
         try:
             return Client(scheduler, timeout=connect_timeout), None
         except (OSError, TimeoutError, ValueError) as exc:
-            raise SchedulerError(f"--scheduler {scheduler}: cannot connect within {connect_timeout:g} s "
-                                 f"({type(exc).__name__}: {exc})".replace("\n", " ")) from None
+            raise SchedulerError(
+                f"--scheduler {scheduler}: cannot connect within {connect_timeout:g} s ({type(exc).__name__}: {exc})".replace("\n", " ")
+            ) from None
     n = workers or os.cpu_count() or 1
     # Everything listens on 127.0.0.1; the scheduler's HTTP endpoints take a free port (not 8787, which
     # another cluster on the machine may hold).
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
-                           config=dask.config.merge(dask.config.config, LOCAL_WORKER_CONFIG))  # Nanny merges shallowly
+    cluster = LocalCluster(
+        n_workers=n,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address="127.0.0.1:0",
+        silence_logs=logging.ERROR,
+        config=dask.config.merge(dask.config.config, LOCAL_WORKER_CONFIG),
+    )  # Nanny merges shallowly
     return Client(cluster), cluster
 
 
-def run_sweep(job: Job, points: Callable[[], Iterable[Point]], out_dir: Path | str, scheduler: str | None = None,
-              workers: int | None = None, fmu_dir: Path | str | None = None, progress: bool | None = None,
-              window: int | None = None, connect_timeout: float = 10.0, description: dict | None = None,
-              on_row: Callable[[dict], None] | None = None) -> Summary:
+def run_sweep(
+    job: Job,
+    points: Callable[[], Iterable[Point]],
+    out_dir: Path | str,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    fmu_dir: Path | str | None = None,
+    progress: bool | None = None,
+    window: int | None = None,
+    connect_timeout: float = 10.0,
+    description: dict | None = None,
+    on_row: Callable[[dict], None] | None = None,
+) -> Summary:
     """Run every point not yet in ``out_dir`` on Dask and stream the rows to disk.
 
     Parameters
@@ -144,7 +160,7 @@ def run_sweep(job: Job, points: Callable[[], Iterable[Point]], out_dir: Path | s
     store.check()
     done = store.done()
     total = 0
-    todo_ids: set[str] = set()           # a point given twice (same run id) runs once
+    todo_ids: set[str] = set()  # a point given twice (same run id) runs once
     for point in points():
         total += 1
         if point.run_id not in done:
@@ -154,8 +170,7 @@ def run_sweep(job: Job, points: Callable[[], Iterable[Point]], out_dir: Path | s
     if pending == 0:
         if store.parts.exists():
             store.consolidate()
-        return Summary(total, total, 0, counts, time.perf_counter() - start, store.out_dir, store.parquet_path,
-                       store.csv_path)
+        return Summary(total, total, 0, counts, time.perf_counter() - start, store.out_dir, store.parquet_path, store.csv_path)
     client, cluster = connect(scheduler, workers, connect_timeout)
     tmp_fmus = None
     try:
@@ -178,8 +193,9 @@ def run_sweep(job: Job, points: Callable[[], Iterable[Point]], out_dir: Path | s
         if tmp_fmus:
             shutil.rmtree(tmp_fmus, ignore_errors=True)
     store.consolidate()
-    return Summary(total, total - pending, pending, counts, time.perf_counter() - start, store.out_dir,
-                   store.parquet_path, store.csv_path, tasks)
+    return Summary(
+        total, total - pending, pending, counts, time.perf_counter() - start, store.out_dir, store.parquet_path, store.csv_path, tasks
+    )
 
 
 def batch_size(remaining: int, threads: int, run_seconds: float | None) -> int:
@@ -217,8 +233,7 @@ class _Dispatch:
         Worker threads of the cluster (for the batch size).
     """
 
-    def __init__(self, client, job: Job, remote_bundle, points: Iterator[tuple[int, Point]], remaining: int,
-                 threads: int):
+    def __init__(self, client, job: Job, remote_bundle, points: Iterator[tuple[int, Point]], remaining: int, threads: int):
         from distributed import as_completed
 
         self.client = client
@@ -245,13 +260,21 @@ class _Dispatch:
             for k, fld in enumerate(job.seed_fields):
                 overrides = set_field(overrides, fld, seed + k)
             batch.append((i, point, seed))
-            tasks.append({"base": point.base, "overrides": overrides, "mode": job.mode, "metrics": job.metrics,
-                          "criteria": job.criteria.__dict__, "log": job.logs, "timeout": job.timeout})
+            tasks.append(
+                {
+                    "base": point.base,
+                    "overrides": overrides,
+                    "mode": job.mode,
+                    "metrics": job.metrics,
+                    "criteria": job.criteria.__dict__,
+                    "log": job.logs,
+                    "timeout": job.timeout,
+                }
+            )
         if not batch:
             return False
         self.remaining -= len(batch)
-        future = self.client.submit(execute, self.remote_bundle, tasks, key=f"pendubot-run-{batch[0][1].run_id}",
-                                    pure=False, retries=0)
+        future = self.client.submit(execute, self.remote_bundle, tasks, key=f"pendubot-run-{batch[0][1].run_id}", pure=False, retries=0)
         self.batches[future.key] = batch
         self.completed.add(future)
         self.submitted += 1
@@ -263,15 +286,22 @@ class _Dispatch:
             batch = self.batches.pop(future.key)
             try:
                 results = future.result()
-            except Exception as exc:         # the task itself failed (worker lost, ...): an error row per run
-                results = [{"status": "error", "message": f"{type(exc).__name__}: {exc}", "metrics": {},
-                            "log": None, "wall_time": math.nan}] * len(batch)
+            except Exception as exc:  # the task itself failed (worker lost, ...): an error row per run
+                results = [
+                    {"status": "error", "message": f"{type(exc).__name__}: {exc}", "metrics": {}, "log": None, "wall_time": math.nan}
+                ] * len(batch)
             future.release()
             yield batch, results
 
 
-def _drive(dispatch: _Dispatch, store: ResultStore, window: int, progress: bool | None, counts: dict[str, int],
-           on_row: Callable[[dict], None] | None) -> None:
+def _drive(
+    dispatch: _Dispatch,
+    store: ResultStore,
+    window: int,
+    progress: bool | None,
+    counts: dict[str, int],
+    on_row: Callable[[dict], None] | None,
+) -> None:
     """Keep ``window`` tasks of ``dispatch`` in flight; write each row (and count it in ``counts``) as its
     task completes."""
     from tqdm import tqdm
@@ -286,10 +316,19 @@ def _drive(dispatch: _Dispatch, store: ResultStore, window: int, progress: bool 
     try:
         for batch, results in dispatch.finished():
             for (i, point, seed), result in zip(batch, results):
-                row = {"run_id": point.run_id, "index": i, "replicate": point.replicate, "seed": seed,
-                       **point.params, "status": result["status"], "message": str(result["message"])[:2000],
-                       **result["metrics"], "wall_time": result.get("wall_time", math.nan),
-                       "spec_hash": job.spec_hash, "log": None}
+                row = {
+                    "run_id": point.run_id,
+                    "index": i,
+                    "replicate": point.replicate,
+                    "seed": seed,
+                    **point.params,
+                    "status": result["status"],
+                    "message": str(result["message"])[:2000],
+                    **result["metrics"],
+                    "wall_time": result.get("wall_time", math.nan),
+                    "spec_hash": job.spec_hash,
+                    "log": None,
+                }
                 counts[result["status"]] = counts.get(result["status"], 0) + 1
                 counts["lost"] += bool(result["metrics"].get("lost"))
                 counts["success"] += bool(result["metrics"].get("success"))

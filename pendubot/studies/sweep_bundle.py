@@ -4,6 +4,7 @@ The scenario files (the bases and every file their ``extends`` chains name), the
 modules and, in ``fmu`` mode, the built FMUs; :func:`pendubot.studies.runner.materialise`
 writes a bundle out on each worker host.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -70,5 +71,4 @@ def make_bundle(job: Job, fmu_dir: Path | None) -> dict:
     for kind, blobs in (("fmus", fmus), ("modules", modules)):
         for name in sorted(blobs):
             digest.update(f"{kind}/{name}".encode() + b"\0" + blobs[name])
-    return {"scenario_files": files, "bases": bases, "modules": modules, "fmus": fmus,
-            "hash": digest.hexdigest()[:16]}
+    return {"scenario_files": files, "bases": bases, "modules": modules, "fmus": fmus, "hash": digest.hexdigest()[:16]}

@@ -10,6 +10,7 @@ the :class:`Criteria` bands. Built-in metrics find the plant node (the node whos
 User metrics are named ``"module:function"`` in a sweep spec and are called as
 ``function(columns, scenario)``; they return a float.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -65,6 +66,7 @@ def _max_abs(variable: str) -> Callable:
     def metric(columns, scenario, outcome, criteria):
         x = plant_column(columns, scenario, variable)
         return float(np.max(np.abs(x))) if x is not None and x.size else math.nan
+
     return metric
 
 
@@ -174,8 +176,7 @@ def resolve_user_metric(name: str) -> Callable:
     return func
 
 
-def compute(names: list[str], columns: dict[str, np.ndarray], scenario, outcome: Outcome,
-            criteria: Criteria) -> dict[str, float | bool]:
+def compute(names: list[str], columns: dict[str, np.ndarray], scenario, outcome: Outcome, criteria: Criteria) -> dict[str, float | bool]:
     """Every metric of ``names`` for one run, by column name.
 
     Raises

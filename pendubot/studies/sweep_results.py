@@ -2,6 +2,7 @@
 
 See :class:`ResultStore` for the files; :func:`read_results` reads a finished folder.
 """
+
 from __future__ import annotations
 
 import csv
@@ -67,8 +68,10 @@ class ResultStore:
         except (OSError, ValueError, KeyError):
             raise SpecError(f"{self.manifest}: unreadable sweep manifest") from None
         if found != self.job.spec_hash:
-            raise SpecError(f"{self.out_dir}: --out: holds the results of another spec (hash {found}, this spec "
-                            f"{self.job.spec_hash}); choose another folder")
+            raise SpecError(
+                f"{self.out_dir}: --out: holds the results of another spec (hash {found}, this spec "
+                f"{self.job.spec_hash}); choose another folder"
+            )
 
     def done(self) -> set[str]:
         """Run ids already written."""
@@ -83,8 +86,7 @@ class ResultStore:
         """Create the folder and the manifest (first call) before any run starts."""
         self.parts.mkdir(parents=True, exist_ok=True)
         if not self.manifest.exists():
-            self.manifest.write_text(json.dumps({"spec_hash": self.job.spec_hash, **description,
-                                                 "columns": self.columns}, indent=2) + "\n")
+            self.manifest.write_text(json.dumps({"spec_hash": self.job.spec_hash, **description, "columns": self.columns}, indent=2) + "\n")
         if not self.csv_path.exists():
             with open(self.csv_path, "w", newline="", encoding="utf-8") as f:
                 csv.writer(f).writerow(self.columns)

@@ -6,6 +6,7 @@ and the metrics computed per run. :func:`load_spec` reads and checks a spec file
 :func:`spec_points` enumerates its points lazily; :class:`Job` is what the runs share
 (the engine, :func:`pendubot.studies.sweep.run_sweep`, takes it).
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -30,8 +31,7 @@ from .sweep_bundle import scenario_files
 
 DEFAULT_TIMEOUT = 600.0
 
-_SPEC_KEYS = {"base", "mode", "timeout", "seed", "repeat", "metrics", "seed_fields", "logs", "overrides", "success",
-              "sampling", "axes"}
+_SPEC_KEYS = {"base", "mode", "timeout", "seed", "repeat", "metrics", "seed_fields", "logs", "overrides", "success", "sampling", "axes"}
 _AXIS_KEYS = {"field", "name", "values", "start", "stop", "num", "low", "high", "scale", "integer"}
 _SAMPLING_KEYS = {"method", "n"}
 _FIXED_COLUMNS = ("run_id", "index", "replicate", "seed")
@@ -149,8 +149,6 @@ class Job:
         return cols
 
 
-
-
 def resolve_scenario(name: str, relative_to: Path | None = None) -> Path:
     """A scenario path: a file (relative to ``relative_to`` first, when given) or a shipped scenario's name."""
     path = Path(name)
@@ -180,8 +178,8 @@ class Spec:
 
     path: Path
     job: Job
-    grid_axes: list[tuple[str, str, list]]           # (column, field, values)
-    sampled_axes: list[tuple[str, str, float, float, str, bool]]   # (column, field, low, high, scale, integer)
+    grid_axes: list[tuple[str, str, list]]  # (column, field, values)
+    sampled_axes: list[tuple[str, str, float, float, str, bool]]  # (column, field, low, high, scale, integer)
     method: str
     n: int
     repeat: int
@@ -214,8 +212,7 @@ def _arrow_type(values: list, path: Path, where: str) -> str:
     _fail(path, where, f"values must all be numbers, all strings or all booleans (got {values!r})")
 
 
-def load_spec(path: str | Path, mode: str | None = None, timeout: float | None = None,
-              logs: bool | None = None) -> Spec:
+def load_spec(path: str | Path, mode: str | None = None, timeout: float | None = None, logs: bool | None = None) -> Spec:
     """Read and check a sweep spec; apply each axis value once to the base scenario to catch bad fields.
 
     Parameters
@@ -280,9 +277,10 @@ def load_spec(path: str | Path, mode: str | None = None, timeout: float | None =
     method, n = _sampling(data.get("sampling"), bool(sampled_axes), path)
 
     columns = [c for c, *_ in grid_axes] + [c for c, *_ in sampled_axes]
-    clash = {c for c in columns if columns.count(c) > 1} | (set(columns) & (
-        set(_FIXED_COLUMNS) | set(_STATUS_COLUMNS) | set(_TRAILING_COLUMNS) |
-        {metric_defs.metric_column(m) for m in metric_names}))
+    clash = {c for c in columns if columns.count(c) > 1} | (
+        set(columns)
+        & (set(_FIXED_COLUMNS) | set(_STATUS_COLUMNS) | set(_TRAILING_COLUMNS) | {metric_defs.metric_column(m) for m in metric_names})
+    )
     if clash:
         _fail(path, "axes", f"column name {sorted(clash)[0]!r} is used twice (set the axis 'name')")
 
@@ -306,9 +304,20 @@ def load_spec(path: str | Path, mode: str | None = None, timeout: float | None =
     param_types = {c: _arrow_type(v, path, f"axes[{i}].values") for i, (c, _, v) in enumerate(grid_axes)}
     param_types.update({c: "int64" if integer else "float64" for c, _, _, _, _, integer in sampled_axes})
     fmu_types = _fmu_values(overrides) | {v for _, fld, values in grid_axes if fld.endswith(".fmu") for v in values}
-    job = Job(scenarios={"base": base}, mode=mode, metrics=metric_names, param_types=param_types, spec_hash="",
-              timeout=float(timeout), seed=seed, seed_fields=seed_fields, criteria=criteria, logs=logs,
-              modules=modules, fmu_types=fmu_types)
+    job = Job(
+        scenarios={"base": base},
+        mode=mode,
+        metrics=metric_names,
+        param_types=param_types,
+        spec_hash="",
+        timeout=float(timeout),
+        seed=seed,
+        seed_fields=seed_fields,
+        criteria=criteria,
+        logs=logs,
+        modules=modules,
+        fmu_types=fmu_types,
+    )
     spec = Spec(path, job, grid_axes, sampled_axes, method, n, repeat, overrides)
     job.spec_hash = _spec_hash(spec)
     return spec
@@ -356,8 +365,7 @@ def _metrics(raw, path: Path) -> tuple[dict[str, Path], list[str]]:
         if name in metric_defs.BUILTIN:
             continue
         if ":" not in name:
-            _fail(path, f"metrics[{i}]", f"unknown metric {name!r} (built-in: {', '.join(metric_defs.BUILTIN)}; "
-                                         f"or 'module:function')")
+            _fail(path, f"metrics[{i}]", f"unknown metric {name!r} (built-in: {', '.join(metric_defs.BUILTIN)}; or 'module:function')")
         module = name.partition(":")[0]
         local = path.parent.joinpath(*module.split(".")).with_suffix(".py")
         if local.exists() and "." not in module:
@@ -385,8 +393,7 @@ def _axes(raw, path: Path):
             _fail(path, f"{where}.{extra[0]}", f"unknown key (allowed: {', '.join(sorted(_AXIS_KEYS))})")
         fld = axis.get("field")
         if not isinstance(fld, str) or not fld or any(not part for part in fld.split(".")):
-            _fail(path, f"{where}.field", f"expected a dotted scenario field such as "
-                                          f"'nodes.plant.parameters.J1', got {fld!r}")
+            _fail(path, f"{where}.field", f"expected a dotted scenario field such as 'nodes.plant.parameters.J1', got {fld!r}")
         column = axis.get("name", fld)
         if not isinstance(column, str) or not column:
             _fail(path, f"{where}.name", f"expected a non-empty string, got {column!r}")
@@ -396,8 +403,11 @@ def _axes(raw, path: Path):
         integer = axis.get("integer", False)
         if not isinstance(integer, bool):
             _fail(path, f"{where}.integer", f"expected true or false, got {integer!r}")
-        kinds = [k for k, keys in (("values", ("values",)), ("range", ("start", "stop", "num")),
-                                   ("sampled", ("low", "high"))) if any(key in axis for key in keys)]
+        kinds = [
+            k
+            for k, keys in (("values", ("values",)), ("range", ("start", "stop", "num")), ("sampled", ("low", "high")))
+            if any(key in axis for key in keys)
+        ]
         if len(kinds) != 1:
             _fail(path, where, "give exactly one of: values = [...]; start, stop, num (a grid); low, high (sampled)")
         if kinds[0] == "values":
@@ -416,8 +426,7 @@ def _axes(raw, path: Path):
             start, stop, num = axis["start"], axis["stop"], axis["num"]
             for key, value in (("start", start), ("stop", stop)):
                 if not _number(value) or (scale == "log" and value <= 0):
-                    _fail(path, f"{where}.{key}", f"expected a {'positive ' if scale == 'log' else ''}number, "
-                                                  f"got {value!r}")
+                    _fail(path, f"{where}.{key}", f"expected a {'positive ' if scale == 'log' else ''}number, got {value!r}")
             if not isinstance(num, int) or isinstance(num, bool) or num < 1:
                 _fail(path, f"{where}.num", f"expected a positive integer, got {num!r}")
             values = (np.geomspace(start, stop, num) if scale == "log" else np.linspace(start, stop, num)).tolist()
@@ -429,8 +438,7 @@ def _axes(raw, path: Path):
             high: Any = axis.get("high")
             for key, value in (("low", low), ("high", high)):
                 if not _number(value) or (scale == "log" and value <= 0):
-                    _fail(path, f"{where}.{key}", f"expected a {'positive ' if scale == 'log' else ''}number, "
-                                                  f"got {value!r}")
+                    _fail(path, f"{where}.{key}", f"expected a {'positive ' if scale == 'log' else ''}number, got {value!r}")
             if not high > low:
                 _fail(path, f"{where}.high", f"must be greater than low ({low!r}), got {high!r}")
             sampled.append((column, fld, float(low), float(high), scale, integer))
@@ -463,9 +471,18 @@ def _spec_hash(spec: Spec) -> str:
     job = spec.job
     digest = hashlib.sha256()
     payload = {
-        "grid": spec.grid_axes, "sampled": spec.sampled_axes, "method": spec.method, "n": spec.n,
-        "repeat": spec.repeat, "overrides": spec.overrides, "mode": job.mode, "metrics": job.metrics,
-        "seed": job.seed, "seed_fields": job.seed_fields, "criteria": job.criteria.__dict__, "logs": job.logs,
+        "grid": spec.grid_axes,
+        "sampled": spec.sampled_axes,
+        "method": spec.method,
+        "n": spec.n,
+        "repeat": spec.repeat,
+        "overrides": spec.overrides,
+        "mode": job.mode,
+        "metrics": job.metrics,
+        "seed": job.seed,
+        "seed_fields": job.seed_fields,
+        "criteria": job.criteria.__dict__,
+        "logs": job.logs,
     }
     digest.update(json.dumps(payload, sort_keys=True, default=str).encode())
     for name, text in sorted(scenario_files(job.scenarios)[0].items()):
@@ -512,8 +529,7 @@ def _samples(spec: Spec) -> list[list]:
     for u in unit:
         row = []
         for (_, _, low, high, scale, integer), x in zip(axes, u):
-            value = math.exp(math.log(low) + x * (math.log(high) - math.log(low))) if scale == "log" \
-                else low + x * (high - low)
+            value = math.exp(math.log(low) + x * (math.log(high) - math.log(low))) if scale == "log" else low + x * (high - low)
             row.append(int(round(value)) if integer else float(value))
         rows.append(row)
     return rows

@@ -1,4 +1,5 @@
 """Controllers: the inner loop and the outer loops, with their designs."""
+
 from .inner import InnerLoop
 from .outer import LQROuter, NLCOuter, PDOuter
 

@@ -28,6 +28,7 @@ one period ahead.
 The QP is solved by OSQP; its matrices are built once and only the linear term and
 the bounds change from call to call (warm-started).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -57,8 +58,11 @@ OSQP_WORK_PER_SECOND = 2.5e8
 MAX_MOVES = 200
 
 _DEFAULTS = {
-    "max_iter": (800, f"OSQP iteration budget per call; max_iter x nonzeros of the constraint matrix (about "
-                      f"horizon / h_pred x (n_moves + 3)) at most {OSQP_WORK_PER_SECOND:g} per second of the period"),
+    "max_iter": (
+        800,
+        f"OSQP iteration budget per call; max_iter x nonzeros of the constraint matrix (about "
+        f"horizon / h_pred x (n_moves + 3)) at most {OSQP_WORK_PER_SECOND:g} per second of the period",
+    ),
     "horizon": (1.0, "prediction horizon T (s); at least n_moves * period"),
     "h_pred": (0.01, "prediction step (s); the arm bound is checked at every step"),
 }
@@ -77,12 +81,22 @@ class ConstrainedMPC(MPCBase):
     )
     parameters = tuple(
         dataclasses.replace(v, default=_DEFAULTS[v.name][0], description=_DEFAULTS[v.name][1]) if v.name in _DEFAULTS else v
-        for v in MPCBase.mpc_parameters(1.0, extra=(
-        Var("n_moves", int, "", "number of lambda moves over the horizon", 10, low=1, high=MAX_MOVES),
-        real("psi_max", 1.2, "rad", "bound on |psi| over the prediction", low=0.0, high=math.pi / 2, low_open=True),
-        real("slack_weight", 1e3, "", "linear and quadratic penalty on the psi bound's slack (objective scaled to a unit "
-                                      "lambda Hessian)", **POSITIVE),
-        )) if v.name not in ("solver", "alpha", "tol"))
+        for v in MPCBase.mpc_parameters(
+            1.0,
+            extra=(
+                Var("n_moves", int, "", "number of lambda moves over the horizon", 10, low=1, high=MAX_MOVES),
+                real("psi_max", 1.2, "rad", "bound on |psi| over the prediction", low=0.0, high=math.pi / 2, low_open=True),
+                real(
+                    "slack_weight",
+                    1e3,
+                    "",
+                    "linear and quadratic penalty on the psi bound's slack (objective scaled to a unit lambda Hessian)",
+                    **POSITIVE,
+                ),
+            ),
+        )
+        if v.name not in ("solver", "alpha", "tol")
+    )
     predictor: LinearPredictor
 
     def setup(self) -> None:
@@ -92,8 +106,7 @@ class ConstrainedMPC(MPCBase):
     def build(self) -> None:
         p = self.p
         A, B = self.design_model()
-        pred = LinearPredictor(A, B, self.Q, self.P, self.R, self.horizon, p["h_pred"], self.n_lambda,
-                               p["integrator"])
+        pred = LinearPredictor(A, B, self.Q, self.P, self.R, self.horizon, p["h_pred"], self.n_lambda, p["integrator"])
         self.predictor = pred
         n = self.n_lambda
         steps = pred.n_steps
@@ -105,8 +118,8 @@ class ConstrainedMPC(MPCBase):
         hessian[:n, :n] = pred.H * self._scale
         hessian[n, n] = rho
         J = self.model.J
-        self._eta1_rows = pred.L_steps[:, 0, :] / J          # eta1_k / J: lambda part ...
-        self._eta1_free = pred.M_steps[:, 0, :] / J          # ... and eta0 part
+        self._eta1_rows = pred.L_steps[:, 0, :] / J  # eta1_k / J: lambda part ...
+        self._eta1_free = pred.M_steps[:, 0, :] / J  # ... and eta0 part
         #: ``onehot[k, j] = 1`` when move ``j`` acts on prediction step ``k`` (shape ``(steps, n_moves)``)
         self.onehot = np.zeros((steps, n))
         self.onehot[np.arange(steps), pred.pieces] = 1.0
@@ -118,19 +131,31 @@ class ConstrainedMPC(MPCBase):
         self._steps = steps
         self._lmax = p["lambda_max"]
         self._qp = osqp.OSQP()
-        self._qp.setup(P=sparse.csc_matrix(np.triu(hessian)), q=np.zeros(n + 1), A=self._A,
-                       l=np.full(pattern.shape[0], -np.inf), u=np.full(pattern.shape[0], np.inf),
-                       verbose=False, warm_starting=True, polishing=True, eps_abs=1e-7, eps_rel=1e-7,
-                       max_iter=p["max_iter"])
+        self._qp.setup(
+            P=sparse.csc_matrix(np.triu(hessian)),
+            q=np.zeros(n + 1),
+            A=self._A,
+            l=np.full(pattern.shape[0], -np.inf),
+            u=np.full(pattern.shape[0], np.inf),
+            verbose=False,
+            warm_starting=True,
+            polishing=True,
+            eps_abs=1e-7,
+            eps_rel=1e-7,
+            max_iter=p["max_iter"],
+        )
         self._rho = rho
 
     def check_budget(self) -> None:
         work = self.p["max_iter"] * self._A.nnz
         allowed = OSQP_WORK_PER_SECOND * self.h_sub
         if work > allowed:
-            raise ParameterError("max_iter", f"max_iter x constraint nonzeros = {self.p['max_iter']} x {self._A.nnz} "
-                                             f"= {work:.4g} must be <= {allowed:.4g} for a {self.h_sub:g} s period "
-                                             f"(at most {int(allowed // self._A.nnz)} iterations)")
+            raise ParameterError(
+                "max_iter",
+                f"max_iter x constraint nonzeros = {self.p['max_iter']} x {self._A.nnz} "
+                f"= {work:.4g} must be <= {allowed:.4g} for a {self.h_sub:g} s period "
+                f"(at most {int(allowed // self._A.nnz)} iterations)",
+            )
 
     def arm_rows(self, phi0: float, psi0: float):
         """The linearised arm bound: ``lo_k <= rows_k @ lambda + free_k @ eta0 <= hi_k`` means ``|psi_k| <= psi_max``.
@@ -142,7 +167,7 @@ class ConstrainedMPC(MPCBase):
         m = self.model
         a = self.p["psi_max"]
         c0 = max(math.cos(psi0 - phi0), 0.05)
-        jump = c0 + m.J2 / m.J                      # eta1 / J drops by this per unit step of yref
+        jump = c0 + m.J2 / m.J  # eta1 / J drops by this per unit step of yref
         rows = self._eta1_rows + (math.cos(a) - jump) * self.onehot
         offset = jump * phi0
         return rows, self._eta1_free, -math.sin(a) - offset, math.sin(a) - offset
@@ -162,8 +187,7 @@ class ConstrainedMPC(MPCBase):
         rows, free_rows, lo, hi = self.arm_rows(phi0, psi0)
         free = free_rows @ eta0
         steps = self._steps
-        dense = np.vstack([np.hstack([rows, -np.ones((steps, 1))]), np.hstack([rows, np.ones((steps, 1))]),
-                           np.eye(n + 1)])
+        dense = np.vstack([np.hstack([rows, -np.ones((steps, 1))]), np.hstack([rows, np.ones((steps, 1))]), np.eye(n + 1)])
         inf = np.full(steps, np.inf)
         lower = np.concatenate([-inf, lo - free, np.full(n, -self._lmax), [0.0]])
         upper = np.concatenate([hi - free, inf, np.full(n, self._lmax), [np.inf]])
@@ -171,7 +195,7 @@ class ConstrainedMPC(MPCBase):
         self._qp.update(q=q, l=lower, u=upper, Ax=dense[self._A_rows, self._A_cols])
         result = self._qp.solve(raise_error=False)
         info = result.info
-        if info.status_val not in (1, 2):          # solved, solved inaccurate
+        if info.status_val not in (1, 2):  # solved, solved inaccurate
             log.warning("%s: OSQP status %s; holding the previous moves", self.model_name, info.status)
             return self.lam, int(info.iter), float("nan"), int(info.status_val)
         z = result.x

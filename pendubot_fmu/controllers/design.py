@@ -7,6 +7,7 @@ The design model is the reduced internal dynamics (3.4), a double integrator
 (zero-order hold at ``h_sub``) and use :func:`control.place` with
 ``z = exp(s h_sub)`` or :func:`control.dlqr` (Table 5.4, section 5.4.4).
 """
+
 from __future__ import annotations
 
 import math
@@ -191,8 +192,9 @@ def timescale_warnings(poles, eps: float, h_sub: float) -> list[str]:
     if h_sub > BASE_STEP + 1e-12:
         omega = fastest * h_sub
         if not 0.2 - 1e-9 <= omega <= 0.6 + 1e-9:
-            warnings.append(f"eq. 5.18 violated: omega_n h_sub = {omega:.3g} outside 0.2 .. 0.6 "
-                            f"(omega_n = {fastest:.3g} rad/s, h_sub = {h_sub:g} s)")
+            warnings.append(
+                f"eq. 5.18 violated: omega_n h_sub = {omega:.3g} outside 0.2 .. 0.6 (omega_n = {fastest:.3g} rad/s, h_sub = {h_sub:g} s)"
+            )
     return warnings
 
 
@@ -218,8 +220,10 @@ def design_report(g2: float, q_values, h_subs, eps_values, poles, candidate: int
     -------
     str
     """
-    lines = [f"Table 5.6: LQR on eta' = [[0, 1], [0, 0]] eta + [0, {g2:g}] lambda, Q = q I, R = 1",
-             f"{'q':>7} {'P11':>9} {'P12':>9} {'P22':>9} {'K1':>8} {'K2':>8}  poles"]
+    lines = [
+        f"Table 5.6: LQR on eta' = [[0, 1], [0, 0]] eta + [0, {g2:g}] lambda, Q = q I, R = 1",
+        f"{'q':>7} {'P11':>9} {'P12':>9} {'P22':>9} {'K1':>8} {'K2':>8}  poles",
+    ]
     for q in q_values:
         d = lqr_design(q * np.eye(2), 1.0, g2)
         P = np.asarray(d.P)
@@ -227,16 +231,23 @@ def design_report(g2: float, q_values, h_subs, eps_values, poles, candidate: int
         lines.append(f"{q:7g} {P[0, 0]:9.3f} {P[0, 1]:9.3f} {P[1, 1]:9.3f} {d.K[0]:8.3f} {d.K[1]:8.3f}  [{poles_text}]")
     cont = place_design(poles, g2)
     Q, R = candidate_weights(candidate)
-    lines += ["", f"Table 5.4: gains for s-poles {list(poles)} (place) and candidate {candidate} (lqr / dlqr)",
-              f"{'h_sub':>7} {'s-gains':>17} {'z-poles':>17} {'z-gains':>17} {'dlqr gains':>17}"]
+    lines += [
+        "",
+        f"Table 5.4: gains for s-poles {list(poles)} (place) and candidate {candidate} (lqr / dlqr)",
+        f"{'h_sub':>7} {'s-gains':>17} {'z-poles':>17} {'z-gains':>17} {'dlqr gains':>17}",
+    ]
     for h in h_subs:
         disc = place_design(poles, g2, h)
         dl = lqr_design(Q, R, g2, h)
         zp = ", ".join(f"{abs(p):.3f}" for p in disc.poles)
-        lines.append(f"{h:7g} [{cont.K[0]:6.3f}, {cont.K[1]:6.3f}] [{zp:>15}] [{disc.K[0]:6.3f}, {disc.K[1]:6.3f}] "
-                     f"[{dl.K[0]:6.3f}, {dl.K[1]:6.3f}]")
-    lines += ["", "Table 5.3: feed-forward gain (eq. 5.16) and settling time (eq. 5.15, 98 %)",
-              f"{'eps':>7} {'T_s':>8} " + " ".join(f"{'h=' + format(h, 'g'):>9}" for h in h_subs)]
+        lines.append(
+            f"{h:7g} [{cont.K[0]:6.3f}, {cont.K[1]:6.3f}] [{zp:>15}] [{disc.K[0]:6.3f}, {disc.K[1]:6.3f}] [{dl.K[0]:6.3f}, {dl.K[1]:6.3f}]"
+        )
+    lines += [
+        "",
+        "Table 5.3: feed-forward gain (eq. 5.16) and settling time (eq. 5.15, 98 %)",
+        f"{'eps':>7} {'T_s':>8} " + " ".join(f"{'h=' + format(h, 'g'):>9}" for h in h_subs),
+    ]
     for eps in eps_values:
         lines.append(f"{eps:7g} {settling_time(eps):8.4f} " + " ".join(f"{ffgain(eps, h):9.4f}" for h in h_subs))
     lqr_poles = lqr_design(Q, R, g2).poles

@@ -7,6 +7,7 @@ the excitation never pushes the arm farther out; the ``excursion`` output
 ``|wrap(psi - psi_rest)|`` is what a scenario's ``[limits]`` bounds (a loss of control in
 simulation, a safety stop at 0 V on the rig). See docs/identification.md.
 """
+
 from __future__ import annotations
 
 import math
@@ -26,18 +27,15 @@ class Excitation(Block):
     description = "Identification excitation (multi-sine, chirp or pulse voltage) with an arm-excursion guard"
     feedthrough = True
     parameters = (
-        Var("kind", str, "", "'multisine' (Schroeder phases), 'chirp' (linear sweep) or 'pulse'", "multisine",
-            choices=KINDS),
+        Var("kind", str, "", "'multisine' (Schroeder phases), 'chirp' (linear sweep) or 'pulse'", "multisine", choices=KINDS),
         real("amplitude", 1.2, "V", "multisine: RMS of the sum; chirp and pulse: peak voltage", low=0.0),
         real("f_low", 0.6, "Hz", "lowest frequency (multisine, chirp)", low=0.0),
         real("f_high", 3.0, "Hz", "highest frequency (multisine, chirp)", **POSITIVE),
         real("f_step", 0.2, "Hz", "frequency spacing of the multisine", **POSITIVE),
         real("start", 0.0, "s", "time the excitation starts", low=0.0),
-        real("length", 40.0, "s", "how long the excitation lasts (the chirp's sweep time, the pulse's width)",
-             **POSITIVE),
+        real("length", 40.0, "s", "how long the excitation lasts (the chirp's sweep time, the pulse's width)", **POSITIVE),
         real("psi_rest", math.pi, "rad", "the arm's rest angle (pi: hanging down)"),
-        real("psi_bound", 1.2, "rad", "0 V while abs(wrap(psi - psi_rest)) exceeds this", low=0.0, high=math.pi,
-             low_open=True),
+        real("psi_bound", 1.2, "rad", "0 V while abs(wrap(psi - psi_rest)) exceeds this", low=0.0, high=math.pi, low_open=True),
         real("u_max", 5.0, "V", "voltage clamp", **POSITIVE),
     )
     inputs = (real("psi", 0.0, "rad", "measured arm angle"),)

@@ -10,6 +10,7 @@ differences, so ``x' = A x + B ubar`` with ``x = [phi, phid, psi, psid]``. The g
 ``Q = diag(q_phi, q_phid, q_psi, q_psid)`` and ``R = r``. The law is
 ``ubar = -K x + (b1 psid + c1 sign(psid)) / b``, clamped to ``+-u_max``.
 """
+
 from __future__ import annotations
 
 import math
@@ -59,16 +60,26 @@ class FullStateLQR(Block):
     model_name = "PendubotFullStateLQR"
     description = "Linear full-state LQR on the 4-state linearisation of eq. 2.1 about the upright (no IOFL, no cascade)"
     feedthrough = True
-    parameters = MODEL_PARAMETERS + FRICTION_PARAMETERS + (
-        real("q_phi", 100.0, "1/rad2", "Q[0,0], weight of phi", **NON_NEGATIVE),
-        real("q_phid", 1.0, "s2/rad2", "Q[1,1], weight of phid", **NON_NEGATIVE),
-        real("q_psi", 10.0, "1/rad2", "Q[2,2], weight of psi", **NON_NEGATIVE),
-        real("q_psid", 1.0, "s2/rad2", "Q[3,3], weight of psid", **NON_NEGATIVE),
-        real("r", 1.0, "1/V2", "R, weight of the voltage", **POSITIVE),
-        Var("discretization", str, "", "'auto' (discrete when period > 5 ms), 'continuous' or 'discrete'", "auto",
-            choices=("auto", "continuous", "discrete")),
-        Var("friction_compensation", bool, "", "add (b1 psid + c1 sign(psid)) / b (eq. 2.2)", True),
-        real("u_max", 5.0, "V", "voltage clamp", **POSITIVE),
+    parameters = (
+        MODEL_PARAMETERS
+        + FRICTION_PARAMETERS
+        + (
+            real("q_phi", 100.0, "1/rad2", "Q[0,0], weight of phi", **NON_NEGATIVE),
+            real("q_phid", 1.0, "s2/rad2", "Q[1,1], weight of phid", **NON_NEGATIVE),
+            real("q_psi", 10.0, "1/rad2", "Q[2,2], weight of psi", **NON_NEGATIVE),
+            real("q_psid", 1.0, "s2/rad2", "Q[3,3], weight of psid", **NON_NEGATIVE),
+            real("r", 1.0, "1/V2", "R, weight of the voltage", **POSITIVE),
+            Var(
+                "discretization",
+                str,
+                "",
+                "'auto' (discrete when period > 5 ms), 'continuous' or 'discrete'",
+                "auto",
+                choices=("auto", "continuous", "discrete"),
+            ),
+            Var("friction_compensation", bool, "", "add (b1 psid + c1 sign(psid)) / b (eq. 2.2)", True),
+            real("u_max", 5.0, "V", "voltage clamp", **POSITIVE),
+        )
     )
     inputs = STATE_INPUTS
     outputs = (

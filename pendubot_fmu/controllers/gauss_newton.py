@@ -34,6 +34,7 @@ included) over the horizon. The scalar loops are hand-written because they are t
 code of the block (every call, every prediction step); the linear algebra (the 2x2
 solves with ``H``, symmetric positive definite since ``R > 0``) is numpy's.
 """
+
 from __future__ import annotations
 
 import math
@@ -76,8 +77,8 @@ def gauss_newton_pass(pred: NonlinearPredictor, x0, lam, x0_sensitivities: bool 
     h6 = h / 6.0
     cos, sin, copysign = math.cos, math.sin, math.copysign
     x1, x2 = float(x0[0]), float(x0[1])
-    s10 = s20 = s11 = s21 = 0.0        # d psi / d lambda_j, d eta2 / d lambda_j
-    t1, t2 = 1.0, 0.0                  # d psi / d psi0, d psi / d eta20 (d eta2 / d eta20 = 1)
+    s10 = s20 = s11 = s21 = 0.0  # d psi / d lambda_j, d eta2 / d lambda_j
+    t1, t2 = 1.0, 0.0  # d psi / d psi0, d psi / d eta20 (d eta2 / d eta20 = 1)
     cost = g0 = g1 = H00 = H01 = H11 = 0.0
     G00 = G01 = G10 = G11 = 0.0
     for p in (0, 1):
@@ -216,7 +217,7 @@ def box_qp(H: np.ndarray, q: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: n
     (h00, h01), (_, h11) = H.tolist()
     q0, q1 = float(q[0]), float(q[1])
     best, best_value = (0.0, 0.0), math.inf
-    for d0 in (float(lo[0]), float(hi[0])):            # d0 on a bound, d1 free in its range
+    for d0 in (float(lo[0]), float(hi[0])):  # d0 on a bound, d1 free in its range
         d1 = min(max(-(q1 + h01 * d0) / h11, float(lo[1])), float(hi[1]))
         value = 0.5 * (h00 * d0 * d0 + 2.0 * h01 * d0 * d1 + h11 * d1 * d1) + q0 * d0 + q1 * d1
         if value < best_value:
@@ -254,8 +255,7 @@ class RealTimeIteration:
         No further step once the projected gradient norm is at most this.
     """
 
-    def __init__(self, pred: NonlinearPredictor, lambda_max: float, shift: float, h_sub: float, newton_steps: int,
-                 tol: float):
+    def __init__(self, pred: NonlinearPredictor, lambda_max: float, shift: float, h_sub: float, newton_steps: int, tol: float):
         self.pred = pred
         self.lmax = lambda_max
         self.shift = min(shift, 1.0)
@@ -315,4 +315,3 @@ class RealTimeIteration:
         s = self.shift
         shifted = np.array([(1.0 - s) * lam[0] + s * lam[1], lam[1]])
         self.prepare(self.pred.predict(self.x0, float(lam[0]), self.ahead_steps, self.ahead_rest), shifted)
-

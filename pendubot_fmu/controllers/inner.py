@@ -32,17 +32,30 @@ needs infinite torque. The block divides by ``-J c_eff / a`` with
 saturates; the output ``singular`` is 1 whenever the floor is active. Outside
 the band ``|cos(psi - phi)| < cos_min`` the law is exact.
 """
+
 from __future__ import annotations
 
 import math
 from collections import deque
 
 from ..blocks import BASE_STEP, Block, Var, real
-from ..model import (FRICTION_PARAMETERS, MODEL_PARAMETERS, NON_NEGATIVE, POSITIVE, PendubotParameters, arm_friction,
-                     arm_torque, clamp_voltage, lie_terms, sign)
+from ..model import (
+    FRICTION_PARAMETERS,
+    MODEL_PARAMETERS,
+    NON_NEGATIVE,
+    POSITIVE,
+    PendubotParameters,
+    arm_friction,
+    arm_torque,
+    clamp_voltage,
+    lie_terms,
+    sign,
+)
 
-def rls_friction_update(b1: float, c1: float, p11: float, p12: float, p22: float, x1: float, x2: float, y: float,
-                        lam: float) -> tuple[float, float, float, float, float]:
+
+def rls_friction_update(
+    b1: float, c1: float, p11: float, p12: float, p22: float, x1: float, x2: float, y: float, lam: float
+) -> tuple[float, float, float, float, float]:
     """One recursive least-squares step of ``y = b1 x1 + c1 x2`` with forgetting factor ``lam``.
 
     Plain arithmetic in a fixed order (a C twin mirrors it operation by operation)::
@@ -91,26 +104,49 @@ class InnerLoop(Block):
     model_name = "PendubotInnerLoop"
     description = "Inner loop: IOFL (eq. 3.1) + linear PD (eq. 5.1) with friction compensation (eq. 2.2)"
     feedthrough = True
-    parameters = MODEL_PARAMETERS + FRICTION_PARAMETERS + (
-        real("eps", 0.05, "s", "inner-loop time constant: both poles at -1/eps (eq. 5.1)", **POSITIVE),
-        Var("friction_compensation", bool, "", "add b1 psid + c1 sign(psid) (eq. 2.2)", True),
-        real("u_max", 5.0, "V", "voltage clamp", **POSITIVE),
-        real("cos_min", 0.05, "", "floor on |cos(psi - phi)| in the IOFL denominator (singularity guard)",
-             low=0.0, high=1.0, low_open=True, high_open=True),
-        Var("adapt_friction", bool, "", "estimate b1 and c1 online by recursive least squares (needs "
-                                        "friction_compensation)", False),
-        real("adapt_forgetting", 0.999, "", "forgetting factor of the estimate per tick (0.999: a 5 s memory at 5 ms)",
-             low=0.9, high=1.0),
-        real("adapt_p0", 1.0, "", "initial covariance of both estimates, also the bound on its trace / 2",
-             **POSITIVE),
-        real("adapt_range", 0.5, "", "each estimate stays within (1 -+ adapt_range) times its nominal b1, c1",
-             low=0.0, high=1.0),
-        real("adapt_v_dead", 0.05, "rad/s", "the update is frozen while |psid| is below this (dead band)",
-             **NON_NEGATIVE),
-        Var("adapt_hold", int, "", "a row is used only when the arm moved one way for this many ticks before and "
-                                   "after it (at most 1000)", 20, low=0, high=1000),
-        Var("adapt_delay", int, "", "ticks the torque is delayed to lag as the filtered states (the filter's "
-                                    "group delay, 0.4 eps for eq. 5.2's Butterworth)", 4, low=0, high=200),
+    parameters = (
+        MODEL_PARAMETERS
+        + FRICTION_PARAMETERS
+        + (
+            real("eps", 0.05, "s", "inner-loop time constant: both poles at -1/eps (eq. 5.1)", **POSITIVE),
+            Var("friction_compensation", bool, "", "add b1 psid + c1 sign(psid) (eq. 2.2)", True),
+            real("u_max", 5.0, "V", "voltage clamp", **POSITIVE),
+            real(
+                "cos_min",
+                0.05,
+                "",
+                "floor on |cos(psi - phi)| in the IOFL denominator (singularity guard)",
+                low=0.0,
+                high=1.0,
+                low_open=True,
+                high_open=True,
+            ),
+            Var("adapt_friction", bool, "", "estimate b1 and c1 online by recursive least squares (needs friction_compensation)", False),
+            real(
+                "adapt_forgetting", 0.999, "", "forgetting factor of the estimate per tick (0.999: a 5 s memory at 5 ms)", low=0.9, high=1.0
+            ),
+            real("adapt_p0", 1.0, "", "initial covariance of both estimates, also the bound on its trace / 2", **POSITIVE),
+            real("adapt_range", 0.5, "", "each estimate stays within (1 -+ adapt_range) times its nominal b1, c1", low=0.0, high=1.0),
+            real("adapt_v_dead", 0.05, "rad/s", "the update is frozen while |psid| is below this (dead band)", **NON_NEGATIVE),
+            Var(
+                "adapt_hold",
+                int,
+                "",
+                "a row is used only when the arm moved one way for this many ticks before and after it (at most 1000)",
+                20,
+                low=0,
+                high=1000,
+            ),
+            Var(
+                "adapt_delay",
+                int,
+                "",
+                "ticks the torque is delayed to lag as the filtered states (the filter's group delay, 0.4 eps for eq. 5.2's Butterworth)",
+                4,
+                low=0,
+                high=200,
+            ),
+        )
     )
     inputs = (
         real("phi", 0.0, "rad", "pendulum angle"),
@@ -139,14 +175,14 @@ class InnerLoop(Block):
         self.c1 = p["c1"] if p["friction_compensation"] else 0.0
         self.adapt = p["adapt_friction"] and p["friction_compensation"]
         if self.adapt:
-            self._torques: deque = deque()           # the last adapt_delay torques, oldest first
+            self._torques: deque = deque()  # the last adapt_delay torques, oldest first
             self._p = (p["adapt_p0"], 0.0, p["adapt_p0"])
             r = p["adapt_range"]
             self._bounds = ((1.0 - r) * self.b1, (1.0 + r) * self.b1, (1.0 - r) * self.c1, (1.0 + r) * self.c1)
-            self._prev: tuple | None = None          # (phi, phid, psi, psid) of the previous tick
-            self._u_prev = (0.0, 0.0)                # the voltages of the two previous ticks (u_(k-2), u_(k-1))
-            self._moving = 0                         # ticks the arm has moved in one direction
-            self._pending: deque = deque()           # rows waiting for adapt_hold more ticks of motion
+            self._prev: tuple | None = None  # (phi, phid, psi, psid) of the previous tick
+            self._u_prev = (0.0, 0.0)  # the voltages of the two previous ticks (u_(k-2), u_(k-1))
+            self._moving = 0  # ticks the arm has moved in one direction
+            self._pending: deque = deque()  # rows waiting for adapt_hold more ticks of motion
 
     def torque(self, phi: float, phid: float, psi: float, psid: float, v: float) -> tuple[float, bool]:
         """IOFL torque (N m) that makes ``phi_dd = v``, and whether the singularity guard acted."""
@@ -201,8 +237,7 @@ class InnerLoop(Block):
             return
         x1, x2, y = self._pending.popleft()
         p11, p12, p22 = self._p
-        b1, c1, p11, p12, p22 = rls_friction_update(self.b1, self.c1, p11, p12, p22, x1, x2, y,
-                                                    p["adapt_forgetting"])
+        b1, c1, p11, p12, p22 = rls_friction_update(self.b1, self.c1, p11, p12, p22, x1, x2, y, p["adapt_forgetting"])
         trace = p11 + p22
         if trace > 2.0 * p["adapt_p0"]:
             scale = 2.0 * p["adapt_p0"] / trace

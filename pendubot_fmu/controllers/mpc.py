@@ -10,6 +10,7 @@ Step 0: the prediction starts from the state at the moment the result is applied
 the current state, or, with ``delay = 1``, the state one sub-sampling period ahead
 predicted with the ``lambda`` applied meanwhile (docs/report_notes.md item 12).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -22,14 +23,20 @@ import numpy as np
 from ..blocks import BASE_STEP, Block, ParameterError, Var, real
 from ..model import MODEL_PARAMETERS, POSITIVE, PendubotParameters, internal_states
 from . import design
-from .outer import OUTER_OUTPUTS, SATURATION_PARAMETERS, STATE_INPUTS, WEIGHT_PARAMETERS
 from .gauss_newton import RealTimeIteration
+from .outer import OUTER_OUTPUTS, SATURATION_PARAMETERS, STATE_INPUTS, WEIGHT_PARAMETERS
 from .prediction import LinearPredictor, NonlinearPredictor, lambda_pieces
 from .quasi_newton import quasi_newton
 
 MPC_WEIGHT_PARAMETERS = WEIGHT_PARAMETERS + (
-    Var("terminal", str, "", "terminal weight P: 'riccati' (continuous ARE, eq. 3.10) or 'explicit' (p11, p12, p22)",
-        "riccati", choices=("riccati", "explicit")),
+    Var(
+        "terminal",
+        str,
+        "",
+        "terminal weight P: 'riccati' (continuous ARE, eq. 3.10) or 'explicit' (p11, p12, p22)",
+        "riccati",
+        choices=("riccati", "explicit"),
+    ),
     real("p11", 0.0, "", "P[0,0] when terminal = 'explicit'"),
     real("p12", 0.0, "", "P[0,1] = P[1,0] when terminal = 'explicit'"),
     real("p22", 0.0, "", "P[1,1] when terminal = 'explicit'"),
@@ -61,19 +68,28 @@ NEWTON_PASS_OVERHEAD = 5
 MAX_ITER = 1_000_000
 
 HORIZON_PARAMETERS = (
-    real("horizon", 0.0, "s", "prediction horizon T; 0 selects n_lambda * period (MPC-1: h_sub, MPC-2: 2 h_sub)",
-         low=0.0),
-    real("h_pred", BASE_STEP, "s", f"prediction step; horizon / h_pred at most {MAX_PREDICTION_STEPS} steps",
-         low=0.0, low_open=True),
+    real("horizon", 0.0, "s", "prediction horizon T; 0 selects n_lambda * period (MPC-1: h_sub, MPC-2: 2 h_sub)", low=0.0),
+    real("h_pred", BASE_STEP, "s", f"prediction step; horizon / h_pred at most {MAX_PREDICTION_STEPS} steps", low=0.0, low_open=True),
     Var("integrator", str, "", "prediction integrator (section 5.4.2)", "euler", choices=("euler", "rk4")),
-    Var("solver", str, "", "'quasi-newton' (section 5.4.1) or 'exact' (closed-form optimum)", "quasi-newton",
-        choices=("quasi-newton", "exact")),
-    Var("max_iter", int, "", f"iteration budget per call (report: 20 per 5 ms, 175 per 25 ms); at most "
-                             f"{LINEAR_ITERATIONS_PER_TICK} per 5 ms of the period", 20, low=1, high=MAX_ITER),
-    real("tol", 1e-12, "", "stop when the gradient norm is below this (>= 1e-15: the rounding of the gradient)",
-         low=1e-15),
-    Var("delay", int, "", "1 when the result is applied one period later (set by the master from the node)", 0,
-        low=0, high=1),
+    Var(
+        "solver",
+        str,
+        "",
+        "'quasi-newton' (section 5.4.1) or 'exact' (closed-form optimum)",
+        "quasi-newton",
+        choices=("quasi-newton", "exact"),
+    ),
+    Var(
+        "max_iter",
+        int,
+        "",
+        f"iteration budget per call (report: 20 per 5 ms, 175 per 25 ms); at most {LINEAR_ITERATIONS_PER_TICK} per 5 ms of the period",
+        20,
+        low=1,
+        high=MAX_ITER,
+    ),
+    real("tol", 1e-12, "", "stop when the gradient norm is below this (>= 1e-15: the rounding of the gradient)", low=1e-15),
+    Var("delay", int, "", "1 when the result is applied one period later (set by the master from the node)", 0, low=0, high=1),
 )
 
 FFGAIN_PARAMETERS = (
@@ -100,10 +116,15 @@ class MPCBase(Block):
     @classmethod
     def mpc_parameters(cls, alpha: float, extra=()) -> tuple[Var, ...]:
         """The parameter declarations of an MPC block with step length ``alpha`` by default."""
-        return (MODEL_PARAMETERS + MPC_WEIGHT_PARAMETERS + HORIZON_PARAMETERS
-                + (real("alpha", alpha, "", "quasi-Newton step length (report: 0.5 MPC-1, 1 MPC-2)",
-                        low=0.0, high=1.0, low_open=True),)
-                + SATURATION_PARAMETERS + FFGAIN_PARAMETERS + tuple(extra))
+        return (
+            MODEL_PARAMETERS
+            + MPC_WEIGHT_PARAMETERS
+            + HORIZON_PARAMETERS
+            + (real("alpha", alpha, "", "quasi-Newton step length (report: 0.5 MPC-1, 1 MPC-2)", low=0.0, high=1.0, low_open=True),)
+            + SATURATION_PARAMETERS
+            + FFGAIN_PARAMETERS
+            + tuple(extra)
+        )
 
     def setup(self) -> None:
         p = self.p
@@ -112,19 +133,27 @@ class MPCBase(Block):
         self.h_sub = self.n_ticks * BASE_STEP
         self.horizon = p["horizon"] if p["horizon"] > 0.0 else self.n_lambda * self.h_sub
         if self.horizon < self.n_lambda * self.h_sub - 1e-12:
-            raise ParameterError("horizon", f"must be >= n_lambda * h_sub = {self.n_lambda} * {self.h_sub:g} s "
-                                            f"(eq. 5.12; got {self.horizon:g} s)")
+            raise ParameterError(
+                "horizon", f"must be >= n_lambda * h_sub = {self.n_lambda} * {self.h_sub:g} s (eq. 5.12; got {self.horizon:g} s)"
+            )
         steps = self.horizon / p["h_pred"]
         if steps > MAX_PREDICTION_STEPS + 1e-9:
-            raise ParameterError("h_pred", f"horizon / h_pred = {self.horizon:g} s / {p['h_pred']:g} s = {steps:.6g} "
-                                           f"prediction steps, at most {MAX_PREDICTION_STEPS} allowed")
+            raise ParameterError(
+                "h_pred",
+                f"horizon / h_pred = {self.horizon:g} s / {p['h_pred']:g} s = {steps:.6g} "
+                f"prediction steps, at most {MAX_PREDICTION_STEPS} allowed",
+            )
         if abs(steps - round(steps)) > 1e-9 or round(steps) % self.n_lambda:
-            raise ParameterError("h_pred", f"the horizon {self.horizon:g} s must be a whole number of "
-                                           f"{self.n_lambda} x h_pred = {self.n_lambda * p['h_pred']:g} s")
+            raise ParameterError(
+                "h_pred",
+                f"the horizon {self.horizon:g} s must be a whole number of {self.n_lambda} x h_pred = {self.n_lambda * p['h_pred']:g} s",
+            )
         sub_steps = self.h_sub / p["h_pred"]
         if p["delay"] and abs(sub_steps - round(sub_steps)) > 1e-9:
-            raise ParameterError("h_pred", f"with delay = 1 the period {self.h_sub:g} s must be a whole number of "
-                                           f"h_pred = {p['h_pred']:g} s (step-0 prediction)")
+            raise ParameterError(
+                "h_pred",
+                f"with delay = 1 the period {self.h_sub:g} s must be a whole number of h_pred = {p['h_pred']:g} s (step-0 prediction)",
+            )
         self.sub_steps = round(sub_steps)
         self.Q, self.R = self.weights()
         self.P = self.terminal_weight()
@@ -138,8 +167,10 @@ class MPCBase(Block):
         """Raise :class:`ParameterError` when one call could outlast the period (default: the linear MPC rule)."""
         allowed = LINEAR_ITERATIONS_PER_TICK * self.n_ticks
         if self.p["max_iter"] > allowed:
-            raise ParameterError("max_iter", f"must be <= {allowed} for a {self.h_sub:g} s period "
-                                             f"({LINEAR_ITERATIONS_PER_TICK} per 5 ms; got {self.p['max_iter']})")
+            raise ParameterError(
+                "max_iter",
+                f"must be <= {allowed} for a {self.h_sub:g} s period ({LINEAR_ITERATIONS_PER_TICK} per 5 ms; got {self.p['max_iter']})",
+            )
 
     def weights(self) -> tuple[np.ndarray, float]:
         """Stage weights ``(Q, R)`` of the design model."""
@@ -198,8 +229,9 @@ class LinearMPC(MPCBase):
     def build(self) -> None:
         A, B = self.design_model()
         self.gradient_structure = self.p.get("gradient", "full")
-        self.predictor = LinearPredictor(A, B, self.Q, self.P, self.R, self.horizon, self.p["h_pred"],
-                                         self.n_lambda, self.p["integrator"], self.gradient_structure)
+        self.predictor = LinearPredictor(
+            A, B, self.Q, self.P, self.R, self.horizon, self.p["h_pred"], self.n_lambda, self.p["integrator"], self.gradient_structure
+        )
         self._H = self.predictor.Hg.tolist()
         self._F = self.predictor.Fg.tolist()
 
@@ -214,8 +246,14 @@ class LinearMPC(MPCBase):
         p = self.p
         if n == 1:
             h11, f1 = H[0][0], f[0]
-            return quasi_newton(lambda lam: [h11 * lam[0] + f1], lambda lam: lam[0] * (0.5 * h11 * lam[0] + f1),
-                                self.lam, p["alpha"], p["max_iter"], p["tol"])
+            return quasi_newton(
+                lambda lam: [h11 * lam[0] + f1],
+                lambda lam: lam[0] * (0.5 * h11 * lam[0] + f1),
+                self.lam,
+                p["alpha"],
+                p["max_iter"],
+                p["tol"],
+            )
 
         def grad(lam):
             return [sum(H[i][j] * lam[j] for j in range(n)) + f[i] for i in range(n)]
@@ -244,9 +282,19 @@ class MPC2(LinearMPC):
     model_name = "PendubotMPC2"
     description = "Outer loop MPC-2: problem 3.9 with two lambdas (only lambda1 applied), feed-forward gain eq. 5.16"
     n_lambda = 2
-    parameters = MPCBase.mpc_parameters(1.0, extra=(
-        Var("gradient", str, "", "'full' (the gradient of J) or 'report' (the report's per-piece sensitivities: "
-            "lambda1 sees only Q, sections 6.6-6.7)", "full", choices=("full", "report")),))
+    parameters = MPCBase.mpc_parameters(
+        1.0,
+        extra=(
+            Var(
+                "gradient",
+                str,
+                "",
+                "'full' (the gradient of J) or 'report' (the report's per-piece sensitivities: lambda1 sees only Q, sections 6.6-6.7)",
+                "full",
+                choices=("full", "report"),
+            ),
+        ),
+    )
 
 
 class NonlinearMPC(MPCBase):
@@ -271,27 +319,64 @@ class NonlinearMPC(MPCBase):
     description = "Outer loop nonlinear MPC (Appendix A.2): dynamics A.10, RK4, two lambdas"
     n_lambda = 2
     outputs = MPC_OUTPUTS[:4] + (
-        Var("iterations", int, "", "Gauss-Newton steps (solver = 'rti') or quasi-Newton iterations used by the last "
-                                   "solve", 0),
-        real("grad_norm", 0.0, "", "gradient norm (projected on the lambda bounds with 'rti') at the point the last "
-                                   "step started from ('rti') or at the returned solution ('quasi-newton')"),
+        Var("iterations", int, "", "Gauss-Newton steps (solver = 'rti') or quasi-Newton iterations used by the last solve", 0),
+        real(
+            "grad_norm",
+            0.0,
+            "",
+            "gradient norm (projected on the lambda bounds with 'rti') at the point the last "
+            "step started from ('rti') or at the returned solution ('quasi-newton')",
+        ),
     )
     parameters = tuple(
-        dataclasses.replace(v, default="rk4") if v.name == "integrator" else
-        dataclasses.replace(v, description=f"quasi-Newton iteration budget per call (solver = 'quasi-newton'); max_iter * "
-                                           f"horizon / h_pred at most {NLMPC_WORK_PER_SECOND} per second of the period")
-        if v.name == "max_iter" else
-        Var("solver", str, "", "'rti': real-time Gauss-Newton iteration, the first step prepared before the state "
-                               "arrives (module gauss_newton); 'quasi-newton': the report's SR1 method (Appendix A, "
-                               "section 5.4.1)", "rti", choices=("rti", "quasi-newton")) if v.name == "solver"
+        dataclasses.replace(v, default="rk4")
+        if v.name == "integrator"
+        else dataclasses.replace(
+            v,
+            description=f"quasi-Newton iteration budget per call (solver = 'quasi-newton'); max_iter * "
+            f"horizon / h_pred at most {NLMPC_WORK_PER_SECOND} per second of the period",
+        )
+        if v.name == "max_iter"
+        else Var(
+            "solver",
+            str,
+            "",
+            "'rti': real-time Gauss-Newton iteration, the first step prepared before the state "
+            "arrives (module gauss_newton); 'quasi-newton': the report's SR1 method (Appendix A, "
+            "section 5.4.1)",
+            "rti",
+            choices=("rti", "quasi-newton"),
+        )
+        if v.name == "solver"
         else v
-        for v in MPCBase.mpc_parameters(1.0, extra=(
-            real("cos_min", 0.05, "", "floor on |cos(psi - yref)| in A.10 (singularity guard)",
-                 low=0.0, high=1.0, low_open=True, high_open=True),
-            Var("newton_steps", int, "", f"Gauss-Newton steps per call with solver = 'rti' (the prepared one included): "
-                                         f"the iteration budget; newton_steps * (horizon / h_pred + "
-                                         f"{NEWTON_PASS_OVERHEAD}) at most {NEWTON_WORK_PER_SECOND} per second of "
-                                         f"the period", 2, low=1, high=MAX_ITER),)))
+        for v in MPCBase.mpc_parameters(
+            1.0,
+            extra=(
+                real(
+                    "cos_min",
+                    0.05,
+                    "",
+                    "floor on |cos(psi - yref)| in A.10 (singularity guard)",
+                    low=0.0,
+                    high=1.0,
+                    low_open=True,
+                    high_open=True,
+                ),
+                Var(
+                    "newton_steps",
+                    int,
+                    "",
+                    f"Gauss-Newton steps per call with solver = 'rti' (the prepared one included): "
+                    f"the iteration budget; newton_steps * (horizon / h_pred + "
+                    f"{NEWTON_PASS_OVERHEAD}) at most {NEWTON_WORK_PER_SECOND} per second of "
+                    f"the period",
+                    2,
+                    low=1,
+                    high=MAX_ITER,
+                ),
+            ),
+        )
+    )
     predictor: NonlinearPredictor
 
     def check_budget(self) -> None:
@@ -304,8 +389,10 @@ class NonlinearMPC(MPCBase):
         work = self.p[name] * steps
         allowed = rate * self.h_sub
         if work > allowed + 1e-9:
-            raise ParameterError(name, f"{formula} = {self.p[name]} * {steps} = {work} must be <= {allowed:g} "
-                                       f"for a {self.h_sub:g} s period ({rate} per second)")
+            raise ParameterError(
+                name,
+                f"{formula} = {self.p[name]} * {steps} = {work} must be <= {allowed:g} for a {self.h_sub:g} s period ({rate} per second)",
+            )
 
     def weights(self):
         Q, R = super().weights()
@@ -318,11 +405,13 @@ class NonlinearMPC(MPCBase):
     def build(self) -> None:
         self.n_steps = round(self.horizon / self.p["h_pred"])
         self.pieces = lambda_pieces(self.n_steps, self.n_lambda)
-        self.predictor = NonlinearPredictor(self.model.J, self.model.g2, self.p["cos_min"], self.Q, self.P, self.R,
-                                            self.p["h_pred"], self.pieces, self.p["integrator"])
+        self.predictor = NonlinearPredictor(
+            self.model.J, self.model.g2, self.p["cos_min"], self.Q, self.P, self.R, self.p["h_pred"], self.pieces, self.p["integrator"]
+        )
         if self.p["solver"] == "rti":
-            self.rti = RealTimeIteration(self.predictor, self.p["lambda_max"], self.h_sub / (self.horizon / 2),
-                                         self.h_sub, self.p["newton_steps"], self.p["tol"])
+            self.rti = RealTimeIteration(
+                self.predictor, self.p["lambda_max"], self.h_sub / (self.horizon / 2), self.h_sub, self.p["newton_steps"], self.p["tol"]
+            )
 
     def states(self, phi, phid, psi, psid):
         return psi, internal_states(self.model, phi, phid, psi, psid)[1]
@@ -351,5 +440,13 @@ class NonlinearMPC(MPCBase):
             return [min(max(x, -lmax), lmax) for x in lam]
 
         start = project(self.lam)
-        return quasi_newton(lambda lam: self.gradient(lam, eta0), lambda lam: self.cost(lam, eta0), start,
-                            p["alpha"], p["max_iter"], p["tol"], project, max_step=2.0 * lmax)
+        return quasi_newton(
+            lambda lam: self.gradient(lam, eta0),
+            lambda lam: self.cost(lam, eta0),
+            start,
+            p["alpha"],
+            p["max_iter"],
+            p["tol"],
+            project,
+            max_step=2.0 * lmax,
+        )

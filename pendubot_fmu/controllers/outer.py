@@ -17,6 +17,7 @@ Gains are designed at initialisation with python-control (see
 5 ms base step, on the zero-order-hold model at ``h_sub`` otherwise
 (``discretization = "auto"``), or as forced by ``discretization``.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -38,18 +39,22 @@ WEIGHT_PARAMETERS = (
 )
 
 GAIN_PARAMETERS = (
-    Var("gain_design", str, "", "'place' (poles pole1, pole2) or 'lqr' (candidate or q11, q12, q22, r)", "place",
-        choices=("place", "lqr")),
+    Var("gain_design", str, "", "'place' (poles pole1, pole2) or 'lqr' (candidate or q11, q12, q22, r)", "place", choices=("place", "lqr")),
     real("pole1", -1.0, "rad/s", "first continuous closed-loop pole for 'place'"),
     real("pole2", -1.5, "rad/s", "second continuous closed-loop pole for 'place'"),
     *WEIGHT_PARAMETERS,
-    Var("discretization", str, "", "'auto' (discrete when period > 5 ms), 'continuous' or 'discrete'", "auto",
-        choices=("auto", "continuous", "discrete")),
+    Var(
+        "discretization",
+        str,
+        "",
+        "'auto' (discrete when period > 5 ms), 'continuous' or 'discrete'",
+        "auto",
+        choices=("auto", "continuous", "discrete"),
+    ),
 )
 
 SATURATION_PARAMETERS = (
-    real("lambda_max", 0.7, "", "saturation of lambda = sin(yref) before arcsin",
-         low=0.0, high=1.0, low_open=True, high_open=True),
+    real("lambda_max", 0.7, "", "saturation of lambda = sin(yref) before arcsin", low=0.0, high=1.0, low_open=True, high_open=True),
 )
 
 STATE_INPUTS = (
@@ -126,8 +131,11 @@ class NLCOuter(StateFeedbackOuter):
     type_name = "nlc"
     model_name = "PendubotNLC"
     description = "Outer loop NLC: lambda = -K eta(3.3), yref = arcsin(sat lambda) (eqs. 3.8, 5.3)"
-    parameters = MODEL_PARAMETERS + GAIN_PARAMETERS + SATURATION_PARAMETERS + (
-        Var("drop_phid", bool, "", "drop the J2 phid term of eta2 (eq. 5.3, the report's implementation)", False),
+    parameters = (
+        MODEL_PARAMETERS
+        + GAIN_PARAMETERS
+        + SATURATION_PARAMETERS
+        + (Var("drop_phid", bool, "", "drop the J2 phid term of eta2 (eq. 5.3, the report's implementation)", False),)
     )
 
 
@@ -137,6 +145,8 @@ class LQROuter(StateFeedbackOuter):
     type_name = "lqr"
     model_name = "PendubotLQR"
     description = "Outer loop LQR on eta(3.3) (Appendix A.1), Table 5.6 weights, yref = arcsin(sat lambda)"
-    parameters = MODEL_PARAMETERS + tuple(
-        dataclasses.replace(v, default="lqr") if v.name == "gain_design" else v for v in GAIN_PARAMETERS
-    ) + SATURATION_PARAMETERS
+    parameters = (
+        MODEL_PARAMETERS
+        + tuple(dataclasses.replace(v, default="lqr") if v.name == "gain_design" else v for v in GAIN_PARAMETERS)
+        + SATURATION_PARAMETERS
+    )

@@ -32,6 +32,7 @@ Nonlinear (Appendix A.2, :class:`NonlinearPredictor`): the same cost on the stat
 ``eta2' = g2 lambda``, integrated with the forward sensitivities ``d x_k / d lambda`` by
 the same integrator as the state.
 """
+
 from __future__ import annotations
 
 import math
@@ -86,8 +87,7 @@ class LinearPredictor:
         (see the module docstring). ``Hg, Fg`` hold the gradient map ``g = Hg lambda + Fg eta0``.
     """
 
-    def __init__(self, A, B, Q, P, R: float, horizon: float, h_pred: float, n_lambda: int, integrator: str,
-                 gradient: str = "full"):
+    def __init__(self, A, B, Q, P, R: float, horizon: float, h_pred: float, n_lambda: int, integrator: str, gradient: str = "full"):
         self.A = np.asarray(A, dtype=float)
         self.B = np.asarray(B, dtype=float).reshape(2, 1)
         self.Q = np.asarray(Q, dtype=float)
@@ -107,8 +107,8 @@ class LinearPredictor:
     def _quadratic_form(self):
         """``J = 1/2 l'Hl + l'F eta0 + 1/2 eta0'G eta0`` from one integration of the sensitivities."""
         n = self.n_lambda
-        M = np.eye(2)                 # d eta_k / d eta0
-        L = np.zeros((2, n))          # d eta_k / d lambda
+        M = np.eye(2)  # d eta_k / d eta0
+        L = np.zeros((2, n))  # d eta_k / d lambda
         H = np.zeros((n, n))
         F = np.zeros((n, 2))
         G = np.zeros((2, 2))
@@ -222,8 +222,7 @@ class NonlinearPredictor:
         Prediction integrator.
     """
 
-    def __init__(self, J: float, g2: float, cos_min: float, Q, P, R: float, h_pred: float, pieces: list[int],
-                 integrator: str):
+    def __init__(self, J: float, g2: float, cos_min: float, Q, P, R: float, h_pred: float, pieces: list[int], integrator: str):
         self.J = J
         self.g2 = g2
         self.cos_min = cos_min
@@ -249,7 +248,7 @@ class NonlinearPredictor:
         d = x1 - y
         c = math.cos(d)
         cos_min = self.cos_min
-        if abs(c) < cos_min:           # guarded model: constant cos, so no dependence on x1 and lambda here
+        if abs(c) < cos_min:  # guarded model: constant cos, so no dependence on x1 and lambda here
             c = math.copysign(cos_min, c)
             df1_dx1 = 0.0
         else:
@@ -275,8 +274,10 @@ class NonlinearPredictor:
             if euler:
                 f1, f2, a11, a12, b1, b2 = rhs(x1, x2, lp)
                 if with_sensitivities:
-                    S = [[S[0][j] + h * (a11 * S[0][j] + a12 * S[1][j] + (b1 if j == piece else 0.0)) for j in range(n)],
-                         [S[1][j] + h * (b2 if j == piece else 0.0) for j in range(n)]]
+                    S = [
+                        [S[0][j] + h * (a11 * S[0][j] + a12 * S[1][j] + (b1 if j == piece else 0.0)) for j in range(n)],
+                        [S[1][j] + h * (b2 if j == piece else 0.0) for j in range(n)],
+                    ]
                 x1, x2 = x1 + h * f1, x2 + h * f2
             else:
                 x1, x2, S = self.rk4(x1, x2, S, lp, piece, h, with_sensitivities)
@@ -302,8 +303,10 @@ class NonlinearPredictor:
             f1, f2, a11, a12, b1, b2 = rhs(y1, y2, lp)
             if not with_sensitivities:
                 return f1, f2, None
-            dT = [[a11 * T[0][j] + a12 * T[1][j] + (b1 if j == piece else 0.0) for j in range(n)],
-                  [(b2 if j == piece else 0.0) for j in range(n)]]
+            dT = [
+                [a11 * T[0][j] + a12 * T[1][j] + (b1 if j == piece else 0.0) for j in range(n)],
+                [(b2 if j == piece else 0.0) for j in range(n)],
+            ]
             return f1, f2, dT
 
         def add(T, dT, a):
@@ -318,8 +321,10 @@ class NonlinearPredictor:
         x1 += h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
         x2 += h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
         if with_sensitivities:
-            S = [[S[i][j] + h / 6.0 * (k1[2][i][j] + 2.0 * k2[2][i][j] + 2.0 * k3[2][i][j] + k4[2][i][j])
-                  for j in range(n)] for i in range(2)]
+            S = [
+                [S[i][j] + h / 6.0 * (k1[2][i][j] + 2.0 * k2[2][i][j] + 2.0 * k3[2][i][j] + k4[2][i][j]) for j in range(n)]
+                for i in range(2)
+            ]
         return x1, x2, S
 
     def cost(self, lam, eta0) -> float:

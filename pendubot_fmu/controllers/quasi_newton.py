@@ -6,13 +6,15 @@ eq. 5.9, warm start from the previous solution, and an iteration budget per call
 bounds the work even without convergence. Hand-written in scalars: it is the report's
 own algorithm and runs on every call of MPC-1 (every 5 ms), on lists of one or two unknowns.
 """
+
 from __future__ import annotations
 
 import math
 
 
-def quasi_newton(grad, cost, lam0: list[float], alpha: float, max_iter: int, tol: float,
-                 project=None, max_step: float = math.inf) -> tuple[list[float], int, float]:
+def quasi_newton(
+    grad, cost, lam0: list[float], alpha: float, max_iter: int, tol: float, project=None, max_step: float = math.inf
+) -> tuple[list[float], int, float]:
     """The report's quasi-Newton method with the rank-one update of eq. 5.9.
 
     Parameters

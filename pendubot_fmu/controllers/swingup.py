@@ -16,6 +16,7 @@ than ``spin_psid``: with the links spinning together it would speed the arm up i
   compensation of eq. 2.2.
 * Simple swing-up (state 7): the same arm PD and pumping term, straight in volts (no model).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -23,8 +24,7 @@ import math
 from enum import IntEnum
 
 from ..blocks import BASE_STEP, Block, Var, real
-from ..model import (FRICTION_PARAMETERS, MODEL_PARAMETERS, POSITIVE, PendubotParameters, arm_torque, clamp_voltage,
-                     sign, wrap)
+from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, POSITIVE, PendubotParameters, arm_torque, clamp_voltage, sign, wrap
 from .outer import STATE_INPUTS
 
 
@@ -39,8 +39,7 @@ SWINGUP_PARAMETERS = (
     real("pump_max", 300.0, "rad/s2", "limit of the pumping term (IOFL; for the simple swing-up in V / 10)", **POSITIVE),
     real("kp", 30.0, "1/s2", "arm PD: proportional gain (IOFL: rad/s2 per rad; simple: V per 0.1 rad)", low=0.0),
     real("kd", 6.0, "1/s", "arm PD: derivative gain", low=0.0),
-    real("spin_psid", 5.0, "rad/s", "no energy removal while the arm is faster than this (0: never remove energy)",
-         low=0.0),
+    real("spin_psid", 5.0, "rad/s", "no energy removal while the arm is faster than this (0: never remove energy)", low=0.0),
     real("u_max", 5.0, "V", "voltage clamp", **POSITIVE),
 )
 
@@ -85,8 +84,11 @@ class IOFLSwingUp(SwingUpBase):
     type_name = "iofl_swingup"
     model_name = "PendubotIOFLSwingUp"
     description = "IOFL swing-up: psi as output (eq. 2.1 inverted), energy pumping of the pendulum"
-    parameters = MODEL_PARAMETERS + FRICTION_PARAMETERS + tuple(
-        dataclasses.replace(v, default=0.0) if v.name == "spin_psid" else v for v in SWINGUP_PARAMETERS)
+    parameters = (
+        MODEL_PARAMETERS
+        + FRICTION_PARAMETERS
+        + tuple(dataclasses.replace(v, default=0.0) if v.name == "spin_psid" else v for v in SWINGUP_PARAMETERS)
+    )
 
     def advance(self, tick: int, u) -> tuple:
         phi, phid, psi, psid = u
@@ -105,8 +107,7 @@ class SimpleSwingUp(SwingUpBase):
     type_name = "simple_swingup"
     model_name = "PendubotSimpleSwingUp"
     description = "Simple swing-up: swing the arm to pump the pendulum's energy, then hold the arm up"
-    parameters = MODEL_PARAMETERS + tuple(dataclasses.replace(v, default=2e5) if v.name == "k_energy" else v
-                                          for v in SWINGUP_PARAMETERS)
+    parameters = MODEL_PARAMETERS + tuple(dataclasses.replace(v, default=2e5) if v.name == "k_energy" else v for v in SWINGUP_PARAMETERS)
 
     def advance(self, tick: int, u) -> tuple:
         phi, phid, psi, psid = u
@@ -130,7 +131,6 @@ class SupervisorState(IntEnum):
     BALANCE = 6
     SIMPLE_SWINGUP = 7
     STOPPED = 8
-
 
 
 class Supervisor(Block):
@@ -166,12 +166,23 @@ class Supervisor(Block):
         real("down_band", 0.3, "rad", "event 2: |psi - pi| below this is 'almost straight down'", **POSITIVE),
         real("rest_speed", 0.05, "rad/s", "event 4: |psid| below this is 'at rest'", **POSITIVE),
         real("catch_phid", 2.5, "rad/s", "event 6 for the simple swing-up: |phid| below this", **POSITIVE),
-        real("iofl_catch_phid", 2.5, "rad/s", "event 6 for the IOFL swing-up: |phid| below this (the report has no "
-                                              "bound here; a large value restores that)", **POSITIVE),
+        real(
+            "iofl_catch_phid",
+            2.5,
+            "rad/s",
+            "event 6 for the IOFL swing-up: |phid| below this (the report has no bound here; a large value restores that)",
+            **POSITIVE,
+        ),
         real("catch_psid", 3.0, "rad/s", "event 6 (both swing-ups): |psid| below this", **POSITIVE),
         real("u_max", 5.0, "V", "voltage clamp", **POSITIVE),
-        Var("recover", bool, "", "event 7 goes back to the swing-up instead of the latched safe stop (simulation "
-                                 "studies such as the leaderboard protocol; the rig keeps the safe stop)", False),
+        Var(
+            "recover",
+            bool,
+            "",
+            "event 7 goes back to the swing-up instead of the latched safe stop (simulation "
+            "studies such as the leaderboard protocol; the rig keeps the safe stop)",
+            False,
+        ),
     )
     inputs = STATE_INPUTS + (
         real("u_balance", 0.0, "V", "voltage of the balancing controllers (inner loop)"),
@@ -203,7 +214,7 @@ class Supervisor(Block):
 
     def _speed(self, psid: float, speed: float) -> float:
         p = self.p
-        error = -speed - psid                     # clockwise: psi decreasing
+        error = -speed - psid  # clockwise: psi decreasing
         self.integral += error * self.n_ticks * BASE_STEP
         return p["speed_kp"] * error + p["speed_ki"] * self.integral
 
@@ -223,17 +234,25 @@ class Supervisor(Block):
         elif s == SupervisorState.FAST_MOVE and abs(down) < p["down_band"]:
             self._go(SupervisorState.SLOW_MOVE, 2, tick)
         elif s == SupervisorState.SLOW_MOVE and not self.held and down < -0.05:
-            self.held = True                                       # event 3: past the down area, hold it
+            self.held = True  # event 3: past the down area, hold it
             self.event = 3
-        elif s == SupervisorState.SLOW_MOVE and self.held and abs(down) < 0.1 and abs(psid) < p["rest_speed"] \
-                and (phid == 0.0 or phid * last_phid < 0.0):           # the pendulum's velocity passes zero
+        elif (
+            s == SupervisorState.SLOW_MOVE
+            and self.held
+            and abs(down) < 0.1
+            and abs(psid) < p["rest_speed"]
+            and (phid == 0.0 or phid * last_phid < 0.0)
+        ):  # the pendulum's velocity passes zero
             self._go(SupervisorState.WAIT, 4, tick, psi)
         elif s == SupervisorState.WAIT and (tick - self.entered) * BASE_STEP >= p["wait_s"]:
             self._go(self._swingup_state(), 5, tick)
-        elif s in (SupervisorState.IOFL_SWINGUP, SupervisorState.SIMPLE_SWINGUP) \
-                and abs(wrap(psi)) < math.pi / 2 and abs(wrap(phi)) < math.pi / 4 \
-                and abs(phid) < p["catch_phid" if s == SupervisorState.SIMPLE_SWINGUP else "iofl_catch_phid"] \
-                and abs(psid) < p["catch_psid"]:
+        elif (
+            s in (SupervisorState.IOFL_SWINGUP, SupervisorState.SIMPLE_SWINGUP)
+            and abs(wrap(psi)) < math.pi / 2
+            and abs(wrap(phi)) < math.pi / 4
+            and abs(phid) < p["catch_phid" if s == SupervisorState.SIMPLE_SWINGUP else "iofl_catch_phid"]
+            and abs(psid) < p["catch_psid"]
+        ):
             self._go(SupervisorState.BALANCE, 6, tick)
         elif s == SupervisorState.BALANCE and abs(wrap(psi)) > math.pi / 2:
             self._go(self._swingup_state() if p["recover"] else SupervisorState.STOPPED, 7, tick)
@@ -244,7 +263,7 @@ class Supervisor(Block):
             volts = self._hold(psi, psid) if self.held else self._speed(psid, p["slow_speed"])
         elif s == SupervisorState.WAIT:
             if self.hold_at is None:
-                self.hold_at = psi                      # without calibration: hold the arm where it is
+                self.hold_at = psi  # without calibration: hold the arm where it is
             volts = self._hold(psi, psid, self.hold_at)
         elif s in (SupervisorState.IOFL_SWINGUP, SupervisorState.SIMPLE_SWINGUP):
             volts = u_swingup

@@ -13,6 +13,7 @@ and the requirements. Finally the loader shim (``host_shim.c``, compiled with gc
 the place of pythonfmu's binary, which it loads, so that hosts without Python can load
 the FMU (docs/interop.md).
 """
+
 from __future__ import annotations
 
 import ast
@@ -79,7 +80,7 @@ def source_hash() -> str:
 
     digest = hashlib.sha256(pythonfmu.__version__.encode())
     for path in sorted([*PACKAGE_DIR.rglob("*.py"), *PACKAGE_DIR.rglob("*.c")]):
-        if path.relative_to(PACKAGE_DIR).parts[0] == "c":     # the C twins (cbuild.py): not in a pythonfmu FMU
+        if path.relative_to(PACKAGE_DIR).parts[0] == "c":  # the C twins (cbuild.py): not in a pythonfmu FMU
             continue
         digest.update(path.relative_to(PACKAGE_DIR).as_posix().encode())
         digest.update(path.read_bytes())
@@ -123,7 +124,7 @@ def build(out_dir: Path | str = "fmus", types=None, force: bool = False) -> list
     paths = []
     with tempfile.TemporaryDirectory(prefix="pendubot_shim_") as shim_dir:
         shim = None
-        for type_name in (types or sorted(BLOCKS)):
+        for type_name in types or sorted(BLOCKS):
             path = fmu_path(out_dir, type_name)
             if force or not is_current(path, digest):
                 log.info("building %s", path)
@@ -144,8 +145,7 @@ def compile_shim(out: Path) -> Path:
     import fmpy
 
     headers = Path(fmpy.__file__).parent / "c-code"
-    command = ["gcc", "-shared", "-fPIC", "-O2", "-Wall", "-Werror", f"-I{headers}", str(SHIM_SOURCE), "-o", str(out),
-               "-ldl", "-lpthread"]
+    command = ["gcc", "-shared", "-fPIC", "-O2", "-Wall", "-Werror", f"-I{headers}", str(SHIM_SOURCE), "-o", str(out), "-ldl", "-lpthread"]
     try:
         subprocess.run(command, check=True, capture_output=True, text=True)
     except FileNotFoundError:
@@ -161,8 +161,7 @@ def shim_config() -> str:
     libdir = sysconfig.get_config_var("LIBDIR") or ""
     soname = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
     library = str(Path(libdir) / soname) if libdir and soname else ""
-    return (f"version={sys.version_info.major}.{sys.version_info.minor}\n"
-            f"executable={sys.executable}\nlibpython={library}\nsoname={soname}\n")
+    return f"version={sys.version_info.major}.{sys.version_info.minor}\nexecutable={sys.executable}\nlibpython={library}\nsoname={soname}\n"
 
 
 def _build_one(type_name: str, dest: Path, digest: str, shim: Path) -> None:
@@ -171,8 +170,9 @@ def _build_one(type_name: str, dest: Path, digest: str, shim: Path) -> None:
     with tempfile.TemporaryDirectory(prefix="pendubot_build_") as tmp_name:
         tmp = Path(tmp_name)
         script = tmp / f"pendubot_{type_name}_fmu.py"
-        script.write_text(_ENTRY_TEMPLATE.format(type_name=type_name, model_name=cls.model_name, module=cls.__module__,
-                                                 class_name=cls.__name__))
+        script.write_text(
+            _ENTRY_TEMPLATE.format(type_name=type_name, model_name=cls.model_name, module=cls.__module__, class_name=cls.__name__)
+        )
         modules, packages = bundle_closure(bundle_roots(cls))
         bundle = tmp / "bundle" / PACKAGE_DIR.name
         for name, content in modules.items():
@@ -189,9 +189,11 @@ def _build_one(type_name: str, dest: Path, digest: str, shim: Path) -> None:
             "modules": sorted(modules),
         }
         extras = []
-        for name, text in ((Path(BUILD_INFO).name, json.dumps(info, indent=2)),
-                           ("requirements.txt", "".join(f"{r}\n" for r in requirements)),
-                           (Path(SHIM_CONFIG).name, shim_config())):
+        for name, text in (
+            (Path(BUILD_INFO).name, json.dumps(info, indent=2)),
+            ("requirements.txt", "".join(f"{r}\n" for r in requirements)),
+            (Path(SHIM_CONFIG).name, shim_config()),
+        ):
             extras.append(tmp / "bundle" / name)
             extras[-1].write_text(text)
         raw = tmp / f"{cls.model_name}.fmu"
@@ -201,7 +203,7 @@ def _build_one(type_name: str, dest: Path, digest: str, shim: Path) -> None:
         with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zout:
             for item in zin.infolist():
                 data = zin.read(item.filename)
-                if item.filename == binary:          # pythonfmu's binary, loaded by the shim
+                if item.filename == binary:  # pythonfmu's binary, loaded by the shim
                     item.filename = f"binaries/linux64/{cls.model_name}.pythonfmu.so"
                 zout.writestr(item, data)
             zout.write(shim, binary)
@@ -255,7 +257,7 @@ def bundle_closure(roots: list[str]) -> tuple[dict[str, str], set[str]]:
     todo = list(roots)
     while todo:
         name = todo.pop()
-        if name in full or name == __name__:     # the builder: imported by the adapter's to_xml at build time only
+        if name in full or name == __name__:  # the builder: imported by the adapter's to_xml at build time only
             continue
         full.add(name)
         path = _module_path(name)
@@ -268,7 +270,7 @@ def bundle_closure(roots: list[str]) -> tuple[dict[str, str], set[str]]:
                 base = node.module or ""
                 if node.level:
                     parts = package.split(".")
-                    base = ".".join(parts[:len(parts) - node.level + 1] + ([node.module] if node.module else []))
+                    base = ".".join(parts[: len(parts) - node.level + 1] + ([node.module] if node.module else []))
                 targets = [(base, alias.name) for alias in node.names]
             else:
                 continue
@@ -281,8 +283,10 @@ def bundle_closure(roots: list[str]) -> tuple[dict[str, str], set[str]]:
                     todo.append(submodule if member is not None and _is_module(submodule) else base)
     packages_used = sorted(name for name in full if _module_path(name).name == "__init__.py")
     if packages_used:
-        raise RuntimeError(f"a bundled module imports a name from package {packages_used[0]} (its __init__.py): "
-                           f"import it from the module that defines it (FMU bundles are namespace packages)")
+        raise RuntimeError(
+            f"a bundled module imports a name from package {packages_used[0]} (its __init__.py): "
+            f"import it from the module that defines it (FMU bundles are namespace packages)"
+        )
     return {name: _module_path(name).read_text(encoding="utf-8") for name in full}, packages
 
 
@@ -304,8 +308,7 @@ def complete_model_description(root: Element, cls) -> Element:
     """
     layout = variable_layout(cls)
     root.set("description", cls.description)
-    root.set("generationTool", f"pendubot-fmu (pythonfmu {root.get('generationTool', '').split()[-1]}), "
-                               f"Python {platform.python_version()}")
+    root.set("generationTool", f"pendubot-fmu (pythonfmu {root.get('generationTool', '').split()[-1]}), Python {platform.python_version()}")
     units = sorted({var.unit for var, _ in layout if var.type is float and var.unit})
     if units:
         unit_defs = Element("UnitDefinitions")
@@ -315,9 +318,15 @@ def complete_model_description(root: Element, cls) -> Element:
         root.insert(position, unit_defs)
     annotations = Element("VendorAnnotations")
     tool = SubElement(annotations, "Tool", name="pendubot-fmu")
-    SubElement(tool, "Python", requires=f"=={sys.version_info.major}.{sys.version_info.minor}.*",
-                  built=platform.python_version(), implementation=platform.python_implementation(),
-                  packages=" ".join(requirements_of(cls)), requirements="resources/requirements.txt")
+    SubElement(
+        tool,
+        "Python",
+        requires=f"=={sys.version_info.major}.{sys.version_info.minor}.*",
+        built=platform.python_version(),
+        implementation=platform.python_implementation(),
+        packages=" ".join(requirements_of(cls)),
+        requirements="resources/requirements.txt",
+    )
     model_variables = _child(root, "ModelVariables")
     root.insert(list(root).index(model_variables), annotations)
     variables = model_variables.findall("ScalarVariable")
@@ -326,7 +335,7 @@ def complete_model_description(root: Element, cls) -> Element:
             raise RuntimeError(f"variable order mismatch: {element.get('name')} != {var.name}")
         if var.type is float and var.unit:
             _child(element, "Real").set("unit", var.unit)
-        for key, value in bounds(var).items():              # the same min / max as the C twin's description
+        for key, value in bounds(var).items():  # the same min / max as the C twin's description
             _child(element, var.fmi_type).set(key, value)
     inputs = [str(i + 1) for i, (_, c) in enumerate(layout) if c == "input"]
     dependencies = " ".join(inputs) if cls.feedthrough else ""

@@ -21,6 +21,7 @@ The first failed call latches the instance: every later call fails too, with a m
 naming the call that failed first. ``canGetAndSetFMUstate`` is false, so the FMU-state
 functions fail (and latch) instead of returning a state that would not be restored.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -46,6 +47,7 @@ def _survive_pythonfmu_error(method):
     the second release (without it the class is freed after two failed instantiations in a
     process and the next FMI call crashes).
     """
+
     @functools.wraps(method)
     def wrapper(self, *args):
         try:
@@ -53,6 +55,7 @@ def _survive_pythonfmu_error(method):
         except BaseException as exc:
             self._fail(method.__name__, exc)
             raise
+
     return wrapper
 
 
@@ -66,9 +69,23 @@ class BlockSlave(Fmi2Slave):
 
     block_class: ClassVar[type[Block]]
     #: Every FMI entry point a latched instance refuses (pythonfmu looks them up on the instance).
-    _ENTRY_POINTS = ("setup_experiment", "enter_initialization_mode", "exit_initialization_mode", "do_step",
-                     "terminate", "get_real", "get_integer", "get_boolean", "get_string", "set_real", "set_integer",
-                     "set_boolean", "set_string", "_get_fmu_state", "_set_fmu_state")
+    _ENTRY_POINTS = (
+        "setup_experiment",
+        "enter_initialization_mode",
+        "exit_initialization_mode",
+        "do_step",
+        "terminate",
+        "get_real",
+        "get_integer",
+        "get_boolean",
+        "get_string",
+        "set_real",
+        "set_integer",
+        "set_boolean",
+        "set_string",
+        "_get_fmu_state",
+        "_set_fmu_state",
+    )
     _live: ClassVar[weakref.WeakSet] = weakref.WeakSet()
 
     def __init__(self, **kwargs):
@@ -110,10 +127,16 @@ class BlockSlave(Fmi2Slave):
                 variability = Fmi2Variability.fixed
             elif var.type is not float:
                 variability = Fmi2Variability.discrete
-            self.register_variable(_PY_VARS[var.type](
-                var.name, causality=getattr(Fmi2Causality, causality), variability=variability,
-                description=f"{var.description} [{var.unit}]" if var.unit else var.description,
-                getter=lambda: None, setter=lambda value: None))
+            self.register_variable(
+                _PY_VARS[var.type](
+                    var.name,
+                    causality=getattr(Fmi2Causality, causality),
+                    variability=variability,
+                    description=f"{var.description} [{var.unit}]" if var.unit else var.description,
+                    getter=lambda: None,
+                    setter=lambda value: None,
+                )
+            )
 
     def _fail(self, call: str, exc: BaseException) -> None:
         """Latch the instance after the exception ``exc`` in ``call`` (pythonfmu turns it into fmi2Fatal)."""
@@ -126,23 +149,22 @@ class BlockSlave(Fmi2Slave):
 
         def refuse(*args):
             _keep_alive(self)
-            raise RuntimeError(f"{model}: refused after an earlier fatal error ({reason}); "
-                               f"only fmi2FreeInstance is allowed")
+            raise RuntimeError(f"{model}: refused after an earlier fatal error ({reason}); only fmi2FreeInstance is allowed")
+
         for name in self._ENTRY_POINTS:
             setattr(self, name, refuse)
 
     def _not_stepping(self, tick, n_ticks, u):
         model = self.block_class.model_name
         if self._phase == "terminated":
-            raise RuntimeError(f"{model}: fmi2DoStep after fmi2Terminate (only fmi2Get*, fmi2Reset and "
-                               f"fmi2FreeInstance are allowed)")
-        raise RuntimeError(f"{model}: fmi2DoStep before initialisation (call fmi2EnterInitializationMode and "
-                           f"fmi2ExitInitializationMode first)")
+            raise RuntimeError(f"{model}: fmi2DoStep after fmi2Terminate (only fmi2Get*, fmi2Reset and fmi2FreeInstance are allowed)")
+        raise RuntimeError(
+            f"{model}: fmi2DoStep before initialisation (call fmi2EnterInitializationMode and fmi2ExitInitializationMode first)"
+        )
 
     def _require(self, call: str, *phases: str) -> None:
         if self._phase not in phases:
-            raise RuntimeError(f"{self.block_class.model_name}: {_FMI_NAMES[call]} is not allowed "
-                               f"{_PHASE_TEXT[self._phase]}")
+            raise RuntimeError(f"{self.block_class.model_name}: {_FMI_NAMES[call]} is not allowed {_PHASE_TEXT[self._phase]}")
 
     @_survive_pythonfmu_error
     def setup_experiment(self, *args):
@@ -169,7 +191,7 @@ class BlockSlave(Fmi2Slave):
         self.block.check_inputs(values[self._in])
         self.block.u = values[self._in]
         values[self._out] = self.block.y
-        for kind in self._settable:                       # parameters are fixed from now on
+        for kind in self._settable:  # parameters are fixed from now on
             self._settable[kind].difference_update(self._params)
         self._step = self.block.step
         self._step_size = None
@@ -203,12 +225,13 @@ class BlockSlave(Fmi2Slave):
                 raise ValueError(f"{self.block_class.model_name}: communication point {current_time!r} s is not finite")
             tick = round(t)
             if not -1e-6 < tick - t < 1e-6:
-                raise ValueError(f"{self.block_class.model_name}: time {current_time!r} s is not on the "
-                                 f"{BASE_STEP * 1000:g} ms grid")
+                raise ValueError(f"{self.block_class.model_name}: time {current_time!r} s is not on the {BASE_STEP * 1000:g} ms grid")
             if tick != self._next_tick and self._next_tick is not None:
-                raise ValueError(f"{self.block_class.model_name}: fmi2DoStep at t = {current_time!r} s, but the "
-                                 f"previous step ended at {self._next_tick / TICKS_PER_SECOND!r} s (the FMU cannot "
-                                 f"go back or skip time: canGetAndSetFMUstate is false)")
+                raise ValueError(
+                    f"{self.block_class.model_name}: fmi2DoStep at t = {current_time!r} s, but the "
+                    f"previous step ended at {self._next_tick / TICKS_PER_SECOND!r} s (the FMU cannot "
+                    f"go back or skip time: canGetAndSetFMUstate is false)"
+                )
             values = self._values
             n = self._n_ticks
             if self._repeat == 1:
@@ -232,15 +255,19 @@ class BlockSlave(Fmi2Slave):
         period = self._period
         model = self.block_class.model_name
         if not (isinstance(step_size, float) and math.isfinite(step_size) and step_size > 0.0):
-            ticks_of(step_size, f"{model}: communication step")          # raises: not finite, zero or negative
+            ticks_of(step_size, f"{model}: communication step")  # raises: not finite, zero or negative
         n = step_size * TICKS_PER_SECOND
         total = round(n)
         if total > round(MAX_PERIOD * TICKS_PER_SECOND):
-            raise ValueError(f"{model}: communication step {step_size!r} s exceeds the bound of {MAX_PERIOD:g} s "
-                             f"(MAX_PERIOD: one fmi2DoStep does at most that many seconds of steps)")
+            raise ValueError(
+                f"{model}: communication step {step_size!r} s exceeds the bound of {MAX_PERIOD:g} s "
+                f"(MAX_PERIOD: one fmi2DoStep does at most that many seconds of steps)"
+            )
         if not -1e-6 < total - n < 1e-6 or total < period or total % period:
-            raise ValueError(f"{self.block_class.model_name}: communication step {step_size!r} s is not a whole "
-                             f"number of its period {period * BASE_STEP:g} s")
+            raise ValueError(
+                f"{self.block_class.model_name}: communication step {step_size!r} s is not a whole "
+                f"number of its period {period * BASE_STEP:g} s"
+            )
         self._n_ticks = period
         self._repeat = total // period
         self._step_size = step_size
@@ -255,8 +282,10 @@ class BlockSlave(Fmi2Slave):
         if self._phase == "terminated":
             raise RuntimeError(f"{self.block_class.model_name}: fmi2Set{_PY_VARS[kind].__name__} after fmi2Terminate")
         if not self._settable[kind].issuperset(vrs):
-            raise TypeError(f"{self.block_class.model_name}: value references {list(vrs)} are not all settable "
-                            f"{kind.__name__} variables (parameters are fixed after initialisation)")
+            raise TypeError(
+                f"{self.block_class.model_name}: value references {list(vrs)} are not all settable "
+                f"{kind.__name__} variables (parameters are fixed after initialisation)"
+            )
         values = self._values
         for vr, value in zip(vrs, new_values):
             values[vr] = convert(value)
@@ -306,13 +335,11 @@ class BlockSlave(Fmi2Slave):
 
     @_survive_pythonfmu_error
     def _get_fmu_state(self):
-        raise RuntimeError(f"{self.block_class.model_name}: fmi2GetFMUstate is not supported "
-                           f"(canGetAndSetFMUstate is false)")
+        raise RuntimeError(f"{self.block_class.model_name}: fmi2GetFMUstate is not supported (canGetAndSetFMUstate is false)")
 
     @_survive_pythonfmu_error
     def _set_fmu_state(self, state):
-        raise RuntimeError(f"{self.block_class.model_name}: fmi2SetFMUstate is not supported "
-                           f"(canGetAndSetFMUstate is false)")
+        raise RuntimeError(f"{self.block_class.model_name}: fmi2SetFMUstate is not supported (canGetAndSetFMUstate is false)")
 
     @classmethod
     def _refuse_on_class(cls, call: str):
@@ -331,12 +358,22 @@ class BlockSlave(Fmi2Slave):
     def _fmu_state_to_bytes(cls, state):
         cls._refuse_on_class("fmi2SerializeFMUstate")
 
+
 _FMI_NAMES = {
-    "setup_experiment": "fmi2SetupExperiment", "enter_initialization_mode": "fmi2EnterInitializationMode",
-    "exit_initialization_mode": "fmi2ExitInitializationMode", "do_step": "fmi2DoStep", "terminate": "fmi2Terminate",
-    "get_real": "fmi2GetReal", "get_integer": "fmi2GetInteger", "get_boolean": "fmi2GetBoolean",
-    "get_string": "fmi2GetString", "set_real": "fmi2SetReal", "set_integer": "fmi2SetInteger",
-    "set_boolean": "fmi2SetBoolean", "set_string": "fmi2SetString", "_get_fmu_state": "fmi2GetFMUstate",
+    "setup_experiment": "fmi2SetupExperiment",
+    "enter_initialization_mode": "fmi2EnterInitializationMode",
+    "exit_initialization_mode": "fmi2ExitInitializationMode",
+    "do_step": "fmi2DoStep",
+    "terminate": "fmi2Terminate",
+    "get_real": "fmi2GetReal",
+    "get_integer": "fmi2GetInteger",
+    "get_boolean": "fmi2GetBoolean",
+    "get_string": "fmi2GetString",
+    "set_real": "fmi2SetReal",
+    "set_integer": "fmi2SetInteger",
+    "set_boolean": "fmi2SetBoolean",
+    "set_string": "fmi2SetString",
+    "_get_fmu_state": "fmi2GetFMUstate",
     "_set_fmu_state": "fmi2SetFMUstate",
 }
 _PHASE_TEXT = {

@@ -1,4 +1,5 @@
 """Pendubot plant: dynamics, friction with stiction, actuator and sensors."""
+
 from .plant import Plant
 
 __all__ = ["Plant"]

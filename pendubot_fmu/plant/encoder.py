@@ -7,6 +7,7 @@ Both are ``bits``-bit counters ranging over ``[-2^(bits-1), 2^(bits-1) - 1]``
 This module is the one place of the rig's scaling: the plant, the rig emulator and the
 HIL master convert counts and codes with it.
 """
+
 from __future__ import annotations
 
 import math

@@ -9,6 +9,7 @@ stopped at zero, so the next sub-step decides stick or slip again. This
 avoids the chattering of a plain ``sign`` in a fixed-step integrator.
 Each sub-step is one classical RK4 step with the friction mode frozen.
 """
+
 from __future__ import annotations
 
 import math
@@ -17,7 +18,6 @@ import random
 from ..blocks import BASE_STEP, Block, ParameterError, Var, real
 from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, NON_NEGATIVE, POSITIVE, PendubotParameters, dynamics, sign
 from .encoder import RIG_DAC_BITS, RIG_ENCODER_BITS, RIG_U_MAX, counts_to_angles, dac_code, dac_volts, encoder_counts
-
 
 #: Most RK4 sub-steps per step. One sub-step costs about 2.6 us (measured on the 2-core build machine
 #: under load, benchmarks/cosim_speed.py's machine), so 1000 take 2.6 ms: about half of the 5 ms base
@@ -33,28 +33,28 @@ class Plant(Block):
     model_name = "PendubotPlant"
     description = "Pendubot two-link arm (report eq. 2.1) with friction, actuator and 14-bit encoders"
     feedthrough = False
-    parameters = MODEL_PARAMETERS + FRICTION_PARAMETERS + (
-        real("c2", 0.0, "N.m", "Coulomb pendulum friction c2 (neglected by the controller)", **NON_NEGATIVE),
-        real("phi0", 0.0, "rad", "initial pendulum angle (0 upright)"),
-        real("phid0", 0.0, "rad/s", "initial pendulum velocity"),
-        real("psi0", 0.0, "rad", "initial arm angle (0 upright)"),
-        real("psid0", 0.0, "rad/s", "initial arm velocity"),
-        Var("substeps", int, "", "RK4 sub-steps per step; also the time resolution of stick/slip events", 2, low=1,
-            high=MAX_SUBSTEPS),
-        Var("saturation", bool, "", "clamp the voltage to +-u_max", True),
-        real("u_max", RIG_U_MAX, "V", "actuator limit", **POSITIVE),
-        Var("dac_bits", int, "", "DAC resolution in bits over +-u_max (0: no quantisation)", RIG_DAC_BITS),
-        Var("encoder_bits", int, "", "encoder resolution in bits per turn (report: 14)", RIG_ENCODER_BITS,
-            low=4, high=30),
-        real("noise_std", 0.0, "rad", "standard deviation of Gaussian noise added to both measured angles",
-             **NON_NEGATIVE),
-        Var("seed", int, "", "seed of the measurement-noise generator", 0),
+    parameters = (
+        MODEL_PARAMETERS
+        + FRICTION_PARAMETERS
+        + (
+            real("c2", 0.0, "N.m", "Coulomb pendulum friction c2 (neglected by the controller)", **NON_NEGATIVE),
+            real("phi0", 0.0, "rad", "initial pendulum angle (0 upright)"),
+            real("phid0", 0.0, "rad/s", "initial pendulum velocity"),
+            real("psi0", 0.0, "rad", "initial arm angle (0 upright)"),
+            real("psid0", 0.0, "rad/s", "initial arm velocity"),
+            Var("substeps", int, "", "RK4 sub-steps per step; also the time resolution of stick/slip events", 2, low=1, high=MAX_SUBSTEPS),
+            Var("saturation", bool, "", "clamp the voltage to +-u_max", True),
+            real("u_max", RIG_U_MAX, "V", "actuator limit", **POSITIVE),
+            Var("dac_bits", int, "", "DAC resolution in bits over +-u_max (0: no quantisation)", RIG_DAC_BITS),
+            Var("encoder_bits", int, "", "encoder resolution in bits per turn (report: 14)", RIG_ENCODER_BITS, low=4, high=30),
+            real("noise_std", 0.0, "rad", "standard deviation of Gaussian noise added to both measured angles", **NON_NEGATIVE),
+            Var("seed", int, "", "seed of the measurement-noise generator", 0),
+        )
     )
     inputs = (
         real("u", 0.0, "V", "motor voltage command ubar"),
         real("tau_d", 0.0, "N.m", "disturbance torque on the pendulum coordinate (finger touch)", required=False),
-        real("tau_arm", 0.0, "N.m", "disturbance torque on the arm coordinate, added to the motor's b*u",
-             required=False),
+        real("tau_arm", 0.0, "N.m", "disturbance torque on the arm coordinate, added to the motor's b*u", required=False),
     )
     outputs = (
         real("phi", 0.0, "rad", "pendulum angle (true state)"),
@@ -173,5 +173,4 @@ class Plant(Block):
         k3 = acc(phi + hh * v2, v3)
         v4 = phid + h * k3
         k4 = acc(phi + h * v3, v4)
-        return (phi + h / 6.0 * (phid + 2.0 * v2 + 2.0 * v3 + v4),
-                phid + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), psi, 0.0)
+        return (phi + h / 6.0 * (phid + 2.0 * v2 + 2.0 * v3 + v4), phid + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), psi, 0.0)
