@@ -5,13 +5,24 @@ parameters the Python block resolved. The twins without a numerical design (supe
 signal source, channel) must give the Python block's outputs bit for bit; the LQR and MPC twins
 solve their Riccati equations with their own algorithm, so their designs and outputs are held to
 the tolerances that docs/c_blocks.md states and justifies.
+
+These tests hold on every x86-64 CPU: bit-identity is asserted only where the Python side of the
+quantity is Python's own float arithmetic (no BLAS, LAPACK or SIMD-dispatched NumPy call), whose
+rounding is the C twin's; where it goes through NumPy's BLAS or LAPACK, whose last bits depend on
+the kernels picked for the CPU, a tolerance holds it: the worst measured over the numerics settings
+of tests/numerics_variants.py and tests/pinned_numerics.py (as on AVX-512, AVX2-only and SSE4 CPUs,
+and the pinned path), or a bound of the computation's own rounding. Under the pinned numerics, which
+are the same on every CPU, the MPC twins are also checked bit for bit (``test_mpc_bit_identical_pinned``).
 """
 from __future__ import annotations
 
+import json
 import math
 import re
 import shutil
 import struct
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -23,11 +34,16 @@ from pendubot_fmu.blocks import ParameterError
 from pendubot_fmu.registry import block_class
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "cosim" / "scenarios"
-#: Relative agreement of the Riccati designs (gains, terminal weights, gradient maps) with SciPy's.
-DESIGN_RTOL = 1e-12
-#: Absolute agreement of the LQR twins' outputs on the same inputs: the gains agree to DESIGN_RTOL,
-#: so the laws agree to DESIGN_RTOL times |K| |x| (measured: 3.2e-15 rad, 4.6e-13 V).
-OUTPUT_ATOL = {"lqr": 1e-12, "lqr4": 1e-11}
+#: Relative agreement of the Riccati designs with SciPy's / python-control's (LAPACK's QZ, whose last
+#: bits depend on the CPU's BLAS kernels), about 10x the worst measured over the four numerics settings
+#: (default AVX-512, avx2, sse4, pinned):
+LQR_RTOL = 5e-13        # lqr gains: worst 5.2e-14 (avx2)
+LQR4_RTOL = 1e-11       # lqr4 gains: worst 1.33e-12 (avx2)
+MPC_RTOL = 5e-15        # mpc P, and H, F through it: worst 7.8e-16 (F; the same under every setting)
+#: H, F from an explicit P: the same sums of 2 x 2 products, NumPy's through BLAS (rounded with or without
+#: fused multiply-adds, by the CPU's kernel), the twin's rounded as written: worst 2.2e-16.
+PRODUCT_RTOL = 2e-15
+EPS = float(np.finfo(float).eps)
 
 
 @pytest.fixture(scope="module")
@@ -135,9 +151,8 @@ def test_recorded_steps_within_design_tolerance(lib, tmp_path, scenario, node, o
     where one side stops at a gradient of 3.4e-10 and |H^-1| = 200)."""
     type_name, values, log = record(tmp_path, scenario, node, overrides)
     twin = CTwin(lib, type_name, values)
-    if type_name in OUTPUT_ATOL:
-        worst = max(abs(a - b) for tick, u, y in log for a, b in zip(twin.step(tick, u), y))
-        assert worst <= OUTPUT_ATOL[type_name]
+    if type_name in ("lqr", "lqr4"):
+        law_within_gain_difference(type_name, twin, values, log)
         return
     block = block_class(type_name)(**values)
     pred = block.predictor
@@ -156,6 +171,29 @@ def test_recorded_steps_within_design_tolerance(lib, tmp_path, scenario, node, o
         previous = abs(lam - y[1])
 
 
+def law_within_gain_difference(type_name: str, twin: CTwin, values: dict, log: list) -> None:
+    """The LQR laws ``-K x`` on the same ``x`` differ by at most ``sum |K_c - K_py| |x|`` plus the rounding
+    of the sums (a few eps of ``sum |K x|``); ``asin`` (``lqr``'s yref) stretches it by at most
+    ``1 / sqrt(1 - lambda_max^2)``, the friction term and the clamp not at all (measured: 3.2e-15 rad,
+    4.6e-13 V)."""
+    block = block_class(type_name)(**values)
+    if type_name == "lqr":
+        k_py = np.array([block.K1, block.K2])
+        stretch = 1.0 / math.sqrt(1.0 - values["lambda_max"] ** 2)
+    else:
+        k_py = np.asarray(block.K)
+        stretch = 1.0
+    dk = np.abs(np.asarray(twin.state_doubles(len(k_py))) - k_py)
+    for tick, u, y in log:
+        got = twin.step(tick, u)
+        x = np.abs(np.asarray(y[2:4] if type_name == "lqr" else u[:4], dtype=float))
+        bound = (float(dk @ x) + 8 * EPS * float(np.abs(k_py) @ x)) * stretch * (1.0 + 1e-9) + 1e-300
+        for a, b in zip(got[:2], y[:2]):
+            assert abs(a - b) <= bound, f"tick {tick}"
+        if type_name == "lqr":
+            assert bits(got[2:4]) == bits(y[2:4]), f"tick {tick}"
+
+
 def relative(a, b) -> float:
     a, b = np.ravel(np.asarray(a, dtype=float)), np.ravel(np.asarray(b, dtype=float))
     return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
@@ -170,7 +208,7 @@ def relative(a, b) -> float:
 def test_lqr_gains_agree(lib, params):
     block = block_class("lqr")(**params)
     twin = CTwin(lib, "lqr", block.p)
-    assert relative(twin.state_doubles(2), [block.K1, block.K2]) <= DESIGN_RTOL
+    assert relative(twin.state_doubles(2), [block.K1, block.K2]) <= LQR_RTOL
 
 
 @pytest.mark.parametrize("params", [{}, {"period": 0.01}, {"period": 0.05, "q_phi": 10.0, "r": 0.1},
@@ -179,7 +217,7 @@ def test_lqr_gains_agree(lib, params):
 def test_lqr4_design_agrees(lib, params):
     block = block_class("lqr4")(**params)
     twin = CTwin(lib, "lqr4", block.p)
-    assert relative(twin.state_doubles(4), block.K) <= DESIGN_RTOL
+    assert relative(twin.state_doubles(4), block.K) <= LQR4_RTOL
 
 
 def test_lqr4_linearisation_bit_identical(lib):
@@ -204,10 +242,12 @@ MPC_CASES = [
 @pytest.mark.parametrize("type_name, params", MPC_CASES)
 @pytest.mark.parametrize("terminal", ["riccati", "explicit"])
 def test_mpc_design_agrees(lib, type_name, params, terminal):
-    """Terminal weight, gradient map, prediction step and feed-forward gain. The prediction step and
-    the feed-forward gain are closed-form and the gradient map a fixed sequence of products
-    (bit-identical with an explicit terminal weight); the Riccati terminal weight is SciPy's to
-    DESIGN_RTOL and carries its difference into the gradient map."""
+    """Terminal weight, gradient map, prediction step and feed-forward gain. The feed-forward gain is
+    closed-form in Python floats, and the prediction step's matrix products are exact (each sum has a
+    zero term: the double integrator's ``A`` is nilpotent and ``B = [0, g2]``): bit-identical. The
+    gradient map is a fixed sequence of products, NumPy's through BLAS: to PRODUCT_RTOL with an
+    explicit terminal weight; the Riccati terminal weight is SciPy's to MPC_RTOL and carries its
+    difference into the gradient map."""
     if terminal == "explicit":
         params = {**params, "terminal": "explicit", "p11": 20.0, "p12": 4.0, "p22": 7.0}
     block = block_class(type_name)(**params)
@@ -217,13 +257,13 @@ def test_mpc_design_agrees(lib, type_name, params, terminal):
     pred = block.predictor
     assert bits(d[12:16]) == bits(pred.phi.ravel()) and bits(d[16:18]) == bits(pred.gamma.ravel())
     assert bits(d[18:19]) == bits([block.ff])
-    assert relative(d[0:4], block.P) <= (0.0 if terminal == "explicit" else DESIGN_RTOL)
-    exact = terminal == "explicit"
-    assert relative(d[4:4 + n * n], pred.Hg.ravel()) <= (0.0 if exact else DESIGN_RTOL)
-    assert relative(d[8:8 + 2 * n], pred.Fg.ravel()) <= (0.0 if exact else DESIGN_RTOL)
+    assert relative(d[0:4], block.P) <= (0.0 if terminal == "explicit" else MPC_RTOL)
+    rtol = PRODUCT_RTOL if terminal == "explicit" else MPC_RTOL
+    assert relative(d[4:4 + n * n], pred.Hg.ravel()) <= rtol
+    assert relative(d[8:8 + 2 * n], pred.Fg.ravel()) <= rtol
 
 
-@pytest.mark.parametrize("type_name, params", [
+MPC_STEP_CASES = [
     ("mpc1", {}), ("mpc1", {"period": 0.025, "ffgain": 0.0, "eps": 0.04, "delay": 1, "max_iter": 175}),
     ("mpc1", {"integrator": "rk4", "horizon": 0.2}),
     ("mpc2", {}), ("mpc2", {"period": 0.025, "horizon": 0.5, "delay": 1, "max_iter": 175}),
@@ -231,16 +271,57 @@ def test_mpc_design_agrees(lib, type_name, params, terminal):
     ("mpc1", {"solver": "exact", "period": 0.2, "integrator": "rk4", "delay": 1}),
     ("mpc2", {"solver": "exact", "period": 0.025, "horizon": 0.5, "delay": 1}),
     ("mpc2", {"solver": "exact", "gradient": "report"}),
-])
-def test_mpc_explicit_terminal_steps_bit_identical(lib, type_name, params):
-    """With the design bit-identical (explicit terminal weight), the quasi-Newton steps are too (here on
-    a plausible trajectory of the pendulum near upright)."""
+]
+
+
+def mpc_inputs(k: int) -> tuple[float, float, float, float]:
+    """Step ``k`` of a plausible trajectory of the pendulum near upright."""
+    t = 0.01 * k
+    return 0.05 * math.sin(3 * t), 0.15 * math.cos(3 * t), 0.3 * math.sin(t), 0.3 * math.cos(t)
+
+
+def explicit_mpc(lib, type_name: str, params: dict):
+    """An MPC block with an explicit terminal weight and its C twin."""
     block = block_class(type_name)(terminal="explicit", p11=2.0, p12=0.3, p22=1.0, **params)
-    twin = CTwin(lib, type_name, block.p)
+    return block, CTwin(lib, type_name, block.p)
+
+
+@pytest.mark.parametrize("type_name, params", MPC_STEP_CASES)
+def test_mpc_steps_on_the_same_design(lib, type_name, params):
+    """Given the twin's design (``H``, ``F``; the prediction step is bit-identical), the Python block's
+    quasi-Newton steps are Python float arithmetic in the twin's order: bit-identical. The exact solver's
+    are NumPy's ``Fg @ eta0`` and ``linalg.solve`` (BLAS and LAPACK): each side's lambda is the solution
+    of a problem perturbed by its rounding, so they differ by at most
+    ``2 (|H^-1| 2 eps |F| |eta0| + 8 eps cond(H) |lambda|)``, plus with ``delay = 1`` what the last
+    period's difference moves the start state (measured: 3.5e-18)."""
+    block, twin = explicit_mpc(lib, type_name, params)
+    n = block.n_lambda
+    d = twin.state_doubles(12)
+    pred = block.predictor
+    pred.Hg = np.array(d[4:4 + n * n]).reshape(n, n)
+    pred.Fg = np.array(d[8:8 + 2 * n]).reshape(n, 2)
+    block._H, block._F = pred.Hg.tolist(), pred.Fg.tolist()
+    inverse = np.linalg.inv(pred.Hg)
+    inverse_norm = float(np.linalg.norm(inverse, 2))
+    kappa = inverse_norm * float(np.linalg.norm(pred.Hg, 2))
+    f_norm = float(np.linalg.norm(pred.Fg, 2))
+    start_gain = np.asarray(pred.predict((0.0, 0.0), 1.0, block.sub_steps)) if params.get("delay") else np.zeros(2)
+    carry = float(np.linalg.norm(inverse @ pred.Fg @ start_gain))
+    previous = 0.0
     for k in range(300):
-        t = 0.01 * k
-        u = (0.05 * math.sin(3 * t), 0.15 * math.cos(3 * t), 0.3 * math.sin(t), 0.3 * math.cos(t))
-        assert bits(twin.step(k * block.n_ticks, u)) == bits(block.step(k * block.n_ticks, block.n_ticks, u)), k
+        u = mpc_inputs(k)
+        applied = block.applied
+        got, want = twin.step(k * block.n_ticks, u), block.step(k * block.n_ticks, block.n_ticks, u)
+        if params.get("solver") != "exact":
+            assert bits(got) == bits(want), k
+            continue
+        eta0 = float(np.linalg.norm(block.predict(want[2:4], applied) if block.p["delay"] else want[2:4]))
+        bound = (2 * (inverse_norm * 2 * EPS * f_norm * eta0 + 8 * EPS * kappa * float(np.linalg.norm(block.lam)))
+                 + carry * previous) * (1.0 + 1e-6) + 1e-300
+        assert abs(got[1] - want[1]) <= bound, k
+        assert abs(got[0] - want[0]) <= block.ff * bound / math.sqrt(1.0 - block.p["lambda_max"] ** 2), k
+        assert bits(got[2:]) == bits(want[2:]), k
+        previous = abs(got[1] - want[1])
 
 
 def supervisor_inputs(rng) -> list[tuple[float, ...]]:
@@ -366,22 +447,64 @@ def test_channel_delay_beyond_the_twin_limit_is_refused(lib):
 EXPLICIT_TERMINAL = {"nodes": {"outer": {"parameters": {"terminal": "explicit", "p11": 20.0, "p12": 5.0, "p22": 9.0}}}}
 
 
-@pytest.mark.parametrize("scenario, nodes, overrides", [("supervised_nlc", ("supervisor", "swingup"), None),
-                                                        ("swingup_simple_nlc", ("supervisor", "swingup"), None),
-                                                        ("mpc2_5ms", ("outer",), EXPLICIT_TERMINAL)])
-def test_scenario_rows_bit_identical_with_twins(lib, tmp_path, scenario, nodes, overrides):
-    """A shipped scenario with its nodes of these blocks replaced by their C twins gives the same rows
-    (an MPC scenario with an explicit terminal weight, its design being route (a) throughout)."""
+def scenario_mismatch(lib, out_dir: Path, scenario: str, nodes: tuple[str, ...], overrides: dict | None) -> str:
+    """Run a shipped scenario with and without its ``nodes`` as C twins: ``""`` when the rows are
+    bit-identical, else the first differing row and columns."""
     from cosim.scenario import load_scenario
 
     path = SCENARIOS / f"{scenario}.toml"
     spec = load_scenario(path, overrides)
-    header, python_rows, ok = run_scenario(path, tmp_path / "py", overrides=overrides)
-    _, c_rows, c_ok = run_scenario(path, tmp_path / "c", {n: twin_class(lib, spec.nodes[n].fmu) for n in nodes},
+    header, python_rows, ok = run_scenario(path, out_dir / "py", overrides=overrides)
+    _, c_rows, c_ok = run_scenario(path, out_dir / "c", {n: twin_class(lib, spec.nodes[n].fmu) for n in nodes},
                                    overrides)
-    assert ok and c_ok
-    assert len(python_rows) == round(spec.duration / 0.005) + 1
-    assert [bits(r) for r in c_rows] == [bits(r) for r in python_rows]
+    if not (ok and c_ok) or len(python_rows) != round(spec.duration / 0.005) + 1 or len(c_rows) != len(python_rows):
+        return f"{scenario}: ok {ok} / {c_ok}, {len(python_rows)} / {len(c_rows)} rows"
+    for i, (c_row, python_row) in enumerate(zip(c_rows, python_rows)):
+        if bits(c_row) != bits(python_row):
+            return f"{scenario}: row {i} differs in {[h for h, a, b in zip(header, c_row, python_row) if a != b]}"
+    return ""
+
+
+@pytest.mark.parametrize("scenario, nodes", [("supervised_nlc", ("supervisor", "swingup")),
+                                             ("swingup_simple_nlc", ("supervisor", "swingup"))])
+def test_scenario_rows_bit_identical_with_twins(lib, tmp_path, scenario, nodes):
+    """A shipped scenario with its nodes of these blocks replaced by their C twins gives the same rows."""
+    assert scenario_mismatch(lib, tmp_path, scenario, nodes, None) == ""
+
+
+def pinned_mismatches(libs, out_dir: Path) -> list[str]:
+    """What differs between the MPC twins with an explicit terminal weight and the Python blocks (run in
+    a process with the pinned numerics): the designs of MPC_CASES, the steps of MPC_STEP_CASES (each
+    side with its own design) and the rows of ``mpc2_5ms``."""
+    found = []
+    for type_name, params in MPC_CASES:
+        block = block_class(type_name)(**params, terminal="explicit", p11=20.0, p12=4.0, p22=7.0)
+        d, n = CTwin(libs, type_name, block.p).state_doubles(12), block.n_lambda
+        if bits(d[4:4 + n * n] + d[8:8 + 2 * n]) != bits(list(block.predictor.Hg.ravel()) + list(block.predictor.Fg.ravel())):
+            found.append(f"design {type_name} {params}")
+    for type_name, params in MPC_STEP_CASES:
+        block, twin = explicit_mpc(libs, type_name, params)
+        for k in range(300):
+            if bits(twin.step(k * block.n_ticks, mpc_inputs(k))) != bits(block.step(k * block.n_ticks, block.n_ticks,
+                                                                                   mpc_inputs(k))):
+                found.append(f"steps {type_name} {params} from step {k}")
+                break
+    found.append(scenario_mismatch(libs, out_dir, "mpc2_5ms", ("outer",), EXPLICIT_TERMINAL))
+    return [f for f in found if f]
+
+
+def test_mpc_bit_identical_pinned(lib, tmp_path):
+    """Under the pinned numerics (OpenBLAS's kernels without fused multiply-adds, the same bits on every
+    x86-64 CPU) the MPC twins with an explicit terminal weight are the Python blocks bit for bit: every
+    design, every step of either solver, and the rows of ``mpc2_5ms`` with the twin as its outer loop.
+    The twin rounds its products as written, which are these kernels' bits."""
+    from pinned_numerics import pinned_env
+
+    libdir = Path(lib["mpc1"]._name).parent
+    done = subprocess.run([sys.executable, __file__, "pinned", str(libdir), str(tmp_path)], env=pinned_env(),
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert json.loads(done.stdout.splitlines()[-1]) == []
 
 
 def twinned_scenarios() -> list[str]:
@@ -429,3 +552,8 @@ def test_states_are_plain_data():
                 bodies += 1
                 assert "*" not in body, f"{header.name}: {name} holds a pointer"
     assert bodies >= 8
+
+
+if __name__ == "__main__" and sys.argv[1:2] == ["pinned"]:
+    twins = {t: c_twins.ctypes.CDLL(str(Path(sys.argv[2]) / f"c_twin_{t}.so")) for t in TWINS}
+    print(json.dumps(pinned_mismatches(twins, Path(sys.argv[3]))))

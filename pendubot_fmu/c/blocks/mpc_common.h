@@ -90,25 +90,20 @@ static inline void mpc_step_matrices(const double A[4], const double B[2], doubl
     gamma[1] *= h;
 }
 
-/* The Python design's matrix products are NumPy's, computed by OpenBLAS; its x86-64 kernels (Haswell and
- * later) accumulate a length-2 product with one fused multiply-add: a0 b0 + a1 b1 as fma(a1, b1, a0 b0)
- * (matrix-matrix and vector-matrix products), or as fma(a0, b0, a1 b1) (matrix-vector products, gemv).
- * C99's fma() is correctly rounded everywhere, so these give OpenBLAS's bits on every machine. */
-static inline double mpc_dot_mm(double a0, double b0, double a1, double b1)
+/* A length-2 dot product a0 b0 + a1 b1, rounded as written (two products, one sum, no fused multiply-add):
+ * the design's products in NumPy are BLAS calls whose rounding depends on the CPU's kernel, so the twin fixes
+ * its own. These are the bits of OpenBLAS's kernels without FMA (the pinned numerics of
+ * tests/pinned_numerics.py, on every x86-64 CPU); docs/c_blocks.md gives the agreement elsewhere. */
+static inline double mpc_dot2(double a0, double b0, double a1, double b1)
 {
-    return fma(a1, b1, a0 * b0);
-}
-
-static inline double mpc_dot_mv(double a0, double b0, double a1, double b1)
-{
-    return fma(a0, b0, a1 * b1);
+    return a0 * b0 + a1 * b1;
 }
 
 /* v' W w for 2-vectors as NumPy evaluates (v @ W) @ w. */
 static inline double mpc_quad(const double v[2], const double W[4], const double w[2])
 {
-    double vw0 = mpc_dot_mm(v[0], W[0], v[1], W[2]), vw1 = mpc_dot_mm(v[0], W[1], v[1], W[3]);
-    return mpc_dot_mm(vw0, w[0], vw1, w[1]);
+    double vw0 = mpc_dot2(v[0], W[0], v[1], W[2]), vw1 = mpc_dot2(v[0], W[1], v[1], W[3]);
+    return mpc_dot2(vw0, w[0], vw1, w[1]);
 }
 
 /* LinearPredictor: the quadratic form H, F (_quadratic_form) and, for the report's structure, the
@@ -128,12 +123,11 @@ static inline void mpc_predictor(const struct mpc_conf *c, const double Q[4], do
         piece = (int)(k * n / n_steps);
         for (i = 0; i < 2; i++)
             for (j = 0; j < 2; j++)
-                Mn[i * 2 + j] = mpc_dot_mm(s->phi[i * 2], M[j], s->phi[i * 2 + 1], M[2 + j]);
+                Mn[i * 2 + j] = mpc_dot2(s->phi[i * 2], M[j], s->phi[i * 2 + 1], M[2 + j]);
         memcpy(M, Mn, sizeof M);
         for (j = 0; j < n; j++) {     /* phi @ L: a matrix-vector product for one piece */
-            double (*dot)(double, double, double, double) = n == 1 ? mpc_dot_mv : mpc_dot_mm;
-            double l0 = dot(s->phi[0], L[j][0], s->phi[1], L[j][1]);
-            double l1 = dot(s->phi[2], L[j][0], s->phi[3], L[j][1]);
+            double l0 = mpc_dot2(s->phi[0], L[j][0], s->phi[1], L[j][1]);
+            double l1 = mpc_dot2(s->phi[2], L[j][0], s->phi[3], L[j][1]);
             L[j][0] = l0;
             L[j][1] = l1;
         }
@@ -378,8 +372,8 @@ static inline void mpc_quasi_newton_2d(const double H[4], const double f[2], dou
     *gnorm_out = gnorm;
 }
 
-/* lam = -H^-1 rhs for 2 x 2 H as numpy.linalg.solve computes it (LAPACK dgesv of OpenBLAS): partial
- * pivoting, the multiplier by the reciprocal pivot, the substitutions with a fused multiply-add. */
+/* lam = -H^-1 rhs for 2 x 2 H in the steps of LAPACK's dgesv (numpy.linalg.solve): partial pivoting, the
+ * multiplier by the reciprocal pivot, the substitutions rounded as written. */
 static inline void mpc_solve2(const double H[4], const double rhs[2], double lam[2])
 {
     double a11 = H[0], a12 = H[1], a21 = H[2], a22 = H[3], b1 = rhs[0], b2 = rhs[1], l, u22, x2;
@@ -391,8 +385,8 @@ static inline void mpc_solve2(const double H[4], const double rhs[2], double lam
     }
     l = a21 * (1.0 / a11);
     u22 = a22 - l * a12;
-    x2 = fma(-l, b1, b2) / u22;
-    lam[0] = -(fma(-a12, x2, b1) / a11);
+    x2 = (b2 - l * b1) / u22;
+    lam[0] = -((b1 - a12 * x2) / a11);
     lam[1] = -x2;
 }
 
@@ -416,8 +410,8 @@ static inline void mpc_step(const struct mpc_conf *c, mpc_state *s, const double
     if (c->exact) {
         /* LinearPredictor.exact: -Hg^-1 (Fg eta0) */
         double rhs[2] = {0.0, 0.0};
-        for (i = 0; i < n; i++)      /* a one-row product accumulates as a vector-matrix one */
-            rhs[i] = (n == 1 ? mpc_dot_mm : mpc_dot_mv)(s->F[i * 2 + 0], e1, s->F[i * 2 + 1], e2);
+        for (i = 0; i < n; i++)
+            rhs[i] = mpc_dot2(s->F[i * 2 + 0], e1, s->F[i * 2 + 1], e2);
         if (n == 1)
             s->lam[0] = -(rhs[0] / s->H[0]);
         else
