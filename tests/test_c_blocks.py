@@ -7,8 +7,8 @@ solve their Riccati equations with their own algorithm, so their designs and out
 the tolerances that docs/c_blocks.md states and justifies.
 
 These tests hold on every x86-64 CPU: bit-identity is asserted only where the Python side of the
-quantity is Python's own float arithmetic (no BLAS, LAPACK or SIMD-dispatched NumPy call), whose
-rounding is the C twin's; where it goes through NumPy's BLAS or LAPACK, whose last bits depend on
+quantity is Python's own float arithmetic or NumPy's elementwise ``+ - * /`` (correctly rounded in
+each of NumPy's SIMD variants), whose rounding is the C twin's; where it goes through NumPy's BLAS or LAPACK, whose last bits depend on
 the kernels picked for the CPU, a tolerance holds it: the worst measured over the numerics settings
 of tests/numerics_variants.py and tests/pinned_numerics.py (as on AVX-512, AVX2-only and SSE4 CPUs,
 and the pinned path), or a bound of the computation's own rounding. Under the pinned numerics, which
@@ -521,7 +521,8 @@ def test_every_twinned_scenario(lib, tmp_path, scenario):
     """Every shipped scenario with its nodes of these blocks as C twins (docs/c_blocks.md, "What the
     differences do"): bit-identical rows with the design-free twins; with a route (b) design the plant
     and filter columns bit-identical (the differences stay below the DAC's step) and the twins' and the
-    inner loop's outputs within 1e-5 (the largest measured: 1.2e-6 V of inner.u in mpc2_5ms)."""
+    inner loop's outputs within 1e-5 (the largest measured over the four numerics settings: 1.3e-6 V
+    of inner.u in mpc2_5ms)."""
     from cosim.scenario import load_scenario
 
     path = SCENARIOS / f"{scenario}.toml"
