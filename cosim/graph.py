@@ -41,6 +41,13 @@ class Runtime(Protocol):
     def close(self) -> None: ...
 
 
+class Sampler(Protocol):
+    """A runtime that measures the world rather than computing it (the HIL master's rig): :class:`GaussSeidel`
+    calls ``sample(tick)`` at the start of every tick and publishes what it returns; its ``step`` actuates."""
+
+    def sample(self, tick: int) -> Sequence[Any]: ...
+
+
 class Manipulator(Protocol):
     """Overrides one input of a node each time the node steps (libcosim's manipulator)."""
 
@@ -55,6 +62,11 @@ class Observer(Protocol):
 
 class LossOfControl(RuntimeError):
     """A watched variable left its limit or a recorded value became NaN."""
+
+
+class Terminated(RuntimeError):
+    """A node asked to end the simulation (FMI 2.0 ``fmi2Discard`` with ``fmi2Terminated``, FMI 3.0
+    ``terminateSimulation``): the run ends in order, with the rows so far."""
 
 
 class Node:
@@ -203,19 +215,24 @@ class StepAlgorithm(ABC):
 
 
 class GaussSeidel(StepAlgorithm):
-    """Sample, compute, actuate: the due feedthrough nodes step in order on the latest outputs,
-    the observers see the graph, then the due nodes without feedthrough (the plant) step."""
+    """Sample, compute, actuate: the nodes whose runtime is a :class:`Sampler` publish their sample,
+    the due feedthrough nodes step in order on the latest outputs, the observers see the graph,
+    then the due nodes without feedthrough (the plant, or the rig's actuation) step."""
 
-    __slots__ = ("feed", "lagged", "_observe")
+    __slots__ = ("sampled", "feed", "lagged", "_observe")
     name = "gauss-seidel"
 
     def start(self, nodes, observers) -> None:
+        self.sampled = [n for n in nodes if hasattr(n.runtime, "sample")]
         self.feed = [n for n in nodes if n.feedthrough]
         self.lagged = [n for n in nodes if not n.feedthrough]
         self.observers = list(observers)
         self._observe = [o.observe for o in self.observers]
 
     def tick(self, tick: int, final: bool) -> None:
+        for node in self.sampled:
+            self.current = node
+            node.pub = node.runtime.sample(tick)
         for node in self.feed:
             self.current = node
             if tick % node.n == 0:
@@ -292,17 +309,21 @@ class RealTime(StepAlgorithm):
     period_ns : int
         Tick period (the base step).
 
-    Each tick's start-time error (ns) is kept in ``lateness``; :meth:`overran` tells whether the
-    tick that just ran ended after the next deadline.
+    keep : bool
+        Keep every tick's start-time error (ns) in ``lateness`` (else only the last one, for runs of
+        unbounded length); :meth:`overran` tells whether the tick that just ran ended after the next
+        deadline.
     """
 
-    __slots__ = ("inner", "period_ns", "t0", "lateness")
+    __slots__ = ("inner", "period_ns", "t0", "lateness", "keep")
     name = "real-time"
 
-    def __init__(self, inner: StepAlgorithm | None = None, period_ns: int = round(BASE_STEP * 1e9)):
+    def __init__(self, inner: StepAlgorithm | None = None, period_ns: int = round(BASE_STEP * 1e9),
+                 keep: bool = True):
         super().__init__()
         self.inner = inner if inner is not None else GaussSeidel()
         self.period_ns = period_ns
+        self.keep = keep
         self.t0 = 0
         self.lateness: list[int] = []
 
@@ -320,7 +341,10 @@ class RealTime(StepAlgorithm):
         target = self.deadline(tick)
         sleep_until(target)
         now = time.monotonic_ns()
-        self.lateness.append(now - target)
+        if self.keep:
+            self.lateness.append(now - target)
+        else:
+            self.lateness = [now - target]
         return now
 
     def overran(self, tick: int) -> bool:
@@ -403,6 +427,8 @@ class Stop(enum.Enum):
     LOSS_OF_CONTROL = "loss of control"
     #: A node raised while it stepped (``node 'x' failed at t = ...``).
     NODE_FAILED = "node failed"
+    #: A node asked to end the run (FMI ``fmi2Terminated`` / ``terminateSimulation``): ended in order.
+    TERMINATED = "terminated"
 
 
 @dataclass(frozen=True)
@@ -415,8 +441,8 @@ class Outcome:
 
     @property
     def ok(self) -> bool:
-        """True when every tick ran."""
-        return self.reason is Stop.COMPLETED
+        """True when the run ended in order: every tick ran, or a node asked to terminate."""
+        return self.reason in (Stop.COMPLETED, Stop.TERMINATED)
 
     @property
     def lost(self) -> bool:
@@ -450,7 +476,9 @@ def execute(nodes: Sequence[Node], algorithm: StepAlgorithm, observers: Sequence
     -------
     Outcome
         Not ok after :class:`LossOfControl` or an exception in a node (``node 'x' failed at
-        t = ...``); an exception raised outside any node is not the graph's and propagates.
+        t = ...``); ok with ``terminated by node 'x' at t = ...`` when a node raised
+        :class:`Terminated` in its step from ``t``; an exception raised outside any node is not the
+        graph's and propagates.
     """
     algorithm.start(nodes, observers)
     step = algorithm.tick
@@ -468,6 +496,9 @@ def execute(nodes: Sequence[Node], algorithm: StepAlgorithm, observers: Sequence
         step(tick, True)
     except LossOfControl as exc:
         return Outcome(tick, Stop.LOSS_OF_CONTROL, str(exc))
+    except Terminated:
+        node = algorithm.current
+        return Outcome(tick, Stop.TERMINATED, f"terminated by node '{node.name if node else '?'}' at t = {tick_time(tick):.3f} s")
     except Exception as exc:
         node = algorithm.current
         if node is None:

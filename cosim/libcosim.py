@@ -7,11 +7,12 @@ row by the kernel's :class:`cosim.graph.LimitCheck`.
 """
 from __future__ import annotations
 
+import re
 import tempfile
 import time
 from pathlib import Path
 
-from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND
+from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND, tick_time
 
 from .graph import LimitCheck, LossOfControl, Outcome, Stop
 from .master import RunResult
@@ -32,7 +33,7 @@ class _Row:
 
 
 def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: Path | str = "fmus",
-                 plot: bool = True, chunk: int = 200) -> RunResult:
+                 plot: bool = True, chunk: int = 200, fmu_kind: str = "python") -> RunResult:
     """Run ``scenario`` in libcosim (exported as an SSP) and write the same result files as the fmpy master.
 
     libcosim's fixed-step algorithm steps every component on the values of the previous
@@ -52,6 +53,7 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy._internal import get_last_error_message
 
     for node in scenario.nodes.values():
         if node.source is not None and fmu_info(node.block_class).fmi_version != "2.0":
@@ -61,7 +63,7 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
     out_dir = Path(out_dir)
     n_total = scenario.n_ticks
     with tempfile.TemporaryDirectory(prefix="pendubot_ssp_") as tmp:
-        archive = export_ssp(scenario, Path(tmp) / f"{scenario.name}.ssp", fmu_dir)
+        archive = export_ssp(scenario, Path(tmp) / f"{scenario.name}.ssp", fmu_dir, fmu_kind)
         check_ssp(archive)
         start = time.perf_counter()
         execution = CosimExecution.from_ssp_file(str(archive), step_size=round(BASE_STEP * 1e9))
@@ -93,13 +95,17 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
             got: list[dict[int, float]] = [{} for _ in series]   # per variable: step number -> value
             cursor = 0                                # next row to write
             stepped = 0                               # steps taken
-            while cursor <= n_total and outcome.ok:
+            ended = None                              # (reason, message) when a component ended the run
+            while cursor <= n_total and outcome.ok and ended is None:
                 # the observer delivers a call's last step with the next call: allow one step past the end
                 target = min(stepped + chunk, n_total + 1)
                 if target == stepped:
                     raise RuntimeError(f"libcosim recorded no sample for step {cursor}")
-                execution.step(step_count=target - stepped)
-                stepped = target
+                if execution.step(step_count=target - stepped):
+                    stepped = target
+                else:
+                    stepped = execution.status().current_time // round(BASE_STEP * 1e9)
+                    ended = _ended(get_last_error_message(), stepped)
                 for known, (fetch, slave, ref, _) in zip(got, series):
                     first = max(known) + 1 if known else 0
                     _, steps, values = fetch(slave_index=slave, value_reference=ref, from_step=first,
@@ -118,6 +124,8 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
                     except LossOfControl as exc:
                         outcome = Outcome(cursor, Stop.LOSS_OF_CONTROL, str(exc))
                     cursor += 1
+            if ended is not None and outcome.ok:
+                outcome = Outcome(stepped, *ended)
             loop_time = time.perf_counter() - loop_start
             rows = recorder.rows
         wall = time.perf_counter() - start
@@ -127,6 +135,24 @@ def run_libcosim(scenario: Scenario, out_dir: Path | str = "results", fmu_dir: P
                  _first(columns, "inner.u") or _first(columns, ".u"), f"{scenario.name} (libcosim)")
     return RunResult(outcome.ticks, outcome.reason, outcome.message, rows, csv_path, png_path if plotted else None,
                      wall, "libcosim", loop_time)
+
+
+#: libcosim's error when a component's fmi2DoStep returned fmi2Discard (it does not ask fmi2Terminated).
+_DISCARD = re.compile(r"Simulation error: (.+): Step not complete")
+
+
+def _ended(error: str, stepped: int) -> tuple[Stop, str]:
+    """The outcome of a run libcosim stopped after ``stepped`` steps with ``error``.
+
+    A component whose step returned ``fmi2Discard`` (libcosim: "Step not complete") ended the run:
+    libcosim cannot ask it whether it wants to terminate (``fmi2Terminated``), and it retries no step,
+    so the run ends there in order, as a termination. Any other error is a failure.
+    """
+    found = _DISCARD.search(error)
+    if found:
+        return Stop.TERMINATED, f"terminated by node '{found.group(1)}' at t = {tick_time(stepped):.3f} s"
+    first_line = error.strip().splitlines()[0] if error.strip() else "?"
+    return Stop.NODE_FAILED, f"libcosim stopped at t = {tick_time(stepped):.3f} s: {first_line}"
 
 
 def _first(columns, suffix):

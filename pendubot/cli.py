@@ -5,13 +5,13 @@ import argparse
 import logging
 import sys
 
-from . import (animate, build, design, estimate_gains, export_ssp, hil, list_blocks, reproduce, rig_emulator, roa,
-               robustness, simulate, sweep, validate)
+from . import (animate, build, design, estimate_gains, export_ssp, hil, hil_report, identify, list_blocks, monitor,
+               reproduce, rig_check, rig_emulator, roa, robustness, simulate, sweep, validate)
 from .options import version
 
 #: The command modules, in the order of ``pendubot --help``.
-COMMANDS = (build, validate, simulate, export_ssp, hil, rig_emulator, design, list_blocks, estimate_gains, reproduce,
-            sweep, robustness, roa, animate)
+COMMANDS = (build, validate, simulate, export_ssp, hil, hil_report, monitor, rig_check, rig_emulator, design,
+            list_blocks, estimate_gains, reproduce, sweep, robustness, roa, animate, identify)
 
 
 def parser() -> argparse.ArgumentParser:

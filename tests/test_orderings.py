@@ -72,6 +72,8 @@ OUTCOMES = {
     "nlc_c3_600ms": (True, Marginal()),         # jacobi 3/11; 5/11 (loses the arm at 9.630 s from phi0 = 0.1)
     "lqr4_5ms": (True, True),
     "nlmpc_5ms": (True, True),            # measured with the locked numerics only
+    # the identification experiments (open loop on the hanging arm, docs/identification.md)
+    "ident_arm_multisine": (True, True), "ident_free_swing": (True, True),
 }
 SLOW = {"arm_bound_cmpc", "nlmpc_5ms", "nlmpc_400ms", "nlmpc_600ms", "mpc2_5ms", "figA_1_nlmpc_c8_400ms", "figA_2_nlmpc_c8_600ms"}
 
