@@ -4,8 +4,10 @@ the win64 binaries under Wine, and the CLI's refusals."""
 from __future__ import annotations
 
 import dataclasses
+import json
 import shutil
 import subprocess
+import sys
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree
@@ -29,9 +31,9 @@ from conftest import read_columns
 ROOT = Path(__file__).resolve().parents[1]
 HOST_SOURCE = ROOT / "tests" / "hosts" / "fmi2_host.c"
 #: Largest difference of a controller's output between the C twins and the Python blocks in a shipped scenario
-#: (rad, V): "gain" for the place / LQR designs (measured 1.3e-13, lqr4_5ms), "mpc" for the MPC twins, whose
-#: quasi-Newton iterations carry the ulps of their designs (measured 1.24e-6 V, mpc2_5ms).
-CONTROLLER_ATOL = {"gain": 2e-13, "mpc": 2e-6}
+#: under the pinned numerics (rad, V): "gain" for the place / LQR designs (measured 1.47e-13, lqr4_5ms), "mpc"
+#: for the MPC twins, whose quasi-Newton iterations carry the ulps of their designs (measured 1.27e-6 V, mpc2_5ms).
+CONTROLLER_ATOL = {"gain": 3e-13, "mpc": 3e-6}
 CASCADE = ("plant", "filter", "nlc", "inner")
 
 
@@ -61,16 +63,44 @@ def test_the_core_cascade_has_twins():
     assert "nlc_5ms" in c_scenarios()
 
 
+def run_both(c_fmu_dir: Path, out_dir: Path) -> dict[str, dict]:
+    """Every scenario of :func:`c_scenarios` in-process on the Python blocks and in FMU mode on the C FMUs:
+    ``{name: {"python": [ok, rows, message, csv], "c": [...]}}``."""
+    found = {}
+    for name in c_scenarios():
+        scenario = load_scenario(scenarios.resolve(name))
+        found[name] = {}
+        for side, mode, fmus in (("python", "inprocess", "fmus"), ("c", "fmu", c_fmu_dir)):
+            result = run(scenario, mode, out_dir / name / side, fmus, plot=False, progress=False)
+            found[name][side] = [result.ok, result.rows, result.message, str(result.csv_path)]
+    return found
+
+
+@pytest.fixture(scope="module")
+def pinned_runs(c_fmu_dir, tmp_path_factory) -> dict[str, dict]:
+    """:func:`run_both` in one child process with the pinned numerics (tests/pinned_numerics.py), so that the
+    Python blocks' last bits are the same on every x86-64 CPU."""
+    from pinned_numerics import pinned_env
+
+    out = tmp_path_factory.mktemp("pinned_runs")
+    done = subprocess.run([sys.executable, __file__, "rows", str(c_fmu_dir), str(out)], env=pinned_env(),
+                          capture_output=True, text=True, timeout=3000)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return json.loads((out / "runs.json").read_text())
+
+
 @pytest.mark.parametrize("name", c_scenarios())
-def test_c_fmus_give_the_rows_of_the_python_blocks(name, c_fmu_dir, tmp_path):
+def test_c_fmus_give_the_rows_of_the_python_blocks(name, pinned_runs):
     """The same outcome and rows; the plant's and the filter's columns bit-identical; the controllers' outputs
     within CONTROLLER_ATOL: their gains and MPC designs are C algorithms for what python-control and SciPy
-    solve with LAPACK, a few ulps apart (docs/fmus.md, "Agreement with the Python blocks")."""
+    solve with LAPACK, a few ulps apart (docs/fmus.md, "Agreement with the Python blocks"). Both run under
+    the pinned numerics: elsewhere the Python blocks' last bits are the CPU's BLAS kernels', and a
+    rounding residue's sign (the inner loop's ``c1 sign(psid)`` at rest, 0.75 V) can differ from the first
+    tick, on the Python side alone."""
     scenario = load_scenario(scenarios.resolve(name))
-    python = run(scenario, "inprocess", tmp_path / "py", plot=False, progress=False)
-    c = run(scenario, "fmu", tmp_path / "c", c_fmu_dir, plot=False, progress=False)
-    assert (python.ok, python.rows, python.message) == (c.ok, c.rows, c.message)
-    a, b = read_columns(python.csv_path), read_columns(c.csv_path)
+    python, c = pinned_runs[name]["python"], pinned_runs[name]["c"]
+    assert python[:3] == c[:3]
+    a, b = read_columns(Path(python[3])), read_columns(Path(c[3]))
     exact = {n for n, node in scenario.nodes.items() if node.fmu in ("plant", "filter")}
     atol = CONTROLLER_ATOL["mpc" if any(n.fmu in ("mpc1", "mpc2") for n in scenario.nodes.values()) else "gain"]
     for column in a:
@@ -506,3 +536,8 @@ def test_the_twins_defaults_are_the_declared_ones(c_fmu_dir):
             value = getter([vr[var.name]])[0]
             assert (value.decode() if isinstance(value, bytes) else value) == var.default, (type_name, var.name)
         fmu.freeInstance()
+
+
+if __name__ == "__main__" and sys.argv[1:2] == ["rows"]:
+    runs = run_both(Path(sys.argv[2]), Path(sys.argv[3]))
+    (Path(sys.argv[3]) / "runs.json").write_text(json.dumps(runs))

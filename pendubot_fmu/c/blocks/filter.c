@@ -55,9 +55,10 @@ void filter_default_params(filter_params *p)
 }
 
 /* lfilter_zi of one section (a[0] = 1): solve [[1 + a1, -1], [a2, 1]] zi = [b1 - a1 b0, b2 - a2 b0]
- * as NumPy's LAPACK dgesv (OpenBLAS) does: partial pivoting, the multiplier by the reciprocal pivot,
- * the forward substitution as one fused multiply-add (OpenBLAS's axpy kernel on CPUs with FMA), the back
- * substitution by division. Measured equal to scipy.signal.lfilter_zi on 576 sections (orders 2-8). */
+ * in the steps of LAPACK's dgesv (numpy.linalg.solve): partial pivoting, the multiplier by the reciprocal
+ * pivot, the forward substitution rounded as written (no fused multiply-add: OpenBLAS fuses it only in its
+ * kernels for CPUs with FMA, so the bits are the kernels' without FMA, the pinned numerics of
+ * tests/pinned_numerics.py), the back substitution by division. */
 static void section_zi(const double *sos, double *zi)
 {
     double m[2][2], rhs[2], l, u11, x0, x1;
@@ -75,7 +76,7 @@ static void section_zi(const double *sos, double *zi)
     }
     l = m[1][0] * (1.0 / m[0][0]);
     u11 = m[1][1] - l * m[0][1];
-    x1 = fma(-l, rhs[0], rhs[1]) / u11;   /* OpenBLAS's forward substitution (AVX-512 axpy kernel) fuses */
+    x1 = (rhs[1] - l * rhs[0]) / u11;
     x0 = (rhs[0] - x1 * m[0][1]) / m[0][0];
     zi[0] = x0;
     zi[1] = x1;
