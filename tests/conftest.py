@@ -153,9 +153,19 @@ def pytest_terminal_summary(terminalreporter):
 
 #: The modules whose verdicts rest on closed-loop runs, so on the last bits of the arithmetic: the
 #: ``numerics`` tier, which ``make test`` runs again as on other CPUs (tests/numerics_variants.py).
-NUMERICS_MODULES = frozenset({"test_closed_loop.py", "test_orderings.py", "test_mpc.py", "test_mpc_report.py",
-                              "test_swingup.py", "test_fullstate.py", "test_reference_csv.py", "test_c_blocks.py",
-                              "test_cfmu.py"})
+NUMERICS_MODULES = frozenset(
+    {
+        "test_closed_loop.py",
+        "test_orderings.py",
+        "test_mpc.py",
+        "test_mpc_report.py",
+        "test_swingup.py",
+        "test_fullstate.py",
+        "test_reference_csv.py",
+        "test_c_blocks.py",
+        "test_cfmu.py",
+    }
+)
 
 
 def pytest_collection_modifyitems(items):

@@ -38,9 +38,9 @@ SCENARIOS = Path(__file__).resolve().parents[1] / "cosim" / "scenarios"
 #: Relative agreement of the Riccati designs with SciPy's / python-control's (LAPACK's QZ, whose last
 #: bits depend on the CPU's BLAS kernels), about 10x the worst measured over the four numerics settings
 #: (default AVX-512, avx2, sse4, pinned):
-LQR_RTOL = 5e-13        # lqr gains: worst 5.2e-14 (avx2)
-LQR4_RTOL = 1e-11       # lqr4 gains: worst 1.33e-12 (avx2)
-MPC_RTOL = 5e-15        # mpc P, and H, F through it: worst 7.8e-16 (F; the same under every setting)
+LQR_RTOL = 5e-13  # lqr gains: worst 5.2e-14 (avx2)
+LQR4_RTOL = 1e-11  # lqr4 gains: worst 1.33e-12 (avx2)
+MPC_RTOL = 5e-15  # mpc P, and H, F through it: worst 7.8e-16 (F; the same under every setting)
 #: H, F from an explicit P: the same sums of 2 x 2 products, NumPy's through BLAS (rounded with or without
 #: fused multiply-adds, by the CPU's kernel), the twin's rounded as written: worst 2.2e-16.
 PRODUCT_RTOL = 2e-15
@@ -293,14 +293,16 @@ def test_mpc_design_agrees(lib, type_name, params, terminal):
     assert bits(d[18:19]) == bits([block.ff])
     assert relative(d[0:4], block.P) <= (0.0 if terminal == "explicit" else MPC_RTOL)
     rtol = PRODUCT_RTOL if terminal == "explicit" else MPC_RTOL
-    assert relative(d[4:4 + n * n], pred.Hg.ravel()) <= rtol
-    assert relative(d[8:8 + 2 * n], pred.Fg.ravel()) <= rtol
+    assert relative(d[4 : 4 + n * n], pred.Hg.ravel()) <= rtol
+    assert relative(d[8 : 8 + 2 * n], pred.Fg.ravel()) <= rtol
 
 
 MPC_STEP_CASES = [
-    ("mpc1", {}), ("mpc1", {"period": 0.025, "ffgain": 0.0, "eps": 0.04, "delay": 1, "max_iter": 175}),
+    ("mpc1", {}),
+    ("mpc1", {"period": 0.025, "ffgain": 0.0, "eps": 0.04, "delay": 1, "max_iter": 175}),
     ("mpc1", {"integrator": "rk4", "horizon": 0.2}),
-    ("mpc2", {}), ("mpc2", {"period": 0.025, "horizon": 0.5, "delay": 1, "max_iter": 175}),
+    ("mpc2", {}),
+    ("mpc2", {"period": 0.025, "horizon": 0.5, "delay": 1, "max_iter": 175}),
     ("mpc2", {"period": 0.2, "gradient": "report", "integrator": "rk4", "delay": 1}),
     ("mpc1", {"solver": "exact", "period": 0.2, "integrator": "rk4", "delay": 1}),
     ("mpc2", {"solver": "exact", "period": 0.025, "horizon": 0.5, "delay": 1}),
@@ -332,8 +334,8 @@ def test_mpc_steps_on_the_same_design(lib, type_name, params):
     n = block.n_lambda
     d = twin.state_doubles(12)
     pred = block.predictor
-    pred.Hg = np.array(d[4:4 + n * n]).reshape(n, n)
-    pred.Fg = np.array(d[8:8 + 2 * n]).reshape(n, 2)
+    pred.Hg = np.array(d[4 : 4 + n * n]).reshape(n, n)
+    pred.Fg = np.array(d[8 : 8 + 2 * n]).reshape(n, 2)
     block._H, block._F = pred.Hg.tolist(), pred.Fg.tolist()
     inverse = np.linalg.inv(pred.Hg)
     inverse_norm = float(np.linalg.norm(inverse, 2))
@@ -350,8 +352,9 @@ def test_mpc_steps_on_the_same_design(lib, type_name, params):
             assert bits(got) == bits(want), k
             continue
         eta0 = float(np.linalg.norm(block.predict(want[2:4], applied) if block.p["delay"] else want[2:4]))
-        bound = (2 * (inverse_norm * 2 * EPS * f_norm * eta0 + 8 * EPS * kappa * float(np.linalg.norm(block.lam)))
-                 + carry * previous) * (1.0 + 1e-6) + 1e-300
+        bound = (2 * (inverse_norm * 2 * EPS * f_norm * eta0 + 8 * EPS * kappa * float(np.linalg.norm(block.lam))) + carry * previous) * (
+            1.0 + 1e-6
+        ) + 1e-300
         assert abs(got[1] - want[1]) <= bound, k
         assert abs(got[0] - want[0]) <= block.ff * bound / math.sqrt(1.0 - block.p["lambda_max"] ** 2), k
         assert bits(got[2:]) == bits(want[2:]), k
@@ -509,8 +512,7 @@ def scenario_mismatch(lib, out_dir: Path, scenario: str, nodes: tuple[str, ...],
     path = SCENARIOS / f"{scenario}.toml"
     spec = load_scenario(path, overrides)
     header, python_rows, ok = run_scenario(path, out_dir / "py", overrides=overrides)
-    _, c_rows, c_ok = run_scenario(path, out_dir / "c", {n: twin_class(lib, spec.nodes[n].fmu) for n in nodes},
-                                   overrides)
+    _, c_rows, c_ok = run_scenario(path, out_dir / "c", {n: twin_class(lib, spec.nodes[n].fmu) for n in nodes}, overrides)
     if not (ok and c_ok) or len(python_rows) != round(spec.duration / 0.005) + 1 or len(c_rows) != len(python_rows):
         return f"{scenario}: ok {ok} / {c_ok}, {len(python_rows)} / {len(c_rows)} rows"
     for i, (c_row, python_row) in enumerate(zip(c_rows, python_rows)):
@@ -519,8 +521,9 @@ def scenario_mismatch(lib, out_dir: Path, scenario: str, nodes: tuple[str, ...],
     return ""
 
 
-@pytest.mark.parametrize("scenario, nodes", [("supervised_nlc", ("supervisor", "swingup")),
-                                             ("swingup_simple_nlc", ("supervisor", "swingup"))])
+@pytest.mark.parametrize(
+    "scenario, nodes", [("supervised_nlc", ("supervisor", "swingup")), ("swingup_simple_nlc", ("supervisor", "swingup"))]
+)
 def test_scenario_rows_bit_identical_with_twins(lib, tmp_path, scenario, nodes):
     """A shipped scenario with its nodes of these blocks replaced by their C twins gives the same rows."""
     assert scenario_mismatch(lib, tmp_path, scenario, nodes, None) == ""
@@ -534,13 +537,12 @@ def pinned_mismatches(libs, out_dir: Path) -> list[str]:
     for type_name, params in MPC_CASES:
         block = block_class(type_name)(**params, terminal="explicit", p11=20.0, p12=4.0, p22=7.0)
         d, n = CTwin(libs, type_name, block.p).state_doubles(12), block.n_lambda
-        if bits(d[4:4 + n * n] + d[8:8 + 2 * n]) != bits(list(block.predictor.Hg.ravel()) + list(block.predictor.Fg.ravel())):
+        if bits(d[4 : 4 + n * n] + d[8 : 8 + 2 * n]) != bits(list(block.predictor.Hg.ravel()) + list(block.predictor.Fg.ravel())):
             found.append(f"design {type_name} {params}")
     for type_name, params in MPC_STEP_CASES:
         block, twin = explicit_mpc(libs, type_name, params)
         for k in range(300):
-            if bits(twin.step(k * block.n_ticks, mpc_inputs(k))) != bits(block.step(k * block.n_ticks, block.n_ticks,
-                                                                                   mpc_inputs(k))):
+            if bits(twin.step(k * block.n_ticks, mpc_inputs(k))) != bits(block.step(k * block.n_ticks, block.n_ticks, mpc_inputs(k))):
                 found.append(f"steps {type_name} {params} from step {k}")
                 break
     found.append(scenario_mismatch(libs, out_dir, "mpc2_5ms", ("outer",), EXPLICIT_TERMINAL))
@@ -555,8 +557,9 @@ def test_mpc_bit_identical_pinned(lib, tmp_path):
     from pinned_numerics import pinned_env
 
     libdir = Path(lib["mpc1"]._name).parent
-    done = subprocess.run([sys.executable, __file__, "pinned", str(libdir), str(tmp_path)], env=pinned_env(),
-                          capture_output=True, text=True, timeout=600)
+    done = subprocess.run(
+        [sys.executable, __file__, "pinned", str(libdir), str(tmp_path)], env=pinned_env(), capture_output=True, text=True, timeout=600
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     assert json.loads(done.stdout.splitlines()[-1]) == []
 

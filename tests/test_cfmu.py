@@ -83,8 +83,9 @@ def pinned_runs(c_fmu_dir, tmp_path_factory) -> dict[str, dict]:
     from pinned_numerics import pinned_env
 
     out = tmp_path_factory.mktemp("pinned_runs")
-    done = subprocess.run([sys.executable, __file__, "rows", str(c_fmu_dir), str(out)], env=pinned_env(),
-                          capture_output=True, text=True, timeout=3000)
+    done = subprocess.run(
+        [sys.executable, __file__, "rows", str(c_fmu_dir), str(out)], env=pinned_env(), capture_output=True, text=True, timeout=3000
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     return json.loads((out / "runs.json").read_text())
 
