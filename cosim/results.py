@@ -91,6 +91,24 @@ def read_csv(path: Path) -> dict[str, np.ndarray]:
     return {name: data[:, i] for i, name in enumerate(header)}
 
 
+def read_result(path: Path, error: type[Exception] = ValueError) -> dict[str, np.ndarray]:
+    """:func:`read_csv`, with every reason the file cannot be read raised as ``error("<path>: ...")``.
+
+    Parameters
+    ----------
+    path : Path
+        The result CSV or HIL log.
+    error : type of Exception
+        The exception raised, with a one-line message naming ``path`` and the fault.
+    """
+    try:
+        return read_csv(path)
+    except OSError as exc:
+        raise error(f"{path}: cannot read: {exc.strerror}") from None
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: not a result CSV: {exc}") from None
+
+
 def plot_run(
     csv_path: Path, png_path: Path, phi: str | None, psi: str | None, yref: str | None, voltage: str | None, title: str = ""
 ) -> Path:

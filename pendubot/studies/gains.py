@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.results import read_csv
+from cosim.results import read_result
 from pendubot_fmu.model import PendubotParameters, internal_states
 
 STATE_NAMES = ("phi", "phid", "psi", "psid")
@@ -131,7 +131,7 @@ def state_node(columns, path: Path, node: str | None = None) -> str:
 def estimate_from_columns(
     data: dict, path: Path | str = "<data>", node: str | None = None, start: float = 0.0, params: PendubotParameters | None = None
 ) -> tuple[GainEstimate, str, str]:
-    """Eq. 6.2 on a result CSV or HIL log read by :func:`cosim.results.read_csv`.
+    """Eq. 6.2 on a result CSV or HIL log read by :func:`cosim.results.read_result`.
 
     Parameters
     ----------
@@ -166,10 +166,5 @@ def estimate_from_columns(
 def estimate_from_log(path: Path | str, node: str | None = None, start: float = 0.0) -> tuple[GainEstimate, str, str]:
     """:func:`estimate_from_columns` on the CSV at ``path`` (simulation result or HIL log)."""
     path = Path(path)
-    try:
-        data = read_csv(path)
-    except OSError as exc:
-        raise GainLogError(f"{path}: cannot read: {exc.strerror}") from None
-    except (ValueError, UnicodeDecodeError) as exc:
-        raise GainLogError(f"{path}: not a result CSV: {exc}") from None
+    data = read_result(path, GainLogError)
     return estimate_from_columns(data, path, node, start)

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.results import read_csv
+from cosim.results import read_result
 from pendubot_fmu.blocks import BASE_STEP
 from pendubot_fmu.identification import NAMES, Fit, IdentificationError, Samples, check_fixed, differentiate, fit, nrmse, resimulate
 
@@ -60,12 +60,7 @@ def read_log(path: Path | str, start: float = 0.0, min_rows: int = 200) -> Log:
         values or has fewer than ``min_rows`` rows after ``start``.
     """
     path = Path(path)
-    try:
-        data = read_csv(path)
-    except OSError as exc:
-        raise LogError(f"{path}: cannot read: {exc.strerror}") from None
-    except (ValueError, UnicodeDecodeError) as exc:
-        raise LogError(f"{path}: not a result CSV: {exc}") from None
+    data = read_result(path, LogError)
     if "time" not in data:
         raise LogError(f"{path}: no column 'time'")
     nodes = sorted({c.split(".", 1)[0] for c in data if "." in c})
