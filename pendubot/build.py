@@ -10,8 +10,8 @@ def register(subparsers) -> None:
         "--kind",
         choices=("python", "c"),
         default="python",
-        help="pythonfmu FMUs of every block (default), or the portable C twins (FMI 2.0, linux64 and, "
-        "with mingw-w64, win64 binaries, sources/)",
+        help="pythonfmu FMUs of every block (default), or the portable C twins (FMI 2.0, and FMI 3.0 in "
+        "fmus/c/fmi3; linux64 and, with mingw-w64, win64 binaries; sources/)",
     )
     p.add_argument("--out", help="destination folder (default: fmus, with --kind c fmus/c)")
     p.add_argument("--force", action="store_true", help="rebuild even if the FMUs are current")
@@ -23,7 +23,7 @@ def run(args) -> int:
     import sys
 
     if args.kind == "c":
-        from pendubot_fmu.fmi.cbuild import CTwinError
+        from pendubot_fmu.fmi.cbuild import MINGW, CTwinError, has_mingw
         from pendubot_fmu.fmi.cbuild import build as build_c
 
         try:
@@ -31,6 +31,9 @@ def run(args) -> int:
         except (CTwinError, OSError) as exc:
             print(f"pendubot build: --kind c: {exc}", file=sys.stderr)
             return 2
+        if not has_mingw():
+            note = f"no {MINGW} on PATH: linux64 binaries only (mingw-w64: scripts/ci-apt-cfmu.sh)"
+            print(f"pendubot build: --kind c: {note}", file=sys.stderr)
     else:
         from pendubot_fmu.fmi.build import build
 
