@@ -425,24 +425,87 @@ def test_c_host_without_python_runs_every_c_fmu(c_fmu_dir, tmp_path):
         assert values == _fmpy_values(cbuild.fmu_path(c_fmu_dir, type_name)), type_name
 
 
+#: The C twins whose win64 rows are not the linux64 rows to the bit under Wine, and the largest difference allowed
+#: (rad and rad/s alike). The filter: its Butterworth gain, ``pow(warped, order)`` in the design, comes from
+#: mingw-w64's own ``pow`` (linked into the DLL, so Windows gives the same), 1 ulp below glibc's correctly rounded
+#: one for the defaults (order 3, eps = 0.05: 0x3ff10c376cb4031d against ...031e); measured over the 201 rows:
+#: angles 8.9e-16 rad, velocity estimates 3.4e-14 rad/s (of 35 rad/s).
+WINE_ATOL = {"filter": 1e-13}
+
+
+def _host_jobs(c_fmu_dir: Path, folder: Path, binary_dir: str, suffix: str) -> tuple[Path, set[str]]:
+    """The jobs file of ``fmi2_host --jobs`` (tests/hosts/fmi2_host.c): every C FMU unpacked into ``folder``,
+    200 steps of 5 ms with its Real inputs driven by the host, every Real output recorded; and the twins that
+    have Real inputs."""
+    assert " " not in str(folder), "fmi2_host --jobs takes no blank in a path"
+    lines, driven = [], set()
+    for type_name in cbuild.twins():
+        path = cbuild.fmu_path(c_fmu_dir, type_name)
+        with zipfile.ZipFile(path) as z:
+            z.extractall(folder / type_name)
+        md = read_model_description(str(path))
+        real = {
+            c: ",".join(str(v.valueReference) for v in md.modelVariables if v.causality == c and v.type == "Real") or "-"
+            for c in ("input", "output")
+        }
+        if real["input"] != "-":
+            driven.add(type_name)
+        binary = folder / type_name / "binaries" / binary_dir / f"{BLOCKS[type_name].model_name}{suffix}"
+        lines.append(f"{type_name} {binary} {md.guid} {folder / type_name / 'resources'} 200 0.005 {real['input']} {real['output']}")
+    jobs = folder / "jobs.txt"
+    jobs.write_text("\n".join(lines) + "\n")
+    return jobs, driven
+
+
+def _job_rows(stdout: str) -> dict[str, list[str]]:
+    """``fmi2_host --jobs`` output: ``{type: [row, ...]}``, each row its outputs' 64-bit patterns in hex; every
+    job's ``allocations`` line says 0 (no heap after instantiation)."""
+    rows: dict[str, list[str]] = {}
+    for line in stdout.splitlines():
+        kind, tag, rest = line.split(" ", 2)
+        if kind == "row":
+            k, bits = rest.split(" ", 1) if " " in rest else (rest, "")
+            assert int(k) == len(rows.setdefault(tag, [])), line
+            rows[tag].append(bits)
+        else:
+            assert kind == "allocations" and rest == "0", line
+    return rows
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(
     not cbuild.has_mingw() or shutil.which("wine") is None, reason="mingw-w64 or wine is not installed (scripts/ci-apt-cfmu.sh)"
 )
 def test_win64_binaries_under_wine_give_the_linux_rows(c_fmu_dir, tmp_path):
-    """The C host cross-compiled for Windows loads every win64 binary under Wine: the Linux host's values, to 0.0."""
+    """The C host cross-compiled for Windows loads every win64 binary in one Wine process and steps each 200 times
+    with driven inputs: every row of every output has the bits of the linux64 binary's row in the Linux host, but
+    the filter's (WINE_ATOL)."""
     import fmpy
 
-    headers = Path(fmpy.__file__).parent / "c-code"
-    host = tmp_path / "fmi2_host.exe"
-    subprocess.run([cbuild.MINGW, "-std=c99", f"-I{headers}", str(HOST_SOURCE), "-o", str(host)], check=True)
-    linux_host = tmp_path / "fmi2_host"
-    subprocess.run(["gcc", "-std=c99", f"-I{headers}", str(HOST_SOURCE), "-o", str(linux_host), "-ldl"], check=True)
-    prefix = tmp_path / "wineprefix"
-    wine = ["/usr/bin/env", f"WINEPREFIX={prefix}", "WINEDEBUG=-all", f"HOME={tmp_path}", shutil.which("wine"), str(host)]
-    windows = _host_runs(c_fmu_dir, tmp_path / "win", "win64", ".dll", wine)
-    linux = _host_runs(c_fmu_dir, tmp_path / "linux", "linux64", ".so", [str(linux_host)])
-    assert windows == linux
+    flags = ["-std=c99", "-ffp-contract=off", f"-I{Path(fmpy.__file__).parent / 'c-code'}", str(HOST_SOURCE)]
+    subprocess.run([cbuild.MINGW, *flags, "-o", str(tmp_path / "fmi2_host.exe")], check=True)
+    subprocess.run(["gcc", *flags, "-o", str(tmp_path / "fmi2_host"), "-ldl"], check=True)
+    found = {}
+    for side, binary_dir, suffix, host in (
+        ("windows", "win64", ".dll", [shutil.which("wine"), str(tmp_path / "fmi2_host.exe")]),
+        ("linux", "linux64", ".so", [str(tmp_path / "fmi2_host")]),
+    ):
+        jobs, driven = _host_jobs(c_fmu_dir, tmp_path / side, binary_dir, suffix)
+        env = {"WINEPREFIX": str(tmp_path / "wineprefix"), "WINEDEBUG": "-all", "HOME": str(tmp_path)} if side == "windows" else {}
+        out = subprocess.run([*host, "--jobs", str(jobs)], capture_output=True, text=True, timeout=600, env=env)
+        assert out.returncode == 0, (side, out.stdout[-500:], out.stderr[-1500:])
+        found[side] = _job_rows(out.stdout)
+    assert set(found["linux"]) == set(cbuild.twins())
+    for type_name, rows in found["linux"].items():
+        assert len(rows) == 201 and (len(set(rows)) > 1 or type_name not in driven), type_name  # driven outputs move
+        if type_name not in WINE_ATOL:
+            assert found["windows"][type_name] == rows, type_name
+            continue
+        linux, windows = (
+            np.array([[int(b, 16) for b in r.split()] for r in x], dtype=np.uint64).view(np.float64)
+            for x in (rows, found["windows"][type_name])
+        )
+        np.testing.assert_allclose(windows, linux, rtol=0, atol=WINE_ATOL[type_name], err_msg=type_name)
 
 
 def test_scenario_asking_for_a_missing_twin_gets_one_line(tmp_path, capsys):
