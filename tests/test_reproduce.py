@@ -11,7 +11,7 @@ import pytest
 
 from pendubot.cli import main
 from pendubot.reproduce import reproduce
-from pendubot.studies.claims import CLAIMS, STARTS
+from pendubot.studies.claims import CLAIMS, STARTS, Medians, median_interval, order
 
 KEYS = {
     "id",
@@ -51,9 +51,12 @@ def test_claims_json_and_page(page):
         assert c["starts"] == STARTS[True][0] == len(c["start_verdicts"]) and data["starts"] == STARTS[True][0]
         assert c["agreeing_starts"] == c["start_verdicts"].count(c["verdict"])
         assert c["borderline"] == (c["agreeing_starts"] < c["starts"])
-        assert c["verdict_text"] == (
-            f"{c['verdict']} (borderline: {c['agreeing_starts']} of {c['starts']} starts)" if c["borderline"] else c["verdict"]
-        )
+        if not c["borderline"]:
+            assert c["verdict_text"] == c["verdict"]
+        elif c["agreeing_starts"]:
+            assert c["verdict_text"] == f"{c['verdict']} (borderline: {c['agreeing_starts']} of {c['starts']} starts)"
+        else:
+            assert c["verdict_text"] == f"{c['verdict']} (a tie of the ensemble: no start alone gives it, {c['starts']} starts)"
         spreads = [v for v in c["numbers"].values() if isinstance(v, dict)]
         assert spreads and all(set(v) == {"value", "min", "max", "starts"} and len(v["starts"]) == c["starts"] for v in spreads)
     # the report's MPC-2 at 5 ms is measurably worse than MPC-1
@@ -69,6 +72,23 @@ def test_every_claim_has_a_quote_metric_and_report_value():
     assert len(CLAIMS) >= 15 and len({c.id for c in CLAIMS}) == len(CLAIMS)
     for c in CLAIMS:
         assert c.quote and c.metric and c.report_value and c.section
+
+
+def test_median_interval_is_the_distribution_free_one_of_at_least_90_percent():
+    # 9 starts: the 2nd and 8th ordered values (coverage 1 - 2 * 10 / 512 = 96 %); 3 or 5: min and max
+    assert median_interval([9, 1, 8, 2, 7, 3, 6, 4, 5]) == (2.0, 8.0)
+    assert median_interval([3.0, 1.0, 2.0]) == (1.0, 3.0)
+    assert median_interval([5, 1, 4, 2, 3]) == (1.0, 5.0)
+    assert median_interval([0.5]) == (0.5, 0.5)
+    assert median_interval([1.0, float("inf"), 2.0]) == (1.0, float("inf"))
+
+
+def test_order_is_a_tie_when_the_intervals_overlap():
+    x = Medians({"a": 1.0, "b": 2.0, "c": 1.5}, {"a": (0.9, 1.2), "b": (1.3, 2.5), "c": (1.1, 1.9)})
+    assert order(x, "a", "b") == -1 and order(x, "b", "a") == 1
+    assert order(x, "a", "c") == 0 and order(x, "c", "b") == 0
+    one_start = Medians({"a": 1.0, "b": 2.0})
+    assert order(one_start, "a", "b") == -1 and order(one_start, "a", "a") == 0
 
 
 def test_unknown_claim_is_a_one_line_error(capsys, tmp_path):

@@ -14,7 +14,10 @@ arm, depend on the last bits of the arithmetic (docs/testing.md), so one start w
 a verdict that depends on the CPU. Every run of such a claim starts from
 ``phi0 + k PERTURBATION`` (k = 0 .. n-1, n odd: :data:`STARTS`); each measure is taken per
 start, the metric's rule is applied to the measures' medians, and the starts whose own
-measures give another verdict make it *borderline*.
+measures give another verdict make it *borderline*. A rule that orders two measures ("smoother
+than", "the smallest") asks the ensemble to resolve the order (:func:`order`: the medians'
+distribution-free intervals, :func:`median_interval`, do not overlap) and calls an unresolved
+order a tie.
 """
 
 from __future__ import annotations
@@ -86,7 +89,10 @@ class Evaluation:
 
     @property
     def verdict_text(self) -> str:
-        """The verdict, with ``(borderline: a of n starts)`` when it is borderline."""
+        """The verdict, with ``(borderline: a of n starts)`` when it is borderline, ``(a tie of the
+        ensemble: ...)`` when no start alone gives it (an order that the medians' intervals leave open)."""
+        if self.borderline and not self.agreeing:
+            return f"{self.verdict} (a tie of the ensemble: no start alone gives it, {self.starts} starts)"
         if self.borderline:
             return f"{self.verdict} (borderline: {self.agreeing} of {self.starts} starts)"
         return self.verdict
@@ -152,6 +158,43 @@ def median(values) -> float:
     return ordered[len(ordered) // 2]
 
 
+#: Coverage of the interval of a median that an order between two medians must clear (:func:`order`).
+MEDIAN_COVERAGE = 0.9
+
+
+def median_interval(values) -> tuple[float, float]:
+    """The distribution-free confidence interval of the median of ``values``: ``(x_(k), x_(n+1-k))``.
+
+    ``k`` is the largest rank whose interval covers the true median with a probability of at
+    least :data:`MEDIAN_COVERAGE` (``1 - 2 P(Bin(n, 1/2) <= k - 1)``), and 1 when none does:
+    the 2nd and 8th of 9 ordered starts (96 %), the smallest and largest of 3 or 5. One value
+    is its own interval. ``nan`` sorts above ``inf``, as in :func:`median`.
+    """
+    ordered = sorted((float(v) for v in values), key=lambda x: (math.isnan(x), x))
+    n = len(ordered)
+    k = 1
+    for rank in range(1, n // 2 + 1):
+        if 1.0 - 2.0 * sum(math.comb(n, i) for i in range(rank)) / 2.0**n >= MEDIAN_COVERAGE:
+            k = rank
+    return ordered[k - 1], ordered[n - k]
+
+
+class Medians(dict):
+    """The measures' medians (``{measure: float}``, what a :data:`Rule` reads) with each one's
+    :func:`median_interval` in ``intervals``; for one start, each value is its own interval."""
+
+    def __init__(self, values: Mapping[str, float], intervals: Mapping[str, tuple[float, float]] | None = None):
+        super().__init__(values)
+        self.intervals = dict(intervals) if intervals is not None else {k: (v, v) for k, v in values.items()}
+
+
+def order(x: Medians, a: str, b: str) -> int:
+    """-1 when measure ``a`` is resolved below ``b`` (``a``'s interval lies wholly below ``b``'s), 1 when
+    above, 0 when the intervals overlap: the ensemble cannot tell the two apart (a tie)."""
+    (alo, ahi), (blo, bhi) = x.intervals[a], x.intervals[b]
+    return -1 if ahi < blo else (1 if alo > bhi else 0)
+
+
 @dataclass(frozen=True)
 class Spread:
     """A measure over an ensemble: its value (the median, or computed from the medians) and the value per start."""
@@ -188,7 +231,7 @@ class Spread:
 
 
 Measure = Callable[[dict[str, Outcome]], dict[str, float]]
-Rule = Callable[[dict[str, float]], tuple[str, dict[str, float]]]
+Rule = Callable[[Medians], tuple[str, dict[str, float]]]
 
 
 def judged(
@@ -230,8 +273,9 @@ def judged(
     n = len(next(iter(ens.values())))
     per_start = [measure({name: outs[k] for name, outs in ens.items()}) for k in range(n)]
     medians = {key: median(p[key] for p in per_start) for key in per_start[0]}
-    verdict, derived = rule(medians)
-    judged_starts = [rule(p) for p in per_start]
+    intervals = {key: median_interval(p[key] for p in per_start) for key in per_start[0]}
+    verdict, derived = rule(Medians(medians, intervals))
+    judged_starts = [rule(Medians(p)) for p in per_start]
     spreads = {key: Spread(medians[key], tuple(p[key] for p in per_start)) for key in medians}
     spreads.update({key: Spread(value, tuple(d[key] for _, d in judged_starts)) for key, value in derived.items()})
     return Evaluation(text(spreads, ens), {k: s.as_json() for k, s in spreads.items()}, verdict, detail, tuple(v for v, _ in judged_starts))
@@ -763,7 +807,8 @@ def c67_nlc_smoother(ctx: Context, variant: str) -> Evaluation:
 
     def rule(x):
         rn, rm = x["nlc"], x["mpc1"]
-        return (REPRODUCED if rn <= rm <= 1.2 * rn else (PARTLY if math.isfinite(rn) and abs(rn - rm) <= 0.2 * rm else NOT)), {}
+        smoother = order(x, "nlc", "mpc1") < 0
+        return (REPRODUCED if smoother and rm <= 1.2 * rn else (PARTLY if math.isfinite(rn) and abs(rn - rm) <= 0.2 * rm else NOT)), {}
 
     return judged(
         ctx,
@@ -839,10 +884,14 @@ def c67_mpc2_long(ctx: Context, variant: str) -> Evaluation:
     families = tuple(SWEEPS_600MS)
 
     def rule(x):
-        best = {f: min(x[f"p2p {f} c{c}"] for c in cs) for f in families}
-        winner = min(best, key=lambda f: best[f])
-        verdict = REPRODUCED if winner == "MPC-2" and math.isfinite(best["MPC-2"]) else NOT
-        return verdict, {f"best_{f}": v for f, v in best.items()}
+        # each family's best: its candidate with the smallest median
+        keys = {f: min((f"p2p {f} c{c}" for c in cs), key=lambda k: x[k]) for f in families}
+        others = [order(x, keys["MPC-2"], keys[f]) for f in families if f != "MPC-2"]
+        if not math.isfinite(x[keys["MPC-2"]]) or max(others) > 0:
+            verdict = NOT
+        else:
+            verdict = REPRODUCED if max(others) < 0 else PARTLY
+        return verdict, {f"best_{f}": x[k] for f, k in keys.items()}
 
     return judged(
         ctx,
@@ -1151,7 +1200,8 @@ CLAIMS: tuple[Claim, ...] = (
         "Firstly even though it isn't totally clear in the plots but the NLC works "
         "smoother for short sub-sampling periods than the MPC-1s. this difference is so small that it is almost "
         "negligible.",
-        "5 ms, c5: RMS of the 5 ms increments of the motor voltage. Reproduced: NLC <= MPC-1 <= 1.2 x NLC; partly: within 20 % either way.",
+        "5 ms, c5: RMS of the 5 ms increments of the motor voltage. Reproduced: NLC below MPC-1, resolved by the ensemble (the "
+        "intervals of the two medians, of >= 90 % coverage, do not overlap), and MPC-1 <= 1.2 x NLC; partly: within 20 % either way.",
         "NLC slightly smoother",
         c67_nlc_smoother,
         ("fig6_01_nlc_c5_5ms", "fig6_02_mpc1_c5_5ms"),
@@ -1184,7 +1234,8 @@ CLAIMS: tuple[Claim, ...] = (
         "6.7",
         "but shows the best performance for long sub-sampling periods.",
         "0.6 s, controllers 1-9 each: the smallest psi peak-to-peak over the last 10 s of NLC, MPC-1, MPC-2. "
-        "Reproduced: MPC-2's is the smallest.",
+        "Reproduced: MPC-2's is the smallest, resolved by the ensemble (its median's interval of >= 90 % coverage lies "
+        "below the others'); partly: it ties for the smallest (the intervals overlap).",
         "MPC-2 best at 0.6 s",
         c67_mpc2_long,
         ("nlc_c3_600ms", "fig6_10_mpc1_c3_400ms", "fig6_13_mpc2_c9_600ms"),
