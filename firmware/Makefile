@@ -15,22 +15,25 @@ QEMU ?= qemu-system-arm
 WARN := -Wall -Wextra -Werror -Wshadow -Wconversion -Wno-sign-conversion
 # -ffp-contract=off: no fused multiply-add, so the C plant rounds like the Python plant.
 # The host build is strict ISO C99; the board code needs GNU C (inline assembly, vector table ranges).
-HOST_CFLAGS := -std=c99 -pedantic $(WARN) -O2 -g -ffp-contract=off -Icore -Isim
+# The eq. 2.1 plant is the one of the plant block's C twin, in the Python package (one copy).
+PLANT := ../pendubot_fmu/c/sim
+HOST_CFLAGS := -std=c99 -pedantic $(WARN) -O2 -g -ffp-contract=off -Icore -Isim -I$(PLANT)
 CORE := core/rig_proto.c core/rig_core.c
-SIM := sim/plant.c sim/sim_rig.c
+SIM := $(PLANT)/plant.c sim/sim_hal.c
+SIM_H := $(PLANT)/*.h sim/*.h
 
 .PHONY: all host test cross qemu qemu-hanging run-qemu clean
 all: host
 
 host: $(B)/host/rig-sim $(B)/host/plant-trace $(B)/host/test-rig
 
-$(B)/host/rig-sim: host/rig_sim.c $(CORE) $(SIM) core/*.h sim/*.h | $(B)/host
-	$(CC) $(HOST_CFLAGS) -o $@ host/rig_sim.c $(CORE) $(SIM) -lutil -lm
+$(B)/host/rig-sim: host/rig_sim_main.c $(CORE) $(SIM) core/*.h $(SIM_H) | $(B)/host
+	$(CC) $(HOST_CFLAGS) -o $@ host/rig_sim_main.c $(CORE) $(SIM) -lutil -lm
 
-$(B)/host/plant-trace: host/plant_trace.c sim/plant.c sim/plant.h | $(B)/host
-	$(CC) $(HOST_CFLAGS) -o $@ host/plant_trace.c sim/plant.c -lm
+$(B)/host/plant-trace: host/plant_trace.c $(PLANT)/plant.c $(PLANT)/*.h | $(B)/host
+	$(CC) $(HOST_CFLAGS) -o $@ host/plant_trace.c $(PLANT)/plant.c -lm
 
-$(B)/host/test-rig: tests/*.c tests/*.h $(CORE) $(SIM) core/*.h sim/*.h | $(B)/host
+$(B)/host/test-rig: tests/*.c tests/*.h $(CORE) $(SIM) core/*.h $(SIM_H) | $(B)/host
 	$(CC) $(HOST_CFLAGS) -Itests -o $@ tests/*.c $(CORE) $(SIM) -lcmocka -lm
 
 test: $(B)/host/test-rig
@@ -45,7 +48,7 @@ clean:
 # ---- Cortex-M4 (STM32F4) ----
 ARM_FLAGS := -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16
 ARM_CFLAGS := -std=gnu99 $(WARN) -Os -g -ffunction-sections -fdata-sections -ffp-contract=off \
-	$(ARM_FLAGS) -Icore -Isim -Istm32f4
+	$(ARM_FLAGS) -Icore -Isim -I$(PLANT) -Istm32f4
 ARM_LDFLAGS := $(ARM_FLAGS) -T stm32f4/stm32f4.ld -nostartfiles --specs=nano.specs --specs=nosys.specs \
 	-Wl,--gc-sections -Wl,--fatal-warnings
 STM32 := stm32f4/startup.c stm32f4/uart.c stm32f4/clock.c
@@ -63,14 +66,14 @@ $(B)/stm32f407/rig-firmware.elf: stm32f4/board_discovery.c $(STM32) $(CORE) core
 	@$(ARM_SIZE) $@ | awk 'NR==2 {printf "STM32F407 Discovery: flash %d bytes (text %d + data %d), RAM %d bytes (data %d + bss %d, incl. 4096 stack)\n", $$1+$$2, $$1, $$2, $$2+$$3, $$2, $$3}'
 
 qemu: $(B)/netduinoplus2/rig-pil.elf
-$(B)/netduinoplus2/rig-pil.elf: stm32f4/board_qemu.c $(STM32) $(CORE) $(SIM) core/*.h sim/*.h stm32f4/*.h stm32f4/stm32f4.ld | $(B)/netduinoplus2
+$(B)/netduinoplus2/rig-pil.elf: stm32f4/board_qemu.c $(STM32) $(CORE) $(SIM) core/*.h $(SIM_H) stm32f4/*.h stm32f4/stm32f4.ld | $(B)/netduinoplus2
 	$(ARM_CC) $(ARM_CFLAGS) $(ARM_LDFLAGS) -Wl,-Map=$(B)/netduinoplus2/rig-pil.map -o $@ stm32f4/board_qemu.c $(STM32) $(CORE) $(SIM) -lm
 	$(call check_no_heap,$@)
 	@$(ARM_SIZE) $@ | awk 'NR==2 {printf "netduinoplus2 (QEMU, simulated HAL): flash %d bytes, RAM %d bytes (incl. 4096 stack)\n", $$1+$$2, $$2+$$3}'
 
 PI := 3.141592653589793
 qemu-hanging: $(B)/netduinoplus2-hanging/rig-pil.elf
-$(B)/netduinoplus2-hanging/rig-pil.elf: stm32f4/board_qemu.c $(STM32) $(CORE) $(SIM) core/*.h sim/*.h stm32f4/*.h stm32f4/stm32f4.ld | $(B)/netduinoplus2-hanging
+$(B)/netduinoplus2-hanging/rig-pil.elf: stm32f4/board_qemu.c $(STM32) $(CORE) $(SIM) core/*.h $(SIM_H) stm32f4/*.h stm32f4/stm32f4.ld | $(B)/netduinoplus2-hanging
 	$(ARM_CC) $(ARM_CFLAGS) -DPHI0=$(PI) -DPSI0=$(PI) $(ARM_LDFLAGS) -o $@ stm32f4/board_qemu.c $(STM32) $(CORE) $(SIM) -lm
 	$(call check_no_heap,$@)
 

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from pendubot_fmu.blocks import Block, ParameterError, Var
+from pendubot_fmu.fmi import cbuild
 from pendubot_fmu.registry import block_class
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,7 +43,8 @@ def c_header(type_name: str) -> Path:
 
 
 def compile_twins(out_dir: Path) -> dict[str, ctypes.CDLL]:
-    """Compile each twin on its own (one translation unit, as an FMU binary holds it) into
+    """Compile each twin on its own (its ``<type>.c``, as an FMU binary holds it, with the generated
+    ``<type>_defaults.h`` of :func:`pendubot_fmu.fmi.cbuild.defaults_header`) into
     ``out_dir/c_twin_<type>.so`` and load them: ``{type: library}``."""
     gcc = shutil.which("gcc")
     if gcc is None:
@@ -50,6 +52,9 @@ def compile_twins(out_dir: Path) -> dict[str, ctypes.CDLL]:
     libs = {}
     for type_name in TWINS:
         lib = out_dir / f"c_twin_{type_name}.so"  # not <type>.so: never an importable module name
+        (out_dir / f"{type_name}_defaults.h").write_text(cbuild.defaults_header(type_name))
+        defaults = out_dir / f"c_twin_{type_name}_defaults.c"
+        defaults.write_text(f'#include "{type_name}_defaults.h"\n')
         done = subprocess.run(
             [
                 gcc,
@@ -62,9 +67,11 @@ def compile_twins(out_dir: Path) -> dict[str, ctypes.CDLL]:
                 "-pedantic",
                 "-shared",
                 "-fPIC",
+                f"-I{C_BLOCKS}",
                 "-o",
                 str(lib),
                 str(c_source(type_name)),
+                str(defaults),
                 "-lm",
             ],
             capture_output=True,

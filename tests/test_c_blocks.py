@@ -19,11 +19,13 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import shutil
 import struct
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import c_twins
@@ -32,6 +34,7 @@ import pytest
 from c_twins import TWINS, CTwin, recording_class, run_scenario, twin_class
 
 from pendubot_fmu.blocks import ParameterError
+from pendubot_fmu.fmi import cbuild
 from pendubot_fmu.registry import block_class
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "cosim" / "scenarios"
@@ -80,6 +83,7 @@ def test_params_struct_is_the_declarations(type_name):
 
 @pytest.mark.parametrize("type_name", TWINS)
 def test_default_params_are_the_declared_defaults(lib, type_name):
+    """The generated ``<type>_default_params``, compiled, gives every declared default (choice codes included)."""
     cls = block_class(type_name)
     got = c_twins.default_params(lib, type_name)
     want = c_twins.fill_params(type_name, {v.name: v.default for v in cls.all_parameters()})
@@ -608,6 +612,62 @@ def test_states_are_plain_data():
                 bodies += 1
                 assert "*" not in body, f"{header.name}: {name} holds a pointer"
     assert bodies >= 8
+
+
+def test_firmware_plant_defaults_are_generated():
+    """The eq. 2.1 defaults the firmware compiles (pendubot_fmu/c/sim/plant_defaults.h) are the plant block's
+    Var defaults: the committed header is the generator's text."""
+    assert cbuild.PLANT_DEFAULTS.read_text() == cbuild.plant_defaults_header(), (
+        "regenerate: .venv/bin/python -c 'from pendubot_fmu.fmi import cbuild; "
+        "cbuild.PLANT_DEFAULTS.write_text(cbuild.plant_defaults_header())'"
+    )
+
+
+def test_no_twin_writes_its_own_defaults():
+    """No C twin assigns a default of its own: ``<type>_default_params`` exists only as generated code."""
+    for path in sorted(c_twins.C_BLOCKS.glob("*.[ch]")):
+        assert "_default_params" not in path.read_text(), path.name
+
+
+def test_wheel_holds_every_c_source(tmp_path):
+    """A wheel of the package holds every file a C FMU build copies into ``sources/``, and the plant's C FMU
+    (the one with the eq. 2.1 sources of ``pendubot_fmu/c/sim``) builds from the unpacked wheel alone."""
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc not installed (Debian build-essential)")
+    src = tmp_path / "src"
+    for name in ("pendubot_fmu", "cosim", "pendubot"):
+        shutil.copytree(c_twins.ROOT / name, src / name, ignore=shutil.ignore_patterns("__pycache__"))
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copyfile(c_twins.ROOT / name, src / name)
+    wheels = tmp_path / "wheels"
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--no-build-isolation", "--no-index", "-w", str(wheels), str(src)],
+        check=True,
+        capture_output=True,
+    )
+    installed = tmp_path / "installed"
+    with zipfile.ZipFile(next(wheels.glob("*.whl"))) as wheel:
+        names = set(wheel.namelist())
+        wheel.extractall(installed)
+    package = Path(cbuild.PACKAGE_DIR)
+    for type_name in cbuild.twins():
+        for path in [*cbuild.source_files(type_name).values(), cbuild.module_of(type_name)[1]]:
+            assert f"pendubot_fmu/{path.relative_to(package).as_posix()}" in names, path
+    build = (
+        "import sys; from pendubot_fmu.fmi import cbuild; "
+        "assert cbuild.PACKAGE_DIR.is_relative_to(sys.argv[1]), cbuild.PACKAGE_DIR; "
+        "print(cbuild.build(sys.argv[2], types=['plant'], windows=False, versions=('2.0',))[0])"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", build, str(installed), str(tmp_path / "fmus")],
+        cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": str(installed)},
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stderr
+    with zipfile.ZipFile(done.stdout.strip()) as fmu:
+        assert {"sources/sim/plant.c", "sources/blocks/plant_defaults.h", "binaries/linux64/PendubotPlant.so"} <= set(fmu.namelist())
 
 
 if __name__ == "__main__" and sys.argv[1:2] == ["pinned"]:

@@ -92,7 +92,7 @@ def test_host_unit_tests_pass():
     ids=["lab", "pendulum-friction", "no-stiction"],
 )
 def test_c_plant_matches_the_python_plant(host_build, params):
-    """5 s of a 3 V chirp (0.2 .. 4.2 Hz) through the DAC: the C plant (sim/plant.c) stays within
+    """5 s of a 3 V chirp (0.2 .. 4.2 Hz) through the DAC: the C plant (pendubot_fmu/c/sim/plant.c) stays within
     1e-9 of pendubot_fmu.plant (the same operations in the same order: it is bit-identical on x86-64)."""
     t = np.arange(1000) * 0.005
     volts = 3.0 * np.sin(2 * np.pi * (0.2 * t + 0.4 * t * t))

@@ -1,5 +1,5 @@
 /*
- * plant-trace [NAME=VALUE]...: the C plant (sim/plant.c) stepped at 5 ms with the DAC
+ * plant-trace [NAME=VALUE]...: the C plant (pendubot_fmu/c/sim/plant.c) stepped at 5 ms with the DAC
  * codes read from stdin (one integer per line, -2048 .. 2047, i.e. code * 5 V / 2048);
  * prints after every step "phi phid psi psid GetA GetB" (%.17g). Used by
  * tests/test_firmware.py to check the C plant against pendubot_fmu/plant.

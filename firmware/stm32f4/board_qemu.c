@@ -13,13 +13,13 @@
 #include "clock.h"
 #include "regs.h"
 #include "rig_core.h"
-#include "sim_rig.h"
+#include "sim_hal.h"
 #include "uart.h"
 
 #define CPU_HZ 168000000u
 
 static uart link, log_uart;
-static sim_rig sim;
+static sim_hal sim;
 
 void usart1_handler(void);
 void usart1_handler(void)
@@ -42,26 +42,26 @@ static uint32_t q_micros(void *ctx)
 static int q_read_encoders(void *ctx, int32_t *a, int32_t *b)
 {
     (void)ctx;
-    sim_rig_advance(&sim, clock_micros());
-    return sim_rig_read_encoders(&sim, a, b);
+    sim_hal_advance(&sim, clock_micros());
+    return sim_hal_read_encoders(&sim, a, b);
 }
 
 static void q_write_dac(void *ctx, int16_t code)
 {
     (void)ctx;
-    sim_rig_write_dac(&sim, code, clock_micros());
+    sim_hal_write_dac(&sim, code, clock_micros());
 }
 
 static void q_motor_enable(void *ctx, int on)
 {
     (void)ctx;
-    sim_rig_motor_enable(&sim, on, clock_micros());
+    sim_hal_motor_enable(&sim, on, clock_micros());
 }
 
 static int q_rig_fault(void *ctx)
 {
     (void)ctx;
-    return sim_rig_fault(&sim);
+    return sim_hal_fault(&sim);
 }
 
 static size_t q_read(void *ctx, uint8_t *buf, size_t max, uint64_t *peer)
@@ -141,9 +141,9 @@ int main(void)
 {
     static rig_core rig;
     static const char banner[] = "time,event,seq,enabled,dac,status\n";
-    sim_rig_init(&sim);
-    (void)sim_rig_set(&sim, "phi0", PHI0);
-    (void)sim_rig_set(&sim, "psi0", PSI0);
+    sim_hal_init(&sim);
+    (void)sim_hal_set(&sim, "phi0", PHI0);
+    (void)sim_hal_set(&sim, "psi0", PSI0);
     clock_init(CPU_HZ);
     uart_init(&link, USART1_BASE, USART1_IRQ, 84000000u, 921600u);
     uart_init(&log_uart, USART2_BASE, USART2_IRQ, 42000000u, 921600u);
@@ -151,7 +151,7 @@ int main(void)
     uart_write(&log_uart, (const uint8_t *)banner, sizeof banner - 1u);
     rig_init(&rig, &hal);
     for (;;) {
-        sim_rig_advance(&sim, clock_micros());
+        sim_hal_advance(&sim, clock_micros());
         rig_poll(&rig);
         SLEEP_UNLESS(uart_rx_pending(&link)); /* a received byte or the 1 ms SysTick wakes the loop */
     }

@@ -18,7 +18,7 @@
 #include "json.h"
 #include "plant.h"
 #include "rig_core.h"
-#include "sim_rig.h"
+#include "sim_hal.h"
 
 #define SESSION 0x1A2B3C4Du
 #define PEER_A 0x7F00000113881ull /* 127.0.0.1:5000 */
@@ -837,49 +837,49 @@ static void test_plant_encoder_counts_wrap(void **state)
     assert_int_equal(plant_angle_to_counts(2 * pi * 3.0, 14), 0);
 }
 
-static void test_sim_rig_held_until_enabled(void **state)
+static void test_sim_hal_held_until_enabled(void **state)
 {
-    sim_rig s;
+    sim_hal s;
     int32_t a, b;
     (void)state;
-    sim_rig_init(&s);
-    assert_int_equal(sim_rig_set(&s, "phi0", 0.3), 0);
-    assert_int_equal(sim_rig_set(&s, "J1", -1.0), -1);
-    assert_int_equal(sim_rig_set(&s, "eps", 1.0), -1);
-    sim_rig_advance(&s, 1000000u);
+    sim_hal_init(&s);
+    assert_int_equal(sim_hal_set(&s, "phi0", 0.3), 0);
+    assert_int_equal(sim_hal_set(&s, "J1", -1.0), -1);
+    assert_int_equal(sim_hal_set(&s, "eps", 1.0), -1);
+    sim_hal_advance(&s, 1000000u);
     assert_int_equal(s.steps, 0);            /* held */
-    sim_rig_motor_enable(&s, 1, 1000000u);
-    sim_rig_advance(&s, 1000000u + 5u * 5000u);
+    sim_hal_motor_enable(&s, 1, 1000000u);
+    sim_hal_advance(&s, 1000000u + 5u * 5000u);
     assert_int_equal(s.steps, 5);
     assert_true(s.x.phi > 0.3);              /* falling */
-    assert_int_equal(sim_rig_set(&s, "encoder_fault_at", 0.02), 0);
-    assert_int_equal(sim_rig_read_encoders(&s, &a, &b), -1);
-    assert_int_equal(sim_rig_fault(&s), 0);
+    assert_int_equal(sim_hal_set(&s, "encoder_fault_at", 0.02), 0);
+    assert_int_equal(sim_hal_read_encoders(&s, &a, &b), -1);
+    assert_int_equal(sim_hal_fault(&s), 0);
 }
 
-static void test_sim_rig_glitch_and_freeze(void **state)
+static void test_sim_hal_glitch_and_freeze(void **state)
 {
-    sim_rig s;
+    sim_hal s;
     int32_t a, b, a0, b0;
     (void)state;
-    sim_rig_init(&s);
-    assert_int_equal(sim_rig_set(&s, "phi0", 0.3), 0);
-    assert_int_equal(sim_rig_set(&s, "glitch_at", 0.01), 0);
-    assert_int_equal(sim_rig_set(&s, "glitch", 9000.0), -1);
-    assert_int_equal(sim_rig_set(&s, "freeze_at", 0.05), 0);
-    sim_rig_motor_enable(&s, 1, 0u);
-    sim_rig_advance(&s, 5000u);
-    assert_int_equal(sim_rig_read_encoders(&s, &a0, &b0), 0);
-    sim_rig_advance(&s, 10000u); /* glitch: GetB one eighth of a turn off for 15 ms */
-    assert_int_equal(sim_rig_read_encoders(&s, &a, &b), 0);
+    sim_hal_init(&s);
+    assert_int_equal(sim_hal_set(&s, "phi0", 0.3), 0);
+    assert_int_equal(sim_hal_set(&s, "glitch_at", 0.01), 0);
+    assert_int_equal(sim_hal_set(&s, "glitch", 9000.0), -1);
+    assert_int_equal(sim_hal_set(&s, "freeze_at", 0.05), 0);
+    sim_hal_motor_enable(&s, 1, 0u);
+    sim_hal_advance(&s, 5000u);
+    assert_int_equal(sim_hal_read_encoders(&s, &a0, &b0), 0);
+    sim_hal_advance(&s, 10000u); /* glitch: GetB one eighth of a turn off for 15 ms */
+    assert_int_equal(sim_hal_read_encoders(&s, &a, &b), 0);
     assert_int_equal(b, s.get_b + 2048 >= 8192 ? s.get_b + 2048 - 16384 : s.get_b + 2048);
-    sim_rig_advance(&s, 25000u);
-    assert_int_equal(sim_rig_read_encoders(&s, &a, &b), 0);
+    sim_hal_advance(&s, 25000u);
+    assert_int_equal(sim_hal_read_encoders(&s, &a, &b), 0);
     assert_int_equal(b, s.get_b);
-    sim_rig_advance(&s, 50000u);
-    assert_int_equal(sim_rig_read_encoders(&s, &a0, &b0), 0);
-    sim_rig_advance(&s, 200000u); /* frozen: the pendulum falls, the counts do not move */
-    assert_int_equal(sim_rig_read_encoders(&s, &a, &b), 0);
+    sim_hal_advance(&s, 50000u);
+    assert_int_equal(sim_hal_read_encoders(&s, &a0, &b0), 0);
+    sim_hal_advance(&s, 200000u); /* frozen: the pendulum falls, the counts do not move */
+    assert_int_equal(sim_hal_read_encoders(&s, &a, &b), 0);
     assert_int_equal(a, a0);
     assert_int_equal(b, b0);
     assert_true(s.get_b != b0);
@@ -922,8 +922,8 @@ int main(void)
     };
     const struct CMUnitTest sim[] = {
         cmocka_unit_test(test_plant_encoder_counts_wrap),
-        cmocka_unit_test(test_sim_rig_held_until_enabled),
-        cmocka_unit_test(test_sim_rig_glitch_and_freeze),
+        cmocka_unit_test(test_sim_hal_held_until_enabled),
+        cmocka_unit_test(test_sim_hal_glitch_and_freeze),
     };
     int total = (int)(sizeof codec / sizeof codec[0] + sizeof core / sizeof core[0] + sizeof sim / sizeof sim[0]);
     int failed = cmocka_run_group_tests_name("codec (shared vectors)", codec, load_vectors, free_vectors);

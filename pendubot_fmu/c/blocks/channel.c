@@ -8,15 +8,6 @@
 #include "pb_design.h"
 #include "pendubot_model.h"
 
-void channel_default_params(channel_params *p)
-{
-    p->transport_delay = 0.0;
-    p->k_resp = 1.0;
-    p->noise_std = 0.0;
-    p->seed = 0;
-    p->period = PB_BASE_STEP;
-}
-
 int channel_setup(const channel_params *p, channel_state *s, double *y, char *msg, size_t msg_len)
 {
     long long n_ticks, delay_ticks;

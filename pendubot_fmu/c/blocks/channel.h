@@ -25,7 +25,6 @@ typedef struct {
     pb_random rng;                           /* random.Random(seed) */
 } channel_state;
 
-void channel_default_params(channel_params *p);
 int channel_setup(const channel_params *p, channel_state *s, double *y, char *msg, size_t msg_len);
 void channel_step(const channel_params *p, channel_state *s, long long tick, const double *u, double *y);
 

@@ -45,15 +45,6 @@ static double c_abs(cplx a)
     return hypot(a.re, a.im);
 }
 
-void filter_default_params(filter_params *p)
-{
-    p->order = 3;
-    p->f_cut = 0.0;
-    p->eps = 0.05;
-    p->bypass = 0;
-    p->period = PB_BASE_STEP;
-}
-
 /* lfilter_zi of one section (a[0] = 1): solve [[1 + a1, -1], [a2, 1]] zi = [b1 - a1 b0, b2 - a2 b0]
  * in the steps of LAPACK's dgesv (numpy.linalg.solve): partial pivoting, the multiplier by the reciprocal
  * pivot, the forward substitution rounded as written (no fused multiply-add: OpenBLAS fuses it only in its

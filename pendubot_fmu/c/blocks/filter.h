@@ -24,7 +24,6 @@ typedef struct {
     double raw[2], prev[2];
 } filter_state;
 
-void filter_default_params(filter_params *p);
 int filter_setup(const filter_params *p, filter_state *s, double *y, char *msg, size_t msg_len);
 void filter_step(const filter_params *p, filter_state *s, long long tick, const double *u, double *y);
 

@@ -4,30 +4,6 @@
 #include "pb_design.h"
 #include "pendubot_model.h"
 
-void inner_default_params(inner_params *p)
-{
-    p->J1 = 0.22;
-    p->J2 = 0.019;
-    p->J = 0.0185;
-    p->g1 = 1.7;
-    p->g2 = 0.36;
-    p->b = 3.2;
-    p->b1 = 0.5;
-    p->c1 = 2.41;
-    p->eps = 0.05;
-    p->friction_compensation = 1;
-    p->u_max = 5.0;
-    p->cos_min = 0.05;
-    p->adapt_friction = 0;
-    p->adapt_forgetting = 0.999;
-    p->adapt_p0 = 1.0;
-    p->adapt_range = 0.5;
-    p->adapt_v_dead = 0.05;
-    p->adapt_hold = 20;
-    p->adapt_delay = 4;
-    p->period = PB_BASE_STEP;
-}
-
 int inner_setup(const inner_params *p, inner_state *s, double *y, char *msg, size_t msg_len)
 {
     int i;

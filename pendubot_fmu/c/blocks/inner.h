@@ -36,7 +36,6 @@ typedef struct {
     int pending_head, pending_count;
 } inner_state;
 
-void inner_default_params(inner_params *p);
 int inner_setup(const inner_params *p, inner_state *s, double *y, char *msg, size_t msg_len);
 void inner_step(const inner_params *p, inner_state *s, long long tick, const double *u, double *y);
 

@@ -13,7 +13,6 @@ typedef struct {
 
 typedef swingup_state iofl_swingup_state;
 
-void iofl_swingup_default_params(iofl_swingup_params *p);
 int iofl_swingup_setup(const iofl_swingup_params *p, iofl_swingup_state *s, double *y, char *msg, size_t msg_len);
 void iofl_swingup_step(const iofl_swingup_params *p, iofl_swingup_state *s, long long tick, const double *u,
                        double *y);

@@ -6,27 +6,6 @@
 #include "pb_design.h"
 #include "pendubot_model.h"
 
-void lqr_default_params(lqr_params *p)
-{
-    p->J1 = 0.22;
-    p->J2 = 0.019;
-    p->J = 0.0185;
-    p->g1 = 1.7;
-    p->g2 = 0.36;
-    p->b = 3.2;
-    p->gain_design = LQR_GAIN_DESIGN_LQR;
-    p->pole1 = -1.0;
-    p->pole2 = -1.5;
-    p->candidate = 5;
-    p->q11 = 10.0;
-    p->q12 = 0.0;
-    p->q22 = 10.0;
-    p->r = 1.0;
-    p->discretization = LQR_DISCRETIZATION_AUTO;
-    p->lambda_max = 0.7;
-    p->period = PB_BASE_STEP;
-}
-
 int lqr_setup(const lqr_params *p, lqr_state *s, double *y, char *msg, size_t msg_len)
 {
     long long n_ticks;

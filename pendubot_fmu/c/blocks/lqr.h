@@ -25,7 +25,6 @@ typedef struct {
     double K[2];      /* gains on [eta1, eta2] */
 } lqr_state;
 
-void lqr_default_params(lqr_params *p);
 int lqr_setup(const lqr_params *p, lqr_state *s, double *y, char *msg, size_t msg_len);
 void lqr_step(const lqr_params *p, lqr_state *s, long long tick, const double *u, double *y);
 

@@ -6,27 +6,6 @@
 #include "pb_design.h"
 #include "pendubot_model.h"
 
-void lqr4_default_params(lqr4_params *p)
-{
-    p->J1 = 0.22;
-    p->J2 = 0.019;
-    p->J = 0.0185;
-    p->g1 = 1.7;
-    p->g2 = 0.36;
-    p->b = 3.2;
-    p->b1 = 0.5;
-    p->c1 = 2.41;
-    p->q_phi = 100.0;
-    p->q_phid = 1.0;
-    p->q_psi = 10.0;
-    p->q_psid = 1.0;
-    p->r = 1.0;
-    p->discretization = LQR4_DISCRETIZATION_AUTO;
-    p->friction_compensation = 1;
-    p->u_max = 5.0;
-    p->period = PB_BASE_STEP;
-}
-
 /* linearize_upright's field(x, arm_torque) = [phid, phi_dd, psid, psi_dd] */
 static void field(const lqr4_params *p, const double x[4], double arm_torque, double f[4])
 {

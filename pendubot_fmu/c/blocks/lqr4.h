@@ -20,7 +20,6 @@ typedef struct {
     double b1, c1;    /* the compensated friction (0 without compensation) */
 } lqr4_state;
 
-void lqr4_default_params(lqr4_params *p);
 int lqr4_setup(const lqr4_params *p, lqr4_state *s, double *y, char *msg, size_t msg_len);
 void lqr4_step(const lqr4_params *p, lqr4_state *s, long long tick, const double *u, double *y);
 

@@ -5,11 +5,6 @@
 typedef char mpc1_codes_are_shared[MPC1_TERMINAL_EXPLICIT == MPC_TERMINAL_EXPLICIT && MPC1_INTEGRATOR_RK4 == MPC_INTEGRATOR_RK4
                                     && MPC1_SOLVER_EXACT == MPC_SOLVER_EXACT ? 1 : -1];
 
-void mpc1_default_params(mpc1_params *p)
-{
-    MPC_DEFAULTS(p, 0.5);
-}
-
 int mpc1_setup(const mpc1_params *p, mpc1_state *s, double *y, char *msg, size_t msg_len)
 {
     struct mpc_conf c;

@@ -28,7 +28,6 @@ typedef struct {
 
 typedef mpc_state mpc1_state;
 
-void mpc1_default_params(mpc1_params *p);
 int mpc1_setup(const mpc1_params *p, mpc1_state *s, double *y, char *msg, size_t msg_len);
 void mpc1_step(const mpc1_params *p, mpc1_state *s, long long tick, const double *u, double *y);
 

@@ -5,12 +5,6 @@
 typedef char mpc2_codes_are_shared[MPC2_TERMINAL_EXPLICIT == MPC_TERMINAL_EXPLICIT && MPC2_INTEGRATOR_RK4 == MPC_INTEGRATOR_RK4
                                     && MPC2_SOLVER_EXACT == MPC_SOLVER_EXACT ? 1 : -1];
 
-void mpc2_default_params(mpc2_params *p)
-{
-    MPC_DEFAULTS(p, 1.0);
-    p->gradient = MPC2_GRADIENT_FULL;
-}
-
 int mpc2_setup(const mpc2_params *p, mpc2_state *s, double *y, char *msg, size_t msg_len)
 {
     struct mpc_conf c;

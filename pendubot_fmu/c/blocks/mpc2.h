@@ -32,7 +32,6 @@ typedef struct {
 
 typedef mpc_state mpc2_state;
 
-void mpc2_default_params(mpc2_params *p);
 int mpc2_setup(const mpc2_params *p, mpc2_state *s, double *y, char *msg, size_t msg_len);
 void mpc2_step(const mpc2_params *p, mpc2_state *s, long long tick, const double *u, double *y);
 

@@ -436,25 +436,4 @@ static inline void mpc_step(const struct mpc_conf *c, mpc_state *s, const double
     y[5] = gnorm;
 }
 
-static inline void mpc_defaults(double *J1, double *J2, double *J, double *g1, double *g2, double *b)
-{
-    *J1 = 0.22;
-    *J2 = 0.019;
-    *J = 0.0185;
-    *g1 = 1.7;
-    *g2 = 0.36;
-    *b = 3.2;
-}
-
-#define MPC_DEFAULTS(p, alpha_default)                                                                        \
-    do {                                                                                                     \
-        mpc_defaults(&(p)->J1, &(p)->J2, &(p)->J, &(p)->g1, &(p)->g2, &(p)->b);                                  \
-        (p)->candidate = 5; (p)->q11 = 10.0; (p)->q12 = 0.0; (p)->q22 = 10.0; (p)->r = 1.0;                  \
-        (p)->terminal = MPC_TERMINAL_RICCATI; (p)->p11 = 0.0; (p)->p12 = 0.0; (p)->p22 = 0.0;               \
-        (p)->horizon = 0.0; (p)->h_pred = PB_BASE_STEP; (p)->integrator = MPC_INTEGRATOR_EULER;             \
-        (p)->solver = MPC_SOLVER_QUASI_NEWTON; (p)->max_iter = 20; (p)->tol = 1e-12; (p)->delay = 0;        \
-        (p)->alpha = (alpha_default); (p)->lambda_max = 0.7; (p)->ffgain = 1.0; (p)->eps = 0.05;             \
-        (p)->period = PB_BASE_STEP;                                                                          \
-    } while (0)
-
 #endif

@@ -5,28 +5,6 @@
 #include "outer_design.h"
 #include "pendubot_model.h"
 
-void nlc_default_params(nlc_params *p)
-{
-    p->J1 = 0.22;
-    p->J2 = 0.019;
-    p->J = 0.0185;
-    p->g1 = 1.7;
-    p->g2 = 0.36;
-    p->b = 3.2;
-    p->gain_design = NLC_GAIN_DESIGN_PLACE;
-    p->pole1 = -1.0;
-    p->pole2 = -1.5;
-    p->candidate = 5;
-    p->q11 = 10.0;
-    p->q12 = 0.0;
-    p->q22 = 10.0;
-    p->r = 1.0;
-    p->discretization = NLC_DISCRETIZATION_AUTO;
-    p->lambda_max = 0.7;
-    p->drop_phid = 0;
-    p->period = PB_BASE_STEP;
-}
-
 int nlc_setup(const nlc_params *p, nlc_state *s, double *y, char *msg, size_t msg_len)
 {
     int i;

@@ -27,7 +27,6 @@ typedef struct {
     double K1, K2;
 } nlc_state;
 
-void nlc_default_params(nlc_params *p);
 int nlc_setup(const nlc_params *p, nlc_state *s, double *y, char *msg, size_t msg_len);
 void nlc_step(const nlc_params *p, nlc_state *s, long long tick, const double *u, double *y);
 

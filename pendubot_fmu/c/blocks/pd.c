@@ -5,26 +5,6 @@
 #include "outer_design.h"
 #include "pendubot_model.h"
 
-void pd_default_params(pd_params *p)
-{
-    p->J1 = 0.22;
-    p->J2 = 0.019;
-    p->J = 0.0185;
-    p->g1 = 1.7;
-    p->g2 = 0.36;
-    p->b = 3.2;
-    p->gain_design = PD_GAIN_DESIGN_PLACE;
-    p->pole1 = -1.0;
-    p->pole2 = -1.5;
-    p->candidate = 5;
-    p->q11 = 10.0;
-    p->q12 = 0.0;
-    p->q22 = 10.0;
-    p->r = 1.0;
-    p->discretization = PD_DISCRETIZATION_AUTO;
-    p->period = PB_BASE_STEP;
-}
-
 int pd_setup(const pd_params *p, pd_state *s, double *y, char *msg, size_t msg_len)
 {
     int i;

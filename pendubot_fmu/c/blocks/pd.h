@@ -25,7 +25,6 @@ typedef struct {
     double K1, K2;
 } pd_state;
 
-void pd_default_params(pd_params *p);
 int pd_setup(const pd_params *p, pd_state *s, double *y, char *msg, size_t msg_len);
 void pd_step(const pd_params *p, pd_state *s, long long tick, const double *u, double *y);
 

@@ -1,34 +1,10 @@
 /* C twin of the plant block; mirrors pendubot_fmu/plant/plant.py and encoder.py operation by operation
- * (the dynamics: firmware/sim/plant.c; the noise: CPython's Mersenne Twister and random.gauss, pb_random.h). */
+ * (the dynamics: sim/plant.c, which the firmware compiles too; the noise: CPython's Mersenne Twister and
+ * random.gauss, pb_random.h). */
 #include "plant.h"
 
 #include "pb_random.h"
 #include "pendubot_model.h"
-
-void plant_default_params(plant_params *p)
-{
-    p->J1 = 0.22;
-    p->J2 = 0.019;
-    p->J = 0.0185;
-    p->g1 = 1.7;
-    p->g2 = 0.36;
-    p->b = 3.2;
-    p->b1 = 0.5;
-    p->c1 = 2.41;
-    p->c2 = 0.0;
-    p->phi0 = 0.0;
-    p->phid0 = 0.0;
-    p->psi0 = 0.0;
-    p->psid0 = 0.0;
-    p->substeps = 2;
-    p->saturation = 1;
-    p->u_max = 5.0;
-    p->dac_bits = 12;
-    p->encoder_bits = 14;
-    p->noise_std = 0.0;
-    p->seed = 0;
-    p->period = PB_BASE_STEP;
-}
 
 /* Plant._measure: the outputs for the current state and the applied voltage. */
 static void measure(const plant_params *p, plant_state *s, double volts, double *y)

@@ -1,5 +1,5 @@
-/* C twin of pendubot_fmu.plant.Plant: eq. 2.1 with stiction and RK4 sub-steps (the firmware's
- * firmware/sim/plant.c), actuator saturation, DAC, 14-bit encoders and Python's Gaussian measurement
+/* C twin of pendubot_fmu.plant.Plant: eq. 2.1 with stiction and RK4 sub-steps (sim/plant.c, which the
+ * rig firmware compiles too), actuator saturation, DAC, 14-bit encoders and Python's Gaussian measurement
  * noise. Block convention: docs/fmus.md, "C twins". */
 #ifndef PB_PLANT_H
 #define PB_PLANT_H
@@ -26,7 +26,6 @@ typedef struct {
     pb_random rng;            /* Python's random.Random(seed) of the measurement noise */
 } plant_state;
 
-void plant_default_params(plant_params *p);
 int plant_setup(const plant_params *p, plant_state *s, double *y, char *msg, size_t msg_len);
 void plant_step(const plant_params *p, plant_state *s, long long tick, const double *u, double *y);
 

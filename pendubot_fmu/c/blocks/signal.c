@@ -11,16 +11,6 @@
 #include "pb_design.h"
 #include "pendubot_model.h"
 
-void signal_default_params(signal_params *p)
-{
-    p->kind = SIGNAL_KIND_STEP;
-    p->start = 0.0;
-    p->duration = 0.0;
-    p->value = 0.0;
-    p->table[0] = '\0';
-    p->period = PB_BASE_STEP;
-}
-
 /* signals.value_at: the value of the last breakpoint at or before tick, 0 before the first. */
 static double value_at(const signal_state *s, long long tick)
 {

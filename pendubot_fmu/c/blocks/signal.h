@@ -27,7 +27,6 @@ typedef struct {
     long long n_ticks;
 } signal_state;
 
-void signal_default_params(signal_params *p);
 int signal_setup(const signal_params *p, signal_state *s, double *y, char *msg, size_t msg_len);
 void signal_step(const signal_params *p, signal_state *s, long long tick, const double *u, double *y);
 

@@ -1,24 +1,6 @@
 /* C twin of the simple swing-up; mirrors pendubot_fmu/controllers/swingup.py operation by operation. */
 #include "simple_swingup.h"
 
-void simple_swingup_default_params(simple_swingup_params *p)
-{
-    p->J1 = 0.22;
-    p->J2 = 0.019;
-    p->J = 0.0185;
-    p->g1 = 1.7;
-    p->g2 = 0.36;
-    p->b = 3.2;
-    p->margin = 0.03;
-    p->k_energy = 2e5;
-    p->pump_max = 300.0;
-    p->kp = 30.0;
-    p->kd = 6.0;
-    p->spin_psid = 5.0;
-    p->u_max = 5.0;
-    p->period = PB_BASE_STEP;
-}
-
 int simple_swingup_setup(const simple_swingup_params *p, simple_swingup_state *s, double *y, char *msg,
                          size_t msg_len)
 {

@@ -13,7 +13,6 @@ typedef struct {
 
 typedef swingup_state simple_swingup_state;
 
-void simple_swingup_default_params(simple_swingup_params *p);
 int simple_swingup_setup(const simple_swingup_params *p, simple_swingup_state *s, double *y, char *msg,
                          size_t msg_len);
 void simple_swingup_step(const simple_swingup_params *p, simple_swingup_state *s, long long tick, const double *u,

@@ -7,27 +7,6 @@
 /* SupervisorState */
 enum { CONFIGURE, WAIT_SAMPLE, FAST_MOVE, SLOW_MOVE, WAIT, IOFL_SWINGUP, BALANCE, SIMPLE_SWINGUP, STOPPED };
 
-void supervisor_default_params(supervisor_params *p)
-{
-    p->swingup = SUPERVISOR_SWINGUP_IOFL;
-    p->calibrate = 1;
-    p->wait_s = 3.0;
-    p->fast_speed = 3.0;
-    p->slow_speed = 0.5;
-    p->speed_kp = 2.0;
-    p->speed_ki = 10.0;
-    p->hold_kp = 20.0;
-    p->hold_kd = 1.0;
-    p->down_band = 0.3;
-    p->rest_speed = 0.05;
-    p->catch_phid = 2.5;
-    p->iofl_catch_phid = 2.5;
-    p->catch_psid = 3.0;
-    p->u_max = 5.0;
-    p->recover = 0;
-    p->period = PB_BASE_STEP;
-}
-
 int supervisor_setup(const supervisor_params *p, supervisor_state *s, double *y, char *msg, size_t msg_len)
 {
     if (pb_ticks_of(p->period, "period", 0, &s->n_ticks, msg, msg_len))

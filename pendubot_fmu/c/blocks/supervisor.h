@@ -22,7 +22,6 @@ typedef struct {
     double integral, hold_at, last_phid;
 } supervisor_state;
 
-void supervisor_default_params(supervisor_params *p);
 int supervisor_setup(const supervisor_params *p, supervisor_state *s, double *y, char *msg, size_t msg_len);
 void supervisor_step(const supervisor_params *p, supervisor_state *s, long long tick, const double *u, double *y);
 

@@ -22,7 +22,7 @@ typedef struct {
     double phi, phid, psi, psid;
 } eq21_state;
 
-/* The defaults of the Python plant block (Tables 2.1 and 5.1, c2 = 0, 2 sub-steps). */
+/* The defaults of the Python plant block (Tables 2.1 and 5.1, c2 = 0, 2 sub-steps; plant_defaults.h). */
 void eq21_default_params(eq21_params *p);
 
 /* Set one parameter or initial state by name (phi0 phid0 psi0 psid0 or a eq21_params field).

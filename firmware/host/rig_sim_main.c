@@ -34,10 +34,10 @@
 #include <unistd.h>
 
 #include "rig_core.h"
-#include "sim_rig.h"
+#include "sim_hal.h"
 
 typedef struct {
-    sim_rig sim;
+    sim_hal sim;
     int fd;            /* pty master or UDP socket */
     int slave;         /* pty slave kept open so that a closing master is no hang-up; -1 for UDP */
     int udp;
@@ -70,26 +70,26 @@ static uint32_t host_micros(void *ctx)
 static int host_read_encoders(void *ctx, int32_t *a, int32_t *b)
 {
     host_ctx *h = ctx;
-    sim_rig_advance(&h->sim, host_micros(ctx));
-    return sim_rig_read_encoders(&h->sim, a, b);
+    sim_hal_advance(&h->sim, host_micros(ctx));
+    return sim_hal_read_encoders(&h->sim, a, b);
 }
 
 static void host_write_dac(void *ctx, int16_t code)
 {
     host_ctx *h = ctx;
-    sim_rig_write_dac(&h->sim, code, host_micros(ctx));
+    sim_hal_write_dac(&h->sim, code, host_micros(ctx));
 }
 
 static void host_motor_enable(void *ctx, int on)
 {
     host_ctx *h = ctx;
-    sim_rig_motor_enable(&h->sim, on, host_micros(ctx));
+    sim_hal_motor_enable(&h->sim, on, host_micros(ctx));
 }
 
 static int host_rig_fault(void *ctx)
 {
     host_ctx *h = ctx;
-    return sim_rig_fault(&h->sim);
+    return sim_hal_fault(&h->sim);
 }
 
 static size_t host_read(void *ctx, uint8_t *buf, size_t max, uint64_t *peer)
@@ -130,7 +130,7 @@ static int from(int64_t at_us, int64_t t)
 static void host_write(void *ctx, const uint8_t *buf, size_t n)
 {
     host_ctx *h = ctx;
-    int64_t t = sim_rig_time_us(&h->sim);
+    int64_t t = sim_hal_time_us(&h->sim);
     uint8_t frame[RIG_MAX_FRAME];
     if (n > sizeof frame || buf[3] != RIG_TELEMETRY) {
         send_now(h, buf, n);
@@ -187,13 +187,13 @@ static int inject(host_ctx *h, const char *spec)
             break;
     switch (i) {
     case 0:
-        return sim_rig_set(&h->sim, "fault_at", when);
+        return sim_hal_set(&h->sim, "fault_at", when);
     case 1:
-        return sim_rig_set(&h->sim, "encoder_fault_at", when);
+        return sim_hal_set(&h->sim, "encoder_fault_at", when);
     case 2:
-        return (value != 0.0 && sim_rig_set(&h->sim, "glitch", value)) || sim_rig_set(&h->sim, "glitch_at", when);
+        return (value != 0.0 && sim_hal_set(&h->sim, "glitch", value)) || sim_hal_set(&h->sim, "glitch_at", when);
     case 3:
-        return sim_rig_set(&h->sim, "freeze_at", when);
+        return sim_hal_set(&h->sim, "freeze_at", when);
     case 4:
         h->drop_at_us = (int64_t)(when * 1e6);
         return 0;
@@ -297,7 +297,7 @@ int main(int argc, char **argv)
     char where[300];
     uint32_t start;
 
-    sim_rig_init(&h.sim);
+    sim_hal_init(&h.sim);
     h.drop_at_us = h.corrupt_at_us = h.delay_at_us = -1;
     for (i = 1; i < argc; i++) {
         const char *a = argv[i];
@@ -331,7 +331,7 @@ int main(int argc, char **argv)
             memcpy(name, v, (size_t)(eq - v));
             name[eq - v] = '\0';
             x = strtod(eq + 1, &end);
-            if (*end || end == eq + 1 || sim_rig_set(&h.sim, name, x) != 0)
+            if (*end || end == eq + 1 || sim_hal_set(&h.sim, name, x) != 0)
                 return fail("--set: unknown parameter or value out of range: ", v);
             i++;
         } else {
@@ -365,7 +365,7 @@ int main(int argc, char **argv)
         FD_SET(h.fd, &fds);
         if (select(h.fd + 1, &fds, NULL, NULL, &tv) < 0 && errno != EINTR)
             break;
-        sim_rig_advance(&h.sim, host_micros(NULL));
+        sim_hal_advance(&h.sim, host_micros(NULL));
         rig_poll(&rig);
         release_held(&h);
     }

@@ -6,8 +6,8 @@
  * Fault injection (plant time, from the first enable): the rig fault input, encoder read
  * failures, an encoder glitch (GetB jumps for 15 ms, as in the rig emulator) and frozen counts.
  */
-#ifndef SIM_RIG_H
-#define SIM_RIG_H
+#ifndef SIM_HAL_H
+#define SIM_HAL_H
 
 #include <stdint.h>
 
@@ -30,27 +30,27 @@ typedef struct {
     int32_t glitch;
     int64_t freeze_at_us;     /* counts frozen from then on; -1 never */
     int32_t frozen_a, frozen_b;
-} sim_rig;
+} sim_hal;
 
 #define SIM_GLITCH_US 15000
 
 /* Plant time (us since the first enable), -1 before it. */
-int64_t sim_rig_time_us(const sim_rig *s);
+int64_t sim_hal_time_us(const sim_hal *s);
 
-void sim_rig_init(sim_rig *s);
+void sim_hal_init(sim_hal *s);
 /* Set a plant parameter (see eq21_set) or a fault time: fault_at, encoder_fault_at,
  * glitch_at, freeze_at (s), or glitch (counts, default 2048 as the rig emulator's). 0 or -1. */
-int sim_rig_set(sim_rig *s, const char *name, double value);
+int sim_hal_set(sim_hal *s, const char *name, double value);
 /* Step the plant up to the HAL time now_us (5 ms steps since the first enable). */
-void sim_rig_advance(sim_rig *s, uint32_t now_us);
+void sim_hal_advance(sim_hal *s, uint32_t now_us);
 
-/* HAL pieces (ctx is a sim_rig*). */
-int sim_rig_read_encoders(sim_rig *s, int32_t *get_a, int32_t *get_b);
-void sim_rig_write_dac(sim_rig *s, int16_t code, uint32_t now_us);
-void sim_rig_motor_enable(sim_rig *s, int on, uint32_t now_us);
-int sim_rig_fault(const sim_rig *s);
+/* HAL pieces (ctx is a sim_hal*). */
+int sim_hal_read_encoders(sim_hal *s, int32_t *get_a, int32_t *get_b);
+void sim_hal_write_dac(sim_hal *s, int16_t code, uint32_t now_us);
+void sim_hal_motor_enable(sim_hal *s, int on, uint32_t now_us);
+int sim_hal_fault(const sim_hal *s);
 
 /* The voltage reaching the motor (V). */
-double sim_rig_volts(const sim_rig *s);
+double sim_hal_volts(const sim_hal *s);
 
 #endif

@@ -4,20 +4,22 @@
 #include <math.h>
 #include <string.h>
 
+#include "plant_defaults.h"
+
 #define TWO_PI (2.0 * 3.14159265358979323846)
 
 void eq21_default_params(eq21_params *p)
 {
-    p->J1 = 0.22;
-    p->J2 = 0.019;
-    p->J = 0.0185;
-    p->g1 = 1.7;
-    p->g2 = 0.36;
-    p->b = 3.2;
-    p->b1 = 0.5;
-    p->c1 = 2.41;
-    p->c2 = 0.0;
-    p->substeps = 2;
+    p->J1 = EQ21_DEFAULT_J1;
+    p->J2 = EQ21_DEFAULT_J2;
+    p->J = EQ21_DEFAULT_J;
+    p->g1 = EQ21_DEFAULT_g1;
+    p->g2 = EQ21_DEFAULT_g2;
+    p->b = EQ21_DEFAULT_b;
+    p->b1 = EQ21_DEFAULT_b1;
+    p->c1 = EQ21_DEFAULT_c1;
+    p->c2 = EQ21_DEFAULT_c2;
+    p->substeps = EQ21_DEFAULT_substeps;
 }
 
 int eq21_set(eq21_params *p, eq21_state *x0, const char *name, double value)

@@ -1,11 +1,11 @@
-/* The simulated rig; see sim_rig.h. */
-#include "sim_rig.h"
+/* The simulated rig; see sim_hal.h. */
+#include "sim_hal.h"
 
 #include <string.h>
 
 #define ENCODER_BITS 14
 
-void sim_rig_init(sim_rig *s)
+void sim_hal_init(sim_hal *s)
 {
     memset(s, 0, sizeof *s);
     eq21_default_params(&s->params);
@@ -18,7 +18,7 @@ void sim_rig_init(sim_rig *s)
     plant_encoder_counts(&s->x, ENCODER_BITS, &s->get_a, &s->get_b);
 }
 
-int sim_rig_set(sim_rig *s, const char *name, double value)
+int sim_hal_set(sim_hal *s, const char *name, double value)
 {
     static const char *const times[] = {"fault_at", "encoder_fault_at", "glitch_at", "freeze_at"};
     int64_t *fields[4];
@@ -47,23 +47,23 @@ int sim_rig_set(sim_rig *s, const char *name, double value)
     return rc;
 }
 
-double sim_rig_volts(const sim_rig *s)
+double sim_hal_volts(const sim_hal *s)
 {
     return s->enabled ? s->dac * 5.0 / 2048 : 0.0;
 }
 
-void sim_rig_advance(sim_rig *s, uint32_t now_us)
+void sim_hal_advance(sim_hal *s, uint32_t now_us)
 {
     if (!s->started)
         return;
     while ((uint32_t)(now_us - s->t0_us) >= (s->steps + 1u) * SIM_STEP_US) {
-        eq21_step(&s->params, &s->x, sim_rig_volts(s), 0.0, SIM_STEP_US * 1e-6);
+        eq21_step(&s->params, &s->x, sim_hal_volts(s), 0.0, SIM_STEP_US * 1e-6);
         s->steps++;
         plant_encoder_counts(&s->x, ENCODER_BITS, &s->get_a, &s->get_b);
     }
 }
 
-int64_t sim_rig_time_us(const sim_rig *s)
+int64_t sim_hal_time_us(const sim_hal *s)
 {
     return s->started ? (int64_t)s->steps * SIM_STEP_US : -1;
 }
@@ -73,9 +73,9 @@ static int from(int64_t at_us, int64_t t)
     return at_us >= 0 && t >= at_us;
 }
 
-int sim_rig_read_encoders(sim_rig *s, int32_t *get_a, int32_t *get_b)
+int sim_hal_read_encoders(sim_hal *s, int32_t *get_a, int32_t *get_b)
 {
-    int64_t t = sim_rig_time_us(s);
+    int64_t t = sim_hal_time_us(s);
     int32_t a = s->get_a, b = s->get_b;
     if (from(s->encoder_fault_at_us, t))
         return -1;
@@ -94,15 +94,15 @@ int sim_rig_read_encoders(sim_rig *s, int32_t *get_a, int32_t *get_b)
     return 0;
 }
 
-void sim_rig_write_dac(sim_rig *s, int16_t code, uint32_t now_us)
+void sim_hal_write_dac(sim_hal *s, int16_t code, uint32_t now_us)
 {
-    sim_rig_advance(s, now_us); /* the old voltage held up to now */
+    sim_hal_advance(s, now_us); /* the old voltage held up to now */
     s->dac = code;
 }
 
-void sim_rig_motor_enable(sim_rig *s, int on, uint32_t now_us)
+void sim_hal_motor_enable(sim_hal *s, int on, uint32_t now_us)
 {
-    sim_rig_advance(s, now_us);
+    sim_hal_advance(s, now_us);
     if (on && !s->started) {
         s->started = 1;
         s->t0_us = now_us;
@@ -110,7 +110,7 @@ void sim_rig_motor_enable(sim_rig *s, int on, uint32_t now_us)
     s->enabled = on;
 }
 
-int sim_rig_fault(const sim_rig *s)
+int sim_hal_fault(const sim_hal *s)
 {
-    return from(s->fault_at_us, sim_rig_time_us(s));
+    return from(s->fault_at_us, sim_hal_time_us(s));
 }
