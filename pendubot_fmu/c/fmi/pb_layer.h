@@ -3,8 +3,11 @@
  * variable table of a block, the instance core (parameters, state, inputs, outputs, time: the FMU
  * state, a plain struct), the parameter checks of pendubot_fmu.blocks.Var / Block, the step checks
  * of pendubot_fmu.fmi.slave.BlockSlave (one communication step = k periods on the 5 ms grid, finite
- * inputs) and the block calls. A generated adapter (pendubot_fmu/fmi/cbuild.py) defines the block
- * macros, includes pb_vars.h and the table, then includes this file and one of the layers (headers with definitions: one translation unit per FMU).
+ * inputs), the block calls, and the instance of either version (pb_instance: the phases, the argument
+ * and value-reference checks of every getter and setter, the FMU-state slots, logging), so that each
+ * API file only maps its functions onto these. A generated adapter (pendubot_fmu/fmi/cbuild.py) defines
+ * the block macros, includes pb_vars.h and the table, then includes this file and one of the layers
+ * (headers with definitions: one translation unit per FMU).
  *
  * Required before inclusion: PB_TYPE_NAME, PB_TOKEN, PB_PARAMS, PB_STATE, PB_DEFAULT, PB_SETUP,
  * PB_STEP, PB_N_VARS, PB_N_PARAMS, PB_N_INPUTS, PB_N_OUTPUTS, PB_PERIOD_FIELD, and the table
@@ -14,6 +17,7 @@
 #define PB_LAYER_H
 
 #include <math.h>
+#include <stdarg.h>
 #include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -271,6 +275,351 @@ static int pb_deserialise(const char *in, size_t n, pb_core *c, char *msg, size_
     }
     memcpy(c, in + sizeof h, sizeof *c);
     return 0;
+}
+
+/* Status codes of both versions (fmi2Status and fmi3Status give them the same values; the API files check). */
+#define PB_OK 0
+#define PB_WARNING 1
+#define PB_ERROR 3
+
+typedef struct pb_instance pb_instance;
+
+/* What differs between the versions besides the signatures: the names in messages and the logger. */
+typedef struct {
+    const char *prefix;                 /* "fmi2" / "fmi3": the functions' prefix */
+    const char *state_word;             /* "FMUstate" / "FMUState" */
+    const char *const *type_names;      /* the names of PB_REAL, PB_INTEGER, PB_BOOLEAN, PB_STRING */
+    int time_vr;                        /* value reference PB_N_VARS is the independent variable time (Real, get only) */
+    void (*log)(pb_instance *m, int status, const char *category, const char *text);
+} pb_api;
+
+/* An instance of either version: the core, PB_STATE_SLOTS FMU-state slots (no heap after instantiation), the log. */
+struct pb_instance {
+    pb_core core;
+    pb_core slots[PB_STATE_SLOTS];
+    int slot_used[PB_STATE_SLOTS];
+    const pb_api *api;
+    char name[128];
+    char resources[1024];
+    int logging_on;
+    char msg[512];
+};
+
+static void pb_log(pb_instance *m, int status, const char *text)
+{
+    if (m->logging_on || status >= PB_WARNING)
+        m->api->log(m, status, status >= PB_WARNING ? "logStatusError" : "logAll", text);
+}
+
+/* Log one error line; with latch the instance accepts only Reset and FreeInstance (and the getters) afterwards. */
+static int pb_error(pb_instance *m, int latch, const char *fmt, ...)
+{
+    va_list args;
+    va_start(args, fmt);
+    vsnprintf(m->msg, sizeof m->msg, fmt, args);
+    va_end(args);
+    pb_log(m, PB_ERROR, m->msg);
+    if (latch)
+        m->core.phase = PB_FAILED;
+    return PB_ERROR;
+}
+
+/* A fresh instance in m (zeroed by the caller's allocation): name, resources, logging, the core. */
+static void pb_instantiate(pb_instance *m, const pb_api *api, const char *name, const char *resources, int logging_on)
+{
+    m->api = api;
+    strncpy(m->name, name ? name : "?", sizeof m->name - 1);
+    if (resources)
+        strncpy(m->resources, resources, sizeof m->resources - 1);
+    m->logging_on = logging_on;
+    pb_reset_core(&m->core);
+    snprintf(m->msg, sizeof m->msg, "%s: instantiated (resources: %s)", PB_TYPE_NAME,
+             m->resources[0] ? m->resources : "none given");
+    pb_log(m, PB_OK, m->msg);
+}
+
+static int pb_unsupported(pb_instance *m, const char *call, const char *why)
+{
+    return m ? pb_error(m, 0, "%s: %s is not supported (%s)", PB_TYPE_NAME, call, why) : PB_ERROR;
+}
+
+static int pb_set_debug_logging(pb_instance *m, int logging_on, size_t n, const char *const categories[])
+{
+    size_t i;
+    for (i = 0; i < n; i++)
+        if (!categories[i] || (strcmp(categories[i], "logStatusError") != 0 && strcmp(categories[i], "logAll") != 0))
+            return pb_error(m, 0, "%s: unknown log category '%s' (known: logStatusError, logAll)", PB_TYPE_NAME,
+                            categories[i] ? categories[i] : "NULL");
+    m->logging_on = logging_on;
+    return PB_OK;
+}
+
+static int pb_refuse_failed(pb_instance *m, const char *call)
+{
+    if (m->core.phase != PB_FAILED)
+        return PB_OK;
+    return pb_error(m, 0, "%s: %s refused after an earlier error (only %sReset and %sFreeInstance are allowed)",
+                    PB_TYPE_NAME, call, m->api->prefix, m->api->prefix);
+}
+
+/* call is allowed only in phase; 0 or the error (logged, latched). */
+static int pb_require_phase(pb_instance *m, const char *call, int phase)
+{
+    if (pb_refuse_failed(m, call))
+        return PB_ERROR;
+    if (m->core.phase != phase)
+        return pb_error(m, 1, "%s: %s is not allowed %s", PB_TYPE_NAME, call, PB_PHASE_TEXT[m->core.phase]);
+    return PB_OK;
+}
+
+static int pb_enter_initialisation(pb_instance *m, const char *call)
+{
+    if (pb_require_phase(m, call, PB_INSTANTIATED))
+        return PB_ERROR;
+    m->core.phase = PB_INITIALISING;
+    return PB_OK;
+}
+
+static int pb_exit_initialisation(pb_instance *m, const char *call)
+{
+    char text[400];
+    if (pb_require_phase(m, call, PB_INITIALISING))
+        return PB_ERROR;
+    if (pb_initialise(&m->core, text, sizeof text) || pb_check_inputs(&m->core, text, sizeof text))
+        return pb_error(m, 1, "%s failed: %s", call, text);
+    m->core.phase = PB_STEPPING;
+    return PB_OK;
+}
+
+static int pb_terminate(pb_instance *m, const char *call)
+{
+    if (pb_refuse_failed(m, call))
+        return PB_ERROR;
+    if (m->core.phase == PB_TERMINATED)
+        return pb_error(m, 1, "%s: %s is not allowed %s", PB_TYPE_NAME, call, PB_PHASE_TEXT[m->core.phase]);
+    m->core.phase = PB_TERMINATED;
+    return PB_OK;
+}
+
+static int pb_step(pb_instance *m, const char *call, double t, double h)
+{
+    char text[400];
+    if (pb_refuse_failed(m, call))
+        return PB_ERROR;
+    if (pb_do_step(&m->core, t, h, text, sizeof text))
+        return pb_error(m, 1, "%s failed: %s", call, text);
+    return PB_OK;
+}
+
+/* Getters and setters: value reference = index in PB_VARS. */
+static int pb_check_vr(pb_instance *m, const char *call, unsigned vr, int type)
+{
+    if (vr >= PB_N_VARS || PB_VARS[vr].type != type)
+        return pb_error(m, 1, "%s: %s: value reference %u is not a%s %s variable", PB_TYPE_NAME, call, vr,
+                        type == PB_INTEGER ? "n" : "", m->api->type_names[type]);
+    return PB_OK;
+}
+
+static int pb_check_set(pb_instance *m, const char *call, unsigned vr, int type)
+{
+    const pb_var *v;
+    if (pb_refuse_failed(m, call) || pb_check_vr(m, call, vr, type))
+        return PB_ERROR;
+    v = &PB_VARS[vr];
+    if (v->causality == PB_OUTPUT)
+        return pb_error(m, 1, "%s: %s: '%s' is an output", PB_TYPE_NAME, call, v->name);
+    if (v->causality == PB_PARAMETER && m->core.phase != PB_INSTANTIATED && m->core.phase != PB_INITIALISING)
+        return pb_error(m, 1, "%s: %s: parameter '%s' is fixed after initialisation", PB_TYPE_NAME, call, v->name);
+    if (m->core.phase == PB_TERMINATED)
+        return pb_error(m, 1, "%s: %s after %sTerminate", PB_TYPE_NAME, call, m->api->prefix);
+    return PB_OK;
+}
+
+/* The value of a Real, Integer or Boolean variable (and of time, where the version has it) as a double. */
+static int pb_get(pb_instance *m, const char *call, unsigned vr, int type, double *x)
+{
+    if (m->api->time_vr && type == PB_REAL && vr == PB_N_VARS) {  /* where the last step ended */
+        *x = m->core.next_tick < 0 ? 0.0 : (double)m->core.next_tick / 200.0;
+        return PB_OK;
+    }
+    if (pb_check_vr(m, call, vr, type))
+        return PB_ERROR;
+    *x = pb_value(&m->core, &PB_VARS[vr]);
+    return PB_OK;
+}
+
+static int pb_set(pb_instance *m, const char *call, unsigned vr, int type, double x)
+{
+    const pb_var *v;
+    if (pb_check_set(m, call, vr, type))
+        return PB_ERROR;
+    v = &PB_VARS[vr];
+    if (v->causality == PB_INPUT)
+        m->core.u[v->offset] = x;
+    else if (v->type == PB_REAL)
+        *pb_real_field(&m->core, v) = x;
+    else
+        *pb_int_field(&m->core, v) = (int)x;
+    return PB_OK;
+}
+
+static int pb_get_text(pb_instance *m, const char *call, unsigned vr, const char **text)
+{
+    if (pb_check_vr(m, call, vr, PB_STRING))
+        return PB_ERROR;
+    *text = pb_string_value(&m->core, &PB_VARS[vr]);
+    return PB_OK;
+}
+
+static int pb_set_text(pb_instance *m, const char *call, unsigned vr, const char *text)
+{
+    char why[300];
+    if (pb_check_set(m, call, vr, PB_STRING))
+        return PB_ERROR;
+    if (pb_set_string(&m->core, &PB_VARS[vr], text, why, sizeof why))
+        return pb_error(m, 1, "%s", why);
+    return PB_OK;
+}
+
+/* The body of a typed getter / setter of either version: n scalars, Boolean as 0/1. */
+#define PB_GET_EACH(m, call, vr, n, type, values, ctype)                                                          \
+    do {                                                                                                         \
+        size_t i_;                                                                                               \
+        double x_;                                                                                               \
+        for (i_ = 0; i_ < (n); i_++) {                                                                           \
+            if (pb_get((m), (call), (vr)[i_], (type), &x_))                                                      \
+                return PB_ERROR;                                                                                 \
+            (values)[i_] = (type) == PB_BOOLEAN ? (ctype)(x_ != 0.0) : (ctype)x_;                               \
+        }                                                                                                        \
+        return PB_OK;                                                                                            \
+    } while (0)
+
+#define PB_SET_EACH(m, call, vr, n, type, values)                                                                 \
+    do {                                                                                                         \
+        size_t i_;                                                                                               \
+        for (i_ = 0; i_ < (n); i_++)                                                                             \
+            if (pb_set((m), (call), (vr)[i_], (type), (type) == PB_BOOLEAN ? ((values)[i_] ? 1.0 : 0.0)          \
+                                                                            : (double)(values)[i_]))             \
+                return PB_ERROR;                                                                                 \
+        return PB_OK;                                                                                            \
+    } while (0)
+
+#define PB_GET_TEXT_EACH(m, call, vr, n, values)                                                                  \
+    do {                                                                                                         \
+        size_t i_;                                                                                               \
+        for (i_ = 0; i_ < (n); i_++)                                                                             \
+            if (pb_get_text((m), (call), (vr)[i_], &(values)[i_]))                                               \
+                return PB_ERROR;                                                                                 \
+        return PB_OK;                                                                                            \
+    } while (0)
+
+#define PB_SET_TEXT_EACH(m, call, vr, n, values)                                                                  \
+    do {                                                                                                         \
+        size_t i_;                                                                                               \
+        for (i_ = 0; i_ < (n); i_++)                                                                             \
+            if (pb_set_text((m), (call), (vr)[i_], (values)[i_]))                                                \
+                return PB_ERROR;                                                                                 \
+        return PB_OK;                                                                                            \
+    } while (0)
+
+/* FMU states: the slots of the instance; a state handle is the address of a slot in use. */
+static int pb_slot(const pb_instance *m, const void *state)
+{
+    int k;
+    for (k = 0; k < PB_STATE_SLOTS; k++)
+        if (state == (const void *)&m->slots[k] && m->slot_used[k])
+            return k;
+    return -1;
+}
+
+static int pb_free_slot(const pb_instance *m)
+{
+    int k;
+    for (k = 0; k < PB_STATE_SLOTS && m->slot_used[k]; k++)
+        ;
+    return k;
+}
+
+static int pb_not_a_state(pb_instance *m, const char *call)
+{
+    return pb_error(m, 0, "%s: %s: not an FMU state of this instance", PB_TYPE_NAME, call);
+}
+
+/* Get the FMU state into *state (the slot it names, when it is one of this instance's, else a free one). */
+static int pb_get_state(pb_instance *m, const char *call, void **state)
+{
+    int k;
+    if (pb_refuse_failed(m, call))
+        return PB_ERROR;
+    k = pb_slot(m, *state);
+    if (k < 0)
+        k = pb_free_slot(m);
+    if (k == PB_STATE_SLOTS)
+        return pb_error(m, 0, "%s: %s: all %d FMU state slots are in use (free one with %sFree%s)", PB_TYPE_NAME, call,
+                        PB_STATE_SLOTS, m->api->prefix, m->api->state_word);
+    m->slots[k] = m->core;
+    m->slot_used[k] = 1;
+    *state = &m->slots[k];
+    return PB_OK;
+}
+
+static int pb_set_state(pb_instance *m, const char *call, const void *state)
+{
+    int k = pb_slot(m, state);
+    if (k < 0)
+        return pb_not_a_state(m, call);
+    m->core = m->slots[k];
+    return PB_OK;
+}
+
+static int pb_free_state(pb_instance *m, const char *call, void **state)
+{
+    int k;
+    if (!state || !*state)
+        return PB_OK;
+    k = pb_slot(m, *state);
+    if (k < 0)
+        return pb_not_a_state(m, call);
+    m->slot_used[k] = 0;
+    *state = NULL;
+    return PB_OK;
+}
+
+static int pb_state_size(pb_instance *m, const char *call, const void *state, size_t *size)
+{
+    if (pb_slot(m, state) < 0)
+        return pb_not_a_state(m, call);
+    *size = PB_SERIAL_SIZE;
+    return PB_OK;
+}
+
+static int pb_serialise_state(pb_instance *m, const char *call, const void *state, char *out, size_t size)
+{
+    int k = pb_slot(m, state);
+    if (k < 0)
+        return pb_not_a_state(m, call);
+    if (size < PB_SERIAL_SIZE)
+        return pb_error(m, 0, "%s: %s: buffer of %lu bytes, needs %lu", PB_TYPE_NAME, call, (unsigned long)size,
+                        (unsigned long)PB_SERIAL_SIZE);
+    pb_serialise(&m->slots[k], out);
+    return PB_OK;
+}
+
+static int pb_deserialise_state(pb_instance *m, const char *call, const char *in, size_t size, void **state)
+{
+    int k;
+    pb_core core;
+    if (pb_deserialise(in, size, &core, m->msg, sizeof m->msg)) {
+        pb_log(m, PB_ERROR, m->msg);
+        return PB_ERROR;
+    }
+    k = pb_free_slot(m);
+    if (k == PB_STATE_SLOTS)
+        return pb_error(m, 0, "%s: %s: all %d FMU state slots are in use", PB_TYPE_NAME, call, PB_STATE_SLOTS);
+    m->slots[k] = core;
+    m->slot_used[k] = 1;
+    *state = &m->slots[k];
+    return PB_OK;
 }
 
 #endif
