@@ -43,7 +43,7 @@ SCENARIOS = Path(__file__).resolve().parents[1] / "cosim" / "scenarios"
 #: (default AVX-512, avx2, sse4, pinned):
 LQR_RTOL = 5e-13  # lqr gains: worst 5.2e-14 (avx2)
 LQR4_RTOL = 1e-11  # lqr4 gains: worst 1.33e-12 (avx2)
-MPC_RTOL = 5e-15  # mpc P, and H, F through it: worst 7.8e-16 (F; the same under every setting)
+MPC_RTOL = 2e-14  # mpc P, and H, F through it: worst 2.0e-15 (P and F with candidate 1, default setting)
 #: H, F from an explicit P: the same sums of 2 x 2 products, NumPy's through BLAS (rounded with or without
 #: fused multiply-adds, by the CPU's kernel), the twin's rounded as written: worst 2.2e-16.
 PRODUCT_RTOL = 2e-15
@@ -268,6 +268,7 @@ def test_lqr4_linearisation_bit_identical(lib):
 
 MPC_CASES = [
     ("mpc1", {}),
+    ("mpc1", {"candidate": 1}),
     ("mpc1", {"period": 0.025, "horizon": 0.5, "max_iter": 175}),
     ("mpc1", {"integrator": "rk4"}),
     ("mpc1", {"period": 0.2, "candidate": 8, "delay": 1}),
