@@ -324,8 +324,22 @@ def _start(var: Var) -> str:
     return _fmi_number(var, var.default)
 
 
-def _units_logs_experiment(root: Element, layout: list[tuple[Var, str]], period: float, fmi_version: str) -> None:
-    """``UnitDefinitions`` (FMI 3.0: with the time's ``s``), ``LogCategories`` and ``DefaultExperiment``."""
+def _description_root(type_name: str, fmi_version: str) -> tuple[type[Block], list[tuple[Var, str]], Element]:
+    """The block class, its variable layout and the ``fmiModelDescription`` element of either version (FMI 2.0:
+    ``guid``; FMI 3.0: ``instantiationToken``, both :func:`token`)."""
+    cls: type[Block] = BLOCKS[type_name]
+    key = "guid" if fmi_version == "2.0" else "instantiationToken"
+    attrs = {"fmiVersion": fmi_version, "modelName": cls.model_name, key: token(type_name), "description": cls.description}
+    attrs.update(generationTool="pendubot-fmu (C twin)", variableNamingConvention="structured")
+    if fmi_version == "2.0":
+        attrs["numberOfEventIndicators"] = "0"
+    return cls, variable_layout(cls), Element("fmiModelDescription", attrs)
+
+
+def _units_logs_experiment(root: Element, cls: type[Block], layout: list[tuple[Var, str]], fmi_version: str) -> None:
+    """``UnitDefinitions`` (FMI 3.0: with the time's ``s``), ``LogCategories`` and ``DefaultExperiment`` (step:
+    the default period)."""
+    period = next(v for v in cls.all_parameters() if v.name == "period").default
     units = {var.unit for var, _ in layout if var.type is float and var.unit} | ({"s"} if fmi_version == "3.0" else set())
     if units:
         unit_defs = SubElement(root, "UnitDefinitions")
@@ -370,19 +384,7 @@ def _variables(root: Element, layout: list[tuple[Var, str]], fmi_version: str) -
 
 def model_description(type_name: str) -> str:
     """``modelDescription.xml`` of the C FMU of ``type_name`` from the block's declarations (FMI 2.0)."""
-    cls: type[Block] = BLOCKS[type_name]
-    layout = variable_layout(cls)
-    period = next(v for v in cls.all_parameters() if v.name == "period").default
-    root = Element(
-        "fmiModelDescription",
-        fmiVersion="2.0",
-        modelName=cls.model_name,
-        guid=token(type_name),
-        description=cls.description,
-        generationTool="pendubot-fmu (C twin)",
-        variableNamingConvention="structured",
-        numberOfEventIndicators="0",
-    )
+    cls, layout, root = _description_root(type_name, "2.0")
     cs = SubElement(
         root,
         "CoSimulation",
@@ -401,7 +403,7 @@ def model_description(type_name: str) -> str:
     files = SubElement(cs, "SourceFiles")
     for unit in compiled_sources(type_name):
         SubElement(files, "File", name=unit)
-    _units_logs_experiment(root, layout, period, "2.0")
+    _units_logs_experiment(root, cls, layout, "2.0")
     _variables(root, layout, "2.0")
     structure = SubElement(root, "ModelStructure")
     inputs = [str(i + 1) for i, (_, c) in enumerate(layout) if c == "input"]
@@ -424,18 +426,7 @@ def model_description3(type_name: str) -> str:
     """``modelDescription.xml`` of the FMI 3.0 C FMU of ``type_name``: the same variables as the FMI 2.0 one
     (:func:`model_description`) in FMI 3.0's types (Float64, Int32, Boolean, String), and the independent
     variable ``time`` (value reference: the number of block variables)."""
-    cls: type[Block] = BLOCKS[type_name]
-    layout = variable_layout(cls)
-    period = next(v for v in cls.all_parameters() if v.name == "period").default
-    root = Element(
-        "fmiModelDescription",
-        fmiVersion="3.0",
-        modelName=cls.model_name,
-        instantiationToken=token(type_name),
-        description=cls.description,
-        generationTool="pendubot-fmu (C twin)",
-        variableNamingConvention="structured",
-    )
+    cls, layout, root = _description_root(type_name, "3.0")
     SubElement(
         root,
         "CoSimulation",
@@ -455,7 +446,7 @@ def model_description3(type_name: str) -> str:
         hasEventMode="false",
         providesEvaluateDiscreteStates="false",
     )
-    _units_logs_experiment(root, layout, period, "3.0")
+    _units_logs_experiment(root, cls, layout, "3.0")
     variables = _variables(root, layout, "3.0")
     SubElement(
         variables,
