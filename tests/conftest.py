@@ -153,6 +153,7 @@ def pytest_terminal_summary(terminalreporter):
 
 #: The modules whose verdicts rest on closed-loop runs, so on the last bits of the arithmetic: the
 #: ``numerics`` tier, which ``make test`` runs again as on other CPUs (tests/numerics_variants.py).
+#: The reference guard (test_reference_csv.py) runs in a pinned child whose numerics no setting changes.
 NUMERICS_MODULES = frozenset(
     {
         "test_closed_loop.py",
@@ -161,7 +162,6 @@ NUMERICS_MODULES = frozenset(
         "test_mpc_report.py",
         "test_swingup.py",
         "test_fullstate.py",
-        "test_reference_csv.py",
         "test_c_blocks.py",
         "test_cfmu.py",
     }

@@ -1,11 +1,20 @@
 """Every shipped scenario gives the recorded CSV, bit for bit, on any x86-64 CPU: the refactoring guard.
 
 For every shipped scenario, capped at :data:`CAP` seconds, in both modes with the default ordering
-(and in-process with the jacobi ordering where the scenario allows it), ``sha256.json`` holds the
+and in-process with the jacobi ordering where the scenario allows it, ``sha256.json`` holds the
 SHA-256 of the whole CSV (both modes give the same CSV for every scenario: the FMU path is the
 in-process path bit for bit) and ``<scenario>.csv.gz`` every :data:`STRIDE`-th row of it (all
 columns, for a readable difference). A change that alters any result by one bit is noticed, and the
 first differing kept row is named.
+
+The guard runs every scenario in-process, under both orderings, against the recorded hashes. It runs
+FMU mode on :data:`FMU_NAMES` only, one scenario per feature of the FMU path
+(:func:`scenario_cover.covering`: every block, every parameter a scenario sets, every period,
+sub-sampling, delay, disturbance kind and the loss-of-control stop), against the recorded FMU hash,
+which equals the in-process one for every scenario (:func:`test_recorded_fmu_hashes_are_the_inprocess_ones`;
+recording runs both modes for every scenario). Where FMU mode could differ from in-process is the FMI
+boundary, and every feature of it that the other scenarios use is run here; the rest of an FMU run is
+the in-process run, which every scenario checks.
 
 The cases run in a child interpreter with the pinned numerics of :mod:`pinned_numerics` (OpenBLAS's
 SSE3 kernels, numpy without its SIMD dispatch, libm without its FMA variants), so the bits do not
@@ -29,6 +38,7 @@ from pathlib import Path
 
 import pytest
 from pinned_numerics import PinnedWorker, digest, fingerprint, fingerprint_difference, pinned_env
+from scenario_cover import covering, features, shipped
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "cosim" / "scenarios"
@@ -39,6 +49,8 @@ CAP = 10.0
 STRIDE = 20
 MODES = ("inprocess", "fmu")
 NAMES = sorted(p.stem for p in SCENARIOS.glob("*.toml"))
+#: The scenarios run in FMU mode: one per feature of the FMU path (module docstring).
+FMU_NAMES = covering(NAMES, "gauss-seidel")
 
 
 def _recorded_fingerprint() -> dict:
@@ -51,7 +63,8 @@ def _recorded_fingerprint() -> dict:
 
 _DIFFERENCE = fingerprint_difference(_recorded_fingerprint(), fingerprint())
 
-pytestmark = pytest.mark.skipif(
+#: The mark of the cases compared with the recorded hashes (the data and coverage tests run everywhere).
+pinned_environment = pytest.mark.skipif(
     bool(_DIFFERENCE),
     reason=f"the references are bit for bit for the environment of tests/data/reference/numerics.json; here: {_DIFFERENCE}",
 )
@@ -78,9 +91,7 @@ def run_csv(tmp: Path, name: str, mode: str, fmu_dir: Path | None, ordering: str
 
 def jacobi_names() -> list[str]:
     """The shipped scenarios that the jacobi ordering runs (no node with ``delay = 1``)."""
-    from cosim.scenario import load_scenario
-
-    return [n for n in NAMES if not any(node.delay for node in load_scenario(SCENARIOS / f"{n}.toml").nodes.values())]
+    return [n for n in NAMES if not any(node.delay for node in shipped(n).nodes.values())]
 
 
 def kept_rows(text: str) -> list[str]:
@@ -110,17 +121,52 @@ def check_case(pinned: PinnedWorker, name: str, mode: str, ordering: str = "gaus
     pytest.fail(f"{key}: the CSV differs from the reference ({len(got['kept'])} kept rows now, {len(reference)} in the reference)")
 
 
+@pinned_environment
 @pytest.mark.slow
-@pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("name", NAMES)
-def test_same_csv_as_recorded(name, mode, pinned):
-    check_case(pinned, name, mode)
+def test_same_csv_as_recorded(name, pinned):
+    check_case(pinned, name, "inprocess")
 
 
+@pinned_environment
 @pytest.mark.slow
 @pytest.mark.parametrize("name", jacobi_names())
 def test_same_csv_as_recorded_jacobi(name, pinned):
     check_case(pinned, name, "inprocess", "jacobi")
+
+
+@pinned_environment
+@pytest.mark.slow
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_same_csv_as_recorded_through_the_fmus(name, pinned):
+    check_case(pinned, name, "fmu")
+
+
+def test_recorded_fmu_hashes_are_the_inprocess_ones():
+    """Recording runs both modes of every scenario: FMU mode gave the in-process CSV for each."""
+    hashes = json.loads((DATA / "sha256.json").read_text())
+    assert {n: hashes[f"{n}.fmu"] for n in NAMES} == {n: hashes[f"{n}.inprocess"] for n in NAMES}
+
+
+def test_the_pinned_child_computes_alike_in_every_numerics_setting():
+    """The child's environment is the same whatever numerics setting the suite runs in (every numerics
+    variable is replaced by the pin), so one run of the guard stands for every setting of
+    tests/numerics_variants.py, and the guard is not in the ``numerics`` tier."""
+    from numerics_variants import SETTINGS, variant_env
+
+    here = pinned_env()
+    assert [name for name in SETTINGS if pinned_env(variant_env(name)) != here] == []
+
+
+def test_the_fmu_cases_cover_every_feature_of_the_fmu_path():
+    """FMU_NAMES exercise every feature of the FMU path that any shipped scenario has, and are fewer."""
+    every = {name: features(shipped(name), "gauss-seidel") for name in NAMES}
+    covered = set().union(*(every[name] for name in FMU_NAMES))
+    assert {f for name in NAMES for f in every[name] if f not in covered} == set()
+    assert len(FMU_NAMES) < len(NAMES)
+    nlc_25ms = every["nlc_25ms"]
+    assert {("block", "nlc"), ("parameter", "nlc", "pole1"), ("period", 5), ("sub-sampled", "nlc"), ("delay", "nlc")} <= nlc_25ms
+    assert ("disturbance", "pulse") in nlc_25ms and ("loses control", "gauss-seidel") in every["arm_bound_nlc"]
 
 
 def serve() -> None:
