@@ -10,6 +10,7 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pytest
 from conftest import SCENARIOS, derived_scenario, lock_constraints, read_columns
+from scenario_cover import covering
 
 from cosim.libcosim import run_libcosim
 from cosim.master import run
@@ -89,18 +90,19 @@ def test_every_shipped_scenario_exports_a_valid_ssp(path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(p.stem for p in SCENARIOS.glob("*.toml")))
-def test_every_shipped_scenario_runs_in_libcosim_as_in_the_fmpy_master(tmp_path, fmu_dir, name):
-    """Disturbances as signal-source FMUs, delays, sub-sampling, MPCs: libcosim and the fmpy master in
-    jacobi ordering give the same rows (measured: identical to the last bit), up to 10 s of each scenario."""
+@pytest.mark.parametrize("name", covering(sorted(p.stem for p in SCENARIOS.glob("*.toml")), "jacobi"))
+def test_libcosim_runs_the_scenarios_as_the_jacobi_master(tmp_path, fmu_dir, name):
+    """libcosim gives the CSV of the master's in-process jacobi run, bit for bit, up to 10 s of each shipped
+    scenario of one per feature of the FMU path (tests/scenario_cover.py: every block, parameter, period,
+    sub-sampling, delay, disturbance kind, and the stop of a scenario that loses control under jacobi).
+    The in-process jacobi run is the fmpy master's in FMU mode (the FMU path is the in-process path,
+    tests/test_reference_csv.py), and of every scenario the recorded one (the same module)."""
     scenario = load_scenario(derived_scenario(tmp_path, name, name, ""))
     scenario.n_ticks = min(scenario.n_ticks, 2000)
-    ours = run(scenario, "fmu", tmp_path / "fmpy", fmu_dir, plot=False, progress=False, ordering="jacobi")
+    ours = run(scenario, "inprocess", tmp_path / "inprocess", plot=False, progress=False, ordering="jacobi")
     theirs = run_libcosim(scenario, tmp_path / "libcosim", fmu_dir, plot=False)
     assert (ours.ok, ours.message, ours.rows) == (theirs.ok, theirs.message, theirs.rows)
-    a, b = read_columns(ours.csv_path), read_columns(theirs.csv_path)
-    assert list(a) == list(b)
-    assert max(np.max(np.abs(a[k] - b[k])) for k in a) <= 1e-12
+    assert theirs.csv_path.read_text() == ours.csv_path.read_text()
 
 
 def _rewrite(src: Path, dst: Path, drop=None, edit=None):
