@@ -96,7 +96,7 @@ def test_libcosim_runs_the_scenarios_as_the_jacobi_master(tmp_path, fmu_dir, nam
     scenario of one per feature of the FMU path (tests/scenario_cover.py: every block, parameter, period,
     sub-sampling, delay, disturbance kind, and the stop of a scenario that loses control under jacobi).
     The in-process jacobi run is the fmpy master's in FMU mode (the FMU path is the in-process path,
-    tests/test_reference_csv.py), and of every scenario the recorded one (the same module)."""
+    tests/test_reference_csv.py), and for every scenario without a delay the recorded one (the same module)."""
     scenario = load_scenario(derived_scenario(tmp_path, name, name, ""))
     scenario.n_ticks = min(scenario.n_ticks, 2000)
     ours = run(scenario, "inprocess", tmp_path / "inprocess", plot=False, progress=False, ordering="jacobi")
