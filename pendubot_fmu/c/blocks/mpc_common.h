@@ -170,20 +170,19 @@ static inline void mpc_predictor(const struct mpc_conf *c, const double Q[4], do
     memcpy(s->F, c->report ? Fg : F, sizeof F);
 }
 
-static inline int mpc_setup(const struct mpc_conf *c, mpc_state *s, double *y, char *msg, size_t msg_len)
+/* MPCBase.setup's checks of the period, the mass matrix and the prediction grid: the period in ticks, h_sub,
+ * the horizon and the prediction steps of one period (step 0 with delay = 1). Returns 0, or -1 with one line
+ * naming the parameter. */
+static inline int mpc_check_prediction(const struct mpc_conf *c, long long *n_ticks, double *h_sub_out, double *horizon_out,
+                                       int *sub_steps_out, char *msg, size_t msg_len)
 {
     const int n = c->n_lambda;
-    const double A[4] = {0.0, 1.0, 0.0, 0.0};
-    double B[2], Q[4], R, K[2], horizon, h_sub, steps, sub_steps;
-    char t1[32], t2[32];
-    long long n_ticks, allowed;
-    int i;
-    memset(s, 0, sizeof *s);
-    if (pb_ticks_of(c->period, "period", 0, &n_ticks, msg, msg_len))
+    double horizon, h_sub, steps, sub_steps;
+    if (pb_ticks_of(c->period, "period", 0, n_ticks, msg, msg_len))
         return -1;
     if (pb_check_mass_matrix(c->J1, c->J2, c->J, msg, msg_len))
         return -1;
-    h_sub = (double)n_ticks * PB_BASE_STEP;
+    h_sub = (double)*n_ticks * PB_BASE_STEP;
     horizon = c->horizon > 0.0 ? c->horizon : n * h_sub;
     if (horizon < n * h_sub - 1e-12) {
         snprintf(msg, msg_len, "horizon: must be >= n_lambda * h_sub = %d * %g s (eq. 5.12; got %g s)", n, h_sub,
@@ -207,11 +206,19 @@ static inline int mpc_setup(const struct mpc_conf *c, mpc_state *s, double *y, c
                  "(step-0 prediction)", h_sub, c->h_pred);
         return -1;
     }
-    s->sub_steps = (int)pb_round(sub_steps);
-    if (pb_weights(c->candidate, c->q11, c->q12, c->q22, c->r, Q, &R, msg, msg_len))
-        return -1;
-    B[0] = 0.0;
-    B[1] = c->g2;
+    *h_sub_out = h_sub;
+    *horizon_out = horizon;
+    *sub_steps_out = (int)pb_round(sub_steps);
+    return 0;
+}
+
+/* MPCBase.terminal_weight: the explicit p11, p12, p22 (positive semi-definite) or the continuous Riccati
+ * solution of (A, B, Q, R) (eq. 3.10). Returns 0, or -1 with one line naming P or Q. */
+static inline int mpc_terminal_weight(const struct mpc_conf *c, const double A[4], const double B[2], const double Q[4], double R,
+                                      double P[4], char *msg, size_t msg_len)
+{
+    double K[2];
+    char t1[32], t2[32];
     if (c->explicit_terminal) {
         double mid = 0.5 * (c->p11 + c->p22), rad = hypot(0.5 * (c->p11 - c->p22), c->p12);
         if (mid - rad < -1e-12) {
@@ -219,14 +226,33 @@ static inline int mpc_setup(const struct mpc_conf *c, mpc_state *s, double *y, c
                      pb_repr(mid - rad, t1, 32), pb_repr(mid + rad, t2, 32));
             return -1;
         }
-        s->P[0] = c->p11;
-        s->P[1] = c->p12;
-        s->P[2] = c->p12;
-        s->P[3] = c->p22;
-    } else if (pb_care(2, A, B, Q, R, s->P, K)) {
+        P[0] = c->p11;
+        P[1] = c->p12;
+        P[2] = c->p12;
+        P[3] = c->p22;
+    } else if (pb_care(2, A, B, Q, R, P, K)) {
         snprintf(msg, msg_len, "Q: no stabilising solution of the continuous ARE (eq. 3.10)");
         return -1;
     }
+    return 0;
+}
+
+static inline int mpc_setup(const struct mpc_conf *c, mpc_state *s, double *y, char *msg, size_t msg_len)
+{
+    const int n = c->n_lambda;
+    const double A[4] = {0.0, 1.0, 0.0, 0.0};
+    double B[2], Q[4], R, horizon, h_sub;
+    long long n_ticks, allowed;
+    int i;
+    memset(s, 0, sizeof *s);
+    if (mpc_check_prediction(c, &n_ticks, &h_sub, &horizon, &s->sub_steps, msg, msg_len))
+        return -1;
+    if (pb_weights(c->candidate, c->q11, c->q12, c->q22, c->r, Q, &R, msg, msg_len))
+        return -1;
+    B[0] = 0.0;
+    B[1] = c->g2;
+    if (mpc_terminal_weight(c, A, B, Q, R, s->P, msg, msg_len))
+        return -1;
     s->ff = c->ffgain > 0.0 ? c->ffgain : pb_ffgain(c->eps, h_sub);
     s->n_lambda = n;
     mpc_step_matrices(A, B, c->h_pred, c->rk4, s->phi, s->gamma);
