@@ -45,6 +45,13 @@ MPC_RTOL = 5e-15  # mpc P, and H, F through it: worst 7.8e-16 (F; the same under
 #: fused multiply-adds, by the CPU's kernel), the twin's rounded as written: worst 2.2e-16.
 PRODUCT_RTOL = 2e-15
 EPS = float(np.finfo(float).eps)
+#: The nonlinear MPC's real-time iteration on the same design, against NumPy's 2 x 2 solves, products and norm
+#: (BLAS / LAPACK): lambda and yref (worst MEASURE), the gradient norm relative (worst MEASURE).
+NLMPC_RTI_ATOL = 1e-15
+NLMPC_NORM_RTOL = 1e-14
+#: The nonlinear MPC on recorded closed-loop inputs with the Riccati terminal weight (P to MPC_RTOL; the
+#: quasi-Newton iteration carries it furthest): worst MEASURE.
+NLMPC_LOOP_ATOL = 1e-7
 
 
 @pytest.fixture(scope="module")
@@ -361,6 +368,62 @@ def test_mpc_steps_on_the_same_design(lib, type_name, params):
         previous = abs(got[1] - want[1])
 
 
+#: The nonlinear MPC (both solvers: the real-time iteration "rti", the report's quasi-Newton method).
+NLMPC_CASES = [
+    {},
+    {"candidate": 8, "horizon": 0.5, "h_pred": 0.025},
+    {"integrator": "euler", "period": 0.025, "horizon": 0.5, "h_pred": 0.005, "delay": 1, "newton_steps": 3},
+    {"solver": "quasi-newton", "period": 0.4, "horizon": 0.8, "h_pred": 0.02, "max_iter": 200, "delay": 1, "candidate": 8},
+    {"solver": "quasi-newton", "period": 0.025, "horizon": 0.5, "h_pred": 0.025, "integrator": "euler"},
+]
+NLMPC_EXPLICIT = {"terminal": "explicit", "p11": 2.0, "p12": 0.3, "p22": 1.0}
+
+
+@pytest.mark.parametrize("params", NLMPC_CASES)
+@pytest.mark.parametrize("terminal", ["riccati", "explicit"])
+def test_nlmpc_design_agrees(lib, params, terminal):
+    """The weights of A.12 (``diag(J^2, 1) Q``: one product of each entry is an exact zero), R and the
+    feed-forward gain are bit-identical; P is the explicit one exactly, or the Riccati solution of A.11 to
+    MPC_RTOL of SciPy's."""
+    block = block_class("nlmpc")(**params, **(NLMPC_EXPLICIT if terminal == "explicit" else {}))
+    d = CTwin(lib, "nlmpc", block.p).state_doubles(10)
+    assert bits(d[4:8]) == bits(block.Q.ravel()) and bits(d[8:10]) == bits([block.R, block.ff])
+    assert relative(d[0:4], block.P) <= (0.0 if terminal == "explicit" else MPC_RTOL)
+
+
+@pytest.mark.parametrize("params", NLMPC_CASES)
+def test_nlmpc_steps_on_the_same_design(lib, params):
+    """With an explicit terminal weight (no route (b) design), 300 steps (20 with the quasi-Newton solver,
+    which uses its whole budget on these inputs). The quasi-Newton solver and the prediction are Python
+    float arithmetic in the twin's order: bit-identical. The real-time iteration's
+    2 x 2 solves (LAPACK), its products ``G dx``, ``K dx`` (BLAS) and its gradient norm (a dot product) are
+    NumPy's, rounded by the CPU's kernels: lambda within NLMPC_RTI_ATOL, the gradient norm to
+    NLMPC_NORM_RTOL, the states and the step counts equal."""
+    block = block_class("nlmpc")(**params, **NLMPC_EXPLICIT)
+    twin = CTwin(lib, "nlmpc", block.p)
+    for k in range(300 if block.p["solver"] == "rti" else 20):
+        u = mpc_inputs(k)
+        got, want = twin.step(k * block.n_ticks, u), block.step(k * block.n_ticks, block.n_ticks, u)
+        if block.p["solver"] == "quasi-newton":
+            assert bits(got) == bits(want), k
+            continue
+        assert abs(got[1] - want[1]) <= NLMPC_RTI_ATOL and abs(got[0] - want[0]) <= NLMPC_RTI_ATOL, k
+        assert bits(got[2:5]) == bits(want[2:5]), k
+        assert abs(got[5] - want[5]) <= NLMPC_NORM_RTOL * abs(want[5]), k
+
+
+@pytest.mark.parametrize("scenario", ["nlmpc_5ms", "figA_1_nlmpc_c8_400ms"])
+def test_nlmpc_recorded_steps(lib, tmp_path, scenario):
+    """The closed-loop inputs of the Python block (Riccati terminal weight) fed to the twin: lambda within
+    NLMPC_LOOP_ATOL, the states bit-identical."""
+    type_name, values, log = record(tmp_path, scenario, "outer", {}, duration=12.0)
+    twin = CTwin(lib, type_name, values)
+    for tick, u, y in log:
+        got = twin.step(tick, u)
+        assert abs(got[1] - y[1]) <= NLMPC_LOOP_ATOL and abs(got[0] - y[0]) <= NLMPC_LOOP_ATOL, f"tick {tick}"
+        assert bits(got[2:4]) == bits(y[2:4]), f"tick {tick}"
+
+
 def supervisor_inputs(rng) -> list[tuple[float, ...]]:
     """Inputs that walk the supervisor through every event of Fig. 4.2 (0-7), with noise."""
     pi = math.pi
@@ -454,6 +517,12 @@ SETUP_ERRORS = [
     ("mpc2", {"horizon": 0.005}, "horizon"),
     ("mpc2", {"horizon": 0.015}, "h_pred"),
     ("mpc2", {"period": 0.01, "max_iter": 1001}, "max_iter"),
+    ("nlmpc", {"horizon": 0.005}, "horizon"),
+    ("nlmpc", {"horizon": 0.5, "h_pred": 0.003}, "h_pred"),
+    ("nlmpc", {"terminal": "explicit", "p22": -1.0}, "P"),
+    ("nlmpc", {"horizon": 0.5, "newton_steps": 9}, "newton_steps"),
+    ("nlmpc", {"solver": "quasi-newton", "period": 0.025, "horizon": 0.5, "max_iter": 7}, "max_iter"),
+    ("nlmpc", {"J2": 0.001}, "J"),
     ("supervisor", {"period": 0.003}, "period"),
     ("iofl_swingup", {"J": 0.07}, "J"),
     ("simple_swingup", {"period": 0.0101}, "period"),
@@ -545,14 +614,23 @@ def pinned_mismatches(libs, out_dir: Path) -> list[str]:
             if bits(twin.step(k * block.n_ticks, mpc_inputs(k))) != bits(block.step(k * block.n_ticks, block.n_ticks, mpc_inputs(k))):
                 found.append(f"steps {type_name} {params} from step {k}")
                 break
+    for params in NLMPC_CASES:
+        block = block_class("nlmpc")(**params, **NLMPC_EXPLICIT)
+        twin = CTwin(libs, "nlmpc", block.p)
+        for k in range(300 if block.p["solver"] == "rti" else 20):
+            if bits(twin.step(k * block.n_ticks, mpc_inputs(k))) != bits(block.step(k * block.n_ticks, block.n_ticks, mpc_inputs(k))):
+                found.append(f"steps nlmpc {params} from step {k}")
+                break
     found.append(scenario_mismatch(libs, out_dir, "mpc2_5ms", ("outer",), EXPLICIT_TERMINAL))
+    found.append(scenario_mismatch(libs, out_dir, "nlmpc_5ms", ("outer",), EXPLICIT_TERMINAL))
     return [f for f in found if f]
 
 
 def test_mpc_bit_identical_pinned(lib, tmp_path):
     """Under the pinned numerics (OpenBLAS's kernels without fused multiply-adds, the same bits on every
     x86-64 CPU) the MPC twins with an explicit terminal weight are the Python blocks bit for bit: every
-    design, every step of either solver, and the rows of ``mpc2_5ms`` with the twin as its outer loop.
+    design, every step of either solver (the nonlinear MPC's too), and the rows of ``mpc2_5ms`` and
+    ``nlmpc_5ms`` with the twin as their outer loop.
     The twin rounds its products as written, which are these kernels' bits."""
     from pinned_numerics import pinned_env
 
@@ -586,7 +664,7 @@ def test_every_twinned_scenario(lib, tmp_path, scenario):
     header, python_rows, ok = run_scenario(path, tmp_path / "py")
     _, c_rows, c_ok = run_scenario(path, tmp_path / "c", {n: twin_class(lib, t) for n, t in twinned.items()})
     assert ok == c_ok and len(c_rows) == len(python_rows)
-    designed = [n for n, t in twinned.items() if t in ("lqr", "lqr4", "mpc1", "mpc2")]
+    designed = [n for n, t in twinned.items() if t in ("lqr", "lqr4", "mpc1", "mpc2", "nlmpc")]
     loose = {i for i, name in enumerate(header) if name.split(".")[0] in designed + ["inner"]} if designed else set()
     for c_row, python_row in zip(c_rows, python_rows):
         for i, (a, b) in enumerate(zip(c_row, python_row)):

@@ -103,7 +103,7 @@ def test_c_fmus_give_the_rows_of_the_python_blocks(name, pinned_runs):
     assert python[:3] == c[:3]
     a, b = read_columns(Path(python[3])), read_columns(Path(c[3]))
     exact = {n for n, node in scenario.nodes.items() if node.fmu in ("plant", "filter")}
-    atol = CONTROLLER_ATOL["mpc" if any(n.fmu in ("mpc1", "mpc2") for n in scenario.nodes.values()) else "gain"]
+    atol = CONTROLLER_ATOL["mpc" if any(n.fmu in ("mpc1", "mpc2", "nlmpc") for n in scenario.nodes.values()) else "gain"]
     for column in a:
         if column == "time" or column.split(".")[0] in exact:
             assert np.array_equal(a[column], b[column]), column
@@ -167,6 +167,61 @@ def test_blocks_bit_identical_through_fmi(c_fmu_dir):
             assert got == want, (type_name, k)
         fmu.terminate()
         fmu.freeInstance()
+
+
+#: The nonlinear MPC's real-time iteration through FMI against the Python block, explicit terminal weight: NumPy's
+#: 2 x 2 solves, products and norm are BLAS / LAPACK's (docs/c_blocks.md), lambda within this (worst MEASURE).
+NLMPC_RTI_ATOL = 1e-15
+
+
+@pytest.mark.parametrize(
+    "params",
+    [
+        {"candidate": 8, "horizon": 0.5, "h_pred": 0.025},
+        {"solver": "quasi-newton", "period": 0.025, "horizon": 0.5, "h_pred": 0.025, "max_iter": 20},
+    ],
+    ids=["rti", "quasi-newton"],
+)
+def test_nlmpc_through_fmi(c_fmu_dir, params):
+    """The nonlinear MPC's C FMU against the Python block over 200 varied steps (explicit terminal weight, so
+    no Riccati design): with the quasi-Newton solver every output bit-identical (Python float arithmetic in
+    the twin's order), with the real-time iteration the states and step counts equal and lambda, yref within
+    NLMPC_RTI_ATOL."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+
+    params = {**params, "terminal": "explicit", "p11": 2.0, "p12": 0.3, "p22": 1.0}
+    cls = BLOCKS["nlmpc"]
+    block = cls(**params)
+    path = cbuild.fmu_path(c_fmu_dir, "nlmpc")
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=cls.model_name)
+    fmu.instantiate()
+    for name, value in params.items():
+        if isinstance(value, str):
+            fmu.setString([vr[name]], [value.encode()])
+        else:
+            (fmu.setInteger if isinstance(value, int) else fmu.setReal)([vr[name]], [value])
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    rng = np.random.default_rng(5)
+    h = block.n_ticks * 0.005
+    for k in range(200):
+        t = 0.01 * k
+        u = [0.05 * np.sin(3 * t), 0.15 * np.cos(3 * t), 0.3 * np.sin(t) + rng.normal(0, 0.01), 0.3 * np.cos(t)]
+        fmu.setReal([vr[v.name] for v in cls.inputs], u)
+        fmu.doStep(k * h, h)
+        want = block.step(k * block.n_ticks, block.n_ticks, u)
+        got = fmu.getReal([vr[n] for n in ("yref", "lam", "eta1", "eta2", "grad_norm")]) + fmu.getInteger([vr["iterations"]])
+        if block.p["solver"] == "quasi-newton":
+            assert got == [want[0], want[1], want[2], want[3], want[5], want[4]], k
+        else:
+            assert abs(got[0] - want[0]) <= NLMPC_RTI_ATOL and abs(got[1] - want[1]) <= NLMPC_RTI_ATOL, k
+            assert got[2:4] == list(want[2:4]) and got[5] == want[4], k
+    fmu.terminate()
+    fmu.freeInstance()
 
 
 def test_every_c_fmu_validates(c_fmu_dir):
@@ -446,12 +501,12 @@ def test_win64_binaries_under_wine_give_the_linux_rows(c_fmu_dir, tmp_path):
 
 
 def test_scenario_asking_for_a_missing_twin_gets_one_line(tmp_path, capsys):
-    assert "nlmpc" not in cbuild.twins()
-    assert main(["simulate", "nlmpc_400ms", "--fmu-kind", "c", "--out", str(tmp_path / "out"), "--no-plot", "-q"]) == 2
+    assert "cmpc" not in cbuild.twins()
+    assert main(["simulate", "arm_bound_cmpc", "--fmu-kind", "c", "--out", str(tmp_path / "out"), "--no-plot", "-q"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "block 'nlmpc' has no C twin" in err[0]
+    assert len(err) == 1 and "block 'cmpc' has no C twin" in err[0]
     scenario = tmp_path / "s.toml"
-    scenario.write_text('extends = "' + str(ROOT / "cosim/scenarios/nlmpc_400ms.toml") + '"\nname = "s"\nfmu_kind = "c"\n')
+    scenario.write_text('extends = "' + str(ROOT / "cosim/scenarios/arm_bound_cmpc.toml") + '"\nname = "s"\nfmu_kind = "c"\n')
     assert main(["simulate", str(scenario), "--out", str(tmp_path / "out"), "--no-plot", "-q"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "fmu_kind" in err[0] and "has no C twin" in err[0]

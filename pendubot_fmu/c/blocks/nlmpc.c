@@ -159,16 +159,6 @@ static void nlmpc_pass(const nlmpc_params *p, const nlmpc_state *s, double x1, d
     }
 }
 
-/* x = H^-1 b for the symmetric H (H00, H01, H11), as numpy.linalg.solve: mpc_solve2 gives -x. */
-static void nlmpc_solve(const double H[3], double b0, double b1, double x[2])
-{
-    const double full[4] = {H[0], H[1], H[1], H[2]}, rhs[2] = {b0, b1};
-    double neg[2];
-    mpc_solve2(full, rhs, neg);
-    x[0] = -neg[0];
-    x[1] = -neg[1];
-}
-
 /* gauss_newton.box_qp: the minimiser of 1/2 d'H d + q'd over lo <= d <= hi (the unconstrained step, or the best
  * of the four edges' clipped stationary points). */
 static void nlmpc_box_qp(const double H[3], const double q[2], const double step[2], const double lo[2], const double hi[2],
@@ -260,21 +250,48 @@ static void nlmpc_predict(const nlmpc_params *p, double x[2], double lam, int n_
     x[1] = x2;
 }
 
+/* The columns X = H^-1 [b0 b1 b2] (b row-major 2 x 3) in the steps of LAPACK's dgesv with several right-hand
+ * sides, as OpenBLAS runs it (numpy.linalg.solve of RealTimeIteration.prepare): the factorisation of
+ * mpc_solve2, then the triangular solves of dtrsm, which multiply by the reciprocal of each pivot. */
+static void nlmpc_solve_columns(const double H[3], const double b[6], double x[6])
+{
+    double a11 = H[0], a12 = H[1], a21 = H[1], a22 = H[2], l, u22;
+    int j, swap = fabs(a21) > fabs(a11);
+    if (swap) {
+        double t;
+        t = a11; a11 = a21; a21 = t;
+        t = a12; a12 = a22; a22 = t;
+    }
+    l = a21 * (1.0 / a11);
+    u22 = a22 - l * a12;
+    for (j = 0; j < 3; j++) {
+        const double b1 = swap ? b[3 + j] : b[j], b2 = swap ? b[j] : b[3 + j];
+        const double x2 = (b2 - l * b1) * (1.0 / u22);
+        x[j] = (b1 - a12 * x2) * (1.0 / a11);
+        x[3 + j] = x2;
+    }
+}
+
 /* RealTimeIteration.prepare: linearise at (x0_bar, lam_bar), then H^-1 g and H^-1 G. */
 static void nlmpc_prepare(const nlmpc_params *p, nlmpc_state *s, const double x0_bar[2], const double lam_bar[2])
 {
-    double col[2];
-    int j;
+    double rhs[6], sol[6];
+    int i;
     s->x0_bar[0] = x0_bar[0];
     s->x0_bar[1] = x0_bar[1];
     s->lam_bar[0] = lam_bar[0];
     s->lam_bar[1] = lam_bar[1];
     nlmpc_pass(p, s, s->x0_bar[0], s->x0_bar[1], s->lam_bar, 1, s->g, s->H, s->G);
-    nlmpc_solve(s->H, s->g[0], s->g[1], s->d0);
-    for (j = 0; j < 2; j++) {
-        nlmpc_solve(s->H, s->G[j], s->G[2 + j], col);
-        s->K[j] = col[0];
-        s->K[2 + j] = col[1];
+    for (i = 0; i < 2; i++) { /* column_stack([g, G]) */
+        rhs[3 * i] = s->g[i];
+        rhs[3 * i + 1] = s->G[2 * i];
+        rhs[3 * i + 2] = s->G[2 * i + 1];
+    }
+    nlmpc_solve_columns(s->H, rhs, sol);
+    for (i = 0; i < 2; i++) {
+        s->d0[i] = sol[3 * i];
+        s->K[2 * i] = sol[3 * i + 1];
+        s->K[2 * i + 1] = sol[3 * i + 2];
     }
 }
 
@@ -299,14 +316,17 @@ static int nlmpc_rti_solve(const nlmpc_params *p, nlmpc_state *s, const double x
     lam[1] = s->lam_bar[1] + d[1];
     gnorm = nlmpc_projected_norm(q, s->lam_bar, lmax);
     while (steps < p->newton_steps && gnorm > p->tol) {
-        double g[2], H[3];
+        double g[2], H[3], full[4];
         nlmpc_pass(p, s, x0[0], x0[1], lam, 0, g, H, NULL);
         gnorm = nlmpc_projected_norm(g, lam, lmax);
         if (gnorm <= p->tol)
             break;
-        nlmpc_solve(H, g[0], g[1], step);
+        full[0] = H[0];
+        full[1] = H[1];
+        full[2] = H[1];
+        full[3] = H[2];
+        mpc_solve2(full, g, step); /* -numpy.linalg.solve(H, g) */
         for (i = 0; i < 2; i++) {
-            step[i] = -step[i];
             lo[i] = -lmax - lam[i];
             hi[i] = lmax - lam[i];
         }
