@@ -45,13 +45,15 @@ MPC_RTOL = 5e-15  # mpc P, and H, F through it: worst 7.8e-16 (F; the same under
 #: fused multiply-adds, by the CPU's kernel), the twin's rounded as written: worst 2.2e-16.
 PRODUCT_RTOL = 2e-15
 EPS = float(np.finfo(float).eps)
-#: The nonlinear MPC's real-time iteration on the same design, against NumPy's 2 x 2 solves, products and norm
-#: (BLAS / LAPACK): lambda and yref (worst MEASURE), the gradient norm relative (worst MEASURE).
-NLMPC_RTI_ATOL = 1e-15
-NLMPC_NORM_RTOL = 1e-14
-#: The nonlinear MPC on recorded closed-loop inputs with the Riccati terminal weight (P to MPC_RTOL; the
-#: quasi-Newton iteration carries it furthest): worst MEASURE.
-NLMPC_LOOP_ATOL = 1e-7
+#: The nonlinear MPC's real-time iteration on the same design against NumPy's 2 x 2 solves, products and norm
+#: (BLAS / LAPACK, rounded with or without fused multiply-adds by the CPU's kernels; the twin rounds as the
+#: kernels without): lambda and yref, worst 5.0e-16 (default; 1.7e-16 avx2, 0 sse4 and pinned); the gradient
+#: norm, a rounding residue near convergence, absolute: worst 2.1e-15 (default).
+NLMPC_RTI_ATOL = 5e-15
+NLMPC_NORM_ATOL = 2e-14
+#: The nonlinear MPC on recorded closed-loop inputs with the Riccati terminal weight (P to MPC_RTOL), lambda
+#: and yref: worst 2.5e-9 (figA_1's quasi-Newton iteration, avx2; nlmpc_5ms's real-time iteration 5.6e-17).
+NLMPC_LOOP_ATOL = 3e-8
 
 
 @pytest.fixture(scope="module")
@@ -397,8 +399,9 @@ def test_nlmpc_steps_on_the_same_design(lib, params):
     which uses its whole budget on these inputs). The quasi-Newton solver and the prediction are Python
     float arithmetic in the twin's order: bit-identical. The real-time iteration's
     2 x 2 solves (LAPACK), its products ``G dx``, ``K dx`` (BLAS) and its gradient norm (a dot product) are
-    NumPy's, rounded by the CPU's kernels: lambda within NLMPC_RTI_ATOL, the gradient norm to
-    NLMPC_NORM_RTOL, the states and the step counts equal."""
+    NumPy's, rounded by the CPU's kernels: lambda within NLMPC_RTI_ATOL, the gradient norm within
+    NLMPC_NORM_ATOL, the states and the step counts equal (bit for bit under the pinned numerics:
+    test_mpc_bit_identical_pinned)."""
     block = block_class("nlmpc")(**params, **NLMPC_EXPLICIT)
     twin = CTwin(lib, "nlmpc", block.p)
     for k in range(300 if block.p["solver"] == "rti" else 20):
@@ -409,7 +412,7 @@ def test_nlmpc_steps_on_the_same_design(lib, params):
             continue
         assert abs(got[1] - want[1]) <= NLMPC_RTI_ATOL and abs(got[0] - want[0]) <= NLMPC_RTI_ATOL, k
         assert bits(got[2:5]) == bits(want[2:5]), k
-        assert abs(got[5] - want[5]) <= NLMPC_NORM_RTOL * abs(want[5]), k
+        assert abs(got[5] - want[5]) <= NLMPC_NORM_ATOL, k
 
 
 @pytest.mark.parametrize("scenario", ["nlmpc_5ms", "figA_1_nlmpc_c8_400ms"])
@@ -649,6 +652,12 @@ def twinned_scenarios() -> list[str]:
     return [p.stem for p in sorted(SCENARIOS.glob("*.toml")) if any(n.fmu in TWINS for n in load_scenario(p).nodes.values())]
 
 
+#: Scenarios whose rows follow the last bit of the Riccati terminal weight: in figA_2 (the quasi-Newton solver
+#: at 0.6 s) the Python block alone, with P multiplied by 1 + eps, ends 0.036 rad of phi and 2.9 V of inner.u
+#: away from its own run (measured), and SciPy's P differs by an ulp between the numerics settings.
+TERMINAL_WEIGHT_SENSITIVE = {"figA_2_nlmpc_c8_600ms"}
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("scenario", twinned_scenarios())
 def test_every_twinned_scenario(lib, tmp_path, scenario):
@@ -656,7 +665,8 @@ def test_every_twinned_scenario(lib, tmp_path, scenario):
     differences do"): bit-identical rows with the design-free twins; with a route (b) design the plant
     and filter columns bit-identical (the differences stay below the DAC's step) and the twins' and the
     inner loop's outputs within 1e-5 (the largest measured over the four numerics settings: 1.3e-6 V
-    of inner.u in mpc2_5ms)."""
+    of inner.u in mpc2_5ms). The scenarios of TERMINAL_WEIGHT_SENSITIVE give the same outcome and number of
+    rows; their rows are compared under the pinned numerics (tests/test_cfmu.py)."""
     from cosim.scenario import load_scenario
 
     path = SCENARIOS / f"{scenario}.toml"
@@ -664,6 +674,8 @@ def test_every_twinned_scenario(lib, tmp_path, scenario):
     header, python_rows, ok = run_scenario(path, tmp_path / "py")
     _, c_rows, c_ok = run_scenario(path, tmp_path / "c", {n: twin_class(lib, t) for n, t in twinned.items()})
     assert ok == c_ok and len(c_rows) == len(python_rows)
+    if scenario in TERMINAL_WEIGHT_SENSITIVE:
+        return
     designed = [n for n, t in twinned.items() if t in ("lqr", "lqr4", "mpc1", "mpc2", "nlmpc")]
     loose = {i for i, name in enumerate(header) if name.split(".")[0] in designed + ["inner"]} if designed else set()
     for c_row, python_row in zip(c_rows, python_rows):

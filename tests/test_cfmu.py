@@ -170,8 +170,9 @@ def test_blocks_bit_identical_through_fmi(c_fmu_dir):
 
 
 #: The nonlinear MPC's real-time iteration through FMI against the Python block, explicit terminal weight: NumPy's
-#: 2 x 2 solves, products and norm are BLAS / LAPACK's (docs/c_blocks.md), lambda within this (worst MEASURE).
-NLMPC_RTI_ATOL = 1e-15
+#: 2 x 2 solves, products and norm are BLAS / LAPACK's (docs/c_blocks.md): lambda within this, about 10x the worst
+#: of tests/test_c_blocks.py over the numerics settings (5.0e-16).
+NLMPC_RTI_ATOL = 5e-15
 
 
 @pytest.mark.parametrize(
