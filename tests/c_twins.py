@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 C_BLOCKS = ROOT / "pendubot_fmu" / "c" / "blocks"
 #: The C twins these tests cover (type names): each is ``<type>.c`` with its ``<type>.h``, the shared
 #: code header-only.
-TWINS = ("lqr", "lqr4", "mpc1", "mpc2", "nlmpc", "supervisor", "simple_swingup", "iofl_swingup", "signal", "channel")
+TWINS = ("lqr", "lqr4", "mpc1", "mpc2", "nlmpc", "excitation", "supervisor", "simple_swingup", "iofl_swingup", "signal", "channel")
 #: Bytes reserved for a C state struct (larger than every NAME_state).
 STATE_BYTES = 1 << 16
 #: Length of a free String parameter's char array (signal's table), as in the C headers.

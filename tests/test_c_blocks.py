@@ -427,6 +427,26 @@ def test_nlmpc_recorded_steps(lib, tmp_path, scenario):
         assert bits(got[2:4]) == bits(y[2:4]), f"tick {tick}"
 
 
+@pytest.mark.parametrize(
+    "params",
+    [
+        {},
+        {"kind": "chirp", "f_low": 0.2, "f_high": 5.0, "length": 8.0, "start": 0.5, "amplitude": 3.0},
+        {"kind": "pulse", "amplitude": 6.0, "start": 0.1, "length": 0.3, "u_max": 4.0},
+        {"f_step": 0.05, "f_low": 0.1, "f_high": 7.3, "psi_rest": 0.0, "psi_bound": 0.5, "amplitude": 2.5, "start": 1.0, "length": 5.0},
+    ],
+)
+def test_excitation_bit_identical(lib, params):
+    """The excitation source (multi-sine, chirp, pulse; the guard cuts and restores the voltage as the arm
+    swings through psi_bound, the clamp acts) over 15 s: Python float arithmetic and libm, bit for bit."""
+    rng = np.random.default_rng(0)
+    block = block_class("excitation")(**params)
+    twin = CTwin(lib, "excitation", block.p)
+    for k in range(3000):
+        u = (float(math.pi + 1.5 * math.sin(k / 300.0) + rng.normal(0, 0.05)),)
+        assert bits(twin.step(k, u)) == bits(block.step(k, 1, u)), k
+
+
 def supervisor_inputs(rng) -> list[tuple[float, ...]]:
     """Inputs that walk the supervisor through every event of Fig. 4.2 (0-7), with noise."""
     pi = math.pi
@@ -526,6 +546,8 @@ SETUP_ERRORS = [
     ("nlmpc", {"horizon": 0.5, "newton_steps": 9}, "newton_steps"),
     ("nlmpc", {"solver": "quasi-newton", "period": 0.025, "horizon": 0.5, "max_iter": 7}, "max_iter"),
     ("nlmpc", {"J2": 0.001}, "J"),
+    ("excitation", {"f_low": 4.0}, "f_low"),
+    ("excitation", {"period": 0.0125}, "period"),
     ("supervisor", {"period": 0.003}, "period"),
     ("iofl_swingup", {"J": 0.07}, "J"),
     ("simple_swingup", {"period": 0.0101}, "period"),
@@ -594,7 +616,8 @@ def scenario_mismatch(lib, out_dir: Path, scenario: str, nodes: tuple[str, ...],
 
 
 @pytest.mark.parametrize(
-    "scenario, nodes", [("supervised_nlc", ("supervisor", "swingup")), ("swingup_simple_nlc", ("supervisor", "swingup"))]
+    "scenario, nodes",
+    [("supervised_nlc", ("supervisor", "swingup")), ("swingup_simple_nlc", ("supervisor", "swingup")), ("ident_free_swing", ("exc",))],
 )
 def test_scenario_rows_bit_identical_with_twins(lib, tmp_path, scenario, nodes):
     """A shipped scenario with its nodes of these blocks replaced by their C twins gives the same rows."""

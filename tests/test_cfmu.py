@@ -201,7 +201,7 @@ def test_nlmpc_through_fmi(c_fmu_dir, params):
     fmu.instantiate()
     for name, value in params.items():
         if isinstance(value, str):
-            fmu.setString([vr[name]], [value.encode()])
+            fmu.setString([vr[name]], [value])
         else:
             (fmu.setInteger if isinstance(value, int) else fmu.setReal)([vr[name]], [value])
     fmu.setupExperiment(startTime=0.0)
