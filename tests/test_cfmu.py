@@ -32,7 +32,8 @@ ROOT = Path(__file__).resolve().parents[1]
 HOST_SOURCE = ROOT / "tests" / "hosts" / "fmi2_host.c"
 #: Largest difference of a controller's output between the C twins and the Python blocks in a shipped scenario
 #: under the pinned numerics (rad, V): "gain" for the place / LQR designs (measured 1.47e-13, lqr4_5ms), "mpc"
-#: for the MPC twins, whose quasi-Newton iterations carry the ulps of their designs (measured 1.27e-6 V, mpc2_5ms).
+#: for the MPC twins, whose quasi-Newton iterations carry the ulps of their designs (measured 1.27e-6 V, mpc2_5ms;
+#: the nonlinear MPC 9.8e-7 V, figA_2_nlmpc_c8_600ms).
 CONTROLLER_ATOL = {"gain": 3e-13, "mpc": 3e-6}
 CASCADE = ("plant", "filter", "nlc", "inner")
 
