@@ -9,19 +9,21 @@ from pathlib import Path
 from cosim import MODES
 from pendubot_fmu.blocks import BASE_STEP
 
-from .sweep import add_cluster_options, check_cluster_options
+from .sweep import add_cluster_options, add_fmu_kind_option, check_cluster_options, run_on_cluster, study_mode
 
 
 def run(args) -> int:
     """Map the regions of attraction; 0 when the maps were written, 2 on bad input or an unreachable scheduler."""
     from .studies import roa
     from .studies import robustness as rb
-    from .studies.sweep import SchedulerError, run_sweep
     from .studies.sweep_results import read_results
-    from .studies.sweep_spec import SpecError
 
     prog = "pendubot roa"
     problem = check_cluster_options(args, prog)
+    try:
+        mode, fmu_kind = study_mode(args, "inprocess")
+    except ValueError as exc:
+        problem = problem or f"{prog}: {exc}"
     for name in ("phi_max", "phid_max", "timeout"):
         if problem is None and not getattr(args, name) > 0:
             problem = f"{prog}: --{name.replace('_', '-')}: expected a positive number, got {getattr(args, name)}"
@@ -34,26 +36,14 @@ def run(args) -> int:
     try:
         controllers = rb.load_controllers(Path(args.controllers_file) if args.controllers_file else rb.CONTROLLERS_FILE)
         configs = rb.select(controllers, args.controllers or ["nlc", "lqr"], args.h_sub or [BASE_STEP])
+        grid = roa.Grid(args.phi_max, args.phid_max, args.grid, args.grid, tuple(args.psi), tuple(args.psid))
+        job = roa.job(configs, grid, mode, args.timeout, fmu_kind)
     except rb.RobustnessError as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2
-    grid = roa.Grid(args.phi_max, args.phid_max, args.grid, args.grid, tuple(args.psi), tuple(args.psid))
     out = Path(args.out)
-    try:
-        summary = run_sweep(
-            roa.job(configs, grid, args.mode, args.timeout),
-            lambda: iter(roa.points(configs, grid)),
-            out / "runs",
-            scheduler=args.scheduler,
-            workers=args.workers,
-            fmu_dir=args.fmu_dir,
-            progress=False if args.no_progress else None,
-            window=args.window,
-            connect_timeout=args.connect_timeout,
-            description={"study": "roa"},
-        )
-    except (SpecError, SchedulerError) as exc:
-        print(f"{prog}: {exc}", file=sys.stderr)
+    summary = run_on_cluster(args, prog, job, lambda: iter(roa.points(configs, grid)), out / "runs", {"study": "roa"})
+    if summary is None:
         return 2
     maps = roa.success_maps(read_results(summary.out_dir), configs, grid)
     roa.plot(maps, configs, grid, out)
@@ -75,7 +65,8 @@ def register(subparsers) -> None:
     p.add_argument("--psi", type=float, nargs="+", default=[0.0], help="psi0 slices in rad (default 0)")
     p.add_argument("--psid", type=float, nargs="+", default=[0.0], help="psid0 slices in rad/s (default 0)")
     p.add_argument("--out", default="roa", help="output folder (default: roa)")
-    p.add_argument("--mode", choices=MODES, default="inprocess", help="plain blocks (default) or FMUs through fmpy")
+    p.add_argument("--mode", choices=MODES, help="plain blocks (default) or FMUs through fmpy (default with --fmu-kind)")
+    add_fmu_kind_option(p)
     p.add_argument("--timeout", type=float, default=300.0, metavar="S", help="per-run timeout in s (default 300)")
     p.add_argument("--controllers-file", help="the controllers table (default: the shipped controllers.toml)")
     add_cluster_options(p)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from cosim import MODES
 
-from .sweep import add_cluster_options, check_cluster_options
+from .sweep import add_cluster_options, add_fmu_kind_option, check_cluster_options, run_on_cluster, study_mode
 
 #: The names of pendubot.studies.robustness.PROTOCOLS (not imported here: the CLI starts without numpy).
 PROTOCOL_NAMES = ("leaderboard", "project")
@@ -17,12 +17,14 @@ PROTOCOL_NAMES = ("leaderboard", "project")
 def run(args) -> int:
     """Score the configurations; 0 when the table was written, 2 on bad input or an unreachable scheduler."""
     from .studies import robustness as rb
-    from .studies.sweep import SchedulerError, run_sweep
     from .studies.sweep_results import read_results
-    from .studies.sweep_spec import SpecError
 
     prog = "pendubot robustness"
     problem = check_cluster_options(args, prog)
+    try:
+        mode, fmu_kind = study_mode(args, "inprocess")
+    except ValueError as exc:
+        problem = problem or f"{prog}: {exc}"
     if problem is None and not args.timeout > 0:
         problem = f"{prog}: --timeout: expected a positive number of seconds, got {args.timeout}"
     if problem is None and args.h_sub and any(not h > 0 for h in args.h_sub):
@@ -39,27 +41,15 @@ def run(args) -> int:
         configs = rb.select(controllers, names, h_subs)
         grids = protocol.quick_grids if args.quick else protocol.grids
         points = rb.points(configs, grids, protocol)
-        job = rb.job(configs, grids, args.mode, args.timeout, protocol)
+        job = rb.job(configs, grids, mode, args.timeout, protocol, fmu_kind)
     except rb.RobustnessError as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2
     prefix = "" if args.protocol == "project" else f"{args.protocol}_"
     out = Path(args.out or f"robustness/{prefix}{'quick' if args.quick else 'full'}")
-    try:
-        summary = run_sweep(
-            job,
-            lambda: iter(points),
-            out / "runs",
-            scheduler=args.scheduler,
-            workers=args.workers,
-            fmu_dir=args.fmu_dir,
-            progress=False if args.no_progress else None,
-            window=args.window,
-            connect_timeout=args.connect_timeout,
-            description={"study": "robustness", "protocol": args.protocol, "quick": args.quick},
-        )
-    except (SpecError, SchedulerError) as exc:
-        print(f"{prog}: {exc}", file=sys.stderr)
+    description = {"study": "robustness", "protocol": args.protocol, "quick": args.quick}
+    summary = run_on_cluster(args, prog, job, lambda: iter(points), out / "runs", description)
+    if summary is None:
         return 2
     results = rb.scores(read_results(summary.out_dir), configs, grids, protocol.success)
     csv_path, md_path = rb.write_tables(results, out)
@@ -101,7 +91,8 @@ def register(subparsers) -> None:
         help="output folder (default: robustness/quick or robustness/full; leaderboard "
         "protocol: robustness/leaderboard_quick or robustness/leaderboard_full)",
     )
-    p.add_argument("--mode", choices=MODES, default="inprocess", help="plain blocks (default) or FMUs through fmpy")
+    p.add_argument("--mode", choices=MODES, help="plain blocks (default) or FMUs through fmpy (default with --fmu-kind)")
+    add_fmu_kind_option(p)
     p.add_argument("--timeout", type=float, default=300.0, metavar="S", help="per-run timeout in s (default 300)")
     p.add_argument(
         "--controllers-file",

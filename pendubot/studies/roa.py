@@ -9,8 +9,6 @@ overlays the 0.5 contour (the catch boundary) of each controller.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,8 +17,7 @@ import numpy as np
 
 from cosim.scenario import merge
 
-from .robustness import Config
-from .sweep_metrics import Criteria
+from .robustness import Config, study_job
 from .sweep_spec import Job, Point
 
 DURATION = 10.0
@@ -64,23 +61,15 @@ def points(configs: list[Config], grid: Grid) -> list[Point]:
     return result
 
 
-def job(configs: list[Config], grid: Grid, mode: str, timeout: float) -> Job:
-    """The sweep job of the study."""
-    digest = hashlib.sha256(
-        json.dumps(
-            [grid.__dict__, [c.__dict__ for c in configs], mode, DURATION, Criteria().__dict__], sort_keys=True, default=str
-        ).encode()
-    )
-    for path in sorted({c.scenario for c in configs}):
-        digest.update(path.read_bytes())
-    return Job(
-        scenarios={f"{c.controller}@{c.h_sub:g}": c.scenario for c in configs},
-        mode=mode,
-        metrics=["success", "lost", "max_abs_psi"],
-        param_types=dict(PARAM_TYPES),
-        spec_hash=digest.hexdigest()[:16],
-        timeout=timeout,
-    )
+def job(configs: list[Config], grid: Grid, mode: str, timeout: float, fmu_kind: str = "python") -> Job:
+    """The sweep job of the study.
+
+    Raises
+    ------
+    RobustnessError
+        With ``fmu_kind = "c"`` in ``fmu`` mode, for a configuration with a block that has no C twin.
+    """
+    return study_job(configs, [grid.__dict__], mode, fmu_kind, timeout, ["success", "lost", "max_abs_psi"], PARAM_TYPES, DURATION)
 
 
 def success_maps(table, configs: list[Config], grid: Grid) -> dict[tuple, np.ndarray]:

@@ -36,7 +36,7 @@ from pendubot_fmu.double_pendulum import LEADERBOARD_PENDUBOT, eq21_parameters, 
 from pendubot_fmu.plant import Plant
 
 from .sweep_metrics import Criteria
-from .sweep_spec import Job, Point, resolve_scenario, seed_from
+from .sweep_spec import Job, Point, c_twin_fault, effective_mode, resolve_scenario, seed_from
 
 CONTROLLERS_FILE = Path(__file__).with_name("controllers.toml")
 LEADERBOARD_CONTROLLERS_FILE = Path(__file__).with_name("leaderboard_controllers.toml")
@@ -518,29 +518,94 @@ def _config_points(config: Config, grids: Grids, protocol: Protocol) -> list[Poi
     return result
 
 
-def job(configs: list[Config], grids: Grids, mode: str, timeout: float, protocol: Protocol | None = None) -> Job:
-    """The sweep job of the benchmark (its hash covers the protocol, the grids, the controllers and their scenarios)."""
-    protocol = protocol or PROTOCOLS["project"]
-    scenarios = {f"{c.controller}@{c.h_sub:g}": c.scenario for c in configs}
+def check_c_twins(configs: list[Config], extra_types: tuple[str, ...] = ()) -> None:
+    """Refuse the first configuration with a block that has no C twin (nor one of ``extra_types``).
+
+    Raises
+    ------
+    RobustnessError
+        ``--fmu-kind c: <controller> at h_sub = <s> s (<scenario file>): node '<node>': block '<type>' has no C twin (...)``.
+    """
+    for config in configs:
+        fault = c_twin_fault(load_scenario(config.scenario, overrides=config.overrides), extra_types)
+        if fault:
+            raise RobustnessError(f"--fmu-kind c: {config.controller} at h_sub = {config.h_sub:g} s ({config.scenario.name}): {fault}")
+
+
+def study_job(
+    configs: list[Config],
+    study: list,
+    mode: str,
+    fmu_kind: str,
+    timeout: float,
+    metrics: list[str],
+    param_types: dict[str, str],
+    duration: float = DURATION,
+    fmu_types: tuple[str, ...] = (),
+) -> Job:
+    """The sweep job of a study of ``configs`` (robustness, region of attraction) on the sweep engine.
+
+    Parameters
+    ----------
+    configs : list of Config
+        The configurations; with ``mode = "fmu"`` and ``fmu_kind = "c"`` each must have a C twin of every
+        block (:func:`check_c_twins`, before anything runs).
+    study : list
+        What else determines the study's results (JSON-serialisable), hashed before the configurations.
+    mode, fmu_kind : str
+        How the blocks run (:func:`pendubot.studies.sweep_spec.effective_mode`).
+    timeout : float
+        Per-run timeout (s).
+    metrics : list of str
+        The metrics of each run.
+    param_types : dict of str to str
+        The parameter columns.
+    duration : float
+        Simulated time of each run (s).
+    fmu_types : tuple of str
+        Block types the points add to the configurations' scenarios.
+
+    Returns
+    -------
+    Job
+        Its hash covers ``study``, the configurations, the effective mode, ``duration``, the default
+        success bands and the text of the configurations' scenarios.
+    """
+    if mode == "fmu" and fmu_kind == "c":
+        check_c_twins(configs, fmu_types)
     digest = hashlib.sha256(
         json.dumps(
-            [protocol.name, protocol.eq21, grids.__dict__, [c.__dict__ for c in configs], mode, DURATION, Criteria().__dict__],
+            [*study, [c.__dict__ for c in configs], effective_mode(mode, fmu_kind), duration, Criteria().__dict__],
             sort_keys=True,
             default=str,
         ).encode()
     )
     for path in sorted({c.scenario for c in configs}):
         digest.update(path.read_bytes())
-    metrics = ["success", "goal_success", "lost", "max_abs_phi", "max_abs_psi"]
     return Job(
-        scenarios=scenarios,
+        scenarios={f"{c.controller}@{c.h_sub:g}": c.scenario for c in configs},
         mode=mode,
         metrics=metrics,
-        param_types=dict(PARAM_TYPES),
+        param_types=dict(param_types),
         spec_hash=digest.hexdigest()[:16],
         timeout=timeout,
-        fmu_types={"channel"},
+        fmu_types=set(fmu_types),
+        fmu_kind=fmu_kind,
     )
+
+
+def job(configs: list[Config], grids: Grids, mode: str, timeout: float, protocol: Protocol | None = None, fmu_kind: str = "python") -> Job:
+    """The sweep job of the benchmark (its hash covers the protocol, the grids, the controllers and their scenarios).
+
+    Raises
+    ------
+    RobustnessError
+        With ``fmu_kind = "c"`` in ``fmu`` mode, for a configuration with a block that has no C twin.
+    """
+    protocol = protocol or PROTOCOLS["project"]
+    metrics = ["success", "goal_success", "lost", "max_abs_phi", "max_abs_psi"]
+    study = [protocol.name, protocol.eq21, grids.__dict__]
+    return study_job(configs, study, mode, fmu_kind, timeout, metrics, PARAM_TYPES, fmu_types=("channel",))
 
 
 def scores(table, configs: list[Config], grids: Grids, success: str = "success") -> list[dict]:

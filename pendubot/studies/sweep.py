@@ -132,7 +132,8 @@ def run_sweep(
     workers : int, optional
         LocalCluster worker processes (default one per core).
     fmu_dir : path, optional
-        Where the FMUs are built on this machine before they are shipped (``fmu`` mode; default a temporary folder).
+        Where the FMUs (of :attr:`Job.fmu_kind`) are built on this machine before they are shipped (``fmu``
+        mode; default a temporary folder); current ones are reused.
     progress : bool, optional
         Progress bar on stderr (default: when stderr is a terminal).
     window : int, optional
@@ -178,7 +179,7 @@ def run_sweep(
             tmp_fmus = tempfile.mkdtemp(prefix="pendubot_sweep_fmus_")
         fmu_root = Path(tmp_fmus) if tmp_fmus else Path(fmu_dir) if fmu_dir is not None else None
         bundle = make_bundle(job, fmu_root if job.mode == "fmu" else None)
-        store.open({**(description or {}), "points": total, "mode": job.mode})
+        store.open({**(description or {}), "points": total, "mode": job.mode, "fmu_kind": job.fmu_kind if job.mode == "fmu" else None})
         remote_bundle = client.scatter(bundle, broadcast=True, hash=False)
         threads = sum(client.nthreads().values()) or 1
         window = window or 4 * threads

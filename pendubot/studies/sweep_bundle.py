@@ -52,20 +52,27 @@ def make_bundle(job: Job, fmu_dir: Path | None) -> dict:
     """What every worker needs, as bytes (no shared file system): scenario files, user metric modules, FMUs.
 
     In ``fmu`` mode the FMUs of the bases' nodes and of :attr:`Job.fmu_types` are built here (when not
-    current) and shipped; the bundle's ``hash`` keys the workers' local copies.
+    current) and shipped: the pythonfmu FMUs, or with :attr:`Job.fmu_kind` ``"c"`` the C twins (FMI 2.0,
+    this machine's binary only); the bundle's ``hash`` keys the workers' local copies.
     """
     files, bases = scenario_files(job.scenarios)
     modules = {name: p.read_bytes() for name, p in job.modules.items()}
     fmus: dict[str, bytes] = {}
     if job.mode == "fmu":
-        from pendubot_fmu.fmi.build import build
-
         if fmu_dir is None:
             raise ValueError("fmu mode: make_bundle needs the folder to build the FMUs in")
         types = set(job.fmu_types)
         for path in job.scenarios.values():
             types |= {n.fmu for n in load_scenario(path).nodes.values()}
-        for path in build(fmu_dir, types=sorted(types)):
+        if job.fmu_kind == "c":
+            from pendubot_fmu.fmi.cbuild import build as build_c
+
+            built = build_c(fmu_dir, types=sorted(types), windows=False, versions=("2.0",))
+        else:
+            from pendubot_fmu.fmi.build import build
+
+            built = build(fmu_dir, types=sorted(types))
+        for path in built:
             fmus[path.name] = path.read_bytes()
     digest = hashlib.sha256(json.dumps([files, bases], sort_keys=True).encode())
     for kind, blobs in (("fmus", fmus), ("modules", modules)):

@@ -15,7 +15,7 @@ import json
 import math
 import sys
 import tomllib
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NoReturn
@@ -23,7 +23,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from cosim import MODES
-from cosim.scenario import ScenarioError, load_scenario, merge
+from cosim.scenario import FMU_KINDS, Scenario, ScenarioError, check_c_twins, load_scenario, merge
 
 from .. import scenarios
 from . import sweep_metrics as metric_defs
@@ -31,7 +31,21 @@ from .sweep_bundle import scenario_files
 
 DEFAULT_TIMEOUT = 600.0
 
-_SPEC_KEYS = {"base", "mode", "timeout", "seed", "repeat", "metrics", "seed_fields", "logs", "overrides", "success", "sampling", "axes"}
+_SPEC_KEYS = {
+    "base",
+    "mode",
+    "fmu_kind",
+    "timeout",
+    "seed",
+    "repeat",
+    "metrics",
+    "seed_fields",
+    "logs",
+    "overrides",
+    "success",
+    "sampling",
+    "axes",
+}
 _AXIS_KEYS = {"field", "name", "values", "start", "stop", "num", "low", "high", "scale", "integer"}
 _SAMPLING_KEYS = {"method", "n"}
 _FIXED_COLUMNS = ("run_id", "index", "replicate", "seed")
@@ -114,6 +128,8 @@ class Job:
         User metric modules found beside the spec, shipped to the workers.
     fmu_types : set of str
         Block types the points' overrides add to the bases' nodes (built and shipped in ``fmu`` mode).
+    fmu_kind : {"python", "c"}
+        The FMUs of ``fmu`` mode: pythonfmu or the C twins (:mod:`pendubot_fmu.fmi.cbuild`).
     """
 
     scenarios: dict[str, Path]
@@ -128,6 +144,12 @@ class Job:
     logs: bool = False
     modules: dict[str, Path] = field(default_factory=dict)
     fmu_types: set[str] = field(default_factory=set)
+    fmu_kind: str = "python"
+
+    @property
+    def hashed_mode(self) -> str:
+        """The mode as the results' hashes see it (:func:`effective_mode`)."""
+        return effective_mode(self.mode, self.fmu_kind)
 
     def run_seed(self, point: Point) -> int:
         """The deterministic seed of ``point``'s run (31 bits)."""
@@ -147,6 +169,33 @@ class Job:
         cols.update(self.metric_columns())
         cols.update({"wall_time": "float64", "spec_hash": "string", "log": "string"})
         return cols
+
+
+def effective_mode(mode: str, fmu_kind: str) -> str:
+    """``inprocess``, ``fmu`` (the pythonfmu FMUs) or ``fmu-c`` (the C twins): how the runs' blocks run.
+
+    Examples
+    --------
+    >>> effective_mode("fmu", "c"), effective_mode("fmu", "python"), effective_mode("inprocess", "c")
+    ('fmu-c', 'fmu', 'inprocess')
+    """
+    return "fmu-c" if mode == "fmu" and fmu_kind == "c" else mode
+
+
+def c_twin_fault(scenario: Scenario, extra_types: Iterable[str] = ()) -> str | None:
+    """None when every block of ``scenario`` and each of ``extra_types`` has a C twin; else one line
+    naming the first node and block without one (:func:`cosim.scenario.check_c_twins`)."""
+    from pendubot_fmu.fmi.cbuild import twins
+
+    try:
+        check_c_twins(scenario)
+    except ScenarioError as exc:
+        return str(exc)
+    available = twins()
+    missing = sorted(set(extra_types) - set(available))
+    if missing:
+        return f"block '{missing[0]}' has no C twin (C twins: {', '.join(available)})"
+    return None
 
 
 def resolve_scenario(name: str, relative_to: Path | None = None) -> Path:
@@ -212,15 +261,18 @@ def _arrow_type(values: list, path: Path, where: str) -> str:
     _fail(path, where, f"values must all be numbers, all strings or all booleans (got {values!r})")
 
 
-def load_spec(path: str | Path, mode: str | None = None, timeout: float | None = None, logs: bool | None = None) -> Spec:
+def load_spec(
+    path: str | Path, mode: str | None = None, timeout: float | None = None, logs: bool | None = None, fmu_kind: str | None = None
+) -> Spec:
     """Read and check a sweep spec; apply each axis value once to the base scenario to catch bad fields.
 
     Parameters
     ----------
     path : path
         The spec (TOML).
-    mode, timeout, logs : optional
-        Command-line values that replace the spec's ``mode``, ``timeout`` and ``logs``.
+    mode, timeout, logs, fmu_kind : optional
+        Command-line values that replace the spec's ``mode``, ``timeout``, ``logs`` and ``fmu_kind``; an
+        ``fmu_kind`` given here without a ``mode`` means ``mode = "fmu"``.
 
     Returns
     -------
@@ -250,9 +302,16 @@ def load_spec(path: str | Path, mode: str | None = None, timeout: float | None =
     base = resolve_scenario(data["base"], path.parent)
     if not base.exists():
         _fail(path, "base", f"no such scenario {data['base']!r}")
-    mode = mode or data.get("mode", "fmu")
+    spec_kind = data.get("fmu_kind")
+    if spec_kind is not None and spec_kind not in FMU_KINDS:
+        _fail(path, "fmu_kind", f"must be one of {', '.join(FMU_KINDS)} (got {spec_kind!r})")
+    mode = mode or ("fmu" if fmu_kind else data.get("mode", "fmu"))
     if mode not in MODES:
         _fail(path, "mode", f"must be one of {', '.join(MODES)} (got {mode!r})")
+    kind_field = "--fmu-kind" if fmu_kind else "fmu_kind"
+    fmu_kind = fmu_kind or spec_kind
+    if fmu_kind == "c" and mode != "fmu":
+        _fail(path, kind_field, f"the C twins run in mode 'fmu' only (mode is {mode!r})")
     timeout = data.get("timeout", DEFAULT_TIMEOUT) if timeout is None else timeout
     if not _number(timeout) or timeout <= 0:
         _fail(path, "timeout", f"expected a positive number of seconds, got {timeout!r}")
@@ -304,6 +363,12 @@ def load_spec(path: str | Path, mode: str | None = None, timeout: float | None =
     param_types = {c: _arrow_type(v, path, f"axes[{i}].values") for i, (c, _, v) in enumerate(grid_axes)}
     param_types.update({c: "int64" if integer else "float64" for c, _, _, _, _, integer in sampled_axes})
     fmu_types = _fmu_values(overrides) | {v for _, fld, values in grid_axes if fld.endswith(".fmu") for v in values}
+    base_scenario = load_scenario(base, overrides=overrides)
+    fmu_kind = fmu_kind or base_scenario.fmu_kind
+    if mode == "fmu" and fmu_kind == "c":
+        fault = c_twin_fault(base_scenario, fmu_types)
+        if fault:
+            _fail(path, kind_field, fault)
     job = Job(
         scenarios={"base": base},
         mode=mode,
@@ -317,6 +382,7 @@ def load_spec(path: str | Path, mode: str | None = None, timeout: float | None =
         logs=logs,
         modules=modules,
         fmu_types=fmu_types,
+        fmu_kind=fmu_kind,
     )
     spec = Spec(path, job, grid_axes, sampled_axes, method, n, repeat, overrides)
     job.spec_hash = _spec_hash(spec)
@@ -477,7 +543,7 @@ def _spec_hash(spec: Spec) -> str:
         "n": spec.n,
         "repeat": spec.repeat,
         "overrides": spec.overrides,
-        "mode": job.mode,
+        "mode": job.hashed_mode,
         "metrics": job.metrics,
         "seed": job.seed,
         "seed_fields": job.seed_fields,
