@@ -40,8 +40,8 @@ def run(args) -> int:
         h_subs = args.h_sub or list(protocol.quick_h_sub if args.quick else protocol.h_sub)
         configs = rb.select(controllers, names, h_subs)
         grids = protocol.quick_grids if args.quick else protocol.grids
-        points = rb.points(configs, grids, protocol)
         job = rb.job(configs, grids, mode, args.timeout, protocol, fmu_kind)
+        points = rb.points(configs, grids, protocol)
     except rb.RobustnessError as exc:
         print(f"{prog}: {exc}", file=sys.stderr)
         return 2
