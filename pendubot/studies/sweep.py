@@ -155,6 +155,8 @@ def run_sweep(
         When ``out_dir`` holds another spec's results.
     SchedulerError
         When the scheduler cannot be reached (nothing is written then).
+    pendubot_fmu.fmi.cbuild.CTwinError
+        When the C FMUs of ``fmu_kind = "c"`` cannot be built (no gcc; nothing is written then).
     """
     start = time.perf_counter()
     store = ResultStore(Path(out_dir), job)
