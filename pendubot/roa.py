@@ -9,7 +9,7 @@ from pathlib import Path
 from cosim import MODES
 from pendubot_fmu.blocks import BASE_STEP
 
-from .sweep import add_cluster_options, add_fmu_kind_option, check_cluster_options, run_on_cluster, study_mode
+from .sweep import add_cluster_options, add_fmu_kind_option, run_on_cluster, study_options
 
 
 def run(args) -> int:
@@ -19,11 +19,7 @@ def run(args) -> int:
     from .studies.sweep_results import read_results
 
     prog = "pendubot roa"
-    problem = check_cluster_options(args, prog)
-    try:
-        mode, fmu_kind = study_mode(args, "inprocess")
-    except ValueError as exc:
-        problem = problem or f"{prog}: {exc}"
+    problem, mode, fmu_kind = study_options(args, prog)
     for name in ("phi_max", "phid_max", "timeout"):
         if problem is None and not getattr(args, name) > 0:
             problem = f"{prog}: --{name.replace('_', '-')}: expected a positive number, got {getattr(args, name)}"

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from cosim import MODES
 
-from .sweep import add_cluster_options, add_fmu_kind_option, check_cluster_options, run_on_cluster, study_mode
+from .sweep import add_cluster_options, add_fmu_kind_option, run_on_cluster, study_options
 
 #: The names of pendubot.studies.robustness.PROTOCOLS (not imported here: the CLI starts without numpy).
 PROTOCOL_NAMES = ("leaderboard", "project")
@@ -20,11 +20,7 @@ def run(args) -> int:
     from .studies.sweep_results import read_results
 
     prog = "pendubot robustness"
-    problem = check_cluster_options(args, prog)
-    try:
-        mode, fmu_kind = study_mode(args, "inprocess")
-    except ValueError as exc:
-        problem = problem or f"{prog}: {exc}"
+    problem, mode, fmu_kind = study_options(args, prog)
     if problem is None and not args.timeout > 0:
         problem = f"{prog}: --timeout: expected a positive number of seconds, got {args.timeout}"
     if problem is None and args.h_sub and any(not h > 0 for h in args.h_sub):

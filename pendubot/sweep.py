@@ -30,18 +30,15 @@ def add_fmu_kind_option(p: argparse.ArgumentParser) -> None:
     )
 
 
-def study_mode(args, default: str) -> tuple[str, str]:
-    """``(mode, fmu_kind)`` of a study command: ``--mode``, else ``fmu`` with ``--fmu-kind``, else ``default``.
-
-    Raises
-    ------
-    ValueError
-        One line naming ``--fmu-kind`` when it is given with ``--mode inprocess``.
-    """
-    mode = args.mode or ("fmu" if args.fmu_kind else default)
-    if args.fmu_kind and mode != "fmu":
-        raise ValueError(f"--fmu-kind: selects the FMUs of --mode fmu, got --mode {mode}")
-    return mode, args.fmu_kind or "python"
+def study_options(args, prog: str, default_mode: str = "inprocess") -> tuple[str | None, str, str]:
+    """``(problem, mode, fmu_kind)`` of a study command: the one-line error of its cluster options or of
+    ``--fmu-kind`` with ``--mode inprocess`` (None when they are fine), and the mode (``--mode``, else ``fmu``
+    with ``--fmu-kind``, else ``default_mode``) and FMU kind it runs."""
+    problem = check_cluster_options(args, prog)
+    mode = args.mode or ("fmu" if args.fmu_kind else default_mode)
+    if problem is None and args.fmu_kind and mode != "fmu":
+        problem = f"{prog}: --fmu-kind: selects the FMUs of --mode fmu, got --mode {mode}"
+    return problem, mode, args.fmu_kind or "python"
 
 
 def run_on_cluster(args, prog: str, job, points, out, description: dict):
