@@ -29,8 +29,52 @@ class _Row:
     __slots__ = ("pub", "row")
 
     def __init__(self) -> None:
-        self.pub: list = []
-        self.row: list = []
+        self.pub: tuple = ()
+        self.row: tuple = ()
+
+
+class _Series:
+    """One observed variable of a component stepping every ``n`` base steps, read chunk by chunk.
+
+    ``values[i]`` is the sample of step ``first + i * n``: the samples a row still needs (the last
+    one at or before the next row, and every later one read).
+    """
+
+    __slots__ = ("fetch", "slave", "ref", "n", "first", "values")
+
+    def __init__(self, fetch, slave: int, ref: int, n: int) -> None:
+        self.fetch = fetch
+        self.slave = slave
+        self.ref = ref
+        self.n = n
+        self.first = 0
+        self.values: list = []
+
+    def read(self, stepped: int) -> None:
+        """Append the samples recorded up to step ``stepped`` (libcosim's observer must still hold all of them)."""
+        start = self.first + len(self.values) * self.n
+        if start > stepped:
+            return
+        _, steps, values = self.fetch(slave_index=self.slave, value_reference=self.ref, from_step=start, sample_count=stepped - start + 1)
+        if steps and steps != list(range(start, start + len(steps) * self.n, self.n)):
+            raise RuntimeError(
+                f"libcosim's samples of component {self.slave} are steps {steps[0]}..{steps[-1]}, expected {start}, every {self.n}"
+            )
+        self.values.extend(values)
+
+    def column(self, begin: int, end: int) -> list:
+        """The variable's value in rows ``begin`` to ``end - 1``."""
+        n, values, offset = self.n, self.values, self.first // self.n
+        if n == 1:
+            return values[begin - self.first : end - self.first]
+        return [values[k // n - offset] for k in range(begin, end)]
+
+    def drop(self, row: int) -> None:
+        """Forget the samples no row from ``row`` on needs."""
+        keep = row // self.n - self.first // self.n
+        if keep > 0:
+            del self.values[:keep]
+            self.first += keep * self.n
 
 
 def run_libcosim(
@@ -76,7 +120,10 @@ def run_libcosim(
         check_ssp(archive)
         start = time.perf_counter()
         execution = CosimExecution.from_ssp_file(str(archive), step_size=round(BASE_STEP * 1e9))
-        observer = CosimObserver.create_time_series(buffer_size=n_total + 2)
+        # the observer keeps the last ``chunk + 2`` samples of each variable: every one read is read once,
+        # right after the chunk that made it (libcosim copies a component's whole buffer of sample times on
+        # every read, so a buffer of the whole run makes the reads quadratic in its length)
+        observer = CosimObserver.create_time_series(buffer_size=chunk + 2)
         execution.add_observer(observer=observer)
         index = {info.name.decode(): info.index for info in execution.slave_infos()}
         refs = {name: {v.name.decode(): v.reference for v in execution.slave_variables(slave_index=i)} for name, i in index.items()}
@@ -89,17 +136,18 @@ def run_libcosim(
             slave, ref = index[port.node], refs[port.node][port.variable]
             observer.start_time_series(slave_index=slave, value_reference=ref, variable_type=kind)
             fetch = observer.time_series_real_samples if var.type is float else observer.time_series_integer_samples
-            series.append((fetch, slave, ref, scenario.nodes[port.node].n_ticks))
+            series.append(_Series(fetch, slave, ref, scenario.nodes[port.node].n_ticks))
         current = _Row()
         check = LimitCheck([(current, 1 + ports.index(p), bound, str(p)) for p, bound in scenario.limits.items()], current)
+        limits = [(ports.index(p), bound) for p, bound in scenario.limits.items()]
         out_dir.mkdir(parents=True, exist_ok=True)
         csv_path = out_dir / f"{scenario.name}.csv"
         png_path = out_dir / f"{scenario.name}.png"
         png_path.unlink(missing_ok=True)
         outcome = Outcome(n_total, Stop.COMPLETED, "completed")
+        recorded = len(columns) + 1  # time and the recorded columns; the limit-only values follow
         with CsvRecorder(csv_path, columns) as recorder:
-            loop_start = time.perf_counter()
-            got: list[dict[int, float]] = [{} for _ in series]  # per variable: step number -> value
+            loop_start, loop_cpu_start = time.perf_counter(), time.process_time()
             cursor = 0  # next row to write
             stepped = 0  # steps taken
             ended = None  # (reason, message) when a component ended the run
@@ -113,29 +161,37 @@ def run_libcosim(
                 else:
                     stepped = execution.status().current_time // round(BASE_STEP * 1e9)
                     ended = _ended(get_last_error_message(), stepped)
-                for known, (fetch, slave, ref, _) in zip(got, series):
-                    first = max(known) + 1 if known else 0
-                    _, steps, values = fetch(slave_index=slave, value_reference=ref, from_step=first, sample_count=stepped - first + 1)
-                    known.update(zip(steps, values))
-                while cursor <= n_total and outcome.ok:
-                    # a component sub-sampled by n holds its value between its samples at multiples of n
-                    keys = [(cursor // n) * n for *_, n in series]
-                    if not all(k in known for k, known in zip(keys, got)):
-                        break
-                    row = [cursor / TICKS_PER_SECOND] + [known[k] for k, known in zip(keys, got)]
-                    recorder.write(row[: 1 + len(columns)])
-                    current.pub = current.row = row
-                    try:
-                        check.observe(cursor)
-                    except LossOfControl as exc:
-                        outcome = Outcome(cursor, Stop.LOSS_OF_CONTROL, str(exc))
-                    cursor += 1
+                for s in series:
+                    s.read(stepped)
+                # a row needs every variable's sample at or before it: a component sub-sampled by n holds
+                # its value between its samples at multiples of n
+                end = min(n_total + 1, min(s.first + len(s.values) * s.n for s in series))
+                if end <= cursor:
+                    continue
+                times = [k / TICKS_PER_SECOND for k in range(cursor, end)]
+                values = [s.column(cursor, end) for s in series]
+                if _within(values, limits):
+                    recorder.write_rows(zip(times, *values[: len(columns)]))
+                    cursor = end
+                else:  # the rows one by one, as the fmpy master checks them, up to the one at fault
+                    for row in zip(times, *values):
+                        recorder.write(row[:recorded])
+                        current.pub = current.row = row
+                        try:
+                            check.observe(cursor)
+                        except LossOfControl as exc:
+                            outcome = Outcome(cursor, Stop.LOSS_OF_CONTROL, str(exc))
+                            break
+                        cursor += 1
+                if outcome.ok:
+                    for s in series:
+                        s.drop(cursor)
             if ended is not None and outcome.ok:
                 outcome = Outcome(stepped, *ended)
-            loop_time = time.perf_counter() - loop_start
-            rows = recorder.rows
+            loop_time, loop_cpu = time.perf_counter() - loop_start, time.process_time() - loop_cpu_start
+            written = recorder.rows
         wall = time.perf_counter() - start
-    plotted = bool(plot and rows)
+    plotted = bool(plot and written)
     if plotted:
         plot_run(
             csv_path,
@@ -147,12 +203,33 @@ def run_libcosim(
             f"{scenario.name} (libcosim)",
         )
     return RunResult(
-        outcome.ticks, outcome.reason, outcome.message, rows, csv_path, png_path if plotted else None, wall, "libcosim", loop_time
+        outcome.ticks,
+        outcome.reason,
+        outcome.message,
+        written,
+        csv_path,
+        png_path if plotted else None,
+        wall,
+        "libcosim",
+        loop_time,
+        loop_cpu,
     )
 
 
 #: libcosim's error when a component's fmi2DoStep returned fmi2Discard (it does not ask fmi2Terminated).
 _DISCARD = re.compile(r"Simulation error: (.+): Step not complete")
+
+
+def _within(values: list[list], limits: list[tuple[int, float]]) -> bool:
+    """True when every value of ``values`` (one list per variable) is finite and every watched one within its bound.
+
+    The test of a whole block of rows at once, in C loops (``sum``, ``min``, ``max``); when it fails the
+    rows are checked one by one by :class:`~cosim.graph.LimitCheck`, which finds the row and the message.
+    """
+    total = sum(map(sum, values))
+    if total - total != 0.0:  # NaN or +-inf somewhere (or an overflow of the sum)
+        return False
+    return all(-bound <= min(values[i]) and max(values[i]) <= bound for i, bound in limits if values[i])
 
 
 def _ended(error: str, stepped: int) -> tuple[Stop, str]:

@@ -44,7 +44,8 @@ __all__ = ["MODES", "ORDERINGS", "LossOfControl", "Outcome", "RunResult", "Stop"
 @dataclass(frozen=True)
 class RunResult(Outcome):
     """A co-simulation run: how it ended (the :class:`~cosim.graph.Outcome`), what it wrote and how long
-    it took (``wall_time`` includes loading the nodes, ``loop_time`` is the tick loop)."""
+    it took (``wall_time`` includes loading the nodes, ``loop_time`` is the tick loop, ``loop_cpu`` the tick
+    loop's CPU time summed over the process's threads: a figure the load of other jobs barely changes)."""
 
     rows: int
     csv_path: Path
@@ -52,6 +53,7 @@ class RunResult(Outcome):
     wall_time: float
     mode: str
     loop_time: float = 0.0
+    loop_cpu: float = 0.0
 
     @property
     def real_time_factor(self) -> float:
@@ -125,7 +127,7 @@ def run(
             recorder = Recorder(sink, wiring.record)
             observers: list[Observer] = [recorder, LimitCheck(wiring.limits, recorder)]
             bar = _progress_bar(scenario.n_ticks, progress, scenario.name)
-            loop_start = time.perf_counter()
+            loop_start, loop_cpu_start = time.perf_counter(), time.process_time()
             try:
                 outcome = execute(
                     list(nodes.values()), ALGORITHMS[ordering](), observers, scenario.n_ticks, bar.update if bar is not None else None
@@ -133,7 +135,7 @@ def run(
             finally:
                 if bar is not None:
                     bar.close()
-            loop_time = time.perf_counter() - loop_start
+            loop_time, loop_cpu = time.perf_counter() - loop_start, time.process_time() - loop_cpu_start
             rows = sink.rows
     finally:
         for node in nodes.values():
@@ -144,7 +146,9 @@ def run(
     plotted = bool(plot and rows)
     if plotted:
         _plot(scenario, csv_path, png_path, outcome.ok, outcome.message)
-    return RunResult(outcome.ticks, outcome.reason, outcome.message, rows, csv_path, png_path if plotted else None, wall, mode, loop_time)
+    return RunResult(
+        outcome.ticks, outcome.reason, outcome.message, rows, csv_path, png_path if plotted else None, wall, mode, loop_time, loop_cpu
+    )
 
 
 def check_run_options(scenario: Scenario, mode: str, ordering: str) -> None:

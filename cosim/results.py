@@ -47,6 +47,13 @@ class CsvRecorder:
         if len(lines) >= self._flush_every:
             self.flush()
 
+    def write_rows(self, rows) -> None:
+        """Append rows, each a tuple as :meth:`write` takes it (a master that has a block of rows at once)."""
+        lines = self._lines
+        lines.extend(map(self._format.__mod__, rows))
+        if len(lines) >= self._flush_every:
+            self.flush()
+
     def flush(self) -> None:
         """Write the pending rows and flush the file."""
         if self._lines:
