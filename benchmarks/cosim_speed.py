@@ -14,7 +14,14 @@ same FMUs: the fmpy-master / libcosim wall-time ratio. libcosim's time includes 
 Finally the C twins (``pendubot build --kind c``) in the same run: the C-FMU cascade in the fmpy
 master against the in-process Python blocks (target: ratio <= 1.0), and libcosim on the SSP of
 the C FMUs against the fmpy master with the pythonfmu FMUs (target: libcosim with C FMUs at least
-3x faster than the pythonfmu FMU mode).
+3x faster than the pythonfmu FMU mode). Both ratios are printed in wall time and in CPU time (summed over
+the process's threads), the figure a loaded machine barely changes.
+
+Then where libcosim's time goes per macro step, on the same SSP of C FMUs, best of ``--repeat``: libcosim
+stepping the components alone (one ``step`` call for the whole run, then ``step`` calls of
+:func:`cosim.libcosim.run_libcosim`'s chunk, then one call per step from Python), the same chunks with the
+time-series observer of the recorded variables read back after every chunk, and the whole adapter loop
+(the rows, the CSV, the limit check): each stage's wall and CPU time per macro step and per FMU.
 
 Usage: ``python benchmarks/cosim_speed.py [--duration 60] [--repeat 3]``
 """
@@ -24,6 +31,7 @@ from __future__ import annotations
 import argparse
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,9 +40,13 @@ sys.path.insert(0, str(ROOT))
 from cosim.libcosim import run_libcosim  # noqa: E402
 from cosim.master import run  # noqa: E402
 from cosim.scenario import load_scenario  # noqa: E402
+from cosim.ssp import export_ssp  # noqa: E402
 from pendubot_fmu.blocks import BASE_STEP  # noqa: E402
 from pendubot_fmu.fmi import cbuild  # noqa: E402
 from pendubot_fmu.fmi.build import build  # noqa: E402
+
+#: Steps per libcosim ``step`` call in the adapter (:func:`cosim.libcosim.run_libcosim`'s default).
+CHUNK = 200
 
 
 def derived(tmp: Path, name: str, extra: str = ""):
@@ -42,6 +54,50 @@ def derived(tmp: Path, name: str, extra: str = ""):
     path = tmp / f"{name}.toml"
     path.write_text(f'extends = "{(ROOT / "cosim" / "scenarios" / "nlc_5ms.toml").as_posix()}"\nname = "{name}"\n{extra}')
     return load_scenario(path)
+
+
+def libcosim_stages(archive: Path, scenario, chunk: int, repeat: int) -> dict[str, tuple[float, float]]:
+    """Best (wall, CPU) seconds of each stage of libcosim running ``archive`` for ``scenario.n_ticks + 1`` steps.
+
+    Stages: ``once`` (one ``step`` call), ``chunks`` (calls of ``chunk`` steps), ``single`` (one call per
+    step), ``observed`` (the chunks with a time-series observer of ``scenario.record``, every variable read
+    back after each chunk, as the adapter does).
+    """
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.ERROR)
+    steps = scenario.n_ticks + 1
+    best: dict[str, tuple[float, float]] = {}
+    for stage in ("once", "chunks", "single", "observed") * repeat:
+        execution = CosimExecution.from_ssp_file(str(archive), step_size=round(BASE_STEP * 1e9))
+        reads = []
+        if stage == "observed":
+            observer = CosimObserver.create_time_series(buffer_size=chunk + 2)
+            execution.add_observer(observer=observer)
+            index = {info.name.decode(): info.index for info in execution.slave_infos()}
+            for port in scenario.record:
+                slave = index[port.node]
+                ref = next(v.reference for v in execution.slave_variables(slave_index=slave) if v.name.decode() == port.variable)
+                real = next(v for v in scenario.nodes[port.node].block_class.outputs if v.name == port.variable).type is float
+                observer.start_time_series(
+                    slave_index=slave, value_reference=ref, variable_type=CosimVariableType.REAL if real else CosimVariableType.INTEGER
+                )
+                reads.append((observer.time_series_real_samples if real else observer.time_series_integer_samples, slave, ref))
+        size = {"once": steps, "chunks": chunk, "single": 1, "observed": chunk}[stage]
+        wall, cpu = time.perf_counter(), time.process_time()
+        done = 0
+        while done < steps:
+            count = min(size, steps - done)
+            execution.step(step_count=count)
+            for fetch, slave, ref in reads:
+                fetch(slave_index=slave, value_reference=ref, from_step=done, sample_count=count)
+            done += count
+        figures = (time.perf_counter() - wall, time.process_time() - cpu)
+        best[stage] = min(best.get(stage, figures), figures)
+    return best
 
 
 def main() -> int:
@@ -87,8 +143,14 @@ def main() -> int:
             key=lambda r: r.loop_time,
         )
         lib = min((run_libcosim(exportable, tmp / "l", args.fmu_dir, plot=False) for _ in range(args.repeat)), key=lambda r: r.loop_time)
-    print(f"fmpy master (jacobi, FMUs): {jacobi.loop_time:.3f} s   libcosim (same FMUs, SSP): {lib.loop_time:.3f} s")
-    print(f"libcosim / fmpy-master wall-time ratio: {lib.loop_time / jacobi.loop_time:.2f}   (target >= 1.5)")
+    print(
+        f"fmpy master (jacobi, FMUs): {jacobi.loop_time:.3f} s (CPU {jacobi.loop_cpu:.3f} s)   "
+        f"libcosim (same FMUs, SSP): {lib.loop_time:.3f} s (CPU {lib.loop_cpu:.3f} s)"
+    )
+    print(
+        f"libcosim / fmpy-master wall-time ratio: {lib.loop_time / jacobi.loop_time:.2f} "
+        f"(CPU time {lib.loop_cpu / jacobi.loop_cpu:.2f})   (target >= 1.5)"
+    )
 
     with tempfile.TemporaryDirectory(prefix="pendubot_bench_") as tmp:
         tmp = Path(tmp)
@@ -100,18 +162,37 @@ def main() -> int:
         )
         exportable = derived(tmp, "bench_ssp_c", f"duration = {args.duration}\ndisturbances = []\n")
         lib_c = min(
-            (run_libcosim(exportable, tmp / "lc", c_dir, plot=False, fmu_kind="c") for _ in range(args.repeat)), key=lambda r: r.loop_time
+            (run_libcosim(exportable, tmp / "lc", c_dir, plot=False, fmu_kind="c", chunk=CHUNK) for _ in range(args.repeat)),
+            key=lambda r: r.loop_time,
         )
+        stages = libcosim_stages(export_ssp(exportable, tmp / "c.ssp", c_dir, "c"), exportable, CHUNK, args.repeat)
     print(
         f"C FMUs, fmpy master: {c_fmu.loop_time:.3f} s   in-process Python: {inproc.loop_time:.3f} s   "
-        f"ratio {c_fmu.loop_time / inproc.loop_time:.2f}   (target <= 1.0)"
+        f"ratio {c_fmu.loop_time / inproc.loop_time:.2f} (CPU time {c_fmu.loop_cpu / inproc.loop_cpu:.2f})   (target <= 1.0)"
     )
     print(
-        f"libcosim, C FMUs: {lib_c.loop_time:.3f} s   fmpy master, pythonfmu FMUs: {fmu.loop_time:.3f} s "
-        f"(jacobi {jacobi.loop_time:.3f} s)   speed-up {fmu.loop_time / lib_c.loop_time:.2f}x "
-        f"(jacobi {jacobi.loop_time / lib_c.loop_time:.2f}x)   (target >= 3)"
+        f"libcosim, C FMUs: {lib_c.loop_time:.3f} s (CPU {lib_c.loop_cpu:.3f} s)   fmpy master, pythonfmu FMUs: {fmu.loop_time:.3f} s "
+        f"(CPU {fmu.loop_cpu:.3f} s; jacobi {jacobi.loop_time:.3f} s)"
+    )
+    print(
+        f"libcosim with C FMUs / fmpy master with pythonfmu FMUs: {lib_c.loop_time / fmu.loop_time:.2f} "
+        f"(CPU time {lib_c.loop_cpu / fmu.loop_cpu:.2f}; jacobi {lib_c.loop_time / jacobi.loop_time:.2f})   (target <= 0.33)"
     )
     print(f"libcosim, C FMUs / libcosim, pythonfmu FMUs: {lib_c.loop_time / lib.loop_time:.2f}")
+    steps = ticks + 1
+    print(f"libcosim with the {n_fmus} C FMUs, per macro step (best of {args.repeat}; the wall / CPU gap is waiting for a CPU):")
+    print(f"{'stage':<58} {'wall us':>8} {'CPU us':>8} {'CPU us/FMU':>11}")
+    lines = [
+        ("libcosim stepping alone, one step() call", stages["once"]),
+        (f"libcosim stepping alone, step() calls of {CHUNK} steps", stages["chunks"]),
+        ("libcosim stepping alone, one step() call per step", stages["single"]),
+        (f"+ observer of the {len(exportable.record)} recorded variables, read per chunk", stages["observed"]),
+        ("+ rows, CSV, limit check: run_libcosim's whole loop", (lib_c.loop_time, lib_c.loop_cpu)),
+        ("(fmpy master, the same C FMUs, gauss-seidel)", (c_fmu.loop_time, c_fmu.loop_cpu)),
+        ("(fmpy master, pythonfmu FMUs, gauss-seidel)", (fmu.loop_time, fmu.loop_cpu)),
+    ]
+    for name, (wall, cpu) in lines:
+        print(f"{name:<58} {wall / steps * 1e6:8.1f} {cpu / steps * 1e6:8.1f} {cpu / steps / n_fmus * 1e6:11.2f}")
     return 0
 
 
