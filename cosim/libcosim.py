@@ -3,7 +3,9 @@
 libcosim's fixed-step algorithm steps every component on the values of the previous
 exchange: the fmpy master's ``ordering = "jacobi"`` (:class:`cosim.graph.Jacobi`) does
 the same, and the two give the same CSV. The loss-of-control limits are checked on every
-row by the kernel's :class:`cosim.graph.LimitCheck`.
+row: a block of rows at once (every value finite, the watched ones within their bounds), and
+a block that fails row by row by the kernel's :class:`cosim.graph.LimitCheck`, which names the
+row and the value at fault.
 """
 
 from __future__ import annotations
@@ -91,8 +93,10 @@ def run_libcosim(
     exchange (the fmpy master's ``ordering = "jacobi"``). A time-series observer records
     the variables; row ``k`` holds the values after ``k`` base steps (a component stepping
     every ``n`` base steps shows each step's result from its end on). The simulation advances
-    ``chunk`` steps at a time, and the limits are checked on every row of a chunk: a
-    violation ends the run there (the CSV stops at the violating row).
+    ``chunk`` steps at a time; after each chunk the observer's new samples are read once and
+    the limits are checked on every row they complete: a violation ends the run there (the
+    CSV stops at the violating row). ``loop_cpu`` of the result includes libcosim's worker
+    thread.
 
     Raises
     ------
