@@ -427,6 +427,53 @@ class Stop(enum.Enum):
     #: A node asked to end the run (FMI ``fmi2Terminated`` / ``terminateSimulation``): ended in order.
     TERMINATED = "terminated"
 
+    # The HIL master's stops (:mod:`cosim.hil`): each ends at 0 V with the motor disabled; the value is
+    # the label its message starts with (docs/hil.md, "The run's report"). A HIL loss of control is
+    # LOSS_OF_CONTROL, an exception in a controller node NODE_FAILED.
+
+    #: No valid TELEMETRY within the sensor timeout (a silent or slow link).
+    SENSOR_TIMEOUT = "sensor timeout"
+    #: Damaged frames only, in one exchange (a blind tick, or a stop where no blind tick is allowed).
+    CRC_ERROR = "CRC error"
+    #: ``max_blind`` consecutive blind ticks.
+    CRC_ERRORS = "too many CRC errors"
+    #: More consecutive ticks past their deadline than allowed.
+    OVERRUNS = "overruns"
+    #: The link itself failed (an OSError of the port or socket).
+    LINK_ERROR = "rig I/O error"
+    #: A serial write that did not finish within its timeout (the master or the port stalled).
+    WRITE_TIMEOUT = "write timeout"
+    #: SIGINT, SIGTERM, or the operator's ``q`` at a prompt.
+    INTERRUPTED = "interrupted"
+    #: The rig reports its watchdog fired (the WATCHDOG status bit): it went without a COMMAND too long.
+    WATCHDOG = "watchdog"
+    #: The rig reports RIG_FAULT or ENCODER_FAULT latched (driver, supply, limit switch, encoder).
+    RIG_FAULT = "rig fault flag"
+    #: The status word has bits protocol v2 does not define.
+    UNKNOWN_STATUS = "unknown status bits"
+    #: The rig clamped a DAC code.
+    DAC_CLAMPED = "DAC clamped"
+    #: ENABLED clear after an enabling COMMAND.
+    DRIVER_DISABLED = "motor driver not enabled"
+    #: The rig applies another code than the last COMMAND's.
+    DAC_ECHO = "DAC echo"
+    #: The rig fell behind the COMMANDs sent for several ticks in a row.
+    COMMANDS_LOST = "commands lost"
+    #: The rig's clock did not advance, or advanced more than the time between two SAMPLEs allows.
+    RIG_CLOCK = "rig clock"
+    #: An encoder count outside the encoder's range.
+    ENCODER_FAULT = "encoder fault"
+    #: An encoder count jumped further than the scenario's maximum speeds allow.
+    ENCODER_GLITCH = "encoder glitch"
+    #: The counts did not change for ``freeze_ticks`` ticks under load.
+    FROZEN_SENSOR = "frozen sensor"
+    #: A filtered velocity beyond the scenario's ``hil.max_phid`` / ``hil.max_psid``.
+    IMPLAUSIBLE_VELOCITY = "implausible velocity"
+    #: The supervisor node's safe stop (it lost the pendulum).
+    SAFE_STOP = "supervisor safe stop"
+    #: ``pendubot rig-check``'s motor stage: the arm left its limit.
+    ARM_LIMIT = "arm limit"
+
 
 @dataclass(frozen=True)
 class Outcome:

@@ -51,16 +51,12 @@ def run(args) -> int:
 
     Every option is checked before anything is sent to the rig.
     """
-    from cosim.hil.master import TIMEOUT_RANGE_MS, HilLimits, run_hil
-    from cosim.hil.rig import RigSetupError, open_rig
+    from cosim.hil.master import HilLimits, HilOptions, run_hil
+    from cosim.hil.rig import RigError, RigSetupError, open_rig
     from cosim.scenario import ScenarioError, load_scenario
 
     try:
-        low, high = TIMEOUT_RANGE_MS
-        if not (math.isfinite(args.timeout_ms) and low <= args.timeout_ms <= high):
-            raise ValueError(f"--timeout-ms: must be a finite number of ms in [{low:g}, {high:g}], got {args.timeout_ms!r}")
-        if args.max_overruns < 0:
-            raise ValueError(f"--max-overruns: must be >= 0, got {args.max_overruns}")
+        check_link_options(args)
         scenario = load_scenario(scenarios.resolve(args.scenario))
         if args.duration is not None:
             if not 0 < args.duration <= HIL_MAX_DURATION:  # also refuses nan
@@ -87,9 +83,7 @@ def run(args) -> int:
             from pendubot_fmu.fmi.build import build
 
             build(args.fmu_dir, types=[t for t in scenario.block_types if t != "plant"])
-        result = run_hil(
-            scenario,
-            rig,
+        options = HilOptions(
             out,
             args.fmu_dir,
             args.mode,
@@ -98,7 +92,8 @@ def run(args) -> int:
             clear_faults=args.clear_faults,
             telemetry=sender,
         )
-    except (ValueError, OSError, RigSetupError) as exc:
+        result = run_hil(scenario, rig, options)
+    except (ValueError, OSError, RigSetupError, RigError) as exc:  # RigError: the link failed before the loop
         print(f"pendubot hil: {exc}", file=sys.stderr)
         return 2
     finally:
@@ -119,6 +114,23 @@ def run(args) -> int:
         file=sys.stderr,
     )
     return 1
+
+
+def check_link_options(args) -> None:
+    """``--timeout-ms`` and ``--max-overruns`` of ``pendubot hil`` and ``pendubot rig-check``.
+
+    Raises
+    ------
+    ValueError
+        Naming the option.
+    """
+    from cosim.hil.master import TIMEOUT_RANGE_MS
+
+    low, high = TIMEOUT_RANGE_MS
+    if not (math.isfinite(args.timeout_ms) and low <= args.timeout_ms <= high):
+        raise ValueError(f"--timeout-ms: must be a finite number of ms in [{low:g}, {high:g}], got {args.timeout_ms!r}")
+    if args.max_overruns < 0:
+        raise ValueError(f"--max-overruns: must be >= 0, got {args.max_overruns}")
 
 
 def start_monitor() -> tuple[str, int]:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import gc
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -42,16 +41,13 @@ def register(subparsers) -> None:
 def run(args) -> int:
     """0 when no check failed, 1 when one did, 2 on bad input (nothing sent, nothing written)."""
     from cosim.hil.bringup import BringUp, Operator
-    from cosim.hil.master import TIMEOUT_RANGE_MS
     from cosim.hil.rig import RigSetupError, open_rig
     from cosim.scenario import ScenarioError, load_scenario
 
+    from .hil import check_link_options
+
     try:
-        low, high = TIMEOUT_RANGE_MS
-        if not (math.isfinite(args.timeout_ms) and low <= args.timeout_ms <= high):
-            raise ValueError(f"--timeout-ms: must be a finite number of ms in [{low:g}, {high:g}], got {args.timeout_ms!r}")
-        if args.max_overruns < 0:
-            raise ValueError(f"--max-overruns: must be >= 0, got {args.max_overruns}")
+        check_link_options(args)
         scenario = load_scenario(scenarios.resolve(args.scenario))
         plants = [n for n in scenario.nodes.values() if n.fmu == "plant"]
         if len(plants) != 1 or not {"max_phid", "max_psid"} <= scenario.hil.keys():

@@ -95,20 +95,9 @@ STALL = "machine stall: "
 STALL_WARNING_FRACTION = 0.25
 
 
-#: The stops of ``pendubot hil`` that only a late master causes (its timing checks).
-TIMING_STOPS = ("overruns", "sensor timeout", "(watchdog)", "Write timeout", "rig clock")
-
-
 def skip_for_stall(reason: str) -> None:
     """Skip a real-time case that a stall of the machine made inconclusive, counted in the run's summary."""
     pytest.skip(STALL + reason)
-
-
-def skip_if_a_timing_check_stopped_it(result) -> None:
-    """A HIL run that a timing check stopped (a master starved of CPU on a loaded machine) says nothing
-    about a case that tests something else: skip it as a stall, naming the stop."""
-    if result.returncode != 0 and any(stop in result.stderr for stop in TIMING_STOPS):
-        skip_for_stall(f"a timing check stopped the run: {result.stderr.strip().split('STOPPED at ')[-1][:120]}")
 
 
 def _skip_reason(report) -> str:

@@ -14,7 +14,6 @@ import select
 import shutil
 import signal
 import subprocess
-import sys
 import tempfile
 import time
 import tty
@@ -23,7 +22,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import longest_silence, skip_for_stall
+from hil_helpers import finish, start_hil
 
+from cosim.graph import Stop
 from cosim.hil import protocol
 from cosim.hil.rig import STOP_REPEATS
 from pendubot_fmu.plant import Plant
@@ -144,14 +145,15 @@ def realtime() -> None:
 
 
 class RigProcess:
-    """rig-sim (``kind="rig-sim"``, on UDP or a pty) or QEMU running the PIL build (``kind="qemu"``, pty).
+    """rig-sim (``kind="rig-sim"``, on UDP or a pty; ``extra`` options after its own) or QEMU running the PIL
+    build ``elf`` (``kind="qemu"``, pty).
 
     ``events()`` reads the firmware's event log: ``(time, event, seq, enabled, dac, status)`` rows,
     ``time`` in s on the rig's clock (rig-sim: the host's CLOCK_MONOTONIC, as ``time.monotonic``;
     QEMU: the guest's SysTick clock).
     """
 
-    def __init__(self, tmp_path: Path, kind: str, transport: str = "pty", extra=()):
+    def __init__(self, tmp_path: Path, kind: str, transport: str = "pty", extra=(), elf: Path = PIL_ELF):
         self.kind = kind
         self.log = tmp_path / f"{kind}-events.csv"
         self.keeper = None
@@ -181,7 +183,7 @@ class RigProcess:
                 "-serial",
                 f"file:{self.log}",
                 "-kernel",
-                str(PIL_ELF),
+                str(elf),
             ]
         self.proc = subprocess.Popen(
             args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, preexec_fn=realtime if kind == "qemu" else None
@@ -390,26 +392,6 @@ TOLERANT = ["--timeout-ms", "40", "--max-overruns", "40"]
 QEMU_TOLERANT = ["--timeout-ms", "40", "--max-overruns", "100000"]
 
 
-def hil_master(out: Path, fmu_dir, spec, duration, options=TOLERANT):
-    args = [
-        sys.executable,
-        "-m",
-        "pendubot.cli",
-        "hil",
-        "nlc_5ms",
-        "--rig",
-        spec,
-        "--duration",
-        str(duration),
-        "--out",
-        str(out / "out"),
-        "--fmu-dir",
-        str(fmu_dir),
-        *options,
-    ]
-    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
 def read_log(path: Path) -> dict[str, np.ndarray]:
     """The columns of a HIL log; empty while the master has not written its header line yet."""
     text = path.read_text()
@@ -452,7 +434,8 @@ def balance(rig: RigProcess, out: Path, fmu_dir) -> tuple[subprocess.Popen, dict
         client = Client(rig)  # until QEMU has noticed the pty reader
         client.open()
         client.send(protocol.CLOSE)
-    master = hil_master(out, fmu_dir, rig.spec, 30, QEMU_TOLERANT if rig.kind == "qemu" else TOLERANT)
+    options = QEMU_TOLERANT if rig.kind == "qemu" else TOLERANT
+    master = start_hil(rig.spec, out / "out", *options, duration=30, fmu_dir=fmu_dir)
     log_path = out / "out" / "nlc_5ms.hil.csv"
     deadline = time.monotonic() + 90
     data = None
@@ -492,20 +475,20 @@ def test_hil_master_balances_the_firmware_then_its_watchdog_cuts_the_motor(reque
         if master.poll() is None:
             killed_at = time.monotonic()
             master.kill()
-            err = master.communicate()[1].strip()
-            if "STOPPED at " not in err:
-                break  # killed while it ran: the case under test
+            run = finish(master, out / "out")
+            if run.outcome is None:
+                break  # killed while it ran (no outcome written): the case under test
             # it stopped by itself between the last look at its log and the kill (seen once under QEMU:
             # a 40 ms sensor timeout at t = 10.010 s): judged like any other stop
         else:
-            err = master.communicate()[1].strip()
-        log_path = out / "out" / "nlc_5ms.hil.csv"
-        data = read_log(log_path) if log_path.exists() else {}  # with the stopping tick's row
+            run = finish(master, out / "out")
+        err = run.stderr.strip()
+        data = read_log(run.csv_path) if run.csv_path.exists() else {}  # with the stopping tick's row
         rig.stop()  # its log complete
         silence, at = longest_silence(data)
         events = rig.events()
         why = ""
-        if "(watchdog)" in err:
+        if run.reason is Stop.WATCHDOG:
             late = late_command(events)
             why = (
                 f" after the master went {silence / 1000:.0f} ms without a COMMAND (at t = {at:.3f} s)"
@@ -514,7 +497,7 @@ def test_hil_master_balances_the_firmware_then_its_watchdog_cuts_the_motor(reque
                 if late
                 else ""
             )
-        if not (why or any(stop in err for stop in ("sensor timeout", "Write timeout", "overruns"))):
+        if not (why or run.reason in (Stop.SENSOR_TIMEOUT, Stop.WRITE_TIMEOUT, Stop.OVERRUNS)):
             pytest.fail(
                 f"{err} (the master's longest silence: {silence / 1000:.1f} ms at t = {at:.3f} s; the rig's last events: {events[-6:]})"
             )
@@ -548,13 +531,13 @@ def test_hil_master_balances_the_firmware_then_its_watchdog_cuts_the_motor(reque
 
 
 FAULTS = [
-    ("fault@1.0", "rig fault flag"),
-    ("encoder@1.0", "rig fault flag"),
-    ("drop@1.0", "sensor timeout"),
-    ("corrupt@1.0", "too many CRC errors"),
-    ("glitch@1.0=3000", "encoder glitch"),
-    ("freeze@1.0", "frozen sensor"),
-    ("delay@1.0=25", "sensor timeout"),
+    ("fault@1.0", Stop.RIG_FAULT),
+    ("encoder@1.0", Stop.RIG_FAULT),
+    ("drop@1.0", Stop.SENSOR_TIMEOUT),
+    ("corrupt@1.0", Stop.CRC_ERRORS),
+    ("glitch@1.0=3000", Stop.ENCODER_GLITCH),
+    ("freeze@1.0", Stop.FROZEN_SENSOR),
+    ("delay@1.0=25", Stop.SENSOR_TIMEOUT),
 ]
 FAULT_TIMEOUT_MS = 15
 #: As tests/test_hil.py gives the emulator: these tests are about the faults, not the watchdog, and
@@ -578,19 +561,20 @@ def test_each_hil_fault_stops_the_master_on_rig_sim(fast_path, fmu_dir, host_bui
     for attempt in range(ATTEMPTS):
         out = fast_path / f"attempt{attempt}"
         rig = rig_factory("rig-sim", "udp", ["--inject", inject, *PATIENT_WATCHDOG])
-        master = hil_master(out, fmu_dir, rig.spec, 4, ["--timeout-ms", str(FAULT_TIMEOUT_MS), "--max-overruns", "200"])
-        _, err = master.communicate(timeout=120)
-        message = err.strip().splitlines()[-1] if err.strip() else ""
-        stopped = re.search(r"STOPPED at t = ([\d.]+) s", message)
-        if not (stopped and float(stopped.group(1)) < 0.9):
+        master = start_hil(
+            rig.spec, out / "out", "--timeout-ms", str(FAULT_TIMEOUT_MS), "--max-overruns", "200", duration=4, fmu_dir=fmu_dir
+        )
+        run = finish(master, out / "out")
+        message = run.stderr.strip().splitlines()[-1] if run.stderr.strip() else ""
+        if not (run.reason is not Stop.COMPLETED and run.stopped_at is not None and run.stopped_at < 0.9):
             break
         early.append(message.split("STOPPED at ")[-1].split(" (0 V")[0])
         rig.stop()
     else:
         skip_for_stall(f"each of {ATTEMPTS} runs stopped before the fault at t = 1.0 s: {'; '.join(early)}")
-    assert master.returncode == 1
-    assert "STOPPED at t = " in message and reason in message and "0 V, motor disabled" in message
-    data = read_log(out / "out" / "nlc_5ms.hil.csv")
+    assert run.returncode == 1 and run.reason is reason, (run.reason, message)
+    assert "STOPPED at t = " in message and "0 V, motor disabled" in message
+    data = read_log(run.csv_path)
     assert 0.9 <= data["time"][-1] <= 1.7 and data["hil.command_v"][-1] == 0.0
     rig.stop()
     commands = [e for e in rig.events() if e[1] == "command"]

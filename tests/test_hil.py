@@ -1,6 +1,5 @@
 """Hardware in the loop against the rig emulator, each in its own process (as on the lab machine)."""
 
-import csv
 import os
 import signal
 import subprocess
@@ -11,10 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import longest_silence, read_columns, skip_for_stall
+from hil_helpers import Emulator, HilRun, finish, run_hil, start_hil
+
+from cosim.graph import Stop
 
 pytestmark = pytest.mark.realtime  # every test here starts the real-time rig emulator
 
-START = ["--set", "phi0=0.05", "--set", "psi0=0.1"]
 #: The shared test machines stall a process for tens of milliseconds now and then; where a test is
 #: not about the sensor timeout or overruns it allows for that (the lab defaults: 10 ms, 5 overruns).
 #: After a stall the master runs the missed ticks back to back, each one an overrun: 200 consecutive
@@ -36,78 +37,34 @@ STALL_US = 50_000
 #: The stops a stall of the machine can cause: the timing checks, and what a broken 5 ms time base does
 #: to the loop (a jump of the encoders, a fall of the pendulum). Any other stop (an FMU error, a DAC or
 #: status fault) is a defect however late the tick was.
-STALL_CONSEQUENCES = (
-    "sensor timeout",
-    "overruns",
-    "(watchdog)",
-    "Write timeout",
-    "commands lost",
-    "rig clock",
-    "too many CRC errors",
-    "encoder glitch",
-    "frozen sensor",
-    "implausible velocity",
-    "loss of control",
+STALL_CONSEQUENCES = frozenset(
+    {
+        Stop.SENSOR_TIMEOUT,
+        Stop.OVERRUNS,
+        Stop.WATCHDOG,
+        Stop.WRITE_TIMEOUT,
+        Stop.COMMANDS_LOST,
+        Stop.RIG_CLOCK,
+        Stop.CRC_ERRORS,
+        Stop.ENCODER_GLITCH,
+        Stop.FROZEN_SENSOR,
+        Stop.IMPLAUSIBLE_VELOCITY,
+        Stop.LOSS_OF_CONTROL,
+    }
 )
 
 
-def skip_if_a_stall_ended_it(tmp_path, result, scenario="nlc_5ms"):
+def skip_if_a_stall_ended_it(result: HilRun):
     """A run that a stall of the machine stopped is inconclusive (its checks did their job: a tick
     hundreds of ms late breaks the 5 ms time base the filter and controllers assume): skip, saying so."""
-    path = tmp_path / "out" / f"{scenario}.hil.csv"
-    if result.returncode == 0 or not path.exists() or not any(c in result.stderr for c in STALL_CONSEQUENCES):
+    if result.returncode == 0 or not result.csv_path.exists() or result.reason not in STALL_CONSEQUENCES:
         return
-    silence, at = longest_silence(read_columns(path))
+    silence, at = longest_silence(result.log())
     if silence > STALL_US:
         skip_for_stall(
             f"the master went {silence / 1000:.0f} ms without a COMMAND at t = {at:.3f} s (a stall of the "
             f"machine), then: {result.stderr.strip().split('STOPPED at ')[-1][:100]}"
         )
-
-
-class Emulator:
-    """``pendubot rig-emulator`` as a child process; ``spec`` is where it listens."""
-
-    def __init__(self, tmp_path: Path, transport: list[str], extra: list[str] = ()):
-        self.log = tmp_path / "emulator.csv"
-        self.stderr = tmp_path / "emulator.err"
-        with open(self.stderr, "w") as err:
-            self.proc = subprocess.Popen(
-                [
-                    sys.executable,
-                    "-m",
-                    "pendubot.cli",
-                    "rig-emulator",
-                    *transport,
-                    *START,
-                    *extra,
-                    "--log",
-                    str(self.log),
-                    "--duration",
-                    "60",
-                ],
-                stdout=subprocess.PIPE,
-                stderr=err,
-                text=True,
-            )
-        line = self.proc.stdout.readline()
-        assert line.startswith("rig-emulator: listening on "), line + self.stderr.read_text()
-        self.spec = line.split("listening on ", 1)[1].split()[0]
-
-    def commands(self) -> list[dict]:
-        """The commands the emulator received (it writes its log completely when it stops)."""
-        self.stop()
-        with open(self.log, newline="") as f:
-            return [row for row in csv.DictReader(f) if row["event"] == "command"]
-
-    def stop(self) -> None:
-        if self.proc.poll() is not None:
-            return
-        self.proc.send_signal(signal.SIGTERM)
-        try:
-            self.proc.wait(10)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
 
 
 @pytest.fixture
@@ -124,30 +81,9 @@ def emulator_factory(tmp_path):
         emu.stop()
 
 
-def hil(tmp_path, fmu_dir, spec, duration, *extra, wait=True, scenario="nlc_5ms"):
-    args = [
-        sys.executable,
-        "-m",
-        "pendubot.cli",
-        "hil",
-        scenario,
-        "--rig",
-        spec,
-        "--duration",
-        str(duration),
-        "--out",
-        str(tmp_path / "out"),
-        "--fmu-dir",
-        str(fmu_dir),
-        *extra,
-    ]
-    if not wait:
-        return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    return subprocess.run(args, capture_output=True, text=True, timeout=120)
-
-
-def hil_log(tmp_path, scenario="nlc_5ms"):
-    return read_columns(tmp_path / "out" / f"{scenario}.hil.csv")
+def hil(tmp_path, fmu_dir, spec, duration, *options, scenario="nlc_5ms") -> HilRun:
+    """``pendubot hil`` against ``spec`` into ``tmp_path/out``, to its end."""
+    return run_hil(spec, tmp_path / "out", *options, duration=duration, fmu_dir=fmu_dir, scenario=scenario)
 
 
 @pytest.mark.realtime
@@ -155,9 +91,9 @@ def hil_log(tmp_path, scenario="nlc_5ms"):
 def test_hil_balances_the_emulated_pendubot(tmp_path, fmu_dir, emulator_factory, transport):
     emu = emulator_factory(transport, PATIENT_WATCHDOG)
     result = hil(tmp_path, fmu_dir, emu.spec, 5, *TOLERANT)
-    skip_if_a_stall_ended_it(tmp_path, result)
-    assert result.returncode == 0, result.stderr
-    data = hil_log(tmp_path)
+    skip_if_a_stall_ended_it(result)
+    assert result.returncode == 0 and result.reason is Stop.COMPLETED, result.stderr
+    data = result.log()
     assert len(data["time"]) == 1001 and data["time"][-1] == 5.0
     last = data["time"] >= 4.0
     assert np.max(np.abs(data["plant.phi"][last])) < 0.05
@@ -170,12 +106,12 @@ def test_hil_balances_the_emulated_pendubot(tmp_path, fmu_dir, emulator_factory,
 
 
 FAULTS = [
-    ("fault@1.0", "rig fault flag"),
-    ("drop@1.0", "sensor timeout"),
-    ("corrupt@1.0", "too many CRC errors"),
-    ("glitch@1.0=3000", "encoder glitch"),
-    ("freeze@1.0", "frozen sensor"),
-    ("delay@1.0=120", "sensor timeout"),
+    ("fault@1.0", Stop.RIG_FAULT),
+    ("drop@1.0", Stop.SENSOR_TIMEOUT),
+    ("corrupt@1.0", Stop.CRC_ERRORS),
+    ("glitch@1.0=3000", Stop.ENCODER_GLITCH),
+    ("freeze@1.0", Stop.FROZEN_SENSOR),
+    ("delay@1.0=120", Stop.SENSOR_TIMEOUT),
 ]
 
 
@@ -184,19 +120,15 @@ FAULTS = [
 def test_each_fault_stops_in_a_safe_state(tmp_path, fmu_dir, emulator_factory, inject, reason):
     emu = emulator_factory(extra=["--inject", inject, *PATIENT_WATCHDOG])
     result = hil(tmp_path, fmu_dir, emu.spec, 4, "--timeout-ms", str(FAULT_TIMEOUT_MS), "--max-overruns", "200")
-    if reason not in result.stderr:
-        skip_if_a_stall_ended_it(tmp_path, result)
-        stop = hil_log(tmp_path)["time"][-1]
+    if result.reason is not reason:
+        skip_if_a_stall_ended_it(result)
+        stop = result.log()["time"][-1]
         if stop < 0.9:  # nothing is injected before 1.0 s: the emulator process stalled
             skip_for_stall(f"stopped at {stop:.3f} s, before the injected fault: {result.stderr.strip()[-120:]}")
-    assert result.returncode == 1
-    assert result.stderr.count("\n") == 1  # the one line the README promises, no WARNING
-    message = result.stderr.strip()
-    assert "STOPPED at t = " in message and reason in message and "0 V, motor disabled" in message
-    data = hil_log(tmp_path)
+    result.assert_stopped(reason)
+    data = result.log()
     stop = data["time"][-1]
-    assert 0.9 <= stop <= 1.7
-    assert data["hil.command_v"][-1] == 0.0  # the stopping tick commanded 0 V
+    assert 0.9 <= stop <= 1.7 and result.stopped_at == stop
     assert np.all(np.diff(data["time"]) > 0) and len(data["time"]) >= round(stop * 200) - 3
     assert_zero_volts_in_the_stopping_tick(emu.commands(), FAULT_TIMEOUT_MS / 1000)
 
@@ -217,9 +149,8 @@ def test_consecutive_overruns_stop_the_run(tmp_path, fmu_dir, emulator_factory):
     """Telemetry 6 ms late (tolerated by a 20 ms sensor timeout) makes every tick miss its deadline."""
     emu = emulator_factory(extra=["--inject", "delay@0.5=6", *PATIENT_WATCHDOG])
     result = hil(tmp_path, fmu_dir, emu.spec, 4, "--timeout-ms", "20")
-    assert result.returncode == 1 and "overruns" in result.stderr
-    data = hil_log(tmp_path)
-    assert data["hil.command_v"][-1] == 0.0
+    result.assert_stopped(Stop.OVERRUNS)
+    data = result.log()
     # the stopping tick is written once (not with its live voltage and then with 0 V)
     assert np.array_equal(np.round(data["time"] * 200), np.arange(len(data["time"])))
     assert_zero_volts_in_the_stopping_tick(emu.commands(), 0.020 + 0.006)
@@ -229,16 +160,15 @@ def test_consecutive_overruns_stop_the_run(tmp_path, fmu_dir, emulator_factory):
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_signals_stop_in_a_safe_state(tmp_path, fmu_dir, emulator_factory, sig):
     emu = emulator_factory(extra=PATIENT_WATCHDOG)
-    proc = hil(tmp_path, fmu_dir, emu.spec, 30, *TOLERANT, wait=False)
+    proc = start_hil(emu.spec, tmp_path / "out", *TOLERANT, duration=30, fmu_dir=fmu_dir)
     log_path = tmp_path / "out" / "nlc_5ms.hil.csv"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and (not log_path.exists() or log_path.stat().st_size < 20_000):
         time.sleep(0.05)
     proc.send_signal(sig)
-    _, err = proc.communicate(timeout=30)
-    assert proc.returncode == 1 and "interrupted" in err
-    data = hil_log(tmp_path)
-    assert data["hil.command_v"][-1] == 0.0 and data["time"][-1] > 0.2
+    result = finish(proc, tmp_path / "out", timeout=30)
+    result.assert_stopped(Stop.INTERRUPTED)
+    assert result.log()["time"][-1] > 0.2
     assert_zero_volts_in_the_stopping_tick(emu.commands(), 0.060)
 
 
@@ -293,9 +223,9 @@ def test_a_tolerated_crc_loss_keeps_its_row_marked_blind(tmp_path, fmu_dir, emul
     """2 % corrupted TELEMETRY: the run completes with every row, the blind ones marked."""
     emu = emulator_factory(extra=[*PATIENT_WATCHDOG, "--corrupt-rate", "0.02", "--seed", "3"])
     result = hil(tmp_path, fmu_dir, emu.spec, 3, *TOLERANT)
-    skip_if_a_stall_ended_it(tmp_path, result)
-    assert result.returncode == 0, result.stderr
-    data = hil_log(tmp_path)
+    skip_if_a_stall_ended_it(result)
+    assert result.returncode == 0 and result.reason is Stop.COMPLETED, result.stderr
+    data = result.log()
     assert np.array_equal(np.round(data["time"] * 200), np.arange(601))
     blind = int(data["hil.blind"].sum())
     assert blind >= 3 and f"{blind} blind ticks" in result.stdout  # seeded: 2 % of 601
@@ -307,17 +237,17 @@ def test_the_run_after_a_master_crash_starts(tmp_path, fmu_dir, emulator_factory
     """A master killed mid-run leaves the watchdog latched; the next run opens a session,
     finds the latch, says so in words in its run log, and completes."""
     emu = emulator_factory(extra=PATIENT_WATCHDOG)
-    first = hil(tmp_path / "first", fmu_dir, emu.spec, 30, "--timeout-ms", "60", "--max-overruns", "200", wait=False)
+    first = start_hil(emu.spec, tmp_path / "first" / "out", "--timeout-ms", "60", "--max-overruns", "200", duration=30, fmu_dir=fmu_dir)
     log_path = tmp_path / "first" / "out" / "nlc_5ms.hil.csv"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and (not log_path.exists() or log_path.stat().st_size < 20_000):
         time.sleep(0.05)
     first.kill()
-    first.communicate(timeout=30)
+    assert finish(first, tmp_path / "first" / "out", timeout=30).outcome is None  # killed: no outcome written
     time.sleep(1.5)  # the rig's watchdog (1 s) fires
     result = hil(tmp_path, fmu_dir, emu.spec, 1, "--timeout-ms", "60", "--max-overruns", "200")
-    skip_if_a_stall_ended_it(tmp_path, result)
-    assert result.returncode == 0 and result.stderr == "", result.stderr
+    skip_if_a_stall_ended_it(result)
+    assert result.returncode == 0 and result.reason is Stop.COMPLETED and result.stderr == "", result.stderr
     run_log = (tmp_path / "out" / "nlc_5ms.hil.log").read_text()
     assert "the rig's watchdog had fired in an earlier session" in run_log
 
@@ -344,23 +274,7 @@ def test_hil_options_are_checked_before_anything_is_sent(tmp_path, args, option)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as rig:
         rig.bind(("127.0.0.1", 0))
         rig.setblocking(False)
-        result = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "pendubot.cli",
-                "hil",
-                "nlc_5ms",
-                "--rig",
-                f"udp:127.0.0.1:{rig.getsockname()[1]}",
-                "--out",
-                str(tmp_path / "out"),
-                *args,
-            ],
-            capture_output=True,
-            text=True,
-            timeout=60,
-        )
+        result = run_hil(f"udp:127.0.0.1:{rig.getsockname()[1]}", tmp_path / "out", *args, timeout=60)
         with pytest.raises(BlockingIOError):
             rig.recv(100)
     assert result.returncode == 2 and result.stderr.startswith(f"pendubot hil: {option}"), result.stderr
@@ -515,9 +429,9 @@ def test_hil_with_the_supervisor_fmu(tmp_path, fmu_dir, emulator_factory):
     """The supervisor FMU in the HIL graph: it waits, catches and balances the emulated rig."""
     emu = emulator_factory(extra=PATIENT_WATCHDOG)
     result = hil(tmp_path, fmu_dir, emu.spec, 5, *TOLERANT, scenario="supervised_nlc")
-    skip_if_a_stall_ended_it(tmp_path, result, "supervised_nlc")
-    assert result.returncode == 0, result.stderr
-    data = hil_log(tmp_path, "supervised_nlc")
+    skip_if_a_stall_ended_it(result)
+    assert result.returncode == 0 and result.reason is Stop.COMPLETED, result.stderr
+    data = result.log()
     states = data["supervisor.state"].astype(int)
     assert states[0] == 4 and states[-1] == 6
     # balanced at the end: the catch comes when the real-time emulated pendulum passes the zone, so its time
@@ -527,8 +441,9 @@ def test_hil_with_the_supervisor_fmu(tmp_path, fmu_dir, emulator_factory):
 
 @pytest.mark.realtime
 def test_an_exception_in_a_controller_stops_in_a_safe_state(tmp_path, emulator_factory, monkeypatch):
-    """A node that raises mid-run (here the in-process outer loop at 1 s): 0 V in that tick, reason 'FMU error'."""
-    from cosim.hil.master import HilLimits, run_hil
+    """A node that raises mid-run (here the in-process outer loop at 1 s): 0 V in that tick, reason NODE_FAILED."""
+    from cosim.hil.master import HilLimits, HilOptions
+    from cosim.hil.master import run_hil as run_in_process
     from cosim.hil.rig import open_rig
     from cosim.scenario import load_scenario
     from pendubot_fmu.controllers.outer import NLCOuter
@@ -544,11 +459,10 @@ def test_an_exception_in_a_controller_stops_in_a_safe_state(tmp_path, emulator_f
     emu = emulator_factory(extra=PATIENT_WATCHDOG)
     scenario = load_scenario(Path(__file__).resolve().parents[1] / "cosim" / "scenarios" / "nlc_5ms.toml")
     scenario.n_ticks = 600
-    result = run_hil(
-        scenario, open_rig(emu.spec, timeout=0.06), tmp_path / "out", mode="inprocess", limits=HilLimits(max_overruns=40), realtime=False
-    )
-    assert not result.ok and result.reason == "FMU error"
-    assert "node 'outer': injected failure" in result.message and result.message.startswith("t = 1.000 s")
+    options = HilOptions(tmp_path / "out", mode="inprocess", limits=HilLimits(max_overruns=40), realtime=False)
+    result = run_in_process(scenario, open_rig(emu.spec, timeout=0.06), options)
+    assert not result.ok and result.reason is Stop.NODE_FAILED and result.ticks == 200
+    assert "node 'outer': injected failure" in result.message  # the message names the node and its exception
     data = read_columns(result.csv_path)
     assert data["time"][-1] == 1.0 and data["hil.command_v"][-1] == 0.0
     assert_zero_volts_in_the_stopping_tick(emu.commands(), 0.060)
@@ -590,11 +504,13 @@ class _StubRig:
 
 
 def _checker():
-    from cosim.hil.master import HilLoop
+    from cosim.hil.master import HilLoop, HilOptions
     from cosim.scenario import load_scenario
 
     loop = HilLoop(
-        load_scenario(Path(__file__).resolve().parents[1] / "cosim" / "scenarios" / "nlc_5ms.toml"), _StubRig(), mode="inprocess"
+        load_scenario(Path(__file__).resolve().parents[1] / "cosim" / "scenarios" / "nlc_5ms.toml"),
+        _StubRig(),
+        HilOptions(mode="inprocess"),
     )
     loop.open_nodes()
     loop.reset()
@@ -627,19 +543,21 @@ def _reading(tick, **fields):
     "fields, reason",
     [
         (dict(count_b=262), None),
-        (dict(count_b=263), "encoder glitch"),  # GetB limit 262 (10 + 10 rad/s)
+        (dict(count_b=263), Stop.ENCODER_GLITCH),  # GetB limit 262 (10 + 10 rad/s)
         (dict(count_a=-8192 + 132), None),
-        (dict(count_a=-8192 + 133), "encoder glitch"),
-        (dict(count_b=8192), "encoder fault"),
-        (dict(count_a=-8193), "encoder fault"),
-        (dict(status=0), "motor driver not enabled"),
-        (dict(dac=0), "DAC echo"),
-        (dict(status=0x0021), "unknown status bits"),
-        (dict(status=0x0011), "DAC clamped"),
-        (dict(status=0x0005), "rig fault flag"),
-        (dict(status=0x0009), "rig fault flag"),
-        (dict(rig_time_us=6000 - 5000), "rig clock"),  # not advanced
-        (dict(rig_time_us=1000 + 16_001), "rig clock"),  # 5 ms apart + 10 ms timeout + 1 ms: the bound
+        (dict(count_a=-8192 + 133), Stop.ENCODER_GLITCH),
+        (dict(count_b=8192), Stop.ENCODER_FAULT),
+        (dict(count_a=-8193), Stop.ENCODER_FAULT),
+        (dict(status=0), Stop.DRIVER_DISABLED),
+        (dict(dac=0), Stop.DAC_ECHO),
+        (dict(status=0x0021), Stop.UNKNOWN_STATUS),
+        (dict(status=0x0011), Stop.DAC_CLAMPED),
+        (dict(status=0x0005), Stop.RIG_FAULT),
+        (dict(status=0x0009), Stop.RIG_FAULT),
+        (dict(status=0x0003), Stop.WATCHDOG),
+        (dict(status=0x0007), Stop.RIG_FAULT),  # a rig fault and the watchdog: the rig's hardware first
+        (dict(rig_time_us=6000 - 5000), Stop.RIG_CLOCK),  # not advanced
+        (dict(rig_time_us=1000 + 16_001), Stop.RIG_CLOCK),  # 5 ms apart + 10 ms timeout + 1 ms: the bound
         (dict(rig_time_us=1000 + 16_000), None),
     ],
 )
@@ -654,7 +572,7 @@ def test_each_telemetry_check(fields, reason):
     else:
         with pytest.raises(RigError) as info:
             loop.check(_reading(1, **fields), 1)
-        assert info.value.reason == reason
+        assert info.value.reason is reason
 
 
 def test_three_ticks_behind_in_cmd_seq_are_lost_commands():
@@ -663,5 +581,33 @@ def test_three_ticks_behind_in_cmd_seq_are_lost_commands():
     loop = _checker()
     for tick in range(2):
         loop.check(_reading(tick, cmd_seq=9), tick)  # behind: the effect shows a tick later, tolerated
-    with pytest.raises(RigError, match="commands lost"):
+    with pytest.raises(RigError) as info:
         loop.check(_reading(2, cmd_seq=9), 2)
+    assert info.value.reason is Stop.COMMANDS_LOST
+
+
+def test_a_serial_write_timeout_is_its_own_reason():
+    """pyserial's write timeout is the stop WRITE_TIMEOUT, said as the rig I/O error it is."""
+    import serial
+
+    from cosim.hil.rig import RigError, SerialTransport
+
+    class StalledPort:
+        def write(self, data):
+            raise serial.SerialTimeoutException("Write timeout")
+
+    transport = object.__new__(SerialTransport)
+    transport.port, transport._write_timeout = StalledPort(), serial.SerialTimeoutException
+    with pytest.raises(RigError) as info:
+        transport.send(b"\x00")
+    assert info.value.reason is Stop.WRITE_TIMEOUT and str(info.value) == "rig I/O error: Write timeout"
+
+
+def test_every_stop_reason_of_a_hil_run_is_documented():
+    """docs/hil.md's table of stop reasons: one row per reason a HIL run can end with, its member beside it."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "hil.md").read_text()
+    table = text.split("### Stop reasons", 1)[1].split("\n#", 1)[0].split("|---|", 1)[1]
+    rows = [line.split(" | ") for line in table.splitlines() if line.startswith("| `")]
+    documented = {row[0].strip("| `"): row[1].strip("`") for row in rows}
+    not_of_a_run = {Stop.TERMINATED, Stop.CRC_ERROR, Stop.ARM_LIMIT}  # no HIL node terminates; rig-check's own
+    assert documented == {stop.value: stop.name for stop in Stop if stop not in not_of_a_run}

@@ -9,9 +9,9 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import read_columns
-from test_hil import Emulator, hil
+from hil_helpers import TIMING_STOPS, Emulator, run_hil
 
+from cosim.graph import Stop
 from cosim.hil.telemetry import DATAGRAM, TelemetrySender, decode, encode
 
 
@@ -57,14 +57,14 @@ def test_the_monitor_shows_what_the_master_logs(tmp_path):
     address = monitor.stdout.readline().split("listening on udp:")[1].strip()
     emu = Emulator(tmp_path, ["--udp", "127.0.0.1:0"], ["--watchdog-ms", "1000"])
     try:
-        result = hil(
-            tmp_path, tmp_path, emu.spec, 2, "--mode", "inprocess", "--timeout-ms", "60", "--max-overruns", "400", "--telemetry", address
-        )
+        options = ("--mode", "inprocess", "--timeout-ms", "60", "--max-overruns", "400", "--telemetry", address)
+        result = run_hil(emu.spec, tmp_path / "out", *options, duration=2)
     finally:
         emu.stop()
     out, err = monitor.communicate(timeout=60)
-    assert result.returncode in (0, 1), result.stderr  # 1: a stall of the machine stopped it; still logged
-    log = read_columns(tmp_path / "out" / "nlc_5ms.hil.csv")
+    # a timing stop: a stall of the machine stopped it, and the rows up to the stop are still logged and viewed
+    assert result.reason is Stop.COMPLETED or result.reason in TIMING_STOPS, result.stderr
+    log = result.log()
     rows = {round(t * 200): i for i, t in enumerate(log["time"])}
     lines = [line.split() for line in out.splitlines()]
     assert len(lines) >= 10, out + err
@@ -79,23 +79,6 @@ def test_the_monitor_shows_what_the_master_logs(tmp_path):
 
 
 def test_hil_refuses_a_bad_telemetry_address_before_anything_is_sent(tmp_path):
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pendubot.cli",
-            "hil",
-            "nlc_5ms",
-            "--rig",
-            "udp:127.0.0.1:9",
-            "--telemetry",
-            "localhost",
-            "--out",
-            str(tmp_path / "o"),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    result = run_hil("udp:127.0.0.1:9", tmp_path / "o", "--telemetry", "localhost", timeout=60)
     assert result.returncode == 2 and result.stderr.count("\n") == 1 and "--telemetry" in result.stderr, result.stderr
     assert not (tmp_path / "o").exists()

@@ -5,17 +5,15 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import re
 import subprocess
 import sys
-import tty
 from pathlib import Path
 
 import pytest
-from test_firmware import BUILD, make, realtime, require, require_cmocka
-from test_hil import Emulator, hil
+from hil_helpers import Emulator, run_hil
+from test_firmware import BUILD, RigProcess, make, require, require_cmocka
 
+from cosim.graph import Stop
 from cosim.hil.emulator import FTDI_PACKET_BYTES, LinkLatency
 
 HANGING = ["--set", f"phi0={math.pi!r}", "--set", f"psi0={math.pi!r}"]
@@ -24,7 +22,9 @@ HANGING = ["--set", f"phi0={math.pi!r}", "--set", f"psi0={math.pi!r}"]
 TOLERANT = ["--timeout-ms", "40", "--max-overruns", "200"]
 PATIENT_WATCHDOG = ["--watchdog-ms", "300"]
 #: The stops a stall of the machine can cause (a late tick), not a wrong rig.
-STALL_STOPS = ("sensor timeout", "overruns", "(watchdog)", "commands lost", "rig clock", "encoder glitch")
+STALL_STOPS = frozenset(
+    {Stop.SENSOR_TIMEOUT, Stop.OVERRUNS, Stop.WATCHDOG, Stop.WRITE_TIMEOUT, Stop.COMMANDS_LOST, Stop.RIG_CLOCK, Stop.ENCODER_GLITCH}
+)
 #: A gap of the rig's clock (us) between two ticks of the check that only a stall explains.
 STALL_US = 30_000
 #: Fresh rigs tried before a check that each time a stall of the machine stopped is called inconclusive.
@@ -50,12 +50,13 @@ def stall(report: dict, out: Path) -> str:
     """Why a stall of the machine stopped the check (a stage's stop on a timing check after a gap of the rig's
     clock between two ticks, or on a sensor timeout, which a healthy emulated rig never causes), else ``""``."""
     stops = [c for c in report.get("checks", ()) if c["name"] == "stop" and c["verdict"] == "fail"]
-    if not stops or not any(s in stops[0]["detail"] for s in STALL_STOPS):
+    reason = Stop(stops[0]["values"]["reason"]) if stops else None
+    if reason not in STALL_STOPS:
         return ""
     rows = [line.split(",") for line in (out / "rig_check.csv").read_text().splitlines()[1:]]
     clock = [int(r[2]) for r in rows]
     gap = max((b - a) & 0xFFFFFFFF for a, b in zip(clock, clock[1:])) if len(clock) > 1 else 0
-    if gap > STALL_US or "sensor timeout" in stops[0]["detail"] or "Write timeout" in stops[0]["detail"]:
+    if gap > STALL_US or reason in (Stop.SENSOR_TIMEOUT, Stop.WRITE_TIMEOUT):
         return f"{stops[0]['detail'][:100]} (longest gap between two ticks {gap / 1000:.0f} ms)"
     return ""
 
@@ -144,11 +145,10 @@ def test_the_master_stops_naming_the_latency_timer(tmp_path, transport):
     """A 16 ms latency timer (the FTDI default) makes the 10 ms sensor timeout or the 5 ms period fail."""
     emu = Emulator(tmp_path, list(transport), ["--link-latency-ms", "ftdi", *PATIENT_WATCHDOG])
     try:
-        result = hil(tmp_path, tmp_path, emu.spec, 3, "--mode", "inprocess")  # no FMUs in-process
+        result = run_hil(emu.spec, tmp_path / "out", "--mode", "inprocess", duration=3)  # no FMUs in-process
     finally:
         emu.stop()
-    assert result.returncode == 1, result.stderr
-    assert re.search(r"STOPPED at .*(sensor timeout|overruns)", result.stderr), result.stderr
+    assert result.returncode == 1 and result.reason in (Stop.SENSOR_TIMEOUT, Stop.OVERRUNS), result.stderr
     assert "latency timer" in result.stderr and "set it to 1 ms" in result.stderr, result.stderr
 
 
@@ -194,47 +194,23 @@ def test_rig_check_finds_each_wiring_fault_and_prints_its_fix(tmp_path, wiring, 
         assert [c["verdict"] for c in report["checks"] if c["stage"] != "link"] == ["skip", "skip"]
 
 
-def _firmware_rig(tmp_path: Path, kind: str):
-    """rig-sim on UDP or the hanging QEMU image on a pty, both links hanging; (process, spec, keeper fd)."""
+def _firmware_rig(folder: Path, kind: str) -> RigProcess:
+    """rig-sim on UDP or the hanging QEMU image on a pty, both links hanging, ready for a session."""
     if kind == "rig-sim":
-        args = [str(BUILD / "host" / "rig-sim"), "--udp", "127.0.0.1:0", *HANGING]
-        preexec = None
-    else:
-        args = [
-            "qemu-system-arm",
-            "-M",
-            "netduinoplus2",
-            "-nographic",
-            "-monitor",
-            "none",
-            "-serial",
-            "pty",
-            "-serial",
-            f"file:{tmp_path / 'events.csv'}",
-            "-kernel",
-            str(BUILD / "netduinoplus2-hanging" / "rig-pil.elf"),
-        ]
-        preexec = realtime
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, preexec_fn=preexec)
-    found = re.search(r"(/dev/pts/\d+|udp:[\d.]+:\d+)", proc.stdout.readline())
-    assert found
-    spec = found.group(1) if found.group(1).startswith("udp") else f"serial:{found.group(1)}"
-    keeper = None
-    if spec.startswith("serial:"):
-        keeper = os.open(spec[7:], os.O_RDWR | os.O_NOCTTY)  # QEMU stops reading the pty on a hang-up
-        tty.setraw(keeper)
-        from cosim.hil.rig import RigSetupError, open_rig
+        return RigProcess(folder, kind, "udp", HANGING)
+    rig = RigProcess(folder, kind, elf=BUILD / "netduinoplus2-hanging" / "rig-pil.elf")
+    from cosim.hil.rig import RigSetupError, open_rig
 
-        rig = open_rig(spec)  # until QEMU has noticed the pty reader (within about a second)
-        for _ in range(20):
-            try:
-                rig.open()
-                break
-            except RigSetupError:
-                continue
-        rig.stop()
-        rig.close()
-    return proc, spec, keeper
+    client = open_rig(rig.spec)  # until QEMU has noticed the pty reader (within about a second)
+    for _ in range(20):
+        try:
+            client.open()
+            break
+        except RigSetupError:
+            continue
+    client.stop()
+    client.close()
+    return rig
 
 
 @pytest.mark.realtime
@@ -248,15 +224,8 @@ def test_rig_check_passes_against_the_firmware(tmp_path, kind):
         make("qemu-hanging")
 
     def start(folder: Path):
-        proc, spec, keeper = _firmware_rig(folder, kind)
-
-        def stop():
-            proc.terminate()
-            proc.wait(10)
-            if keeper is not None:
-                os.close(keeper)
-
-        return spec, stop
+        rig = _firmware_rig(folder, kind)
+        return rig.spec, rig.stop
 
     result, report, _ = conclusive(tmp_path, start, *TOLERANT)
     assert result.returncode == 0, result.stdout + result.stderr

@@ -38,7 +38,7 @@ from pendubot_fmu.model import TWO_PI
 from pendubot_fmu.plant import Plant
 from pendubot_fmu.plant.encoder import dac_code, dac_volts, wrap_counts
 
-from ..graph import sleep_until
+from ..graph import Stop, sleep_until
 from . import protocol
 from .checks import TelemetryChecks
 from .rig import OpenInfo, Rig, RigError, RigSetupError, latency_timer_path, read_latency_timer
@@ -73,26 +73,27 @@ WATCHDOG_SLACK_US = 10_000
 #: The timing relations checked against the HIL master's default sensor timeout (ms).
 HIL_TIMEOUT_MS = 10.0
 
-#: One-line fixes of the stops of the TELEMETRY checks (their ``RigError.reason``).
+#: One-line fixes of the stops of a stage (their typed reason, :class:`cosim.graph.Stop`).
 STOP_FIXES = {
-    "sensor timeout": "check the cable, the port and the rig's power; on a USB-serial adapter set its latency_timer to 1 ms",
-    "CRC error": "check the cable, the baud rate (921600 on both sides) and the ground between rig and PC",
-    "too many CRC errors": "check the cable, the baud rate (921600 on both sides) and the ground between rig and PC",
-    "rig fault flag": "check the motor driver, its supply and the limit switches, then clear with pendubot hil --clear-faults",
-    "DAC clamped": "the firmware's DAC range differs from the scenario's dac_bits: rebuild the firmware for the rig",
-    "DAC echo": "the firmware does not apply the commanded code: flash the current firmware (docs/firmware.md)",
-    "motor driver not enabled": "check the driver's enable line and the emergency stop (released?)",
-    "commands lost": "another program talks to the rig or the link drops frames: close it, check the cable",
-    "rig clock": "the rig's microsecond clock is frozen or another rig answers: flash the current firmware",
-    "encoder fault": "the rig sends counts outside the encoder range: check encoder_bits in the firmware",
-    "encoder glitch": "an encoder count jumped: check the encoder cable, its shielding and connector",
-    "frozen sensor": "the counts do not change under load: check the encoder cable and the motor coupling",
-    "unknown status bits": "the firmware is of another protocol revision: flash the current firmware",
-    "arm limit": "the arm moved further than expected: check the motor sign and the driver's gain before anything else",
-    "overruns": "run with real-time priority (docs/lab.md, permissions) on a PC with nothing else running",
-    "interrupted": "run rig-check again when ready",
-    "rig I/O error": "check the cable and the port (unplugged?)",
-    "no answer": "check the cable, the port and the rig's power (the rig stopped answering)",
+    Stop.SENSOR_TIMEOUT: "check the cable, the port and the rig's power; on a USB-serial adapter set its latency_timer to 1 ms",
+    Stop.CRC_ERROR: "check the cable, the baud rate (921600 on both sides) and the ground between rig and PC",
+    Stop.CRC_ERRORS: "check the cable, the baud rate (921600 on both sides) and the ground between rig and PC",
+    Stop.RIG_FAULT: "check the motor driver, its supply and the limit switches, then clear with pendubot hil --clear-faults",
+    Stop.DAC_CLAMPED: "the firmware's DAC range differs from the scenario's dac_bits: rebuild the firmware for the rig",
+    Stop.DAC_ECHO: "the firmware does not apply the commanded code: flash the current firmware (docs/firmware.md)",
+    Stop.DRIVER_DISABLED: "check the driver's enable line and the emergency stop (released?)",
+    Stop.COMMANDS_LOST: "another program talks to the rig or the link drops frames: close it, check the cable",
+    Stop.RIG_CLOCK: "the rig's microsecond clock is frozen or another rig answers: flash the current firmware",
+    Stop.ENCODER_FAULT: "the rig sends counts outside the encoder range: check encoder_bits in the firmware",
+    Stop.ENCODER_GLITCH: "an encoder count jumped: check the encoder cable, its shielding and connector",
+    Stop.FROZEN_SENSOR: "the counts do not change under load: check the encoder cable and the motor coupling",
+    Stop.UNKNOWN_STATUS: "the firmware is of another protocol revision: flash the current firmware",
+    Stop.ARM_LIMIT: "the arm moved further than expected: check the motor sign and the driver's gain before anything else",
+    Stop.OVERRUNS: "run with real-time priority (docs/lab.md, permissions) on a PC with nothing else running",
+    Stop.INTERRUPTED: "run rig-check again when ready",
+    Stop.WATCHDOG: "the rig went without a COMMAND past its watchdog: run with real-time priority on a PC with nothing else running",
+    Stop.LINK_ERROR: "check the cable, the port (unplugged?) and the rig's power",
+    Stop.WRITE_TIMEOUT: "check the cable and the port; run with real-time priority (docs/lab.md, permissions)",
 }
 
 
@@ -111,19 +112,6 @@ class Verdict:
         """``FAIL motor.sign: detail -> fix`` (the fix on warn and fail only)."""
         text = f"{self.verdict.upper():4} {self.stage}.{self.name}: {self.detail}"
         return f"{text} -> fix: {self.fix}" if self.fix and self.verdict in ("warn", "fail") else text
-
-
-class Stop(Exception):
-    """A stage ends early (a fault, the arm limit, the operator); ``reason`` keys :data:`STOP_FIXES`."""
-
-    def __init__(self, reason: str, detail: str):
-        super().__init__(f"{reason}: {detail}")
-        self.reason = reason
-
-    @classmethod
-    def of(cls, exc: RigError) -> Stop:
-        """The stop of one of the master's checks (its message already starts with its reason)."""
-        return cls(exc.reason, str(exc).removeprefix(f"{exc.reason}: "))
 
 
 class Operator:
@@ -206,6 +194,8 @@ class BringUp:
         self._signalled: list[str] = []
         self._tick = 0
         self._t0 = 0
+        self.checks = self._new_checks()
+        self.rest = np.empty((0, 2))  # the counts at rest of the sensors stage
 
     # -- helpers -------------------------------------------------------------------------------------------
 
@@ -218,10 +208,11 @@ class BringUp:
     def _start_clock(self) -> None:
         self._t0 = time.monotonic_ns() + PERIOD_NS
         self._tick = 0
+        self.checks = self._new_checks()
+
+    def _new_checks(self) -> TelemetryChecks:
         # the ramp holds volts on a stuck arm by design; it reports an arm that never moves itself
-        self.checks = TelemetryChecks(
-            self.bits, self.dac_bits, self.u_max, self.glitch, freeze_ticks=round(RAMP_MAX / RAMP_RATE / BASE_STEP) + 1
-        )
+        return TelemetryChecks(self.bits, self.dac_bits, self.u_max, self.glitch, freeze_ticks=round(RAMP_MAX / RAMP_RATE / BASE_STEP) + 1)
 
     def _step(self, stage: str, volts: float, enable: bool, checked: bool = True):
         """One 5 ms tick: SAMPLE, check, COMMAND ``volts`` (ENABLE when ``enable``); returns the TELEMETRY."""
@@ -231,22 +222,20 @@ class BringUp:
             target = self._t0 + self._tick * PERIOD_NS
         sleep_until(target)
         if self._signalled:
-            raise Stop("interrupted", self._signalled[0])
+            raise RigError(Stop.INTERRUPTED, self._signalled[0])
         try:
             reading = self.rig.read()
             if checked:
                 self.checks.check(reading, self._tick, self.rig)
-        except RigError as exc:
-            raise Stop.of(exc) from None
         except OSError as exc:
-            raise Stop("rig I/O error", str(exc)) from None
+            raise RigError(Stop.LINK_ERROR, str(exc)) from None
         tel = reading.frame
         code = dac_code(volts, self.dac_bits, self.u_max) if enable else 0
         self.rig.command(enable, code)
         if checked and time.monotonic_ns() > target + PERIOD_NS:
             self.overruns += 1
             if self.overruns > self.max_overruns:
-                raise Stop("overruns", f"{self.overruns} consecutive ticks past their deadline")
+                raise RigError(Stop.OVERRUNS, f"{self.overruns} consecutive ticks past their deadline")
         else:
             self.overruns = 0
         self.trace.append(
@@ -283,7 +272,7 @@ class BringUp:
         if live and not self.operator.yes:
             print(file=self.operator.out)
         if answer.startswith("q"):
-            raise Stop("interrupted", "the operator stopped the check")
+            raise RigError(Stop.INTERRUPTED, "the operator stopped the check")
         return answer
 
     def _counts(self, stage: str, seconds: float) -> np.ndarray:
@@ -341,7 +330,7 @@ class BringUp:
                 "configuration",
                 "fail",
                 f"{protocol.status_names(info.prior_status)} latched since an earlier session",
-                STOP_FIXES["rig fault flag"],
+                STOP_FIXES[Stop.RIG_FAULT],
                 **config,
             )
         else:
@@ -382,8 +371,8 @@ class BringUp:
                 try:
                     self._step("link", 0.0, False, checked=False)
                     self.response_us.append(self.trace[-1][6])
-                except Stop as exc:
-                    if exc.reason != "sensor timeout":
+                except RigError as exc:
+                    if exc.reason is not Stop.SENSOR_TIMEOUT:
                         raise
                     self.link_timeouts += 1
                     self._tick += 1
@@ -507,7 +496,7 @@ class BringUp:
             total += wrap_counts(b - last, self.bits)
             last = b
         if answer.startswith("q"):
-            raise Stop("interrupted", "the operator stopped the check")
+            raise RigError(Stop.INTERRUPTED, "the operator stopped the check")
         turn = 1 << self.bits
         detail = f"a full turn of the pendulum counted {total:+.0f} (expected {turn:+d}, {self.bits}-bit encoder)"
         if abs(total - turn) <= 0.05 * turn:
@@ -566,8 +555,8 @@ class BringUp:
         def drive(volts: float):
             tel = self._step("motor", volts, True)
             if abs(wrap_counts(tel.count_a - a0, self.bits)) > limit:
-                raise Stop(
-                    "arm limit",
+                raise RigError(
+                    Stop.ARM_LIMIT,
                     f"GetA moved {wrap_counts(tel.count_a - a0, self.bits)} counts from its start "
                     f"(limit {limit:.0f}, {math.degrees(ARM_LIMIT):.0f} deg)",
                 )
@@ -699,10 +688,7 @@ class BringUp:
         end = time.monotonic() + 3 * info.watchdog_ms / 1000
         while time.monotonic() < end:
             sleep_until(time.monotonic_ns() + PERIOD_NS)
-            try:
-                reading = rig.read()
-            except RigError as exc:
-                raise Stop.of(exc) from None
+            reading = rig.read()
             tel = reading.frame
             self.trace.append(
                 (
@@ -724,8 +710,8 @@ class BringUp:
         wd_us = info.watchdog_ms * 1000
         try:
             rig.open()  # a new session clears the WATCHDOG latch for the next master
-        except RigSetupError as exc:
-            raise Stop.of(exc) from None
+        except RigSetupError as exc:  # the rig stopped answering between the sessions
+            raise RigError(Stop.LINK_ERROR, exc.detail, label=exc.what) from None
         if fired is None:
             self._add(
                 "watchdog",
@@ -793,10 +779,10 @@ class BringUp:
                 try:
                     if not stage():
                         failed = name
-                except Stop as exc:
+                except RigError as exc:
                     self.rig.stop()
                     failed = name
-                    self._add(name, "stop", "fail", f"stopped at 0 V: {exc}", STOP_FIXES.get(exc.reason, ""))
+                    self._add(name, "stop", "fail", f"stopped at 0 V: {exc}", STOP_FIXES.get(exc.reason, ""), reason=exc.reason.value)
         finally:
             self.rig.stop()
             self.rig.close()

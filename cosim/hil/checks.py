@@ -14,6 +14,7 @@ from pendubot_fmu.blocks import BASE_STEP
 from pendubot_fmu.model import TWO_PI
 from pendubot_fmu.plant.encoder import dac_volts, wrap_counts
 
+from ..graph import Stop
 from . import protocol
 from .rig import MAX_LOST_COMMANDS, Reading, Rig, RigError
 
@@ -29,6 +30,14 @@ def glitch_limits(max_phid: float, max_psid: float, bits: int) -> tuple[int, int
     """
     per_rad = (1 << bits) / TWO_PI
     return (math.ceil(max_psid * BASE_STEP * per_rad) + 1, math.ceil((max_phid + max_psid) * BASE_STEP * per_rad) + 1)
+
+
+def _latched(status: int) -> Stop:
+    """The stop of a latched status: :attr:`Stop.RIG_FAULT` when RIG_FAULT or ENCODER_FAULT is among the
+    latches (the rig's hardware), else :attr:`Stop.WATCHDOG`."""
+    if status & (protocol.STATUS_RIG_FAULT | protocol.STATUS_ENCODER_FAULT):
+        return Stop.RIG_FAULT
+    return Stop.WATCHDOG
 
 
 class TelemetryChecks:
@@ -78,24 +87,24 @@ class TelemetryChecks:
         status = tel.status
         if status & ~protocol.STATUS_KNOWN:
             raise RigError(
-                "unknown status bits",
+                Stop.UNKNOWN_STATUS,
                 f"status 0x{status:04x} ({protocol.status_names(status)}): protocol v2 defines 0x{protocol.STATUS_KNOWN:04x} only",
             )
         if status & protocol.STATUS_LATCHED:
-            raise RigError("rig fault flag", f"status 0x{status:04x} ({protocol.status_names(status & protocol.STATUS_LATCHED)})")
+            raise RigError(_latched(status), f"status 0x{status:04x} ({protocol.status_names(status & protocol.STATUS_LATCHED)})")
         if status & protocol.STATUS_DAC_CLAMPED:
-            raise RigError("DAC clamped", f"the rig clamped a code the master sent as {rig.dac}")
+            raise RigError(Stop.DAC_CLAMPED, f"the rig clamped a code the master sent as {rig.dac}")
         if tel.cmd_seq == rig.cmd_seq:
             self.lost_commands = 0
             if rig.enabled and not status & protocol.STATUS_ENABLED:
-                raise RigError("motor driver not enabled", f"ENABLED bit clear after an enabling COMMAND (status 0x{status:04x})")
+                raise RigError(Stop.DRIVER_DISABLED, f"ENABLED bit clear after an enabling COMMAND (status 0x{status:04x})")
             if tel.dac != rig.dac:
-                raise RigError("DAC echo", f"the rig applies code {tel.dac}, the last COMMAND sent {rig.dac}")
+                raise RigError(Stop.DAC_ECHO, f"the rig applies code {tel.dac}, the last COMMAND sent {rig.dac}")
         else:
             self.lost_commands += 1
             if self.lost_commands >= MAX_LOST_COMMANDS:
                 raise RigError(
-                    "commands lost",
+                    Stop.COMMANDS_LOST,
                     f"the rig's last accepted COMMAND is seq {tel.cmd_seq}, "
                     f"the master sent {rig.cmd_seq} ({self.lost_commands} ticks behind in a row; the rig "
                     f"counts {tel.rejected} rejected and {tel.foreign} foreign frames)",
@@ -106,7 +115,7 @@ class TelemetryChecks:
             bound = (reading.sent_ns - self.last_clock[1]) / 1000 + rig.timeout * 1e6 + 1000
             if rig_dt == 0 or rig_dt > bound:
                 raise RigError(
-                    "rig clock",
+                    Stop.RIG_CLOCK,
                     f"rig time advanced {rig_dt} us between two SAMPLEs "
                     f"{(reading.sent_ns - self.last_clock[1]) / 1000:.0f} us apart (frozen, replayed or "
                     f"foreign telemetry)",
@@ -116,7 +125,7 @@ class TelemetryChecks:
         counts = (tel.count_a, tel.count_b)
         for name, c in zip(("GetA", "GetB"), counts):
             if not -half <= c < half:
-                raise RigError("encoder fault", f"{name} = {c} outside {-half} .. {half - 1} ({self.bits}-bit encoder)")
+                raise RigError(Stop.ENCODER_FAULT, f"{name} = {c} outside {-half} .. {half - 1} ({self.bits}-bit encoder)")
         ticks_since = tick - self.last_tick if self.last_counts is not None else 1
         if self.last_counts is not None:
             # the links move at most at their maximum speed for the time between the two readings (the rig's
@@ -127,13 +136,13 @@ class TelemetryChecks:
                 if jump > self.glitch[i] * periods:
                     speeds = "hil.max_psid" if i == 0 else "hil.max_phid + hil.max_psid"
                     raise RigError(
-                        "encoder glitch",
+                        Stop.ENCODER_GLITCH,
                         f"{name} changed by {jump} counts in {rig_dt / 1000:.1f} ms (limit {self.glitch[i]} per 5 ms from {speeds})",
                     )
             if counts == self.last_counts and abs(dac_volts(rig.dac, self.dac_bits, self.u_max)) >= self.freeze_volts:
                 self.frozen_for += 1
                 if self.frozen_for >= self.freeze_ticks:
-                    raise RigError("frozen sensor", f"counts unchanged for {self.frozen_for} ticks under load")
+                    raise RigError(Stop.FROZEN_SENSOR, f"counts unchanged for {self.frozen_for} ticks under load")
             else:
                 self.frozen_for = 0
         self.last_counts, self.last_tick = counts, tick

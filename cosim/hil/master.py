@@ -39,7 +39,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from pendubot_fmu.blocks import BASE_STEP, TICKS_PER_SECOND
 from pendubot_fmu.controllers.swingup import SupervisorState
@@ -47,7 +47,7 @@ from pendubot_fmu.model import wrap
 from pendubot_fmu.plant import Plant
 from pendubot_fmu.plant.encoder import counts_to_angles, dac_code, dac_volts
 
-from ..graph import GaussSeidel, Node, RealTime, wire
+from ..graph import GaussSeidel, Node, Outcome, RealTime, Stop, wire
 from ..results import CsvRecorder
 from ..runtime import open_runtime
 from ..scenario import HIL_KEYS, Scenario, execution_order
@@ -72,10 +72,12 @@ HIL_COLUMNS = [
     "hil.foreign",
     "hil.rejected",
 ]
+#: How a stop of a controller node (:attr:`Stop.NODE_FAILED`) is said in the HIL master's messages.
+FMU_ERROR = "FMU error"
 #: Sensor timeout range accepted by the master (ms): at least the rig's 1 ms deadline, at most half a second.
 TIMEOUT_RANGE_MS = (1.0, 500.0)
 #: The stops a slow link causes: their messages name the USB-serial adapter's latency timer when it is the cause.
-LATENCY_STOPS = ("sensor timeout", "overruns")
+LATENCY_STOPS = (Stop.SENSOR_TIMEOUT, Stop.OVERRUNS)
 
 
 class Interrupted(Exception):
@@ -92,15 +94,48 @@ class HilLimits:
     freeze_volts: float = 0.1
 
 
-@dataclass
-class HilResult:
-    """Outcome of a HIL run (each tick's jitter and rig response time are the log's ``hil.jitter_us`` and
-    ``hil.response_us`` columns)."""
+@dataclass(frozen=True)
+class HilOptions:
+    """How a HIL run is set up (everything but the scenario and the rig).
 
-    ok: bool
-    reason: str
-    message: str
-    ticks: int
+    Attributes
+    ----------
+    out_dir, fmu_dir : path
+        Log folder (``<name>.hil.csv``) and FMU folder.
+    mode : {"fmu", "inprocess"}
+        Controllers as FMUs (as on the rig) or as plain blocks.
+    limits : HilLimits
+        Safety limits of the loop.
+    realtime : bool
+        Ask for real-time scheduling and CPU affinity.
+    clear_faults : bool
+        Clear RIG_FAULT / ENCODER_FAULT latched in an earlier session (the operator checked the rig).
+    telemetry : TelemetrySender, optional
+        Where each logged row also goes as a live-view datagram (:mod:`cosim.hil.telemetry`; never blocks).
+    """
+
+    out_dir: Path | str = "results"
+    fmu_dir: Path | str = "fmus"
+    mode: str = "fmu"
+    limits: HilLimits = field(default_factory=HilLimits)
+    realtime: bool = True
+    clear_faults: bool = False
+    telemetry: TelemetrySender | None = None
+
+
+@dataclass(frozen=True)
+class LoopOutcome(Outcome):
+    """How the tick loop ended (the kernel's :class:`~cosim.graph.Outcome`) and how long it ran (s)."""
+
+    loop_time: float
+
+
+@dataclass(frozen=True)
+class HilResult(LoopOutcome):
+    """Outcome of a HIL run: the kernel's :class:`~cosim.graph.Outcome` (``ticks``, the typed ``reason``,
+    its ``message``; ``ok`` when it completed) and the run's counters (each tick's jitter and rig
+    response time are the log's ``hil.jitter_us`` and ``hil.response_us`` columns)."""
+
     rows: int
     csv_path: Path
     overruns: int
@@ -108,9 +143,8 @@ class HilResult:
     late_responses: int
     foreign: int
     rejected: int
-    loop_time: float
     realtime: str
-    warnings: list = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
 
 
 def setup_realtime(enabled: bool = True, cpu: int | None = None, priority: int = 50) -> str:
@@ -182,26 +216,47 @@ class RigRuntime:
         """Nothing to release (the loop closes the rig)."""
 
 
+class SpeedLimit(NamedTuple):
+    """A filter node's velocity output and the scenario's maximum speed for it."""
+
+    node: Node
+    position: int  # in the node's published outputs
+    bound: float  # rad/s
+    name: str  # "node.output"
+    source: str  # the scenario key of the bound, e.g. "hil.max_phid"
+
+
+class LiveView(NamedTuple):
+    """What the live view shows: the rig node's ``phi`` and ``psi`` positions, and the ``yref`` output
+    (node and position) when a node has one."""
+
+    phi: int
+    psi: int
+    yref: tuple[Node, int] | None
+
+
 class Plausibility:
     """Observer (:class:`cosim.graph.Observer`) at the tick's sample point, after the controllers stepped:
     the filtered velocities against the scenario's maximum speeds, the scenario's limits on the
-    controllers' outputs, the supervisor's safe stop; raises :class:`RigError`."""
+    controllers' outputs (the kernel's ``(node, position, bound, name)``), the supervisors' state
+    ``(node, position)``: their safe stop; raises :class:`RigError`."""
 
-    def __init__(self, velocities, limits, supervisors):
+    def __init__(self, velocities: list[SpeedLimit], limits: list[tuple[Node, int, float, str]], supervisors: list[tuple[Node, int]]):
         self.velocities, self.limits, self.supervisors = velocities, limits, supervisors
 
     def observe(self, tick: int) -> None:
-        for node, pos, bound, name, source in self.velocities:
-            if not abs(node.pub[pos]) <= bound:
+        for v in self.velocities:
+            value = v.node.pub[v.position]
+            if not abs(value) <= v.bound:
                 raise RigError(
-                    "implausible velocity", f"{name} = {node.pub[pos]:.4g} rad/s beyond the {bound:g} rad/s the links can move ({source})"
+                    Stop.IMPLAUSIBLE_VELOCITY, f"{v.name} = {value:.4g} rad/s beyond the {v.bound:g} rad/s the links can move ({v.source})"
                 )
         for node, pos, bound, name in self.limits:
             if not abs(node.pub[pos]) <= bound:
-                raise RigError("loss of control", f"|{name}| = {abs(node.pub[pos]):.4g} > {bound:.4g}")
+                raise RigError(Stop.LOSS_OF_CONTROL, f"|{name}| = {abs(node.pub[pos]):.4g} > {bound:.4g}")
         for node, pos in self.supervisors:
             if node.pub[pos] == SupervisorState.STOPPED:
-                raise RigError("supervisor safe stop", f"node '{node.name}' lost the pendulum (event 7)")
+                raise RigError(Stop.SAFE_STOP, f"node '{node.name}' lost the pendulum (event 7)")
 
 
 @dataclass
@@ -223,17 +278,6 @@ class TickState:
     overruns: int = 0
     consecutive_overruns: int = 0
     logged: int = -1  # the last tick with a row
-
-
-@dataclass
-class LoopOutcome:
-    """How the tick loop ended."""
-
-    ok: bool
-    reason: str
-    message: str
-    ticks: int
-    loop_time: float
 
 
 class HilTicks(RealTime):
@@ -260,7 +304,7 @@ class HilTicks(RealTime):
             state.overruns += 1
             state.consecutive_overruns += 1
             if state.consecutive_overruns > loop.limits.max_overruns:
-                raise RigError("overruns", f"{state.consecutive_overruns} consecutive ticks past their deadline")
+                raise RigError(Stop.OVERRUNS, f"{state.consecutive_overruns} consecutive ticks past their deadline")
         else:
             state.consecutive_overruns = 0
         loop.log_row(tick)
@@ -276,18 +320,8 @@ class HilLoop:
         give ``max_phid`` and ``max_psid`` (rad/s).
     rig : Rig
         An open transport (:func:`cosim.hil.rig.open_rig`); :meth:`run` opens the session and closes it.
-    out_dir, fmu_dir : path
-        Log folder (``<name>.hil.csv``) and FMU folder.
-    mode : {"fmu", "inprocess"}
-        Controllers as FMUs (as on the rig) or as plain blocks.
-    limits : HilLimits, optional
-        Safety limits of the loop.
-    realtime : bool
-        Ask for real-time scheduling and CPU affinity.
-    clear_faults : bool
-        Clear RIG_FAULT / ENCODER_FAULT latched in an earlier session (the operator checked the rig).
-    telemetry : TelemetrySender, optional
-        Where each logged row also goes as a live-view datagram (:mod:`cosim.hil.telemetry`; never blocks).
+    options : HilOptions, optional
+        Folders, mode, limits, scheduling, latches, live view (the defaults of :class:`HilOptions`).
 
     Raises
     ------
@@ -295,18 +329,7 @@ class HilLoop:
         When the scenario cannot run in HIL (no single plant node, no maximum speeds).
     """
 
-    def __init__(
-        self,
-        scenario: Scenario,
-        rig: Rig,
-        out_dir: Path | str = "results",
-        fmu_dir: Path | str = "fmus",
-        mode: str = "fmu",
-        limits: HilLimits | None = None,
-        realtime: bool = True,
-        clear_faults: bool = False,
-        telemetry: TelemetrySender | None = None,
-    ):
+    def __init__(self, scenario: Scenario, rig: Rig, options: HilOptions | None = None):
         plants = [n for n in scenario.nodes.values() if n.fmu == "plant"]
         if len(plants) != 1:
             raise ValueError(f"{scenario.path}: a HIL scenario needs exactly one plant node, found {len(plants)}")
@@ -316,11 +339,12 @@ class HilLoop:
                     f"{scenario.path}: hil.{key}: missing: HIL needs the fastest the links physically "
                     f"move in the experiment (rad/s) for its glitch and velocity checks"
                 )
-        self.scenario, self.rig, self.mode, self.realtime = scenario, rig, mode, realtime
-        self.out_dir, self.fmu_dir = Path(out_dir), Path(fmu_dir)
-        self.limits = limits or HilLimits()
-        self.clear_faults = clear_faults
-        self.telemetry = telemetry
+        options = options or HilOptions()
+        self.scenario, self.rig, self.mode, self.realtime = scenario, rig, options.mode, options.realtime
+        self.out_dir, self.fmu_dir = Path(options.out_dir), Path(options.fmu_dir)
+        self.limits = options.limits
+        self.clear_faults = options.clear_faults
+        self.telemetry = options.telemetry
         self.plant = plants[0]
         p = {v.name: v.default for v in Plant.parameters} | self.plant.parameters
         self.bits, self.dac_bits, self.u_max = p["encoder_bits"], p["dac_bits"], p["u_max"]
@@ -336,7 +360,7 @@ class HilLoop:
         self.record: list[tuple[Node, int]] = []
         self.rig_limits: list[tuple[int, float, str]] = []
         self.plausibility = Plausibility([], [], [])
-        self.view: tuple[int, int, tuple[Node, int] | None] = (0, 2, None)
+        self.view = LiveView(0, 2, None)
         self.recorder: CsvRecorder | None = None
         self.signalled: list[str] = []
         self.state = TickState()
@@ -376,7 +400,7 @@ class HilLoop:
         self.rig_limits = [(pos, bound, name) for node, pos, bound, name in wiring.limits if node is self.rig_node]
         self.plausibility = Plausibility(
             [
-                (self.nodes[n.name], positions[n.name][v], bound, f"{n.name}.{v}", f"hil.max_{v}")
+                SpeedLimit(self.nodes[n.name], positions[n.name][v], bound, f"{n.name}.{v}", f"hil.max_{v}")
                 for n in scenario.nodes.values()
                 if n.fmu == "filter"
                 for v, bound in (("phid", self.max_phid), ("psid", self.max_psid))
@@ -385,7 +409,7 @@ class HilLoop:
             [(self.nodes[n.name], positions[n.name]["state"]) for n in scenario.nodes.values() if n.fmu == "supervisor"],
         )
         rig_pos = positions[self.plant.name]
-        self.view = (
+        self.view = LiveView(
             rig_pos["phi"],
             rig_pos["psi"],
             next(((node, positions[name]["yref"]) for name, node in self.nodes.items() if "yref" in positions[name]), None),
@@ -448,12 +472,12 @@ class HilLoop:
         try:
             reading = self.rig.read()
         except RigError as exc:
-            if exc.reason != "CRC error":
+            if exc.reason is not Stop.CRC_ERROR:
                 raise
             state.blind_streak += 1
             state.blind_ticks += 1
             if state.blind_streak >= self.limits.max_blind:
-                raise RigError("too many CRC errors", f"{state.blind_streak} consecutive ticks without a valid TELEMETRY ({exc})") from None
+                raise RigError(Stop.CRC_ERRORS, f"{state.blind_streak} consecutive ticks without a valid TELEMETRY ({exc})") from None
             state.read_ns = time.monotonic_ns()
             return
         state.blind_streak = 0
@@ -473,7 +497,7 @@ class HilLoop:
         for pos, bound, name in self.rig_limits:
             value = runtime.pub[pos]
             if not abs(value) <= bound:
-                raise RigError("loss of control", f"|{name}| = {abs(value):.4g} > {bound:.4g}")
+                raise RigError(Stop.LOSS_OF_CONTROL, f"|{name}| = {abs(value):.4g} > {bound:.4g}")
 
     def command(self, volts: float) -> None:
         """Step 3: the tick's voltage as a DAC code (clamped to the DAC range), sent with ENABLE; a blind tick
@@ -485,7 +509,7 @@ class HilLoop:
             code = self.rig.dac
         else:
             if not math.isfinite(volts):
-                raise RigError("FMU error", f"non-finite voltage {volts!r} from node '{self.drive_name}'")
+                raise RigError(Stop.NODE_FAILED, label=FMU_ERROR, detail=f"non-finite voltage {volts!r} from node '{self.drive_name}'")
             code = dac_code(volts, self.dac_bits, self.u_max)
         self.rig.command(True, code)
         state.code = code
@@ -523,13 +547,12 @@ class HilLoop:
         self.recorder.write(row)
         state.logged = tick
         if self.telemetry is not None:
-            phi, psi, yref = self.view
-            pub = self.rig_runtime.pub
+            view, pub = self.view, self.rig_runtime.pub
             self.telemetry.send(
                 tick,
-                pub[phi],
-                pub[psi],
-                math.nan if yref is None else yref[0].pub[yref[1]],
+                pub[view.phi],
+                pub[view.psi],
+                math.nan if view.yref is None else view.yref[0].pub[view.yref[1]],
                 dac_volts(code, self.dac_bits, self.u_max),
                 state.status,
                 stopped,
@@ -579,20 +602,19 @@ class HilLoop:
             self.rig.close()
         state = self.state
         return HilResult(
-            outcome.ok,
-            outcome.reason,
-            outcome.message,
-            outcome.ticks,
-            rows,
-            self.csv_path,
-            state.overruns,
-            state.blind_ticks,
-            self.checks.late_responses,
-            state.foreign,
-            state.rejected,
-            outcome.loop_time,
-            granted,
-            self.warnings,
+            ticks=outcome.ticks,
+            reason=outcome.reason,
+            message=outcome.message,
+            loop_time=outcome.loop_time,
+            rows=rows,
+            csv_path=self.csv_path,
+            overruns=state.overruns,
+            blind_ticks=state.blind_ticks,
+            late_responses=self.checks.late_responses,
+            foreign=state.foreign,
+            rejected=state.rejected,
+            realtime=granted,
+            warnings=self.warnings,
         )
 
     def reset(self) -> None:
@@ -618,8 +640,8 @@ class HilLoop:
                     node = algorithm.current
                     if node is None or node is self.rig_node:
                         raise
-                    raise RigError("FMU error", f"node '{node.name}': {exc}") from None
-            return LoopOutcome(True, "completed", "completed", n_total, (time.monotonic_ns() - algorithm.t0) / 1e9)
+                    raise RigError(Stop.NODE_FAILED, f"node '{node.name}': {exc}", label=FMU_ERROR) from None
+            return LoopOutcome(n_total, Stop.COMPLETED, "completed", (time.monotonic_ns() - algorithm.t0) / 1e9)
         except (RigError, Interrupted, OSError) as exc:
             self.rig.stop()  # 0 V without ENABLE within the same tick, before anything else
             if isinstance(exc, RigError):
@@ -627,33 +649,21 @@ class HilLoop:
                 if reason in LATENCY_STOPS:
                     message += self.rig.latency_hint()
             elif isinstance(exc, Interrupted):
-                reason, message = "interrupted", f"interrupted: {exc}"
+                reason, message = Stop.INTERRUPTED, f"interrupted: {exc}"
             else:
-                reason, message = "rig I/O error", f"rig I/O error: {exc}"
+                reason, message = Stop.LINK_ERROR, f"rig I/O error: {exc}"
             if self.state.logged != tick:
                 self.log_row(tick, stopped=True)
             log.error("%s: t = %.3f s: %s", self.scenario.name, tick / TICKS_PER_SECOND, message)
-            return LoopOutcome(
-                False, reason, f"t = {tick / TICKS_PER_SECOND:.3f} s: {message}", tick, (time.monotonic_ns() - algorithm.t0) / 1e9
-            )
+            return LoopOutcome(tick, reason, f"t = {tick / TICKS_PER_SECOND:.3f} s: {message}", (time.monotonic_ns() - algorithm.t0) / 1e9)
         finally:
             gc.enable()
 
 
-def run_hil(
-    scenario: Scenario,
-    rig: Rig,
-    out_dir: Path | str = "results",
-    fmu_dir: Path | str = "fmus",
-    mode: str = "fmu",
-    limits: HilLimits | None = None,
-    realtime: bool = True,
-    clear_faults: bool = False,
-    telemetry: TelemetrySender | None = None,
-) -> HilResult:
-    """Run the scenario's controllers against ``rig`` (see :class:`HilLoop`, which takes the same arguments)."""
+def run_hil(scenario: Scenario, rig: Rig, options: HilOptions | None = None) -> HilResult:
+    """Run the scenario's controllers against ``rig`` (:class:`HilLoop`); ``rig`` is closed on every path."""
     try:
-        loop = HilLoop(scenario, rig, out_dir, fmu_dir, mode, limits, realtime, clear_faults, telemetry)
+        loop = HilLoop(scenario, rig, options)
     except ValueError:
         rig.close()
         raise

@@ -40,10 +40,11 @@ def png_path(csv_path: Path) -> Path:
 
 
 def write_summary(result, path: Path) -> Path:
-    """The outcome of a run (:class:`cosim.hil.master.HilResult`) as JSON."""
+    """The outcome of a run (:class:`cosim.hil.master.HilResult`) as JSON; ``reason`` is the value of its typed
+    reason (:class:`cosim.graph.Stop`, e.g. ``"sensor timeout"``)."""
     fields = dict(
         ok=result.ok,
-        reason=result.reason,
+        reason=result.reason.value,
         message=result.message,
         ticks=result.ticks,
         rows=result.rows,

@@ -21,6 +21,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..graph import Stop
 from . import protocol
 
 log = logging.getLogger(__name__)
@@ -51,15 +52,32 @@ def read_latency_timer(port: str) -> int | None:
 
 
 class RigError(RuntimeError):
-    """A rig fault the master must stop on; ``reason`` is a short label."""
+    """A rig fault the master must stop on.
 
-    def __init__(self, reason: str, detail: str):
-        super().__init__(f"{reason}: {detail}")
-        self.reason = reason
+    Parameters
+    ----------
+    reason : Stop
+        The typed reason (:class:`cosim.graph.Stop`).
+    detail : str
+        What was measured, for the operator.
+    label : str, optional
+        The message's first words when they are not ``reason.value`` (a write timeout is said as the
+        ``rig I/O error`` it is).
+    """
+
+    def __init__(self, reason: Stop, detail: str, label: str | None = None):
+        super().__init__(f"{label or reason.value}: {detail}")
+        self.reason, self.detail = reason, detail
+        self.label = label or reason.value
 
 
-class RigSetupError(RigError):
-    """The rig cannot be used (handshake, version, timing relations); nothing was enabled."""
+class RigSetupError(Exception):
+    """The rig cannot be used (handshake, version, timing relations); nothing was enabled. ``what`` is the
+    short label (or the option) the message starts with."""
+
+    def __init__(self, what: str, detail: str):
+        super().__init__(f"{what}: {detail}")
+        self.what, self.detail = what, detail
 
 
 class Transport(ABC):
@@ -144,11 +162,16 @@ class SerialTransport(Transport):
         self.peer = f"serial:{port}"
         try:
             self.port = serial.Serial(port, baudrate=baudrate, timeout=0, write_timeout=0.05)
+            self._write_timeout = serial.SerialTimeoutException
         except (serial.SerialException, ValueError) as exc:
             raise RigSetupError("serial port", str(exc)) from None
 
     def send(self, data: bytes) -> None:
-        self.port.write(data)
+        """Write ``data``; a write that outlasts ``write_timeout`` is :attr:`Stop.WRITE_TIMEOUT`."""
+        try:
+            self.port.write(data)
+        except self._write_timeout as exc:
+            raise RigError(Stop.WRITE_TIMEOUT, str(exc), label=Stop.LINK_ERROR.value) from None
 
     def recv(self, timeout: float) -> list[tuple[bytes, object]]:
         ready, _, _ = select.select([self.port.fileno()], [], [], max(timeout, 0.0))
@@ -316,7 +339,7 @@ class Rig:
         Raises
         ------
         RigError
-            ``CRC error`` when only damaged frames came (a blind tick), ``sensor timeout``
+            ``Stop.CRC_ERROR`` when only damaged frames came (a blind tick), ``Stop.SENSOR_TIMEOUT``
             when nothing valid came, each naming what arrived instead.
         """
         self._raw = []
@@ -345,8 +368,8 @@ class Rig:
             if remaining <= 0.0:
                 detail = f"no valid TELEMETRY within {self.timeout * 1000:g} ms{arrivals.describe()}"
                 if arrivals.counts["damaged"]:
-                    raise RigError("CRC error", detail)
-                raise RigError("sensor timeout", detail)
+                    raise RigError(Stop.CRC_ERROR, detail)
+                raise RigError(Stop.SENSOR_TIMEOUT, detail)
 
     def _count_late(self, response_ns: int) -> None:
         self.answers += 1
