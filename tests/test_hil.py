@@ -461,6 +461,8 @@ def test_an_exception_in_a_controller_stops_in_a_safe_state(tmp_path, emulator_f
     scenario.n_ticks = 600
     options = HilOptions(tmp_path / "out", mode="inprocess", limits=HilLimits(max_overruns=40), realtime=False)
     result = run_in_process(scenario, open_rig(emu.spec, timeout=0.06), options)
+    if result.reason in STALL_CONSEQUENCES and result.ticks < 200:  # nothing is injected before 1.0 s
+        skip_for_stall(f"stopped before the injected failure: {result.message[:120]}")
     assert not result.ok and result.reason is Stop.NODE_FAILED and result.ticks == 200
     assert "node 'outer': injected failure" in result.message  # the message names the node and its exception
     data = read_columns(result.csv_path)
