@@ -519,6 +519,11 @@ def _checker():
     return loop
 
 
+#: The message labels that differ from their reason's value (docs/hil.md, "Stop reasons"): the operator reads
+#: the rig's status flag either way.
+MESSAGE_LABELS = {Stop.WATCHDOG: "rig fault flag"}
+
+
 def _reading(tick, **fields):
     """A TELEMETRY of tick ``tick`` (rig clock 5 ms a tick, sent 5 ms apart) with the arm and pendulum upright."""
     from cosim.hil import protocol
@@ -575,6 +580,7 @@ def test_each_telemetry_check(fields, reason):
         with pytest.raises(RigError) as info:
             loop.check(_reading(1, **fields), 1)
         assert info.value.reason is reason
+        assert str(info.value).startswith(f"{MESSAGE_LABELS.get(reason, reason.value)}: "), str(info.value)
 
 
 def test_three_ticks_behind_in_cmd_seq_are_lost_commands():

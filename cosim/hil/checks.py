@@ -34,7 +34,7 @@ def glitch_limits(max_phid: float, max_psid: float, bits: int) -> tuple[int, int
 
 def _latched(status: int) -> Stop:
     """The stop of a latched status: :attr:`Stop.RIG_FAULT` when RIG_FAULT or ENCODER_FAULT is among the
-    latches (the rig's hardware), else :attr:`Stop.WATCHDOG`."""
+    latches (the rig's hardware), else :attr:`Stop.WATCHDOG`; both are said ``rig fault flag: status ...``."""
     if status & (protocol.STATUS_RIG_FAULT | protocol.STATUS_ENCODER_FAULT):
         return Stop.RIG_FAULT
     return Stop.WATCHDOG
@@ -91,7 +91,11 @@ class TelemetryChecks:
                 f"status 0x{status:04x} ({protocol.status_names(status)}): protocol v2 defines 0x{protocol.STATUS_KNOWN:04x} only",
             )
         if status & protocol.STATUS_LATCHED:
-            raise RigError(_latched(status), f"status 0x{status:04x} ({protocol.status_names(status & protocol.STATUS_LATCHED)})")
+            raise RigError(
+                _latched(status),
+                label=Stop.RIG_FAULT.value,
+                detail=f"status 0x{status:04x} ({protocol.status_names(status & protocol.STATUS_LATCHED)})",
+            )
         if status & protocol.STATUS_DAC_CLAMPED:
             raise RigError(Stop.DAC_CLAMPED, f"the rig clamped a code the master sent as {rig.dac}")
         if tel.cmd_seq == rig.cmd_seq:
