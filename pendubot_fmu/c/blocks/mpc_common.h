@@ -337,18 +337,43 @@ static inline double mpc_norm2(const double v[2])
     return sqrt(acc);
 }
 
+/* The SR1 update of the inverse Hessian approximation Hinv (row-major 2 x 2) for the step lam -> trial and the
+ * gradient change g -> g_new (quasi_newton.py; skipped when the denominator is negligible). */
+static inline void mpc_sr1_update(double Hinv[4], const double lam[2], const double trial[2], const double g[2], const double g_new[2])
+{
+    double delta[2], gamma[2], v[2], den;
+    int i, j;
+    for (i = 0; i < 2; i++) {
+        delta[i] = trial[i] - lam[i];
+        gamma[i] = g_new[i] - g[i];
+    }
+    for (i = 0; i < 2; i++) {
+        double acc = 0.0;
+        acc += Hinv[i * 2 + 0] * gamma[0];
+        acc += Hinv[i * 2 + 1] * gamma[1];
+        v[i] = delta[i] - acc;
+    }
+    den = 0.0;
+    den += v[0] * gamma[0];
+    den += v[1] * gamma[1];
+    if (fabs(den) > 1e-14 * (mpc_norm2(v) * mpc_norm2(gamma) + 1e-300))
+        for (i = 0; i < 2; i++)
+            for (j = 0; j < 2; j++)
+                Hinv[i * 2 + j] += v[i] * v[j] / den;
+}
+
 /* mpc.quasi_newton for two unknowns without projection (max_step infinite); with_cost = 0 takes the fixed
  * step alpha s without the cost check (the report's gradient). */
 static inline void mpc_quasi_newton_2d(const double H[4], const double f[2], double lam[2], double alpha, int max_iter,
                             double tol, int with_cost, int *iters, double *gnorm_out)
 {
     double Hinv[4] = {1.0, 0.0, 0.0, 1.0}, g[2], fval, gnorm;
-    int it = 0, i, j;
+    int it = 0, i;
     mpc_grad2(H, f, lam, g);
     fval = with_cost ? mpc_cost2(H, f, lam) : 0.0;
     gnorm = mpc_norm2(g);
     while (it < max_iter && gnorm > tol) {
-        double s[2], trial[2], g_new[2], delta[2], gamma[2], v[2], a, s_norm, f_trial = fval, den;
+        double s[2], trial[2], g_new[2], a, s_norm, f_trial = fval;
         int tries;
         it++;
         for (i = 0; i < 2; i++) {
@@ -370,23 +395,7 @@ static inline void mpc_quasi_newton_2d(const double H[4], const double f[2], dou
         if (tries == 20)
             break;
         mpc_grad2(H, f, trial, g_new);
-        for (i = 0; i < 2; i++) {
-            delta[i] = trial[i] - lam[i];
-            gamma[i] = g_new[i] - g[i];
-        }
-        for (i = 0; i < 2; i++) {
-            double acc = 0.0;
-            acc += Hinv[i * 2 + 0] * gamma[0];
-            acc += Hinv[i * 2 + 1] * gamma[1];
-            v[i] = delta[i] - acc;
-        }
-        den = 0.0;
-        den += v[0] * gamma[0];
-        den += v[1] * gamma[1];
-        if (fabs(den) > 1e-14 * (mpc_norm2(v) * mpc_norm2(gamma) + 1e-300))
-            for (i = 0; i < 2; i++)
-                for (j = 0; j < 2; j++)
-                    Hinv[i * 2 + j] += v[i] * v[j] / den;
+        mpc_sr1_update(Hinv, lam, trial, g, g_new);
         lam[0] = trial[0];
         lam[1] = trial[1];
         g[0] = g_new[0];

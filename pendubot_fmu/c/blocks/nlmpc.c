@@ -454,27 +454,19 @@ static double nlmpc_simulate(const nlmpc_params *p, const nlmpc_state *s, double
     return cost;
 }
 
-static double nlmpc_norm(const double v[2])
-{
-    double acc = 0.0;
-    acc += v[0] * v[0];
-    acc += v[1] * v[1];
-    return sqrt(acc);
-}
-
 /* quasi_newton.quasi_newton for two unknowns with the projection onto |lambda| <= lambda_max and
  * max_step = 2 lambda_max (NonlinearMPC.solve); the solution in lam. Returns the iterations. */
 static int nlmpc_quasi_newton(const nlmpc_params *p, const nlmpc_state *s, double e1, double e2, double lam[2], double *gnorm_out)
 {
     const double lmax = p->lambda_max, max_step = 2.0 * lmax, alpha = p->alpha;
     double Hinv[4] = {1.0, 0.0, 0.0, 1.0}, g[2], fval, gnorm;
-    int it = 0, i, j;
+    int it = 0, i;
     double unused[2];
     nlmpc_simulate(p, s, e1, e2, lam, 1, g);
     fval = nlmpc_simulate(p, s, e1, e2, lam, 0, unused);
-    gnorm = nlmpc_norm(g);
+    gnorm = mpc_norm2(g);
     while (it < p->max_iter && gnorm > p->tol) {
-        double sdir[2], trial[2], g_new[2], delta[2], gamma[2], v[2], a, s_norm, f_trial = fval, den;
+        double sdir[2], trial[2], g_new[2], a, s_norm, f_trial = fval;
         int tries;
         it++;
         for (i = 0; i < 2; i++) {
@@ -483,7 +475,7 @@ static int nlmpc_quasi_newton(const nlmpc_params *p, const nlmpc_state *s, doubl
             acc += Hinv[i * 2 + 1] * g[1];
             sdir[i] = -acc;
         }
-        s_norm = nlmpc_norm(sdir);
+        s_norm = mpc_norm2(sdir);
         a = alpha * s_norm <= max_step ? alpha : max_step / s_norm;
         for (tries = 0; tries < 20; tries++) {
             for (i = 0; i < 2; i++)
@@ -496,29 +488,13 @@ static int nlmpc_quasi_newton(const nlmpc_params *p, const nlmpc_state *s, doubl
         if (tries == 20)
             break;
         nlmpc_simulate(p, s, e1, e2, trial, 1, g_new);
-        for (i = 0; i < 2; i++) {
-            delta[i] = trial[i] - lam[i];
-            gamma[i] = g_new[i] - g[i];
-        }
-        for (i = 0; i < 2; i++) {
-            double acc = 0.0;
-            acc += Hinv[i * 2 + 0] * gamma[0];
-            acc += Hinv[i * 2 + 1] * gamma[1];
-            v[i] = delta[i] - acc;
-        }
-        den = 0.0;
-        den += v[0] * gamma[0];
-        den += v[1] * gamma[1];
-        if (fabs(den) > 1e-14 * (nlmpc_norm(v) * nlmpc_norm(gamma) + 1e-300))
-            for (i = 0; i < 2; i++)
-                for (j = 0; j < 2; j++)
-                    Hinv[i * 2 + j] += v[i] * v[j] / den;
+        mpc_sr1_update(Hinv, lam, trial, g, g_new);
         lam[0] = trial[0];
         lam[1] = trial[1];
         g[0] = g_new[0];
         g[1] = g_new[1];
         fval = f_trial;
-        gnorm = nlmpc_norm(g);
+        gnorm = mpc_norm2(g);
     }
     *gnorm_out = gnorm;
     return it;
