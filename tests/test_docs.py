@@ -127,7 +127,7 @@ def test_the_scenario_format_lists_every_block_type():
     text = (ROOT / "docs" / "scenarios.md").read_text(encoding="utf-8")
     listing = text.split('fmu = "plant"', 1)[1].split('or "path/Any.fmu"', 1)[0]
     named = re.findall(r"\b([a-z][a-z0-9_]*)\b", listing.replace("#", " "))
-    assert [n for n in named if n in BLOCKS] == list(BLOCKS)
+    assert [n for n in named if n in BLOCKS] == [t for t, cls in BLOCKS.items() if cls.scenario_node]
 
 
 def test_the_master_page_describes_every_disturbance_kind():
