@@ -20,7 +20,7 @@ import numpy as np
 
 from ..blocks import BASE_STEP, Block, Var, real
 from ..model import FRICTION_PARAMETERS, MODEL_PARAMETERS, NON_NEGATIVE, POSITIVE, PendubotParameters, arm_friction, dynamics
-from .outer import STATE_INPUTS
+from .outer import DISCRETIZATION, STATE_INPUTS
 
 
 def linearize_upright(p: PendubotParameters, step: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
@@ -69,14 +69,7 @@ class FullStateLQR(Block):
             real("q_psi", 10.0, "1/rad2", "Q[2,2], weight of psi", **NON_NEGATIVE),
             real("q_psid", 1.0, "s2/rad2", "Q[3,3], weight of psid", **NON_NEGATIVE),
             real("r", 1.0, "1/V2", "R, weight of the voltage", **POSITIVE),
-            Var(
-                "discretization",
-                str,
-                "",
-                "'auto' (discrete when period > 5 ms), 'continuous' or 'discrete'",
-                "auto",
-                choices=("auto", "continuous", "discrete"),
-            ),
+            DISCRETIZATION,
             Var("friction_compensation", bool, "", "add (b1 psid + c1 sign(psid)) / b (eq. 2.2)", True),
             real("u_max", 5.0, "V", "voltage clamp", **POSITIVE),
         )

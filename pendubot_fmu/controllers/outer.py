@@ -38,19 +38,22 @@ WEIGHT_PARAMETERS = (
     real("r", 1.0, "", "R when candidate = 0"),
 )
 
+#: How a gain design treats the sub-sampling period (shared by the outer loops and the full-state LQR).
+DISCRETIZATION = Var(
+    "discretization",
+    str,
+    "",
+    "'auto' (discrete when period > 5 ms), 'continuous' or 'discrete'",
+    "auto",
+    choices=("auto", "continuous", "discrete"),
+)
+
 GAIN_PARAMETERS = (
     Var("gain_design", str, "", "'place' (poles pole1, pole2) or 'lqr' (candidate or q11, q12, q22, r)", "place", choices=("place", "lqr")),
     real("pole1", -1.0, "rad/s", "first continuous closed-loop pole for 'place'"),
     real("pole2", -1.5, "rad/s", "second continuous closed-loop pole for 'place'"),
     *WEIGHT_PARAMETERS,
-    Var(
-        "discretization",
-        str,
-        "",
-        "'auto' (discrete when period > 5 ms), 'continuous' or 'discrete'",
-        "auto",
-        choices=("auto", "continuous", "discrete"),
-    ),
+    DISCRETIZATION,
 )
 
 SATURATION_PARAMETERS = (
