@@ -337,6 +337,18 @@ static inline double mpc_norm2(const double v[2])
     return sqrt(acc);
 }
 
+/* The quasi-Newton search direction d = -Hinv g (row-major 2 x 2; the products in NumPy's order). */
+static inline void mpc_sr1_direction(const double Hinv[4], const double g[2], double d[2])
+{
+    int i;
+    for (i = 0; i < 2; i++) {
+        double acc = 0.0;
+        acc += Hinv[i * 2 + 0] * g[0];
+        acc += Hinv[i * 2 + 1] * g[1];
+        d[i] = -acc;
+    }
+}
+
 /* The SR1 update of the inverse Hessian approximation Hinv (row-major 2 x 2) for the step lam -> trial and the
  * gradient change g -> g_new (quasi_newton.py; skipped when the denominator is negligible). */
 static inline void mpc_sr1_update(double Hinv[4], const double lam[2], const double trial[2], const double g[2], const double g_new[2])
@@ -368,7 +380,7 @@ static inline void mpc_quasi_newton_2d(const double H[4], const double f[2], dou
                             double tol, int with_cost, int *iters, double *gnorm_out)
 {
     double Hinv[4] = {1.0, 0.0, 0.0, 1.0}, g[2], fval, gnorm;
-    int it = 0, i;
+    int it = 0;
     mpc_grad2(H, f, lam, g);
     fval = with_cost ? mpc_cost2(H, f, lam) : 0.0;
     gnorm = mpc_norm2(g);
@@ -376,12 +388,7 @@ static inline void mpc_quasi_newton_2d(const double H[4], const double f[2], dou
         double s[2], trial[2], g_new[2], a, s_norm, f_trial = fval;
         int tries;
         it++;
-        for (i = 0; i < 2; i++) {
-            double acc = 0.0;
-            acc += Hinv[i * 2 + 0] * g[0];
-            acc += Hinv[i * 2 + 1] * g[1];
-            s[i] = -acc;
-        }
+        mpc_sr1_direction(Hinv, g, s);
         s_norm = mpc_norm2(s);
         a = alpha * s_norm <= INFINITY ? alpha : INFINITY / s_norm;
         for (tries = 0; tries < 20; tries++) {

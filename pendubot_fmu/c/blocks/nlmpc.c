@@ -469,12 +469,7 @@ static int nlmpc_quasi_newton(const nlmpc_params *p, const nlmpc_state *s, doubl
         double sdir[2], trial[2], g_new[2], a, s_norm, f_trial = fval;
         int tries;
         it++;
-        for (i = 0; i < 2; i++) {
-            double acc = 0.0;
-            acc += Hinv[i * 2 + 0] * g[0];
-            acc += Hinv[i * 2 + 1] * g[1];
-            sdir[i] = -acc;
-        }
+        mpc_sr1_direction(Hinv, g, sdir);
         s_norm = mpc_norm2(sdir);
         a = alpha * s_norm <= max_step ? alpha : max_step / s_norm;
         for (tries = 0; tries < 20; tries++) {
